@@ -1,0 +1,19 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod allocation;
+pub mod dynamics;
+mod error;
+pub mod kinematics;
+pub mod offset;
+mod params;
+pub mod series;
+
+pub use allocation::{Allocation, Clamp, PressureLimits, allocate_chamber1};
+pub use dynamics::{
+    Dynamics, Model, coriolis_torque, gravity_torque, inertia, inertia_derivative, potential_energy, pressure_map,
+};
+pub use error::ModelError;
+pub use kinematics::{Arm, BendState, Frame, bend_from_positions, tip_force_torque, tip_jacobian, top_position};
+pub use offset::{BendSide, OffsetModel, OffsetSign, Triangle};
+pub use params::{BoundKind, Geometry, Identified};
