@@ -96,20 +96,35 @@ fn coriolis_torque_at_zero_is_the_limit() {
 }
 
 proptest! {
+    /// Every geometric and dynamic term is finite for any finite θ (sin/cos of huge arguments are
+    /// finite and the closed forms are written so that no intermediate overflows).
     #[test]
-    fn finite_and_positive_inertia_for_any_finite_input(
+    fn finite_for_any_finite_theta(
         theta in proptest::num::f64::NORMAL | proptest::num::f64::SUBNORMAL | proptest::num::f64::ZERO,
         theta_dot in -1e6f64..1e6,
         r_s in -0.058f64..0.058,
     ) {
-        let model = Model::default();
-        let d = model.dynamics(theta, theta_dot, r_s);
-        prop_assert!(d.inertia > 0.0);
-        for v in [d.inertia, d.inertia_derivative, d.coriolis_torque, d.gravity_torque, d.f, d.b] {
-            prop_assert!(v.is_finite(), "{:?} at theta {}", d, theta);
+        let g = Geometry::default();
+        let a = Arm::new(g.length, theta, r_s);
+        for v in [a.l, a.h, a.h_prime, inertia(&g, theta, r_s), inertia_derivative(&g, theta, r_s),
+                  coriolis_torque(&g, theta, theta_dot, r_s), gravity_torque(&g, theta, r_s)] {
+            prop_assert!(v.is_finite(), "at theta {}", theta);
         }
         for v in top_position(0.185, 1.0, theta, r_s).into_iter().chain(tip_jacobian(0.185, 1.0, theta, r_s)) {
             prop_assert!(v.is_finite());
         }
+    }
+
+    /// M > 0, and f and b of eq. 5 are finite, for |θ| up to 1e6 rad (far past any physical bend; beyond
+    /// about 1e150 rad the PCC inertia ~ (L/θ)² underflows to zero and k·θ/M overflows).
+    #[test]
+    fn positive_inertia_and_finite_control_form(
+        theta in -1e6f64..1e6,
+        theta_dot in -1e6f64..1e6,
+        r_s in -0.058f64..0.058,
+    ) {
+        let d = Model::default().dynamics(theta, theta_dot, r_s);
+        prop_assert!(d.inertia > 0.0);
+        prop_assert!(d.f.is_finite() && d.b.is_finite(), "{:?} at theta {}", d, theta);
     }
 }
