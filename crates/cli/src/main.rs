@@ -18,12 +18,15 @@ struct Cli {
 enum Command {
     /// Evaluate the actuator model (SPEC §1–3) at one state.
     Model(cmd::model::Args),
+    /// Run a controller over a recorded closed-loop log and compare it with what was logged.
+    Replay(cmd::replay::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(a) => cmd::model::run(a),
+        Command::Replay(a) => cmd::replay::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,76 @@
+//! `softsmart replay`: a controller over a recorded closed-loop log, beside what was logged.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::ValueEnum;
+use softsmart_control::{ControllerKind, Settings};
+use softsmart_data::{ReadOptions, read_authors_log};
+use softsmart_replay::{ReplayOptions, TicksPerRow, replay};
+
+use super::{Staged, load_settings};
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum KindArg {
+    Smc,
+    SmcNdob,
+    Smart,
+}
+
+impl From<KindArg> for ControllerKind {
+    fn from(k: KindArg) -> Self {
+        match k {
+            KindArg::Smc => ControllerKind::Smc,
+            KindArg::SmcNdob => ControllerKind::SmcNdob,
+            KindArg::Smart => ControllerKind::Smart,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A closed-loop log of the authors' format (SPEC §9).
+    log: PathBuf,
+    /// Which controller to run.
+    #[arg(long, value_enum)]
+    controller: KindArg,
+    /// Controller settings (TOML); our defaults if not given.
+    #[arg(long)]
+    settings: Option<PathBuf>,
+    /// Output folder: replay.csv and replay.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Run one controller tick per log row instead of round(dt / period).
+    #[arg(long)]
+    one_tick_per_row: bool,
+    /// Skip malformed rows (each reported) instead of stopping at the first.
+    #[arg(long)]
+    skip_malformed: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let settings = match &a.settings {
+        Some(p) => load_settings(p)?,
+        None => Settings::default(),
+    };
+    let opts = ReadOptions { skip_malformed: a.skip_malformed, ..ReadOptions::default() };
+    let log = read_authors_log(&a.log, &opts)?;
+    for s in &log.skipped {
+        eprintln!("warning: skipped {}", s.error);
+    }
+    let ticks_per_row = if a.one_tick_per_row { TicksPerRow::One } else { TicksPerRow::Auto };
+    let r = replay(&log, a.controller.into(), &settings, &ReplayOptions { ticks_per_row })?;
+    let mut out = Staged::new(&a.out)?;
+    let csv_path = out.path("replay.csv");
+    let mut w = csv::Writer::from_path(&csv_path).with_context(|| format!("cannot write {}", csv_path.display()))?;
+    for row in &r.rows {
+        w.serialize(row)?;
+    }
+    w.flush()?;
+    drop(w);
+    let json = serde_json::to_string_pretty(&r.summary)?;
+    std::fs::write(out.path("replay.json"), format!("{json}\n"))?;
+    out.commit()?;
+    println!("{json}");
+    Ok(())
+}

@@ -1,0 +1,23 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+mod error;
+pub mod interface;
+pub mod law;
+pub mod ndob;
+pub mod reference;
+pub mod settings;
+pub mod smart;
+pub mod smc;
+pub mod velocity;
+
+pub use error::ControlError;
+pub use interface::{
+    AnyController, Command, Controller, ControllerKind, Measurement, Mode, Output, RefSample, Telemetry,
+};
+pub use ndob::{Observer, SmcNdob};
+pub use reference::{Reference, ReferenceSpec};
+pub use settings::Settings;
+pub use smart::Smart;
+pub use smc::Smc;
+pub use velocity::VelocityEstimator;

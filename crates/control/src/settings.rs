@@ -1,0 +1,411 @@
+//! Controller settings (SPEC §4–6): serde structs with defaults, units on every field, `validate()`.
+//!
+//! Defaults are our controllers' (the paper's law with the paper's signs, the applied-input observer,
+//! thresholds derived from the torque budget). The authors' quirks are settings here, never defaults;
+//! `settings/authors-0531.toml` collects those of the logged `0531` SMART runs.
+
+use serde::{Deserialize, Serialize};
+use softsmart_model::{Model, PressureLimits};
+
+use crate::ControlError;
+
+/// Switching function of the sliding-mode term.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchingFunction {
+    /// sign(σ) (eq. 7).
+    Sign,
+    /// sat(σ/μ): sign σ if |σ| > μ, else σ/μ (eq. 10).
+    Sat,
+}
+
+/// Sign of the model feed-forward f in u_eq.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Feedforward {
+    /// u_eq = b⁻¹(−f − λė + θ̈_d − k_sf σ) with f = −M⁻¹(Cθ̇ + d0θ̇ + k0θ + G) (eq. 10).
+    Paper,
+    /// The authors' sign error (SPEC §5): f replaced by −f. Replays only.
+    Flipped,
+}
+
+/// The sliding-mode law (eq. 6–10).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LawSettings {
+    /// Sliding-surface slope λ (1/s).
+    pub lambda: f64,
+    /// Linear reaching gain k_sf of eq. 10 (1/s); unused by the SMC of eq. 7.
+    pub k_sf: f64,
+    /// Switching gain η of eq. 10 (rad/s²); the SMC recomputes it from eq. 7 when `eta_bound.adaptive`.
+    pub eta: f64,
+    /// Boundary layer μ of sat (rad/s).
+    pub mu: f64,
+    /// sign or sat.
+    pub switching: SwitchingFunction,
+    /// Sign of the feed-forward.
+    pub feedforward: Feedforward,
+    /// The authors' extra division of u by α0 before allocation (SPEC §8). Replays only.
+    pub divide_by_alpha: bool,
+}
+
+impl Default for LawSettings {
+    fn default() -> Self {
+        // Gains of the authors' logged runs (SPEC §5): λ = 10, k_sf = 30, η = 40, with sat and μ = 1° (as rad/s).
+        Self {
+            lambda: 10.0,
+            k_sf: 30.0,
+            eta: 40.0,
+            mu: 1f64.to_radians(),
+            switching: SwitchingFunction::Sat,
+            feedforward: Feedforward::Paper,
+            divide_by_alpha: false,
+        }
+    }
+}
+
+/// The bound factor c of eq. 7.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BoundFactor {
+    /// c = 1/(1 + α_m): the paper and the authors' code.
+    Paper,
+    /// c = 1/(1 − α_m): what the reaching condition needs for every gain error in [−α_m, α_m].
+    Robust,
+}
+
+/// The SMC's η bound of eq. 7, recomputed every step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EtaBoundSettings {
+    /// Recompute η from eq. 7 each step (else use `law.eta`).
+    pub adaptive: bool,
+    /// Bound factor c.
+    pub factor: BoundFactor,
+    /// Bound on the external torque τ_m (N·m); the logged SMC runs used 8.
+    pub tau_m: f64,
+    /// Margin ε (rad/s²).
+    pub epsilon: f64,
+}
+
+impl Default for EtaBoundSettings {
+    fn default() -> Self {
+        Self { adaptive: true, factor: BoundFactor::Paper, tau_m: 8.0, epsilon: 0.0 }
+    }
+}
+
+/// Which input the observer is fed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObserverInput {
+    /// The clamped command actually sent (our default: saturation cannot wind the estimate up).
+    Applied,
+    /// The computed, unclamped u (eq. 13 literally, as the authors ran it).
+    Commanded,
+    /// u from the measured pressures R(ψ)·p_meas.
+    Measured,
+}
+
+/// The observer's equation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObserverForm {
+    /// ż = −k_w(λė − θ̈_a + f + b·u + Δ̂) (eq. 9 with the dynamics of eq. 6).
+    General,
+    /// ż = −k_w(−k_sf·σ + b(u_n + u_s) + Δ̂) (eq. 13; equal to `General` when u is not clamped).
+    Eq13,
+    /// ż = −k_w(b(u_n + u_s) + Δ̂): the `0531` version of the authors' code (SPEC §5). Replays only.
+    #[serde(rename = "authors-0531")]
+    Authors0531,
+}
+
+/// The nonlinear disturbance observer (eq. 8–9).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserverSettings {
+    /// Observer gain k_w (1/s); Theorem 1 needs k_w > ½.
+    pub k_w: f64,
+    /// Which input the observer sees.
+    pub input: ObserverInput,
+    /// Which equation.
+    pub form: ObserverForm,
+    /// Observer updates per tick in tracking mode (the `0531` code stepped twice).
+    pub updates_in_tracking: u32,
+}
+
+impl Default for ObserverSettings {
+    fn default() -> Self {
+        Self { k_w: 10.0, input: ObserverInput::Applied, form: ObserverForm::General, updates_in_tracking: 1 }
+    }
+}
+
+/// What compliance mode holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Latch {
+    /// The current θ at entry (paper, and the `0531` runs).
+    Theta,
+    /// θ_d at entry (the later published code).
+    ThetaD,
+}
+
+/// Which latched value recovery → compliance restores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Relatch {
+    /// Latch anew at every entry into compliance.
+    Current,
+    /// Restore the value latched at the first tracking → compliance switch (the `0531` runs).
+    First,
+}
+
+/// How recovery returns to θ_d.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind", deny_unknown_fields)]
+pub enum Recovery {
+    /// θ_a ramps from θ at entry toward θ_d(t) at `rate` (rad/s), then follows θ_d (paper: 2°/s).
+    Ramp {
+        /// Ramp rate (rad/s).
+        rate: f64,
+    },
+    /// θ_a = θ − sign(θ − θ_d)·step, θ̇_a = θ̈_a = 0: the authors' "carrot" (`0531`, step 1°).
+    Carrot {
+        /// Carrot step (rad).
+        step: f64,
+    },
+}
+
+/// When the switch reads τ̂.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchTiming {
+    /// Transitions use this tick's τ̂ before the control is computed (ours).
+    Current,
+    /// The `0531` code: compliance ↔ recovery compare the previous tick's τ̂; tracking → compliance
+    /// uses τ̂ after the first of the tick's observer updates (SPEC §6).
+    #[serde(rename = "authors-0531")]
+    Authors0531,
+}
+
+/// SMART's three-mode switch (SPEC §6). Thresholds on τ̂ = M·Δ̂ (N·m) and on e = θ − θ_d (rad).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SwitchSettings {
+    /// tracking → compliance when |τ̂| ≥ this (N·m) …
+    pub tracking_to_compliance_tau: f64,
+    /// … and |e| ≥ this (rad).
+    pub tracking_to_compliance_error: f64,
+    /// compliance → recovery when |τ̂| < this (N·m).
+    pub compliance_to_recovery_tau: f64,
+    /// recovery → compliance when |τ̂| > this (N·m).
+    pub recovery_to_compliance_tau: f64,
+    /// recovery → tracking when |e| < this (rad).
+    pub recovery_to_tracking_error: f64,
+    /// What compliance holds.
+    pub latch: Latch,
+    /// Which latched value a re-entry restores.
+    pub relatch: Relatch,
+    /// How recovery returns.
+    pub recovery: Recovery,
+    /// When τ̂ is read.
+    pub timing: SwitchTiming,
+}
+
+/// Torque budget of SPEC §5: α0·|R1(ψ)|·(p_max − p_min) at the authors' rig (|R1| ≈ 0.9), N·m.
+pub fn torque_budget(alpha: f64, r1: f64, limits: &PressureLimits) -> f64 {
+    alpha * r1.abs() * (limits.p_max - limits.p_min)
+}
+
+impl Default for SwitchSettings {
+    /// Thresholds derived from the torque budget (SPEC §5): all the torque chamber 1 has is
+    /// B = α0·|R1|·(p_max − p_min) ≈ 1.2634 × 0.9 × 0.269 ≈ 0.306 N·m, so a real contact torque stays
+    /// below about B. Detection at Δ_th1 = B/2 ≈ 0.15 N·m (a reference simulation detected a stiff
+    /// obstacle there), release at Δ_th2 = B/4 ≈ 0.077 N·m (hysteresis), e_th = 1° as in the logged runs.
+    /// The paper's 0.5 N·m is above B: with the paper's signs and the applied-input observer it never triggers.
+    fn default() -> Self {
+        let b = torque_budget(1.2634, 0.9, &PressureLimits::default());
+        Self {
+            tracking_to_compliance_tau: 0.5 * b,
+            tracking_to_compliance_error: 1f64.to_radians(),
+            compliance_to_recovery_tau: 0.25 * b,
+            recovery_to_compliance_tau: 0.5 * b,
+            recovery_to_tracking_error: 1f64.to_radians(),
+            latch: Latch::Theta,
+            relatch: Relatch::Current,
+            recovery: Recovery::Ramp { rate: 2f64.to_radians() },
+            timing: SwitchTiming::Current,
+        }
+    }
+}
+
+impl SwitchSettings {
+    /// The paper's thresholds (section 3.3): Δ_th1 = 0.5 N·m; Δ_th2 and e_th are not given, so the
+    /// `0531` values are used (0.3 N·m, 1°), with the paper's latch and ramp.
+    pub fn paper() -> Self {
+        Self {
+            tracking_to_compliance_tau: 0.5,
+            compliance_to_recovery_tau: 0.3,
+            recovery_to_compliance_tau: 0.5,
+            ..Self::default()
+        }
+    }
+
+    /// The logged `0531` runs (SPEC §6): 0.5 / 0.3 / 0.3 N·m, e_th = 1°, latch current θ, restore the first
+    /// latch, carrot recovery of 1°, the authors' timing.
+    pub fn authors_0531() -> Self {
+        Self {
+            tracking_to_compliance_tau: 0.5,
+            tracking_to_compliance_error: 1f64.to_radians(),
+            compliance_to_recovery_tau: 0.3,
+            recovery_to_compliance_tau: 0.3,
+            recovery_to_tracking_error: 1f64.to_radians(),
+            latch: Latch::Theta,
+            relatch: Relatch::First,
+            recovery: Recovery::Carrot { step: 1f64.to_radians() },
+            timing: SwitchTiming::Authors0531,
+        }
+    }
+
+    /// The later published code (SPEC §6): 1.0 / 0.5 / 0.3 N·m, e_th = 3°, latch θ_d, 2°/s ramp.
+    pub fn authors_published() -> Self {
+        Self {
+            tracking_to_compliance_tau: 1.0,
+            tracking_to_compliance_error: 3f64.to_radians(),
+            compliance_to_recovery_tau: 0.5,
+            recovery_to_compliance_tau: 0.3,
+            recovery_to_tracking_error: 3f64.to_radians(),
+            latch: Latch::ThetaD,
+            relatch: Relatch::Current,
+            recovery: Recovery::Ramp { rate: 2f64.to_radians() },
+            timing: SwitchTiming::Current,
+        }
+    }
+}
+
+/// Velocity estimator from the motion-capture angle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocityKind {
+    /// (θ_k − θ_{k−1}) / (t_k − t_{k−1}): the authors' raw difference.
+    Raw,
+    /// Steady-state Kalman filter of a constant-velocity model (an α-β filter), our default.
+    AlphaBeta,
+}
+
+/// Velocity estimation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VelocitySettings {
+    /// Which estimator.
+    pub estimator: VelocityKind,
+    /// Measurement noise σ_v of θ the filter is tuned for (rad).
+    pub measurement_noise: f64,
+    /// White-acceleration noise σ_a of the constant-velocity model (rad/s²).
+    pub acceleration_noise: f64,
+    /// Update period the gains are computed for (s): the control period.
+    pub period: f64,
+}
+
+impl Default for VelocitySettings {
+    /// Tuned for σ_v = 1 mrad (between the 0.1–0.2 mrad of the logged holds and the 2 mrad of a noisy
+    /// capture) and σ_a = 50 rad/s² (a release reaches several hundred rad/s² for a few ticks; smaller
+    /// values lag it).
+    fn default() -> Self {
+        Self { estimator: VelocityKind::AlphaBeta, measurement_noise: 1e-3, acceleration_noise: 50.0, period: 0.01 }
+    }
+}
+
+/// All settings of a controller.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Settings {
+    /// The controller's nominal model (SPEC §1–3).
+    pub model: Model,
+    /// Pressure limits and the smallest usable lever.
+    pub limits: PressureLimits,
+    /// The sliding-mode law.
+    pub law: LawSettings,
+    /// The SMC's η bound (eq. 7).
+    pub eta_bound: EtaBoundSettings,
+    /// The observer.
+    pub observer: ObserverSettings,
+    /// SMART's switch.
+    pub switching: SwitchSettings,
+    /// Velocity estimation.
+    pub velocity: VelocitySettings,
+    /// Nominal control period (s), used for the first step and to bound a stalled clock.
+    pub period: f64,
+}
+
+fn positive(field: &'static str, v: f64, expected: &'static str) -> Result<(), ControlError> {
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(ControlError::InvalidSetting { field, value: v, expected }) }
+}
+
+fn non_negative(field: &'static str, v: f64, expected: &'static str) -> Result<(), ControlError> {
+    if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(ControlError::InvalidSetting { field, value: v, expected }) }
+}
+
+impl Settings {
+    /// A period of 10 ms (100 Hz) unless set.
+    pub const DEFAULT_PERIOD: f64 = 0.01;
+
+    /// Checks every field; returns the first wrong one.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        self.model.validate()?;
+        self.limits.validate()?;
+        let l = &self.law;
+        positive("law.lambda", l.lambda, "a slope > 0 1/s")?;
+        non_negative("law.k_sf", l.k_sf, "a gain >= 0 1/s")?;
+        non_negative("law.eta", l.eta, "a gain >= 0 rad/s^2")?;
+        positive("law.mu", l.mu, "a boundary layer > 0 rad/s")?;
+        let e = &self.eta_bound;
+        non_negative("eta_bound.tau_m", e.tau_m, "a torque bound >= 0 N*m")?;
+        non_negative("eta_bound.epsilon", e.epsilon, "a margin >= 0 rad/s^2")?;
+        if e.factor == BoundFactor::Robust && self.model.identified.alpha_relative_bound() >= 1.0 {
+            return Err(ControlError::InvalidSetting {
+                field: "eta_bound.factor",
+                value: self.model.identified.alpha_relative_bound(),
+                expected: "a relative gain bound alpha_bound/alpha below 1 for the robust factor 1/(1 - alpha_m)",
+            });
+        }
+        positive("observer.k_w", self.observer.k_w, "a gain > 0 1/s")?;
+        if !(1..=8).contains(&self.observer.updates_in_tracking) {
+            return Err(ControlError::InvalidSetting {
+                field: "observer.updates_in_tracking",
+                value: self.observer.updates_in_tracking as f64,
+                expected: "1 to 8 updates per tick",
+            });
+        }
+        let s = &self.switching;
+        non_negative("switching.tracking_to_compliance_tau", s.tracking_to_compliance_tau, "a torque >= 0 N*m")?;
+        non_negative("switching.tracking_to_compliance_error", s.tracking_to_compliance_error, "an angle >= 0 rad")?;
+        non_negative("switching.compliance_to_recovery_tau", s.compliance_to_recovery_tau, "a torque >= 0 N*m")?;
+        non_negative("switching.recovery_to_compliance_tau", s.recovery_to_compliance_tau, "a torque >= 0 N*m")?;
+        non_negative("switching.recovery_to_tracking_error", s.recovery_to_tracking_error, "an angle >= 0 rad")?;
+        match s.recovery {
+            Recovery::Ramp { rate } => positive("switching.recovery.rate", rate, "a ramp rate > 0 rad/s")?,
+            Recovery::Carrot { step } => positive("switching.recovery.step", step, "a carrot step > 0 rad")?,
+        }
+        let v = &self.velocity;
+        positive("velocity.measurement_noise", v.measurement_noise, "a noise level > 0 rad")?;
+        positive("velocity.acceleration_noise", v.acceleration_noise, "a noise level > 0 rad/s^2")?;
+        positive("velocity.period", v.period, "a period > 0 s")?;
+        positive("period", self.period, "a control period > 0 s")?;
+        Ok(())
+    }
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            model: Model::default(),
+            limits: PressureLimits::default(),
+            law: LawSettings::default(),
+            eta_bound: EtaBoundSettings::default(),
+            observer: ObserverSettings::default(),
+            switching: SwitchSettings::default(),
+            velocity: VelocitySettings::default(),
+            period: Self::DEFAULT_PERIOD,
+        }
+    }
+}

@@ -1,0 +1,191 @@
+//! SMART: SMC+NDOB tracking an adjusted reference θ_a chosen by a three-mode switch (SPEC §6, Fig. 2).
+//!
+//! Transitions (e against the original θ_d, τ̂ = M·Δ̂):
+//! tracking → compliance when |τ̂| ≥ Δ_th1 and |e| ≥ e_th; compliance → recovery when |τ̂| < Δ_th2;
+//! recovery → compliance when |τ̂| > Δ_th1 (its own threshold); recovery → tracking when |e| < e_th.
+//! z is not reset on a switch.
+
+use crate::law::{Front, allocate};
+use crate::ndob::{Observer, telemetry};
+use crate::settings::{Latch, Recovery, Relatch, SwitchTiming};
+use crate::{ControlError, Controller, Measurement, Mode, Output, RefSample, Settings};
+
+/// The SMART controller.
+#[derive(Debug, Clone)]
+pub struct Smart {
+    settings: Settings,
+    front: Front,
+    observer: Observer,
+    mode: Mode,
+    /// Angle held in compliance (rad).
+    latched: f64,
+    /// The first latched angle of the run (rad), for `Relatch::First`.
+    first_latch: Option<f64>,
+    /// Ramp position in recovery (rad) and whether it has reached θ_d.
+    ramp: f64,
+    ramp_reached: bool,
+    /// τ̂ at the end of the previous tick (N·m), for the authors' timing.
+    tau_prev: f64,
+    /// Number of mode changes so far.
+    switches: u64,
+}
+
+impl Smart {
+    /// From validated settings.
+    pub fn new(settings: &Settings) -> Result<Self, ControlError> {
+        settings.validate()?;
+        Ok(Self {
+            settings: *settings,
+            front: Front::new(settings),
+            observer: Observer::default(),
+            mode: Mode::Tracking,
+            latched: 0.0,
+            first_latch: None,
+            ramp: 0.0,
+            ramp_reached: false,
+            tau_prev: 0.0,
+            switches: 0,
+        })
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Mode changes so far.
+    pub fn switches(&self) -> u64 {
+        self.switches
+    }
+
+    fn enter(&mut self, mode: Mode, theta: f64, r: &RefSample) {
+        let sw = self.settings.switching;
+        match mode {
+            Mode::Compliance => {
+                let now = match sw.latch {
+                    Latch::Theta => theta,
+                    Latch::ThetaD => r.theta,
+                };
+                self.latched = match (sw.relatch, self.first_latch) {
+                    (Relatch::First, Some(first)) => first,
+                    _ => now,
+                };
+                self.first_latch.get_or_insert(now);
+            }
+            Mode::Recovery => {
+                self.ramp = theta;
+                self.ramp_reached = false;
+            }
+            Mode::Tracking => {}
+        }
+        if mode != self.mode {
+            self.switches += 1;
+        }
+        self.mode = mode;
+    }
+
+    /// θ_a and its derivatives for the current mode; advances the recovery ramp by `dt` unless `entering`.
+    fn target(&mut self, theta: f64, r: &RefSample, dt: f64, entering: bool) -> RefSample {
+        match self.mode {
+            Mode::Tracking => *r,
+            Mode::Compliance => RefSample { theta: self.latched, theta_dot: 0.0, theta_ddot: 0.0 },
+            Mode::Recovery => match self.settings.switching.recovery {
+                Recovery::Carrot { step } => {
+                    let dir = if theta > r.theta { 1.0 } else { -1.0 };
+                    RefSample { theta: theta - dir * step, theta_dot: 0.0, theta_ddot: 0.0 }
+                }
+                Recovery::Ramp { rate } => {
+                    if !entering && !self.ramp_reached {
+                        let gap = r.theta - self.ramp;
+                        if gap.abs() <= rate * dt {
+                            self.ramp_reached = true;
+                        } else {
+                            self.ramp += rate * dt * gap.signum();
+                        }
+                    }
+                    if self.ramp_reached {
+                        *r
+                    } else {
+                        let dir = (r.theta - self.ramp).signum();
+                        RefSample { theta: self.ramp, theta_dot: rate * dir, theta_ddot: 0.0 }
+                    }
+                }
+            },
+        }
+    }
+}
+
+impl Controller for Smart {
+    fn step(&mut self, m: &Measurement, r: &RefSample) -> Result<Output, ControlError> {
+        let s = self.settings;
+        let sw = s.switching;
+        let k = self.front.begin(&s, m)?;
+        let inertia = k.dynamics.inertia;
+        let e = m.theta - r.theta;
+        let start_mode = self.mode;
+
+        // Transitions decided before the law.
+        let mut entering = false;
+        match sw.timing {
+            SwitchTiming::Current => {
+                let a = self.target(m.theta, r, k.dt, false);
+                let tau = inertia * self.observer.law(&s, &k, m.theta, &a).disturbance_estimate;
+                let next = next_mode(&sw, self.mode, tau, e, true);
+                if next != self.mode {
+                    self.enter(next, m.theta, r);
+                    entering = true;
+                }
+            }
+            SwitchTiming::Authors0531 => {
+                // compliance ↔ recovery on the previous tick's τ̂; tracking → compliance after the first update.
+                let next = next_mode(&sw, self.mode, self.tau_prev, e, false);
+                if next != self.mode {
+                    self.enter(next, m.theta, r);
+                    entering = true;
+                }
+            }
+        }
+        let a = self.target(m.theta, r, k.dt, entering);
+        let law = self.observer.law(&s, &k, m.theta, &a);
+        let alloc = allocate(&s, law.u, m)?;
+
+        let updates = if self.mode == Mode::Tracking { s.observer.updates_in_tracking } else { 1 };
+        let mut theta_a = a.theta;
+        for i in 0..updates {
+            self.observer.update(&s, &k, &law, &alloc);
+            if i == 0 && sw.timing == SwitchTiming::Authors0531 && start_mode == Mode::Tracking {
+                let tau1 = inertia * self.observer.disturbance_estimate(&s, law.sigma);
+                if tau1.abs() >= sw.tracking_to_compliance_tau && e.abs() >= sw.tracking_to_compliance_error {
+                    self.enter(Mode::Compliance, m.theta, r);
+                    theta_a = self.latched;
+                }
+            }
+        }
+        let tau_post = inertia * self.observer.disturbance_estimate(&s, law.sigma);
+        self.tau_prev = tau_post;
+        let t = telemetry(&k, &law, &alloc, e, tau_post, self.mode, theta_a, s.law.eta);
+        Ok(Output { command: alloc.command, telemetry: t })
+    }
+
+    fn reset(&mut self) {
+        *self = Smart::new(&self.settings).expect("settings were validated at construction");
+    }
+}
+
+/// The transition rule of SPEC §6 from `mode`, given |τ̂| and e = θ − θ_d. With `include_tracking` false,
+/// tracking → compliance is left to the caller (the authors' timing decides it after the first update).
+pub fn next_mode(sw: &crate::settings::SwitchSettings, mode: Mode, tau: f64, e: f64, include_tracking: bool) -> Mode {
+    match mode {
+        Mode::Tracking
+            if include_tracking
+                && tau.abs() >= sw.tracking_to_compliance_tau
+                && e.abs() >= sw.tracking_to_compliance_error =>
+        {
+            Mode::Compliance
+        }
+        Mode::Compliance if tau.abs() < sw.compliance_to_recovery_tau => Mode::Recovery,
+        Mode::Recovery if tau.abs() > sw.recovery_to_compliance_tau => Mode::Compliance,
+        Mode::Recovery if e.abs() < sw.recovery_to_tracking_error => Mode::Tracking,
+        m => m,
+    }
+}

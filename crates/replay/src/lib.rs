@@ -1,0 +1,250 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+use serde::Serialize;
+use softsmart_control::{
+    AnyController, ControlError, Controller, ControllerKind, Measurement, Mode, Output, RefSample, Settings,
+};
+use softsmart_data::{AuthorsLog, LogKind, MPA_PER_PSI};
+
+/// The replay crate's one error type.
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReplayError {
+    /// Only closed-loop logs hold θ_d.
+    #[error(
+        "{file}: an open-loop log has no desired angle to replay against (expected the 32-column closed-loop layout)"
+    )]
+    NotClosedLoop {
+        /// The log.
+        file: String,
+    },
+    /// The controller refused a step.
+    #[error("{file}:{line}: controller step failed: {source}")]
+    Step {
+        /// The log.
+        file: String,
+        /// 1-based line of the row being replayed.
+        line: usize,
+        /// Why.
+        source: ControlError,
+    },
+    /// The settings are invalid.
+    #[error("settings: {0}")]
+    Settings(ControlError),
+}
+
+/// How many controller ticks to run per log row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TicksPerRow {
+    /// round(Δt / period), at least 1, on interpolated measurements (default).
+    #[default]
+    Auto,
+    /// One tick per row, with the row's Δt.
+    One,
+}
+
+/// Replay options.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ReplayOptions {
+    /// Ticks per row.
+    pub ticks_per_row: TicksPerRow,
+}
+
+/// One replayed row: what was logged beside what the replay computed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReplayRow {
+    /// Log time (s).
+    pub t: f64,
+    /// 1-based line in the log.
+    pub line: usize,
+    /// Logged θ (rad).
+    pub theta: f64,
+    /// Logged θ_d (rad).
+    pub theta_d: f64,
+    /// Logged mode code.
+    pub log_mode: u8,
+    /// Replay mode code.
+    pub replay_mode: u8,
+    /// Logged τ̂ (N·m).
+    pub log_tau_hat: f64,
+    /// Replay τ̂ after the tick's updates (N·m).
+    pub replay_tau_hat: f64,
+    /// Logged θ_a (rad).
+    pub log_theta_a: f64,
+    /// Replay θ_a (rad).
+    pub replay_theta_a: f64,
+    /// Logged commanded p1 (psi).
+    pub log_p1_psi: f64,
+    /// Replay commanded p1 after the clamp (psi).
+    pub replay_p1_psi: f64,
+    /// Logged p1 before the clamp (psi).
+    pub log_p1_unclamped_psi: f64,
+    /// Replay p1 before the clamp (psi).
+    pub replay_p1_unclamped_psi: f64,
+    /// Replay σ (rad/s).
+    pub sigma: f64,
+    /// Replay θ̇ estimate (rad/s).
+    pub theta_dot: f64,
+    /// Replay u_eq, u_s, u_n, u (MPa).
+    pub u_eq: f64,
+    /// Replay u_s.
+    pub u_s: f64,
+    /// Replay u_n.
+    pub u_n: f64,
+    /// Replay u.
+    pub u: f64,
+}
+
+/// The agreement between replay and log.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReplaySummary {
+    /// The log.
+    pub file: String,
+    /// Which controller was replayed.
+    pub controller: &'static str,
+    /// Rows replayed.
+    pub rows: usize,
+    /// Controller ticks run.
+    pub ticks: usize,
+    /// Fraction of rows in the logged mode.
+    pub mode_agreement: f64,
+    /// Fraction of rows where "not tracking" agrees.
+    pub contact_agreement: f64,
+    /// First tracking → compliance in the log (s), if any.
+    pub first_detection_log_s: Option<f64>,
+    /// First tracking → compliance in the replay (s), if any.
+    pub first_detection_replay_s: Option<f64>,
+    /// Log rows between the two first detections (replay − log), if both exist.
+    pub first_detection_row_offset: Option<i64>,
+    /// RMS of replay τ̂ − logged τ̂ (N·m).
+    pub tau_hat_rms_diff_nm: f64,
+    /// RMS of replay − logged commanded p1 after the clamp (psi).
+    pub p1_rms_diff_psi: f64,
+    /// RMS of replay − logged p1 before the clamp (psi).
+    pub p1_unclamped_rms_diff_psi: f64,
+}
+
+/// A finished replay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replay {
+    /// Row by row.
+    pub rows: Vec<ReplayRow>,
+    /// The agreement.
+    pub summary: ReplaySummary,
+}
+
+fn lerp(a: f64, b: f64, w: f64) -> f64 {
+    a + (b - a) * w
+}
+
+/// Replays `kind` with `settings` over a closed-loop log.
+pub fn replay(
+    log: &AuthorsLog,
+    kind: ControllerKind,
+    settings: &Settings,
+    opts: &ReplayOptions,
+) -> Result<Replay, ReplayError> {
+    if log.kind != LogKind::ClosedLoop {
+        return Err(ReplayError::NotClosedLoop { file: log.file.clone() });
+    }
+    let mut ctl = AnyController::new(kind, settings).map_err(ReplayError::Settings)?;
+    let mut out_rows = Vec::with_capacity(log.rows.len());
+    let mut ticks = 0usize;
+    let mut prev: Option<(f64, f64, f64, f64, [f64; 3])> = None; // t, θ, θ_d, ψ, p
+    for row in &log.rows {
+        let c = row.closed.expect("closed-loop rows carry the controller columns");
+        let now = (row.t, c.theta, c.theta_d, row.psi, row.p_meas);
+        let theta_dot_d = match prev {
+            Some(p) => (now.2 - p.2) / (now.0 - p.0),
+            None => 0.0,
+        };
+        let n = match (prev, opts.ticks_per_row) {
+            (Some(p), TicksPerRow::Auto) => (((now.0 - p.0) / settings.period).round() as usize).max(1),
+            _ => 1,
+        };
+        let mut last: Option<Output> = None;
+        for j in 1..=n {
+            let (t, theta, theta_d, psi, p) = match prev {
+                Some(p) if n > 1 => {
+                    let w = j as f64 / n as f64;
+                    let pr = [lerp(p.4[0], now.4[0], w), lerp(p.4[1], now.4[1], w), lerp(p.4[2], now.4[2], w)];
+                    (lerp(p.0, now.0, w), lerp(p.1, now.1, w), lerp(p.2, now.2, w), lerp(p.3, now.3, w), pr)
+                }
+                _ => now,
+            };
+            let m = Measurement { t, theta, psi, pressures: p };
+            let r = RefSample { theta: theta_d, theta_dot: theta_dot_d, theta_ddot: 0.0 };
+            let o = ctl.step(&m, &r).map_err(|source| ReplayError::Step {
+                file: log.file.clone(),
+                line: row.line,
+                source,
+            })?;
+            ticks += 1;
+            last = Some(o);
+        }
+        let o = last.expect("at least one tick per row");
+        let tm = &o.telemetry;
+        out_rows.push(ReplayRow {
+            t: row.t,
+            line: row.line,
+            theta: c.theta,
+            theta_d: c.theta_d,
+            log_mode: c.mode,
+            replay_mode: tm.mode.code(),
+            log_tau_hat: c.tau_hat,
+            replay_tau_hat: tm.tau_hat_post,
+            log_theta_a: c.theta_a,
+            replay_theta_a: tm.theta_a,
+            log_p1_psi: row.p_cmd[0] / MPA_PER_PSI,
+            replay_p1_psi: o.command.pressures[0] / MPA_PER_PSI,
+            log_p1_unclamped_psi: c.p1_unclamped / MPA_PER_PSI,
+            replay_p1_unclamped_psi: o.command.p1_unclamped / MPA_PER_PSI,
+            sigma: tm.sliding_surface,
+            theta_dot: tm.theta_dot,
+            u_eq: tm.u_eq,
+            u_s: tm.u_s,
+            u_n: tm.u_n,
+            u: tm.u,
+        });
+        prev = Some(now);
+    }
+    let summary = summarise(&log.file, kind, &out_rows, ticks);
+    Ok(Replay { rows: out_rows, summary })
+}
+
+fn first_detection(rows: &[ReplayRow], mode: impl Fn(&ReplayRow) -> u8) -> Option<usize> {
+    rows.windows(2)
+        .position(|w| mode(&w[0]) == Mode::Tracking.code() && mode(&w[1]) == Mode::Compliance.code())
+        .map(|i| i + 1)
+}
+
+fn rms(rows: &[ReplayRow], d: impl Fn(&ReplayRow) -> f64) -> f64 {
+    if rows.is_empty() {
+        return 0.0;
+    }
+    (rows.iter().map(|r| d(r).powi(2)).sum::<f64>() / rows.len() as f64).sqrt()
+}
+
+/// The agreement figures of a replay.
+pub fn summarise(file: &str, kind: ControllerKind, rows: &[ReplayRow], ticks: usize) -> ReplaySummary {
+    let n = rows.len().max(1) as f64;
+    let mode_agreement = rows.iter().filter(|r| r.log_mode == r.replay_mode).count() as f64 / n;
+    let contact_agreement = rows.iter().filter(|r| (r.log_mode != 0) == (r.replay_mode != 0)).count() as f64 / n;
+    let dl = first_detection(rows, |r| r.log_mode);
+    let dr = first_detection(rows, |r| r.replay_mode);
+    ReplaySummary {
+        file: file.into(),
+        controller: kind.name(),
+        rows: rows.len(),
+        ticks,
+        mode_agreement,
+        contact_agreement,
+        first_detection_log_s: dl.map(|i| rows[i].t),
+        first_detection_replay_s: dr.map(|i| rows[i].t),
+        first_detection_row_offset: dl.zip(dr).map(|(a, b)| b as i64 - a as i64),
+        tau_hat_rms_diff_nm: rms(rows, |r| r.replay_tau_hat - r.log_tau_hat),
+        p1_rms_diff_psi: rms(rows, |r| r.replay_p1_psi - r.log_p1_psi),
+        p1_unclamped_rms_diff_psi: rms(rows, |r| r.replay_p1_unclamped_psi - r.log_p1_unclamped_psi),
+    }
+}
