@@ -139,9 +139,13 @@ impl Controller for SmcNdob {
     fn step(&mut self, m: &Measurement, r: &RefSample) -> Result<Output, ControlError> {
         let s = &self.settings;
         let k = self.front.begin(s, m)?;
-        let law = self.observer.law(s, &k, m.theta, r);
-        let alloc = allocate(s, law.u, m)?;
-        for _ in 0..s.observer.updates_in_tracking {
+        let mut law = self.observer.law(s, &k, m.theta, r);
+        let mut alloc = allocate(s, law.u, m)?;
+        for i in 0..s.observer.updates_in_tracking {
+            if i > 0 && s.observer.recompute_law {
+                law = self.observer.law(s, &k, m.theta, r);
+                alloc = allocate(s, law.u, m)?;
+            }
             self.observer.update(s, &k, &law, &alloc);
         }
         let tau_post = k.dynamics.inertia * self.observer.disturbance_estimate(s, law.sigma);

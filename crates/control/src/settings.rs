@@ -131,11 +131,20 @@ pub struct ObserverSettings {
     pub form: ObserverForm,
     /// Observer updates per tick in tracking mode (the `0531` code stepped twice).
     pub updates_in_tracking: u32,
+    /// With several updates per tick, recompute the law (and the command sent) from the updated Δ̂ before
+    /// each repeated update, as calling the whole step twice does.
+    pub recompute_law: bool,
 }
 
 impl Default for ObserverSettings {
     fn default() -> Self {
-        Self { k_w: 10.0, input: ObserverInput::Applied, form: ObserverForm::General, updates_in_tracking: 1 }
+        Self {
+            k_w: 10.0,
+            input: ObserverInput::Applied,
+            form: ObserverForm::General,
+            updates_in_tracking: 1,
+            recompute_law: false,
+        }
     }
 }
 

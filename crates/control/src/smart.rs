@@ -146,12 +146,16 @@ impl Controller for Smart {
             }
         }
         let a = self.target(m.theta, r, k.dt, entering);
-        let law = self.observer.law(&s, &k, m.theta, &a);
-        let alloc = allocate(&s, law.u, m)?;
+        let mut law = self.observer.law(&s, &k, m.theta, &a);
+        let mut alloc = allocate(&s, law.u, m)?;
 
         let updates = if self.mode == Mode::Tracking { s.observer.updates_in_tracking } else { 1 };
         let mut theta_a = a.theta;
         for i in 0..updates {
+            if i > 0 && s.observer.recompute_law {
+                law = self.observer.law(&s, &k, m.theta, &a);
+                alloc = allocate(&s, law.u, m)?;
+            }
             self.observer.update(&s, &k, &law, &alloc);
             if i == 0 && sw.timing == SwitchTiming::Authors0531 && start_mode == Mode::Tracking {
                 let tau1 = inertia * self.observer.disturbance_estimate(&s, law.sigma);

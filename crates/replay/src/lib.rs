@@ -74,6 +74,12 @@ pub struct ReplayRow {
     pub log_theta_a: f64,
     /// Replay θ_a (rad).
     pub replay_theta_a: f64,
+    /// Logged u_eq, u_s, u_n (columns 25–27; zero where the log left them out).
+    pub log_u_eq: f64,
+    /// Logged u_s.
+    pub log_u_s: f64,
+    /// Logged u_n.
+    pub log_u_n: f64,
     /// Logged commanded p1 (psi).
     pub log_p1_psi: f64,
     /// Replay commanded p1 after the clamp (psi).
@@ -149,11 +155,14 @@ pub fn replay(
         return Err(ReplayError::NotClosedLoop { file: log.file.clone() });
     }
     let mut ctl = AnyController::new(kind, settings).map_err(ReplayError::Settings)?;
+    // τ̂ is in column 31 in the SMART logs and in column 28 (the "outer" one) in the SMC+NDOB logs.
+    let closed = |r: &softsmart_data::AuthorsRow| r.closed.expect("closed-loop rows carry the controller columns");
+    let tau_in_outer = log.rows.iter().all(|r| closed(r).tau_hat == 0.0);
     let mut out_rows = Vec::with_capacity(log.rows.len());
     let mut ticks = 0usize;
     let mut prev: Option<(f64, f64, f64, f64, [f64; 3])> = None; // t, θ, θ_d, ψ, p
     for row in &log.rows {
-        let c = row.closed.expect("closed-loop rows carry the controller columns");
+        let c = closed(row);
         let now = (row.t, c.theta, c.theta_d, row.psi, row.p_meas);
         let theta_dot_d = match prev {
             Some(p) => (now.2 - p.2) / (now.0 - p.0),
@@ -192,10 +201,13 @@ pub fn replay(
             theta_d: c.theta_d,
             log_mode: c.mode,
             replay_mode: tm.mode.code(),
-            log_tau_hat: c.tau_hat,
+            log_tau_hat: if tau_in_outer { c.tau_hat_outer } else { c.tau_hat },
             replay_tau_hat: tm.tau_hat_post,
             log_theta_a: c.theta_a,
             replay_theta_a: tm.theta_a,
+            log_u_eq: c.u[1],
+            log_u_s: c.u[2],
+            log_u_n: c.u[3],
             log_p1_psi: row.p_cmd[0] / MPA_PER_PSI,
             replay_p1_psi: o.command.pressures[0] / MPA_PER_PSI,
             log_p1_unclamped_psi: c.p1_unclamped / MPA_PER_PSI,
