@@ -84,9 +84,11 @@ impl Front {
         let theta_dot = self.velocity.update(m.t, m.theta);
         let r_s = s.model.signed_offset(m.psi, m.theta);
         let dynamics = s.model.dynamics(m.theta, theta_dot, r_s);
+        // f of eq. 5 with only the fraction c_d of d0·θ̇ cancelled (c_d = 1: the paper).
+        let f = dynamics.f + (1.0 - s.law.damping_compensation) * s.model.identified.d * theta_dot / dynamics.inertia;
         let f = match s.law.feedforward {
-            Feedforward::Paper => dynamics.f,
-            Feedforward::Flipped => -dynamics.f,
+            Feedforward::Paper => f,
+            Feedforward::Flipped => -f,
         };
         Ok(Tick { dt, theta_dot, r_s, dynamics, f, b: dynamics.b })
     }

@@ -32,6 +32,8 @@ pub struct Law {
     pub u: f64,
     /// θ̈_a (rad/s²).
     pub theta_ddot_a: f64,
+    /// Switching gain η (rad/s²).
+    pub eta: f64,
 }
 
 impl Observer {
@@ -61,6 +63,7 @@ impl Observer {
             u_n,
             u: u_eq + u_s + u_n,
             theta_ddot_a: a.theta_ddot,
+            eta: s.law.eta,
         }
     }
 
@@ -113,7 +116,6 @@ pub(crate) fn telemetry(
     tau_post: f64,
     mode: Mode,
     theta_a: f64,
-    eta: f64,
 ) -> Telemetry {
     Telemetry {
         theta_dot: k.theta_dot,
@@ -127,7 +129,7 @@ pub(crate) fn telemetry(
         u_n: law.u_n,
         u: law.u,
         u_applied: alloc.u_applied,
-        eta,
+        eta: law.eta,
         mode,
         theta_a,
         r_s: k.r_s,
@@ -149,7 +151,7 @@ impl Controller for SmcNdob {
             self.observer.update(s, &k, &law, &alloc);
         }
         let tau_post = k.dynamics.inertia * self.observer.disturbance_estimate(s, law.sigma);
-        let t = telemetry(&k, &law, &alloc, law.e, tau_post, Mode::Tracking, r.theta, s.law.eta);
+        let t = telemetry(&k, &law, &alloc, law.e, tau_post, Mode::Tracking, r.theta);
         Ok(Output { command: alloc.command, telemetry: t })
     }
 

@@ -47,19 +47,29 @@ pub struct LawSettings {
     pub feedforward: Feedforward,
     /// The authors' extra division of u by α0 before allocation (SPEC §8). Replays only.
     pub divide_by_alpha: bool,
+    /// Fraction c_d ∈ [0, 1] of the nominal damping d0·θ̇ that f cancels (dimensionless); the paper: 1.
+    ///
+    /// **Choice**, default 0.1. The plant is velocity-dominated (d/M ≈ 10³ s⁻¹), so u ≈ (c_d·d0·θ̇ + …)/α0
+    /// closes a velocity loop of gain g = c_d·(α/α0)·(d0/d) through the plant: g > 1 is unstable. The paper's
+    /// c_d = 1 is marginal on the nominal plant and unstable whenever d < d0·α/α0 (SPEC §5); c_d = 0.1 keeps
+    /// g ≤ 0.77 over the paper's whole uncertainty box (α ≤ α0 + Δα, d ≥ d0 − Δd). The observer then carries
+    /// the rest of the damping torque, (1 − c_d)·d0·θ̇ ≈ 0.014 N·m at 1°/s, far below the thresholds.
+    pub damping_compensation: f64,
 }
 
 impl Default for LawSettings {
     fn default() -> Self {
-        // Gains of the authors' logged runs (SPEC §5): λ = 10, k_sf = 30, η = 40, with sat and μ = 1° (as rad/s).
+        // Gains of the logged `0531` NDOB runs (SPEC §5): λ = 10, k_sf = 30, η = 40, sat with μ = 1 rad/s (the
+        // replay of those logs fits μ = 1 rad/s; μ = 1° would give η/μ·dt ≈ 23 inside the layer: chattering).
         Self {
             lambda: 10.0,
             k_sf: 30.0,
             eta: 40.0,
-            mu: 1f64.to_radians(),
+            mu: 1.0,
             switching: SwitchingFunction::Sat,
             feedforward: Feedforward::Paper,
             divide_by_alpha: false,
+            damping_compensation: 0.1,
         }
     }
 }
@@ -316,11 +326,12 @@ pub struct VelocitySettings {
 }
 
 impl Default for VelocitySettings {
-    /// Tuned for σ_v = 1 mrad (between the 0.1–0.2 mrad of the logged holds and the 2 mrad of a noisy
-    /// capture) and σ_a = 50 rad/s² (a release reaches several hundred rad/s² for a few ticks; smaller
-    /// values lag it).
+    /// Tuned for a capture noise σ_v = 2 mrad (ten times the 0.1–0.2 mrad of the logged holds: a degraded
+    /// capture, where the raw difference is worst) and σ_a = 20 rad/s²: tracking index 1, α = 0.75, β = 0.5,
+    /// which passes 2.4 times less noise to θ̇ than the raw difference. The price is lag on hard
+    /// accelerations (a release reaches several hundred rad/s² for a few ticks).
     fn default() -> Self {
-        Self { estimator: VelocityKind::AlphaBeta, measurement_noise: 1e-3, acceleration_noise: 50.0, period: 0.01 }
+        Self { estimator: VelocityKind::AlphaBeta, measurement_noise: 2e-3, acceleration_noise: 20.0, period: 0.01 }
     }
 }
 
@@ -367,6 +378,13 @@ impl Settings {
         non_negative("law.k_sf", l.k_sf, "a gain >= 0 1/s")?;
         non_negative("law.eta", l.eta, "a gain >= 0 rad/s^2")?;
         positive("law.mu", l.mu, "a boundary layer > 0 rad/s")?;
+        if !(0.0..=1.0).contains(&l.damping_compensation) {
+            return Err(ControlError::InvalidSetting {
+                field: "law.damping_compensation",
+                value: l.damping_compensation,
+                expected: "a fraction in [0, 1]",
+            });
+        }
         let e = &self.eta_bound;
         non_negative("eta_bound.tau_m", e.tau_m, "a torque bound >= 0 N*m")?;
         non_negative("eta_bound.epsilon", e.epsilon, "a margin >= 0 rad/s^2")?;
@@ -416,5 +434,46 @@ impl Default for Settings {
             velocity: VelocitySettings::default(),
             period: Self::DEFAULT_PERIOD,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_round_trip_through_toml() {
+        let s = Settings::default();
+        s.validate().unwrap();
+        let text = toml::to_string(&s).unwrap();
+        let back: Settings = toml::from_str(&text).unwrap();
+        assert_eq!(back, s);
+        // An empty file is our defaults.
+        assert_eq!(toml::from_str::<Settings>("").unwrap(), s);
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_values_are_refused_with_their_name() {
+        let e = toml::from_str::<Settings>("[law]\nlambdaa = 3.0\n").unwrap_err().to_string();
+        assert!(e.contains("lambdaa"), "{e}");
+        let s: Settings = toml::from_str("[observer]\nk_w = -1.0\n").unwrap();
+        match s.validate() {
+            Err(ControlError::InvalidSetting { field, .. }) => assert_eq!(field, "observer.k_w"),
+            other => panic!("{other:?}"),
+        }
+        let s: Settings = toml::from_str("[switching]\nrecovery = { kind = \"ramp\", rate = 0.0 }\n").unwrap();
+        assert!(matches!(s.validate(), Err(ControlError::InvalidSetting { field: "switching.recovery.rate", .. })));
+        let s: Settings = toml::from_str("[law]\ndamping_compensation = 1.5\n").unwrap();
+        assert!(s.validate().is_err());
+    }
+
+    #[test]
+    fn default_thresholds_come_from_the_torque_budget() {
+        let b = torque_budget(1.2634, 0.9, &PressureLimits::default());
+        assert!((b - 0.306).abs() < 0.001, "budget {b}");
+        let d = SwitchSettings::default();
+        assert!((d.tracking_to_compliance_tau - b / 2.0).abs() < 1e-12);
+        assert!(d.compliance_to_recovery_tau < d.tracking_to_compliance_tau);
+        assert!(SwitchSettings::paper().tracking_to_compliance_tau > b, "the paper's 0.5 N·m is above the budget");
     }
 }

@@ -167,7 +167,7 @@ impl Controller for Smart {
         }
         let tau_post = inertia * self.observer.disturbance_estimate(&s, law.sigma);
         self.tau_prev = tau_post;
-        let t = telemetry(&k, &law, &alloc, e, tau_post, self.mode, theta_a, s.law.eta);
+        let t = telemetry(&k, &law, &alloc, e, tau_post, self.mode, theta_a);
         Ok(Output { command: alloc.command, telemetry: t })
     }
 

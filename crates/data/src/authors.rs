@@ -279,8 +279,8 @@ fn parse_row(
     {
         return Err(bad(0, "a time stamp later than the previous row's"));
     }
-    for c in 1..7 {
-        if !(-1.0..=150.0).contains(&v[c]) {
+    for (c, p) in v.iter().enumerate().take(7).skip(1) {
+        if !(-1.0..=150.0).contains(p) {
             return Err(bad(c, "a pressure between -1 and 150 psi"));
         }
     }

@@ -109,6 +109,8 @@ pub struct ReplaySummary {
     pub file: String,
     /// Which controller was replayed.
     pub controller: &'static str,
+    /// For the SMC: which bound factor of eq. 7 the run used and whether η was recomputed each step.
+    pub eta_bound: Option<String>,
     /// Rows replayed.
     pub rows: usize,
     /// Controller ticks run.
@@ -221,7 +223,10 @@ pub fn replay(
         });
         prev = Some(now);
     }
-    let summary = summarise(&log.file, kind, &out_rows, ticks);
+    let mut summary = summarise(&log.file, kind, &out_rows, ticks);
+    if kind == ControllerKind::Smc {
+        summary.eta_bound = Some(eta_bound_description(settings));
+    }
     Ok(Replay { rows: out_rows, summary })
 }
 
@@ -238,6 +243,20 @@ fn rms(rows: &[ReplayRow], d: impl Fn(&ReplayRow) -> f64) -> f64 {
     (rows.iter().map(|r| d(r).powi(2)).sum::<f64>() / rows.len() as f64).sqrt()
 }
 
+/// "c = 1/(1 + α_m) (paper), recomputed every step" and the like, for the SMC.
+pub fn eta_bound_description(s: &Settings) -> String {
+    use softsmart_control::settings::BoundFactor;
+    let e = &s.eta_bound;
+    if !e.adaptive {
+        return format!("fixed eta = {} rad/s^2 (law.eta)", s.law.eta);
+    }
+    let factor = match e.factor {
+        BoundFactor::Paper => "c = 1/(1 + alpha_m) (paper)",
+        BoundFactor::Robust => "c = 1/(1 - alpha_m) (robust)",
+    };
+    format!("eq. 7 recomputed every step, {factor}, tau_m = {} N*m, epsilon = {}", e.tau_m, e.epsilon)
+}
+
 /// The agreement figures of a replay.
 pub fn summarise(file: &str, kind: ControllerKind, rows: &[ReplayRow], ticks: usize) -> ReplaySummary {
     let n = rows.len().max(1) as f64;
@@ -248,6 +267,7 @@ pub fn summarise(file: &str, kind: ControllerKind, rows: &[ReplayRow], ticks: us
     ReplaySummary {
         file: file.into(),
         controller: kind.name(),
+        eta_bound: None,
         rows: rows.len(),
         ticks,
         mode_agreement,

@@ -1,0 +1,128 @@
+//! SMART's switch in closed loop on a synthetic plant (issue 3, item 7).
+
+mod common;
+
+use common::*;
+use softsmart_control::{Mode, RefSample, Settings, Smart};
+use softsmart_model::{Identified, Model, PressureLimits, pressure_map};
+
+/// θ_d: −0.1 rad, down at 0.02 rad/s for 20 s, then held at −0.5 rad.
+fn ramp_and_hold(t: f64) -> RefSample {
+    if t < 20.0 {
+        RefSample { theta: -0.1 - 0.02 * t, theta_dot: -0.02, theta_ddot: 0.0 }
+    } else {
+        RefSample { theta: -0.5, theta_dot: 0.0, theta_ddot: 0.0 }
+    }
+}
+
+/// θ_d: −0.1 rad, down at 0.01 rad/s for 20 s, then held at −0.3 rad (an 11.5° trapezoid flank).
+fn gentle_ramp(t: f64) -> RefSample {
+    if t < 20.0 {
+        RefSample { theta: -0.1 - 0.01 * t, theta_dot: -0.01, theta_ddot: 0.0 }
+    } else {
+        RefSample { theta: -0.3, theta_dot: 0.0, theta_ddot: 0.0 }
+    }
+}
+
+/// Two walls in turn: at −0.2 rad until 12 s, then at −0.3 rad from 13 s to 25 s (the arm, recovering from
+/// the first at 2°/s, meets the second before it is back on θ_d).
+fn two_contacts() -> Box<Torque> {
+    let a = wall(-0.2, 20.0, |t| t < 12.0);
+    let b = wall(-0.3, 20.0, |t| (13.0..25.0).contains(&t));
+    Box::new(move |t, th, w| a(t, th, w) + b(t, th, w))
+}
+
+#[test]
+fn scripted_contact_and_release_visits_the_modes_in_order() {
+    let s = Settings::default();
+    let mut plant = Plant::new(s.model, -0.1);
+    let mut c = Smart::new(&s).unwrap();
+    let log = run(&mut c, &mut plant, 45.0, &ramp_and_hold, &*two_contacts());
+    let seq = mode_sequence(&log);
+    use Mode::*;
+    assert_eq!(seq, [Tracking, Compliance, Recovery, Compliance, Recovery, Tracking], "modes visited: {seq:?}");
+    // Each compliance interval lies within a contact, and the arm ends on θ_d.
+    for t in &log {
+        if t.out.telemetry.mode == Compliance {
+            assert!(t.t < 12.5 || (13.0..25.5).contains(&t.t), "compliance at {} s without a wall", t.t);
+        }
+    }
+    let last = log.last().unwrap();
+    assert!((last.theta + 0.5).abs() < 1f64.to_radians(), "final θ {}", last.theta);
+    // While compliant against the first wall the contact force stays bounded by the torque budget.
+    let peak = log.iter().map(|t| t.tau_ext).fold(0.0, f64::max);
+    let budget = s.model.identified.alpha * pressure_map(PSI)[0].abs() * (s.limits.p_max - s.limits.p_min);
+    assert!(peak <= budget * 1.05, "peak contact torque {peak:.3} N·m, budget {budget:.3}");
+}
+
+/// A reference every plant of the test can hold statically with p1 ∈ [p_min, p_max] (p2 = p3 = p_min):
+/// k·θ + G(θ) = α·u with u ∈ [R1·(p_max − p_min), 0], checked along the path with a 20 % margin.
+fn reachable(model: &Model, limits: &PressureLimits, path: &[f64]) -> bool {
+    let u_min = pressure_map(PSI)[0] * (limits.p_max - limits.p_min);
+    path.iter().all(|&th| {
+        let r_s = model.signed_offset(PSI, th);
+        let need = (model.identified.k * th + model.dynamics(th, 0.0, r_s).gravity_torque) / model.identified.alpha;
+        need <= 0.0 && need >= 0.8 * u_min
+    })
+}
+
+#[test]
+fn no_mode_change_without_contact_when_the_plant_is_off_by_up_to_the_paper_bounds() {
+    // Plants with k, d, α at the nominal value or at nominal ± the paper's bounds (Δk = 0.4345, Δd = 0.66,
+    // Δα = 1.0183), all 27 combinations, on an 11.5° ramp. Plants that cannot hold the reference at all are
+    // left out by `reachable` and reported: with k − Δk = 0.055 gravity pulls the arm past −0.1 rad with p1
+    // already at p_min (chamber 1 can only bend further), and with α − Δα = 0.245 the whole torque budget is
+    // 0.06 N·m. That leaves the 12 plants k ∈ {k0, k0 + Δk} × d ∈ {d0 − Δd, d0, d0 + Δd} × α ∈ {α0, α0 + Δα}.
+    let s = Settings::default();
+    let id = Identified::default();
+    let path: Vec<f64> = (0..=60).map(|i| gentle_ramp(i as f64 * 0.5).theta).collect();
+    let (mut tested, mut skipped) = (0, Vec::new());
+    for dk in [-1.0, 0.0, 1.0] {
+        for dd in [-1.0, 0.0, 1.0] {
+            for da in [-1.0, 0.0, 1.0] {
+                let plant_id = Identified {
+                    k: id.k + dk * id.k_bound,
+                    d: id.d + dd * id.d_bound,
+                    alpha: id.alpha + da * id.alpha_bound,
+                    ..id
+                };
+                let model = Model { identified: plant_id, ..s.model };
+                if !reachable(&model, &s.limits, &path) {
+                    skipped.push((plant_id.k, plant_id.d, plant_id.alpha));
+                    continue;
+                }
+                tested += 1;
+                let mut plant = Plant::new(model, -0.1);
+                let mut c = Smart::new(&s).unwrap();
+                let log = run(&mut c, &mut plant, 30.0, &gentle_ramp, &*no_torque());
+                let seq = mode_sequence(&log);
+                assert_eq!(
+                    seq,
+                    [Mode::Tracking],
+                    "plant k {} d {} alpha {}: {seq:?}",
+                    plant_id.k,
+                    plant_id.d,
+                    plant_id.alpha
+                );
+                let worst = log.iter().skip(200).map(|t| (t.theta - t.reference.theta).abs()).fold(0.0, f64::max);
+                assert!(worst < 1f64.to_radians(), "plant {plant_id:?}: tracking error {worst:.4} rad");
+            }
+        }
+    }
+    eprintln!("tested {tested} plants; unreachable (left out): {skipped:?}");
+    assert_eq!(tested, 12, "plants tested");
+}
+
+#[test]
+fn paper_threshold_never_triggers_with_the_applied_input_observer() {
+    // SPEC §5: with the paper's signs and the applied-input observer τ̂ estimates the true disturbance, which
+    // the torque budget caps near 0.31 N·m: the paper's Δ_th1 = 0.5 N·m never triggers against a stiff wall.
+    let s = Settings { switching: softsmart_control::settings::SwitchSettings::paper(), ..Settings::default() };
+    let mut plant = Plant::new(s.model, -0.1);
+    let mut c = Smart::new(&s).unwrap();
+    let w = wall(-0.2, 20.0, |_| true);
+    let log = run(&mut c, &mut plant, 30.0, &ramp_and_hold, &*w);
+    assert_eq!(mode_sequence(&log), [Mode::Tracking]);
+    let peak = log.iter().map(|t| t.out.telemetry.tau_hat.abs()).fold(0.0, f64::max);
+    assert!(peak < 0.35 && peak > 0.2, "peak τ̂ {peak:.3} N·m");
+}

@@ -1,0 +1,49 @@
+//! Velocity estimation on noisy motion capture (issue 3, item 2): 120 Hz, σ = 0.002 rad, seeded.
+
+use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
+use softsmart_control::VelocityEstimator;
+use softsmart_control::settings::{VelocityKind, VelocitySettings};
+
+/// Standard normal by Box–Muller.
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = rng.random_range(f64::EPSILON..1.0);
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// A motion like the experiments': a 1°/s trapezoid flank plus a 0.3 Hz, 0.05 rad oscillation.
+fn truth(t: f64) -> (f64, f64) {
+    let w = std::f64::consts::TAU * 0.3;
+    let flank = if t < 15.0 { -0.0175 * t } else { -0.0175 * 15.0 };
+    let flank_rate = if t < 15.0 { -0.0175 } else { 0.0 };
+    (-0.1 + flank + 0.05 * (w * t).sin(), flank_rate + 0.05 * w * (w * t).cos())
+}
+
+fn rms_error(kind: VelocityKind, seed: u64) -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut est = VelocityEstimator::new(&VelocitySettings { estimator: kind, ..VelocitySettings::default() });
+    let (mut sum, mut n) = (0.0, 0);
+    for k in 0..(30 * 120) {
+        let t = k as f64 / 120.0;
+        let (theta, rate) = truth(t);
+        let v = est.update(t, theta + 0.002 * normal(&mut rng));
+        if t > 1.0 {
+            sum += (v - rate).powi(2);
+            n += 1;
+        }
+    }
+    (sum / n as f64).sqrt()
+}
+
+#[test]
+fn default_estimator_beats_the_raw_difference_on_noisy_capture() {
+    // Raw difference: error ≈ √2·σ·120 ≈ 0.34 rad/s. The default α-β filter (tuned for σ_v = 2 mrad,
+    // σ_a = 20 rad/s² at 100 Hz, here fed at 120 Hz) must do better on every seed, by at least a factor of 2.
+    for seed in 0..5 {
+        let raw = rms_error(VelocityKind::Raw, seed);
+        let ab = rms_error(VelocityKind::AlphaBeta, seed);
+        eprintln!("seed {seed}: RMS velocity error raw {raw:.4} rad/s, alpha-beta {ab:.4} rad/s");
+        assert!((raw - 0.002 * 2f64.sqrt() * 120.0).abs() < 0.03, "raw difference error {raw}");
+        assert!(ab < 0.5 * raw, "alpha-beta {ab} vs raw {raw}");
+    }
+}

@@ -1,0 +1,104 @@
+//! Replaying the authors' SMART controller (settings/authors-0531.toml) over their stiff-obstacle logs.
+//! Targets (issue 3): contact agreement ≥ 0.99, first detection on the same log row, mode agreement ≥ 0.9.
+
+use std::path::PathBuf;
+
+use softsmart_control::{ControllerKind, Settings};
+use softsmart_data::{ReadOptions, read_authors_log};
+use softsmart_replay::{ReplayOptions, replay};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn authors_settings() -> Settings {
+    let text = std::fs::read_to_string(root().join("settings/authors-0531.toml")).unwrap();
+    let s: Settings = toml::from_str(&text).unwrap();
+    s.validate().unwrap();
+    s
+}
+
+fn log(set: &str, n: u32) -> softsmart_data::AuthorsLog {
+    let p = root().join(format!("../shared/data/0531/{set}/trial_{n}.txt"));
+    read_authors_log(&p, &ReadOptions::default()).unwrap()
+}
+
+#[test]
+fn smart_replay_follows_the_logged_detection_and_modes() {
+    let s = authors_settings();
+    for n in 1..=3 {
+        let r = replay(&log("nssmc_contact", n), ControllerKind::Smart, &s, &ReplayOptions::default()).unwrap();
+        let m = &r.summary;
+        eprintln!("{m:?}");
+        assert!(m.contact_agreement >= 0.99, "trial {n}: contact agreement {}", m.contact_agreement);
+        assert_eq!(m.first_detection_row_offset, Some(0), "trial {n}: first detection not on the logged row");
+        assert!(m.mode_agreement >= 0.9, "trial {n}: mode agreement {}", m.mode_agreement);
+        // τ̂ follows the logged one closely up to the release (the release transient is under-sampled).
+        let before: Vec<f64> = r
+            .rows
+            .iter()
+            .filter(|x| x.t < m.first_detection_log_s.unwrap() + 15.0)
+            .map(|x| (x.replay_tau_hat - x.log_tau_hat).abs())
+            .collect();
+        let rms = (before.iter().map(|d| d * d).sum::<f64>() / before.len() as f64).sqrt();
+        assert!(rms < 0.005, "trial {n}: tau_hat rms difference {rms} N·m before the release");
+    }
+}
+
+#[test]
+fn our_defaults_do_not_reproduce_the_authors_run() {
+    // The quirks matter: with our controller's defaults the replay's τ̂ is a different quantity (no sign
+    // bias, no windup) and never reaches the logged 0.5 N·m thresholds at the logged row.
+    let r = replay(&log("nssmc_contact", 1), ControllerKind::Smart, &Settings::default(), &ReplayOptions::default())
+        .unwrap();
+    assert_ne!(r.summary.first_detection_row_offset, Some(0));
+    assert!(r.summary.tau_hat_rms_diff_nm > 0.05, "{:?}", r.summary);
+}
+
+/// Centred moving average over `w` + 1 rows.
+fn smooth(v: &[f64], w: usize) -> Vec<f64> {
+    (0..v.len())
+        .map(|i| {
+            let a = &v[i.saturating_sub(w / 2)..(i + w / 2 + 1).min(v.len())];
+            a.iter().sum::<f64>() / a.len() as f64
+        })
+        .collect()
+}
+
+fn relative_rms(a: &[f64], b: &[f64]) -> f64 {
+    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum();
+    let den: f64 = b.iter().map(|y| y * y).sum();
+    (num / den).sqrt()
+}
+
+#[test]
+fn smc_ndob_replay_reproduces_the_logged_control_terms() {
+    // The SMC+NDOB runs log u_eq, u_s, u_n and τ̂; that code stepped its observer once per tick. The logged
+    // velocity is a raw difference per 100 Hz tick of which the log holds every second, so tick-level
+    // velocity noise cannot be replayed: terms with θ̇ in them (u_eq ∋ d0·θ̇/α0) are compared as 0.2-s
+    // moving averages. Tolerances: u_n (∝ τ̂) 1 %, u_s 5 %, u_eq 25 % relative rms (measured 11–23 %; the
+    // largest differences are at the release, where θ̇ reaches several rad/s between two logged rows).
+    let mut s = authors_settings();
+    s.observer.updates_in_tracking = 1;
+    s.observer.recompute_law = false;
+    for n in 1..=3 {
+        let r = replay(&log("ndob_contact", n), ControllerKind::SmcNdob, &s, &ReplayOptions::default()).unwrap();
+        let col = |f: fn(&softsmart_replay::ReplayRow) -> f64| smooth(&r.rows.iter().map(f).collect::<Vec<_>>(), 10);
+        let tau = relative_rms(&col(|x| x.replay_tau_hat), &col(|x| x.log_tau_hat));
+        let u_n = relative_rms(&col(|x| x.u_n), &col(|x| x.log_u_n));
+        let u_s = relative_rms(&col(|x| x.u_s), &col(|x| x.log_u_s));
+        let u_eq = relative_rms(&col(|x| x.u_eq), &col(|x| x.log_u_eq));
+        eprintln!("trial {n}: relative rms difference tau {tau:.4}, u_n {u_n:.4}, u_s {u_s:.4}, u_eq {u_eq:.4}");
+        assert!(tau < 0.01 && u_n < 0.01, "trial {n}: τ̂ {tau}, u_n {u_n}");
+        assert!(u_s < 0.05, "trial {n}: u_s {u_s}");
+        assert!(u_eq < 0.25, "trial {n}: u_eq {u_eq}");
+    }
+}
+
+#[test]
+fn open_loop_logs_are_refused() {
+    let p = root().join("../shared/data/sysid/trial_1.txt");
+    let l = read_authors_log(&p, &ReadOptions::default()).unwrap();
+    let e = replay(&l, ControllerKind::Smart, &Settings::default(), &ReplayOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("open-loop"));
+}
