@@ -323,3 +323,36 @@ fn parse_row(
         closed,
     })
 }
+
+impl AuthorsLog {
+    /// The closed-loop log as a [`crate::Trace`]: θ from `x1`, θ_d from `xd`, θ_a from `xd_new` (θ_d where the
+    /// log left it zero), p1 commanded and measured (MPa), τ̂ from column 31 (column 28 where 31 is all zero, as
+    /// in the SMC+NDOB logs), the logged mode. Contact forces are unknown. `None` for open-loop logs.
+    pub fn to_trace(&self) -> Option<crate::Trace> {
+        if self.kind != LogKind::ClosedLoop {
+            return None;
+        }
+        let c = |r: &AuthorsRow| r.closed.expect("closed-loop rows carry the controller columns");
+        let tau_in_outer = self.rows.iter().all(|r| c(r).tau_hat == 0.0);
+        let rows = self
+            .rows
+            .iter()
+            .map(|r| {
+                let k = c(r);
+                crate::TraceRow {
+                    t: r.t,
+                    theta: k.theta,
+                    theta_measured: k.theta,
+                    theta_d: k.theta_d,
+                    theta_a: if k.theta_a == 0.0 { k.theta_d } else { k.theta_a },
+                    p1_cmd: r.p_cmd[0],
+                    p1: r.p_meas[0],
+                    tau_hat: if tau_in_outer { k.tau_hat_outer } else { k.tau_hat },
+                    mode: k.mode,
+                    contact_force: None,
+                }
+            })
+            .collect();
+        Some(crate::Trace { rows, crushed_at: None, crushable: false })
+    }
+}

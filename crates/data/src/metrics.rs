@@ -1,0 +1,250 @@
+//! Metrics of a run (SPEC §8), one definition for simulated and real traces.
+//!
+//! - **Contact interval** [t_c, t_r]. With contact forces (simulation): from the first tick with force > 0 to
+//!   the end of that contact episode's last tick with force > 0 before a gap of at least 1 s (or the end of the run).
+//!   Without them (real logs, which carry no contact flag): the **release** t_r is the start of the largest
+//!   move of θ toward θ_d within `release_window` (0.1 s), if it is at least `release_jump` (0.1 rad) — the
+//!   arm springing free; t_c is the last time before t_r when |θ − θ_d| < `contact_error` (1°), i.e. when
+//!   the arm stopped following θ_d for good. Without such a jump: the longest stretch with |θ − θ_d| ≥
+//!   `hold_error` (3°) lasting at least `min_contact` (1 s), open-ended (no release).
+//! - **NCAP**: time average of p1 over [t_c, t_r] divided by `p_max` (40 psi = 0.2758 MPa unless told otherwise).
+//! - **MPO**: the largest excursion of θ past θ_d, in the direction of the release motion, within
+//!   `overshoot_window` (10 s) after t_r; `None` without a release.
+//! - **RMSE**: √mean (θ − θ_d)² over the ticks outside the contact interval and the overshoot window.
+//! - **Peak contact force** (N) and **crushed**: from the simulation; `None` for real logs.
+//! - **Detection latency**: first entry into compliance at or after t_c, minus t_c.
+//! - **False detections**: entries into compliance with no contact in the preceding `grace` (1 s) — from the
+//!   forces in simulation; outside [t_c − grace, t_r + grace] for real logs.
+//! - **Mode switches**: number of mode changes.
+//! - **Pressure total variation** Σ|Δp1_cmd| (MPa): chattering of the command.
+//! - **Control energy** ∫ p1_cmd² dt (MPa²·s).
+
+use serde::{Deserialize, Serialize};
+
+use crate::{MPA_PER_PSI, Trace, TraceRow};
+
+/// Parameters of the metric definitions above.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsSettings {
+    /// Pressure NCAP is normalised by (MPa).
+    pub p_max: f64,
+    /// Tracking error that marks leaving θ_d (rad).
+    pub contact_error: f64,
+    /// Smallest move toward θ_d that counts as a release (rad).
+    pub release_jump: f64,
+    /// Window of that move (s).
+    pub release_window: f64,
+    /// Window after the release in which MPO is taken (s).
+    pub overshoot_window: f64,
+    /// Shortest contact without a release (s).
+    pub min_contact: f64,
+    /// Tracking error that marks a contact without a release (rad): larger than `contact_error`, so that
+    /// ordinary tracking errors of a free run do not count.
+    pub hold_error: f64,
+    /// Grace period around contact for false detections (s).
+    pub grace: f64,
+}
+
+impl Default for MetricsSettings {
+    fn default() -> Self {
+        Self {
+            p_max: 40.0 * MPA_PER_PSI,
+            contact_error: 1f64.to_radians(),
+            release_jump: 0.1,
+            release_window: 0.1,
+            overshoot_window: 10.0,
+            min_contact: 1.0,
+            hold_error: 3f64.to_radians(),
+            grace: 1.0,
+        }
+    }
+}
+
+/// The metrics of one run; `None` where a metric does not apply. Keys as in `metrics.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Normalised chamber-1 pressure during contact.
+    pub ncap: Option<f64>,
+    /// Maximum position overshoot after the release (rad).
+    pub mpo_rad: Option<f64>,
+    /// Tracking RMSE outside contact (rad).
+    pub rmse_rad: Option<f64>,
+    /// Peak contact force (N).
+    pub peak_contact_force_n: Option<f64>,
+    /// Whether a compliant obstacle was crushed.
+    pub crushed: Option<bool>,
+    /// Contact → compliance (s).
+    pub detection_latency_s: Option<f64>,
+    /// Compliance entries without contact.
+    pub false_detections: u32,
+    /// Mode changes.
+    pub mode_switches: u32,
+    /// Σ|Δp1_cmd| (MPa).
+    pub pressure_total_variation_mpa: f64,
+    /// ∫ p1_cmd² dt (MPa²·s).
+    pub control_energy: f64,
+}
+
+/// The contact interval found by the rules above (indices into the rows).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// First contact row.
+    pub start: usize,
+    /// Release row, if the contact ended.
+    pub release: Option<usize>,
+}
+
+fn error(r: &TraceRow) -> f64 {
+    r.theta - r.theta_d
+}
+
+/// Finds the contact interval (see the module docs).
+pub fn find_contact(trace: &Trace, s: &MetricsSettings) -> Option<Contact> {
+    let rows = &trace.rows;
+    if rows.len() < 2 {
+        return None;
+    }
+    if trace.knows_contact() {
+        let touching = |r: &TraceRow| r.contact_force.unwrap_or(0.0) > 0.0;
+        let start = rows.iter().position(touching)?;
+        let mut last = start;
+        for (i, r) in rows.iter().enumerate().skip(start) {
+            if touching(r) {
+                last = i;
+            } else if r.t - rows[last].t >= s.grace {
+                break;
+            }
+        }
+        // The release row is the last one in contact: the motion after it starts from the held position.
+        let release = (rows.last().unwrap().t - rows[last].t >= s.grace).then_some(last);
+        return Some(Contact { start, release });
+    }
+    // Real logs: the release is the largest quick move toward θ_d.
+    let mut best: Option<(f64, usize)> = None;
+    let mut j = 0;
+    for i in 0..rows.len() {
+        while j < rows.len() && rows[j].t < rows[i].t + s.release_window {
+            j += 1;
+        }
+        if j >= rows.len() {
+            break;
+        }
+        let toward = (rows[i].theta_d - rows[i].theta).signum();
+        let mv = rows[j].theta - rows[i].theta;
+        if mv * toward > 0.0 && mv.abs() >= s.release_jump && best.is_none_or(|b| mv.abs() > b.0) {
+            best = Some((mv.abs(), i));
+        }
+    }
+    if let Some((_, r)) = best {
+        let mut c = r;
+        while c > 0 && error(&rows[c]).abs() >= s.contact_error {
+            c -= 1;
+        }
+        return Some(Contact { start: c, release: Some(r) });
+    }
+    // No release: the longest stretch off θ_d.
+    let mut longest: Option<(usize, usize)> = None;
+    let mut open: Option<usize> = None;
+    for (i, r) in rows.iter().enumerate() {
+        let off = error(r).abs() >= s.hold_error;
+        if off && open.is_none() {
+            open = Some(i);
+        }
+        if open.is_some() && (!off || i + 1 == rows.len()) {
+            let a = open.take().expect("open stretch");
+            if longest.is_none_or(|(x, y)| rows[i].t - rows[a].t > rows[y].t - rows[x].t) {
+                longest = Some((a, i));
+            }
+        }
+    }
+    let (a, b) = longest?;
+    (rows[b].t - rows[a].t >= s.min_contact).then_some(Contact { start: a, release: None })
+}
+
+/// Computes every metric of a trace.
+pub fn compute(trace: &Trace, s: &MetricsSettings) -> Metrics {
+    let rows = &trace.rows;
+    let contact = find_contact(trace, s);
+    let dt = |i: usize| if i + 1 < rows.len() { rows[i + 1].t - rows[i].t } else { 0.0 };
+
+    let ncap = contact.and_then(|c| {
+        let end = c.release.unwrap_or(rows.len() - 1);
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in c.start..end {
+            num += rows[i].p1 * dt(i);
+            den += dt(i);
+        }
+        (den > 0.0).then(|| num / den / s.p_max)
+    });
+
+    let mpo_rad = contact.and_then(|c| c.release).map(|r| {
+        let dir = (rows[r].theta_d - rows[r].theta).signum();
+        rows[r..]
+            .iter()
+            .take_while(|x| x.t <= rows[r].t + s.overshoot_window)
+            .map(|x| (dir * (x.theta - x.theta_d)).max(0.0))
+            .fold(0.0, f64::max)
+    });
+
+    let excluded = |i: usize| match contact {
+        None => false,
+        Some(c) => {
+            let end_t = match c.release {
+                Some(r) => rows[r].t + s.overshoot_window,
+                None => f64::INFINITY,
+            };
+            i >= c.start && rows[i].t <= end_t
+        }
+    };
+    let (mut se, mut n) = (0.0, 0usize);
+    for (i, r) in rows.iter().enumerate() {
+        if !excluded(i) {
+            se += error(r).powi(2);
+            n += 1;
+        }
+    }
+    let rmse_rad = (n > 0).then(|| (se / n as f64).sqrt());
+
+    let peak_contact_force_n =
+        trace.knows_contact().then(|| rows.iter().map(|r| r.contact_force.unwrap_or(0.0)).fold(0.0, f64::max));
+    let crushed = trace.crushable.then_some(trace.crushed_at.is_some());
+
+    let entries: Vec<usize> = (1..rows.len()).filter(|&i| rows[i].mode == 1 && rows[i - 1].mode != 1).collect();
+    let detection_latency_s = contact.and_then(|c| {
+        entries.iter().find(|&&i| i >= c.start).map(|&i| rows[i].t - rows[c.start].t)
+    });
+    let false_detections = entries
+        .iter()
+        .filter(|&&i| {
+            if trace.knows_contact() {
+                !rows[..=i].iter().rev().take_while(|r| rows[i].t - r.t <= s.grace).any(|r| r.contact_force.unwrap_or(0.0) > 0.0)
+            } else {
+                match contact {
+                    None => true,
+                    Some(c) => {
+                        let lo = rows[c.start].t - s.grace;
+                        let hi = c.release.map_or(f64::INFINITY, |r| rows[r].t + s.grace);
+                        !(lo..=hi).contains(&rows[i].t)
+                    }
+                }
+            }
+        })
+        .count() as u32;
+    let mode_switches = rows.windows(2).filter(|w| w[0].mode != w[1].mode).count() as u32;
+    let pressure_total_variation_mpa = rows.windows(2).map(|w| (w[1].p1_cmd - w[0].p1_cmd).abs()).sum();
+    let control_energy = (0..rows.len()).map(|i| rows[i].p1_cmd.powi(2) * dt(i)).sum();
+
+    Metrics {
+        ncap,
+        mpo_rad,
+        rmse_rad,
+        peak_contact_force_n,
+        crushed,
+        detection_latency_s,
+        false_detections,
+        mode_switches,
+        pressure_total_variation_mpa,
+        control_energy,
+    }
+}

@@ -1,0 +1,101 @@
+//! Metrics on the authors' stiff-obstacle logs against the paper's table (issue 5, item 2) and on
+//! synthetic traces whose answers are known.
+
+use std::path::PathBuf;
+
+use softsmart_data::{MetricsSettings, ReadOptions, Trace, TraceRow, compute_metrics, read_authors_log};
+
+fn log_trace(set: &str, n: u32) -> Trace {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../../shared/data/0531/{set}/trial_{n}.txt"));
+    read_authors_log(&p, &ReadOptions::default()).unwrap().to_trace().unwrap()
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+#[test]
+fn paper_table_from_the_logs() {
+    // Paper: NCAP 0.9293 (SMC) vs 0.7538 (SMART); MPO 0.1511 vs 0.0427 rad. Targets: MPO ±0.01, NCAP ±0.06.
+    let s = MetricsSettings::default();
+    let m = |set| (1..=3).map(|n| compute_metrics(&log_trace(set, n), &s)).collect::<Vec<_>>();
+    let (smc, smart) = (m("smc_contact"), m("nssmc_contact"));
+    let ncap = |v: &[softsmart_data::Metrics]| mean(&v.iter().map(|x| x.ncap.unwrap()).collect::<Vec<_>>());
+    let mpo = |v: &[softsmart_data::Metrics]| mean(&v.iter().map(|x| x.mpo_rad.unwrap()).collect::<Vec<_>>());
+    eprintln!("NCAP smc {:.4} smart {:.4}; MPO smc {:.4} smart {:.4}", ncap(&smc), ncap(&smart), mpo(&smc), mpo(&smart));
+    assert!((mpo(&smc) - 0.1511).abs() <= 0.01);
+    assert!((mpo(&smart) - 0.0427).abs() <= 0.01);
+    assert!((ncap(&smc) - 0.9293).abs() <= 0.06);
+    assert!((ncap(&smart) - 0.7538).abs() <= 0.06);
+    // SMART detects the contact; no false detections in these runs.
+    for x in &smart {
+        assert!(x.detection_latency_s.unwrap() > 0.0 && x.false_detections == 0, "{x:?}");
+        assert!(x.peak_contact_force_n.is_none() && x.crushed.is_none());
+    }
+}
+
+#[test]
+fn free_runs_have_no_contact() {
+    let s = MetricsSettings::default();
+    for n in 1..=3 {
+        for set in ["smc_base", "ndob_base"] {
+            let m = compute_metrics(&log_trace(set, n), &s);
+            assert!(m.ncap.is_none() && m.mpo_rad.is_none(), "{set} {n}: {m:?}");
+            assert!(m.rmse_rad.unwrap() < 0.02, "{set} {n}: rmse {:?}", m.rmse_rad);
+            assert_eq!(m.false_detections, 0);
+        }
+    }
+}
+
+fn row(t: f64, theta: f64, theta_d: f64, p1: f64, mode: u8, force: Option<f64>) -> TraceRow {
+    TraceRow { t, theta, theta_measured: theta, theta_d, theta_a: theta_d, p1_cmd: p1, p1, tau_hat: 0.0, mode, contact_force: force }
+}
+
+#[test]
+fn synthetic_contact_and_release_give_the_known_answers() {
+    // θ_d ramps from 0 to −0.5 over 10 s; the arm is held at −0.2 from 4 s to 8 s (p1 = 0.2 MPa), springs
+    // past θ_d by 0.1 rad at 8.05 s, then follows. Compliance entered at 4.5 s.
+    let mut rows = Vec::new();
+    for k in 0..1200 {
+        let t = k as f64 * 0.01;
+        let theta_d = -0.05 * t.min(10.0);
+        let (theta, p1, force) = if (4.0..8.0).contains(&t) {
+            (-0.2, 0.2, Some(1.0))
+        } else if (8.0..8.1).contains(&t) {
+            (theta_d - 0.1, 0.1, Some(0.0))
+        } else {
+            (theta_d, 0.1, Some(0.0))
+        };
+        let mode = if (4.5..8.0).contains(&t) { 1 } else { 0 };
+        rows.push(row(t, theta, theta_d, p1, mode, force));
+    }
+    let s = MetricsSettings::default();
+    for known in [true, false] {
+        let mut tr = Trace { rows: rows.clone(), crushed_at: None, crushable: false };
+        if !known {
+            for r in &mut tr.rows {
+                r.contact_force = None;
+            }
+        }
+        let m = compute_metrics(&tr, &s);
+        let ncap = m.ncap.unwrap();
+        assert!((ncap - 0.2 / s.p_max).abs() < 0.02, "known {known}: ncap {ncap}");
+        assert!((m.mpo_rad.unwrap() - 0.1).abs() < 1e-9, "known {known}: {m:?}");
+        // With forces the contact starts at 4 s; inferred, when |e| first stays above 1°, 0.349 s later
+        // (θ_d leaves the held arm at 0.05 rad/s), so the latency reads 0.151 s and the first ticks of the
+        // contact count in the RMSE.
+        let (latency, rmse) = if known { (0.5, 1e-12) } else { (0.5 - 1f64.to_radians() / 0.05, 0.005) };
+        assert!((m.detection_latency_s.unwrap() - latency).abs() < 0.015, "known {known}: {m:?}");
+        assert!(m.rmse_rad.unwrap() < rmse, "known {known}: {m:?}");
+        assert_eq!(m.mode_switches, 2);
+        assert_eq!(m.false_detections, 0);
+    }
+    // A compliance entry far from any contact is a false detection.
+    let mut tr = Trace { rows: rows.clone(), crushed_at: None, crushable: true };
+    for r in tr.rows.iter_mut().filter(|r| (10.5..11.0).contains(&r.t)) {
+        r.mode = 1;
+    }
+    let m = compute_metrics(&tr, &s);
+    assert_eq!(m.false_detections, 1);
+    assert_eq!(m.crushed, Some(false));
+}
