@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd;
+mod plots;
 
 /// Model-based control of pneumatic fabric soft robots (SMART, Qiao, Nguyen & Zhang 2022).
 #[derive(Parser)]
@@ -20,6 +21,10 @@ enum Command {
     Model(cmd::model::Args),
     /// Run a controller over a recorded closed-loop log and compare it with what was logged.
     Replay(cmd::replay::Args),
+    /// Simulate one trial of a scenario: trace.csv, metrics.json and plots.
+    Simulate(cmd::simulate::Args),
+    /// Simulate logged closed-loop experiments as they were run and compare with the logs.
+    ValidateSim(cmd::validate_sim::Args),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +32,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Model(a) => cmd::model::run(a),
         Command::Replay(a) => cmd::replay::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
+        Command::ValidateSim(a) => cmd::validate_sim::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

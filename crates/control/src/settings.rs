@@ -237,17 +237,20 @@ pub fn torque_budget(alpha: f64, r1: f64, limits: &PressureLimits) -> f64 {
 
 impl Default for SwitchSettings {
     /// Thresholds derived from the torque budget (SPEC §5): all the torque chamber 1 has is
-    /// B = α0·|R1|·(p_max − p_min) ≈ 1.2634 × 0.9 × 0.269 ≈ 0.306 N·m, so a real contact torque stays
-    /// below about B. Detection at Δ_th1 = B/2 ≈ 0.15 N·m (a reference simulation detected a stiff
-    /// obstacle there), release at Δ_th2 = B/4 ≈ 0.077 N·m (hysteresis), e_th = 1° as in the logged runs.
-    /// The paper's 0.5 N·m is above B: with the paper's signs and the applied-input observer it never triggers.
+    /// B = α0·|R1|·(p_max − p_min) ≈ 1.2634 × 0.9 × 0.269 ≈ 0.306 N·m, so a real contact torque stays below B.
+    /// Detection at Δ_th1 = B/3 ≈ 0.10 N·m: a third of everything the actuator can push with, reached in the
+    /// simulated stiff-obstacle run 3.5 s after contact at a tip force of 1.1 N (B/2 is reached only as p1
+    /// saturates, 4.7 s after contact, at 1.7 N: too late to spare a fragile obstacle). Release at
+    /// Δ_th2 = B/6 ≈ 0.05 N·m (hysteresis), e_th = 1° as in the logged runs. Without contact τ̂ carries only the
+    /// model error; the e_th gate keeps it from switching while the arm tracks. The paper's 0.5 N·m is above
+    /// B: with the paper's signs and the applied-input observer it never triggers.
     fn default() -> Self {
         let b = torque_budget(1.2634, 0.9, &PressureLimits::default());
         Self {
-            tracking_to_compliance_tau: 0.5 * b,
+            tracking_to_compliance_tau: b / 3.0,
             tracking_to_compliance_error: 1f64.to_radians(),
-            compliance_to_recovery_tau: 0.25 * b,
-            recovery_to_compliance_tau: 0.5 * b,
+            compliance_to_recovery_tau: b / 6.0,
+            recovery_to_compliance_tau: b / 3.0,
             recovery_to_tracking_error: 1f64.to_radians(),
             latch: Latch::Theta,
             relatch: Relatch::Current,
@@ -472,7 +475,7 @@ mod tests {
         let b = torque_budget(1.2634, 0.9, &PressureLimits::default());
         assert!((b - 0.306).abs() < 0.001, "budget {b}");
         let d = SwitchSettings::default();
-        assert!((d.tracking_to_compliance_tau - b / 2.0).abs() < 1e-12);
+        assert!((d.tracking_to_compliance_tau - b / 3.0).abs() < 1e-12);
         assert!(d.compliance_to_recovery_tau < d.tracking_to_compliance_tau);
         assert!(SwitchSettings::paper().tracking_to_compliance_tau > b, "the paper's 0.5 N·m is above the budget");
     }

@@ -211,14 +211,17 @@ pub fn compute(trace: &Trace, s: &MetricsSettings) -> Metrics {
     let crushed = trace.crushable.then_some(trace.crushed_at.is_some());
 
     let entries: Vec<usize> = (1..rows.len()).filter(|&i| rows[i].mode == 1 && rows[i - 1].mode != 1).collect();
-    let detection_latency_s = contact.and_then(|c| {
-        entries.iter().find(|&&i| i >= c.start).map(|&i| rows[i].t - rows[c.start].t)
-    });
+    let detection_latency_s =
+        contact.and_then(|c| entries.iter().find(|&&i| i >= c.start).map(|&i| rows[i].t - rows[c.start].t));
     let false_detections = entries
         .iter()
         .filter(|&&i| {
             if trace.knows_contact() {
-                !rows[..=i].iter().rev().take_while(|r| rows[i].t - r.t <= s.grace).any(|r| r.contact_force.unwrap_or(0.0) > 0.0)
+                !rows[..=i]
+                    .iter()
+                    .rev()
+                    .take_while(|r| rows[i].t - r.t <= s.grace)
+                    .any(|r| r.contact_force.unwrap_or(0.0) > 0.0)
             } else {
                 match contact {
                     None => true,

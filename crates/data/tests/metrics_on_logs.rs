@@ -22,7 +22,13 @@ fn paper_table_from_the_logs() {
     let (smc, smart) = (m("smc_contact"), m("nssmc_contact"));
     let ncap = |v: &[softsmart_data::Metrics]| mean(&v.iter().map(|x| x.ncap.unwrap()).collect::<Vec<_>>());
     let mpo = |v: &[softsmart_data::Metrics]| mean(&v.iter().map(|x| x.mpo_rad.unwrap()).collect::<Vec<_>>());
-    eprintln!("NCAP smc {:.4} smart {:.4}; MPO smc {:.4} smart {:.4}", ncap(&smc), ncap(&smart), mpo(&smc), mpo(&smart));
+    eprintln!(
+        "NCAP smc {:.4} smart {:.4}; MPO smc {:.4} smart {:.4}",
+        ncap(&smc),
+        ncap(&smart),
+        mpo(&smc),
+        mpo(&smart)
+    );
     assert!((mpo(&smc) - 0.1511).abs() <= 0.01);
     assert!((mpo(&smart) - 0.0427).abs() <= 0.01);
     assert!((ncap(&smc) - 0.9293).abs() <= 0.06);
@@ -48,7 +54,18 @@ fn free_runs_have_no_contact() {
 }
 
 fn row(t: f64, theta: f64, theta_d: f64, p1: f64, mode: u8, force: Option<f64>) -> TraceRow {
-    TraceRow { t, theta, theta_measured: theta, theta_d, theta_a: theta_d, p1_cmd: p1, p1, tau_hat: 0.0, mode, contact_force: force }
+    TraceRow {
+        t,
+        theta,
+        theta_measured: theta,
+        theta_d,
+        theta_a: theta_d,
+        p1_cmd: p1,
+        p1,
+        tau_hat: 0.0,
+        mode,
+        contact_force: force,
+    }
 }
 
 #[test]

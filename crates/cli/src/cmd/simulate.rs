@@ -1,0 +1,54 @@
+//! `softsmart simulate`: one trial of a scenario: trace, metrics and plots.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use softsmart_sim::{LoadedScenario, RunOptions, run_trial};
+
+use super::Staged;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// Output folder: trace.csv, metrics.json and the plots.
+    #[arg(long)]
+    out: PathBuf,
+    /// Which trial (0-based; each has its own noise seed).
+    #[arg(long, default_value_t = 0)]
+    trial: u32,
+    /// Skip the figures.
+    #[arg(long)]
+    no_plots: bool,
+    /// Controller settings (TOML) replacing the scenario's `[settings]`.
+    #[arg(long)]
+    settings: Option<PathBuf>,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let mut ls = LoadedScenario::load(&a.scenario)?;
+    if let Some(p) = &a.settings {
+        ls.scenario.settings = super::load_settings(p)?;
+    }
+    if a.trial >= ls.scenario.trials {
+        anyhow::bail!(
+            "--trial {}: the scenario has {} trials (0 to {})",
+            a.trial,
+            ls.scenario.trials,
+            ls.scenario.trials - 1
+        );
+    }
+    let r = run_trial(&ls, a.trial, &RunOptions::default())
+        .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?;
+    let mut out = Staged::new(&a.out)?;
+    super::write_trace(&out.path("trace.csv"), &r.trace)?;
+    let json = serde_json::to_string_pretty(&r.metrics)?;
+    std::fs::write(out.path("metrics.json"), format!("{json}\n"))?;
+    if !a.no_plots {
+        let title = format!("{} / {} / trial {}", ls.scenario.experiment, ls.scenario.controller.name(), a.trial);
+        crate::plots::run_figures(&mut out, &r.trace, &ls.scenario.settings.switching, &title)?;
+    }
+    out.commit()?;
+    println!("{json}");
+    Ok(())
+}

@@ -1,0 +1,122 @@
+//! `softsmart validate-sim`: simulate logged closed-loop experiments as they were run and compare.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use softsmart_control::{ControllerKind, Settings};
+use softsmart_data::{ReadOptions, read_authors_log};
+use softsmart_sim::PlantParams;
+use softsmart_sim::validation::compare;
+
+use super::{Staged, load_settings};
+
+/// The authors' controllers as they ran for `0531` (compiled in, so the command works from any folder).
+const AUTHORS_SMART: &str = include_str!("../../../../settings/authors-0531.toml");
+const AUTHORS_SMC: &str = include_str!("../../../../settings/authors-0531-smc.toml");
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Closed-loop logs of the authors' format (SPEC §9).
+    #[arg(required = true)]
+    logs: Vec<PathBuf>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Folder for the plots (simulated vs logged θ and pm1) and the simulated traces.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Settings for logs made with SMART (default: settings/authors-0531.toml, compiled in).
+    #[arg(long)]
+    smart_settings: Option<PathBuf>,
+    /// Settings for logs made with the SMC (default: settings/authors-0531-smc.toml, compiled in).
+    #[arg(long)]
+    smc_settings: Option<PathBuf>,
+    /// Plant parameters (TOML of the scenario `[plant]` table); the default plant if not given.
+    #[arg(long)]
+    plant: Option<PathBuf>,
+}
+
+fn parse(name: &str, text: &str) -> Result<Settings> {
+    let s: Settings = toml::from_str(text).with_context(|| format!("{name}"))?;
+    s.validate().with_context(|| name.to_string())?;
+    Ok(s)
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let smart = match &a.smart_settings {
+        Some(p) => load_settings(p)?,
+        None => parse("settings/authors-0531.toml", AUTHORS_SMART)?,
+    };
+    let smc = match &a.smc_settings {
+        Some(p) => load_settings(p)?,
+        None => parse("settings/authors-0531-smc.toml", AUTHORS_SMC)?,
+    };
+    // The 0531 SMC+NDOB code stepped its observer once per tick (docs/replay.md).
+    let mut ndob = smart;
+    ndob.observer.updates_in_tracking = 1;
+    ndob.observer.recompute_law = false;
+    let plant = match &a.plant {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+            let plant: PlantParams = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            plant.validate().with_context(|| p.display().to_string())?;
+            plant
+        }
+        None => PlantParams::default(),
+    };
+    let settings_for = |k: ControllerKind| match k {
+        ControllerKind::Smart => smart,
+        ControllerKind::Smc => smc,
+        ControllerKind::SmcNdob => ndob,
+    };
+    let mut results = Vec::new();
+    let mut traces = Vec::new();
+    for path in &a.logs {
+        let log = read_authors_log(path, &ReadOptions::default())?;
+        let (c, sim) = compare(&log, &settings_for, &plant).with_context(|| path.display().to_string())?;
+        traces.push((path.clone(), log, sim));
+        results.push(c);
+    }
+    if let Some(dir) = &a.out {
+        let mut out = Staged::new(dir)?;
+        for (i, (path, log, sim)) in traces.iter().enumerate() {
+            let stem = format!(
+                "{:02}-{}-{}",
+                i + 1,
+                path.parent().and_then(|p| p.file_name()).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+                path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+            );
+            super::write_trace(&out.path(&format!("{stem}-sim.csv")), sim)?;
+            crate::plots::validation_figure(&mut out, &stem, log, sim)?;
+        }
+        std::fs::write(
+            out.path("validate-sim.json"),
+            serde_json::to_string_pretty(&serde_json::json!({ "logs": results }))?,
+        )?;
+        out.commit()?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": results }))?);
+    } else {
+        println!(
+            "{:<44} {:>9} {:>10} {:>10} {:>8} {:>8} {:>9} {:>9}",
+            "log", "controller", "theta rms", "pm1 rms", "MPO log", "MPO sim", "det log", "det sim"
+        );
+        let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+        for c in &results {
+            let name: String = c.file.chars().rev().take(44).collect::<Vec<_>>().into_iter().rev().collect();
+            println!(
+                "{:<44} {:>9} {:>10.4} {:>10.2} {:>8} {:>8} {:>9} {:>9}",
+                name,
+                c.controller,
+                c.theta_rms_rad,
+                c.pm1_rms_psi,
+                f(c.mpo_log_rad),
+                f(c.mpo_sim_rad),
+                f(c.detection_log_s),
+                f(c.detection_sim_s)
+            );
+        }
+    }
+    Ok(())
+}

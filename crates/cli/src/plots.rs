@@ -1,0 +1,199 @@
+//! Figures in the paper's style: bending angle (θ, θ_d, θ_a, modes shaded), chamber-1 pressure, τ̂ with the
+//! switching thresholds. Bitmap backend with a committed font (no system fonts).
+
+use std::path::Path;
+use std::sync::Once;
+
+use anyhow::{Result, anyhow};
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use softsmart_control::settings::SwitchSettings;
+use softsmart_data::{AuthorsLog, MPA_PER_PSI, Trace};
+
+use crate::cmd::Staged;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        // The font is compiled in and known to parse; a failure would leave text unrendered, not crash.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+const COLORS: [RGBColor; 5] =
+    [RGBColor(0, 0, 0), RGBColor(31, 90, 200), RGBColor(200, 40, 40), RGBColor(20, 140, 60), RGBColor(150, 80, 180)];
+
+/// One curve set: a label and its trace.
+pub struct Run<'a> {
+    /// Legend label.
+    pub label: String,
+    /// The trace.
+    pub trace: &'a Trace,
+}
+
+/// What to draw on a three-panel figure.
+pub struct Figure<'a> {
+    /// Title.
+    pub title: String,
+    /// The runs (the first also provides θ_d, θ_a and the mode shading).
+    pub runs: Vec<Run<'a>>,
+    /// Draw θ_a of the first run.
+    pub theta_a: bool,
+    /// Shade the first run's modes.
+    pub shade_modes: bool,
+    /// Thresholds to draw on the τ̂ panel (Δ_th1, Δ_th2), N·m.
+    pub thresholds: Option<(f64, f64)>,
+}
+
+fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow!("plotting: {e}")
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-3);
+    (lo - pad, hi + pad)
+}
+
+/// Draws a three-panel figure to `path` (PNG).
+pub fn draw(path: &Path, fig: &Figure) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (1000, 1100)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(&fig.title, ("sans-serif", 22)).map_err(err)?;
+    let panels = root.split_evenly((3, 1));
+    let first = fig.runs.first().ok_or_else(|| anyhow!("plotting: no run to draw"))?.trace;
+    let t_max = fig.runs.iter().filter_map(|r| r.trace.rows.last().map(|x| x.t)).fold(1.0, f64::max);
+
+    // (A) bending angle.
+    let all_theta = fig.runs.iter().flat_map(|r| r.trace.rows.iter().flat_map(|x| [x.theta, x.theta_d, x.theta_a]));
+    let (lo, hi) = range(all_theta);
+    let mut c = ChartBuilder::on(&panels[0])
+        .caption("(A) bending angle", ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..t_max, lo..hi)
+        .map_err(err)?;
+    c.configure_mesh().x_desc("t (s)").y_desc("θ (rad)").draw().map_err(err)?;
+    if fig.shade_modes {
+        let mut spans = Vec::new();
+        let mut start = 0usize;
+        for i in 1..=first.rows.len() {
+            if i == first.rows.len() || first.rows[i].mode != first.rows[start].mode {
+                let m = first.rows[start].mode;
+                if m != 0 {
+                    let end = first.rows[i.min(first.rows.len() - 1)].t;
+                    spans.push((first.rows[start].t, end, m));
+                }
+                start = i;
+            }
+        }
+        c.draw_series(spans.iter().map(|&(a, b, m)| {
+            let col = if m == 1 { RGBColor(230, 80, 80) } else { RGBColor(80, 110, 230) };
+            Rectangle::new([(a, lo), (b, hi)], col.mix(0.18).filled())
+        }))
+        .map_err(err)?;
+    }
+    c.draw_series(LineSeries::new(first.rows.iter().map(|x| (x.t, x.theta_d)), RGBColor(220, 30, 30).stroke_width(2)))
+        .map_err(err)?
+        .label("θ_d")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(220, 30, 30).stroke_width(2)));
+    if fig.theta_a {
+        c.draw_series(LineSeries::new(first.rows.iter().map(|x| (x.t, x.theta_a)), RGBColor(30, 90, 220)))
+            .map_err(err)?
+            .label("θ_a")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(30, 90, 220)));
+    }
+    for (i, r) in fig.runs.iter().enumerate() {
+        let col = COLORS[i % COLORS.len()];
+        c.draw_series(LineSeries::new(r.trace.rows.iter().map(|x| (x.t, x.theta)), col.stroke_width(2)))
+            .map_err(err)?
+            .label(format!("θ {}", r.label))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+
+    // (B) chamber-1 pressure (psi).
+    let (lo, hi) = range(fig.runs.iter().flat_map(|r| r.trace.rows.iter().map(|x| x.p1 / MPA_PER_PSI)));
+    let mut c = ChartBuilder::on(&panels[1])
+        .caption("(B) chamber-1 pressure", ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..t_max, lo.min(0.0)..hi.max(42.0))
+        .map_err(err)?;
+    c.configure_mesh().x_desc("t (s)").y_desc("p1 (psi)").draw().map_err(err)?;
+    for (i, r) in fig.runs.iter().enumerate() {
+        let col = COLORS[i % COLORS.len()];
+        c.draw_series(LineSeries::new(r.trace.rows.iter().map(|x| (x.t, x.p1 / MPA_PER_PSI)), col.stroke_width(2)))
+            .map_err(err)?
+            .label(format!("p1 {}", r.label))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+
+    // (C) τ̂ with thresholds.
+    let th = fig.thresholds.map(|(a, b)| [a, b, -a]).unwrap_or([0.0; 3]);
+    let (lo, hi) = range(fig.runs.iter().flat_map(|r| r.trace.rows.iter().map(|x| x.tau_hat)).chain(th));
+    let mut c = ChartBuilder::on(&panels[2])
+        .caption("(C) estimated disturbance τ̂ = M·Δ̂", ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..t_max, lo..hi)
+        .map_err(err)?;
+    c.configure_mesh().x_desc("t (s)").y_desc("τ̂ (N·m)").draw().map_err(err)?;
+    if let Some((a, b)) = fig.thresholds {
+        for (v, name) in [(a, "Δ_th1"), (b, "Δ_th2")] {
+            c.draw_series(LineSeries::new([(0.0, v), (t_max, v)], RGBColor(120, 120, 120)))
+                .map_err(err)?
+                .label(name)
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(120, 120, 120)));
+        }
+    }
+    for (i, r) in fig.runs.iter().enumerate() {
+        let col = COLORS[i % COLORS.len()];
+        c.draw_series(LineSeries::new(r.trace.rows.iter().map(|x| (x.t, x.tau_hat)), col.stroke_width(2)))
+            .map_err(err)?
+            .label(format!("τ̂ {}", r.label))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// The figures of one simulated run: `figure.png` (the three panels).
+pub fn run_figures(out: &mut Staged, trace: &Trace, sw: &SwitchSettings, title: &str) -> Result<()> {
+    let fig = Figure {
+        title: title.to_string(),
+        runs: vec![Run { label: String::new(), trace }],
+        theta_a: true,
+        shade_modes: true,
+        thresholds: Some((sw.tracking_to_compliance_tau, sw.compliance_to_recovery_tau)),
+    };
+    draw(&out.path("figure.png"), &fig)
+}
+
+/// Simulated against logged θ and pm1 for one log.
+pub fn validation_figure(out: &mut Staged, stem: &str, log: &AuthorsLog, sim: &Trace) -> Result<()> {
+    let logged = log.to_trace().ok_or_else(|| anyhow!("{}: not a closed-loop log", log.file))?;
+    let fig = Figure {
+        title: format!("{}: simulated vs logged", log.file),
+        runs: vec![Run { label: "log".into(), trace: &logged }, Run { label: "sim".into(), trace: sim }],
+        theta_a: false,
+        shade_modes: false,
+        thresholds: None,
+    };
+    draw(&out.path(&format!("{stem}.png")), &fig)
+}

@@ -1,0 +1,56 @@
+//! The simulator's one error type.
+
+use softsmart_control::ControlError;
+
+/// What can go wrong building or running a simulation.
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A parameter is outside its valid range.
+    #[error("`{field}` = {value} is invalid: expected {expected}")]
+    InvalidParameter {
+        /// Dotted path of the field.
+        field: String,
+        /// The value given.
+        value: f64,
+        /// What a valid value looks like, with its unit.
+        expected: &'static str,
+    },
+    /// The plant's model is invalid.
+    #[error("plant.model: {0}")]
+    PlantModel(softsmart_model::ModelError),
+    /// A scenario file could not be read or parsed.
+    #[error("{file}: {message}")]
+    Scenario {
+        /// The file.
+        file: String,
+        /// What is wrong (with line and field where the parser knows them).
+        message: String,
+    },
+    /// The controller refused a step.
+    #[error("controller at t = {t} s: {source}")]
+    Controller {
+        /// Simulation time (s).
+        t: f64,
+        /// Why.
+        source: ControlError,
+    },
+    /// The state left the finite numbers (the integrator diverged).
+    #[error("simulation diverged at t = {t} s: theta = {theta} rad, theta_dot = {theta_dot} rad/s")]
+    Diverged {
+        /// Time (s).
+        t: f64,
+        /// θ (rad).
+        theta: f64,
+        /// θ̇ (rad/s).
+        theta_dot: f64,
+    },
+}
+
+pub(crate) fn check(field: &str, value: f64, ok: bool, expected: &'static str) -> Result<(), SimError> {
+    if value.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(SimError::InvalidParameter { field: field.into(), value, expected })
+    }
+}

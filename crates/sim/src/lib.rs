@@ -1,0 +1,15 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod capture;
+mod error;
+pub mod obstacle;
+pub mod plant;
+pub mod runner;
+pub mod scenario;
+pub mod validation;
+
+pub use error::SimError;
+pub use plant::{PlantParams, Regulator, State};
+pub use runner::{RunOptions, TrialResult, run_trial};
+pub use scenario::{Drive, LoadedScenario, Scenario};

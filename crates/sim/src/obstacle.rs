@@ -1,0 +1,154 @@
+//! Obstacles in the bending plane, touching the top-plate centre through a Hunt–Crossley normal law.
+//!
+//! Coordinates in the bending plane: h along d(ψ) (the horizontal direction the tip moves to as θ grows
+//! negative) and z up the base axis. The tip is at (h, z) = (−2l·sin(θ/2), 2l·cos(θ/2)) with the tip Jacobian
+//! (J_h, J_z) = ∂(h, z)/∂θ ([`softsmart_model::tip_jacobian`] in the plane). A penetration δ ≥ 0 along the
+//! obstacle's outward normal n gives f = k·δ^e·(1 + c·δ̇) ≥ 0 (Hunt–Crossley: the damping vanishes with δ, so
+//! the force is continuous at touch-down), and the bending torque τ = (J·n)·f (SPEC §2, τ_ext = J_tipᵀ f).
+
+use serde::{Deserialize, Serialize};
+use softsmart_model::{Arm, Model};
+
+use crate::error::{SimError, check};
+
+/// The obstacle's shape.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Shape {
+    /// A plane tangent to the tip's path at the contact angle, its normal against the motion toward negative θ.
+    Plane,
+    /// A sphere of `radius` touching the tip at the contact angle, its centre further along the motion.
+    Sphere,
+}
+
+/// One obstacle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSpec {
+    /// Shape.
+    pub shape: Shape,
+    /// Bending angle at which the tip touches the obstacle (rad).
+    pub contact_angle: f64,
+    /// Sphere radius (m); spheres only.
+    #[serde(default)]
+    pub radius: Option<f64>,
+    /// Contact stiffness k (N/m^e).
+    pub stiffness: f64,
+    /// Force exponent e (1 for a flat plate, 1.5 for Hertzian spheres).
+    #[serde(default = "one")]
+    pub exponent: f64,
+    /// Hunt–Crossley damping c (s/m).
+    #[serde(default)]
+    pub damping: f64,
+    /// Time it appears (s).
+    #[serde(default)]
+    pub appear_at: f64,
+    /// Time it is removed (s); never if absent.
+    #[serde(default)]
+    pub remove_at: Option<f64>,
+    /// Normal force that crushes it (N); never crushed if absent. A crushed obstacle exerts no more force.
+    #[serde(default)]
+    pub crush_force: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// An obstacle placed in the plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacle {
+    /// The spec.
+    pub spec: ObstacleSpec,
+    /// A point of the surface (plane) or the centre (sphere), (h, z) in m.
+    point: [f64; 2],
+    /// Outward unit normal of the plane (toward the arm's free side).
+    normal: [f64; 2],
+    /// Sphere radius (m), 0 for a plane.
+    radius: f64,
+    /// When it was crushed (s).
+    pub crushed_at: Option<f64>,
+}
+
+/// Tip position (h, z) and Jacobian (J_h, J_z) in the bending plane.
+#[inline]
+pub fn tip_in_plane(model: &Model, theta: f64, r_s: f64) -> ([f64; 2], [f64; 2]) {
+    let a = Arm::new(model.geometry.length, theta, r_s);
+    let p = [-2.0 * a.l * a.sin_half, 2.0 * a.l * a.cos_half];
+    let j = [-2.0 * a.h * a.sin_half - a.l * a.cos_half, 2.0 * a.h * a.cos_half - a.l * a.sin_half];
+    (p, j)
+}
+
+impl ObstacleSpec {
+    /// Checks the fields; `i` is the obstacle's index for the message.
+    pub fn validate(&self, i: usize) -> Result<(), SimError> {
+        let f = |name: &str| format!("obstacles[{i}].{name}");
+        let angle = self.contact_angle;
+        match (self.shape, self.radius) {
+            (Shape::Sphere, Some(r)) => check(&f("radius"), r, r > 0.0, "a radius > 0 m")?,
+            (Shape::Sphere, None) => check(&f("radius"), f64::NAN, false, "a radius > 0 m for a sphere")?,
+            (Shape::Plane, Some(r)) => check(&f("radius"), r, false, "no radius for a plane")?,
+            (Shape::Plane, None) => {}
+        }
+        check(&f("contact_angle"), angle, angle.abs() < 3.0, "an angle within (-3, 3) rad")?;
+        check(&f("stiffness"), self.stiffness, self.stiffness > 0.0, "a stiffness > 0 N/m^e")?;
+        check(&f("exponent"), self.exponent, (1.0..=2.0).contains(&self.exponent), "an exponent in [1, 2]")?;
+        check(&f("damping"), self.damping, self.damping >= 0.0, "a damping >= 0 s/m")?;
+        check(&f("appear_at"), self.appear_at, self.appear_at >= 0.0, "a time >= 0 s")?;
+        if let Some(r) = self.remove_at {
+            check(&f("remove_at"), r, r > self.appear_at, "a time after appear_at (s)")?;
+        }
+        if let Some(c) = self.crush_force {
+            check(&f("crush_force"), c, c > 0.0, "a force > 0 N")?;
+        }
+        Ok(())
+    }
+}
+
+impl Obstacle {
+    /// Places `spec` for the plant's model and bending plane.
+    pub fn new(spec: ObstacleSpec, model: &Model, psi: f64) -> Self {
+        let (angle, radius) = (spec.contact_angle, spec.radius.unwrap_or(0.0));
+        let (p, j) = tip_in_plane(model, angle, model.signed_offset(psi, angle));
+        let n = (j[0] * j[0] + j[1] * j[1]).sqrt();
+        // Motion toward negative θ moves the tip along −J: the surface faces it with normal +J/|J|.
+        let normal = [j[0] / n, j[1] / n];
+        let point = [p[0] - radius * normal[0], p[1] - radius * normal[1]];
+        Self { spec, point, normal, radius, crushed_at: None }
+    }
+
+    /// Whether it is there at time t.
+    #[inline]
+    pub fn present(&self, t: f64) -> bool {
+        t >= self.spec.appear_at && self.spec.remove_at.is_none_or(|r| t < r) && self.crushed_at.is_none_or(|c| t < c)
+    }
+
+    /// Normal force (N) and bending torque (N·m) on the tip at (θ, θ̇).
+    #[inline]
+    pub fn contact(&self, t: f64, p: [f64; 2], j: [f64; 2], theta_dot: f64) -> (f64, f64) {
+        if !self.present(t) {
+            return (0.0, 0.0);
+        }
+        let (delta, n, delta_dot) = if self.radius > 0.0 {
+            let d = [p[0] - self.point[0], p[1] - self.point[1]];
+            let dist = (d[0] * d[0] + d[1] * d[1]).sqrt().max(1e-12);
+            let n = [d[0] / dist, d[1] / dist];
+            let delta = self.radius - dist;
+            (delta, n, -(j[0] * n[0] + j[1] * n[1]) * theta_dot)
+        } else {
+            let n = self.normal;
+            let delta = -((p[0] - self.point[0]) * n[0] + (p[1] - self.point[1]) * n[1]);
+            (delta, n, -(j[0] * n[0] + j[1] * n[1]) * theta_dot)
+        };
+        if delta <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let f = (self.spec.stiffness * delta.powf(self.spec.exponent) * (1.0 + self.spec.damping * delta_dot)).max(0.0);
+        (f, (j[0] * n[0] + j[1] * n[1]) * f)
+    }
+
+    /// Event times (appearance, removal) within [a, b).
+    pub fn events(&self, a: f64, b: f64) -> impl Iterator<Item = f64> + '_ {
+        [Some(self.spec.appear_at), self.spec.remove_at].into_iter().flatten().filter(move |&t| t > a && t < b)
+    }
+}

@@ -1,0 +1,209 @@
+//! Scenarios: one TOML file per experiment and controller (unknown fields rejected).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use softsmart_control::{ControllerKind, ReferenceSpec, Settings, reference::Reference};
+
+use crate::capture::CaptureParams;
+use crate::error::{SimError, check};
+use crate::obstacle::ObstacleSpec;
+use crate::plant::PlantParams;
+
+/// What drives chamber 1.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Drive {
+    /// Baseline SMC.
+    Smc,
+    /// SMC + NDOB, no switching.
+    SmcNdob,
+    /// SMART.
+    Smart,
+    /// An open-loop pressure command (`pressure_command`).
+    OpenLoop,
+}
+
+impl Drive {
+    /// The controller, if closed loop.
+    pub fn controller(self) -> Option<ControllerKind> {
+        match self {
+            Drive::Smc => Some(ControllerKind::Smc),
+            Drive::SmcNdob => Some(ControllerKind::SmcNdob),
+            Drive::Smart => Some(ControllerKind::Smart),
+            Drive::OpenLoop => None,
+        }
+    }
+
+    /// Name as in file names and summaries.
+    pub fn name(self) -> &'static str {
+        match self.controller() {
+            Some(k) => k.name(),
+            None => "open-loop",
+        }
+    }
+}
+
+/// An open-loop chamber-1 pressure command (MPa).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind", deny_unknown_fields)]
+pub enum PressureCommand {
+    /// Linear from `from` to `to` (MPa) over `duration` (s), then held.
+    Ramp {
+        /// Start (MPa).
+        from: f64,
+        /// End (MPa).
+        to: f64,
+        /// Duration (s).
+        duration: f64,
+    },
+    /// A CSV file `t,p1` (s, MPa), relative to the scenario file; linear between points.
+    File {
+        /// Path.
+        path: PathBuf,
+    },
+}
+
+/// A scenario as written in `scenarios/*.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Experiment name: `free`, `stiff`, `grape`, `sweep-<gain>-<value>`, `ramp`, `excitation`, ….
+    pub experiment: String,
+    /// What drives chamber 1.
+    pub controller: Drive,
+    /// Trials, each with its own noise seed (seed, seed + 1, …).
+    #[serde(default = "three")]
+    pub trials: u32,
+    /// Seed of the first trial.
+    #[serde(default = "one")]
+    pub seed: u64,
+    /// Duration (s).
+    pub duration: f64,
+    /// θ_d; with `reference_relative_to_rest` its angles are offsets from the plant's rest angle.
+    #[serde(default)]
+    pub reference: Option<ReferenceSpec>,
+    /// Start θ_d at the plant's rest angle (as the `0531` runs started it at the measured θ).
+    #[serde(default)]
+    pub reference_relative_to_rest: bool,
+    /// Initial bending angle (rad), held statically by chamber 1; the rest angle at p_min if absent.
+    #[serde(default)]
+    pub initial_theta: Option<f64>,
+    /// Open-loop pressure command (with `controller = "open-loop"`).
+    #[serde(default)]
+    pub pressure_command: Option<PressureCommand>,
+    /// The controller's settings (its nominal model, gains, thresholds).
+    #[serde(default)]
+    pub settings: Settings,
+    /// The plant's true parameters.
+    #[serde(default)]
+    pub plant: PlantParams,
+    /// Motion capture and pressure sensing.
+    #[serde(default)]
+    pub capture: CaptureParams,
+    /// Obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+}
+
+fn three() -> u32 {
+    3
+}
+fn one() -> u64 {
+    1
+}
+
+/// A loaded scenario with its file's folder (for relative paths).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedScenario {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Its file.
+    pub file: PathBuf,
+    /// The open-loop command's points (t s, p1 MPa), read at load time.
+    pub command_points: Option<Vec<(f64, f64)>>,
+}
+
+impl Scenario {
+    /// Parses TOML; `file` labels errors.
+    pub fn from_toml(file: &str, text: &str) -> Result<Self, SimError> {
+        toml::from_str(text).map_err(|e| SimError::Scenario { file: file.into(), message: e.to_string() })
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if let Some(t) = self.initial_theta {
+            check("initial_theta", t, (-1.5..=0.0).contains(&t), "an angle in [-1.5, 0] rad")?;
+        }
+        check("duration", self.duration, self.duration > 0.0 && self.duration <= 3600.0, "a duration in (0, 3600] s")?;
+        if !(1..=100).contains(&self.trials) {
+            return Err(SimError::InvalidParameter {
+                field: "trials".into(),
+                value: self.trials as f64,
+                expected: "1 to 100 trials",
+            });
+        }
+        self.settings
+            .validate()
+            .map_err(|e| SimError::Scenario { file: String::new(), message: format!("settings: {e}") })?;
+        self.plant.validate()?;
+        self.capture.validate()?;
+        for (i, o) in self.obstacles.iter().enumerate() {
+            o.validate(i)?;
+        }
+        match (self.controller, &self.reference, &self.pressure_command) {
+            (Drive::OpenLoop, _, None) => {
+                return Err(SimError::Scenario {
+                    file: String::new(),
+                    message: "controller = \"open-loop\" needs a [pressure_command]".into(),
+                });
+            }
+            (Drive::OpenLoop, _, Some(PressureCommand::Ramp { from, to, duration })) => {
+                check("pressure_command.from", *from, *from >= 0.0, "a pressure >= 0 MPa")?;
+                check("pressure_command.to", *to, *to >= 0.0, "a pressure >= 0 MPa")?;
+                check("pressure_command.duration", *duration, *duration > 0.0, "a duration > 0 s")?;
+            }
+            (Drive::OpenLoop, _, Some(PressureCommand::File { .. })) => {}
+            (_, None, _) => {
+                return Err(SimError::Scenario {
+                    file: String::new(),
+                    message: "a closed-loop scenario needs a [reference]".into(),
+                });
+            }
+            (_, Some(r), _) => {
+                Reference::new(r.clone())
+                    .map_err(|e| SimError::Scenario { file: String::new(), message: format!("reference: {e}") })?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl LoadedScenario {
+    /// Reads, parses and validates a scenario file (errors name the file).
+    pub fn load(path: &Path) -> Result<Self, SimError> {
+        let file = path.display().to_string();
+        let err = |message: String| SimError::Scenario { file: file.clone(), message };
+        let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        let text = String::from_utf8(bytes).map_err(|_| err("not UTF-8 text: expected a TOML scenario".into()))?;
+        let scenario = Scenario::from_toml(&file, &text)?;
+        scenario.validate().map_err(|e| match e {
+            SimError::Scenario { message, .. } => err(message),
+            other => err(other.to_string()),
+        })?;
+        let command_points = match &scenario.pressure_command {
+            Some(PressureCommand::File { path: p }) => {
+                let full = path.parent().unwrap_or(Path::new(".")).join(p);
+                let text = std::fs::read_to_string(&full).map_err(|e| err(format!("{}: {e}", full.display())))?;
+                let spec = ReferenceSpec::piecewise_from_csv(&full.display().to_string(), &text)
+                    .map_err(|e| err(e.to_string()))?;
+                match spec {
+                    ReferenceSpec::Piecewise { points } => Some(points),
+                    _ => unreachable!("piecewise_from_csv returns a piecewise reference"),
+                }
+            }
+            _ => None,
+        };
+        Ok(Self { scenario, file: path.to_path_buf(), command_points })
+    }
+}

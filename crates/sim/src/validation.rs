@@ -1,0 +1,172 @@
+//! Simulating a logged closed-loop experiment as it was run, and comparing with the log (issue 4, item 2).
+//!
+//! From the log: θ_d (column `xd`, piecewise linear), ψ (median of the poses), the duration; the contact
+//! interval and release by the rules of [`softsmart_data::metrics`]; an obstacle (a plane) where the logged arm
+//! met it, removed at the logged release. The controller is the one the log shows: SMART (modes and τ̂ in
+//! column 31), SMC+NDOB (τ̂ in column 28 only) or SMC (neither), with the settings given for it.
+
+use serde::Serialize;
+use softsmart_control::{ControllerKind, ReferenceSpec, Settings};
+use softsmart_data::metrics::find_contact;
+use softsmart_data::{AuthorsLog, MPA_PER_PSI, MetricsSettings, Trace, compute_metrics};
+
+use crate::SimError;
+use crate::capture::CaptureParams;
+use crate::obstacle::{ObstacleSpec, Shape};
+use crate::plant::PlantParams;
+use crate::runner::{RunOptions, run_trial};
+use crate::scenario::{Drive, LoadedScenario, Scenario};
+
+/// Which controller a closed-loop log was made with, from its columns.
+pub fn logged_controller(log: &AuthorsLog) -> Option<ControllerKind> {
+    let closed: Vec<_> = log.rows.iter().filter_map(|r| r.closed).collect();
+    if closed.is_empty() {
+        return None;
+    }
+    if closed.iter().any(|c| c.tau_hat != 0.0 || c.mode != 0) {
+        Some(ControllerKind::Smart)
+    } else if closed.iter().any(|c| c.tau_hat_outer != 0.0) {
+        Some(ControllerKind::SmcNdob)
+    } else {
+        Some(ControllerKind::Smc)
+    }
+}
+
+/// One log compared with its simulation. Keys as in `validate-sim --json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    /// The log.
+    pub file: String,
+    /// Controller the log was made with.
+    pub controller: &'static str,
+    /// RMS of simulated − logged θ at the log's rows (rad).
+    pub theta_rms_rad: f64,
+    /// RMS of simulated − logged chamber-1 pressure (psi).
+    pub pm1_rms_psi: f64,
+    /// MPO of the log (rad), if it has a release.
+    pub mpo_log_rad: Option<f64>,
+    /// MPO of the simulation (rad).
+    pub mpo_sim_rad: Option<f64>,
+    /// NCAP of the log.
+    pub ncap_log: Option<f64>,
+    /// NCAP of the simulation.
+    pub ncap_sim: Option<f64>,
+    /// First tracking → compliance in the log (s), SMART only.
+    pub detection_log_s: Option<f64>,
+    /// First tracking → compliance in the simulation (s), SMART only.
+    pub detection_sim_s: Option<f64>,
+    /// Contact angle used for the obstacle (rad), if any.
+    pub contact_angle_rad: Option<f64>,
+    /// Release time used (s), if any.
+    pub release_s: Option<f64>,
+}
+
+fn first_compliance(tr: &Trace) -> Option<f64> {
+    tr.rows.windows(2).find(|w| w[0].mode == 0 && w[1].mode == 1).map(|w| w[1].t)
+}
+
+/// Builds the scenario of a logged run.
+pub fn scenario_for_log(
+    log: &AuthorsLog,
+    kind: ControllerKind,
+    settings: &Settings,
+    plant: &PlantParams,
+) -> Result<(Scenario, Option<(f64, f64)>), SimError> {
+    let trace = log.to_trace().ok_or_else(|| SimError::Scenario {
+        file: log.file.clone(),
+        message: "an open-loop log cannot be validated in closed loop (expected the 32-column layout)".into(),
+    })?;
+    let mut psis: Vec<f64> = log.rows.iter().map(|r| r.psi).collect();
+    psis.sort_by(f64::total_cmp);
+    let psi = psis[psis.len() / 2];
+    let points: Vec<(f64, f64)> = trace.rows.iter().map(|r| (r.t, r.theta_d)).collect();
+    let ms = MetricsSettings::default();
+    let contact = find_contact(&trace, &ms);
+    let mut obstacles = Vec::new();
+    let mut placed = None;
+    if let Some(c) = contact.filter(|c| c.release.is_some()) {
+        let r = c.release.unwrap();
+        // The arm met the obstacle where it stopped following θ_d (the contact start of the metrics rule).
+        let angle = trace.rows[c.start].theta;
+        let release = trace.rows[r].t;
+        obstacles.push(ObstacleSpec {
+            shape: Shape::Plane,
+            contact_angle: angle,
+            radius: None,
+            stiffness: 2000.0,
+            exponent: 1.0,
+            damping: 5.0,
+            appear_at: 0.0,
+            remove_at: Some(release),
+            crush_force: None,
+        });
+        placed = Some((angle, release));
+    }
+    let t_end = trace.rows.last().unwrap().t;
+    let drive = match kind {
+        ControllerKind::Smc => Drive::Smc,
+        ControllerKind::SmcNdob => Drive::SmcNdob,
+        ControllerKind::Smart => Drive::Smart,
+    };
+    let scenario = Scenario {
+        experiment: "validation".into(),
+        controller: drive,
+        trials: 1,
+        seed: 1,
+        duration: (t_end / settings.period).floor() * settings.period,
+        reference: Some(ReferenceSpec::Piecewise { points }),
+        reference_relative_to_rest: false,
+        initial_theta: Some(trace.rows[0].theta.min(0.0)),
+        pressure_command: None,
+        settings: *settings,
+        plant: PlantParams { psi, ..*plant },
+        capture: CaptureParams::default(),
+        obstacles,
+    };
+    Ok((scenario, placed))
+}
+
+/// Simulates a logged run and compares.
+pub fn compare(
+    log: &AuthorsLog,
+    settings_for: &dyn Fn(ControllerKind) -> Settings,
+    plant: &PlantParams,
+) -> Result<(Comparison, Trace), SimError> {
+    let kind = logged_controller(log).ok_or_else(|| SimError::Scenario {
+        file: log.file.clone(),
+        message: "an open-loop log cannot be validated in closed loop (expected the 32-column layout)".into(),
+    })?;
+    let (scenario, placed) = scenario_for_log(log, kind, &settings_for(kind), plant)?;
+    scenario.validate().map_err(|e| SimError::Scenario { file: log.file.clone(), message: e.to_string() })?;
+    let ls = LoadedScenario { scenario, file: log.file.clone().into(), command_points: None };
+    let sim = run_trial(&ls, 0, &RunOptions::default())?.trace;
+    let logged = log.to_trace().expect("closed loop");
+    // Compare at the log's rows (the simulation ticks every 10 ms: nearest tick at or before).
+    let period = ls.scenario.settings.period;
+    let (mut se_t, mut se_p, mut n) = (0.0, 0.0, 0usize);
+    for r in &logged.rows {
+        let k = ((r.t / period).floor() as usize).min(sim.rows.len() - 1);
+        se_t += (sim.rows[k].theta - r.theta).powi(2);
+        se_p += ((sim.rows[k].p1 - r.p1) / MPA_PER_PSI).powi(2);
+        n += 1;
+    }
+    let ms = MetricsSettings::default();
+    // The simulation's contact interval comes from its forces; its release is the obstacle's removal.
+    let (ml, msim) = (compute_metrics(&logged, &ms), compute_metrics(&sim, &ms));
+    let smart = kind == ControllerKind::Smart;
+    let c = Comparison {
+        file: log.file.clone(),
+        controller: kind.name(),
+        theta_rms_rad: (se_t / n as f64).sqrt(),
+        pm1_rms_psi: (se_p / n as f64).sqrt(),
+        mpo_log_rad: ml.mpo_rad,
+        mpo_sim_rad: placed.and(msim.mpo_rad),
+        ncap_log: ml.ncap,
+        ncap_sim: placed.and(msim.ncap),
+        detection_log_s: if smart { first_compliance(&logged) } else { None },
+        detection_sim_s: if smart { first_compliance(&sim) } else { None },
+        contact_angle_rad: placed.map(|p| p.0),
+        release_s: placed.map(|p| p.1),
+    };
+    Ok((c, sim))
+}
