@@ -17,6 +17,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run every scenario of the paper's experiments and write the summary, the findings and the figures.
+    Reproduce(cmd::reproduce::Args),
     /// Evaluate the actuator model (SPEC §1–3) at one state.
     Model(cmd::model::Args),
     /// Run a controller over a recorded closed-loop log and compare it with what was logged.
@@ -31,6 +33,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Model(a) => cmd::model::run(a),
+        Command::Reproduce(a) => cmd::reproduce::run(a),
         Command::Replay(a) => cmd::replay::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::ValidateSim(a) => cmd::validate_sim::run(a),

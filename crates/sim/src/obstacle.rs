@@ -32,6 +32,10 @@ pub struct ObstacleSpec {
     /// Sphere radius (m); spheres only.
     #[serde(default)]
     pub radius: Option<f64>,
+    /// A yielding obstacle: its contact angle moves linearly from `contact_angle` at `appear_at` to this
+    /// angle (rad) at `remove_at` (used to replay a logged contact whose obstacle gave way).
+    #[serde(default)]
+    pub final_contact_angle: Option<f64>,
     /// Contact stiffness k (N/m^e).
     pub stiffness: f64,
     /// Force exponent e (1 for a flat plate, 1.5 for Hertzian spheres).
@@ -60,6 +64,9 @@ fn one() -> f64 {
 pub struct Obstacle {
     /// The spec.
     pub spec: ObstacleSpec,
+    /// The model and bending plane it was placed for (a yielding obstacle is re-placed as it moves).
+    model: Model,
+    psi: f64,
     /// A point of the surface (plane) or the centre (sphere), (h, z) in m.
     point: [f64; 2],
     /// Outward unit normal of the plane (toward the arm's free side).
@@ -98,6 +105,16 @@ impl ObstacleSpec {
         if let Some(r) = self.remove_at {
             check(&f("remove_at"), r, r > self.appear_at, "a time after appear_at (s)")?;
         }
+        if let Some(a) = self.final_contact_angle {
+            check(&f("final_contact_angle"), a, a.abs() < 3.0, "an angle within (-3, 3) rad")?;
+            if self.remove_at.is_none() {
+                return Err(SimError::InvalidParameter {
+                    field: f("final_contact_angle"),
+                    value: a,
+                    expected: "a remove_at time for the obstacle to reach its final angle by",
+                });
+            }
+        }
         if let Some(c) = self.crush_force {
             check(&f("crush_force"), c, c > 0.0, "a force > 0 N")?;
         }
@@ -108,13 +125,31 @@ impl ObstacleSpec {
 impl Obstacle {
     /// Places `spec` for the plant's model and bending plane.
     pub fn new(spec: ObstacleSpec, model: &Model, psi: f64) -> Self {
-        let (angle, radius) = (spec.contact_angle, spec.radius.unwrap_or(0.0));
+        let radius = spec.radius.unwrap_or(0.0);
+        let (point, normal) = Self::place(model, psi, spec.contact_angle, radius);
+        Self { spec, model: *model, psi, point, normal, radius, crushed_at: None }
+    }
+
+    /// Surface point (or sphere centre) and normal for a contact at `angle`.
+    fn place(model: &Model, psi: f64, angle: f64, radius: f64) -> ([f64; 2], [f64; 2]) {
         let (p, j) = tip_in_plane(model, angle, model.signed_offset(psi, angle));
         let n = (j[0] * j[0] + j[1] * j[1]).sqrt();
         // Motion toward negative θ moves the tip along −J: the surface faces it with normal +J/|J|.
         let normal = [j[0] / n, j[1] / n];
-        let point = [p[0] - radius * normal[0], p[1] - radius * normal[1]];
-        Self { spec, point, normal, radius, crushed_at: None }
+        ([p[0] - radius * normal[0], p[1] - radius * normal[1]], normal)
+    }
+
+    /// Point and normal at time t (they move for a yielding obstacle).
+    #[inline]
+    fn placement(&self, t: f64) -> ([f64; 2], [f64; 2]) {
+        match (self.spec.final_contact_angle, self.spec.remove_at) {
+            (Some(end), Some(r)) => {
+                let w = ((t - self.spec.appear_at) / (r - self.spec.appear_at)).clamp(0.0, 1.0);
+                let angle = self.spec.contact_angle + w * (end - self.spec.contact_angle);
+                Self::place(&self.model, self.psi, angle, self.radius)
+            }
+            _ => (self.point, self.normal),
+        }
     }
 
     /// Whether it is there at time t.
@@ -129,15 +164,16 @@ impl Obstacle {
         if !self.present(t) {
             return (0.0, 0.0);
         }
+        let (point, normal) = self.placement(t);
         let (delta, n, delta_dot) = if self.radius > 0.0 {
-            let d = [p[0] - self.point[0], p[1] - self.point[1]];
+            let d = [p[0] - point[0], p[1] - point[1]];
             let dist = (d[0] * d[0] + d[1] * d[1]).sqrt().max(1e-12);
             let n = [d[0] / dist, d[1] / dist];
             let delta = self.radius - dist;
             (delta, n, -(j[0] * n[0] + j[1] * n[1]) * theta_dot)
         } else {
-            let n = self.normal;
-            let delta = -((p[0] - self.point[0]) * n[0] + (p[1] - self.point[1]) * n[1]);
+            let n = normal;
+            let delta = -((p[0] - point[0]) * n[0] + (p[1] - point[1]) * n[1]);
             (delta, n, -(j[0] * n[0] + j[1] * n[1]) * theta_dot)
         };
         if delta <= 0.0 {

@@ -28,7 +28,7 @@ impl Default for Regulator {
     /// Fitted on the commanded → measured chamber-1 pressure of the `0531` closed-loop logs
     /// (`softsmart fit-regulator`, see the README): fill 0.5–0.9 s, vent 0.4–0.9 s, delay 10–30 ms.
     fn default() -> Self {
-        Self { tau_fill: 0.7, tau_vent: 0.5, delay: 0.015, p_min: 0.006, p_max: 0.275 }
+        Self { tau_fill: 0.9, tau_vent: 0.4, delay: 0.015, p_min: 0.006, p_max: 0.275 }
     }
 }
 

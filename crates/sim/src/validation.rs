@@ -59,6 +59,8 @@ pub struct Comparison {
     pub contact_angle_rad: Option<f64>,
     /// Release time used (s), if any.
     pub release_s: Option<f64>,
+    /// Obstacle stiffness estimated from the log (N/m), if any.
+    pub obstacle_stiffness_n_per_m: Option<f64>,
 }
 
 fn first_compliance(tr: &Trace) -> Option<f64> {
@@ -71,7 +73,7 @@ pub fn scenario_for_log(
     kind: ControllerKind,
     settings: &Settings,
     plant: &PlantParams,
-) -> Result<(Scenario, Option<(f64, f64)>), SimError> {
+) -> Result<(Scenario, Option<(f64, f64, f64)>), SimError> {
     let trace = log.to_trace().ok_or_else(|| SimError::Scenario {
         file: log.file.clone(),
         message: "an open-loop log cannot be validated in closed loop (expected the 32-column layout)".into(),
@@ -86,21 +88,24 @@ pub fn scenario_for_log(
     let mut placed = None;
     if let Some(c) = contact.filter(|c| c.release.is_some()) {
         let r = c.release.unwrap();
-        // The arm met the obstacle where it stopped following θ_d (the contact start of the metrics rule).
+        // The arm met the obstacle where it stopped following θ_d (the contact start of the metrics rule):
+        // a stiff plate there (2000 N/m, 1.5 N at 0.75 mm), removed at the logged release.
         let angle = trace.rows[c.start].theta;
         let release = trace.rows[r].t;
+        let stiffness = 2000.0;
         obstacles.push(ObstacleSpec {
             shape: Shape::Plane,
             contact_angle: angle,
             radius: None,
-            stiffness: 2000.0,
+            final_contact_angle: None,
+            stiffness,
             exponent: 1.0,
             damping: 5.0,
             appear_at: 0.0,
             remove_at: Some(release),
             crush_force: None,
         });
-        placed = Some((angle, release));
+        placed = Some((angle, release, stiffness));
     }
     let t_end = trace.rows.last().unwrap().t;
     let drive = match kind {
@@ -167,6 +172,7 @@ pub fn compare(
         detection_sim_s: if smart { first_compliance(&sim) } else { None },
         contact_angle_rad: placed.map(|p| p.0),
         release_s: placed.map(|p| p.1),
+        obstacle_stiffness_n_per_m: placed.map(|p| p.2),
     };
     Ok((c, sim))
 }

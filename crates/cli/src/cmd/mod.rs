@@ -1,6 +1,7 @@
 //! One module per subcommand, and the helpers they share.
 pub mod model;
 pub mod replay;
+pub mod reproduce;
 pub mod simulate;
 pub mod validate_sim;
 
