@@ -122,7 +122,14 @@ pub fn trends(runs: &[RunRecord]) -> Vec<Trend> {
     t.push(less("k_w: larger k_w oscillates more (pressure total variation)", ("k_w = 1", m("sweep-k_w-1", "smart", tv)), ("k_w = 20", m("sweep-k_w-20", "smart", tv))));
     t.push(less("k_w: small k_w converges slowly (tracking RMSE before contact)", ("k_w = 20", m("sweep-k_w-20", "smart", rmse)), ("k_w = 1", m("sweep-k_w-1", "smart", rmse))));
     t.push(less("eta: small eta reaches the path slowly (tracking RMSE)", ("eta = 10", m("sweep-eta-10", "smart", rmse)), ("eta = 0.1", m("sweep-eta-0.1", "smart", rmse))));
-    t.push(less("eta: large eta oscillates more (pressure total variation)", ("eta = 10", m("sweep-eta-10", "smart", tv)), ("eta = 100", m("sweep-eta-100", "smart", tv))));
+    // The paper's η study ran with its observer (eq. 13 fed the command), where η scales the integral action;
+    // the finding is tested there. With ours (eq. 9 fed the measured pressure) η only enters u_s, scaled by
+    // M/α0 ≈ 1e-3: summary.md reports that sweep beside it.
+    t.push(less(
+        "eta: large eta oscillates more and detects falsely (pressure total variation; the paper's observer, eq. 13)",
+        ("eta = 10", m("sweep-eta-eq13-10", "smart", tv)),
+        ("eta = 100", m("sweep-eta-eq13-100", "smart", tv)),
+    ));
     t.push(less("lambda: small lambda reaches the path slowly (tracking RMSE)", ("lambda = 10", m("sweep-lambda-10", "smart", rmse)), ("lambda = 0.1", m("sweep-lambda-0.1", "smart", rmse))));
     t.push(less("lambda: large lambda oscillates more (pressure total variation)", ("lambda = 10", m("sweep-lambda-10", "smart", tv)), ("lambda = 100", m("sweep-lambda-100", "smart", tv))));
     t
@@ -211,6 +218,22 @@ fn summary_md(runs: &[RunRecord], trends: &[Trend], elapsed: f64) -> String {
     s.push_str("## Findings of the paper (SPEC §8)\n\n| finding | holds | numbers |\n|---|---|---|\n");
     for t in trends {
         s.push_str(&format!("| {} | {} | {} |\n", t.name, if t.holds { "yes" } else { "**no**" }, t.detail));
+    }
+    let m2 = |sc: &str, f: fn(&Metrics) -> Option<f64>| fmt(mean_of(runs, sc, "smart", f));
+    s.push_str("\n## Where our SMART differs from the paper's\n\n");
+    s.push_str("The η study: with the paper's observer (eq. 13 fed the command) η scales the observer's integral action\n");
+    s.push_str("(ż ∋ −k_w·b·u_s = k_w·η·sat(σ/μ)), and η = 100 oscillates; with ours (eq. 9 fed the measured pressure) η\n");
+    s.push_str("only enters u_s, scaled by M/α0 ≈ 10⁻³, and the sweep changes little:\n\n");
+    s.push_str("| η | pressure TV, eq. 13 (MPa) | false detections, eq. 13 | pressure TV, ours (MPa) | false detections, ours |\n|---|---|---|---|---|\n");
+    for v in ["0.1", "10", "100"] {
+        let (a, b) = (format!("sweep-eta-eq13-{v}"), format!("sweep-eta-{v}"));
+        s.push_str(&format!(
+            "| {v} | {} | {} | {} | {} |\n",
+            m2(&a, |x| Some(x.pressure_total_variation_mpa)),
+            m2(&a, |x| Some(x.false_detections as f64)),
+            m2(&b, |x| Some(x.pressure_total_variation_mpa)),
+            m2(&b, |x| Some(x.false_detections as f64)),
+        ));
     }
     s.push_str("\n## All experiments (mean ± sd over trials)\n\n");
     s.push_str("| experiment | controller | NCAP | MPO (rad) | RMSE (rad) | peak force (N) | crushed | detection latency (s) | false detections | mode switches | pressure TV (MPa) | control energy (MPa²·s) |\n");
