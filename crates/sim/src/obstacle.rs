@@ -188,3 +188,70 @@ impl Obstacle {
         [Some(self.spec.appear_at), self.spec.remove_at].into_iter().flatten().filter(move |&t| t > a && t < b)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(shape: Shape, radius: Option<f64>) -> ObstacleSpec {
+        ObstacleSpec {
+            shape,
+            contact_angle: -0.2,
+            radius,
+            final_contact_angle: None,
+            stiffness: 2000.0,
+            exponent: 1.0,
+            damping: 5.0,
+            appear_at: 1.0,
+            remove_at: Some(5.0),
+            crush_force: None,
+        }
+    }
+
+    fn at(o: &Obstacle, m: &Model, t: f64, theta: f64, theta_dot: f64) -> (f64, f64) {
+        let (p, j) = tip_in_plane(m, theta, m.signed_offset(5.3, theta));
+        o.contact(t, p, j, theta_dot)
+    }
+
+    #[test]
+    fn touches_at_the_contact_angle_and_pushes_back() {
+        let m = Model::default();
+        for (shape, r) in [(Shape::Plane, None), (Shape::Sphere, Some(0.008))] {
+            let o = Obstacle::new(spec(shape, r), &m, 5.3);
+            assert_eq!(at(&o, &m, 2.0, -0.19, 0.0), (0.0, 0.0), "{shape:?}: free before the contact angle");
+            let (f, tau) = at(&o, &m, 2.0, -0.21, 0.0);
+            // The arm moving toward negative θ is pushed back: positive torque, force ≈ k·|J|·Δθ for a plane.
+            assert!(f > 0.0 && tau > 0.0, "{shape:?}: {f} {tau}");
+            // Continuous at touch-down (Hunt–Crossley): a tiny penetration gives a tiny force even when fast.
+            let (f0, _) = at(&o, &m, 2.0, -0.2 - 1e-9, -5.0);
+            assert!(f0 < 1e-3, "{shape:?}: {f0}");
+            // Absent before it appears and after it is removed.
+            assert_eq!(at(&o, &m, 0.5, -0.25, 0.0).0, 0.0);
+            assert_eq!(at(&o, &m, 5.0, -0.25, 0.0).0, 0.0);
+        }
+        // Plane: the force is the stiffness times the penetration along the normal, τ = (J·n)·f.
+        let o = Obstacle::new(spec(Shape::Plane, None), &m, 5.3);
+        let (f, tau) = at(&o, &m, 2.0, -0.201, 0.0);
+        let (_, j) = tip_in_plane(&m, -0.2, m.signed_offset(5.3, -0.2));
+        let jn = (j[0] * j[0] + j[1] * j[1]).sqrt();
+        assert!((f - 2000.0 * jn * 0.001).abs() < 0.01 * f, "{f}");
+        assert!((tau - jn * f).abs() < 0.01 * tau, "{tau}");
+    }
+
+    #[test]
+    fn a_yielding_obstacle_moves_to_its_final_angle() {
+        let m = Model::default();
+        let o = Obstacle::new(ObstacleSpec { final_contact_angle: Some(-0.3), ..spec(Shape::Plane, None) }, &m, 5.3);
+        assert!(at(&o, &m, 1.0, -0.21, 0.0).0 > 0.0, "at the start it is at −0.2 rad");
+        assert_eq!(at(&o, &m, 4.99, -0.21, 0.0).0, 0.0, "near the end it has moved to about −0.3 rad");
+    }
+
+    #[test]
+    fn invalid_obstacles_name_the_field() {
+        let bad = ObstacleSpec { stiffness: -1.0, ..spec(Shape::Plane, None) };
+        assert!(bad.validate(2).unwrap_err().to_string().contains("obstacles[2].stiffness"));
+        assert!(spec(Shape::Sphere, None).validate(0).unwrap_err().to_string().contains("radius"));
+        let late = ObstacleSpec { remove_at: Some(0.5), ..spec(Shape::Plane, None) };
+        assert!(late.validate(0).unwrap_err().to_string().contains("remove_at"));
+    }
+}

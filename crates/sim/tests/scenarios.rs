@@ -1,0 +1,133 @@
+//! Every scenario file loads, and the default scenarios show the paper's headline findings (issue 4, item 8).
+
+use std::path::PathBuf;
+
+use softsmart_data::Metrics;
+use softsmart_sim::{LoadedScenario, RunOptions, SimError, run_trial};
+
+fn dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+}
+
+fn load(name: &str) -> LoadedScenario {
+    LoadedScenario::load(&dir().join(name)).unwrap()
+}
+
+fn all_trials(name: &str) -> Vec<(Metrics, u8, bool)> {
+    let ls = load(name);
+    (0..ls.scenario.trials)
+        .map(|t| {
+            let r = run_trial(&ls, t, &RunOptions::default()).unwrap();
+            (r.metrics, r.trace.rows.last().unwrap().mode, r.trace.rows.iter().any(|x| x.mode == 1))
+        })
+        .collect()
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = v.collect();
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+#[test]
+fn every_scenario_file_loads_and_runs() {
+    let mut n = 0;
+    for e in std::fs::read_dir(dir()).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let ls = LoadedScenario::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            let r = run_trial(&ls, 0, &RunOptions::default()).unwrap();
+            assert!(r.trace.rows.len() as f64 >= ls.scenario.duration / ls.scenario.settings.period - 1.0);
+            n += 1;
+        }
+    }
+    // 3 experiments × 3 controllers, 4 studies × 3 values, the paper's-observer η study, ramp, excitation.
+    assert_eq!(n, 9 + 12 + 3 + 2, "scenario files");
+    for exp in ["free", "stiff", "grape"] {
+        for c in ["smc", "smc-ndob", "smart"] {
+            let ls = load(&format!("{exp}-{c}.toml"));
+            assert_eq!((ls.scenario.experiment.as_str(), ls.scenario.controller.name(), ls.scenario.trials), (exp, c, 3));
+        }
+    }
+}
+
+#[test]
+fn stiff_obstacle_smart_beats_smc_and_returns_to_tracking() {
+    let smc = all_trials("stiff-smc.toml");
+    let smart = all_trials("stiff-smart.toml");
+    let ncap = |v: &[(Metrics, u8, bool)]| mean(v.iter().map(|x| x.0.ncap.unwrap()));
+    let mpo = |v: &[(Metrics, u8, bool)]| mean(v.iter().map(|x| x.0.mpo_rad.unwrap()));
+    assert!(ncap(&smart) < ncap(&smc), "NCAP smart {} smc {}", ncap(&smart), ncap(&smc));
+    assert!(mpo(&smart) < mpo(&smc), "MPO smart {} smc {}", mpo(&smart), mpo(&smc));
+    // The SMC saturates against the plate (the paper's NCAP 0.93) and overshoots on release (~0.15 rad).
+    assert!(ncap(&smc) > 0.85 && mpo(&smc) > 0.1, "smc {} {}", ncap(&smc), mpo(&smc));
+    for (m, final_mode, entered) in &smart {
+        assert!(*entered && *final_mode == 0, "SMART must detect and return to tracking: {m:?}");
+        assert_eq!(m.false_detections, 0);
+        // The contact force stays inside what the actuator can exert (SPEC §5: about 1–1.6 N at the tip).
+        assert!(m.peak_contact_force_n.unwrap() < 1.6, "{m:?}");
+    }
+}
+
+#[test]
+fn smc_crushes_the_grape_and_smart_does_not() {
+    assert!(all_trials("grape-smc.toml").iter().all(|x| x.0.crushed == Some(true)));
+    assert!(all_trials("grape-smart.toml").iter().all(|x| x.0.crushed == Some(false)));
+}
+
+#[test]
+fn smart_makes_no_false_detection_without_an_obstacle() {
+    for (m, _, entered) in all_trials("free-smart.toml") {
+        assert_eq!(m.false_detections, 0, "{m:?}");
+        assert!(!entered && m.rmse_rad.unwrap() < 0.02, "{m:?}");
+    }
+}
+
+#[test]
+fn trials_differ_only_by_their_noise_seed_and_repeat_exactly() {
+    let ls = load("stiff-smart.toml");
+    let a = run_trial(&ls, 1, &RunOptions::default()).unwrap();
+    let b = run_trial(&ls, 1, &RunOptions::default()).unwrap();
+    let c = run_trial(&ls, 2, &RunOptions::default()).unwrap();
+    assert_eq!(a.trace, b.trace, "same seed, same run");
+    assert_ne!(a.trace.rows[100].theta_measured, c.trace.rows[100].theta_measured);
+}
+
+#[test]
+fn malformed_scenarios_name_the_file_and_the_field() {
+    let text = std::fs::read_to_string(dir().join("stiff-smart.toml")).unwrap();
+    let cases = [
+        (format!("bogus = 1\n{text}"), "bogus"),
+        (text.replace("duration = 70.0", "duration = -1.0"), "duration"),
+        (text.replace("stiffness = 2000.0", "stiffness = nan"), "stiffness"),
+        (text.replace("duration = 70.0", "duration = \"long\""), "duration"),
+        (text[..text.len() / 2].to_string() + "\n[[[\n", "TOML"),
+        (text.replace("contact_angle = -0.165", "contact_angle = -0.165\nradius = 0.01"), "radius"),
+    ];
+    let tmp = std::env::temp_dir().join(format!("softsmart-scn-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    for (i, (body, field)) in cases.iter().enumerate() {
+        let p = tmp.join(format!("bad-{i}.toml"));
+        std::fs::write(&p, body).unwrap();
+        let e = LoadedScenario::load(&p).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, SimError::Scenario { .. }), "{msg}");
+        assert!(msg.contains(&p.display().to_string()) && msg.contains(field), "case {i}: {msg}");
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn crushing_is_found_within_integration_steps() {
+    // The grape is crushed by the SMC between two control ticks: the recorded time is inside the step where
+    // the force crossed the limit, not rounded to a tick.
+    let ls = load("grape-smc.toml");
+    let r = run_trial(&ls, 0, &RunOptions::default()).unwrap();
+    let t = r.trace.crushed_at.expect("crushed");
+    let period = ls.scenario.settings.period;
+    let ticks = t / period;
+    assert!((ticks - ticks.round()).abs() > 1e-6, "crushed exactly on a tick: {t}");
+    // Before the crush the force was rising toward the limit; after it, the grape exerts no force.
+    let before = r.trace.rows.iter().rev().find(|x| x.t < t).unwrap();
+    assert!(before.contact_force.unwrap() > 0.9 * 1.4 && before.contact_force.unwrap() < 1.4, "{before:?}");
+    assert!(r.trace.rows.iter().filter(|x| x.t > t + 0.02).all(|x| x.contact_force == Some(0.0)));
+}
