@@ -23,6 +23,8 @@ enum Command {
     Model(cmd::model::Args),
     /// Run a controller over a recorded closed-loop log and compare it with what was logged.
     Replay(cmd::replay::Args),
+    /// Fit the regulator-and-chamber lag (fill, vent, delay) to logged commanded and measured pressure.
+    FitRegulator(cmd::fit_regulator::Args),
     /// Simulate one trial of a scenario: trace.csv, metrics.json and plots.
     Simulate(cmd::simulate::Args),
     /// Simulate logged closed-loop experiments as they were run and compare with the logs.
@@ -36,6 +38,7 @@ fn main() -> ExitCode {
         Command::Reproduce(a) => cmd::reproduce::run(a),
         Command::Replay(a) => cmd::replay::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::FitRegulator(a) => cmd::fit_regulator::run(a),
         Command::ValidateSim(a) => cmd::validate_sim::run(a),
     };
     match result {

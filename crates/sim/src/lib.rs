@@ -5,6 +5,7 @@ pub mod capture;
 mod error;
 pub mod obstacle;
 pub mod plant;
+pub mod regulator_fit;
 pub mod runner;
 pub mod scenario;
 pub mod validation;

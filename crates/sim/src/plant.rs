@@ -182,16 +182,10 @@ impl PlantParams {
         out
     }
 
-    /// One step of ROS2 (Verwer et al. 1999), a 2-stage Rosenbrock-W method with γ = 1 + 1/√2: second order for
-    /// any Jacobian approximation and L-stable, so the fast velocity mode (d/M ≈ 10³ s⁻¹) and stiff contacts are
-    /// damped at steps far beyond an explicit method's limit (RK4: 2.8/(d/M) ≈ 3 ms).
-    /// (I − γhJ)k₁ = F(y); (I − γhJ)k₂ = F(y + h·k₁) − 2k₁; y⁺ = y + h(3k₁ + k₂)/2.
-    /// J: the pressure rows are diagonal (−1/τ), the acceleration row is differentiated numerically in θ and θ̇
-    /// and exactly in p; the linear systems are solved by eliminating the pressure rows.
-    pub fn ros2_step(&self, y: &State, h: f64, inp: &Inputs) -> State {
-        const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
-        let f0 = self.derivative(y, inp);
-        let a0 = f0[1];
+    /// The Jacobian approximation W of the ROS2 step at `y`: the acceleration row differentiated numerically
+    /// in θ and θ̇ and exactly in p, the pressure rows diagonal (−1/τ).
+    pub fn jacobian(&self, y: &State, inp: &Inputs) -> Jacobian {
+        let (a0, _) = self.acceleration(y, inp);
         let eps_t = 1e-7 * (1.0 + y.theta.abs());
         let eps_v = 1e-6 * (1.0 + y.theta_dot.abs());
         let a_theta = (self.acceleration(&State { theta: y.theta + eps_t, ..*y }, inp).0 - a0) / eps_t;
@@ -199,35 +193,60 @@ impl PlantParams {
         let m = &self.model;
         let inertia = m.dynamics(y.theta, y.theta_dot, m.signed_offset(self.psi, y.theta)).inertia;
         let r = pressure_map(self.psi);
-        let b = [
-            m.identified.alpha * r[0] / inertia,
-            m.identified.alpha * r[1] / inertia,
-            m.identified.alpha * r[2] / inertia,
-        ];
-        let lam: [f64; 3] = core::array::from_fn(|i| -1.0 / self.tau_p(inp.command[i], y.p[i]));
+        let b = core::array::from_fn(|i| m.identified.alpha * r[i] / inertia);
+        let lam = core::array::from_fn(|i| -1.0 / self.tau_p(inp.command[i], y.p[i]));
+        Jacobian { a_theta, a_omega, b, lam }
+    }
+
+    /// One step of ROS2 (Verwer et al. 1999), a 2-stage Rosenbrock-W method with γ = 1 + 1/√2: second order for
+    /// any Jacobian approximation W and L-stable, so the fast velocity mode (d/M ≈ 10³ s⁻¹) and stiff contacts are
+    /// damped at steps far beyond an explicit method's limit (RK4: 2.8/(d/M) ≈ 3 ms). Because any W keeps the
+    /// order, the runner evaluates W once per segment (the inputs are constant there) and reuses it.
+    /// (I − γhW)k₁ = F(y); (I − γhW)k₂ = F(y + h·k₁) − 2k₁; y⁺ = y + h(3k₁ + k₂)/2.
+    /// The linear systems are solved by eliminating the (diagonal) pressure rows, then a 2×2 solve.
+    pub fn ros2_step_with(&self, y: &State, h: f64, inp: &Inputs, w: &Jacobian) -> State {
+        const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
         let gh = GAMMA * h;
+        let (m01, m10, m11) = (-gh, -gh * w.a_theta, 1.0 - gh * w.a_omega);
+        let det = m11 - m01 * m10;
         let solve = |rhs: [f64; 5]| -> [f64; 5] {
             let mut x = [0.0; 5];
             let mut coupling = 0.0;
             for i in 0..3 {
-                x[2 + i] = rhs[2 + i] / (1.0 - gh * lam[i]);
-                coupling += b[i] * x[2 + i];
+                x[2 + i] = rhs[2 + i] / (1.0 - gh * w.lam[i]);
+                coupling += w.b[i] * x[2 + i];
             }
             // [1, −γh; −γh·a_θ, 1 − γh·a_ω]·[x0, x1] = [rhs0, rhs1 + γh·Σ b_i x_i]
             let (r0, r1) = (rhs[0], rhs[1] + gh * coupling);
-            let (m00, m01, m10, m11) = (1.0, -gh, -gh * a_theta, 1.0 - gh * a_omega);
-            let det = m00 * m11 - m01 * m10;
             x[0] = (r0 * m11 - m01 * r1) / det;
-            x[1] = (m00 * r1 - m10 * r0) / det;
+            x[1] = (r1 - m10 * r0) / det;
             x
         };
-        let k1 = solve(f0);
-        let y1 = add(y, &k1, h);
-        let f1 = self.derivative(&y1, inp);
+        let k1 = solve(self.derivative(y, inp));
+        let f1 = self.derivative(&add(y, &k1, h), inp);
         let k2 = solve(core::array::from_fn(|i| f1[i] - 2.0 * k1[i]));
         let k: [f64; 5] = core::array::from_fn(|i| 1.5 * k1[i] + 0.5 * k2[i]);
         add(y, &k, h)
     }
+
+    /// [`Self::ros2_step_with`] with W evaluated at `y`.
+    pub fn ros2_step(&self, y: &State, h: f64, inp: &Inputs) -> State {
+        let w = self.jacobian(y, inp);
+        self.ros2_step_with(y, h, inp, &w)
+    }
+}
+
+/// The Jacobian approximation W used by the ROS2 step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Jacobian {
+    /// ∂θ̈/∂θ (1/s²).
+    pub a_theta: f64,
+    /// ∂θ̈/∂θ̇ (1/s).
+    pub a_omega: f64,
+    /// ∂θ̈/∂p_i (rad/s² per MPa).
+    pub b: [f64; 3],
+    /// ∂ṗ_i/∂p_i = −1/τ_i (1/s).
+    pub lam: [f64; 3],
 }
 
 #[inline]

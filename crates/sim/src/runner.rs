@@ -171,13 +171,15 @@ pub fn run_trial(ls: &LoadedScenario, trial: u32, opts: &RunOptions) -> Result<T
             }
             let n = ((te - t0) / opts.max_step).ceil().max(1.0) as usize;
             let h = (te - t0) / n as f64;
+            // Inputs are constant over the segment: one Jacobian approximation W serves all its steps.
+            let w = plant.jacobian(&state, &Inputs { command: applied, obstacles: &obstacles, t: t0 + 0.5 * h });
             for j in 0..n {
                 let ts = t0 + j as f64 * h;
                 // Obstacle presence is evaluated at the step midpoint (events fall on step boundaries).
                 let inp = Inputs { command: applied, obstacles: &obstacles, t: ts + 0.5 * h };
                 let crushable = obstacles.iter().any(|o| o.spec.crush_force.is_some() && o.crushed_at.is_none());
                 let f0 = if crushable { plant.acceleration(&state, &inp).1 } else { 0.0 };
-                state = plant.ros2_step(&state, h, &inp);
+                state = plant.ros2_step_with(&state, h, &inp, &w);
                 if !(state.theta.is_finite() && state.theta_dot.is_finite()) {
                     return Err(SimError::Diverged { t: ts + h, theta: state.theta, theta_dot: state.theta_dot });
                 }

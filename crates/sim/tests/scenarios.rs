@@ -45,7 +45,10 @@ fn every_scenario_file_loads_and_runs() {
     for exp in ["free", "stiff", "grape"] {
         for c in ["smc", "smc-ndob", "smart"] {
             let ls = load(&format!("{exp}-{c}.toml"));
-            assert_eq!((ls.scenario.experiment.as_str(), ls.scenario.controller.name(), ls.scenario.trials), (exp, c, 3));
+            assert_eq!(
+                (ls.scenario.experiment.as_str(), ls.scenario.controller.name(), ls.scenario.trials),
+                (exp, c, 3)
+            );
         }
     }
 }
@@ -130,4 +133,35 @@ fn crushing_is_found_within_integration_steps() {
     let before = r.trace.rows.iter().rev().find(|x| x.t < t).unwrap();
     assert!(before.contact_force.unwrap() > 0.9 * 1.4 && before.contact_force.unwrap() < 1.4, "{before:?}");
     assert!(r.trace.rows.iter().filter(|x| x.t > t + 0.02).all(|x| x.contact_force == Some(0.0)));
+}
+
+#[test]
+fn default_regulator_lies_within_what_the_logs_fit() {
+    // SPEC §7: fill and vent 0.4–0.9 s, delay 13–22 ms on the 0531 SMC, SMART and free logs. The default plant's
+    // time constants must lie within the range the fit finds on those logs (their spread is the rig's).
+    use softsmart_data::{ReadOptions, read_authors_log};
+    use softsmart_sim::{Regulator, regulator_fit::fit};
+    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/0531");
+    let (mut fills, mut vents) = (Vec::new(), Vec::new());
+    for set in ["smc_contact", "nssmc_contact", "smc_base"] {
+        for n in 1..=3 {
+            let log = read_authors_log(&data.join(format!("{set}/trial_{n}.txt")), &ReadOptions::default()).unwrap();
+            let f = fit(&log, &Regulator { p_min: 0.0069, p_max: 0.2758, ..Regulator::default() });
+            assert!(f.rms_psi < 2.0, "{set} {n}: {f:?}");
+            fills.push(f.tau_fill);
+            vents.push(f.tau_vent);
+        }
+    }
+    let span = |v: &[f64]| (v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(0.0, f64::max));
+    let (fl, fh) = span(&fills);
+    let (vl, vh) = span(&vents);
+    let d = Regulator::default();
+    assert!(
+        (0.3..=1.0).contains(&fl) && fh <= 1.2 && (0.3..=1.0).contains(&vl) && vh <= 1.2,
+        "fill {fills:?} vent {vents:?}"
+    );
+    assert!(
+        (fl..=fh).contains(&d.tau_fill) && (vl..=vh).contains(&d.tau_vent),
+        "default {d:?}: fill {fills:?} vent {vents:?}"
+    );
 }

@@ -1,4 +1,5 @@
 //! One module per subcommand, and the helpers they share.
+pub mod fit_regulator;
 pub mod model;
 pub mod replay;
 pub mod reproduce;

@@ -1,0 +1,38 @@
+//! `softsmart fit-regulator`: the regulator-and-chamber lag fitted to commanded → measured chamber-1 pressure.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use softsmart_data::{MPA_PER_PSI, ReadOptions, read_authors_log};
+use softsmart_sim::Regulator;
+use softsmart_sim::regulator_fit::fit;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Logs of the authors' format (closed or open loop).
+    #[arg(required = true)]
+    logs: Vec<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    // The authors' command range: 1–40 psi.
+    let base = Regulator { p_min: MPA_PER_PSI, p_max: 40.0 * MPA_PER_PSI, ..Regulator::default() };
+    let mut out = Vec::new();
+    for p in &a.logs {
+        let log = read_authors_log(p, &ReadOptions::default())?;
+        out.push((p.display().to_string(), fit(&log, &base)));
+    }
+    if a.json {
+        let v: Vec<_> = out.iter().map(|(f, r)| serde_json::json!({ "file": f, "fit": r })).collect();
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": v }))?);
+    } else {
+        println!("{:<50} {:>9} {:>9} {:>9} {:>10}", "log", "fill (s)", "vent (s)", "delay (s)", "rms (psi)");
+        for (f, r) in &out {
+            println!("{f:<50} {:>9.2} {:>9.2} {:>9.3} {:>10.3}", r.tau_fill, r.tau_vent, r.delay, r.rms_psi);
+        }
+    }
+    Ok(())
+}

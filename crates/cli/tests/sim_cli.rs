@@ -1,0 +1,137 @@
+//! `softsmart simulate`, `reproduce` and `validate-sim` from the command line.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_softsmart"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("softsmart-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn simulate_writes_trace_metrics_and_figure() {
+    let out = tmp("simulate");
+    let st =
+        bin().arg("simulate").arg(root().join("scenarios/stiff-smart.toml")).arg("--out").arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let csv = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for c in ["t", "theta", "theta_d", "theta_a", "p1_cmd", "p1", "tau_hat", "mode", "contact_force"] {
+        assert!(header.contains(&c), "column {c} missing from {header:?}");
+    }
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    for k in [
+        "ncap",
+        "mpo_rad",
+        "rmse_rad",
+        "peak_contact_force_n",
+        "crushed",
+        "detection_latency_s",
+        "false_detections",
+        "mode_switches",
+        "pressure_total_variation_mpa",
+        "control_energy",
+    ] {
+        assert!(m.get(k).is_some(), "metrics.json lacks {k}");
+    }
+    let png = std::fs::read(out.join("figure.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn a_bad_scenario_leaves_the_output_folder_alone() {
+    let out = tmp("bad");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("trace.csv"), "earlier run").unwrap();
+    let bad = tmp("bad-scn.toml");
+    let text = std::fs::read_to_string(root().join("scenarios/free-smart.toml")).unwrap();
+    std::fs::write(&bad, text.replace("trials = 3", "trials = 3\nunknown_knob = 1")).unwrap();
+    let st = bin().arg("simulate").arg(&bad).arg("--no-plots").arg("--out").arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("unknown_knob") && err.contains("bad-scn.toml"), "{err}");
+    assert_eq!(std::fs::read_to_string(out.join("trace.csv")).unwrap(), "earlier run");
+    assert!(!out.join("metrics.json").exists());
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_file(&bad);
+}
+
+#[test]
+fn reproduce_writes_the_summary_and_the_figures() {
+    let out = tmp("reproduce");
+    let st = bin().current_dir(root()).arg("reproduce").arg("--out").arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let runs = s["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 26 * 3);
+    for r in runs {
+        assert!(
+            r["scenario"].is_string()
+                && r["controller"].is_string()
+                && r["trial"].is_number()
+                && r["metrics"].is_object()
+        );
+    }
+    let trends = s["trends"].as_array().unwrap();
+    assert!(trends.len() >= 10);
+    let failing: Vec<_> = trends.iter().filter(|t| t["holds"] != true).map(|t| t["name"].clone()).collect();
+    assert!(failing.is_empty(), "findings that do not hold: {failing:?}");
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("| NCAP | 0.9293 | 0.7538 |"), "the paper's table beside ours");
+    for f in [
+        "fig05-free.png",
+        "fig06-stiff-smc.png",
+        "fig07-stiff-smart.png",
+        "fig08-grape.png",
+        "fig09-k_sf.png",
+        "fig10-k_w.png",
+        "fig11-eta.png",
+        "fig12-lambda.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn validate_sim_reports_every_log() {
+    let d = root().join("../shared/data/0531");
+    let st = bin()
+        .arg("validate-sim")
+        .arg(d.join("smc_contact/trial_1.txt"))
+        .arg(d.join("nssmc_contact/trial_1.txt"))
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    let logs = v["logs"].as_array().unwrap();
+    assert_eq!(logs.len(), 2);
+    for k in [
+        "file",
+        "controller",
+        "theta_rms_rad",
+        "pm1_rms_psi",
+        "mpo_log_rad",
+        "mpo_sim_rad",
+        "detection_log_s",
+        "detection_sim_s",
+    ] {
+        assert!(logs[0].get(k).is_some(), "{k}");
+    }
+    // The default plant reproduces the SMC's release overshoot within ±0.05 rad.
+    let (a, b) = (logs[0]["mpo_log_rad"].as_f64().unwrap(), logs[0]["mpo_sim_rad"].as_f64().unwrap());
+    assert!((a - b).abs() <= 0.05, "{a} vs {b}");
+    assert!(logs[0]["detection_sim_s"].is_null() && logs[1]["detection_sim_s"].is_number());
+}
