@@ -109,10 +109,13 @@ pub fn draw(path: &Path, fig: &Figure) -> Result<()> {
         .label("θ_d")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(220, 30, 30).stroke_width(2)));
     if fig.theta_a {
-        c.draw_series(LineSeries::new(first.rows.iter().map(|x| (x.t, x.theta_a)), RGBColor(240, 150, 20).stroke_width(2)))
-            .map_err(err)?
-            .label("θ_a")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(240, 150, 20).stroke_width(2)));
+        c.draw_series(LineSeries::new(
+            first.rows.iter().map(|x| (x.t, x.theta_a)),
+            RGBColor(240, 150, 20).stroke_width(2),
+        ))
+        .map_err(err)?
+        .label("θ_a")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(240, 150, 20).stroke_width(2)));
     }
     for (i, r) in fig.runs.iter().enumerate() {
         let col = COLORS[i % COLORS.len()];

@@ -171,8 +171,8 @@ pub fn compute(trace: &Trace, s: &MetricsSettings) -> Metrics {
     let ncap = contact.and_then(|c| {
         let end = c.release.unwrap_or(rows.len() - 1);
         let (mut num, mut den) = (0.0, 0.0);
-        for i in c.start..end {
-            num += rows[i].p1 * dt(i);
+        for (i, r) in rows.iter().enumerate().take(end).skip(c.start) {
+            num += r.p1 * dt(i);
             den += dt(i);
         }
         (den > 0.0).then(|| num / den / s.p_max)

@@ -67,13 +67,24 @@ fn first_compliance(tr: &Trace) -> Option<f64> {
     tr.rows.windows(2).find(|w| w[0].mode == 0 && w[1].mode == 1).map(|w| w[1].t)
 }
 
+/// Where the obstacle of a logged run was put.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// Contact angle (rad).
+    pub contact_angle: f64,
+    /// Release time (s).
+    pub release_s: f64,
+    /// Stiffness (N/m).
+    pub stiffness: f64,
+}
+
 /// Builds the scenario of a logged run.
 pub fn scenario_for_log(
     log: &AuthorsLog,
     kind: ControllerKind,
     settings: &Settings,
     plant: &PlantParams,
-) -> Result<(Scenario, Option<(f64, f64, f64)>), SimError> {
+) -> Result<(Scenario, Option<Placement>), SimError> {
     let trace = log.to_trace().ok_or_else(|| SimError::Scenario {
         file: log.file.clone(),
         message: "an open-loop log cannot be validated in closed loop (expected the 32-column layout)".into(),
@@ -105,7 +116,7 @@ pub fn scenario_for_log(
             remove_at: Some(release),
             crush_force: None,
         });
-        placed = Some((angle, release, stiffness));
+        placed = Some(Placement { contact_angle: angle, release_s: release, stiffness });
     }
     let t_end = trace.rows.last().unwrap().t;
     let drive = match kind {
@@ -170,9 +181,9 @@ pub fn compare(
         ncap_sim: placed.and(msim.ncap),
         detection_log_s: if smart { first_compliance(&logged) } else { None },
         detection_sim_s: if smart { first_compliance(&sim) } else { None },
-        contact_angle_rad: placed.map(|p| p.0),
-        release_s: placed.map(|p| p.1),
-        obstacle_stiffness_n_per_m: placed.map(|p| p.2),
+        contact_angle_rad: placed.map(|p| p.contact_angle),
+        release_s: placed.map(|p| p.release_s),
+        obstacle_stiffness_n_per_m: placed.map(|p| p.stiffness),
     };
     Ok((c, sim))
 }

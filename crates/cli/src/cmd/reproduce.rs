@@ -361,7 +361,9 @@ fn figures(out: &mut Staged, loaded: &[LoadedScenario], results: &[(usize, Trial
             (s.tracking_to_compliance_tau, s.compliance_to_recovery_tau)
         })
     };
-    let specs: Vec<(&str, &str, Vec<(&str, &str, &str)>, bool)> = vec![
+    /// (file, title, [(experiment, controller, label)], shade modes)
+    type Spec<'a> = (&'a str, &'a str, Vec<(&'a str, &'a str, &'a str)>, bool);
+    let specs: Vec<Spec> = vec![
         (
             "fig05-free.png",
             "Fig. 5: no obstacle, SMART and SMC",

@@ -37,7 +37,7 @@ pub struct Args {
 }
 
 fn parse(name: &str, text: &str) -> Result<Settings> {
-    let s: Settings = toml::from_str(text).with_context(|| format!("{name}"))?;
+    let s: Settings = toml::from_str(text).with_context(|| name.to_string())?;
     s.validate().with_context(|| name.to_string())?;
     Ok(s)
 }
