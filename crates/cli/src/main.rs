@@ -25,6 +25,12 @@ enum Command {
     Replay(cmd::replay::Args),
     /// Fit the regulator-and-chamber lag (fill, vent, delay) to logged commanded and measured pressure.
     FitRegulator(cmd::fit_regulator::Args),
+    /// Identify k, d, alpha from excitation trials (output-error grey-box fit, Levenberg-Marquardt).
+    Identify(cmd::identify::Args),
+    /// Metrics (NCAP, MPO, …) of real logs or of our traces, next to the paper's table.
+    Metrics(cmd::metrics::Args),
+    /// Validate a model file on excitation trials: fit %, RMSE, forward-kinematics error vs PCC.
+    Validate(cmd::validate::Args),
     /// Simulate one trial of a scenario: trace.csv, metrics.json and plots.
     Simulate(cmd::simulate::Args),
     /// Simulate logged closed-loop experiments as they were run and compare with the logs.
@@ -38,6 +44,9 @@ fn main() -> ExitCode {
         Command::Reproduce(a) => cmd::reproduce::run(a),
         Command::Replay(a) => cmd::replay::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Identify(a) => cmd::identify::run(a),
+        Command::Metrics(a) => cmd::metrics::run(a),
+        Command::Validate(a) => cmd::validate::run(a),
         Command::FitRegulator(a) => cmd::fit_regulator::run(a),
         Command::ValidateSim(a) => cmd::validate_sim::run(a),
     };

@@ -200,3 +200,66 @@ pub fn validation_figure(out: &mut Staged, stem: &str, log: &AuthorsLog, sim: &T
     };
     draw(&out.path(&format!("{stem}.png")), &fig)
 }
+
+/// Measured against simulated θ of one identification trial.
+pub fn identification_trial(path: &Path, trial: &softsmart_ident::Trial, sim: &[f64], fit: f64) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (1000, 450)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let t_max = trial.t.last().copied().unwrap_or(1.0);
+    let (lo, hi) = range(trial.theta.iter().chain(sim).copied());
+    let mut c = ChartBuilder::on(&root)
+        .caption(format!("{}: fit {fit:.1} %", trial.file), ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..t_max, lo..hi)
+        .map_err(err)?;
+    c.configure_mesh().x_desc("t (s)").y_desc("θ (rad)").draw().map_err(err)?;
+    c.draw_series(LineSeries::new(
+        trial.t.iter().copied().zip(trial.theta.iter().copied()),
+        RGBColor(31, 90, 200).stroke_width(2),
+    ))
+    .map_err(err)?
+    .label("measured")
+    .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(31, 90, 200).stroke_width(2)));
+    c.draw_series(LineSeries::new(trial.t.iter().copied().zip(sim.iter().copied()), BLACK.stroke_width(2)))
+        .map_err(err)?
+        .label("simulated")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK.stroke_width(2)));
+    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Per-trial k, d, α with the mean and its 95 % interval.
+pub fn parameter_intervals(path: &Path, per: &[[f64; 3]], summary: &[softsmart_ident::Summary; 3]) -> Result<()> {
+    register_font();
+    let root = BitMapBackend::new(path, (1000, 400)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let panels = root.split_evenly((1, 3));
+    for (j, name) in ["k (N·m/rad)", "d (N·m·s/rad)", "α (N·m/MPa)"].iter().enumerate() {
+        let s = &summary[j];
+        let (lo, hi) = range(per.iter().map(|p| p[j]).chain([s.mean - s.half_width_95, s.mean + s.half_width_95]));
+        let n = per.len() as f64;
+        let mut c = ChartBuilder::on(&panels[j])
+            .caption(*name, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.5..n + 0.5, lo..hi)
+            .map_err(err)?;
+        c.configure_mesh().x_desc("trial").draw().map_err(err)?;
+        c.draw_series([Rectangle::new(
+            [(0.5, s.mean - s.half_width_95), (n + 0.5, s.mean + s.half_width_95)],
+            RGBColor(31, 90, 200).mix(0.15).filled(),
+        )])
+        .map_err(err)?;
+        c.draw_series(LineSeries::new([(0.5, s.mean), (n + 0.5, s.mean)], RGBColor(31, 90, 200).stroke_width(2)))
+            .map_err(err)?;
+        c.draw_series(per.iter().enumerate().map(|(i, p)| Circle::new((i as f64 + 1.0, p[j]), 5, BLACK.filled())))
+            .map_err(err)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}

@@ -45,3 +45,42 @@ impl Trace {
         self.rows.first().is_some_and(|r| r.contact_force.is_some())
     }
 }
+
+/// Reads one of our trace CSV files (`softsmart simulate`'s `trace.csv`, header
+/// `t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force`). Errors name the file and line.
+pub fn read_trace_csv(path: &std::path::Path) -> Result<Trace, crate::DataError> {
+    let file = path.display().to_string();
+    let mut rdr = csv::Reader::from_path(path)
+        .map_err(|e| crate::DataError::Io { file: file.clone(), message: e.to_string() })?;
+    let mut rows: Vec<TraceRow> = Vec::new();
+    for (i, rec) in rdr.deserialize::<TraceRow>().enumerate() {
+        let line = i + 2;
+        let r = rec.map_err(|e| crate::DataError::Malformed {
+            file: file.clone(),
+            line,
+            column: 0,
+            field: "row",
+            value: e.to_string(),
+            expected: "the trace columns t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force",
+        })?;
+        let finite = [r.t, r.theta, r.theta_measured, r.theta_d, r.theta_a, r.p1_cmd, r.p1, r.tau_hat]
+            .iter()
+            .all(|v| v.is_finite());
+        if !finite || r.mode > 2 || rows.last().is_some_and(|p| r.t <= p.t) {
+            return Err(crate::DataError::Malformed {
+                file: file.clone(),
+                line,
+                column: 0,
+                field: "row",
+                value: format!("{r:?}"),
+                expected: "finite values, a mode of 0, 1 or 2, and increasing time",
+            });
+        }
+        rows.push(r);
+    }
+    if rows.is_empty() {
+        return Err(crate::DataError::Empty { file, expected: "trace rows after the header" });
+    }
+    let crushable = false;
+    Ok(Trace { rows, crushed_at: None, crushable })
+}

@@ -1,9 +1,12 @@
 //! One module per subcommand, and the helpers they share.
 pub mod fit_regulator;
+pub mod identify;
+pub mod metrics;
 pub mod model;
 pub mod replay;
 pub mod reproduce;
 pub mod simulate;
+pub mod validate;
 pub mod validate_sim;
 
 use std::path::{Path, PathBuf};

@@ -1,0 +1,18 @@
+//! The identification crate's one error type.
+
+/// What can go wrong identifying or validating a model.
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IdentError {
+    /// A trial is too short or degenerate to fit.
+    #[error("{file}: {message}")]
+    Trial {
+        /// The trial's file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// No trials given.
+    #[error("no trials to identify from")]
+    NoTrials,
+}

@@ -1,0 +1,14 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+mod error;
+pub mod fit;
+pub mod stats;
+pub mod trial;
+pub mod validate;
+
+pub use error::IdentError;
+pub use fit::{Fit, FitOptions, FitStatus, ModelKind, Params, fit_trials, simulate_theta};
+pub use stats::{Summary, summarise};
+pub use trial::Trial;
+pub use validate::{Validation, validate_trial};
