@@ -5,7 +5,7 @@
 //! identifiable mainly through gravity and inertia; with the wrong offset sign the fit runs off along the
 //! common-scale direction (SPEC §8). We (1) fit log k, log d, log α, so the parameters stay positive and the
 //! problem is scaled; (2) start from a data-driven static regression (α·u − k·θ − d·θ̇ = G(θ) by linear least
-//! squares), not from anybody's published values; (3) add ridge rows √(λN)·(x − x₀) with λ = 10⁻⁶ (N data rows)
+//! squares), not from anybody's published values; (3) add ridge rows √(λN)·(x − x₀) with λ = 10⁻⁸ (N data rows)
 //! that leave a well-determined fit alone but bound the drift along a flat direction; (4) bound each log
 //! parameter to [ln 10⁻³, ln 10²]. The condition number of the (unregularised) Jacobian and the parameter
 //! correlations are reported with every fit.
@@ -65,7 +65,7 @@ impl Default for FitOptions {
             triangle: Triangle::Authors,
             geometry: Geometry::default(),
             max_step: 0.025,
-            ridge: 1e-6,
+            ridge: 1e-8,
             max_evaluations: 400,
         }
     }

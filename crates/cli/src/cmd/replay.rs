@@ -37,6 +37,9 @@ pub struct Args {
     /// Controller settings (TOML); our defaults if not given.
     #[arg(long)]
     settings: Option<PathBuf>,
+    /// A model file (as `identify` writes) for the controller's nominal model and its η bounds.
+    #[arg(long)]
+    model: Option<PathBuf>,
     /// Output folder: replay.csv and replay.json.
     #[arg(long)]
     out: PathBuf,
@@ -49,10 +52,13 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let settings = match &a.settings {
+    let mut settings = match &a.settings {
         Some(p) => load_settings(p)?,
         None => Settings::default(),
     };
+    if let Some(p) = &a.model {
+        settings.model = super::validate::load_model(p)?;
+    }
     let opts = ReadOptions { skip_malformed: a.skip_malformed, ..ReadOptions::default() };
     let log = read_authors_log(&a.log, &opts)?;
     for s in &log.skipped {

@@ -23,12 +23,18 @@ pub struct Args {
     /// Controller settings (TOML) replacing the scenario's `[settings]`.
     #[arg(long)]
     settings: Option<PathBuf>,
+    /// A model file (as `identify` writes) for the controller's nominal model and its η bounds.
+    #[arg(long)]
+    model: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> Result<()> {
     let mut ls = LoadedScenario::load(&a.scenario)?;
     if let Some(p) = &a.settings {
         ls.scenario.settings = super::load_settings(p)?;
+    }
+    if let Some(p) = &a.model {
+        ls.scenario.settings.model = super::validate::load_model(p)?;
     }
     if a.trial >= ls.scenario.trials {
         anyhow::bail!(

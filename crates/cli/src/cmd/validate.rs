@@ -19,7 +19,7 @@ pub struct Args {
     json: bool,
 }
 
-pub fn load_model(p: &PathBuf) -> Result<Model> {
+pub fn load_model(p: &std::path::Path) -> Result<Model> {
     let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read model", p.display()))?;
     let m: Model = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
     m.validate().with_context(|| format!("{}: invalid model", p.display()))?;
