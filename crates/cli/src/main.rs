@@ -31,6 +31,9 @@ enum Command {
     Metrics(cmd::metrics::Args),
     /// Validate a model file on excitation trials: fit %, RMSE, forward-kinematics error vs PCC.
     Validate(cmd::validate::Args),
+    /// The real-time rig: controller, pressure node and virtual rig on loopback.
+    #[command(subcommand)]
+    Rig(cmd::rig::RigCommand),
     /// Simulate one trial of a scenario: trace.csv, metrics.json and plots.
     Simulate(cmd::simulate::Args),
     /// Simulate logged closed-loop experiments as they were run and compare with the logs.
@@ -44,6 +47,7 @@ fn main() -> ExitCode {
         Command::Reproduce(a) => cmd::reproduce::run(a),
         Command::Replay(a) => cmd::replay::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Rig(a) => cmd::rig::run(a),
         Command::Identify(a) => cmd::identify::run(a),
         Command::Metrics(a) => cmd::metrics::run(a),
         Command::Validate(a) => cmd::validate::run(a),

@@ -5,6 +5,7 @@ pub mod metrics;
 pub mod model;
 pub mod replay;
 pub mod reproduce;
+pub mod rig;
 pub mod simulate;
 pub mod validate;
 pub mod validate_sim;

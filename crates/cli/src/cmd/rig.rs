@@ -1,0 +1,371 @@
+//! `softsmart rig controller|pressure|virtual|demo`: the two-loop rig and its virtual twin on loopback.
+
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::Subcommand;
+use serde::{Deserialize, Serialize};
+use softsmart_control::AnyController;
+use softsmart_control::reference::Reference;
+use softsmart_data::{MetricsSettings, compute_metrics, read_trace_csv};
+use softsmart_rig::clock::{Clock, MonotonicClock, Periodic, Tick, percentiles, try_realtime};
+use softsmart_rig::link::UdpLink;
+use softsmart_rig::nodes::{ControllerNode, PressureNode, Safety, VirtualBackend, VirtualRig};
+use softsmart_sim::LoadedScenario;
+
+#[derive(Subcommand)]
+pub enum RigCommand {
+    /// The high-level loop: poses in, the controller's step, commands out (100 Hz).
+    Controller(NodeArgs),
+    /// The low-level loop: commands in, regulators driven (virtual backend), pressures back (100 Hz).
+    Pressure(NodeArgs),
+    /// The simulator's plant and regulators behind the protocol, with a 120 Hz pose stream.
+    Virtual(NodeArgs),
+    /// Starts the three processes on loopback, runs, stops them and prints the run's metrics and timing.
+    Demo(DemoArgs),
+}
+
+/// Settings of one node (a `--config` TOML file or flags).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigConfig {
+    /// Scenario providing the reference, the controller settings and (for the virtual rig) the plant.
+    pub scenario: PathBuf,
+    /// First of six loopback UDP ports (see the README).
+    pub base_port: u16,
+    /// Run time (s).
+    pub seconds: f64,
+    /// Shared HMAC key (hex), if packets are to be authenticated.
+    #[serde(default)]
+    pub key_hex: Option<String>,
+    /// Controller: the tick log (trace CSV, one unbuffered write per tick).
+    #[serde(default)]
+    pub log: Option<PathBuf>,
+    /// Where to write the node's statistics (JSON) at exit.
+    #[serde(default)]
+    pub stats: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+pub struct NodeArgs {
+    /// A RigConfig TOML file (the flags below are ignored when given).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    #[arg(long, default_value_t = 47100)]
+    base_port: u16,
+    #[arg(long, default_value_t = 30.0)]
+    seconds: f64,
+    #[arg(long)]
+    key_hex: Option<String>,
+    #[arg(long)]
+    log: Option<PathBuf>,
+    #[arg(long)]
+    stats: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    /// Scenario (default: scenarios/stiff-smart.toml).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Run time (s).
+    #[arg(long, default_value_t = 30.0)]
+    seconds: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn addr(port: u16) -> SocketAddr {
+    SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::LOCALHOST, port))
+}
+
+fn key(hex: &Option<String>) -> Result<Option<Vec<u8>>> {
+    let Some(h) = hex else { return Ok(None) };
+    if h.len() % 2 != 0 || h.len() < 16 {
+        bail!("--key-hex: expected an even number (at least 16) of hex digits");
+    }
+    (0..h.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&h[i..i + 2], 16).map_err(|_| anyhow::anyhow!("--key-hex: not hex at {i}")))
+        .collect::<Result<Vec<u8>>>()
+        .map(Some)
+}
+
+fn config(a: &NodeArgs) -> Result<RigConfig> {
+    if let Some(p) = &a.config {
+        let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+        return toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()));
+    }
+    let scenario = a.scenario.clone().ok_or_else(|| anyhow::anyhow!("--scenario or --config is required"))?;
+    Ok(RigConfig {
+        scenario,
+        base_port: a.base_port,
+        seconds: a.seconds,
+        key_hex: a.key_hex.clone(),
+        log: a.log.clone(),
+        stats: a.stats.clone(),
+    })
+}
+
+#[derive(Serialize, Deserialize, Default)]
+struct NodeStats {
+    node: String,
+    ticks: u64,
+    overruns: u64,
+    period_jitter_us: Jitter,
+    dropped_packets: u64,
+    warnings: Vec<String>,
+    #[serde(default)]
+    latency_us: Jitter,
+    #[serde(default)]
+    stalled_ticks: u64,
+    #[serde(default)]
+    vent_ticks: u64,
+}
+
+#[derive(Serialize, Deserialize, Default, Clone, Copy)]
+struct Jitter {
+    p50: f64,
+    p99: f64,
+    max: f64,
+}
+
+fn jitter_us(v: &[f64]) -> Jitter {
+    let (a, b, c) = percentiles(v);
+    Jitter { p50: a * 1e6, p99: b * 1e6, max: c * 1e6 }
+}
+
+fn write_stats(path: &Option<PathBuf>, s: &NodeStats) -> Result<()> {
+    if let Some(p) = path {
+        let tmp = p.with_extension("tmp");
+        std::fs::write(&tmp, serde_json::to_string_pretty(s)?)?;
+        std::fs::rename(&tmp, p)?;
+    }
+    Ok(())
+}
+
+fn run_loop(period: f64, seconds: f64, mut f: impl FnMut(f64)) -> (u64, Periodic) {
+    let clock = MonotonicClock;
+    let start = clock.now() + 0.05;
+    let mut p = Periodic::new(start, period);
+    let mut ticks = 0;
+    while clock.now() < start + seconds {
+        match p.wait(&clock) {
+            Tick::OnTime { woke, .. } => {
+                f(woke);
+                ticks += 1;
+            }
+            Tick::Overrun { .. } => {}
+        }
+    }
+    (ticks, p)
+}
+
+pub fn run(cmd: RigCommand) -> Result<()> {
+    match cmd {
+        RigCommand::Demo(a) => demo(a),
+        RigCommand::Controller(a) => {
+            let c = config(&a)?;
+            let ls = LoadedScenario::load(&c.scenario)?;
+            let k = key(&c.key_hex)?;
+            let kind =
+                ls.scenario.controller.controller().ok_or_else(|| {
+                    anyhow::anyhow!("{}: an open-loop scenario has no controller", c.scenario.display())
+                })?;
+            let ctl = AnyController::new(kind, &ls.scenario.settings)?;
+            let reference = Reference::new(ls.scenario.reference.clone().expect("closed loop has a reference"))?;
+            let log = match &c.log {
+                Some(p) => {
+                    Some(std::fs::File::create(p).with_context(|| format!("{}: cannot create the log", p.display()))?)
+                }
+                None => None,
+            };
+            let mut node = ControllerNode::new(ctl, reference, ls.scenario.reference_relative_to_rest, k, log);
+            node.p_vent = ls.scenario.settings.limits.p_min;
+            let mut mocap = UdpLink::new(addr(c.base_port), addr(c.base_port + 1))?;
+            let mut press = UdpLink::new(addr(c.base_port + 2), addr(c.base_port + 3))?;
+            let warnings = try_realtime(50);
+            for w in &warnings {
+                eprintln!("warning: controller: {w}");
+            }
+            let (ticks, p) = run_loop(0.01, c.seconds, |now| {
+                node.tick(now, &mut mocap, &mut press);
+            });
+            let d = node.drops();
+            use softsmart_rig::link::Link;
+            write_stats(
+                &c.stats,
+                &NodeStats {
+                    node: "controller".into(),
+                    ticks,
+                    overruns: p.overruns,
+                    period_jitter_us: jitter_us(&p.jitter),
+                    dropped_packets: d.total() + mocap.foreign() + press.foreign(),
+                    warnings,
+                    latency_us: jitter_us(&node.latencies),
+                    stalled_ticks: node.stalled_ticks,
+                    vent_ticks: 0,
+                },
+            )
+        }
+        RigCommand::Pressure(a) => {
+            let c = config(&a)?;
+            let ls = LoadedScenario::load(&c.scenario)?;
+            let k = key(&c.key_hex)?;
+            let safety = Safety {
+                p_max: ls.scenario.settings.limits.p_max,
+                p_vent: ls.scenario.settings.limits.p_min,
+                ..Safety::default()
+            };
+            let backend = VirtualBackend::new(UdpLink::new(addr(c.base_port + 4), addr(c.base_port + 5))?, k.clone());
+            let mut node = PressureNode::new(backend, safety, k);
+            let mut ctl = UdpLink::new(addr(c.base_port + 3), addr(c.base_port + 2))?;
+            let warnings = try_realtime(49);
+            let (ticks, p) = run_loop(0.01, c.seconds + 0.5, |now| {
+                node.backend.at(now);
+                node.tick(now, &mut ctl);
+            });
+            write_stats(
+                &c.stats,
+                &NodeStats {
+                    node: "pressure".into(),
+                    ticks,
+                    overruns: p.overruns,
+                    period_jitter_us: jitter_us(&p.jitter),
+                    dropped_packets: node.drops().total(),
+                    warnings,
+                    vent_ticks: node.vent_ticks,
+                    ..NodeStats::default()
+                },
+            )
+        }
+        RigCommand::Virtual(a) => {
+            let c = config(&a)?;
+            let ls = LoadedScenario::load(&c.scenario)?;
+            let k = key(&c.key_hex)?;
+            let sc = &ls.scenario;
+            let mut rig = VirtualRig::new(sc.plant, &sc.obstacles, sc.capture.theta_noise, sc.seed, k);
+            let mut ctl = UdpLink::new(addr(c.base_port + 1), addr(c.base_port))?;
+            let mut press = UdpLink::new(addr(c.base_port + 5), addr(c.base_port + 4))?;
+            let (ticks, p) = run_loop(1.0 / 240.0, c.seconds + 1.0, |now| rig.tick(now, &mut ctl, &mut press));
+            write_stats(
+                &c.stats,
+                &NodeStats {
+                    node: "virtual".into(),
+                    ticks,
+                    overruns: p.overruns,
+                    period_jitter_us: jitter_us(&p.jitter),
+                    dropped_packets: rig.drops().total(),
+                    warnings: vec![],
+                    ..NodeStats::default()
+                },
+            )
+        }
+    }
+}
+
+fn free_base_port() -> Result<u16> {
+    for attempt in 0..50u16 {
+        let base = 40000 + ((std::process::id() as u16).wrapping_mul(7).wrapping_add(attempt * 13)) % 20000;
+        let ok = (0..6).all(|i| std::net::UdpSocket::bind(addr(base + i)).is_ok());
+        if ok {
+            return Ok(base);
+        }
+    }
+    bail!("no six free loopback UDP ports found")
+}
+
+fn demo(a: DemoArgs) -> Result<()> {
+    if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0) {
+        bail!("--seconds {}: expected a duration in (0, 3600] s", a.seconds);
+    }
+    let scenario = match a.scenario {
+        Some(s) => s,
+        None => {
+            let here = PathBuf::from("scenarios/stiff-smart.toml");
+            if here.exists() {
+                here
+            } else {
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/stiff-smart.toml")
+            }
+        }
+    };
+    LoadedScenario::load(&scenario)?;
+    let dir = std::env::temp_dir().join(format!("softsmart-rig-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let base = free_base_port()?;
+    let exe = std::env::current_exe()?;
+    let spawn = |role: &str, extra: &[&str]| -> Result<std::process::Child> {
+        let stats = dir.join(format!("{role}.json"));
+        let mut cmd = std::process::Command::new(&exe);
+        cmd.args(["rig", role, "--scenario"])
+            .arg(&scenario)
+            .args(["--base-port", &base.to_string(), "--seconds", &a.seconds.to_string(), "--stats"])
+            .arg(&stats)
+            .args(extra);
+        cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped());
+        cmd.spawn().with_context(|| format!("cannot start the {role} process"))
+    };
+    let log = dir.join("controller-log.csv");
+    let mut children = vec![("virtual", spawn("virtual", &[])?), ("pressure", spawn("pressure", &[])?)];
+    std::thread::sleep(Duration::from_millis(100));
+    children.push(("controller", spawn("controller", &["--log", log.to_str().unwrap()])?));
+    let deadline = std::time::Instant::now() + Duration::from_secs_f64(a.seconds + 10.0);
+    let mut warnings = Vec::new();
+    for (role, child) in children.iter_mut() {
+        loop {
+            match child.try_wait()? {
+                Some(status) => {
+                    let mut err = String::new();
+                    if let Some(mut e) = child.stderr.take() {
+                        use std::io::Read;
+                        let _ = e.read_to_string(&mut err);
+                    }
+                    warnings.extend(err.lines().map(|l| l.to_string()));
+                    if !status.success() {
+                        bail!("the {role} process failed ({status}): {}", err.trim());
+                    }
+                    break;
+                }
+                None if std::time::Instant::now() > deadline => {
+                    let _ = child.kill();
+                    bail!("the {role} process did not stop in time: killed");
+                }
+                None => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+    }
+    let read = |role: &str| -> Result<NodeStats> {
+        let p = dir.join(format!("{role}.json"));
+        Ok(serde_json::from_str(
+            &std::fs::read_to_string(&p).with_context(|| format!("{}: no statistics", p.display()))?,
+        )?)
+    };
+    let (c, p, v) = (read("controller")?, read("pressure")?, read("virtual")?);
+    let trace = read_trace_csv(&log)?;
+    let metrics = compute_metrics(&trace, &MetricsSettings::default());
+    let out = serde_json::json!({
+        "metrics": metrics,
+        "period_jitter_us": c.period_jitter_us,
+        "overruns": c.overruns,
+        "dropped_packets": c.dropped_packets + p.dropped_packets + v.dropped_packets,
+        "latency_pose_to_command_us": c.latency_us,
+        "controller_ticks": c.ticks,
+        "stalled_ticks": c.stalled_ticks,
+        "pressure_node": { "period_jitter_us": p.period_jitter_us, "overruns": p.overruns, "vent_ticks": p.vent_ticks },
+        "virtual_rig": { "period_jitter_us": v.period_jitter_us, "overruns": v.overruns },
+        "warnings": c.warnings.iter().chain(p.warnings.iter()).chain(warnings.iter()).collect::<Vec<_>>(),
+        "log": log,
+    });
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    }
+    Ok(())
+}

@@ -1,0 +1,8 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod clock;
+pub mod link;
+pub mod nodes;
+pub mod sha256;
+pub mod wire;

@@ -1,0 +1,290 @@
+//! The wire protocol between the controller, the pressure node and the virtual rig.
+//!
+//! Little-endian, fixed layout, version 1:
+//!
+//! | bytes | field |
+//! |---|---|
+//! | 0–3 | magic `SSRG` |
+//! | 4 | version (1) |
+//! | 5 | kind: 1 pose, 2 command, 3 pressure report |
+//! | 6 | flags: bit 0 = an HMAC-SHA256 tag follows the CRC |
+//! | 7 | reserved (0) |
+//! | 8–15 | sequence number (u64, strictly increasing per sender) |
+//! | 16–23 | sender time stamp (u64, ns of the sender's monotonic clock) |
+//! | 24–55 | payload: four f64 (pose: θ rad, ψ rad, frame time s, 0; command: p1, p2, p3 MPa, 0; report: p1, p2, p3 MPa, status) |
+//! | 56–59 | CRC-32 (IEEE) of bytes 0–55 |
+//! | 60–91 | HMAC-SHA256 of bytes 0–59 under the shared key, when flag bit 0 is set |
+//!
+//! A receiver drops — and counts — anything malformed (length, magic, version, kind, CRC, non-finite payload),
+//! unauthenticated (missing or wrong tag when a key is configured), duplicate or stale (sequence number not above
+//! the last accepted), or from a peer other than the configured one. Nothing dropped is acted on.
+
+use crate::sha256::{hmac_sha256, tags_equal};
+
+/// Protocol version.
+pub const VERSION: u8 = 1;
+/// Bytes without and with the tag.
+pub const LEN: usize = 60;
+/// Bytes with the HMAC tag.
+pub const LEN_AUTH: usize = 92;
+const MAGIC: &[u8; 4] = b"SSRG";
+
+/// A message's content.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Message {
+    /// A motion-capture pose: θ (rad), ψ (rad), frame time (s).
+    Pose {
+        /// θ (rad).
+        theta: f64,
+        /// ψ (rad).
+        psi: f64,
+        /// Exposure time of the frame on the sender's clock (s).
+        frame_time: f64,
+    },
+    /// Pressure set points (MPa).
+    Command {
+        /// p1, p2, p3 (MPa).
+        p: [f64; 3],
+    },
+    /// Measured pressures (MPa) and the node's status bits.
+    Report {
+        /// p1, p2, p3 (MPa).
+        p: [f64; 3],
+        /// Status bits ([`status`]).
+        status: u32,
+    },
+}
+
+/// Status bits of a pressure report.
+pub mod status {
+    /// The node is venting because no valid command arrived for the timeout.
+    pub const VENT_TIMEOUT: u32 = 1;
+    /// The node is venting because a pressure reading was invalid.
+    pub const VENT_BAD_READING: u32 = 2;
+    /// A command above p_max was clamped.
+    pub const CLAMPED: u32 = 4;
+}
+
+/// A decoded packet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Packet {
+    /// Sequence number.
+    pub seq: u64,
+    /// Sender time stamp (ns).
+    pub t_ns: u64,
+    /// Content.
+    pub msg: Message,
+}
+
+/// Why a packet was dropped.
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum WireError {
+    /// Wrong length.
+    #[error("packet of {0} bytes: expected 60 or 92")]
+    Length(usize),
+    /// Not our magic number.
+    #[error("bad magic")]
+    Magic,
+    /// Another protocol version.
+    #[error("protocol version {0}: expected 1")]
+    Version(u8),
+    /// Unknown kind.
+    #[error("unknown kind {0}")]
+    Kind(u8),
+    /// CRC mismatch.
+    #[error("CRC mismatch")]
+    Crc,
+    /// A payload value is NaN or infinite.
+    #[error("non-finite payload")]
+    NonFinite,
+    /// A key is configured and the packet carries no tag, or a wrong one.
+    #[error("not authenticated")]
+    Unauthenticated,
+}
+
+/// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320).
+pub fn crc32(data: &[u8]) -> u32 {
+    let mut c = 0xFFFF_FFFFu32;
+    for &b in data {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+        }
+    }
+    !c
+}
+
+/// Encodes a packet into `buf`, returning the length used (60, or 92 with a key).
+pub fn encode(p: &Packet, key: Option<&[u8]>, buf: &mut [u8; LEN_AUTH]) -> usize {
+    buf.fill(0);
+    buf[0..4].copy_from_slice(MAGIC);
+    buf[4] = VERSION;
+    let (kind, vals): (u8, [f64; 4]) = match p.msg {
+        Message::Pose { theta, psi, frame_time } => (1, [theta, psi, frame_time, 0.0]),
+        Message::Command { p } => (2, [p[0], p[1], p[2], 0.0]),
+        Message::Report { p, status } => (3, [p[0], p[1], p[2], status as f64]),
+    };
+    buf[5] = kind;
+    buf[6] = u8::from(key.is_some());
+    buf[8..16].copy_from_slice(&p.seq.to_le_bytes());
+    buf[16..24].copy_from_slice(&p.t_ns.to_le_bytes());
+    for (i, v) in vals.iter().enumerate() {
+        buf[24 + 8 * i..32 + 8 * i].copy_from_slice(&v.to_le_bytes());
+    }
+    let crc = crc32(&buf[..56]);
+    buf[56..60].copy_from_slice(&crc.to_le_bytes());
+    match key {
+        Some(k) => {
+            let tag = hmac_sha256(k, &buf[..60]);
+            buf[60..92].copy_from_slice(&tag);
+            LEN_AUTH
+        }
+        None => LEN,
+    }
+}
+
+/// Decodes and checks a packet. With `key`, an untagged or wrongly tagged packet is refused.
+pub fn decode(b: &[u8], key: Option<&[u8]>) -> Result<Packet, WireError> {
+    if b.len() != LEN && b.len() != LEN_AUTH {
+        return Err(WireError::Length(b.len()));
+    }
+    if &b[0..4] != MAGIC {
+        return Err(WireError::Magic);
+    }
+    if b[4] != VERSION {
+        return Err(WireError::Version(b[4]));
+    }
+    let crc = u32::from_le_bytes([b[56], b[57], b[58], b[59]]);
+    if crc != crc32(&b[..56]) {
+        return Err(WireError::Crc);
+    }
+    let tagged = b[6] & 1 == 1 && b.len() == LEN_AUTH;
+    if let Some(k) = key {
+        if !tagged || !tags_equal(&hmac_sha256(k, &b[..60]), &b[60..92]) {
+            return Err(WireError::Unauthenticated);
+        }
+    }
+    let u64_at = |i: usize| u64::from_le_bytes(b[i..i + 8].try_into().expect("8 bytes"));
+    let f = |i: usize| f64::from_le_bytes(b[24 + 8 * i..32 + 8 * i].try_into().expect("8 bytes"));
+    let vals = [f(0), f(1), f(2), f(3)];
+    if vals.iter().any(|v| !v.is_finite()) {
+        return Err(WireError::NonFinite);
+    }
+    let msg = match b[5] {
+        1 => Message::Pose { theta: vals[0], psi: vals[1], frame_time: vals[2] },
+        2 => Message::Command { p: [vals[0], vals[1], vals[2]] },
+        3 => Message::Report { p: [vals[0], vals[1], vals[2]], status: vals[3] as u32 },
+        k => return Err(WireError::Kind(k)),
+    };
+    Ok(Packet { seq: u64_at(8), t_ns: u64_at(16), msg })
+}
+
+/// Counters of what a receiver dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct DropCounts {
+    /// Malformed (length, magic, version, kind, CRC, non-finite).
+    pub malformed: u64,
+    /// Missing or wrong HMAC tag.
+    pub unauthenticated: u64,
+    /// Sequence number not above the last accepted (duplicates, reordered, stale).
+    pub stale: u64,
+    /// From an address other than the configured peer.
+    pub foreign: u64,
+    /// Of a kind this receiver does not take.
+    pub unexpected: u64,
+}
+
+impl DropCounts {
+    /// All drops.
+    pub fn total(&self) -> u64 {
+        self.malformed + self.unauthenticated + self.stale + self.foreign + self.unexpected
+    }
+}
+
+/// Per-peer acceptance: decode, authenticate, and keep only increasing sequence numbers.
+#[derive(Debug, Clone, Default)]
+pub struct Receiver {
+    key: Option<Vec<u8>>,
+    last_seq: Option<u64>,
+    /// What was dropped.
+    pub drops: DropCounts,
+    /// What was accepted.
+    pub accepted: u64,
+}
+
+impl Receiver {
+    /// With an optional shared key.
+    pub fn new(key: Option<Vec<u8>>) -> Self {
+        Self { key, ..Self::default() }
+    }
+
+    /// Accepts a datagram, or counts why not.
+    pub fn accept(&mut self, bytes: &[u8]) -> Option<Packet> {
+        match decode(bytes, self.key.as_deref()) {
+            Err(WireError::Unauthenticated) => {
+                self.drops.unauthenticated += 1;
+                None
+            }
+            Err(_) => {
+                self.drops.malformed += 1;
+                None
+            }
+            Ok(p) if self.last_seq.is_some_and(|l| p.seq <= l) => {
+                self.drops.stale += 1;
+                None
+            }
+            Ok(p) => {
+                self.last_seq = Some(p.seq);
+                self.accepted += 1;
+                Some(p)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_with_and_without_key() {
+        let mut buf = [0u8; LEN_AUTH];
+        for key in [None, Some(&b"secret"[..])] {
+            for msg in [
+                Message::Pose { theta: -0.3, psi: 5.3, frame_time: 1.25 },
+                Message::Command { p: [0.1, 0.006, 0.006] },
+                Message::Report { p: [0.09, 0.006, 0.007], status: status::CLAMPED },
+            ] {
+                let p = Packet { seq: 42, t_ns: 123_456_789, msg };
+                let n = encode(&p, key, &mut buf);
+                assert_eq!(decode(&buf[..n], key), Ok(p));
+            }
+        }
+        assert_eq!(crc32(b"123456789"), 0xCBF4_3926, "the IEEE check value");
+    }
+
+    #[test]
+    fn corrupted_unauthenticated_and_stale_packets_are_dropped() {
+        let mut buf = [0u8; LEN_AUTH];
+        let key = b"k".to_vec();
+        let p = Packet { seq: 7, t_ns: 1, msg: Message::Command { p: [0.2, 0.006, 0.006] } };
+        let n = encode(&p, Some(&key), &mut buf);
+        let mut rx = Receiver::new(Some(key.clone()));
+        assert!(rx.accept(&buf[..n]).is_some());
+        assert!(rx.accept(&buf[..n]).is_none(), "duplicate");
+        assert_eq!(rx.drops.stale, 1);
+        let mut bad = buf;
+        bad[30] ^= 1;
+        assert!(rx.accept(&bad[..n]).is_none());
+        assert_eq!(rx.drops.malformed, 1);
+        // A forged packet with a valid CRC but no key: unauthenticated.
+        let m = encode(&Packet { seq: 99, ..p }, None, &mut buf);
+        assert!(rx.accept(&buf[..m]).is_none());
+        assert_eq!(rx.drops.unauthenticated, 1);
+        let m = encode(&Packet { seq: 100, ..p }, Some(b"wrong"), &mut buf);
+        assert!(rx.accept(&buf[..m]).is_none());
+        assert_eq!(rx.drops.unauthenticated, 2);
+        assert_eq!(decode(&buf[..10], None), Err(WireError::Length(10)));
+    }
+}
