@@ -160,10 +160,10 @@ pub fn decode(b: &[u8], key: Option<&[u8]>) -> Result<Packet, WireError> {
         return Err(WireError::Crc);
     }
     let tagged = b[6] & 1 == 1 && b.len() == LEN_AUTH;
-    if let Some(k) = key {
-        if !tagged || !tags_equal(&hmac_sha256(k, &b[..60]), &b[60..92]) {
-            return Err(WireError::Unauthenticated);
-        }
+    if let Some(k) = key
+        && (!tagged || !tags_equal(&hmac_sha256(k, &b[..60]), &b[60..92]))
+    {
+        return Err(WireError::Unauthenticated);
     }
     let u64_at = |i: usize| u64::from_le_bytes(b[i..i + 8].try_into().expect("8 bytes"));
     let f = |i: usize| f64::from_le_bytes(b[24 + 8 * i..32 + 8 * i].try_into().expect("8 bytes"));

@@ -365,7 +365,18 @@ fn demo(a: DemoArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        let j = c.period_jitter_us;
+        let l = c.latency_us;
+        println!(
+            "{} controller ticks in {} s; period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us; overruns {}",
+            c.ticks, a.seconds, j.p50, j.p99, j.max, c.overruns
+        );
+        println!(
+            "pose -> command latency p50 {:.0} us, p99 {:.0} us; dropped packets {}; stalled ticks {}",
+            l.p50, l.p99, out["dropped_packets"], c.stalled_ticks
+        );
+        println!("metrics: {}", serde_json::to_string(&metrics)?);
+        println!("tick log: {}", log.display());
     }
     Ok(())
 }
