@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod clock;
+pub mod hw;
 pub mod link;
 pub mod nodes;
 pub mod sha256;

@@ -2,6 +2,7 @@
 //! time (a [`crate::clock::Clock`]) so tests step them deterministically.
 
 use std::io::Write;
+use std::sync::mpsc;
 
 use softsmart_control::{AnyController, Controller, Measurement, RefSample, reference::Reference};
 use softsmart_sim::obstacle::Obstacle;
@@ -194,6 +195,44 @@ impl<L: Link> PressureBackend for VirtualBackend<L> {
     }
 }
 
+/// The tick log, written by a thread of its own so that disk I/O never blocks the control loop: the loop
+/// hands each line over a channel; the writer thread writes it with one unbuffered `write` (what reached the
+/// thread survives a kill -9 of the process). The file is our trace CSV, readable by `softsmart metrics`.
+pub struct TickLog {
+    tx: Option<mpsc::Sender<String>>,
+    writer: Option<std::thread::JoinHandle<()>>,
+}
+
+impl TickLog {
+    /// Creates `path` with the trace header.
+    pub fn create(path: &std::path::Path) -> std::io::Result<Self> {
+        let mut f = std::fs::File::create(path)?;
+        f.write_all(b"t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force\n")?;
+        let (tx, rx) = mpsc::channel::<String>();
+        let writer = std::thread::spawn(move || {
+            for line in rx {
+                let _ = f.write_all(line.as_bytes());
+            }
+        });
+        Ok(Self { tx: Some(tx), writer: Some(writer) })
+    }
+
+    fn log(&self, line: String) {
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(line);
+        }
+    }
+}
+
+impl Drop for TickLog {
+    fn drop(&mut self) {
+        self.tx.take();
+        if let Some(w) = self.writer.take() {
+            let _ = w.join();
+        }
+    }
+}
+
 /// Telemetry of the controller node's last tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ControllerTick {
@@ -220,7 +259,7 @@ pub struct ControllerNode {
     pub pose_timeout: f64,
     /// Vent pressure commanded while the pose is stale (MPa).
     pub p_vent: f64,
-    log: Option<std::fs::File>,
+    log: Option<TickLog>,
     /// Ticks with a stale pose.
     pub stalled_ticks: u64,
     /// Pose → command latencies (s).
@@ -235,12 +274,8 @@ impl ControllerNode {
         reference: Reference,
         relative_to_start: bool,
         key: Option<Vec<u8>>,
-        log: Option<std::fs::File>,
+        log: Option<TickLog>,
     ) -> Self {
-        let mut log = log;
-        if let Some(f) = log.as_mut() {
-            let _ = f.write_all(b"t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force\n");
-        }
         Self {
             controller,
             reference,
@@ -258,6 +293,11 @@ impl ControllerNode {
             latencies: Vec::new(),
             start: None,
         }
+    }
+
+    /// Closes the tick log: waits until every line handed over is written.
+    pub fn close_log(&mut self) {
+        self.log.take();
     }
 
     /// Drops on both receivers.
@@ -312,14 +352,12 @@ impl ControllerNode {
         self.tx.send(pressure, now, Message::Command { p: cmd });
         let latency = now - sent;
         self.latencies.push(latency);
-        if let Some(f) = self.log.as_mut() {
+        if let Some(log) = &self.log {
             let (ta, tau, mode) = tele.map_or((r.theta, 0.0, 0), |t| (t.theta_a, t.tau_hat, t.mode.code()));
-            // One write per tick, unbuffered: what was written survives a kill -9 of the process.
-            let line = format!(
+            log.log(format!(
                 "{t_rel:.6},{theta:.9},{theta:.9},{:.9},{ta:.9},{:.9},{:.9},{tau:.9},{mode},\n",
                 r.theta, cmd[0], self.pressures[0]
-            );
-            let _ = f.write_all(line.as_bytes());
+            ));
         }
         ControllerTick { stalled: false, pose_age: now - got, latency }
     }

@@ -102,9 +102,10 @@ fn run_logged(faults: Faults, key: Option<Vec<u8>>, name: &str) -> (Vec<u8>, Rig
         Reference::new(sc.reference.clone().unwrap()).unwrap(),
         true,
         key,
-        Some(std::fs::File::create(&log).unwrap()),
+        Some(softsmart_rig::nodes::TickLog::create(&log).unwrap()),
     );
     r.run(40.0, |_| true);
+    r.ctl.close_log();
     let seq = mode_sequence(&log);
     let _ = std::fs::remove_file(&log);
     (seq, r)

@@ -12,7 +12,7 @@ use softsmart_control::reference::Reference;
 use softsmart_data::{MetricsSettings, compute_metrics, read_trace_csv};
 use softsmart_rig::clock::{Clock, MonotonicClock, Periodic, Tick, percentiles, try_realtime};
 use softsmart_rig::link::UdpLink;
-use softsmart_rig::nodes::{ControllerNode, PressureNode, Safety, VirtualBackend, VirtualRig};
+use softsmart_rig::nodes::{ControllerNode, PressureNode, Safety, TickLog, VirtualBackend, VirtualRig};
 use softsmart_sim::LoadedScenario;
 
 #[derive(Subcommand)]
@@ -180,9 +180,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             let ctl = AnyController::new(kind, &ls.scenario.settings)?;
             let reference = Reference::new(ls.scenario.reference.clone().expect("closed loop has a reference"))?;
             let log = match &c.log {
-                Some(p) => {
-                    Some(std::fs::File::create(p).with_context(|| format!("{}: cannot create the log", p.display()))?)
-                }
+                Some(p) => Some(TickLog::create(p).with_context(|| format!("{}: cannot create the log", p.display()))?),
                 None => None,
             };
             let mut node = ControllerNode::new(ctl, reference, ls.scenario.reference_relative_to_rest, k, log);
@@ -197,6 +195,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
                 node.tick(now, &mut mocap, &mut press);
             });
             let d = node.drops();
+            node.close_log();
             use softsmart_rig::link::Link;
             write_stats(
                 &c.stats,
