@@ -15,6 +15,9 @@ pub trait Clock {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MonotonicClock;
 
+/// How long before a deadline [`MonotonicClock::sleep_until`] stops sleeping and spins (s).
+pub const SPIN_MARGIN: f64 = 1e-3;
+
 /// CLOCK_MONOTONIC in seconds.
 pub fn monotonic_now() -> f64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
@@ -28,15 +31,16 @@ impl Clock for MonotonicClock {
         monotonic_now()
     }
 
-    /// Sleeps to 200 µs before `t`, then spins: the kernel's wake-up latency would otherwise be the jitter.
+    /// Sleeps to [`SPIN_MARGIN`] before `t`, then spins: the kernel's (and, on a virtual machine, the
+    /// hypervisor's) wake-up latency would otherwise be the jitter. Costs up to 10 % of a core at 100 Hz.
     fn sleep_until(&self, t: f64) {
         loop {
             let left = t - monotonic_now();
             if left <= 0.0 {
                 return;
             }
-            if left > 250e-6 {
-                std::thread::sleep(std::time::Duration::from_secs_f64(left - 200e-6));
+            if left > SPIN_MARGIN + 50e-6 {
+                std::thread::sleep(std::time::Duration::from_secs_f64(left - SPIN_MARGIN));
             } else {
                 std::hint::spin_loop();
             }
