@@ -65,6 +65,12 @@ pub struct NodeArgs {
     log: Option<PathBuf>,
     #[arg(long)]
     stats: Option<PathBuf>,
+    /// Pressure node: `virtual` (the virtual rig over UDP) or `hardware` (Linux I2C, feature `hardware`).
+    #[arg(long, default_value = "virtual")]
+    backend: String,
+    /// Pressure node, hardware backend: the I2C bus.
+    #[arg(long, default_value = "/dev/i2c-1")]
+    i2c: String,
 }
 
 #[derive(clap::Args)]
@@ -211,6 +217,10 @@ pub fn run(cmd: RigCommand) -> Result<()> {
                     vent_ticks: 0,
                 },
             )
+        }
+        RigCommand::Pressure(a) if a.backend == "hardware" => pressure_hardware(&a),
+        RigCommand::Pressure(a) if a.backend != "virtual" => {
+            bail!("--backend {}: expected `virtual` or `hardware`", a.backend)
         }
         RigCommand::Pressure(a) => {
             let c = config(&a)?;
@@ -378,4 +388,50 @@ fn demo(a: DemoArgs) -> Result<()> {
         println!("tick log: {}", log.display());
     }
     Ok(())
+}
+
+#[cfg(not(feature = "hardware"))]
+fn pressure_hardware(_a: &NodeArgs) -> Result<()> {
+    bail!(
+        "this binary was built without the hardware backend: rebuild with `--features hardware` (see the README, Pi build)"
+    )
+}
+
+#[cfg(feature = "hardware")]
+fn pressure_hardware(a: &NodeArgs) -> Result<()> {
+    use softsmart_rig::hw::{ChamberCalibration, HardwareBackend, open_linux_bus};
+    let c = config(a)?;
+    let ls = LoadedScenario::load(&c.scenario)?;
+    let k = key(&c.key_hex)?;
+    let bus = open_linux_bus(&a.i2c).map_err(|e| anyhow::anyhow!(e))?;
+    let chambers =
+        [0u8, 1, 2].map(|i| ChamberCalibration { mux_channel: i, adc_channel: i, ..ChamberCalibration::default() });
+    let safety = Safety {
+        p_max: ls.scenario.settings.limits.p_max,
+        p_vent: ls.scenario.settings.limits.p_min,
+        ..Safety::default()
+    };
+    let mut node = PressureNode::new(HardwareBackend::new(bus, chambers), safety, k);
+    let mut ctl = UdpLink::new(addr(c.base_port + 3), addr(c.base_port + 2))?;
+    let warnings = try_realtime(49);
+    for w in &warnings {
+        eprintln!("warning: pressure node: {w}");
+    }
+    let (ticks, p) = run_loop(0.01, c.seconds, |now| node.tick(now, &mut ctl));
+    if let Some(e) = &node.backend.last_error {
+        eprintln!("warning: pressure node: last hardware error: {e}");
+    }
+    write_stats(
+        &c.stats,
+        &NodeStats {
+            node: "pressure".into(),
+            ticks,
+            overruns: p.overruns,
+            period_jitter_us: jitter_us(&p.jitter),
+            dropped_packets: node.drops().total(),
+            warnings,
+            vent_ticks: node.vent_ticks,
+            ..NodeStats::default()
+        },
+    )
 }
