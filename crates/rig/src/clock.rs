@@ -12,10 +12,20 @@ pub trait Clock {
 }
 
 /// CLOCK_MONOTONIC: the same time base in every process of the machine, so time stamps in packets compare.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct MonotonicClock;
+/// `sleep_until` sleeps to `spin` seconds before the deadline and spins the rest.
+#[derive(Debug, Clone, Copy)]
+pub struct MonotonicClock {
+    /// Spin margin (s).
+    pub spin: f64,
+}
 
-/// How long before a deadline [`MonotonicClock::sleep_until`] stops sleeping and spins (s).
+impl Default for MonotonicClock {
+    fn default() -> Self {
+        Self { spin: SPIN_MARGIN }
+    }
+}
+
+/// Default spin margin of [`MonotonicClock`] (s).
 pub const SPIN_MARGIN: f64 = 1e-3;
 
 /// CLOCK_MONOTONIC in seconds.
@@ -31,19 +41,20 @@ impl Clock for MonotonicClock {
         monotonic_now()
     }
 
-    /// Sleeps to [`SPIN_MARGIN`] before `t`, then spins: the kernel's (and, on a virtual machine, the
-    /// hypervisor's) wake-up latency would otherwise be the jitter. Costs up to 10 % of a core at 100 Hz.
+    /// Sleeps to `spin` before `t`, then spins: the kernel's (and, on a virtual machine, the hypervisor's)
+    /// wake-up latency would otherwise be the jitter. Costs `spin`/period of a core.
     fn sleep_until(&self, t: f64) {
-        loop {
-            let left = t - monotonic_now();
-            if left <= 0.0 {
-                return;
-            }
-            if left > SPIN_MARGIN + 50e-6 {
-                std::thread::sleep(std::time::Duration::from_secs_f64(left - SPIN_MARGIN));
-            } else {
-                std::hint::spin_loop();
-            }
+        // An absolute-deadline sleep (clock_nanosleep with TIMER_ABSTIME) to `spin` before `t`: no drift from
+        // computing a relative interval, and a late wake-up does not shift the next deadline.
+        let wake = t - self.spin;
+        if wake > monotonic_now() {
+            let ts = libc::timespec { tv_sec: wake.floor() as libc::time_t, tv_nsec: ((wake - wake.floor()) * 1e9) as libc::c_long };
+            // SAFETY: clock_nanosleep reads the timespec we own; a signal interrupting it only shortens the
+            // sleep, and the spin below covers the rest.
+            unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut()) };
+        }
+        while monotonic_now() < t {
+            std::hint::spin_loop();
         }
     }
 }
@@ -144,11 +155,13 @@ pub fn percentiles(v: &[f64]) -> (f64, f64, f64) {
     (at(0.5), at(0.99), s[s.len() - 1])
 }
 
-/// Tries to make the calling process real-time: mlockall and SCHED_FIFO. Returns what failed, as warnings.
+/// Tries to make the calling process real-time: mlockall, SCHED_FIFO and a 1-ns timer slack. Returns what
+/// failed, as warnings.
 pub fn try_realtime(priority: i32) -> Vec<String> {
     let mut warnings = Vec::new();
     // SAFETY: plain system calls with constant arguments.
     unsafe {
+        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0 as libc::c_ulong, 0 as libc::c_ulong, 0 as libc::c_ulong);
         if libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) != 0 {
             warnings.push(format!("mlockall failed ({}): pages may be swapped out", std::io::Error::last_os_error()));
         }

@@ -155,8 +155,8 @@ fn write_stats(path: &Option<PathBuf>, s: &NodeStats) -> Result<()> {
     Ok(())
 }
 
-fn run_loop(period: f64, seconds: f64, mut f: impl FnMut(f64)) -> (u64, Periodic) {
-    let clock = MonotonicClock;
+fn run_loop(period: f64, seconds: f64, spin: f64, mut f: impl FnMut(f64)) -> (u64, Periodic) {
+    let clock = MonotonicClock { spin };
     let start = clock.now() + 0.05;
     let mut p = Periodic::new(start, period);
     let mut ticks = 0;
@@ -197,7 +197,9 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             for w in &warnings {
                 eprintln!("warning: controller: {w}");
             }
-            let (ticks, p) = run_loop(0.01, c.seconds, |now| {
+            // The controller spins the last 200 µs before each deadline; the other two nodes only sleep, so that
+            // no spinning process competes with the controller for the cores.
+            let (ticks, p) = run_loop(0.01, c.seconds, 2e-4, |now| {
                 node.tick(now, &mut mocap, &mut press);
             });
             let d = node.drops();
@@ -235,7 +237,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             let mut node = PressureNode::new(backend, safety, k);
             let mut ctl = UdpLink::new(addr(c.base_port + 3), addr(c.base_port + 2))?;
             let warnings = try_realtime(49);
-            let (ticks, p) = run_loop(0.01, c.seconds + 0.5, |now| {
+            let (ticks, p) = run_loop(0.01, c.seconds + 0.5, 0.0, |now| {
                 node.backend.at(now);
                 node.tick(now, &mut ctl);
             });
@@ -261,7 +263,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             let mut rig = VirtualRig::new(sc.plant, &sc.obstacles, sc.capture.theta_noise, sc.seed, k);
             let mut ctl = UdpLink::new(addr(c.base_port + 1), addr(c.base_port))?;
             let mut press = UdpLink::new(addr(c.base_port + 5), addr(c.base_port + 4))?;
-            let (ticks, p) = run_loop(1.0 / 240.0, c.seconds + 1.0, |now| rig.tick(now, &mut ctl, &mut press));
+            let (ticks, p) = run_loop(1.0 / 240.0, c.seconds + 1.0, 0.0, |now| rig.tick(now, &mut ctl, &mut press));
             write_stats(
                 &c.stats,
                 &NodeStats {
@@ -417,7 +419,7 @@ fn pressure_hardware(a: &NodeArgs) -> Result<()> {
     for w in &warnings {
         eprintln!("warning: pressure node: {w}");
     }
-    let (ticks, p) = run_loop(0.01, c.seconds, |now| node.tick(now, &mut ctl));
+    let (ticks, p) = run_loop(0.01, c.seconds, 0.0, |now| node.tick(now, &mut ctl));
     if let Some(e) = &node.backend.last_error {
         eprintln!("warning: pressure node: last hardware error: {e}");
     }
