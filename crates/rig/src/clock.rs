@@ -48,7 +48,10 @@ impl Clock for MonotonicClock {
         // computing a relative interval, and a late wake-up does not shift the next deadline.
         let wake = t - self.spin;
         if wake > monotonic_now() {
-            let ts = libc::timespec { tv_sec: wake.floor() as libc::time_t, tv_nsec: ((wake - wake.floor()) * 1e9) as libc::c_long };
+            let ts = libc::timespec {
+                tv_sec: wake.floor() as libc::time_t,
+                tv_nsec: ((wake - wake.floor()) * 1e9) as libc::c_long,
+            };
             // SAFETY: clock_nanosleep reads the timespec we own; a signal interrupting it only shortens the
             // sleep, and the spin below covers the rest.
             unsafe { libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut()) };
@@ -161,7 +164,13 @@ pub fn try_realtime(priority: i32) -> Vec<String> {
     let mut warnings = Vec::new();
     // SAFETY: plain system calls with constant arguments.
     unsafe {
-        libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0 as libc::c_ulong, 0 as libc::c_ulong, 0 as libc::c_ulong);
+        libc::prctl(
+            libc::PR_SET_TIMERSLACK,
+            1 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+        );
         if libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) != 0 {
             warnings.push(format!("mlockall failed ({}): pages may be swapped out", std::io::Error::last_os_error()));
         }

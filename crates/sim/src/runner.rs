@@ -211,8 +211,3 @@ pub fn run_trial(ls: &LoadedScenario, trial: u32, opts: &RunOptions) -> Result<T
     let metrics = compute_metrics(&trace, &opts.metrics);
     Ok(TrialResult { trial, seed, trace, metrics })
 }
-
-/// Whether the scenario is closed loop.
-pub fn is_closed_loop(ls: &LoadedScenario) -> bool {
-    ls.scenario.controller != Drive::OpenLoop
-}
