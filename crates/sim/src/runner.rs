@@ -7,7 +7,7 @@ use crate::capture::Noise;
 use crate::error::SimError;
 use crate::obstacle::Obstacle;
 use crate::plant::{Inputs, State};
-use crate::scenario::{Drive, LoadedScenario, PressureCommand};
+use crate::scenario::{LoadedScenario, PressureCommand};
 
 /// Largest integration step (s): four per control tick.
 pub const MAX_STEP: f64 = 0.0025;
