@@ -36,3 +36,55 @@ fn rig_commands_refuse_bad_input_clearly() {
         assert!(!st.status.success() && !err.contains("panicked") && err.len() > 10, "{args:?}: {err}");
     }
 }
+
+#[test]
+fn kill_9_of_the_controller_loses_no_logged_tick_and_the_pressure_node_vents() {
+    // The three processes by hand; the controller is killed with SIGKILL after 1.5 s of a 3-s run. Its CSV and
+    // MCAP logs both read back with every tick the writer had written (the MCAP file has no footer: read with
+    // IgnoreEndMagic), and the pressure node, left without commands, vents for the rest of its run.
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = std::env::temp_dir().join(format!("softsmart-kill-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = (42000 + std::process::id() % 9000) as u16;
+    let bin = env!("CARGO_BIN_EXE_softsmart");
+    let spawn = |role: &str, extra: Vec<String>| {
+        Command::new(bin)
+            .current_dir(&root)
+            .args([
+                "rig",
+                role,
+                "--scenario",
+                "scenarios/stiff-smart.toml",
+                "--base-port",
+                &base.to_string(),
+                "--seconds",
+                "3",
+            ])
+            .args(extra)
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let s = |p: &std::path::Path| p.display().to_string();
+    let mut rig = spawn("virtual", vec![]);
+    let mut press = spawn("pressure", vec!["--stats".into(), s(&dir.join("p.json"))]);
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    let (csv, mcap) = (dir.join("log.csv"), dir.join("log.mcap"));
+    let mut ctl = spawn("controller", vec!["--log".into(), s(&csv), "--mcap".into(), s(&mcap)]);
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    ctl.kill().unwrap(); // SIGKILL
+    ctl.wait().unwrap();
+    assert!(press.wait().unwrap().success() && rig.wait().unwrap().success());
+    let a = softsmart_data::read_trace_csv(&csv).unwrap();
+    let b = softsmart_data::read_trace_mcap(&mcap).unwrap();
+    assert!(a.rows.len() >= 100, "{} rows", a.rows.len());
+    assert!(
+        b.rows.len() + 2 >= a.rows.len() && b.rows.len() <= a.rows.len(),
+        "csv {} mcap {}",
+        a.rows.len(),
+        b.rows.len()
+    );
+    let p: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("p.json")).unwrap()).unwrap();
+    assert!(p["vent_ticks"].as_u64().unwrap() >= 100, "{p}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -84,3 +84,38 @@ pub fn read_trace_csv(path: &std::path::Path) -> Result<Trace, crate::DataError>
     let crushable = false;
     Ok(Trace { rows, crushed_at: None, crushable })
 }
+
+/// Reads a tick log in MCAP (`softsmart rig controller --mcap`): the JSON messages on `/softsmart/tick`. An
+/// unfinished file (the process was killed) is read up to its last complete record.
+pub fn read_trace_mcap(path: &std::path::Path) -> Result<Trace, crate::DataError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| crate::DataError::Io { file: file.clone(), message: e.to_string() })?;
+    let bad = |line: usize, value: String| crate::DataError::Malformed {
+        file: file.clone(),
+        line,
+        column: 0,
+        field: "message",
+        value,
+        expected: "an MCAP file of JSON trace rows on /softsmart/tick",
+    };
+    let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+        .map_err(|e| bad(0, e.to_string()))?;
+    let mut rows: Vec<TraceRow> = Vec::new();
+    for (i, m) in stream.enumerate() {
+        let m = match m {
+            Ok(m) => m,
+            // A file cut by a kill ends in a partial record: keep what came before it.
+            Err(_) if !rows.is_empty() => break,
+            Err(e) => return Err(bad(i + 1, e.to_string())),
+        };
+        if m.channel.topic != "/softsmart/tick" {
+            continue;
+        }
+        let r: TraceRow = serde_json::from_slice(&m.data).map_err(|e| bad(i + 1, e.to_string()))?;
+        rows.push(r);
+    }
+    if rows.is_empty() {
+        return Err(crate::DataError::Empty { file, expected: "trace rows on /softsmart/tick" });
+    }
+    Ok(Trace { rows, crushed_at: None, crushable: false })
+}

@@ -5,6 +5,7 @@ use std::io::Write;
 use std::sync::mpsc;
 
 use softsmart_control::{AnyController, Controller, Measurement, RefSample, reference::Reference};
+use softsmart_data::TraceRow;
 use softsmart_sim::obstacle::Obstacle;
 use softsmart_sim::plant::{Inputs, State};
 use softsmart_sim::{PlantParams, capture::Noise};
@@ -196,30 +197,69 @@ impl<L: Link> PressureBackend for VirtualBackend<L> {
 }
 
 /// The tick log, written by a thread of its own so that disk I/O never blocks the control loop: the loop
-/// hands each line over a channel; the writer thread writes it with one unbuffered `write` (what reached the
-/// thread survives a kill -9 of the process). The file is our trace CSV, readable by `softsmart metrics`.
+/// hands each row over a channel; the writer thread writes it to our trace CSV with one unbuffered `write`, and,
+/// if asked, to an MCAP file (unchunked, uncompressed, one JSON message per tick on `/softsmart/tick`, so that
+/// robotics viewers open it). What reached the writer survives a kill -9 of the process in both files; the MCAP
+/// summary and footer are written on a clean stop (readers take an unfinished file with `IgnoreEndMagic`, as
+/// `softsmart metrics` does). Both files are readable by `softsmart metrics`.
 pub struct TickLog {
-    tx: Option<mpsc::Sender<String>>,
+    tx: Option<mpsc::Sender<TraceRow>>,
     writer: Option<std::thread::JoinHandle<()>>,
 }
 
 impl TickLog {
-    /// Creates `path` with the trace header.
-    pub fn create(path: &std::path::Path) -> std::io::Result<Self> {
+    /// Creates the CSV log at `path` and, with `mcap`, an MCAP log beside it.
+    pub fn create(path: &std::path::Path, mcap: Option<&std::path::Path>) -> std::io::Result<Self> {
         let mut f = std::fs::File::create(path)?;
         f.write_all(b"t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force\n")?;
-        let (tx, rx) = mpsc::channel::<String>();
+        let mut m = match mcap {
+            Some(p) => {
+                let file = std::fs::File::create(p)?;
+                let mut w = mcap::WriteOptions::new()
+                    .use_chunks(false)
+                    .compression(None)
+                    .create(file)
+                    .map_err(|e| std::io::Error::other(e.to_string()))?;
+                let schema = br#"{"type":"object","title":"softsmart trace row","properties":{"t":{"type":"number"},"theta":{"type":"number"},"theta_measured":{"type":"number"},"theta_d":{"type":"number"},"theta_a":{"type":"number"},"p1_cmd":{"type":"number"},"p1":{"type":"number"},"tau_hat":{"type":"number"},"mode":{"type":"integer"},"contact_force":{"type":["number","null"]}}}"#;
+                let sid = w
+                    .add_schema("softsmart.TraceRow", "jsonschema", schema)
+                    .map_err(|e| std::io::Error::other(e.to_string()))?;
+                let cid = w
+                    .add_channel(sid, "/softsmart/tick", "json", &std::collections::BTreeMap::new())
+                    .map_err(|e| std::io::Error::other(e.to_string()))?;
+                Some((w, cid))
+            }
+            None => None,
+        };
+        let (tx, rx) = mpsc::channel::<TraceRow>();
         let writer = std::thread::spawn(move || {
-            for line in rx {
+            for (seq, r) in rx.into_iter().enumerate() {
+                let line = format!(
+                    "{:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{},\n",
+                    r.t, r.theta, r.theta_measured, r.theta_d, r.theta_a, r.p1_cmd, r.p1, r.tau_hat, r.mode
+                );
                 let _ = f.write_all(line.as_bytes());
+                if let Some((w, cid)) = m.as_mut() {
+                    let ns = (r.t.max(0.0) * 1e9) as u64;
+                    let header = mcap::records::MessageHeader {
+                        channel_id: *cid,
+                        sequence: seq as u32,
+                        log_time: ns,
+                        publish_time: ns,
+                    };
+                    let _ = w.write_to_known_channel(&header, &serde_json::to_vec(&r).unwrap_or_default());
+                }
+            }
+            if let Some((mut w, _)) = m {
+                let _ = w.finish();
             }
         });
         Ok(Self { tx: Some(tx), writer: Some(writer) })
     }
 
-    fn log(&self, line: String) {
+    fn log(&self, row: TraceRow) {
         if let Some(tx) = &self.tx {
-            let _ = tx.send(line);
+            let _ = tx.send(row);
         }
     }
 }
@@ -354,10 +394,18 @@ impl ControllerNode {
         self.latencies.push(latency);
         if let Some(log) = &self.log {
             let (ta, tau, mode) = tele.map_or((r.theta, 0.0, 0), |t| (t.theta_a, t.tau_hat, t.mode.code()));
-            log.log(format!(
-                "{t_rel:.6},{theta:.9},{theta:.9},{:.9},{ta:.9},{:.9},{:.9},{tau:.9},{mode},\n",
-                r.theta, cmd[0], self.pressures[0]
-            ));
+            log.log(TraceRow {
+                t: t_rel,
+                theta,
+                theta_measured: theta,
+                theta_d: r.theta,
+                theta_a: ta,
+                p1_cmd: cmd[0],
+                p1: self.pressures[0],
+                tau_hat: tau,
+                mode,
+                contact_force: None,
+            });
         }
         ControllerTick { stalled: false, pose_age: now - got, latency }
     }

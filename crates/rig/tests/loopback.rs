@@ -102,7 +102,7 @@ fn run_logged(faults: Faults, key: Option<Vec<u8>>, name: &str) -> (Vec<u8>, Rig
         Reference::new(sc.reference.clone().unwrap()).unwrap(),
         true,
         key,
-        Some(softsmart_rig::nodes::TickLog::create(&log).unwrap()),
+        Some(softsmart_rig::nodes::TickLog::create(&log, None).unwrap()),
     );
     r.run(40.0, |_| true);
     r.ctl.close_log();

@@ -10,7 +10,7 @@ use softsmart_data::{
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Closed-loop logs of the authors' format, or our trace.csv files.
+    /// Closed-loop logs of the authors' format, our trace.csv files, or rig tick logs (CSV or MCAP).
     #[arg(required = true)]
     logs: Vec<PathBuf>,
     /// Print one JSON object.
@@ -31,9 +31,11 @@ pub fn run(a: Args) -> Result<()> {
     let ms = MetricsSettings { p_max: a.p_max_psi * MPA_PER_PSI, ..MetricsSettings::default() };
     let mut out: Vec<(String, Metrics)> = Vec::new();
     for p in &a.logs {
-        let is_trace = std::fs::read(p).ok().is_some_and(|b| b.starts_with(b"t,theta"));
-        let trace = if is_trace {
+        let head = std::fs::read(p).ok().map(|b| b[..b.len().min(8)].to_vec()).unwrap_or_default();
+        let trace = if head.starts_with(b"t,theta") {
             read_trace_csv(p)?
+        } else if head.starts_with(b"\x89MCAP") {
+            softsmart_data::read_trace_mcap(p)?
         } else {
             let log = read_authors_log(p, &ReadOptions { skip_malformed: a.skip_malformed, ..ReadOptions::default() })?;
             for s in &log.skipped {

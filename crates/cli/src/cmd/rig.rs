@@ -43,6 +43,9 @@ pub struct RigConfig {
     /// Controller: the tick log (trace CSV, one unbuffered write per tick).
     #[serde(default)]
     pub log: Option<PathBuf>,
+    /// Controller: the tick log also as MCAP.
+    #[serde(default)]
+    pub mcap: Option<PathBuf>,
     /// Where to write the node's statistics (JSON) at exit.
     #[serde(default)]
     pub stats: Option<PathBuf>,
@@ -63,6 +66,8 @@ pub struct NodeArgs {
     key_hex: Option<String>,
     #[arg(long)]
     log: Option<PathBuf>,
+    #[arg(long)]
+    mcap: Option<PathBuf>,
     #[arg(long)]
     stats: Option<PathBuf>,
     /// Pressure node: `virtual` (the virtual rig over UDP) or `hardware` (Linux I2C, feature `hardware`).
@@ -114,6 +119,7 @@ fn config(a: &NodeArgs) -> Result<RigConfig> {
         seconds: a.seconds,
         key_hex: a.key_hex.clone(),
         log: a.log.clone(),
+        mcap: a.mcap.clone(),
         stats: a.stats.clone(),
     })
 }
@@ -186,7 +192,10 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             let ctl = AnyController::new(kind, &ls.scenario.settings)?;
             let reference = Reference::new(ls.scenario.reference.clone().expect("closed loop has a reference"))?;
             let log = match &c.log {
-                Some(p) => Some(TickLog::create(p).with_context(|| format!("{}: cannot create the log", p.display()))?),
+                Some(p) => Some(
+                    TickLog::create(p, c.mcap.as_deref())
+                        .with_context(|| format!("{}: cannot create the log", p.display()))?,
+                ),
                 None => None,
             };
             let mut node = ControllerNode::new(ctl, reference, ls.scenario.reference_relative_to_rest, k, log);
@@ -325,7 +334,11 @@ fn demo(a: DemoArgs) -> Result<()> {
     let log = dir.join("controller-log.csv");
     let mut children = vec![("virtual", spawn("virtual", &[])?), ("pressure", spawn("pressure", &[])?)];
     std::thread::sleep(Duration::from_millis(100));
-    children.push(("controller", spawn("controller", &["--log", log.to_str().unwrap()])?));
+    let mcap = dir.join("controller-log.mcap");
+    children.push((
+        "controller",
+        spawn("controller", &["--log", log.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()])?,
+    ));
     let deadline = std::time::Instant::now() + Duration::from_secs_f64(a.seconds + 10.0);
     let mut warnings = Vec::new();
     for (role, child) in children.iter_mut() {
@@ -372,6 +385,7 @@ fn demo(a: DemoArgs) -> Result<()> {
         "virtual_rig": { "period_jitter_us": v.period_jitter_us, "overruns": v.overruns },
         "warnings": c.warnings.iter().chain(p.warnings.iter()).chain(warnings.iter()).collect::<Vec<_>>(),
         "log": log,
+        "mcap": mcap,
     });
     if a.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
