@@ -85,7 +85,8 @@ pub fn read_trace_csv(path: &std::path::Path) -> Result<Trace, crate::DataError>
     Ok(Trace { rows, crushed_at: None, crushable })
 }
 
-/// Reads a tick log in MCAP (`softsmart rig controller --mcap`): the JSON messages on `/softsmart/tick`. An
+/// Reads a tick log in MCAP (`softsmart rig controller --mcap`): the `trace` member of the JSON messages on
+/// `/softsmart/tick` (each also carries the measurement, the command and the controller's telemetry). An
 /// unfinished file (the process was killed) is read up to its last complete record.
 pub fn read_trace_mcap(path: &std::path::Path) -> Result<Trace, crate::DataError> {
     let file = path.display().to_string();
@@ -96,7 +97,7 @@ pub fn read_trace_mcap(path: &std::path::Path) -> Result<Trace, crate::DataError
         column: 0,
         field: "message",
         value,
-        expected: "an MCAP file of JSON trace rows on /softsmart/tick",
+        expected: "an MCAP file of JSON tick records on /softsmart/tick",
     };
     let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
         .map_err(|e| bad(0, e.to_string()))?;
@@ -111,8 +112,13 @@ pub fn read_trace_mcap(path: &std::path::Path) -> Result<Trace, crate::DataError
         if m.channel.topic != "/softsmart/tick" {
             continue;
         }
-        let r: TraceRow = serde_json::from_slice(&m.data).map_err(|e| bad(i + 1, e.to_string()))?;
-        rows.push(r);
+        // The message is a controller tick record; its `trace` member is the trace row.
+        #[derive(serde::Deserialize)]
+        struct Tick {
+            trace: TraceRow,
+        }
+        let r: Tick = serde_json::from_slice(&m.data).map_err(|e| bad(i + 1, e.to_string()))?;
+        rows.push(r.trace);
     }
     if rows.is_empty() {
         return Err(crate::DataError::Empty { file, expected: "trace rows on /softsmart/tick" });

@@ -4,6 +4,7 @@
 pub mod clock;
 pub mod hw;
 pub mod link;
+pub mod natnet_input;
 pub mod nodes;
 pub mod sha256;
 pub mod wire;

@@ -196,6 +196,34 @@ impl<L: Link> PressureBackend for VirtualBackend<L> {
     }
 }
 
+/// Everything of one controller tick: the trace row (what `softsmart metrics` reads), the measurement, the
+/// command and the controller's telemetry.
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
+pub struct TickRecord {
+    /// The trace row.
+    pub trace: TraceRow,
+    /// Measured ψ (rad).
+    pub psi: f64,
+    /// Measured p1, p2, p3 (MPa).
+    pub pressures: [f64; 3],
+    /// Commanded p1, p2, p3 (MPa).
+    pub command: [f64; 3],
+    /// Age of the pose used (s).
+    pub pose_age: f64,
+    /// σ, Δ̂, u_eq, u_s, u_n, u (SI; see `softsmart_control::Telemetry`).
+    pub sigma: f64,
+    /// Δ̂ (rad/s²).
+    pub disturbance_estimate: f64,
+    /// u_eq (MPa).
+    pub u_eq: f64,
+    /// u_s (MPa).
+    pub u_s: f64,
+    /// u_n (MPa).
+    pub u_n: f64,
+    /// u (MPa).
+    pub u: f64,
+}
+
 /// The tick log, written by a thread of its own so that disk I/O never blocks the control loop: the loop
 /// hands each row over a channel; the writer thread writes it to our trace CSV with one unbuffered `write`, and,
 /// if asked, to an MCAP file (unchunked, uncompressed, one JSON message per tick on `/softsmart/tick`, so that
@@ -203,7 +231,7 @@ impl<L: Link> PressureBackend for VirtualBackend<L> {
 /// summary and footer are written on a clean stop (readers take an unfinished file with `IgnoreEndMagic`, as
 /// `softsmart metrics` does). Both files are readable by `softsmart metrics`.
 pub struct TickLog {
-    tx: Option<mpsc::Sender<TraceRow>>,
+    tx: Option<mpsc::Sender<TickRecord>>,
     writer: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -220,7 +248,7 @@ impl TickLog {
                     .compression(None)
                     .create(file)
                     .map_err(|e| std::io::Error::other(e.to_string()))?;
-                let schema = br#"{"type":"object","title":"softsmart trace row","properties":{"t":{"type":"number"},"theta":{"type":"number"},"theta_measured":{"type":"number"},"theta_d":{"type":"number"},"theta_a":{"type":"number"},"p1_cmd":{"type":"number"},"p1":{"type":"number"},"tau_hat":{"type":"number"},"mode":{"type":"integer"},"contact_force":{"type":["number","null"]}}}"#;
+                let schema = br#"{"type":"object","title":"softsmart controller tick","properties":{"trace":{"type":"object"},"psi":{"type":"number"},"pressures":{"type":"array"},"command":{"type":"array"},"pose_age":{"type":"number"},"sigma":{"type":"number"},"disturbance_estimate":{"type":"number"},"u_eq":{"type":"number"},"u_s":{"type":"number"},"u_n":{"type":"number"},"u":{"type":"number"}}}"#;
                 let sid = w
                     .add_schema("softsmart.TraceRow", "jsonschema", schema)
                     .map_err(|e| std::io::Error::other(e.to_string()))?;
@@ -231,9 +259,10 @@ impl TickLog {
             }
             None => None,
         };
-        let (tx, rx) = mpsc::channel::<TraceRow>();
+        let (tx, rx) = mpsc::channel::<TickRecord>();
         let writer = std::thread::spawn(move || {
-            for (seq, r) in rx.into_iter().enumerate() {
+            for (seq, rec) in rx.into_iter().enumerate() {
+                let r = rec.trace;
                 let line = format!(
                     "{:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{},\n",
                     r.t, r.theta, r.theta_measured, r.theta_d, r.theta_a, r.p1_cmd, r.p1, r.tau_hat, r.mode
@@ -247,7 +276,7 @@ impl TickLog {
                         log_time: ns,
                         publish_time: ns,
                     };
-                    let _ = w.write_to_known_channel(&header, &serde_json::to_vec(&r).unwrap_or_default());
+                    let _ = w.write_to_known_channel(&header, &serde_json::to_vec(&rec).unwrap_or_default());
                 }
             }
             if let Some((mut w, _)) = m {
@@ -257,9 +286,9 @@ impl TickLog {
         Ok(Self { tx: Some(tx), writer: Some(writer) })
     }
 
-    fn log(&self, row: TraceRow) {
+    fn log(&self, rec: TickRecord) {
         if let Some(tx) = &self.tx {
-            let _ = tx.send(row);
+            let _ = tx.send(rec);
         }
     }
 }
@@ -305,9 +334,18 @@ pub struct ControllerNode {
     /// Pose → command latencies (s).
     pub latencies: Vec<f64>,
     start: Option<f64>,
+    natnet: Option<crate::natnet_input::NatNetPoses>,
+    /// NatNet datagrams that did not parse.
+    pub natnet_errors: u64,
 }
 
 impl ControllerNode {
+    /// Takes poses as NatNet frames (OptiTrack Motive) on the capture link instead of our pose stream.
+    pub fn with_natnet(mut self, n: crate::natnet_input::NatNetPoses) -> Self {
+        self.natnet = Some(n);
+        self
+    }
+
     /// A node running `controller` on `reference` (offset by the first measured θ when `relative_to_start`).
     pub fn new(
         controller: AnyController,
@@ -332,6 +370,8 @@ impl ControllerNode {
             stalled_ticks: 0,
             latencies: Vec::new(),
             start: None,
+            natnet: None,
+            natnet_errors: 0,
         }
     }
 
@@ -355,11 +395,24 @@ impl ControllerNode {
     /// One 100 Hz tick: read the latest pose and pressures, step the controller, send the command, log.
     pub fn tick(&mut self, now: f64, mocap: &mut dyn Link, pressure: &mut dyn Link) -> ControllerTick {
         let mut pose = self.pose;
-        drain(mocap, &mut self.poses, |p| {
-            if let Message::Pose { theta, psi, .. } = p.msg {
-                pose = Some((now, theta, psi, p.t_ns as f64 * 1e-9));
+        match &self.natnet {
+            None => drain(mocap, &mut self.poses, |p| {
+                if let Message::Pose { theta, psi, .. } = p.msg {
+                    pose = Some((now, theta, psi, p.t_ns as f64 * 1e-9));
+                }
+            }),
+            Some(n) => {
+                let mut buf = [0u8; 65536];
+                while let Some(len) = mocap.recv(&mut buf) {
+                    match n.pose(&buf[..len]) {
+                        // NatNet carries no time stamp on our clock: latency is counted from reception.
+                        Ok(Some((theta, psi))) => pose = Some((now, theta, psi, now)),
+                        Ok(None) => {}
+                        Err(_) => self.natnet_errors += 1,
+                    }
+                }
             }
-        });
+        }
         self.pose = pose;
         let mut pr = self.pressures;
         drain(pressure, &mut self.reports, |p| {
@@ -394,7 +447,7 @@ impl ControllerNode {
         self.latencies.push(latency);
         if let Some(log) = &self.log {
             let (ta, tau, mode) = tele.map_or((r.theta, 0.0, 0), |t| (t.theta_a, t.tau_hat, t.mode.code()));
-            log.log(TraceRow {
+            let trace = TraceRow {
                 t: t_rel,
                 theta,
                 theta_measured: theta,
@@ -405,6 +458,20 @@ impl ControllerNode {
                 tau_hat: tau,
                 mode,
                 contact_force: None,
+            };
+            let tl = tele.unwrap_or_default();
+            log.log(TickRecord {
+                trace,
+                psi,
+                pressures: self.pressures,
+                command: cmd,
+                pose_age: now - got,
+                sigma: tl.sliding_surface,
+                disturbance_estimate: tl.disturbance_estimate,
+                u_eq: tl.u_eq,
+                u_s: tl.u_s,
+                u_n: tl.u_n,
+                u: tl.u,
             });
         }
         ControllerTick { stalled: false, pose_age: now - got, latency }

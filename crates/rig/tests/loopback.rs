@@ -173,3 +173,36 @@ fn unauthenticated_commands_are_never_acted_on() {
     assert_eq!(r.press.drops().unauthenticated, 50);
     let _ = r.c_press.foreign();
 }
+
+#[test]
+fn natnet_frames_drive_the_controller() {
+    // Motive's frames (from the natnet crate's synthetic server) on the capture link instead of our stream.
+    use natnet::{PlannedBody, SyntheticServer, Version};
+    let ls = scenario();
+    let sc = &ls.scenario;
+    let ctl = AnyController::new(sc.controller.controller().unwrap(), &sc.settings).unwrap();
+    let reference = Reference::new(sc.reference.clone().unwrap()).unwrap();
+    let nat = softsmart_rig::natnet_input::NatNetPoses::new(4, 1, 1, 2).unwrap();
+    let mut node = ControllerNode::new(ctl, reference, true, None, None).with_natnet(nat);
+    let (mut cap_tx, mut cap_rx) = mem_pair();
+    let (mut p_a, mut p_b) = mem_pair();
+    let server = SyntheticServer::new(Version::V4_1, 1_000_000);
+    let q = [0.0, 0.0, 0.0, 1.0];
+    for k in 0..50 {
+        let t = k as f64 * 0.01;
+        let base = PlannedBody::tracked(1, [0.12, 0.0024, -0.0797], q);
+        let top = PlannedBody::tracked(2, [0.127, 0.1801, -0.0710], q);
+        cap_tx.send(&server.datagram(k, t, &[base, top]).unwrap());
+        cap_tx.send(b"garbage");
+        let tick = node.tick(t, &mut cap_rx, &mut p_a);
+        assert!(!tick.stalled, "tick {k}");
+    }
+    let mut buf = [0u8; 128];
+    let mut commands = 0;
+    while let Some(n) = p_b.recv(&mut buf) {
+        assert!(softsmart_rig::wire::decode(&buf[..n], None).is_ok());
+        commands += 1;
+    }
+    assert_eq!(commands, 50);
+    assert!(node.natnet_errors <= 50);
+}

@@ -14,6 +14,9 @@ proptest! {
             // Whatever decodes is a well-formed packet: its canonical encoding decodes to the same packet.
             prop_assert_eq!(decode(&buf[..n], key), Ok(p));
         }
+        // The NatNet input: garbage gives an error or no pose, never a panic.
+        let natnet = softsmart_rig::natnet_input::NatNetPoses::new(4, 1, 1, 2).unwrap();
+        let _ = natnet.pose(&bytes);
         let mut rx = Receiver::new(key.map(|k| k.to_vec()));
         let _ = rx.accept(&bytes);
         prop_assert_eq!(rx.accepted + rx.drops.total(), 1);

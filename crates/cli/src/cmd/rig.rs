@@ -49,6 +49,25 @@ pub struct RigConfig {
     /// Where to write the node's statistics (JSON) at exit.
     #[serde(default)]
     pub stats: Option<PathBuf>,
+    /// Controller: take poses from an OptiTrack NatNet server instead of our pose stream.
+    #[serde(default)]
+    pub natnet: Option<NatNetConfig>,
+}
+
+/// OptiTrack NatNet input (unicast data stream).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NatNetConfig {
+    /// Streaming version, e.g. "4.1" (3.0 to 4.1).
+    pub version: String,
+    /// Rigid-body id of the base plate.
+    pub base_id: i32,
+    /// Rigid-body id of the top plate.
+    pub top_id: i32,
+    /// The Motive server's data address (host:port).
+    pub server: SocketAddr,
+    /// Local address the data stream arrives on (host:port).
+    pub bind: SocketAddr,
 }
 
 #[derive(clap::Args)]
@@ -121,6 +140,7 @@ fn config(a: &NodeArgs) -> Result<RigConfig> {
         log: a.log.clone(),
         mcap: a.mcap.clone(),
         stats: a.stats.clone(),
+        natnet: None,
     })
 }
 
@@ -200,7 +220,21 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             };
             let mut node = ControllerNode::new(ctl, reference, ls.scenario.reference_relative_to_rest, k, log);
             node.p_vent = ls.scenario.settings.limits.p_min;
-            let mut mocap = UdpLink::new(addr(c.base_port), addr(c.base_port + 1))?;
+            let mut mocap = match &c.natnet {
+                None => UdpLink::new(addr(c.base_port), addr(c.base_port + 1))?,
+                Some(n) => {
+                    let (maj, min) = n
+                        .version
+                        .split_once('.')
+                        .and_then(|(a, b)| Some((a.parse().ok()?, b.parse().ok()?)))
+                        .ok_or_else(|| {
+                            anyhow::anyhow!("natnet.version {:?}: expected MAJOR.MINOR, e.g. \"4.1\"", n.version)
+                        })?;
+                    node =
+                        node.with_natnet(softsmart_rig::natnet_input::NatNetPoses::new(maj, min, n.base_id, n.top_id)?);
+                    UdpLink::new(n.bind, n.server).with_context(|| format!("natnet.bind {}: cannot bind", n.bind))?
+                }
+            };
             let mut press = UdpLink::new(addr(c.base_port + 2), addr(c.base_port + 3))?;
             let warnings = try_realtime(50);
             for w in &warnings {
@@ -213,6 +247,12 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             });
             let d = node.drops();
             node.close_log();
+            if node.stalled_ticks > 0 {
+                eprintln!(
+                    "warning: controller: the capture was stale (older than 50 ms) for {} of {ticks} ticks: vent pressure held then",
+                    node.stalled_ticks
+                );
+            }
             use softsmart_rig::link::Link;
             write_stats(
                 &c.stats,
