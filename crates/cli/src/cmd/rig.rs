@@ -277,32 +277,9 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             let c = config(&a)?;
             let ls = LoadedScenario::load(&c.scenario)?;
             let k = key(&c.key_hex)?;
-            let safety = Safety {
-                p_max: ls.scenario.settings.limits.p_max,
-                p_vent: ls.scenario.settings.limits.p_min,
-                ..Safety::default()
-            };
             let backend = VirtualBackend::new(UdpLink::new(addr(c.base_port + 4), addr(c.base_port + 5))?, k.clone());
-            let mut node = PressureNode::new(backend, safety, k);
-            let mut ctl = UdpLink::new(addr(c.base_port + 3), addr(c.base_port + 2))?;
-            let warnings = try_realtime(49);
-            let (ticks, p) = run_loop(0.01, c.seconds + 0.5, 0.0, |now| {
-                node.backend.at(now);
-                node.tick(now, &mut ctl);
-            });
-            write_stats(
-                &c.stats,
-                &NodeStats {
-                    node: "pressure".into(),
-                    ticks,
-                    overruns: p.overruns,
-                    period_jitter_us: jitter_us(&p.jitter),
-                    dropped_packets: node.drops().total(),
-                    warnings,
-                    vent_ticks: node.vent_ticks,
-                    ..NodeStats::default()
-                },
-            )
+            // Half a second longer than the controller, so that it sees the controller stop.
+            pressure_node(&c, &ls, backend, k, c.seconds + 0.5, |b, now| b.at(now)).map(|_| ())
         }
         RigCommand::Virtual(a) => {
             let c = config(&a)?;
@@ -462,21 +439,34 @@ fn pressure_hardware(a: &NodeArgs) -> Result<()> {
     let bus = open_linux_bus(&a.i2c).map_err(|e| anyhow::anyhow!(e))?;
     let chambers =
         [0u8, 1, 2].map(|i| ChamberCalibration { mux_channel: i, adc_channel: i, ..ChamberCalibration::default() });
-    let safety = Safety {
-        p_max: ls.scenario.settings.limits.p_max,
-        p_vent: ls.scenario.settings.limits.p_min,
-        ..Safety::default()
-    };
-    let mut node = PressureNode::new(HardwareBackend::new(bus, chambers), safety, k);
+    let node = pressure_node(&c, &ls, HardwareBackend::new(bus, chambers), k, c.seconds, |_, _| {})?;
+    if let Some(e) = &node.backend.last_error {
+        eprintln!("warning: pressure node: last hardware error: {e}");
+    }
+    Ok(())
+}
+
+/// Runs the pressure node on `backend` for `seconds`, `prepare` called before each tick, and writes its stats.
+fn pressure_node<B: softsmart_rig::nodes::PressureBackend>(
+    c: &RigConfig,
+    ls: &LoadedScenario,
+    backend: B,
+    key: Option<Vec<u8>>,
+    seconds: f64,
+    mut prepare: impl FnMut(&mut B, f64),
+) -> Result<PressureNode<B>> {
+    let limits = ls.scenario.settings.limits;
+    let safety = Safety { p_max: limits.p_max, p_vent: limits.p_min, ..Safety::default() };
+    let mut node = PressureNode::new(backend, safety, key);
     let mut ctl = UdpLink::new(addr(c.base_port + 3), addr(c.base_port + 2))?;
     let warnings = try_realtime(49);
     for w in &warnings {
         eprintln!("warning: pressure node: {w}");
     }
-    let (ticks, p) = run_loop(0.01, c.seconds, 0.0, |now| node.tick(now, &mut ctl));
-    if let Some(e) = &node.backend.last_error {
-        eprintln!("warning: pressure node: last hardware error: {e}");
-    }
+    let (ticks, p) = run_loop(0.01, seconds, 0.0, |now| {
+        prepare(&mut node.backend, now);
+        node.tick(now, &mut ctl);
+    });
     write_stats(
         &c.stats,
         &NodeStats {
@@ -489,5 +479,6 @@ fn pressure_hardware(a: &NodeArgs) -> Result<()> {
             vent_ticks: node.vent_ticks,
             ..NodeStats::default()
         },
-    )
+    )?;
+    Ok(node)
 }
