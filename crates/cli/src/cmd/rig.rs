@@ -337,7 +337,7 @@ fn demo(a: DemoArgs) -> Result<()> {
     std::fs::create_dir_all(&dir)?;
     let base = free_base_port()?;
     let exe = std::env::current_exe()?;
-    let spawn = |role: &str, extra: &[&str]| -> Result<std::process::Child> {
+    let spawn = |role: &str, extra: &[&std::ffi::OsStr]| -> Result<std::process::Child> {
         let stats = dir.join(format!("{role}.json"));
         let mut cmd = std::process::Command::new(&exe);
         cmd.args(["rig", role, "--scenario"])
@@ -352,10 +352,8 @@ fn demo(a: DemoArgs) -> Result<()> {
     let mut children = vec![("virtual", spawn("virtual", &[])?), ("pressure", spawn("pressure", &[])?)];
     std::thread::sleep(Duration::from_millis(100));
     let mcap = dir.join("controller-log.mcap");
-    children.push((
-        "controller",
-        spawn("controller", &["--log", log.to_str().unwrap(), "--mcap", mcap.to_str().unwrap()])?,
-    ));
+    let args = ["--log".as_ref(), log.as_os_str(), "--mcap".as_ref(), mcap.as_os_str()];
+    children.push(("controller", spawn("controller", &args)?));
     let deadline = std::time::Instant::now() + Duration::from_secs_f64(a.seconds + 10.0);
     let mut warnings = Vec::new();
     for (role, child) in children.iter_mut() {
