@@ -500,6 +500,7 @@ pub struct VirtualRig {
     pub stall_capture: bool,
     /// Largest contact force so far (N).
     pub peak_force: f64,
+    bend: softsmart_sim::plant::Bend,
 }
 
 impl VirtualRig {
@@ -528,6 +529,7 @@ impl VirtualRig {
             frames: 0,
             stall_capture: false,
             peak_force: 0.0,
+            bend: plant.bend(),
         }
     }
 
@@ -558,7 +560,7 @@ impl VirtualRig {
         for j in 0..n {
             let h = dt / n as f64;
             let ts = t0 - start + j as f64 * h;
-            let inp = Inputs { command: self.setpoint, obstacles: &self.obstacles, t: ts + 0.5 * h };
+            let inp = Inputs { command: self.setpoint, obstacles: &self.obstacles, t: ts + 0.5 * h, bend: &self.bend };
             self.state = self.plant.ros2_step(&self.state, h, &inp);
             self.peak_force = self.peak_force.max(self.plant.acceleration(&self.state, &inp).1);
         }

@@ -51,10 +51,28 @@ impl Noise {
         Self { rng: ChaCha8Rng::seed_from_u64(seed) }
     }
 
-    /// A standard normal sample.
+    /// A standard normal sample (Box–Muller, the cosine branch).
     pub fn normal(&mut self) -> f64 {
         let u1: f64 = self.rng.random_range(f64::EPSILON..1.0);
         let u2: f64 = self.rng.random();
         (-2.0 * u1.ln()).sqrt() * (core::f64::consts::TAU * u2).cos()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normal_samples_have_unit_variance_and_repeat_by_seed() {
+        let mut n = Noise::new(3);
+        let v: Vec<f64> = (0..200_000).map(|_| n.normal()).collect();
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
+        // Standard errors: 1/√N ≈ 0.0022 for the mean, √(2/N) ≈ 0.0032 for the variance; 5σ bounds.
+        assert!(mean.abs() < 0.011 && (var - 1.0).abs() < 0.016, "mean {mean} var {var}");
+        let mut a = Noise::new(9);
+        let mut b = Noise::new(9);
+        assert!((0..10).all(|_| a.normal() == b.normal()));
     }
 }

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use softsmart_model::{Model, pressure_map};
 
 use crate::error::{SimError, check};
-use crate::obstacle::{Obstacle, tip_in_plane};
+use crate::obstacle::Obstacle;
 
 /// Regulator and chamber: the measured chamber pressure follows the clamped command after a transport delay
 /// as a first-order lag, with separate time constants for filling and venting (SPEC §7).
@@ -129,7 +129,41 @@ pub struct State {
     pub p: [f64; 3],
 }
 
-/// What the right-hand side needs besides the state: regulator inputs and obstacles.
+/// The quantities fixed by the bending plane ψ of a run, computed once: R(ψ) and r_s for θ < 0, θ = 0, θ > 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bend {
+    /// R(ψ).
+    pub map: [f64; 3],
+    /// r_s for θ < 0, θ = 0 and θ > 0 (m).
+    pub r_s: [f64; 3],
+}
+
+impl Bend {
+    /// r_s at θ.
+    #[inline]
+    pub fn r_s(&self, theta: f64) -> f64 {
+        if theta < 0.0 {
+            self.r_s[0]
+        } else if theta > 0.0 {
+            self.r_s[2]
+        } else {
+            self.r_s[1]
+        }
+    }
+}
+
+impl PlantParams {
+    /// R(ψ) and the offsets of this plant's bending plane.
+    pub fn bend(&self) -> Bend {
+        let m = &self.model;
+        Bend {
+            map: pressure_map(self.psi),
+            r_s: [m.signed_offset(self.psi, -1.0), m.signed_offset(self.psi, 0.0), m.signed_offset(self.psi, 1.0)],
+        }
+    }
+}
+
+/// What the right-hand side needs besides the state: regulator inputs, obstacles, the bending plane.
 pub struct Inputs<'a> {
     /// Clamped regulator set points (MPa).
     pub command: [f64; 3],
@@ -137,6 +171,8 @@ pub struct Inputs<'a> {
     pub obstacles: &'a [Obstacle],
     /// Time (s), for obstacle presence (constant within a segment).
     pub t: f64,
+    /// The bending plane's fixed quantities.
+    pub bend: &'a Bend,
 }
 
 impl PlantParams {
@@ -144,13 +180,21 @@ impl PlantParams {
     #[inline]
     pub fn acceleration(&self, s: &State, inp: &Inputs) -> (f64, f64) {
         let m = &self.model;
-        let r_s = m.signed_offset(self.psi, s.theta);
-        let d = m.dynamics(s.theta, s.theta_dot, r_s);
-        let r = pressure_map(self.psi);
+        let g = &m.geometry;
+        let r_s = inp.bend.r_s(s.theta);
+        // One evaluation of the arm serves the inertia, M′, the tip position and the tip Jacobian (SPEC §1–2).
+        let a = softsmart_model::Arm::new(g.length, s.theta, r_s);
+        let x = 0.5 * s.theta;
+        let inertia = g.mass * (0.25 * r_s * r_s + a.h * a.h + 0.25 * a.l * a.l);
+        let m_prime =
+            g.mass * a.h * 0.25 * g.length * (softsmart_model::series::sinc(x) + softsmart_model::series::d2sinc(x));
+        let gravity = softsmart_model::gravity_torque(g, s.theta, r_s);
+        let r = inp.bend.map;
         let u = r[0] * s.p[0] + r[1] * s.p[1] + r[2] * s.p[2];
         let (mut force, mut tau) = (0.0, 0.0);
         if !inp.obstacles.is_empty() {
-            let (pos, jac) = tip_in_plane(m, s.theta, r_s);
+            let pos = [-2.0 * a.l * a.sin_half, 2.0 * a.l * a.cos_half];
+            let jac = [-2.0 * a.h * a.sin_half - a.l * a.cos_half, 2.0 * a.h * a.cos_half - a.l * a.sin_half];
             for o in inp.obstacles {
                 let (f, t) = o.contact(inp.t, pos, jac, s.theta_dot);
                 force += f;
@@ -158,12 +202,12 @@ impl PlantParams {
             }
         }
         let torque = m.identified.alpha * u
-            - d.coriolis_torque
-            - d.gravity_torque
+            - 0.5 * m_prime * s.theta_dot * s.theta_dot
+            - gravity
             - m.identified.k * s.theta
             - self.damping(s.theta_dot) * s.theta_dot
             + tau;
-        (torque / d.inertia, force)
+        (torque / inertia, force)
     }
 
     #[inline]
@@ -191,8 +235,8 @@ impl PlantParams {
         let a_theta = (self.acceleration(&State { theta: y.theta + eps_t, ..*y }, inp).0 - a0) / eps_t;
         let a_omega = (self.acceleration(&State { theta_dot: y.theta_dot + eps_v, ..*y }, inp).0 - a0) / eps_v;
         let m = &self.model;
-        let inertia = m.dynamics(y.theta, y.theta_dot, m.signed_offset(self.psi, y.theta)).inertia;
-        let r = pressure_map(self.psi);
+        let inertia = softsmart_model::inertia(&m.geometry, y.theta, inp.bend.r_s(y.theta));
+        let r = inp.bend.map;
         let b = core::array::from_fn(|i| m.identified.alpha * r[i] / inertia);
         let lam = core::array::from_fn(|i| -1.0 / self.tau_p(inp.command[i], y.p[i]));
         Jacobian { a_theta, a_omega, b, lam }
