@@ -98,8 +98,11 @@ pub struct Periodic {
     last_wake: Option<f64>,
     /// |actual period − T| of every tick (s).
     pub jitter: Vec<f64>,
-    /// Ticks whose work ran past the next deadline.
+    /// Ticks whose work (wake-up to the next wait) took longer than the period.
     pub overruns: u64,
+    /// Deadlines for which no tick ran at all (the loop was late by more than a period: its own work, or the
+    /// process was not scheduled).
+    pub missed_deadlines: u64,
 }
 
 /// The outcome of waiting for a tick.
@@ -112,7 +115,7 @@ pub enum Tick {
         /// When the loop woke (s).
         woke: f64,
     },
-    /// The previous tick's work ran past this deadline; the schedule skipped ahead (s of the new deadline).
+    /// The loop came back after the next deadline had passed: the schedule skipped ahead (s of the new deadline).
     Overrun {
         /// The deadline now aimed at (s).
         deadline: f64,
@@ -122,15 +125,27 @@ pub enum Tick {
 impl Periodic {
     /// Starting at `start` (s) with period `period` (s).
     pub fn new(start: f64, period: f64) -> Self {
-        Self { period, next: start, last_wake: None, jitter: Vec::with_capacity(1 << 16), overruns: 0 }
+        Self {
+            period,
+            next: start,
+            last_wake: None,
+            jitter: Vec::with_capacity(1 << 16),
+            overruns: 0,
+            missed_deadlines: 0,
+        }
     }
 
     /// Waits for the next deadline.
     pub fn wait(&mut self, clock: &dyn Clock) -> Tick {
         let now = clock.now();
-        if now > self.next + self.period {
+        if let Some(w) = self.last_wake
+            && now - w > self.period
+        {
             self.overruns += 1;
+        }
+        if now > self.next + self.period {
             let missed = ((now - self.next) / self.period).floor();
+            self.missed_deadlines += missed as u64;
             self.next += missed * self.period;
             self.last_wake = None;
             return Tick::Overrun { deadline: self.next };
@@ -200,7 +215,7 @@ mod tests {
         assert!(p.jitter.iter().all(|j| *j < 1e-9) && p.overruns == 0);
         c.advance(0.035); // the work of one tick took 35 ms
         assert!(matches!(p.wait(&c), Tick::Overrun { .. }));
-        assert_eq!(p.overruns, 1);
+        assert_eq!((p.overruns, p.missed_deadlines), (1, 2));
         assert!(matches!(p.wait(&c), Tick::OnTime { .. }));
         assert_eq!(percentiles(&[3.0, 1.0, 2.0]), (2.0, 3.0, 3.0));
     }

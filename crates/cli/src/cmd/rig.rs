@@ -149,6 +149,8 @@ struct NodeStats {
     node: String,
     ticks: u64,
     overruns: u64,
+    #[serde(default)]
+    missed_deadlines: u64,
     period_jitter_us: Jitter,
     dropped_packets: u64,
     warnings: Vec<String>,
@@ -260,6 +262,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
                     node: "controller".into(),
                     ticks,
                     overruns: p.overruns,
+                    missed_deadlines: p.missed_deadlines,
                     period_jitter_us: jitter_us(&p.jitter),
                     dropped_packets: d.total() + mocap.foreign() + press.foreign(),
                     warnings,
@@ -296,6 +299,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
                     node: "virtual".into(),
                     ticks,
                     overruns: p.overruns,
+                    missed_deadlines: p.missed_deadlines,
                     period_jitter_us: jitter_us(&p.jitter),
                     dropped_packets: rig.drops().total(),
                     warnings: vec![],
@@ -392,12 +396,13 @@ fn demo(a: DemoArgs) -> Result<()> {
         "metrics": metrics,
         "period_jitter_us": c.period_jitter_us,
         "overruns": c.overruns,
+        "missed_deadlines": c.missed_deadlines,
         "dropped_packets": c.dropped_packets + p.dropped_packets + v.dropped_packets,
         "latency_pose_to_command_us": c.latency_us,
         "controller_ticks": c.ticks,
         "stalled_ticks": c.stalled_ticks,
-        "pressure_node": { "period_jitter_us": p.period_jitter_us, "overruns": p.overruns, "vent_ticks": p.vent_ticks },
-        "virtual_rig": { "period_jitter_us": v.period_jitter_us, "overruns": v.overruns },
+        "pressure_node": { "period_jitter_us": p.period_jitter_us, "overruns": p.overruns, "missed_deadlines": p.missed_deadlines, "vent_ticks": p.vent_ticks },
+        "virtual_rig": { "period_jitter_us": v.period_jitter_us, "overruns": v.overruns, "missed_deadlines": v.missed_deadlines },
         "warnings": c.warnings.iter().chain(p.warnings.iter()).chain(warnings.iter()).collect::<Vec<_>>(),
         "log": log,
         "mcap": mcap,
@@ -408,8 +413,8 @@ fn demo(a: DemoArgs) -> Result<()> {
         let j = c.period_jitter_us;
         let l = c.latency_us;
         println!(
-            "{} controller ticks in {} s; period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us; overruns {}",
-            c.ticks, a.seconds, j.p50, j.p99, j.max, c.overruns
+            "{} controller ticks in {} s; period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us; overruns {}; missed deadlines {}",
+            c.ticks, a.seconds, j.p50, j.p99, j.max, c.overruns, c.missed_deadlines
         );
         println!(
             "pose -> command latency p50 {:.0} us, p99 {:.0} us; dropped packets {}; stalled ticks {}",
@@ -471,6 +476,7 @@ fn pressure_node<B: softsmart_rig::nodes::PressureBackend>(
             node: "pressure".into(),
             ticks,
             overruns: p.overruns,
+            missed_deadlines: p.missed_deadlines,
             period_jitter_us: jitter_us(&p.jitter),
             dropped_packets: node.drops().total(),
             warnings,
