@@ -80,7 +80,12 @@ pub struct Obstacle {
 /// Tip position (h, z) and Jacobian (J_h, J_z) in the bending plane.
 #[inline]
 pub fn tip_in_plane(model: &Model, theta: f64, r_s: f64) -> ([f64; 2], [f64; 2]) {
-    let a = Arm::new(model.geometry.length, theta, r_s);
+    tip_from_arm(&Arm::new(model.geometry.length, theta, r_s))
+}
+
+/// The same from an evaluated arm: p = (−2l·sin(θ/2), 2l·cos(θ/2)), J = ∂p/∂θ.
+#[inline]
+pub fn tip_from_arm(a: &Arm) -> ([f64; 2], [f64; 2]) {
     let p = [-2.0 * a.l * a.sin_half, 2.0 * a.l * a.cos_half];
     let j = [-2.0 * a.h * a.sin_half - a.l * a.cos_half, 2.0 * a.h * a.cos_half - a.l * a.sin_half];
     (p, j)

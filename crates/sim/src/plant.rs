@@ -193,8 +193,7 @@ impl PlantParams {
         let u = r[0] * s.p[0] + r[1] * s.p[1] + r[2] * s.p[2];
         let (mut force, mut tau) = (0.0, 0.0);
         if !inp.obstacles.is_empty() {
-            let pos = [-2.0 * a.l * a.sin_half, 2.0 * a.l * a.cos_half];
-            let jac = [-2.0 * a.h * a.sin_half - a.l * a.cos_half, 2.0 * a.h * a.cos_half - a.l * a.sin_half];
+            let (pos, jac) = crate::obstacle::tip_from_arm(&a);
             for o in inp.obstacles {
                 let (f, t) = o.contact(inp.t, pos, jac, s.theta_dot);
                 force += f;
