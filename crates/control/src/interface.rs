@@ -61,7 +61,7 @@ pub struct Command {
 }
 
 /// Everything a controller computed this tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Telemetry {
     /// Estimated θ̇ (rad/s).
     pub theta_dot: f64,

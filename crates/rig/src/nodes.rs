@@ -210,18 +210,8 @@ pub struct TickRecord {
     pub command: [f64; 3],
     /// Age of the pose used (s).
     pub pose_age: f64,
-    /// σ, Δ̂, u_eq, u_s, u_n, u (SI; see `softsmart_control::Telemetry`).
-    pub sigma: f64,
-    /// Δ̂ (rad/s²).
-    pub disturbance_estimate: f64,
-    /// u_eq (MPa).
-    pub u_eq: f64,
-    /// u_s (MPa).
-    pub u_s: f64,
-    /// u_n (MPa).
-    pub u_n: f64,
-    /// u (MPa).
-    pub u: f64,
+    /// The controller's telemetry (σ, Δ̂, τ̂, u_eq, u_s, u_n, u, mode, θ_a, …); absent if the step failed.
+    pub telemetry: Option<softsmart_control::Telemetry>,
 }
 
 /// The tick log, written by a thread of its own so that disk I/O never blocks the control loop: the loop
@@ -248,7 +238,7 @@ impl TickLog {
                     .compression(None)
                     .create(file)
                     .map_err(|e| std::io::Error::other(e.to_string()))?;
-                let schema = br#"{"type":"object","title":"softsmart controller tick","properties":{"trace":{"type":"object"},"psi":{"type":"number"},"pressures":{"type":"array"},"command":{"type":"array"},"pose_age":{"type":"number"},"sigma":{"type":"number"},"disturbance_estimate":{"type":"number"},"u_eq":{"type":"number"},"u_s":{"type":"number"},"u_n":{"type":"number"},"u":{"type":"number"}}}"#;
+                let schema = br#"{"type":"object","title":"softsmart controller tick","properties":{"trace":{"type":"object"},"psi":{"type":"number"},"pressures":{"type":"array"},"command":{"type":"array"},"pose_age":{"type":"number"},"telemetry":{"type":["object","null"]}}}"#;
                 let sid = w
                     .add_schema("softsmart.TraceRow", "jsonschema", schema)
                     .map_err(|e| std::io::Error::other(e.to_string()))?;
@@ -459,19 +449,13 @@ impl ControllerNode {
                 mode,
                 contact_force: None,
             };
-            let tl = tele.unwrap_or_default();
             log.log(TickRecord {
                 trace,
                 psi,
                 pressures: self.pressures,
                 command: cmd,
                 pose_age: now - got,
-                sigma: tl.sliding_surface,
-                disturbance_estimate: tl.disturbance_estimate,
-                u_eq: tl.u_eq,
-                u_s: tl.u_s,
-                u_n: tl.u_n,
-                u: tl.u,
+                telemetry: tele,
             });
         }
         ControllerTick { stalled: false, pose_age: now - got, latency }
