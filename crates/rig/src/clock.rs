@@ -173,6 +173,24 @@ pub fn percentiles(v: &[f64]) -> (f64, f64, f64) {
     (at(0.5), at(0.99), s[s.len() - 1])
 }
 
+/// Pins the calling thread to `cpu` (when the machine has it). Returns a warning if refused.
+pub fn pin_to_cpu(cpu: usize) -> Option<String> {
+    // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET only write into it; sched_setaffinity reads it.
+    unsafe {
+        let n = libc::sysconf(libc::_SC_NPROCESSORS_ONLN);
+        if n <= cpu as libc::c_long {
+            return None;
+        }
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_ZERO(&mut set);
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Some(format!("pinning to CPU {cpu} refused ({})", std::io::Error::last_os_error()));
+        }
+    }
+    None
+}
+
 /// Tries to make the calling process real-time: mlockall, SCHED_FIFO and a 1-ns timer slack. Returns what
 /// failed, as warnings.
 pub fn try_realtime(priority: i32) -> Vec<String> {

@@ -238,13 +238,16 @@ pub fn run(cmd: RigCommand) -> Result<()> {
                 }
             };
             let mut press = UdpLink::new(addr(c.base_port + 2), addr(c.base_port + 3))?;
-            let warnings = try_realtime(50);
+            let mut warnings = try_realtime(50);
+            // The controller gets the last CPU to itself; the pressure node and the virtual rig take the first.
+            let last_cpu = std::thread::available_parallelism().map_or(1, |n| n.get()).saturating_sub(1);
+            warnings.extend(softsmart_rig::clock::pin_to_cpu(last_cpu));
             for w in &warnings {
                 eprintln!("warning: controller: {w}");
             }
-            // The controller spins the last 200 µs before each deadline; the other two nodes only sleep, so that
-            // no spinning process competes with the controller for the cores.
-            let (ticks, p) = run_loop(0.01, c.seconds, 2e-4, |now| {
+            // The controller spins the last millisecond before each deadline on its own CPU; the other two nodes
+            // only sleep, so that no spinning process competes with it.
+            let (ticks, p) = run_loop(0.01, c.seconds, 1e-3, |now| {
                 node.tick(now, &mut mocap, &mut press);
             });
             let d = node.drops();
@@ -289,6 +292,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             let ls = LoadedScenario::load(&c.scenario)?;
             let k = key(&c.key_hex)?;
             let sc = &ls.scenario;
+            let _ = softsmart_rig::clock::pin_to_cpu(0);
             let mut rig = VirtualRig::new(sc.plant, &sc.obstacles, sc.capture.theta_noise, sc.seed, k);
             let mut ctl = UdpLink::new(addr(c.base_port + 1), addr(c.base_port))?;
             let mut press = UdpLink::new(addr(c.base_port + 5), addr(c.base_port + 4))?;
@@ -462,7 +466,8 @@ fn pressure_node<B: softsmart_rig::nodes::PressureBackend>(
     let safety = Safety { p_max: limits.p_max, p_vent: limits.p_min, ..Safety::default() };
     let mut node = PressureNode::new(backend, safety, key);
     let mut ctl = UdpLink::new(addr(c.base_port + 3), addr(c.base_port + 2))?;
-    let warnings = try_realtime(49);
+    let mut warnings = try_realtime(49);
+    warnings.extend(softsmart_rig::clock::pin_to_cpu(0));
     for w in &warnings {
         eprintln!("warning: pressure node: {w}");
     }
