@@ -5,10 +5,11 @@ use std::path::Path;
 use std::sync::Once;
 
 use anyhow::{Result, anyhow};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use softsmart_control::settings::SwitchSettings;
-use softsmart_data::{AuthorsLog, MPA_PER_PSI, Trace};
+use softsmart_data::{AuthorsLog, MPA_PER_PSI, Trace, TraceRow};
 
 use crate::cmd::Staged;
 
@@ -64,6 +65,40 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// One panel of a figure: caption, time axis, y axis.
+fn panel<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    y_desc: &str,
+    t_max: f64,
+    y: std::ops::Range<f64>,
+) -> Result<Chart<'a, 'b>> {
+    let mut c = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 16))
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..t_max, y)
+        .map_err(err)?;
+    c.configure_mesh().x_desc("t (s)").y_desc(y_desc).draw().map_err(err)?;
+    Ok(c)
+}
+
+/// One line per run of `value` against time, labelled `name run`, then the legend.
+fn draw_runs<'a, 'b: 'a>(c: &mut Chart<'a, 'b>, runs: &[Run], name: &str, value: fn(&TraceRow) -> f64) -> Result<()> {
+    for (i, r) in runs.iter().enumerate() {
+        let col = COLORS[i % COLORS.len()];
+        c.draw_series(LineSeries::new(r.trace.rows.iter().map(|x| (x.t, value(x))), col.stroke_width(2)))
+            .map_err(err)?
+            .label(format!("{name} {}", r.label))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    Ok(())
+}
+
 /// Draws a three-panel figure to `path` (PNG).
 pub fn draw(path: &Path, fig: &Figure) -> Result<()> {
     register_font();
@@ -77,14 +112,7 @@ pub fn draw(path: &Path, fig: &Figure) -> Result<()> {
     // (A) bending angle.
     let all_theta = fig.runs.iter().flat_map(|r| r.trace.rows.iter().flat_map(|x| [x.theta, x.theta_d, x.theta_a]));
     let (lo, hi) = range(all_theta);
-    let mut c = ChartBuilder::on(&panels[0])
-        .caption("(A) bending angle", ("sans-serif", 16))
-        .margin(8)
-        .x_label_area_size(28)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_max, lo..hi)
-        .map_err(err)?;
-    c.configure_mesh().x_desc("t (s)").y_desc("θ (rad)").draw().map_err(err)?;
+    let mut c = panel(&panels[0], "(A) bending angle", "θ (rad)", t_max, lo..hi)?;
     if fig.shade_modes {
         let mut spans = Vec::new();
         let mut start = 0usize;
@@ -117,45 +145,17 @@ pub fn draw(path: &Path, fig: &Figure) -> Result<()> {
         .label("θ_a")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(240, 150, 20).stroke_width(2)));
     }
-    for (i, r) in fig.runs.iter().enumerate() {
-        let col = COLORS[i % COLORS.len()];
-        c.draw_series(LineSeries::new(r.trace.rows.iter().map(|x| (x.t, x.theta)), col.stroke_width(2)))
-            .map_err(err)?
-            .label(format!("θ {}", r.label))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
-    }
-    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    draw_runs(&mut c, &fig.runs, "θ", |x| x.theta)?;
 
     // (B) chamber-1 pressure (psi).
     let (lo, hi) = range(fig.runs.iter().flat_map(|r| r.trace.rows.iter().map(|x| x.p1 / MPA_PER_PSI)));
-    let mut c = ChartBuilder::on(&panels[1])
-        .caption("(B) chamber-1 pressure", ("sans-serif", 16))
-        .margin(8)
-        .x_label_area_size(28)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_max, lo.min(0.0)..hi.max(42.0))
-        .map_err(err)?;
-    c.configure_mesh().x_desc("t (s)").y_desc("p1 (psi)").draw().map_err(err)?;
-    for (i, r) in fig.runs.iter().enumerate() {
-        let col = COLORS[i % COLORS.len()];
-        c.draw_series(LineSeries::new(r.trace.rows.iter().map(|x| (x.t, x.p1 / MPA_PER_PSI)), col.stroke_width(2)))
-            .map_err(err)?
-            .label(format!("p1 {}", r.label))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
-    }
-    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    let mut c = panel(&panels[1], "(B) chamber-1 pressure", "p1 (psi)", t_max, lo.min(0.0)..hi.max(42.0))?;
+    draw_runs(&mut c, &fig.runs, "p1", |x| x.p1 / MPA_PER_PSI)?;
 
     // (C) τ̂ with thresholds.
     let th = fig.thresholds.map(|(a, b)| [a, b, -a]).unwrap_or([0.0; 3]);
     let (lo, hi) = range(fig.runs.iter().flat_map(|r| r.trace.rows.iter().map(|x| x.tau_hat)).chain(th));
-    let mut c = ChartBuilder::on(&panels[2])
-        .caption("(C) estimated disturbance τ̂ = M·Δ̂", ("sans-serif", 16))
-        .margin(8)
-        .x_label_area_size(28)
-        .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_max, lo..hi)
-        .map_err(err)?;
-    c.configure_mesh().x_desc("t (s)").y_desc("τ̂ (N·m)").draw().map_err(err)?;
+    let mut c = panel(&panels[2], "(C) estimated disturbance τ̂ = M·Δ̂", "τ̂ (N·m)", t_max, lo..hi)?;
     if let Some((a, b)) = fig.thresholds {
         for (v, name) in [(a, "Δ_th1"), (b, "Δ_th2")] {
             c.draw_series(LineSeries::new([(0.0, v), (t_max, v)], RGBColor(120, 120, 120)))
@@ -164,14 +164,7 @@ pub fn draw(path: &Path, fig: &Figure) -> Result<()> {
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(120, 120, 120)));
         }
     }
-    for (i, r) in fig.runs.iter().enumerate() {
-        let col = COLORS[i % COLORS.len()];
-        c.draw_series(LineSeries::new(r.trace.rows.iter().map(|x| (x.t, x.tau_hat)), col.stroke_width(2)))
-            .map_err(err)?
-            .label(format!("τ̂ {}", r.label))
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
-    }
-    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
+    draw_runs(&mut c, &fig.runs, "τ̂", |x| x.tau_hat)?;
     root.present().map_err(err)?;
     Ok(())
 }

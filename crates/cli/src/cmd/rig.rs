@@ -169,6 +169,22 @@ struct Jitter {
     max: f64,
 }
 
+impl NodeStats {
+    /// The timing of a finished loop, with the node's drop count and warnings.
+    fn of_loop(node: &str, ticks: u64, p: &Periodic, dropped_packets: u64, warnings: Vec<String>) -> Self {
+        Self {
+            node: node.into(),
+            ticks,
+            overruns: p.overruns,
+            missed_deadlines: p.missed_deadlines,
+            period_jitter_us: jitter_us(&p.jitter),
+            dropped_packets,
+            warnings,
+            ..Self::default()
+        }
+    }
+}
+
 fn jitter_us(v: &[f64]) -> Jitter {
     let (a, b, c) = percentiles(v);
     Jitter { p50: a * 1e6, p99: b * 1e6, max: c * 1e6 }
@@ -262,16 +278,15 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             write_stats(
                 &c.stats,
                 &NodeStats {
-                    node: "controller".into(),
-                    ticks,
-                    overruns: p.overruns,
-                    missed_deadlines: p.missed_deadlines,
-                    period_jitter_us: jitter_us(&p.jitter),
-                    dropped_packets: d.total() + mocap.foreign() + press.foreign(),
-                    warnings,
                     latency_us: jitter_us(&node.latencies),
                     stalled_ticks: node.stalled_ticks,
-                    vent_ticks: 0,
+                    ..NodeStats::of_loop(
+                        "controller",
+                        ticks,
+                        &p,
+                        d.total() + mocap.foreign() + press.foreign(),
+                        warnings,
+                    )
                 },
             )
         }
@@ -297,19 +312,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             let mut ctl = UdpLink::new(addr(c.base_port + 1), addr(c.base_port))?;
             let mut press = UdpLink::new(addr(c.base_port + 5), addr(c.base_port + 4))?;
             let (ticks, p) = run_loop(1.0 / 240.0, c.seconds + 1.0, 0.0, |now| rig.tick(now, &mut ctl, &mut press));
-            write_stats(
-                &c.stats,
-                &NodeStats {
-                    node: "virtual".into(),
-                    ticks,
-                    overruns: p.overruns,
-                    missed_deadlines: p.missed_deadlines,
-                    period_jitter_us: jitter_us(&p.jitter),
-                    dropped_packets: rig.drops().total(),
-                    warnings: vec![],
-                    ..NodeStats::default()
-                },
-            )
+            write_stats(&c.stats, &NodeStats::of_loop("virtual", ticks, &p, rig.drops().total(), vec![]))
         }
     }
 }
@@ -478,15 +481,8 @@ fn pressure_node<B: softsmart_rig::nodes::PressureBackend>(
     write_stats(
         &c.stats,
         &NodeStats {
-            node: "pressure".into(),
-            ticks,
-            overruns: p.overruns,
-            missed_deadlines: p.missed_deadlines,
-            period_jitter_us: jitter_us(&p.jitter),
-            dropped_packets: node.drops().total(),
-            warnings,
             vent_ticks: node.vent_ticks,
-            ..NodeStats::default()
+            ..NodeStats::of_loop("pressure", ticks, &p, node.drops().total(), warnings)
         },
     )?;
     Ok(node)
