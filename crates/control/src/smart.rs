@@ -84,8 +84,23 @@ impl Smart {
         self.mode = mode;
     }
 
-    /// θ_a and its derivatives for the current mode; advances the recovery ramp by `dt` unless `entering`.
-    fn target(&mut self, theta: f64, r: &RefSample, dt: f64, entering: bool) -> RefSample {
+    /// Advances the recovery ramp toward θ_d by one tick (`rate·dt`); called once per tick, and not on the
+    /// tick recovery is entered (the ramp then starts at the measured θ).
+    fn advance_ramp(&mut self, r: &RefSample, dt: f64) {
+        if let (Mode::Recovery, Recovery::Ramp { rate }) = (self.mode, self.settings.switching.recovery)
+            && !self.ramp_reached
+        {
+            let gap = r.theta - self.ramp;
+            if gap.abs() <= rate * dt {
+                self.ramp_reached = true;
+            } else {
+                self.ramp += rate * dt * gap.signum();
+            }
+        }
+    }
+
+    /// θ_a and its derivatives for the current mode (SPEC §6). Pure: it may be called more than once a tick.
+    fn target(&self, theta: f64, r: &RefSample) -> RefSample {
         match self.mode {
             Mode::Tracking => *r,
             Mode::Compliance => RefSample { theta: self.latched, theta_dot: 0.0, theta_ddot: 0.0 },
@@ -95,14 +110,6 @@ impl Smart {
                     RefSample { theta: theta - dir * step, theta_dot: 0.0, theta_ddot: 0.0 }
                 }
                 Recovery::Ramp { rate } => {
-                    if !entering && !self.ramp_reached {
-                        let gap = r.theta - self.ramp;
-                        if gap.abs() <= rate * dt {
-                            self.ramp_reached = true;
-                        } else {
-                            self.ramp += rate * dt * gap.signum();
-                        }
-                    }
                     if self.ramp_reached {
                         *r
                     } else {
@@ -124,16 +131,16 @@ impl Controller for Smart {
         let e = m.theta - r.theta;
         let start_mode = self.mode;
 
+        // The ramp moves once per tick, before the transitions (a transition into recovery restarts it).
+        self.advance_ramp(r, k.dt);
         // Transitions decided before the law.
-        let mut entering = false;
         match sw.timing {
             SwitchTiming::Current => {
-                let a = self.target(m.theta, r, k.dt, false);
+                let a = self.target(m.theta, r);
                 let tau = inertia * self.observer.law(&s, &k, m.theta, &a).disturbance_estimate;
                 let next = next_mode(&sw, self.mode, tau, e, true);
                 if next != self.mode {
                     self.enter(next, m.theta, r);
-                    entering = true;
                 }
             }
             SwitchTiming::Authors0531 => {
@@ -141,11 +148,10 @@ impl Controller for Smart {
                 let next = next_mode(&sw, self.mode, self.tau_prev, e, false);
                 if next != self.mode {
                     self.enter(next, m.theta, r);
-                    entering = true;
                 }
             }
         }
-        let a = self.target(m.theta, r, k.dt, entering);
+        let a = self.target(m.theta, r);
         let mut law = self.observer.law(&s, &k, m.theta, &a);
         let mut alloc = allocate(&s, law.u, m)?;
 

@@ -126,3 +126,45 @@ fn paper_threshold_never_triggers_with_the_applied_input_observer() {
     let peak = log.iter().map(|t| t.out.telemetry.tau_hat.abs()).fold(0.0, f64::max);
     assert!(peak < 0.35 && peak > 0.2, "peak τ̂ {peak:.3} N·m");
 }
+
+/// The longest run of consecutive recovery ticks in which θ_a is still ramping (θ_a ≠ θ_d), as (t, θ_a).
+fn longest_ramp(log: &[Tick]) -> Vec<(f64, f64)> {
+    let mut best: Vec<(f64, f64)> = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    for t in log {
+        let ramping =
+            t.out.telemetry.mode == Mode::Recovery && (t.out.telemetry.theta_a - t.reference.theta).abs() > 1e-9;
+        if ramping {
+            cur.push((t.t, t.out.telemetry.theta_a));
+        } else if !cur.is_empty() {
+            if cur.len() > best.len() {
+                best = std::mem::take(&mut cur);
+            }
+            cur.clear();
+        }
+    }
+    if cur.len() > best.len() { cur } else { best }
+}
+
+/// Issue 9, item 1: the recovery ramp advances once per tick, at the configured rate (within 1 %), for both
+/// switch timings. It ran at twice the rate with `SwitchTiming::Current` (advanced twice a tick).
+#[test]
+fn recovery_ramp_moves_theta_a_at_the_configured_rate() {
+    use softsmart_control::settings::{Recovery, SwitchTiming};
+    for timing in [SwitchTiming::Current, SwitchTiming::Authors0531] {
+        for rate in [0.01, 0.05] {
+            let mut s = Settings::default();
+            s.switching.recovery = Recovery::Ramp { rate };
+            s.switching.timing = timing;
+            let mut plant = Plant::new(s.model, -0.1);
+            let mut c = Smart::new(&s).unwrap();
+            // One wall at −0.2 rad until 12 s; θ_d holds −0.5 rad from 20 s, so the ramp has ≥ 0.3 rad to go.
+            let log = run(&mut c, &mut plant, 45.0, &ramp_and_hold, &*wall(-0.2, 20.0, |t| t < 12.0));
+            let ramp = longest_ramp(&log);
+            assert!(ramp.len() >= 20, "{timing:?} rate {rate}: no recovery ramp (modes {:?})", mode_sequence(&log));
+            let (a, b) = (ramp[0], ramp[ramp.len() - 1]);
+            let slope = ((b.1 - a.1) / (b.0 - a.0)).abs();
+            assert!((slope - rate).abs() <= 0.01 * rate, "{timing:?}: θ_a slope {slope:.5} rad/s, configured {rate}");
+        }
+    }
+}
