@@ -102,22 +102,32 @@ fn increasing(name: &str, pts: &[(f64, f64)]) -> Result<(), ControlError> {
 }
 
 impl ReferenceSpec {
-    /// Parses a piecewise-linear reference from CSV text: two numeric columns `t,theta` (s, rad), an
-    /// optional header line, `#` comments. `source` labels errors.
+    /// Parses a piecewise-linear reference from CSV text (`csv` crate): two numeric columns `t,theta`
+    /// (s, rad), an optional header line, `#` comments. `source` labels errors, which name the line.
     pub fn piecewise_from_csv(source: &str, text: &str) -> Result<Self, ControlError> {
+        let mut rdr = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .flexible(true)
+            .from_reader(text.as_bytes());
         let mut points = Vec::new();
-        for (i, line) in text.lines().enumerate() {
-            let line = line.trim();
-            if line.is_empty() || line.starts_with('#') {
+        for rec in rdr.records() {
+            let rec = rec.map_err(|e| {
+                let line = e.position().map_or(0, |p| p.line());
+                bad(format!("{source}:{line}: {e}: expected lines `t,theta` (s, rad)"))
+            })?;
+            let line = rec.position().map_or(0, |p| p.line());
+            if rec.iter().all(str::is_empty) {
                 continue;
             }
-            let mut it = line.split(',').map(str::trim);
-            let (a, b) = (it.next().unwrap_or(""), it.next().unwrap_or(""));
-            match (a.parse::<f64>(), b.parse::<f64>(), it.next()) {
-                (Ok(t), Ok(th), None) => points.push((t, th)),
-                _ if points.is_empty() && a.parse::<f64>().is_err() => continue, // header
+            let num = |i: usize| rec.get(i).and_then(|x| x.parse::<f64>().ok());
+            match (num(0), num(1), rec.len()) {
+                (Some(t), Some(th), 2) => points.push((t, th)),
+                (None, _, _) if points.is_empty() => continue, // header
                 _ => {
-                    return Err(bad(format!("{source}:{}: {line:?}: expected two numbers `t,theta` (s, rad)", i + 1)));
+                    let row = rec.iter().collect::<Vec<_>>().join(",");
+                    return Err(bad(format!("{source}:{line}: {row:?}: expected two numbers `t,theta` (s, rad)")));
                 }
             }
         }

@@ -4,11 +4,9 @@ use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use softsmart_control::VelocityEstimator;
 use softsmart_control::settings::{VelocityKind, VelocitySettings};
 
-/// Standard normal by Box–Muller.
+/// A standard normal sample (`rand_distr`).
 fn normal(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = rng.random_range(f64::EPSILON..1.0);
-    let u2: f64 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    rng.sample(rand_distr::StandardNormal)
 }
 
 /// A motion like the experiments': a 1°/s trapezoid flank plus a 0.3 Hz, 0.05 rad oscillation.

@@ -156,35 +156,47 @@ pub struct AuthorsLog {
 pub fn read_authors_log(path: &Path, opts: &ReadOptions) -> Result<AuthorsLog, DataError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| DataError::Io { file: file.clone(), message: e.to_string() })?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        let line = 1 + e.as_bytes()[..e.utf8_error().valid_up_to()].iter().filter(|&&b| b == b'\n').count();
-        DataError::Malformed {
-            file: file.clone(),
-            line,
-            column: 0,
-            field: "row",
-            value: "<invalid UTF-8>".into(),
-            expected: "text: numbers separated by '|'",
-        }
-    })?;
-    parse_authors_log(&file, &text, opts)
+    parse_authors_bytes(&file, &bytes, opts)
 }
 
 /// Parses the text of an authors' log; `file` labels errors.
 pub fn parse_authors_log(file: &str, text: &str, opts: &ReadOptions) -> Result<AuthorsLog, DataError> {
+    parse_authors_bytes(file, text.as_bytes(), opts)
+}
+
+/// Parses an authors' log with the `csv` crate (delimiter `|`, no header, no quoting, fields trimmed, the
+/// empty field after the trailing `|` dropped). Line numbers are the reader's (1-based, blank lines counted).
+pub fn parse_authors_bytes(file: &str, bytes: &[u8], opts: &ReadOptions) -> Result<AuthorsLog, DataError> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .delimiter(b'|')
+        .has_headers(false)
+        .quoting(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(bytes);
     let mut kind = None;
     let mut rows: Vec<AuthorsRow> = Vec::new();
     let mut skipped = Vec::new();
     let mut fields = Vec::with_capacity(32);
-    for (i, raw) in text.lines().enumerate() {
-        let line = i + 1;
-        if raw.trim().is_empty() {
+    let mut rec = csv::ByteRecord::new();
+    loop {
+        match rdr.read_byte_record(&mut rec) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => {
+                let line = e.position().map_or(0, |p| p.line() as usize);
+                return Err(DataError::Io { file: file.into(), message: format!("line {line}: {e}") });
+            }
+        }
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let cells = cells(&rec);
+        if cells.iter().all(|c| c.is_empty()) {
             continue;
         }
         let k = match kind {
             Some(k) => k,
             None => {
-                let n = split(raw).count();
+                let n = cells.len();
                 let k = match n {
                     32 => LogKind::ClosedLoop,
                     21 => LogKind::OpenLoop,
@@ -208,7 +220,7 @@ pub fn parse_authors_log(file: &str, text: &str, opts: &ReadOptions) -> Result<A
             }
         };
         let prev_t = rows.last().map(|r| r.t);
-        match parse_row(file, line, raw, k, prev_t, opts, &mut fields) {
+        match parse_row(file, line, &cells, k, prev_t, opts, &mut fields) {
             Ok(row) => rows.push(row),
             Err(e) if opts.skip_malformed => skipped.push(SkippedLine { line, error: e }),
             Err(e) => return Err(e),
@@ -220,38 +232,42 @@ pub fn parse_authors_log(file: &str, text: &str, opts: &ReadOptions) -> Result<A
     Ok(AuthorsLog { file: file.into(), kind, rows, skipped })
 }
 
-fn split(raw: &str) -> impl Iterator<Item = &str> {
-    let s = raw.trim_end();
-    let s = s.strip_suffix('|').unwrap_or(s);
-    s.split('|')
+/// The fields of a record without the empty one after a trailing `|`.
+fn cells(rec: &csv::ByteRecord) -> Vec<&[u8]> {
+    let mut v: Vec<&[u8]> = rec.iter().collect();
+    if v.len() > 1 && v.last().is_some_and(|c| c.is_empty()) {
+        v.pop();
+    }
+    v
 }
 
 fn parse_row(
     file: &str,
     line: usize,
-    raw: &str,
+    cells: &[&[u8]],
     kind: LogKind,
     prev_t: Option<f64>,
     opts: &ReadOptions,
     v: &mut Vec<f64>,
 ) -> Result<AuthorsRow, DataError> {
     v.clear();
-    for (column, text) in split(raw).enumerate() {
-        if column >= kind.width() {
-            return Err(DataError::WrongWidth {
-                file: file.into(),
-                line,
-                found: split(raw).count(),
-                expected: kind.width(),
-                layout: kind.name(),
-            });
-        }
-        let x: f64 = text.trim().parse().ok().filter(|x: &f64| x.is_finite()).ok_or_else(|| DataError::Malformed {
+    if cells.len() != kind.width() {
+        return Err(DataError::WrongWidth {
+            file: file.into(),
+            line,
+            found: cells.len(),
+            expected: kind.width(),
+            layout: kind.name(),
+        });
+    }
+    for (column, text) in cells.iter().enumerate() {
+        let x = std::str::from_utf8(text).ok().and_then(|t| t.parse::<f64>().ok()).filter(|x| x.is_finite());
+        let x = x.ok_or_else(|| DataError::Malformed {
             file: file.into(),
             line,
             column,
             field: COLUMNS[column],
-            value: text.trim().chars().take(40).collect(),
+            value: String::from_utf8_lossy(text).chars().take(40).collect(),
             expected: "a finite number",
         })?;
         v.push(x);

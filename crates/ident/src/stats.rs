@@ -3,21 +3,13 @@
 
 use serde::Serialize;
 
-/// Two-sided 97.5 % quantiles of Student's t for 1…30 degrees of freedom.
-const T975: [f64; 30] = [
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
-    2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
-];
-
-/// t_{0.975, df}; the normal 1.96 beyond 30.
+/// t_{0.975, df}, the 97.5 % quantile of Student's t (`statrs`); infinite for df = 0.
 pub fn t975(df: usize) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
     if df == 0 {
-        f64::INFINITY
-    } else if df <= 30 {
-        T975[df - 1]
-    } else {
-        1.96
+        return f64::INFINITY;
     }
+    StudentsT::new(0.0, 1.0, df as f64).expect("df > 0 is a valid Student t").inverse_cdf(0.975)
 }
 
 /// Mean, spread and intervals of one parameter over n fits.
@@ -53,8 +45,17 @@ mod tests {
         let s = summarise(&[1.0, 2.0, 3.0, 4.0]);
         assert!((s.mean - 2.5).abs() < 1e-15);
         assert!((s.sd - 1.290_994_448_735_805_6).abs() < 1e-12);
-        assert!((s.half_width_95 - 3.182 * s.sd / 2.0).abs() < 1e-12);
+        assert!((s.half_width_95 - 3.182_446_305 * s.sd / 2.0).abs() < 1e-8);
         assert!((s.authors_delta - (2.5 - 1.96 * s.sd / 2.0)).abs() < 1e-12);
-        assert_eq!(t975(40), 1.96);
+    }
+
+    /// Against printed tables (NIST/SEMATECH e-Handbook 1.3.6.7.2, to 3 decimals) beyond the old table's df 30:
+    /// the old code returned 1.96 there.
+    #[test]
+    fn student_t_quantiles_match_the_tables() {
+        for (df, want) in [(1, 12.706), (8, 2.306), (30, 2.042), (40, 2.021), (60, 2.000), (100, 1.984)] {
+            assert!((t975(df) - want).abs() < 5e-4, "df {df}: {} vs {want}", t975(df));
+        }
+        assert_eq!(t975(0), f64::INFINITY);
     }
 }

@@ -37,12 +37,8 @@ fn synthetic_trial(seed: u64, noise: f64) -> Trial {
     let g = softsmart_model::Geometry::default();
     let o = OffsetModel::default();
     for (i, th) in sim.into_iter().enumerate() {
-        let box_muller = {
-            let u1: f64 = rng.random_range(f64::EPSILON..1.0);
-            let u2: f64 = rng.random();
-            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-        };
-        tr.theta[i] = th + noise * box_muller;
+        let z: f64 = rng.sample(rand_distr::StandardNormal);
+        tr.theta[i] = th + noise * z;
         tr.top[i] = top_position(g.length, psi, th, o.signed_offset(&g, psi, th));
     }
     tr

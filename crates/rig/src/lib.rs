@@ -6,5 +6,4 @@ pub mod hw;
 pub mod link;
 pub mod natnet_input;
 pub mod nodes;
-pub mod sha256;
 pub mod wire;

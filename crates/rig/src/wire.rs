@@ -19,7 +19,24 @@
 //! unauthenticated (missing or wrong tag when a key is configured), duplicate or stale (sequence number not above
 //! the last accepted), or from a peer other than the configured one. Nothing dropped is acted on.
 
-use crate::sha256::{hmac_sha256, tags_equal};
+use hmac::{KeyInit, Mac};
+
+/// HMAC-SHA256 (RFC 2104) from the `hmac` and `sha2` crates.
+type HmacSha256 = hmac::Hmac<sha2::Sha256>;
+
+/// The HMAC-SHA256 tag of `data` under `key` (any key length is valid for HMAC).
+pub fn tag(key: &[u8], data: &[u8]) -> [u8; 32] {
+    let mut m = HmacSha256::new_from_slice(key).expect("HMAC takes a key of any length");
+    m.update(data);
+    m.finalize().into_bytes().into()
+}
+
+/// Whether `tag` is the HMAC-SHA256 of `data` under `key`, compared in constant time (`Mac::verify_slice`).
+pub fn verify(key: &[u8], data: &[u8], tag: &[u8]) -> bool {
+    let mut m = HmacSha256::new_from_slice(key).expect("HMAC takes a key of any length");
+    m.update(data);
+    m.verify_slice(tag).is_ok()
+}
 
 /// Protocol version.
 pub const VERSION: u8 = 1;
@@ -103,16 +120,32 @@ pub enum WireError {
     Unauthenticated,
 }
 
-/// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320).
-pub fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xFFFF_FFFFu32;
-    for &b in data {
-        c ^= b as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
-        }
+/// Why a shared key was refused.
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KeyError {
+    /// Too short or odd.
+    #[error("{digits} hex digits: expected an even number of them, at least 16 (8 bytes)")]
+    Length {
+        /// Digits given.
+        digits: usize,
+    },
+    /// A character that is not a hex digit.
+    #[error("{0}")]
+    NotHex(#[from] hex::FromHexError),
+}
+
+/// A shared HMAC key from hex digits (`hex` crate): an even number, at least 16.
+pub fn key_from_hex(h: &str) -> Result<Vec<u8>, KeyError> {
+    if h.len() % 2 != 0 || h.len() < 16 {
+        return Err(KeyError::Length { digits: h.chars().count() });
     }
-    !c
+    Ok(hex::decode(h)?)
+}
+
+/// CRC-32 (IEEE 802.3) from `crc32fast`.
+pub fn crc32(data: &[u8]) -> u32 {
+    crc32fast::hash(data)
 }
 
 /// Encodes a packet into `buf`, returning the length used (60, or 92 with a key).
@@ -136,8 +169,8 @@ pub fn encode(p: &Packet, key: Option<&[u8]>, buf: &mut [u8; LEN_AUTH]) -> usize
     buf[56..60].copy_from_slice(&crc.to_le_bytes());
     match key {
         Some(k) => {
-            let tag = hmac_sha256(k, &buf[..60]);
-            buf[60..92].copy_from_slice(&tag);
+            let t = tag(k, &buf[..60]);
+            buf[60..92].copy_from_slice(&t);
             LEN_AUTH
         }
         None => LEN,
@@ -161,7 +194,7 @@ pub fn decode(b: &[u8], key: Option<&[u8]>) -> Result<Packet, WireError> {
     }
     let tagged = b[6] & 1 == 1 && b.len() == LEN_AUTH;
     if let Some(k) = key
-        && (!tagged || !tags_equal(&hmac_sha256(k, &b[..60]), &b[60..92]))
+        && (!tagged || !verify(k, &b[..60], &b[60..92]))
     {
         return Err(WireError::Unauthenticated);
     }
@@ -262,6 +295,24 @@ mod tests {
             }
         }
         assert_eq!(crc32(b"123456789"), 0xCBF4_3926, "the IEEE check value");
+    }
+
+    /// RFC 4231 test cases 1 and 2 (HMAC-SHA256), through `tag` and the constant-time `verify`.
+    #[test]
+    fn hmac_matches_rfc_4231() {
+        let cases: [(&[u8], &[u8], &str); 2] = [
+            (&[0x0b; 20], b"Hi There", "b0344c61d8db38535ca8afceaf0bf12b881dc200c9833da726e9376c2e32cff7"),
+            (b"Jefe", b"what do ya want for nothing?", "5bdcc146bf60754e6a042426089575c75a003f089d2739839dec58b964ec3843"),
+        ];
+        for (key, data, want) in cases {
+            let want = hex::decode(want).unwrap();
+            assert_eq!(tag(key, data).to_vec(), want);
+            assert!(verify(key, data, &want));
+            let mut bad = want.clone();
+            bad[31] ^= 1;
+            assert!(!verify(key, data, &bad));
+            assert!(!verify(key, data, &want[..31]), "a truncated tag is refused");
+        }
     }
 
     #[test]

@@ -39,7 +39,7 @@ impl CaptureParams {
     }
 }
 
-/// Seeded Gaussian noise (ChaCha8, Box–Muller).
+/// Seeded Gaussian noise (`ChaCha8Rng` and `rand_distr::StandardNormal`).
 #[derive(Debug)]
 pub struct Noise {
     rng: ChaCha8Rng,
@@ -51,11 +51,9 @@ impl Noise {
         Self { rng: ChaCha8Rng::seed_from_u64(seed) }
     }
 
-    /// A standard normal sample (Box–Muller, the cosine branch).
+    /// A standard normal sample (`rand_distr`'s ziggurat).
     pub fn normal(&mut self) -> f64 {
-        let u1: f64 = self.rng.random_range(f64::EPSILON..1.0);
-        let u2: f64 = self.rng.random();
-        (-2.0 * u1.ln()).sqrt() * (core::f64::consts::TAU * u2).cos()
+        self.rng.sample(rand_distr::StandardNormal)
     }
 }
 

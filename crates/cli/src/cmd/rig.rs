@@ -116,14 +116,7 @@ fn addr(port: u16) -> SocketAddr {
 
 fn key(hex: &Option<String>) -> Result<Option<Vec<u8>>> {
     let Some(h) = hex else { return Ok(None) };
-    if h.len() % 2 != 0 || h.len() < 16 {
-        bail!("--key-hex: expected an even number (at least 16) of hex digits");
-    }
-    (0..h.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&h[i..i + 2], 16).map_err(|_| anyhow::anyhow!("--key-hex: not hex at {i}")))
-        .collect::<Result<Vec<u8>>>()
-        .map(Some)
+    Ok(Some(softsmart_rig::wire::key_from_hex(h).map_err(|e| anyhow::anyhow!("--key-hex: {e}"))?))
 }
 
 fn config(a: &NodeArgs) -> Result<RigConfig> {
