@@ -6,4 +6,4 @@ pub mod hw;
 pub mod link;
 pub mod natnet_input;
 pub mod nodes;
-pub mod wire;
+pub use softsmart_wire as wire;

@@ -1,6 +1,5 @@
 //! Motion capture (120 Hz, latency, seeded Gaussian noise) and the pressure monitors.
 
-use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, check};
@@ -39,38 +38,4 @@ impl CaptureParams {
     }
 }
 
-/// Seeded Gaussian noise (`ChaCha8Rng` and `rand_distr::StandardNormal`).
-#[derive(Debug)]
-pub struct Noise {
-    rng: ChaCha8Rng,
-}
-
-impl Noise {
-    /// From a seed.
-    pub fn new(seed: u64) -> Self {
-        Self { rng: ChaCha8Rng::seed_from_u64(seed) }
-    }
-
-    /// A standard normal sample (`rand_distr`'s ziggurat).
-    pub fn normal(&mut self) -> f64 {
-        self.rng.sample(rand_distr::StandardNormal)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn normal_samples_have_unit_variance_and_repeat_by_seed() {
-        let mut n = Noise::new(3);
-        let v: Vec<f64> = (0..200_000).map(|_| n.normal()).collect();
-        let mean = v.iter().sum::<f64>() / v.len() as f64;
-        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
-        // Standard errors: 1/√N ≈ 0.0022 for the mean, √(2/N) ≈ 0.0032 for the variance; 5σ bounds.
-        assert!(mean.abs() < 0.011 && (var - 1.0).abs() < 0.016, "mean {mean} var {var}");
-        let mut a = Noise::new(9);
-        let mut b = Noise::new(9);
-        assert!((0..10).all(|_| a.normal() == b.normal()));
-    }
-}
+pub use softsmart_noise::Noise;

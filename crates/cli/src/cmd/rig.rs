@@ -442,7 +442,8 @@ fn pressure_hardware(a: &NodeArgs) -> Result<()> {
     let bus = open_linux_bus(&a.i2c).map_err(|e| anyhow::anyhow!(e))?;
     let chambers =
         [0u8, 1, 2].map(|i| ChamberCalibration { mux_channel: i, adc_channel: i, ..ChamberCalibration::default() });
-    let node = pressure_node(&c, &ls, HardwareBackend::new(bus, chambers), k, c.seconds, |_, _| {})?;
+    let backend = HardwareBackend::new(bus, softsmart_rig::hw::LinuxDelay {}, chambers)?;
+    let node = pressure_node(&c, &ls, backend, k, c.seconds, |_, _| {})?;
     if let Some(e) = &node.backend.last_error {
         eprintln!("warning: pressure node: last hardware error: {e}");
     }
