@@ -90,14 +90,83 @@ impl Clock for FakeClock {
     }
 }
 
+/// A distribution of durations in bounded memory, for runs of hours: an HDR histogram (`hdrhistogram`) of
+/// nanoseconds from 1 ns to 60 s at 3 significant digits (≈ 0.1 % resolution, about 400 KiB whatever the run's
+/// length); longer durations are recorded as 60 s, and the exact maximum is kept beside it.
+#[derive(Debug, Clone)]
+pub struct Durations {
+    h: hdrhistogram::Histogram<u64>,
+    max: f64,
+}
+
+/// Quantiles of a [`Durations`] in microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Quantiles {
+    /// Number of samples.
+    #[serde(default)]
+    pub count: u64,
+    /// Median (µs).
+    pub p50: f64,
+    /// 99th percentile (µs).
+    pub p99: f64,
+    /// 99.9th percentile (µs).
+    #[serde(default)]
+    pub p99_9: f64,
+    /// Largest sample (µs).
+    pub max: f64,
+}
+
+impl Default for Durations {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Durations {
+    /// Longest duration resolved (ns).
+    pub const HIGHEST_NS: u64 = 60_000_000_000;
+
+    /// Empty.
+    pub fn new() -> Self {
+        let h = hdrhistogram::Histogram::new_with_bounds(1, Self::HIGHEST_NS, 3).expect("valid histogram bounds");
+        Self { h, max: 0.0 }
+    }
+
+    /// Records a duration (s); negative and non-finite values count as 0 and as the maximum respectively.
+    pub fn record(&mut self, seconds: f64) {
+        let s = if seconds.is_finite() { seconds.max(0.0) } else { 60.0 };
+        self.max = self.max.max(s);
+        self.h.saturating_record((s * 1e9).round() as u64);
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> u64 {
+        self.h.len()
+    }
+
+    /// Whether no sample was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.h.is_empty()
+    }
+
+    /// p50, p99, p99.9 (to the histogram's resolution) and the exact max, in µs; zeros when empty.
+    pub fn quantiles(&self) -> Quantiles {
+        if self.h.is_empty() {
+            return Quantiles::default();
+        }
+        let q = |x: f64| self.h.value_at_quantile(x) as f64 * 1e-3;
+        Quantiles { count: self.h.len(), p50: q(0.5), p99: q(0.99), p99_9: q(0.999), max: self.max * 1e6 }
+    }
+}
+
 /// A loop on absolute deadlines t₀ + k·T.
 #[derive(Debug, Clone)]
 pub struct Periodic {
     period: f64,
     next: f64,
     last_wake: Option<f64>,
-    /// |actual period − T| of every tick (s).
-    pub jitter: Vec<f64>,
+    /// |actual period − T| of every tick after the first (s), late ticks included.
+    pub jitter: Durations,
     /// Ticks whose work (wake-up to the next wait) took longer than the period.
     pub overruns: u64,
     /// Deadlines for which no tick ran at all (the loop was late by more than a period: its own work, or the
@@ -105,37 +174,26 @@ pub struct Periodic {
     pub missed_deadlines: u64,
 }
 
-/// The outcome of waiting for a tick.
+/// A tick of a [`Periodic`] loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Tick {
-    /// On time: the deadline and the wake-up time.
-    OnTime {
-        /// The deadline (s).
-        deadline: f64,
-        /// When the loop woke (s).
-        woke: f64,
-    },
-    /// The loop came back after the next deadline had passed: the schedule skipped ahead (s of the new deadline).
-    Overrun {
-        /// The deadline now aimed at (s).
-        deadline: f64,
-    },
+pub struct Tick {
+    /// The deadline this tick serves (s).
+    pub deadline: f64,
+    /// When the loop woke (s); after a deadline when the loop came back late.
+    pub woke: f64,
+    /// Deadlines skipped before this one (0 when on time).
+    pub missed: u64,
 }
 
 impl Periodic {
     /// Starting at `start` (s) with period `period` (s).
     pub fn new(start: f64, period: f64) -> Self {
-        Self {
-            period,
-            next: start,
-            last_wake: None,
-            jitter: Vec::with_capacity(1 << 16),
-            overruns: 0,
-            missed_deadlines: 0,
-        }
+        Self { period, next: start, last_wake: None, jitter: Durations::new(), overruns: 0, missed_deadlines: 0 }
     }
 
-    /// Waits for the next deadline.
+    /// Waits for the next deadline and returns the tick to run. When the loop comes back after the next
+    /// deadline has passed, the deadlines no tick can serve any more are counted as missed, and the tick runs at
+    /// once, late: its period (from the previous wake-up) enters the jitter like any other.
     pub fn wait(&mut self, clock: &dyn Clock) -> Tick {
         let now = clock.now();
         if let Some(w) = self.last_wake
@@ -143,34 +201,26 @@ impl Periodic {
         {
             self.overruns += 1;
         }
-        if now > self.next + self.period {
-            let missed = ((now - self.next) / self.period).floor();
-            self.missed_deadlines += missed as u64;
-            self.next += missed * self.period;
-            self.last_wake = None;
-            return Tick::Overrun { deadline: self.next };
-        }
-        clock.sleep_until(self.next);
-        let woke = clock.now();
+        let mut missed = 0;
+        let woke = if now > self.next {
+            if now > self.next + self.period {
+                missed = ((now - self.next) / self.period).floor() as u64;
+                self.missed_deadlines += missed;
+                self.next += missed as f64 * self.period;
+            }
+            now
+        } else {
+            clock.sleep_until(self.next);
+            clock.now()
+        };
         if let Some(prev) = self.last_wake {
-            self.jitter.push(((woke - prev) - self.period).abs());
+            self.jitter.record(((woke - prev) - self.period).abs());
         }
         self.last_wake = Some(woke);
         let deadline = self.next;
         self.next += self.period;
-        Tick::OnTime { deadline, woke }
+        Tick { deadline, woke, missed }
     }
-}
-
-/// p50, p99 and max of samples (in the samples' unit).
-pub fn percentiles(v: &[f64]) -> (f64, f64, f64) {
-    if v.is_empty() {
-        return (0.0, 0.0, 0.0);
-    }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let at = |q: f64| s[((q * (s.len() - 1) as f64).round() as usize).min(s.len() - 1)];
-    (at(0.5), at(0.99), s[s.len() - 1])
 }
 
 /// Pins the calling thread to `cpu` (when the machine has it). Returns a warning if refused.
@@ -223,18 +273,50 @@ mod tests {
     use super::*;
 
     #[test]
-    fn periodic_on_a_fake_clock_is_exact_and_counts_overruns() {
+    fn periodic_on_a_fake_clock_is_exact_and_counts_late_ticks() {
         let c = FakeClock::new(10.0);
         let mut p = Periodic::new(10.0, 0.01);
         for _ in 0..100 {
-            assert!(matches!(p.wait(&c), Tick::OnTime { .. }));
+            assert_eq!(p.wait(&c).missed, 0);
         }
         assert!((c.now() - 10.99).abs() < 1e-9);
-        assert!(p.jitter.iter().all(|j| *j < 1e-9) && p.overruns == 0);
-        c.advance(0.035); // the work of one tick took 35 ms
-        assert!(matches!(p.wait(&c), Tick::Overrun { .. }));
-        assert_eq!((p.overruns, p.missed_deadlines), (1, 2));
-        assert!(matches!(p.wait(&c), Tick::OnTime { .. }));
-        assert_eq!(percentiles(&[3.0, 1.0, 2.0]), (2.0, 3.0, 3.0));
+        let q = p.jitter.quantiles();
+        assert_eq!(q.count, 99);
+        assert!(q.max < 1e-3 && p.overruns == 0, "{q:?}");
+        c.advance(0.035); // the work of one tick took 35 ms: deadlines 11.00, 11.01 and 11.02 passed
+        let t = p.wait(&c);
+        assert_eq!((t.missed, p.overruns, p.missed_deadlines), (2, 1, 2));
+        assert!((t.woke - 11.025).abs() < 1e-9 && (t.deadline - 11.02).abs() < 1e-9, "{t:?}");
+        // The late tick's lateness is a jitter sample: a period of 35 ms against 10 ms.
+        let q = p.jitter.quantiles();
+        assert_eq!(q.count, 100);
+        assert!((q.max - 25_000.0).abs() < 1.0, "{q:?}");
+        // Then the loop is back on its deadlines.
+        let t = p.wait(&c);
+        assert_eq!(t.missed, 0);
+        assert!((t.woke - 11.03).abs() < 1e-9);
+    }
+
+    #[test]
+    fn durations_are_bounded_and_resolve_to_a_thousandth() {
+        let mut d = Durations::new();
+        for i in 1..=100_000u32 {
+            d.record(f64::from(i) * 1e-6); // 1 µs … 100 ms
+        }
+        let q = d.quantiles();
+        assert_eq!(q.count, 100_000);
+        for (got, want) in [(q.p50, 50_000.0), (q.p99, 99_000.0), (q.p99_9, 99_900.0)] {
+            assert!((got - want).abs() <= 1e-3 * want, "{got} vs {want}");
+        }
+        assert!((q.max - 100_000.0).abs() < 1e-6);
+        // Memory does not grow with the number of samples.
+        let before = d.h.distinct_values();
+        for _ in 0..1_000_000 {
+            d.record(0.5e-3);
+        }
+        assert_eq!(d.h.distinct_values(), before);
+        d.record(3600.0);
+        assert_eq!(d.quantiles().max, 3.6e9);
+        assert_eq!(Durations::new().quantiles(), Quantiles::default());
     }
 }

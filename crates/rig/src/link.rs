@@ -32,6 +32,11 @@ impl UdpLink {
         socket.set_nonblocking(true)?;
         Ok(Self { socket, peer, foreign: 0 })
     }
+
+    /// The bound local address.
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.socket.local_addr()
+    }
 }
 
 impl Link for UdpLink {
@@ -140,5 +145,43 @@ impl<L: Link> Link for FaultyLink<L> {
     }
     fn foreign(&self) -> u64 {
         self.inner.foreign()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nodes::{PressureNode, Safety, VirtualBackend};
+
+    /// A datagram from a third address is dropped by the link and shows in the node's `foreign` count; the
+    /// peer's datagram behind it still arrives.
+    #[test]
+    fn datagrams_from_other_addresses_are_dropped_and_counted() {
+        let lo = |p| SocketAddr::from(([127, 0, 0, 1], p));
+        let peer = UdpSocket::bind(lo(0)).unwrap();
+        let stranger = UdpSocket::bind(lo(0)).unwrap();
+        let mut link = UdpLink::new(lo(0), peer.local_addr().unwrap()).unwrap();
+        let me = link.local_addr().unwrap();
+        stranger.send_to(b"not from the peer", me).unwrap();
+        peer.send_to(b"from the peer", me).unwrap();
+        let mut buf = [0u8; 64];
+        let mut got = None;
+        for _ in 0..1000 {
+            if let Some(n) = link.recv(&mut buf) {
+                got = Some(buf[..n].to_vec());
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        assert_eq!(got.as_deref(), Some(&b"from the peer"[..]));
+        assert_eq!(link.foreign(), 1);
+        // Through a node: its receiver reports the link's count.
+        stranger.send_to(b"again", me).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let (rig, _) = mem_pair();
+        let mut node = PressureNode::new(VirtualBackend::new(rig, None), Safety::default(), None);
+        node.tick(0.0, &mut link);
+        assert_eq!(node.drops().foreign, 2);
+        assert_eq!(node.drops().total(), 2);
     }
 }

@@ -11,7 +11,7 @@ use softsmart_sim::plant::{Inputs, State};
 use softsmart_sim::{PlantParams, capture::Noise};
 
 use crate::link::Link;
-use crate::wire::{DropCounts, LEN_AUTH, Message, Packet, Receiver, encode, status};
+use crate::wire::{DropCounts, Kind, LEN_AUTH, Message, Packet, Receiver, encode, status};
 
 /// What a node sends: sequence numbers and the key.
 pub struct Sender {
@@ -41,6 +41,7 @@ fn drain(link: &mut dyn Link, rx: &mut Receiver, mut f: impl FnMut(Packet)) {
             f(p);
         }
     }
+    rx.set_foreign(link.foreign());
 }
 
 /// Safety limits the pressure node enforces whatever the controller says (SPEC §7).
@@ -96,7 +97,7 @@ impl<B: PressureBackend> PressureNode<B> {
         Self {
             backend,
             safety,
-            rx: Receiver::new(key.clone()),
+            rx: Receiver::new(key.clone(), Kind::Command),
             tx: Sender::new(key),
             last_cmd: None,
             applied: [v; 3],
@@ -171,7 +172,7 @@ pub struct VirtualBackend<L: Link> {
 impl<L: Link> VirtualBackend<L> {
     /// Talking to the virtual rig over `link`.
     pub fn new(link: L, key: Option<Vec<u8>>) -> Self {
-        Self { link, rx: Receiver::new(key.clone()), tx: Sender::new(key), latest: [0.006; 3], now: 0.0 }
+        Self { link, rx: Receiver::new(key.clone(), Kind::Report), tx: Sender::new(key), latest: [0.006; 3], now: 0.0 }
     }
     /// Sets the time stamp of the next packets (s).
     pub fn at(&mut self, now: f64) {
@@ -321,8 +322,8 @@ pub struct ControllerNode {
     log: Option<TickLog>,
     /// Ticks with a stale pose.
     pub stalled_ticks: u64,
-    /// Pose → command latencies (s).
-    pub latencies: Vec<f64>,
+    /// Pose → command latencies (bounded memory).
+    pub latencies: crate::clock::Durations,
     start: Option<f64>,
     natnet: Option<crate::natnet_input::NatNetPoses>,
     /// NatNet datagrams that did not parse.
@@ -349,8 +350,8 @@ impl ControllerNode {
             reference,
             relative_to_start,
             offset: None,
-            poses: Receiver::new(key.clone()),
-            reports: Receiver::new(key.clone()),
+            poses: Receiver::new(key.clone(), Kind::Pose),
+            reports: Receiver::new(key.clone(), Kind::Report),
             tx: Sender::new(key),
             pose: None,
             pressures: [0.006; 3],
@@ -358,7 +359,7 @@ impl ControllerNode {
             p_vent: 0.006,
             log,
             stalled_ticks: 0,
-            latencies: Vec::new(),
+            latencies: crate::clock::Durations::new(),
             start: None,
             natnet: None,
             natnet_errors: 0,
@@ -403,6 +404,7 @@ impl ControllerNode {
                 }
             }
         }
+        self.poses.set_foreign(mocap.foreign());
         self.pose = pose;
         let mut pr = self.pressures;
         drain(pressure, &mut self.reports, |p| {
@@ -434,7 +436,7 @@ impl ControllerNode {
         };
         self.tx.send(pressure, now, Message::Command { p: cmd });
         let latency = now - sent;
-        self.latencies.push(latency);
+        self.latencies.record(latency);
         if let Some(log) = &self.log {
             let (ta, tau, mode) = tele.map_or((r.theta, 0.0, 0), |t| (t.theta_a, t.tau_hat, t.mode.code()));
             let trace = TraceRow {
@@ -503,7 +505,7 @@ impl VirtualRig {
             plant,
             state: State { theta: rest, theta_dot: 0.0, p: [p0; 3] },
             setpoint: [p0; 3],
-            rx: Receiver::new(key.clone()),
+            rx: Receiver::new(key.clone(), Kind::Command),
             pose_tx: Sender::new(key.clone()),
             pressure_tx: Sender::new(key),
             noise: Noise::new(seed),

@@ -72,6 +72,28 @@ pub enum Message {
     },
 }
 
+/// The kind byte of a message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum Kind {
+    /// A motion-capture pose.
+    Pose = 1,
+    /// Pressure set points.
+    Command = 2,
+    /// Measured pressures.
+    Report = 3,
+}
+
+impl Message {
+    /// Its kind.
+    pub fn kind(&self) -> Kind {
+        match self {
+            Message::Pose { .. } => Kind::Pose,
+            Message::Command { .. } => Kind::Command,
+            Message::Report { .. } => Kind::Report,
+        }
+    }
+}
+
 /// Status bits of a pressure report.
 pub mod status {
     /// The node is venting because no valid command arrived for the timeout.
@@ -222,9 +244,9 @@ pub struct DropCounts {
     pub unauthenticated: u64,
     /// Sequence number not above the last accepted (duplicates, reordered, stale).
     pub stale: u64,
-    /// From an address other than the configured peer.
+    /// From an address other than the configured peer (counted by the link, [`Receiver::set_foreign`]).
     pub foreign: u64,
-    /// Of a kind this receiver does not take.
+    /// Well-formed and authentic, but of a kind this receiver does not take.
     pub unexpected: u64,
 }
 
@@ -235,10 +257,12 @@ impl DropCounts {
     }
 }
 
-/// Per-peer acceptance: decode, authenticate, and keep only increasing sequence numbers.
-#[derive(Debug, Clone, Default)]
+/// Per-peer acceptance: decode, authenticate, take only the expected kind, and keep only increasing sequence
+/// numbers.
+#[derive(Debug, Clone)]
 pub struct Receiver {
     key: Option<Vec<u8>>,
+    kind: Kind,
     last_seq: Option<u64>,
     /// What was dropped.
     pub drops: DropCounts,
@@ -247,12 +271,17 @@ pub struct Receiver {
 }
 
 impl Receiver {
-    /// With an optional shared key.
-    pub fn new(key: Option<Vec<u8>>) -> Self {
-        Self { key, ..Self::default() }
+    /// Taking messages of `kind`, with an optional shared key.
+    pub fn new(key: Option<Vec<u8>>, kind: Kind) -> Self {
+        Self { key, kind, last_seq: None, drops: DropCounts::default(), accepted: 0 }
     }
 
-    /// Accepts a datagram, or counts why not.
+    /// Records the link's count of datagrams from other addresses (the link drops them before decoding).
+    pub fn set_foreign(&mut self, n: u64) {
+        self.drops.foreign = n;
+    }
+
+    /// Accepts a datagram, or counts why not. A message of another kind does not advance the sequence number.
     pub fn accept(&mut self, bytes: &[u8]) -> Option<Packet> {
         match decode(bytes, self.key.as_deref()) {
             Err(WireError::Unauthenticated) => {
@@ -261,6 +290,10 @@ impl Receiver {
             }
             Err(_) => {
                 self.drops.malformed += 1;
+                None
+            }
+            Ok(p) if p.msg.kind() != self.kind => {
+                self.drops.unexpected += 1;
                 None
             }
             Ok(p) if self.last_seq.is_some_and(|l| p.seq <= l) => {
@@ -302,7 +335,11 @@ mod tests {
     fn hmac_matches_rfc_4231() {
         let cases: [(&[u8], &[u8], &str); 2] = [
             (&[0x0b; 20], b"Hi There", "b0344c61d8db38535ca8afceaf0bf12b881dc200c9833da726e9376c2e32cff7"),
-            (b"Jefe", b"what do ya want for nothing?", "5bdcc146bf60754e6a042426089575c75a003f089d2739839dec58b964ec3843"),
+            (
+                b"Jefe",
+                b"what do ya want for nothing?",
+                "5bdcc146bf60754e6a042426089575c75a003f089d2739839dec58b964ec3843",
+            ),
         ];
         for (key, data, want) in cases {
             let want = hex::decode(want).unwrap();
@@ -321,7 +358,7 @@ mod tests {
         let key = b"k".to_vec();
         let p = Packet { seq: 7, t_ns: 1, msg: Message::Command { p: [0.2, 0.006, 0.006] } };
         let n = encode(&p, Some(&key), &mut buf);
-        let mut rx = Receiver::new(Some(key.clone()));
+        let mut rx = Receiver::new(Some(key.clone()), Kind::Command);
         assert!(rx.accept(&buf[..n]).is_some());
         assert!(rx.accept(&buf[..n]).is_none(), "duplicate");
         assert_eq!(rx.drops.stale, 1);
@@ -337,5 +374,14 @@ mod tests {
         assert!(rx.accept(&buf[..m]).is_none());
         assert_eq!(rx.drops.unauthenticated, 2);
         assert_eq!(decode(&buf[..10], None), Err(WireError::Length(10)));
+        // A report sent to a command receiver: authentic, but not what it takes.
+        let r = Packet { seq: 200, t_ns: 1, msg: Message::Report { p: [0.1; 3], status: 0 } };
+        let m = encode(&r, Some(&key), &mut buf);
+        assert!(rx.accept(&buf[..m]).is_none());
+        assert_eq!(rx.drops.unexpected, 1);
+        // ... and it did not advance the sequence number: command 101 is still taken.
+        let m = encode(&Packet { seq: 101, ..p }, Some(&key), &mut buf);
+        assert!(rx.accept(&buf[..m]).is_some());
+        assert_eq!(rx.drops.total(), 5);
     }
 }

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use softsmart_control::AnyController;
 use softsmart_control::reference::Reference;
 use softsmart_data::{MetricsSettings, compute_metrics, read_trace_csv};
-use softsmart_rig::clock::{Clock, MonotonicClock, Periodic, Tick, percentiles, try_realtime};
+use softsmart_rig::clock::{Clock, MonotonicClock, Periodic, Quantiles, try_realtime};
 use softsmart_rig::link::UdpLink;
 use softsmart_rig::nodes::{ControllerNode, PressureNode, Safety, TickLog, VirtualBackend, VirtualRig};
 use softsmart_sim::LoadedScenario;
@@ -144,22 +144,15 @@ struct NodeStats {
     overruns: u64,
     #[serde(default)]
     missed_deadlines: u64,
-    period_jitter_us: Jitter,
+    period_jitter_us: Quantiles,
     dropped_packets: u64,
     warnings: Vec<String>,
     #[serde(default)]
-    latency_us: Jitter,
+    latency_us: Quantiles,
     #[serde(default)]
     stalled_ticks: u64,
     #[serde(default)]
     vent_ticks: u64,
-}
-
-#[derive(Serialize, Deserialize, Default, Clone, Copy)]
-struct Jitter {
-    p50: f64,
-    p99: f64,
-    max: f64,
 }
 
 impl NodeStats {
@@ -170,17 +163,12 @@ impl NodeStats {
             ticks,
             overruns: p.overruns,
             missed_deadlines: p.missed_deadlines,
-            period_jitter_us: jitter_us(&p.jitter),
+            period_jitter_us: p.jitter.quantiles(),
             dropped_packets,
             warnings,
             ..Self::default()
         }
     }
-}
-
-fn jitter_us(v: &[f64]) -> Jitter {
-    let (a, b, c) = percentiles(v);
-    Jitter { p50: a * 1e6, p99: b * 1e6, max: c * 1e6 }
 }
 
 fn write_stats(path: &Option<PathBuf>, s: &NodeStats) -> Result<()> {
@@ -198,13 +186,9 @@ fn run_loop(period: f64, seconds: f64, spin: f64, mut f: impl FnMut(f64)) -> (u6
     let mut p = Periodic::new(start, period);
     let mut ticks = 0;
     while clock.now() < start + seconds {
-        match p.wait(&clock) {
-            Tick::OnTime { woke, .. } => {
-                f(woke);
-                ticks += 1;
-            }
-            Tick::Overrun { .. } => {}
-        }
+        let t = p.wait(&clock);
+        f(t.woke);
+        ticks += 1;
     }
     (ticks, p)
 }
@@ -271,7 +255,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             write_stats(
                 &c.stats,
                 &NodeStats {
-                    latency_us: jitter_us(&node.latencies),
+                    latency_us: node.latencies.quantiles(),
                     stalled_ticks: node.stalled_ticks,
                     ..NodeStats::of_loop(
                         "controller",
@@ -413,12 +397,12 @@ fn demo(a: DemoArgs) -> Result<()> {
         let j = c.period_jitter_us;
         let l = c.latency_us;
         println!(
-            "{} controller ticks in {} s; period jitter p50 {:.0} us, p99 {:.0} us, max {:.0} us; overruns {}; missed deadlines {}",
-            c.ticks, a.seconds, j.p50, j.p99, j.max, c.overruns, c.missed_deadlines
+            "{} controller ticks in {} s; period jitter p50 {:.1} us, p99 {:.0} us, p99.9 {:.0} us, max {:.0} us; overruns {}; missed deadlines {}",
+            c.ticks, a.seconds, j.p50, j.p99, j.p99_9, j.max, c.overruns, c.missed_deadlines
         );
         println!(
-            "pose -> command latency p50 {:.0} us, p99 {:.0} us; dropped packets {}; stalled ticks {}",
-            l.p50, l.p99, out["dropped_packets"], c.stalled_ticks
+            "pose -> command latency p50 {:.0} us, p99 {:.0} us, p99.9 {:.0} us; dropped packets {}; stalled ticks {}",
+            l.p50, l.p99, l.p99_9, out["dropped_packets"], c.stalled_ticks
         );
         println!("metrics: {}", serde_json::to_string(&metrics)?);
         println!("tick log: {}", log.display());

@@ -158,7 +158,11 @@ impl<B: I2c, D: DelayNs> HardwareBackend<B, D> {
                 Ok(raw) => return Ok(f64::from(raw) * 4.096 / 2048.0),
                 Err(nb::Error::Other(e)) => return Err(bus_err("ADS1015")(e)),
                 Err(nb::Error::WouldBlock) if waited >= TIMEOUT_US => {
-                    return Err(HwError::ConversionTimeout { channel: ch, waited_us: waited, expected_us: CONVERSION_US });
+                    return Err(HwError::ConversionTimeout {
+                        channel: ch,
+                        waited_us: waited,
+                        expected_us: CONVERSION_US,
+                    });
                 }
                 Err(nb::Error::WouldBlock) => {
                     // No conversion can be done before one conversion time: wait that long first, then poll.
