@@ -159,7 +159,7 @@ pub enum KeyError {
 
 /// A shared HMAC key from hex digits (`hex` crate): an even number, at least 16.
 pub fn key_from_hex(h: &str) -> Result<Vec<u8>, KeyError> {
-    if h.len() % 2 != 0 || h.len() < 16 {
+    if !h.len().is_multiple_of(2) || h.len() < 16 {
         return Err(KeyError::Length { digits: h.chars().count() });
     }
     Ok(hex::decode(h)?)

@@ -177,9 +177,8 @@ impl<B: I2c, D: DelayNs> HardwareBackend<B, D> {
 
 impl<B: I2c, D: DelayNs> PressureBackend for HardwareBackend<B, D> {
     fn set(&mut self, p: [f64; 3]) {
-        for i in 0..3 {
-            let c = self.chambers[i];
-            let code = (c.command.gain * p[i] + c.command.offset).round().clamp(0.0, 4095.0) as u16;
+        for (c, x) in self.chambers.into_iter().zip(p) {
+            let code = (c.command.gain * x + c.command.offset).round().clamp(0.0, 4095.0) as u16;
             let mut mux = self.mux.borrow_mut();
             let r = mux
                 .select_channels(1 << c.mux_channel)
@@ -196,10 +195,9 @@ impl<B: I2c, D: DelayNs> PressureBackend for HardwareBackend<B, D> {
     /// as invalid and vents.
     fn read(&mut self) -> [f64; 3] {
         let mut out = [f64::NAN; 3];
-        for i in 0..3 {
-            let c = self.chambers[i];
+        for (o, c) in out.iter_mut().zip(self.chambers) {
             match self.convert(c.adc_channel) {
-                Ok(v) => out[i] = c.monitor.gain * v + c.monitor.offset,
+                Ok(v) => *o = c.monitor.gain * v + c.monitor.offset,
                 Err(e) => {
                     self.last_error = Some(e);
                     break;
