@@ -1,18 +1,74 @@
-//! `softsmart identify`, `validate` and `metrics` on the shared logs.
+//! `softsmart identify`, `validate` and `metrics`: on logs the tests make (the simulator's plant, synthetic
+//! closed-loop logs; everywhere) and on the authors' logs (skipped, saying so, when absent).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use softsmart_data::shared::authors_data_or_skip;
+use softsmart_data::synthetic::{SyntheticRow, authors_log_text, contact_and_release};
+use softsmart_model::{Identified, Model};
+use softsmart_sim::PlantParams;
+use softsmart_sim::excitation::{Excitation, open_loop_rows};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_softsmart"))
 }
 
-fn data() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("softsmart-ident-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Excitation trials made by the simulator's plant with a known k, d, α, written in the authors' format.
+fn plant_trials(dir: &Path, n: u64, amplitude: f64) -> (Vec<PathBuf>, Identified) {
+    let id = Identified { k: 0.49, d: 0.86, alpha: 1.26, ..Identified::default() };
+    let plant = PlantParams {
+        model: Model { identified: id, ..Model::default() },
+        fast_damping: 0.86,
+        ..PlantParams::default()
+    };
+    let files = (0..n)
+        .map(|s| {
+            let rows = open_loop_rows(&plant, &Excitation::eq20(amplitude, s), 69.0, 48.0, 2e-4, 0.0, s);
+            let f = dir.join(format!("trial_{s}.txt"));
+            std::fs::write(&f, authors_log_text(&rows, &plant.model.geometry, &plant.model.offset)).unwrap();
+            f
+        })
+        .collect();
+    (files, id)
+}
+
+/// Everywhere: identify recovers the plant's k, d, α from its logs, prefers the signed offset, writes a model
+/// file the controllers read, and validate grades it on a trial it has not seen.
+#[test]
+fn identify_and_validate_on_logs_of_the_simulators_plant() {
+    let d = tmp("plant");
+    let (files, truth) = plant_trials(&d, 4, 2.5);
+    let out = d.join("model.toml");
+    let st = bin().arg("identify").args(&files[..3]).arg("--out").arg(&out).arg("--json").output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(j["preferred_sign"], "signed (r_s = sign(theta) r)");
+    let m: Model = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    for (got, want) in [(m.identified.k, truth.k), (m.identified.d, truth.d), (m.identified.alpha, truth.alpha)] {
+        assert!((got - want).abs() < 0.01 * want, "{:?} vs {truth:?}", m.identified);
+    }
+    let v = bin().arg("validate").arg(&out).arg(&files[3]).arg("--json").output().unwrap();
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&v.stdout).unwrap();
+    let fit = j["trials"][0]["fit_percent"].as_f64().unwrap();
+    assert!(fit > 95.0, "a new trial of the same plant is predicted: fit {fit} %");
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
 fn identify_writes_a_model_that_validate_and_the_controllers_read() {
+    let Some(data) = authors_data_or_skip("identify_writes_a_model_that_validate_and_the_controllers_read") else {
+        return;
+    };
+    let data = || data.clone();
     let out = std::env::temp_dir().join(format!("softsmart-ident-{}.toml", std::process::id()));
     let trials: Vec<PathBuf> = (1..=6).map(|n| data().join(format!("sysid/trial_{n}.txt"))).collect();
     let st = bin().arg("identify").args(&trials).arg("--out").arg(&out).output().unwrap();
@@ -64,15 +120,20 @@ fn identify_writes_a_model_that_validate_and_the_controllers_read() {
     let _ = std::fs::remove_file(&out);
 }
 
+/// Everywhere, on a synthetic closed-loop log: metrics reads it, refuses a garbage row naming file and line,
+/// skips it with --skip-malformed, and refuses an open-loop log.
 #[test]
 fn metrics_json_and_errors() {
-    let st = bin().arg("metrics").arg(data().join("0531/smc_contact/trial_1.txt")).arg("--json").output().unwrap();
-    assert!(st.status.success());
+    let d = tmp("metrics");
+    let log = d.join("contact.txt");
+    let text = authors_log_text(&contact_and_release(), &Default::default(), &Default::default());
+    std::fs::write(&log, &text).unwrap();
+    let st = bin().arg("metrics").arg(&log).arg("--json").output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
     let m = &j["logs"][0]["metrics"];
-    assert!((m["mpo_rad"].as_f64().unwrap() - 0.165).abs() < 0.01, "{m}");
-    let bad = std::env::temp_dir().join(format!("softsmart-bad-{}.txt", std::process::id()));
-    let text = std::fs::read_to_string(data().join("0531/smc_contact/trial_1.txt")).unwrap();
+    assert!((m["mpo_rad"].as_f64().unwrap() - 0.1).abs() < 1e-6, "{m}");
+    let bad = d.join("bad.txt");
     let mut lines: Vec<&str> = text.lines().collect();
     lines.insert(40, "1|2|oops|");
     std::fs::write(&bad, lines.join("\n")).unwrap();
@@ -81,7 +142,22 @@ fn metrics_json_and_errors() {
     assert!(!st.status.success() && err.contains(&format!("{}:41", bad.display())), "{err}");
     let st = bin().arg("metrics").arg(&bad).arg("--skip-malformed").output().unwrap();
     assert!(st.status.success() && String::from_utf8_lossy(&st.stderr).contains("skipped"));
-    let st = bin().arg("metrics").arg(data().join("sysid/trial_1.txt")).output().unwrap();
+    let open: Vec<SyntheticRow> =
+        contact_and_release().into_iter().map(|r| SyntheticRow { closed: None, ..r }).collect();
+    let open_log = d.join("open.txt");
+    std::fs::write(&open_log, authors_log_text(&open, &Default::default(), &Default::default())).unwrap();
+    let st = bin().arg("metrics").arg(&open_log).output().unwrap();
     assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains("open-loop"));
-    let _ = std::fs::remove_file(&bad);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// On the authors' log: the SMC's release overshoot (the paper's table).
+#[test]
+fn metrics_on_the_authors_log() {
+    let Some(data) = authors_data_or_skip("metrics_on_the_authors_log") else { return };
+    let st = bin().arg("metrics").arg(data.join("0531/smc_contact/trial_1.txt")).arg("--json").output().unwrap();
+    assert!(st.status.success());
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    let m = &j["logs"][0]["metrics"];
+    assert!((m["mpo_rad"].as_f64().unwrap() - 0.165).abs() < 0.01, "{m}");
 }

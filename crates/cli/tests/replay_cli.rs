@@ -19,8 +19,9 @@ fn tmp(name: &str) -> PathBuf {
 
 #[test]
 fn replay_writes_its_report() {
+    let Some(data) = softsmart_data::shared::authors_data_or_skip("replay_writes_its_report") else { return };
     let out = tmp("replay");
-    let log = root().join("../shared/data/0531/nssmc_contact/trial_2.txt");
+    let log = data.join("0531/nssmc_contact/trial_2.txt");
     let st = bin()
         .args(["replay", log.to_str().unwrap(), "--controller", "smart", "--settings"])
         .arg(root().join("settings/authors-0531.toml"))
@@ -56,7 +57,11 @@ fn bad_settings_and_logs_are_refused_and_out_is_left_alone() {
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
     let bad = out.join("bad.toml");
     std::fs::write(&bad, "[law]\nlambda = \"ten\"\n").unwrap();
-    let log = root().join("../shared/data/0531/nssmc_contact/trial_1.txt");
+    // A well-formed log the tests make, so this runs everywhere.
+    let log = out.join("contact.txt");
+    let rows = softsmart_data::synthetic::contact_and_release();
+    std::fs::write(&log, softsmart_data::synthetic::authors_log_text(&rows, &Default::default(), &Default::default()))
+        .unwrap();
     let garbage = out.join("garbage.txt");
     std::fs::write(&garbage, "1|2|3|\nhello\n").unwrap();
     for args in [

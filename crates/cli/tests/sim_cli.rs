@@ -106,7 +106,8 @@ fn reproduce_writes_the_summary_and_the_figures() {
 
 #[test]
 fn validate_sim_reports_every_log() {
-    let d = root().join("../shared/data/0531");
+    let Some(d) = softsmart_data::shared::authors_data_or_skip("validate_sim_reports_every_log") else { return };
+    let d = d.join("0531");
     let st = bin()
         .arg("validate-sim")
         .arg(d.join("smc_contact/trial_1.txt"))

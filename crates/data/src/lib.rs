@@ -4,6 +4,8 @@
 pub mod authors;
 mod error;
 pub mod metrics;
+pub mod shared;
+pub mod synthetic;
 pub mod trace;
 
 pub use authors::{AuthorsLog, AuthorsRow, ClosedLoopColumns, LogKind, ReadOptions, SkippedLine, read_authors_log};

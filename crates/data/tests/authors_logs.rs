@@ -1,28 +1,89 @@
-//! The readers on the authors' real logs (`../shared/data`) and on broken copies of them.
+//! The readers on the authors' real logs (`$SOFTSMART_DATA`, skipped when absent), and on synthetic logs in
+//! their formats and broken copies of them (everywhere).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use softsmart_data::{DataError, LogKind, MPA_PER_PSI, ReadOptions, authors::parse_authors_log, read_authors_log};
+use softsmart_data::shared::authors_data_or_skip;
+use softsmart_data::synthetic::{SyntheticRow, authors_log_text};
+use softsmart_data::{
+    ClosedLoopColumns, DataError, LogKind, MPA_PER_PSI, ReadOptions, authors::parse_authors_log, read_authors_log,
+};
+use softsmart_model::{Geometry, OffsetModel};
 
-fn data_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
-}
-
-fn closed_loop_logs() -> Vec<PathBuf> {
+fn closed_loop_logs(data: &Path) -> Vec<PathBuf> {
     let mut v = Vec::new();
     for set in ["smc_base", "smc_contact", "nssmc_contact", "ndob_base", "ndob_contact"] {
         for n in 1..=3 {
-            v.push(data_dir().join(format!("0531/{set}/trial_{n}.txt")));
+            v.push(data.join(format!("0531/{set}/trial_{n}.txt")));
         }
     }
     v
 }
 
+/// A closed-loop log of 50 rows at 48 Hz: θ_d ramps down, θ follows 0.01 rad behind, SMART's columns filled.
+fn synthetic_rows() -> Vec<SyntheticRow> {
+    (0..50)
+        .map(|k| {
+            let t = 0.02 + k as f64 / 48.0;
+            let theta_d = -0.1 - 0.02 * t;
+            let p1 = 0.05 + 0.01 * t;
+            SyntheticRow {
+                t,
+                p_cmd: [p1, 0.0069, 0.0069],
+                p_meas: [p1 - 0.001, 0.007, 0.0068],
+                theta: theta_d + 0.01,
+                psi: 5.3,
+                closed: Some(ClosedLoopColumns {
+                    theta_d,
+                    theta: theta_d + 0.01,
+                    p1_unclamped: p1,
+                    u: [0.0; 4],
+                    tau_hat_outer: 0.01 * t,
+                    theta_a: theta_d,
+                    mode: u8::from(k >= 30),
+                    tau_hat: 0.01 * t,
+                }),
+            }
+        })
+        .collect()
+}
+
+fn sample_lines() -> Vec<String> {
+    authors_log_text(&synthetic_rows(), &Geometry::default(), &OffsetModel::default())
+        .lines()
+        .map(str::to_owned)
+        .collect()
+}
+
+#[test]
+fn synthetic_logs_read_back_to_their_truth() {
+    let rows = synthetic_rows();
+    let log = parse_authors_log("s.txt", &sample_lines().join("\n"), &ReadOptions::default()).unwrap();
+    assert_eq!(log.kind, LogKind::ClosedLoop);
+    assert_eq!(log.rows.len(), rows.len());
+    for (a, b) in log.rows.iter().zip(&rows) {
+        // θ and ψ from the written poses (forward kinematics, camera frame) back through the inverse: 1e-9 rad.
+        assert!((a.theta_pose - b.theta).abs() < 1e-9 && (a.psi - b.psi).abs() < 1e-9, "{a:?}");
+        assert!((a.p_cmd[0] - b.p_cmd[0]).abs() < 1e-12 && (a.p_meas[1] - b.p_meas[1]).abs() < 1e-12);
+        assert_eq!(a.closed.unwrap().mode, b.closed.unwrap().mode);
+    }
+    // The open-loop layout: the same rows without the controller's columns.
+    let open: Vec<SyntheticRow> = rows.iter().map(|r| SyntheticRow { closed: None, ..*r }).collect();
+    let text = authors_log_text(&open, &Geometry::default(), &OffsetModel::default());
+    let log = parse_authors_log("o.txt", &text, &ReadOptions::default()).unwrap();
+    assert_eq!(log.kind, LogKind::OpenLoop);
+    assert!(log.rows.iter().all(|r| r.closed.is_none()));
+    assert!(log.to_trace().is_none());
+}
+
 #[test]
 fn every_shared_log_reads_and_the_pose_angle_matches_the_logged_one() {
+    let Some(data) = authors_data_or_skip("every_shared_log_reads_and_the_pose_angle_matches_the_logged_one") else {
+        return;
+    };
     // The authors' x1 column is θ from the same poses: ours agrees to 2 mrad on the median row (their
     // inverse used the base orientation too; we use the base position only, SPEC §1).
-    for path in closed_loop_logs() {
+    for path in closed_loop_logs(&data) {
         let log = read_authors_log(&path, &ReadOptions::default()).unwrap();
         assert_eq!(log.kind, LogKind::ClosedLoop);
         assert!(log.rows.len() > 3000, "{}", path.display());
@@ -38,15 +99,10 @@ fn every_shared_log_reads_and_the_pose_angle_matches_the_logged_one() {
         assert!(log.rows.iter().all(|r| r.theta_pose <= 0.0 && r.psi > 4.0 && r.psi < 6.0));
     }
     for n in 1..=9 {
-        let log = read_authors_log(&data_dir().join(format!("sysid/trial_{n}.txt")), &ReadOptions::default()).unwrap();
+        let log = read_authors_log(&data.join(format!("sysid/trial_{n}.txt")), &ReadOptions::default()).unwrap();
         assert_eq!(log.kind, LogKind::OpenLoop);
         assert!(log.rows.iter().all(|r| r.closed.is_none()));
     }
-}
-
-fn sample_lines() -> Vec<String> {
-    let text = std::fs::read_to_string(data_dir().join("0531/smc_contact/trial_1.txt")).unwrap();
-    text.lines().take(50).map(str::to_owned).collect()
 }
 
 #[test]
@@ -118,6 +174,7 @@ fn units_are_converted_at_the_edge() {
     let log = parse_authors_log("u.txt", &lines.join("\n"), &ReadOptions::default()).unwrap();
     let f: Vec<f64> = lines[0].trim_end_matches('|').split('|').map(|x| x.trim().parse().unwrap()).collect();
     let r = &log.rows[0];
+    assert_eq!(f.len(), 32);
     assert_eq!(r.p_cmd[0], f[1] * MPA_PER_PSI);
     assert_eq!(r.p_meas[2], f[6] * MPA_PER_PSI);
     assert_eq!(r.base, [f[7], -f[9], f[8]]);

@@ -1,12 +1,17 @@
-//! Metrics on the authors' stiff-obstacle logs against the paper's table (issue 5, item 2) and on
-//! synthetic traces whose answers are known.
+//! Metrics on the authors' stiff-obstacle logs against the paper's table (issue 5, item 2; skipped without
+//! the logs) and on synthetic traces and logs whose answers are known (everywhere).
 
-use std::path::PathBuf;
+use std::path::Path;
 
-use softsmart_data::{MetricsSettings, ReadOptions, Trace, TraceRow, compute_metrics, read_authors_log};
+use softsmart_data::shared::authors_data_or_skip;
+use softsmart_data::synthetic::{authors_log_text, contact_and_release};
+use softsmart_data::{
+    MetricsSettings, ReadOptions, Trace, TraceRow, authors::parse_authors_log, compute_metrics, read_authors_log,
+};
+use softsmart_model::{Geometry, OffsetModel};
 
-fn log_trace(set: &str, n: u32) -> Trace {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../../shared/data/0531/{set}/trial_{n}.txt"));
+fn log_trace(data: &Path, set: &str, n: u32) -> Trace {
+    let p = data.join(format!("0531/{set}/trial_{n}.txt"));
     read_authors_log(&p, &ReadOptions::default()).unwrap().to_trace().unwrap()
 }
 
@@ -16,9 +21,10 @@ fn mean(v: &[f64]) -> f64 {
 
 #[test]
 fn paper_table_from_the_logs() {
+    let Some(data) = authors_data_or_skip("paper_table_from_the_logs") else { return };
     // Paper: NCAP 0.9293 (SMC) vs 0.7538 (SMART); MPO 0.1511 vs 0.0427 rad. Targets: MPO ±0.01, NCAP ±0.06.
     let s = MetricsSettings::default();
-    let m = |set| (1..=3).map(|n| compute_metrics(&log_trace(set, n), &s)).collect::<Vec<_>>();
+    let m = |set| (1..=3).map(|n| compute_metrics(&log_trace(&data, set, n), &s)).collect::<Vec<_>>();
     let (smc, smart) = (m("smc_contact"), m("nssmc_contact"));
     let ncap = |v: &[softsmart_data::Metrics]| mean(&v.iter().map(|x| x.ncap.unwrap()).collect::<Vec<_>>());
     let mpo = |v: &[softsmart_data::Metrics]| mean(&v.iter().map(|x| x.mpo_rad.unwrap()).collect::<Vec<_>>());
@@ -42,10 +48,11 @@ fn paper_table_from_the_logs() {
 
 #[test]
 fn free_runs_have_no_contact() {
+    let Some(data) = authors_data_or_skip("free_runs_have_no_contact") else { return };
     let s = MetricsSettings::default();
     for n in 1..=3 {
         for set in ["smc_base", "ndob_base"] {
-            let m = compute_metrics(&log_trace(set, n), &s);
+            let m = compute_metrics(&log_trace(&data, set, n), &s);
             assert!(m.ncap.is_none() && m.mpo_rad.is_none(), "{set} {n}: {m:?}");
             assert!(m.rmse_rad.unwrap() < 0.02, "{set} {n}: rmse {:?}", m.rmse_rad);
             assert_eq!(m.false_detections, 0);
@@ -68,10 +75,8 @@ fn row(t: f64, theta: f64, theta_d: f64, p1: f64, mode: u8, force: Option<f64>) 
     }
 }
 
-#[test]
-fn synthetic_contact_and_release_give_the_known_answers() {
-    // θ_d ramps from 0 to −0.5 over 10 s; the arm is held at −0.2 from 4 s to 8 s (p1 = 0.2 MPa), springs
-    // past θ_d by 0.1 rad at 8.05 s, then follows. Compliance entered at 4.5 s.
+/// The rows of the synthetic contact below.
+fn contact_rows() -> Vec<TraceRow> {
     let mut rows = Vec::new();
     for k in 0..1200 {
         let t = k as f64 * 0.01;
@@ -86,6 +91,39 @@ fn synthetic_contact_and_release_give_the_known_answers() {
         let mode = if (4.5..8.0).contains(&t) { 1 } else { 0 };
         rows.push(row(t, theta, theta_d, p1, mode, force));
     }
+    rows
+}
+
+/// The same contact written as an authors' closed-loop log and read back: the reader and the metrics together
+/// give what the metrics give on the trace itself (contact inferred, as on any real log).
+#[test]
+fn a_synthetic_authors_log_gives_the_metrics_of_its_trace() {
+    let text = authors_log_text(&contact_and_release(), &Geometry::default(), &OffsetModel::default());
+    let trace = parse_authors_log("c.txt", &text, &ReadOptions::default()).unwrap().to_trace().unwrap();
+    let s = MetricsSettings::default();
+    let from_log = compute_metrics(&trace, &s);
+    let mut direct = Trace { rows: contact_rows(), crushed_at: None, crushable: false };
+    for k in direct.rows.iter_mut() {
+        k.contact_force = None;
+        k.t += 0.02;
+    }
+    let want = compute_metrics(&direct, &s);
+    let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(a), Some(b)) => (a - b).abs() < 1e-9,
+        (None, None) => true,
+        _ => false,
+    };
+    assert!(close(from_log.ncap, want.ncap) && close(from_log.mpo_rad, want.mpo_rad), "{from_log:?} vs {want:?}");
+    assert!(close(from_log.detection_latency_s, want.detection_latency_s), "{from_log:?} vs {want:?}");
+    assert!((from_log.mpo_rad.unwrap() - 0.1).abs() < 1e-6, "{from_log:?}");
+    assert_eq!((from_log.mode_switches, from_log.false_detections), (2, 0));
+}
+
+#[test]
+fn synthetic_contact_and_release_give_the_known_answers() {
+    // θ_d ramps from 0 to −0.5 over 10 s; the arm is held at −0.2 from 4 s to 8 s (p1 = 0.2 MPa), springs
+    // past θ_d by 0.1 rad at 8.05 s, then follows. Compliance entered at 4.5 s.
+    let rows = contact_rows();
     let s = MetricsSettings::default();
     for known in [true, false] {
         let mut tr = Trace { rows: rows.clone(), crushed_at: None, crushable: false };

@@ -15,4 +15,7 @@ pub enum IdentError {
     /// No trials given.
     #[error("no trials to identify from")]
     NoTrials,
+    /// The identified values do not make a valid model (e.g. a fit ran to a bound).
+    #[error("identified model: {0}")]
+    Model(softsmart_model::ModelError),
 }

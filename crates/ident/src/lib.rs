@@ -3,12 +3,14 @@
 
 mod error;
 pub mod fit;
+pub mod protocol;
 pub mod stats;
 pub mod trial;
 pub mod validate;
 
 pub use error::IdentError;
 pub use fit::{Fit, FitOptions, FitStatus, ModelKind, Params, fit_trials, simulate_theta};
+pub use protocol::{Bounds, Identification, ProtocolOptions, identify};
 pub use stats::{Summary, summarise};
 pub use trial::Trial;
 pub use validate::{Validation, validate_trial};

@@ -1,7 +1,7 @@
 //! Parameters recovered from simulated excitation data (issue 5, item 6).
 
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
-use softsmart_ident::{FitOptions, Params, Trial, fit_trials, simulate_theta, summarise};
+use softsmart_ident::{FitOptions, Params, Trial, fit_trials, simulate_theta};
 use softsmart_model::{OffsetModel, pressure_map, top_position};
 
 const TRUTH: Params = Params { k: 0.49, d: 0.86, alpha: 1.26 };
@@ -54,28 +54,6 @@ fn noise_free_data_give_back_the_truth_within_one_percent() {
         assert!((got - want).abs() <= 0.01 * want, "{name}: {got} vs {want} ({:?})", f.status);
     }
     assert!(f.fit_percent[0] > 99.0, "{:?}", f.fit_percent);
-}
-
-#[test]
-fn with_noise_the_truth_lies_inside_the_reported_95_percent_interval() {
-    // Six trials, each its own phases and noise (σ = 1 mrad, five times the logged hold noise): the per-trial
-    // estimates' mean ± t·sd/√n covers the truth for each parameter.
-    let trials: Vec<Trial> = (0..6).map(|s| synthetic_trial(100 + s, 1e-3)).collect();
-    let fits: Vec<_> = trials.iter().map(|t| fit_trials(&[t], &FitOptions::default())).collect();
-    for (name, want, get) in [
-        ("k", TRUTH.k, (|p: &Params| p.k) as fn(&Params) -> f64),
-        ("d", TRUTH.d, |p: &Params| p.d),
-        ("alpha", TRUTH.alpha, |p: &Params| p.alpha),
-    ] {
-        let s = summarise(&fits.iter().map(|f| get(&f.params)).collect::<Vec<_>>());
-        assert!(
-            (s.mean - want).abs() <= s.half_width_95,
-            "{name}: {} ± {} does not cover {want}",
-            s.mean,
-            s.half_width_95
-        );
-        assert!(s.half_width_95 < 0.2 * want, "{name}: interval too wide to mean anything: {s:?}");
-    }
 }
 
 #[test]

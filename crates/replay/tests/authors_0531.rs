@@ -18,16 +18,22 @@ fn authors_settings() -> Settings {
     s
 }
 
-fn log(set: &str, n: u32) -> softsmart_data::AuthorsLog {
-    let p = root().join(format!("../shared/data/0531/{set}/trial_{n}.txt"));
+/// The authors' log, or `None` (the test says it was skipped) when their logs are absent.
+fn data(test: &str) -> Option<PathBuf> {
+    softsmart_data::shared::authors_data_or_skip(test)
+}
+
+fn log(data: &std::path::Path, set: &str, n: u32) -> softsmart_data::AuthorsLog {
+    let p = data.join(format!("0531/{set}/trial_{n}.txt"));
     read_authors_log(&p, &ReadOptions::default()).unwrap()
 }
 
 #[test]
 fn smart_replay_follows_the_logged_detection_and_modes() {
+    let Some(data) = data("smart_replay_follows_the_logged_detection_and_modes") else { return };
     let s = authors_settings();
     for n in 1..=3 {
-        let r = replay(&log("nssmc_contact", n), ControllerKind::Smart, &s, &ReplayOptions::default()).unwrap();
+        let r = replay(&log(&data, "nssmc_contact", n), ControllerKind::Smart, &s, &ReplayOptions::default()).unwrap();
         let m = &r.summary;
         eprintln!("{m:?}");
         assert!(m.contact_agreement >= 0.99, "trial {n}: contact agreement {}", m.contact_agreement);
@@ -47,10 +53,12 @@ fn smart_replay_follows_the_logged_detection_and_modes() {
 
 #[test]
 fn our_defaults_do_not_reproduce_the_authors_run() {
+    let Some(data) = data("our_defaults_do_not_reproduce_the_authors_run") else { return };
     // The quirks matter: with our controller's defaults the replay's τ̂ is a different quantity (no sign
     // bias, no windup) and never reaches the logged 0.5 N·m thresholds at the logged row.
-    let r = replay(&log("nssmc_contact", 1), ControllerKind::Smart, &Settings::default(), &ReplayOptions::default())
-        .unwrap();
+    let r =
+        replay(&log(&data, "nssmc_contact", 1), ControllerKind::Smart, &Settings::default(), &ReplayOptions::default())
+            .unwrap();
     assert_ne!(r.summary.first_detection_row_offset, Some(0));
     assert!(r.summary.tau_hat_rms_diff_nm > 0.05, "{:?}", r.summary);
 }
@@ -73,6 +81,7 @@ fn relative_rms(a: &[f64], b: &[f64]) -> f64 {
 
 #[test]
 fn smc_ndob_replay_reproduces_the_logged_control_terms() {
+    let Some(data) = data("smc_ndob_replay_reproduces_the_logged_control_terms") else { return };
     // The SMC+NDOB runs log u_eq, u_s, u_n and τ̂; that code stepped its observer once per tick. The logged
     // velocity is a raw difference per 100 Hz tick of which the log holds every second, so tick-level
     // velocity noise cannot be replayed: terms with θ̇ in them (u_eq ∋ d0·θ̇/α0) are compared as 0.2-s
@@ -82,7 +91,7 @@ fn smc_ndob_replay_reproduces_the_logged_control_terms() {
     s.observer.updates_in_tracking = 1;
     s.observer.recompute_law = false;
     for n in 1..=3 {
-        let r = replay(&log("ndob_contact", n), ControllerKind::SmcNdob, &s, &ReplayOptions::default()).unwrap();
+        let r = replay(&log(&data, "ndob_contact", n), ControllerKind::SmcNdob, &s, &ReplayOptions::default()).unwrap();
         let col = |f: fn(&softsmart_replay::ReplayRow) -> f64| smooth(&r.rows.iter().map(f).collect::<Vec<_>>(), 10);
         let tau = relative_rms(&col(|x| x.replay_tau_hat), &col(|x| x.log_tau_hat));
         let u_n = relative_rms(&col(|x| x.u_n), &col(|x| x.log_u_n));
@@ -97,8 +106,25 @@ fn smc_ndob_replay_reproduces_the_logged_control_terms() {
 
 #[test]
 fn open_loop_logs_are_refused() {
-    let p = root().join("../shared/data/sysid/trial_1.txt");
-    let l = read_authors_log(&p, &ReadOptions::default()).unwrap();
+    use softsmart_data::synthetic::{SyntheticRow, authors_log_text, contact_and_release};
+    let rows: Vec<SyntheticRow> =
+        contact_and_release().into_iter().map(|r| SyntheticRow { closed: None, ..r }).collect();
+    let text = authors_log_text(&rows, &Default::default(), &Default::default());
+    let l = softsmart_data::authors::parse_authors_log("open.txt", &text, &ReadOptions::default()).unwrap();
     let e = replay(&l, ControllerKind::Smart, &Settings::default(), &ReplayOptions::default()).unwrap_err();
     assert!(e.to_string().contains("open-loop"));
+}
+
+/// On a synthetic closed-loop log (everywhere): the replay runs every row, carries the logged mode through,
+/// and finds the log's first detection where it was written (4.5 s of the log's time, t₀ = 0.02 s).
+#[test]
+fn replay_runs_on_a_synthetic_log() {
+    use softsmart_data::synthetic::{authors_log_text, contact_and_release};
+    let text = authors_log_text(&contact_and_release(), &Default::default(), &Default::default());
+    let l = softsmart_data::authors::parse_authors_log("c.txt", &text, &ReadOptions::default()).unwrap();
+    let r = replay(&l, ControllerKind::Smart, &Settings::default(), &ReplayOptions::default()).unwrap();
+    assert_eq!((r.rows.len(), r.summary.rows), (l.rows.len(), l.rows.len()));
+    let d = r.summary.first_detection_log_s.unwrap();
+    assert!((d - 4.52).abs() < 0.011, "first logged detection at {d} s");
+    assert!((0.0..=1.0).contains(&r.summary.mode_agreement) && r.summary.tau_hat_rms_diff_nm.is_finite());
 }

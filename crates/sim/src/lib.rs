@@ -3,6 +3,7 @@
 
 pub mod capture;
 mod error;
+pub mod excitation;
 pub mod obstacle;
 pub mod plant;
 pub mod regulator_fit;

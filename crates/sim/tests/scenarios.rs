@@ -141,7 +141,11 @@ fn default_regulator_lies_within_what_the_logs_fit() {
     // time constants must lie within the range the fit finds on those logs (their spread is the rig's).
     use softsmart_data::{ReadOptions, read_authors_log};
     use softsmart_sim::{Regulator, regulator_fit::fit};
-    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/0531");
+    let Some(data) = softsmart_data::shared::authors_data_or_skip("default_regulator_lies_within_what_the_logs_fit")
+    else {
+        return;
+    };
+    let data = data.join("0531");
     let (mut fills, mut vents) = (Vec::new(), Vec::new());
     for set in ["smc_contact", "nssmc_contact", "smc_base"] {
         for n in 1..=3 {

@@ -4,12 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::ValueEnum;
-use rayon::prelude::*;
-use serde::Serialize;
 use softsmart_data::{ReadOptions, read_authors_log};
-use softsmart_ident::fit::fit_percent;
-use softsmart_ident::{Fit, FitOptions, ModelKind, Summary, Trial, fit_trials, simulate_theta, summarise};
-use softsmart_model::{BoundKind, Identified, Model, OffsetModel, OffsetSign, Triangle};
+use softsmart_ident::{Bounds, ModelKind, ProtocolOptions, Summary, Trial, identify, simulate_theta};
 
 use super::Staged;
 
@@ -52,23 +48,6 @@ pub struct Args {
     json: bool,
 }
 
-#[derive(Serialize)]
-struct SignReport {
-    sign: &'static str,
-    pooled: Fit,
-    per_trial: Vec<Fit>,
-    k: Summary,
-    d: Summary,
-    alpha: Summary,
-}
-
-fn sign_name(s: OffsetSign) -> &'static str {
-    match s {
-        OffsetSign::Signed => "signed (r_s = sign(theta) r)",
-        OffsetSign::Opposite => "opposite (r_s = -sign(theta) r)",
-    }
-}
-
 pub fn run(a: Args) -> Result<()> {
     let started = std::time::Instant::now();
     let trials: Vec<Trial> = a
@@ -79,85 +58,20 @@ pub fn run(a: Args) -> Result<()> {
             Ok(Trial::from_log(&log)?)
         })
         .collect::<Result<_>>()?;
-    let refs: Vec<&Trial> = trials.iter().collect();
     let kind = match a.model {
         ModelArg::Extended => ModelKind::Extended,
         ModelArg::Pcc => ModelKind::Pcc,
     };
-    let base = FitOptions { model: kind, ..FitOptions::default() };
-    let signs: Vec<OffsetSign> =
-        if kind == ModelKind::Pcc { vec![OffsetSign::Signed] } else { vec![OffsetSign::Signed, OffsetSign::Opposite] };
-    let reports: Vec<SignReport> = signs
-        .par_iter()
-        .map(|&sign| {
-            let opts = FitOptions { sign, ..base };
-            let (pooled, per_trial) = rayon::join(
-                || fit_trials(&refs, &opts),
-                || refs.par_iter().map(|t| fit_trials(&[*t], &opts)).collect::<Vec<_>>(),
-            );
-            let col = |f: fn(&Fit) -> f64| summarise(&per_trial.iter().map(f).collect::<Vec<_>>());
-            SignReport {
-                sign: sign_name(sign),
-                k: col(|f| f.params.k),
-                d: col(|f| f.params.d),
-                alpha: col(|f| f.params.alpha),
-                pooled,
-                per_trial,
-            }
-        })
-        .collect();
-    let best = reports.iter().enumerate().min_by(|x, y| x.1.pooled.rms_rad.total_cmp(&y.1.pooled.rms_rad)).unwrap().0;
-    let sign = signs[best];
-    let opts = FitOptions { sign, ..base };
-    let rep = &reports[best];
-    // The authors' bound: fits to the two halves of every trial.
-    let halves: Vec<Trial> = trials
-        .iter()
-        .flat_map(|t| {
-            let (x, y) = t.halves();
-            [x, y]
-        })
-        .collect();
-    let half_fits: Vec<Fit> = halves.par_iter().map(|t| fit_trials(&[t], &opts)).collect();
-    let hs = |f: fn(&Fit) -> f64| summarise(&half_fits.iter().map(f).collect::<Vec<_>>());
-    let (hk, hd, ha) = (hs(|f| f.params.k), hs(|f| f.params.d), hs(|f| f.params.alpha));
-    let loo: Option<Vec<f64>> = (a.leave_one_out && trials.len() > 1).then(|| {
-        (0..trials.len())
-            .into_par_iter()
-            .map(|i| {
-                let others: Vec<&Trial> = refs.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, t)| *t).collect();
-                let f = fit_trials(&others, &opts);
-                fit_percent(&trials[i].theta, &simulate_theta(&trials[i], &f.params, &opts))
-            })
-            .collect()
-    });
+    let bounds = match a.bounds {
+        BoundsArg::HalfWidth => Bounds::HalfWidth95,
+        BoundsArg::Authors => Bounds::Authors,
+    };
+    let id = identify(&trials, &ProtocolOptions { model: kind, bounds, leave_one_out: a.leave_one_out })?;
+    let (rep, model, opts) = (id.report(), id.model, id.fit_options);
+    let (hk, hd, ha) = (id.half_trial.k, id.half_trial.d, id.half_trial.alpha);
+    let loo = &id.leave_one_out_fit_percent;
     let elapsed = started.elapsed().as_secs_f64();
 
-    let p = rep.pooled.params;
-    let (bk, bd, ba, kind_b) = match a.bounds {
-        BoundsArg::HalfWidth => {
-            (rep.k.half_width_95, rep.d.half_width_95, rep.alpha.half_width_95, BoundKind::HalfWidth95)
-        }
-        BoundsArg::Authors => (hk.authors_delta, hd.authors_delta, ha.authors_delta, BoundKind::AuthorsMeanMinusCi),
-    };
-    let model = Model {
-        identified: Identified {
-            k: p.k,
-            d: p.d,
-            alpha: p.alpha,
-            k_bound: bk,
-            d_bound: bd,
-            alpha_bound: ba,
-            bound_kind: kind_b,
-        },
-        offset: OffsetModel {
-            triangle: if kind == ModelKind::Pcc { Triangle::Pcc } else { Triangle::Authors },
-            sign,
-            ..OffsetModel::default()
-        },
-        ..Model::default()
-    };
-    model.validate().context("identified model")?;
     let mut header = format!(
         "# Identified by `softsmart identify` from {} trials ({} model, offset sign {}), {elapsed:.2} s.\n\
          # Nominal k, d, alpha: the pooled fit (one parameter set for all trials), fit {:.1} % overall.\n\
@@ -214,14 +128,13 @@ pub fn run(a: Args) -> Result<()> {
     }
 
     if a.json {
-        let v = serde_json::json!({
-            "preferred_sign": rep.sign, "signs": reports, "half_trial": { "k": hk, "d": hd, "alpha": ha },
-            "leave_one_out_fit_percent": loo, "seconds": elapsed, "model_file": a.out,
-        });
+        let mut v = serde_json::to_value(&id)?;
+        v["seconds"] = serde_json::json!(elapsed);
+        v["model_file"] = serde_json::json!(a.out);
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    for r in &reports {
+    for r in &id.signs {
         println!(
             "offset sign {}: pooled k {:.4} d {:.4} alpha {:.4}, rms {:.4} rad, condition number {:.3e}, {:?}",
             r.sign,
