@@ -245,7 +245,7 @@ impl Default for SwitchSettings {
     /// model error; the e_th gate keeps it from switching while the arm tracks. The paper's 0.5 N·m is above
     /// B: with the paper's signs and the applied-input observer it never triggers.
     fn default() -> Self {
-        let b = torque_budget(1.2634, 0.9, &PressureLimits::default());
+        let b = torque_budget(softsmart_model::paper::IDENTIFIED.alpha, 0.9, &PressureLimits::default());
         Self {
             tracking_to_compliance_tau: b / 3.0,
             tracking_to_compliance_error: 1f64.to_radians(),
@@ -265,9 +265,9 @@ impl SwitchSettings {
     /// `0531` values are used (0.3 N·m, 1°), with the paper's latch and ramp.
     pub fn paper() -> Self {
         Self {
-            tracking_to_compliance_tau: 0.5,
+            tracking_to_compliance_tau: softsmart_model::paper::DETECTION_THRESHOLD_NM,
             compliance_to_recovery_tau: 0.3,
-            recovery_to_compliance_tau: 0.5,
+            recovery_to_compliance_tau: softsmart_model::paper::DETECTION_THRESHOLD_NM,
             ..Self::default()
         }
     }
@@ -472,7 +472,7 @@ mod tests {
 
     #[test]
     fn default_thresholds_come_from_the_torque_budget() {
-        let b = torque_budget(1.2634, 0.9, &PressureLimits::default());
+        let b = torque_budget(softsmart_model::paper::IDENTIFIED.alpha, 0.9, &PressureLimits::default());
         assert!((b - 0.306).abs() < 0.001, "budget {b}");
         let d = SwitchSettings::default();
         assert!((d.tracking_to_compliance_tau - b / 3.0).abs() < 1e-12);

@@ -35,10 +35,11 @@ fn paper_table_from_the_logs() {
         mpo(&smc),
         mpo(&smart)
     );
-    assert!((mpo(&smc) - 0.1511).abs() <= 0.01);
-    assert!((mpo(&smart) - 0.0427).abs() <= 0.01);
-    assert!((ncap(&smc) - 0.9293).abs() <= 0.06);
-    assert!((ncap(&smart) - 0.7538).abs() <= 0.06);
+    use softsmart_model::paper::{TABLE_SMART, TABLE_SMC};
+    assert!((mpo(&smc) - TABLE_SMC.mpo_rad).abs() <= 0.01);
+    assert!((mpo(&smart) - TABLE_SMART.mpo_rad).abs() <= 0.01);
+    assert!((ncap(&smc) - TABLE_SMC.ncap).abs() <= 0.06);
+    assert!((ncap(&smart) - TABLE_SMART.ncap).abs() <= 0.06);
     // SMART detects the contact; no false detections in these runs.
     for x in &smart {
         assert!(x.detection_latency_s.unwrap() > 0.0 && x.false_detections == 0, "{x:?}");

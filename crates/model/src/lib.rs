@@ -6,6 +6,7 @@ pub mod dynamics;
 mod error;
 pub mod kinematics;
 pub mod offset;
+pub mod paper;
 mod params;
 pub mod series;
 

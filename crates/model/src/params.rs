@@ -76,16 +76,9 @@ pub struct Identified {
 }
 
 impl Default for Identified {
+    /// The paper's identified values ([`crate::paper::IDENTIFIED`]).
     fn default() -> Self {
-        Self {
-            k: 0.4897,
-            d: 0.8616,
-            alpha: 1.2634,
-            k_bound: 0.4345,
-            d_bound: 0.6600,
-            alpha_bound: 1.0183,
-            bound_kind: BoundKind::AuthorsMeanMinusCi,
-        }
+        crate::paper::IDENTIFIED
     }
 }
 

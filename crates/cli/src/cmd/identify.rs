@@ -80,7 +80,7 @@ pub fn run(a: Args) -> Result<()> {
         trials.len(),
         if kind == ModelKind::Pcc { "PCC" } else { "extended" },
         rep.sign,
-        rep.pooled.fit_percent.iter().sum::<f64>() / rep.pooled.fit_percent.len() as f64,
+        statrs::statistics::Statistics::mean(rep.pooled.fit_percent.iter()),
         if a.bounds == BoundsArg::HalfWidth {
             "95 % confidence half-width of the per-trial values (Student t)"
         } else {

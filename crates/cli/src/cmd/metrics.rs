@@ -82,13 +82,15 @@ pub fn run(a: Args) -> Result<()> {
     println!("\n{:<16} {:>7} {:>10} {:>10} {:>12}", "set (mean)", "trials", "NCAP", "MPO rad", "paper");
     for (dir, ms) in &groups {
         let mean = |g: fn(&Metrics) -> Option<f64>| {
+            use statrs::statistics::Statistics;
             let v: Vec<f64> = ms.iter().filter_map(|m| g(m)).collect();
-            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+            (!v.is_empty()).then(|| v.iter().mean())
         };
+        use softsmart_model::paper::{TABLE_SMART, TABLE_SMC};
         let paper = match dir.as_str() {
-            "smc_contact" => "SMC: NCAP 0.9293, MPO 0.1511",
-            "nssmc_contact" => "SMART: NCAP 0.7538, MPO 0.0427",
-            _ => "",
+            "smc_contact" => format!("SMC: NCAP {}, MPO {}", TABLE_SMC.ncap, TABLE_SMC.mpo_rad),
+            "nssmc_contact" => format!("SMART: NCAP {}, MPO {}", TABLE_SMART.ncap, TABLE_SMART.mpo_rad),
+            _ => String::new(),
         };
         println!("{dir:<16} {:>7} {:>10} {:>10}   {paper}", ms.len(), f(mean(|m| m.ncap)), f(mean(|m| m.mpo_rad)));
     }

@@ -1,0 +1,99 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod figures;
+pub mod findings;
+pub mod runs;
+pub mod summary;
+pub mod window;
+
+pub use figures::{FIGURES, FigureSpec};
+pub use findings::{Check, FINDINGS, Finding, Relation, Side, Trend, checks, trends};
+pub use runs::{RunRecord, metric_value};
+pub use summary::{AuthorsTable, authors_table, summary_md};
+pub use window::{CrushWindow, crush_window};
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use softsmart_sim::{LoadedScenario, RunOptions, SimError, TrialResult, run_trial};
+
+/// The report crate's one error type.
+#[non_exhaustive]
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The scenarios folder cannot be listed or holds no scenario.
+    #[error("{dir}: {message}")]
+    Scenarios {
+        /// The folder.
+        dir: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A scenario failed to load or run.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+/// Everything `softsmart reproduce` computes.
+pub struct Reproduction {
+    /// The scenarios, in file order.
+    pub scenarios: Vec<LoadedScenario>,
+    /// Every trial of every scenario: (scenario index, result).
+    pub results: Vec<(usize, TrialResult)>,
+    /// One record per run, including the crush-window runs.
+    pub runs: Vec<RunRecord>,
+    /// The paper's findings as comparisons of run means.
+    pub trends: Vec<Trend>,
+    /// The findings that are not comparisons (every trial must satisfy a rule).
+    pub checks: Vec<Check>,
+    /// SMC's and SMART's peak force on the grape over a range of stiffnesses, crushing off.
+    pub window: Vec<CrushWindow>,
+    /// The authors' logs by the same metric rules, when their folder is present.
+    pub authors: Result<AuthorsTable, String>,
+    /// Wall time of the simulation (s).
+    pub seconds: f64,
+}
+
+/// The scenario files of a folder, sorted.
+pub fn scenario_files(dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    let err = |message: String| ReportError::Scenarios { dir: dir.display().to_string(), message };
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| err(format!("cannot list scenarios: {e}")))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(err("no scenario files (*.toml)".into()));
+    }
+    Ok(files)
+}
+
+/// Runs every trial of every scenario in `dir` (in parallel), the crush window, and the findings; `data` is the
+/// folder of the authors' logs (their table is reported beside ours when it is there); `tick` is called once
+/// per finished run.
+pub fn reproduce(dir: &Path, data: &Path, tick: &(dyn Fn() + Sync)) -> Result<Reproduction, ReportError> {
+    let scenarios: Vec<LoadedScenario> =
+        scenario_files(dir)?.iter().map(|f| LoadedScenario::load(f)).collect::<Result<_, _>>()?;
+    let jobs: Vec<(usize, u32)> =
+        scenarios.iter().enumerate().flat_map(|(i, l)| (0..l.scenario.trials).map(move |t| (i, t))).collect();
+    let started = std::time::Instant::now();
+    let results: Vec<(usize, TrialResult)> = jobs
+        .par_iter()
+        .map(|&(i, t)| {
+            let r = run_trial(&scenarios[i], t, &RunOptions::default());
+            tick();
+            r.map(|r| (i, r))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut runs: Vec<RunRecord> = results.iter().map(|(i, r)| RunRecord::new(&scenarios[*i], r)).collect();
+    let (window, window_runs) = crush_window(&scenarios)?;
+    runs.extend(window_runs);
+    let seconds = started.elapsed().as_secs_f64();
+    let mut trends = trends(&runs);
+    trends.extend(window::trend(&scenarios, &window, &runs));
+    let checks = checks(&runs);
+    let authors = authors_table(data);
+    Ok(Reproduction { scenarios, results, runs, trends, checks, window, authors, seconds })
+}
