@@ -74,7 +74,8 @@ fn reproduce_writes_the_summary_and_the_figures() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let runs = s["runs"].as_array().unwrap();
-    assert_eq!(runs.len(), 26 * 3);
+    // 26 scenarios of 3 trials, and the crush window: 5 stiffnesses × SMC and SMART.
+    assert_eq!(runs.len(), 26 * 3 + 2 * softsmart_report::window::STIFFNESS_FACTORS.len());
     for r in runs {
         assert!(
             r["scenario"].is_string()
@@ -87,8 +88,11 @@ fn reproduce_writes_the_summary_and_the_figures() {
     assert!(trends.len() >= 10);
     let failing: Vec<_> = trends.iter().filter(|t| t["holds"] != true).map(|t| t["name"].clone()).collect();
     assert!(failing.is_empty(), "findings that do not hold: {failing:?}");
+    let checks = s["checks"].as_array().unwrap();
+    assert!(checks.len() >= 2 && checks.iter().all(|c| c["holds"] == true), "{checks:?}");
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
-    assert!(md.contains("| NCAP | 0.9293 | 0.7538 |"), "the paper's table beside ours");
+    let (p, q) = (softsmart_model::paper::TABLE_SMC.ncap, softsmart_model::paper::TABLE_SMART.ncap);
+    assert!(md.contains(&format!("| NCAP | {p} | {q} |")), "the paper's table beside ours");
     for f in [
         "fig05-free.png",
         "fig06-stiff-smc.png",
