@@ -37,11 +37,20 @@ fn rms_error(kind: VelocityKind, seed: u64) -> f64 {
 fn default_estimator_beats_the_raw_difference_on_noisy_capture() {
     // Raw difference: error ≈ √2·σ·120 ≈ 0.34 rad/s. The default α-β filter (tuned for σ_v = 2 mrad,
     // σ_a = 20 rad/s² at 100 Hz, here fed at 120 Hz) must do better on every seed, by at least a factor of 2.
+    let (mut raws, mut abs) = (Vec::new(), Vec::new());
     for seed in 0..5 {
         let raw = rms_error(VelocityKind::Raw, seed);
         let ab = rms_error(VelocityKind::AlphaBeta, seed);
         eprintln!("seed {seed}: RMS velocity error raw {raw:.4} rad/s, alpha-beta {ab:.4} rad/s");
         assert!((raw - 0.002 * 2f64.sqrt() * 120.0).abs() < 0.03, "raw difference error {raw}");
         assert!(ab < 0.5 * raw, "alpha-beta {ab} vs raw {raw}");
+        raws.push(raw);
+        abs.push(ab);
     }
+    // README states the spread over the five seeds: each end to its third decimal (±0.0005 rad/s).
+    let span = |v: &[f64]| (v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(0.0, f64::max));
+    let ((r0, r1), (a0, a1)) = (span(&raws), span(&abs));
+    let stated = format!("velocity error **{r0:.3}–{r1:.3} rad/s raw, {a0:.3}–{a1:.3} rad/s α-β**");
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    assert!(readme.contains(&stated), "README should state: {stated}");
 }

@@ -1,4 +1,4 @@
-//! Accuracy against high-precision values (60-digit mpmath, `reference/generate.py`), including
+//! Accuracy against high-precision values (mpmath at 150 significant digits, `reference/generate.py`, written with 20 digits), including
 //! |θ| < 1e-6 and θ = 0 exactly, and finiteness for every finite input.
 //!
 //! Tolerance: relative error ≤ 1e-12 (issue 2). The series and closed forms are accurate to a few ulps

@@ -25,8 +25,9 @@ pub struct Regulator {
 }
 
 impl Default for Regulator {
-    /// Fitted on the commanded → measured chamber-1 pressure of the `0531` closed-loop logs
-    /// (`softsmart fit-regulator`, see the README): fill 0.5–0.9 s, vent 0.4–0.9 s, delay 10–30 ms.
+    /// Within what `softsmart fit-regulator` finds on the commanded → measured chamber-1 pressure of the `0531`
+    /// smc_contact, nssmc_contact and smc_base logs (README, section Simulator, checked by a test against the
+    /// command's output; SPEC §7's own fit: 0.4–0.9 s, 13–22 ms).
     fn default() -> Self {
         Self { tau_fill: 0.9, tau_vent: 0.4, delay: 0.015, p_min: 0.006, p_max: 0.275 }
     }

@@ -137,8 +137,8 @@ fn crushing_is_found_within_integration_steps() {
 
 #[test]
 fn default_regulator_lies_within_what_the_logs_fit() {
-    // SPEC §7: fill and vent 0.4–0.9 s, delay 13–22 ms on the 0531 SMC, SMART and free logs. The default plant's
-    // time constants must lie within the range the fit finds on those logs (their spread is the rig's).
+    // The default plant's time constants must lie within the range the fit finds on the 0531 SMC, SMART and
+    // free logs (their spread is the rig's; README states the range, and its test compares it with the command).
     use softsmart_data::{ReadOptions, read_authors_log};
     use softsmart_sim::{Regulator, regulator_fit::fit};
     let Some(data) = softsmart_data::shared::authors_data_or_skip("default_regulator_lies_within_what_the_logs_fit")

@@ -1,0 +1,290 @@
+//! README's figures cannot drift: every table and figure of results in README.md is made here from the
+//! commands' output (or the code's defaults) and compared with README's text. Blocks are marked
+//! `<!-- readme-check: NAME -->` … `<!-- /readme-check -->`; on a mismatch the test prints the block README
+//! should hold. Blocks from the authors' logs are skipped, saying so, when the logs are absent.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+use softsmart_data::shared::authors_data_or_skip;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn readme() -> String {
+    std::fs::read_to_string(root().join("README.md")).unwrap()
+}
+
+fn block(name: &str) -> String {
+    let r = readme();
+    let open = format!("<!-- readme-check: {name} -->\n");
+    let i = r.find(&open).unwrap_or_else(|| panic!("README has no block {name}")) + open.len();
+    let j = r[i..].find("<!-- /readme-check -->").unwrap_or_else(|| panic!("block {name} is not closed")) + i;
+    r[i..j].to_string()
+}
+
+fn expect_block(name: &str, want: &str) {
+    let got = block(name);
+    assert!(
+        got == want,
+        "README block {name} differs from the commands' output; it should read:\n{want}\n(README has:\n{got})"
+    );
+}
+
+fn json(args: &[&str], files: &[PathBuf]) -> Value {
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart")).current_dir(root()).args(args).args(files).output().unwrap();
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+fn span(v: &[f64]) -> (f64, f64) {
+    (v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(f64::NEG_INFINITY, f64::max))
+}
+
+fn logs(data: &Path, sets: &[&str]) -> Vec<PathBuf> {
+    sets.iter().flat_map(|s| (1..=3).map(move |n| data.join(format!("0531/{s}/trial_{n}.txt")))).collect()
+}
+
+/// The plant's and regulator's defaults as README states them.
+#[test]
+fn plant_defaults() {
+    let p = softsmart_sim::PlantParams::default();
+    let r = p.regulator;
+    let want = format!(
+        "regulator and chamber as a first-order lag (fill τ = {} s, vent τ = {} s) after a {}-ms transport delay, \
+         clamped to {}–{} MPa; the damping falls from the identified d to d_fast = {} N·m·s/rad above v_knee = {} rad/s.\n",
+        r.tau_fill,
+        r.tau_vent,
+        r.delay * 1e3,
+        r.p_min,
+        r.p_max,
+        p.fast_damping,
+        p.damping_knee
+    );
+    expect_block("plant-defaults", &want);
+}
+
+/// The paper's table beside ours, from `reproduce`.
+#[test]
+fn reproduce_table() {
+    let out = std::env::temp_dir().join(format!("softsmart-readme-{}", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .current_dir(root())
+        .args(["reproduce", "--no-plots", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    let runs = s["runs"].as_array().unwrap();
+    let mean = |c: &str, k: &str| {
+        let v: Vec<f64> = runs
+            .iter()
+            .filter(|r| r["scenario"] == "stiff" && r["controller"] == c)
+            .map(|r| f(&r["metrics"][k]))
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    use softsmart_model::paper::{TABLE_SMART, TABLE_SMC};
+    let trends = s["trends"].as_array().unwrap();
+    let checks = s["checks"].as_array().unwrap();
+    let held = trends.iter().chain(checks).filter(|t| t["holds"] == true).count();
+    let want = format!(
+        "| metric | paper SMC | paper SMART | simulated SMC | simulated SMART |\n|---|---|---|---|---|\n\
+         | NCAP | {} | {} | {:.4} | {:.4} |\n| MPO (rad) | {} | {} | {:.4} | {:.4} |\n\n{held} of {} findings hold ({} comparisons, {} rules).\n",
+        TABLE_SMC.ncap,
+        TABLE_SMART.ncap,
+        mean("smc", "ncap"),
+        mean("smart", "ncap"),
+        TABLE_SMC.mpo_rad,
+        TABLE_SMART.mpo_rad,
+        mean("smc", "mpo_rad"),
+        mean("smart", "mpo_rad"),
+        trends.len() + checks.len(),
+        trends.len(),
+        checks.len()
+    );
+    expect_block("reproduce-table", &want);
+}
+
+/// The paper's table from the authors' logs (`softsmart metrics`).
+#[test]
+fn paper_table_from_the_logs() {
+    let Some(data) = authors_data_or_skip("readme paper_table_from_the_logs") else { return };
+    let mut want = String::from(
+        "| set (three trials) | NCAP | MPO (rad) | paper NCAP | paper MPO (rad) |\n|---|---|---|---|---|\n",
+    );
+    use softsmart_model::paper::{TABLE_SMART, TABLE_SMC};
+    let mut mpo_diff: f64 = 0.0;
+    for (set, name, p) in [("smc_contact", "SMC", TABLE_SMC), ("nssmc_contact", "SMART", TABLE_SMART)] {
+        let j = json(&["metrics", "--json"], &logs(&data, &[set]));
+        let m = j["logs"].as_array().unwrap();
+        let mean = |k: &str| m.iter().map(|x| f(&x["metrics"][k])).sum::<f64>() / m.len() as f64;
+        want.push_str(&format!(
+            "| {set} ({name}) | {:.4} | {:.4} | {} | {} |\n",
+            mean("ncap"),
+            mean("mpo_rad"),
+            p.ncap,
+            p.mpo_rad
+        ));
+        mpo_diff = mpo_diff.max((mean("mpo_rad") - p.mpo_rad).abs());
+    }
+    want.push_str(&format!("\nMPO is within {mpo_diff:.3} rad of the paper's.\n"));
+    expect_block("paper-table", &want);
+}
+
+/// What `fit-regulator` finds on the logs the defaults were checked against.
+#[test]
+fn regulator_fit_ranges() {
+    let Some(data) = authors_data_or_skip("readme regulator_fit_ranges") else { return };
+    let j = json(&["fit-regulator", "--json"], &logs(&data, &["smc_contact", "nssmc_contact", "smc_base"]));
+    let fits: Vec<&Value> = j["logs"].as_array().unwrap().iter().map(|l| &l["fit"]).collect();
+    let col = |k: &str| span(&fits.iter().map(|x| f(&x[k])).collect::<Vec<_>>());
+    let ((fl, fh), (vl, vh), (dl, dh)) = (col("tau_fill"), col("tau_vent"), col("delay"));
+    let want = format!(
+        "`softsmart fit-regulator` finds on the `0531` smc_contact, nssmc_contact and smc_base logs: fill {fl:.2}–{fh:.2} s, \
+         vent {vl:.2}–{vh:.2} s, delay {:.0}–{:.0} ms.\n",
+        dl * 1e3,
+        dh * 1e3
+    );
+    expect_block("regulator-fit", &want);
+}
+
+/// The identification table (`identify --leave-one-out`) and the validation figures (`validate`).
+#[test]
+fn identification_and_validation() {
+    let Some(data) = authors_data_or_skip("readme identification_and_validation") else { return };
+    let trials: Vec<PathBuf> = (1..=9).map(|n| data.join(format!("sysid/trial_{n}.txt"))).collect();
+    let model = std::env::temp_dir().join(format!("softsmart-readme-model-{}.toml", std::process::id()));
+    let model_s = model.display().to_string();
+    let j = json(&["identify", "--leave-one-out", "--json", "--out", &model_s], &trials);
+    let signs = j["signs"].as_array().unwrap();
+    let rep = signs.iter().find(|s| s["sign"] == j["preferred_sign"]).unwrap();
+    let loo = j["leave_one_out_fit_percent"].as_array().unwrap();
+    let mut want = String::from(
+        "| trial | k | d | α | fit % | condition number | leave-one-out fit % |\n|---|---|---|---|---|---|---|\n",
+    );
+    for (i, t) in rep["per_trial"].as_array().unwrap().iter().enumerate() {
+        let p = &t["params"];
+        want.push_str(&format!(
+            "| {} | {:.3} | {:.3} | {:.3} | {:.1} | {:.0} | {:.1} |\n",
+            i + 1,
+            f(&p["k"]),
+            f(&p["d"]),
+            f(&p["alpha"]),
+            f(&t["fit_percent"][0]),
+            f(&t["condition_number"]),
+            f(&loo[i])
+        ));
+    }
+    let loo_v: Vec<f64> = loo.iter().map(f).collect();
+    let (ll, lh) = span(&loo_v);
+    want.push_str(&format!(
+        "\nLeave-one-out fit: {ll:.0}–{lh:.0} % (mean {:.0} %).\n",
+        loo_v.iter().sum::<f64>() / loo_v.len() as f64
+    ));
+    expect_block("identify-table", &want);
+
+    let p = &rep["pooled"]["params"];
+    let s = |k: &str, w: &str| f(&rep[k][w]);
+    let h = |k: &str| f(&j["half_trial"][k]["authors_delta"]);
+    let want = format!(
+        "| | k (N·m/rad) | d (N·m·s/rad) | α (N·m/MPa) |\n|---|---|---|---|\n\
+         | paper: mean | {} | {} | {} |\n\
+         | ours: mean of the nine per-trial fits | {:.3} | {:.3} | {:.3} |\n\
+         | ours: 95 % half-width (t₈ = {:.3}) | {:.3} | {:.3} | {:.3} |\n\
+         | ours: pooled fit (the model file's nominal) | {:.3} | {:.3} | {:.3} |\n\
+         | paper: Δ (the authors' formula) | {} | {} | {} |\n\
+         | ours: the authors' formula over 18 half-trial fits | {:.3} | {:.3} | {:.3} |\n",
+        softsmart_model::paper::IDENTIFIED.k,
+        softsmart_model::paper::IDENTIFIED.d,
+        softsmart_model::paper::IDENTIFIED.alpha,
+        s("k", "mean"),
+        s("d", "mean"),
+        s("alpha", "mean"),
+        softsmart_ident::stats::t975(8),
+        s("k", "half_width_95"),
+        s("d", "half_width_95"),
+        s("alpha", "half_width_95"),
+        f(&p["k"]),
+        f(&p["d"]),
+        f(&p["alpha"]),
+        softsmart_model::paper::IDENTIFIED.k_bound,
+        softsmart_model::paper::IDENTIFIED.d_bound,
+        softsmart_model::paper::IDENTIFIED.alpha_bound,
+        h("k"),
+        h("d"),
+        h("alpha"),
+    );
+    expect_block("identify-summary", &want);
+
+    let v = json(&["validate", "--json", &model_s], &trials);
+    let _ = std::fs::remove_file(&model);
+    let t = v["trials"].as_array().unwrap();
+    let col = |k: &str, scale: f64| span(&t.iter().map(|x| f(&x[k]) * scale).collect::<Vec<_>>());
+    let ((a, b), (c, d), (e, g), (h1, h2)) =
+        (col("fit_percent", 1.0), col("rmse_rad", 1.0), col("fk_error_extended", 100.0), col("fk_error_pcc", 100.0));
+    let under3 = t.iter().filter(|x| f(&x["fk_error_extended"]) < 0.03).count();
+    let want = format!(
+        "With the pooled model on all nine trials: fit {a:.0}–{b:.0} %, RMSE {c:.3}–{d:.3} rad; forward kinematics \
+         **{e:.1}–{g:.1} % with the extended model against {h1:.1}–{h2:.1} % with PCC** (the paper's Fig. 3: under 3 %; \
+         {under3} of nine trials are).\n"
+    );
+    expect_block("validate", &want);
+}
+
+/// `validate-sim` on the `0531` logs.
+#[test]
+fn validate_sim_table() {
+    let Some(data) = authors_data_or_skip("readme validate_sim_table") else { return };
+    let sets = ["smc_contact", "nssmc_contact", "smc_base", "ndob_base", "ndob_contact"];
+    let j = json(&["validate-sim", "--json"], &logs(&data, &sets));
+    let l = j["logs"].as_array().unwrap();
+    let mut want = String::from(
+        "| log | controller | θ rms (rad) | pm1 rms (psi) | MPO log / sim (rad) | detection log / sim (s) |\n|---|---|---|---|---|---|\n",
+    );
+    let opt = |v: &Value, p: usize| if v.is_null() { "none".to_string() } else { format!("{:.p$}", f(v)) };
+    for s in sets {
+        let rows: Vec<&Value> = l.iter().filter(|x| x["file"].as_str().unwrap().contains(&format!("/{s}/"))).collect();
+        let join = |g: &dyn Fn(&Value) -> String| rows.iter().map(|x| g(x)).collect::<Vec<_>>().join(", ");
+        let pair = |a: &str, b: &str, p: usize| {
+            if rows.iter().all(|x| x[a].is_null() && x[b].is_null()) {
+                "–".to_string()
+            } else {
+                join(&|x| format!("{} / {}", opt(&x[a], p), opt(&x[b], p)))
+            }
+        };
+        want.push_str(&format!(
+            "| {s} 1, 2, 3 | {} | {} | {} | {} | {} |\n",
+            rows[0]["controller"].as_str().unwrap(),
+            join(&|x| format!("{:.3}", f(&x["theta_rms_rad"]))),
+            join(&|x| format!("{:.1}", f(&x["pm1_rms_psi"]))),
+            pair("mpo_log_rad", "mpo_sim_rad", 3),
+            pair("detection_log_s", "detection_sim_s", 2),
+        ));
+    }
+    let (mut mpo, mut det): (f64, f64) = (0.0, 0.0);
+    for x in l.iter().filter(|x| {
+        let n = x["file"].as_str().unwrap();
+        n.contains("/smc_contact/") || n.contains("/nssmc_contact/")
+    }) {
+        if !x["mpo_log_rad"].is_null() && !x["mpo_sim_rad"].is_null() {
+            mpo = mpo.max((f(&x["mpo_log_rad"]) - f(&x["mpo_sim_rad"])).abs());
+        }
+        if !x["detection_log_s"].is_null() && !x["detection_sim_s"].is_null() {
+            det = det.max((f(&x["detection_log_s"]) - f(&x["detection_sim_s"])).abs());
+        }
+    }
+    want.push_str(&format!(
+        "\nEvery release overshoot of the stiff-obstacle study is within {mpo:.3} rad of the log's and every SMART \
+         detection within {det:.2} s.\n"
+    ));
+    expect_block("validate-sim", &want);
+}
