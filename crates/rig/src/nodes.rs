@@ -371,6 +371,11 @@ impl ControllerNode {
         self.log.take();
     }
 
+    /// θ of the pose the node holds (rad), as decoded from the capture stream.
+    pub fn pose_theta(&self) -> Option<f64> {
+        self.pose.map(|p| p.1)
+    }
+
     /// Drops on both receivers.
     pub fn drops(&self) -> DropCounts {
         let (a, b) = (self.poses.drops, self.reports.drops);
@@ -486,6 +491,8 @@ pub struct VirtualRig {
     pub stall_capture: bool,
     /// Largest contact force so far (N).
     pub peak_force: f64,
+    /// θ of the last pose sent (rad, noise included).
+    pub last_pose_theta: Option<f64>,
     bend: softsmart_sim::plant::Bend,
 }
 
@@ -515,6 +522,7 @@ impl VirtualRig {
             frames: 0,
             stall_capture: false,
             peak_force: 0.0,
+            last_pose_theta: None,
             bend: plant.bend(),
         }
     }
@@ -555,6 +563,7 @@ impl VirtualRig {
         if due >= self.frames && !self.stall_capture {
             self.frames = due + 1;
             let theta = self.state.theta + self.theta_noise * self.noise.normal();
+            self.last_pose_theta = Some(theta);
             self.pose_tx.send(controller, now, Message::Pose { theta, psi: self.plant.psi, frame_time: now - start });
         }
         self.pressure_tx.send(pressure, now, Message::Report { p: self.state.p, status: 0 });

@@ -18,6 +18,10 @@ struct Rig {
     c_press: FaultyLink<MemLink>,
     p_ctl: FaultyLink<MemLink>,
     r_press: FaultyLink<MemLink>,
+    /// θ of the poses the rig sent, newest last (the last 40: 333 ms at 120 Hz).
+    sent: std::collections::VecDeque<f64>,
+    /// Controller ticks whose decoded θ was checked against what the rig sent.
+    checked: usize,
 }
 
 fn scenario() -> LoadedScenario {
@@ -46,6 +50,8 @@ fn build(faults: Faults, key: Option<Vec<u8>>) -> Rig {
         c_press: fl(c, 3),
         p_ctl: fl(d, 4),
         r_press: fl(f, 6),
+        sent: Default::default(),
+        checked: 0,
     }
 }
 
@@ -61,13 +67,30 @@ impl Rig {
                 break;
             }
             if k.is_multiple_of(5) {
+                let before = self.rig.last_pose_theta;
                 self.rig.tick(t, &mut self.r_mocap, &mut self.r_press);
+                if let Some(th) = self.rig.last_pose_theta.filter(|th| Some(*th) != before) {
+                    self.sent.push_back(th);
+                    if self.sent.len() > 40 {
+                        self.sent.pop_front();
+                    }
+                }
             }
             if k.is_multiple_of(12) {
                 self.press.backend.at(t);
                 self.press.tick(t, &mut self.p_ctl);
                 let stalled = if controller_alive(t) {
                     let tick = self.ctl.tick(t, &mut self.c_mocap, &mut self.c_press);
+                    // The θ the controller decoded is, bit for bit, one the rig sent recently: no corrupted or
+                    // forged pose is ever taken, and nothing is lost in the encoding.
+                    if let Some(th) = self.ctl.pose_theta() {
+                        assert!(
+                            self.sent.iter().any(|s| s.to_bits() == th.to_bits()),
+                            "t = {t}: decoded θ {th} was not sent (recent: {:?})",
+                            self.sent.iter().rev().take(3).collect::<Vec<_>>()
+                        );
+                        self.checked += 1;
+                    }
                     Some(tick.stalled)
                 } else {
                     None
@@ -118,6 +141,9 @@ fn stiff_obstacle_end_to_end_matches_simulate_qualitatively() {
     let (seq, r) = run_logged(Faults::default(), Some(b"0123456789abcdef".to_vec()), "clean");
     assert_eq!(seq, [0, 1, 2, 0], "modes {seq:?}");
     assert_eq!(r.ctl.drops().total(), 0);
+    assert!(r.checked > 3900, "decoded θ checked on {} ticks", r.checked);
+    // Without faults the controller holds the newest pose: the last one sent.
+    assert_eq!(r.ctl.pose_theta(), r.sent.back().copied());
     assert!(r.rig.peak_force > 0.5 && r.rig.peak_force < 1.6, "peak force {}", r.rig.peak_force);
 }
 
@@ -132,6 +158,7 @@ fn the_loop_survives_loss_delay_duplication_and_corruption() {
     assert_eq!(seq.last(), Some(&0), "back to tracking: {seq:?}");
     let d = r.ctl.drops();
     assert!(d.malformed > 0 && d.stale > 0, "corrupted and duplicated packets must be dropped and counted: {d:?}");
+    assert!(r.checked > 3900, "decoded θ checked on {} ticks", r.checked);
     assert!(r.press.drops().total() > 0);
 }
 
