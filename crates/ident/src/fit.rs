@@ -116,54 +116,40 @@ pub struct Fit {
     pub evaluations: usize,
 }
 
-/// θ simulated from the trial's inputs and measured θ(0) (θ̇(0) = 0), ROS2 with steps ≤ `max_step`.
+/// θ simulated from the trial's inputs and measured θ(0) (θ̇(0) = 0) by the simulator's own plant and ROS2
+/// stepper (`softsmart_sim::PlantParams`), with constant damping d, the pressures prescribed as ramps between
+/// rows, and steps ≤ `max_step`. The trial's input u = R(ψ)·p_meas is already mapped row by row (ψ varies a
+/// little), so the plant sees it through a unit lever on chamber 1; r_s is the trial's median ψ's.
 pub fn simulate_theta(trial: &Trial, p: &Params, opts: &FitOptions) -> Vec<f64> {
+    use softsmart_sim::plant::{Bend, Inputs, State};
     let model = opts.model(p);
     let psi = trial.median_psi();
-    // ψ is fixed per trial: r_s takes one of two values, by the sign of θ.
-    let (r_neg, r_pos) = (model.signed_offset(psi, -1.0), model.signed_offset(psi, 1.0));
-    let r_zero = model.signed_offset(psi, 0.0);
-    let acc = |th: f64, w: f64, u: f64| {
-        let r_s = if th < 0.0 {
-            r_neg
-        } else if th > 0.0 {
-            r_pos
-        } else {
-            r_zero
-        };
-        model.acceleration(th, w, r_s, u, 0.0)
+    let plant = softsmart_sim::PlantParams { model, fast_damping: p.d, psi, ..softsmart_sim::PlantParams::default() };
+    let bend = Bend {
+        map: [1.0, 0.0, 0.0],
+        r_s: [model.signed_offset(psi, -1.0), model.signed_offset(psi, 0.0), model.signed_offset(psi, 1.0)],
     };
-    const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
-    let (mut th, mut w) = (trial.theta[0], 0.0);
+    let mut s = State { theta: trial.theta[0], theta_dot: 0.0, p: [trial.u[0], 0.0, 0.0] };
     let mut out = Vec::with_capacity(trial.t.len());
-    out.push(th);
-    let (mut a_t, mut a_w) = (0.0, 0.0);
+    out.push(s.theta);
+    let mut w = None;
     for i in 1..trial.t.len() {
         let (t0, t1) = (trial.t[i - 1], trial.t[i]);
         let n = ((t1 - t0) / opts.max_step).ceil().max(1.0) as usize;
         let h = (t1 - t0) / n as f64;
-        let u_at = |t: f64| trial.u[i - 1] + (trial.u[i] - trial.u[i - 1]) * (t - t0) / (t1 - t0);
+        let rate = (trial.u[i] - trial.u[i - 1]) / (t1 - t0);
+        let inp =
+            Inputs { command: [0.0; 3], obstacles: &[], t: t0, bend: &bend, pressure_rate: Some([rate, 0.0, 0.0]) };
         // W every 8 rows (a W-method keeps order 2 for any W; the slow state changes little in 8 rows).
-        if (i - 1) % 8 == 0 {
-            let a0 = acc(th, w, trial.u[i - 1]);
-            let et = 1e-7 * (1.0 + th.abs());
-            let ew = 1e-6 * (1.0 + w.abs());
-            a_t = (acc(th + et, w, trial.u[i - 1]) - a0) / et;
-            a_w = (acc(th, w + ew, trial.u[i - 1]) - a0) / ew;
+        if (i - 1) % 8 == 0 || w.is_none() {
+            w = Some(plant.jacobian(&s, &inp));
         }
-        let gh = GAMMA * h;
-        let det = (1.0 - gh * a_w) - gh * gh * a_t;
-        let solve = |r0: f64, r1: f64| ((r0 * (1.0 - gh * a_w) + gh * r1) / det, (r1 + gh * a_t * r0) / det);
-        for j in 0..n {
-            let ts = t0 + j as f64 * h;
-            let k1 = solve(w, acc(th, w, u_at(ts)));
-            let (th1, w1) = (th + h * k1.0, w + h * k1.1);
-            let f1 = (w1, acc(th1, w1, u_at(ts + h)));
-            let k2 = solve(f1.0 - 2.0 * k1.0, f1.1 - 2.0 * k1.1);
-            th += h * (1.5 * k1.0 + 0.5 * k2.0);
-            w += h * (1.5 * k1.1 + 0.5 * k2.1);
+        let wj = w.as_ref().expect("set above");
+        for _ in 0..n {
+            s = plant.ros2_step_with(&s, h, &inp, wj);
         }
-        out.push(th);
+        s.p[0] = trial.u[i];
+        out.push(s.theta);
     }
     out
 }

@@ -9,22 +9,22 @@ use softsmart_ident::{ProtocolOptions, Trial, identify};
 
 /// Per trial: k, d, α, fit %, leave-one-out fit % (README, identification table).
 const PER_TRIAL: [(f64, f64, f64, f64, f64); 9] = [
-    (1.114, 2.867, 3.947, 85.0, 82.4),
+    (1.114, 2.868, 3.948, 85.0, 82.4),
     (0.987, 2.179, 3.164, 89.2, 57.6),
     (0.704, 1.395, 1.817, 82.0, 12.1),
-    (0.774, 1.518, 2.321, 83.2, 60.4),
+    (0.774, 1.519, 2.322, 83.2, 60.4),
     (0.719, 1.523, 2.212, 80.9, 69.2),
-    (0.475, 0.869, 1.348, 73.0, 63.0),
+    (0.475, 0.870, 1.348, 73.0, 63.0),
     (0.474, 0.752, 1.385, 88.4, 64.0),
     (0.449, 0.855, 1.333, 81.9, 46.0),
-    (0.475, 0.978, 1.503, 83.4, 53.6),
+    (0.475, 0.979, 1.503, 83.4, 53.6),
 ];
 /// The pooled fit (the model file's nominal k, d, α).
 const POOLED: (f64, f64, f64) = (0.580, 1.143, 1.719);
 /// Mean and 95 % half-width of the per-trial values, and the authors' Δ over 18 half-trial fits.
-const MEAN: (f64, f64, f64) = (0.686, 1.437, 2.114);
+const MEAN: (f64, f64, f64) = (0.686, 1.438, 2.115);
 const HALF_WIDTH: (f64, f64, f64) = (0.187, 0.540, 0.704);
-const AUTHORS_DELTA: (f64, f64, f64) = (0.485, 0.849, 1.316);
+const AUTHORS_DELTA: (f64, f64, f64) = (0.485, 0.849, 1.317);
 
 fn near(got: f64, want: f64, what: &str) {
     assert!((got - want).abs() <= 0.005 * want.abs() + 5e-4, "{what}: {got:.4} against {want}");

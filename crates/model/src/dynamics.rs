@@ -38,6 +38,34 @@ pub fn inertia_derivative(geometry: &Geometry, theta: f64, r_s: f64) -> f64 {
     inertia_derivative_of(geometry, &Arm::new(geometry.length, theta, r_s), theta)
 }
 
+/// The configuration-dependent terms of eq. 4 from one evaluation of the arm: what a plant integrator needs at
+/// every right-hand side (SPEC §1–2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmTerms {
+    /// The arm's l, h, h′ and half-angle sines (for the tip kinematics).
+    pub arm: Arm,
+    /// M(θ) (kg·m²).
+    pub inertia: f64,
+    /// M′(θ) (kg·m²/rad).
+    pub inertia_derivative: f64,
+    /// G(θ) (N·m).
+    pub gravity_torque: f64,
+}
+
+impl ArmTerms {
+    /// M, M′ and G at θ for the signed offset r_s.
+    #[inline]
+    pub fn new(geometry: &Geometry, theta: f64, r_s: f64) -> Self {
+        let arm = Arm::new(geometry.length, theta, r_s);
+        Self {
+            inertia: inertia_of(geometry, &arm, r_s),
+            inertia_derivative: inertia_derivative_of(geometry, &arm, theta),
+            gravity_torque: gravity_torque(geometry, theta, r_s),
+            arm,
+        }
+    }
+}
+
 /// Coriolis/centrifugal torque C(θ,θ̇)·θ̇ = ½·M′(θ)·θ̇² (N·m).
 #[inline]
 pub fn coriolis_torque(geometry: &Geometry, theta: f64, theta_dot: f64, r_s: f64) -> f64 {

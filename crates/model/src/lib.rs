@@ -12,7 +12,8 @@ pub mod series;
 
 pub use allocation::{Allocation, Clamp, PressureLimits, allocate_chamber1};
 pub use dynamics::{
-    Dynamics, Model, coriolis_torque, gravity_torque, inertia, inertia_derivative, potential_energy, pressure_map,
+    ArmTerms, Dynamics, Model, coriolis_torque, gravity_torque, inertia, inertia_derivative, potential_energy,
+    pressure_map,
 };
 pub use error::ModelError;
 pub use kinematics::{Arm, BendState, Frame, bend_from_positions, tip_force_torque, tip_jacobian, top_position};

@@ -554,7 +554,13 @@ impl VirtualRig {
         for j in 0..n {
             let h = dt / n as f64;
             let ts = t0 - start + j as f64 * h;
-            let inp = Inputs { command: self.setpoint, obstacles: &self.obstacles, t: ts + 0.5 * h, bend: &self.bend };
+            let inp = Inputs {
+                command: self.setpoint,
+                obstacles: &self.obstacles,
+                t: ts + 0.5 * h,
+                bend: &self.bend,
+                pressure_rate: None,
+            };
             self.state = self.plant.ros2_step(&self.state, h, &inp);
             self.peak_force = self.peak_force.max(self.plant.acceleration(&self.state, &inp).1);
         }

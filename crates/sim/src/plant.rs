@@ -174,6 +174,9 @@ pub struct Inputs<'a> {
     pub t: f64,
     /// The bending plane's fixed quantities.
     pub bend: &'a Bend,
+    /// Chamber pressures prescribed as ramps (MPa/s) instead of following the regulators: identification
+    /// drives the arm with measured pressures, linear between samples. `None`: the regulators of `command`.
+    pub pressure_rate: Option<[f64; 3]>,
 }
 
 impl PlantParams {
@@ -183,13 +186,9 @@ impl PlantParams {
         let m = &self.model;
         let g = &m.geometry;
         let r_s = inp.bend.r_s(s.theta);
-        // One evaluation of the arm serves the inertia, M′, the tip position and the tip Jacobian (SPEC §1–2).
-        let a = softsmart_model::Arm::new(g.length, s.theta, r_s);
-        let x = 0.5 * s.theta;
-        let inertia = g.mass * (0.25 * r_s * r_s + a.h * a.h + 0.25 * a.l * a.l);
-        let m_prime =
-            g.mass * a.h * 0.25 * g.length * (softsmart_model::series::sinc(x) + softsmart_model::series::d2sinc(x));
-        let gravity = softsmart_model::gravity_torque(g, s.theta, r_s);
+        // One evaluation of the arm serves the inertia, M′, G, the tip position and the tip Jacobian (SPEC §1–2).
+        let terms = softsmart_model::ArmTerms::new(g, s.theta, r_s);
+        let (a, inertia, m_prime, gravity) = (terms.arm, terms.inertia, terms.inertia_derivative, terms.gravity_torque);
         let r = inp.bend.map;
         let u = r[0] * s.p[0] + r[1] * s.p[1] + r[2] * s.p[2];
         let (mut force, mut tau) = (0.0, 0.0);
@@ -221,7 +220,10 @@ impl PlantParams {
         let (a, _) = self.acceleration(s, inp);
         let mut out = [s.theta_dot, a, 0.0, 0.0, 0.0];
         for i in 0..3 {
-            out[2 + i] = (inp.command[i] - s.p[i]) / self.tau_p(inp.command[i], s.p[i]);
+            out[2 + i] = match inp.pressure_rate {
+                Some(r) => r[i],
+                None => (inp.command[i] - s.p[i]) / self.tau_p(inp.command[i], s.p[i]),
+            };
         }
         out
     }
@@ -238,7 +240,10 @@ impl PlantParams {
         let inertia = softsmart_model::inertia(&m.geometry, y.theta, inp.bend.r_s(y.theta));
         let r = inp.bend.map;
         let b = core::array::from_fn(|i| m.identified.alpha * r[i] / inertia);
-        let lam = core::array::from_fn(|i| -1.0 / self.tau_p(inp.command[i], y.p[i]));
+        let lam = core::array::from_fn(|i| match inp.pressure_rate {
+            Some(_) => 0.0,
+            None => -1.0 / self.tau_p(inp.command[i], y.p[i]),
+        });
         Jacobian { a_theta, a_omega, b, lam }
     }
 

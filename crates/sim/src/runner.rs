@@ -124,7 +124,7 @@ pub fn run_trial(ls: &LoadedScenario, trial: u32, opts: &RunOptions) -> Result<T
             frames.iter().rev().find(|f| f.0 + cap.latency <= t + 1e-12).or(frames.front()).copied().unwrap();
         let p_meas: [f64; 3] = core::array::from_fn(|i| state.p[i] + cap.pressure_noise * noise.normal());
         let r = sample_ref(t);
-        let force_now = Inputs { command: applied, obstacles: &obstacles, t, bend: &bend };
+        let force_now = Inputs { command: applied, obstacles: &obstacles, t, bend: &bend, pressure_rate: None };
         let (_, contact_force) = plant.acceleration(&state, &force_now);
         let (command, tau_hat, mode, theta_a) = match controller.as_mut() {
             Some(c) => {
@@ -173,12 +173,20 @@ pub fn run_trial(ls: &LoadedScenario, trial: u32, opts: &RunOptions) -> Result<T
             let n = ((te - t0) / opts.max_step).ceil().max(1.0) as usize;
             let h = (te - t0) / n as f64;
             // Inputs are constant over the segment: one Jacobian approximation W serves all its steps.
-            let w = plant
-                .jacobian(&state, &Inputs { command: applied, obstacles: &obstacles, t: t0 + 0.5 * h, bend: &bend });
+            let w = plant.jacobian(
+                &state,
+                &Inputs { command: applied, obstacles: &obstacles, t: t0 + 0.5 * h, bend: &bend, pressure_rate: None },
+            );
             for j in 0..n {
                 let ts = t0 + j as f64 * h;
                 // Obstacle presence is evaluated at the step midpoint (events fall on step boundaries).
-                let inp = Inputs { command: applied, obstacles: &obstacles, t: ts + 0.5 * h, bend: &bend };
+                let inp = Inputs {
+                    command: applied,
+                    obstacles: &obstacles,
+                    t: ts + 0.5 * h,
+                    bend: &bend,
+                    pressure_rate: None,
+                };
                 let crushable = obstacles.iter().any(|o| o.spec.crush_force.is_some() && o.crushed_at.is_none());
                 let f0 = if crushable { plant.acceleration(&state, &inp).1 } else { 0.0 };
                 state = plant.ros2_step_with(&state, h, &inp, &w);
