@@ -9,6 +9,7 @@ pub mod reference;
 pub mod settings;
 pub mod smart;
 pub mod smc;
+pub mod task;
 pub mod velocity;
 
 pub use error::ControlError;
@@ -20,4 +21,5 @@ pub use reference::{Reference, ReferenceSpec};
 pub use settings::Settings;
 pub use smart::Smart;
 pub use smc::Smc;
+pub use task::{ControlTask, Pose, ReferenceOrigin, TaskOutput, TaskSettings, TaskStatus};
 pub use velocity::VelocityEstimator;

@@ -46,6 +46,18 @@ impl Trace {
     }
 }
 
+/// Writes a trace as our CSV (header `t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force`).
+pub fn write_trace_csv(path: &std::path::Path, trace: &Trace) -> Result<(), crate::DataError> {
+    let file = path.display().to_string();
+    let io = |e: csv::Error| crate::DataError::Io { file: file.clone(), message: e.to_string() };
+    let mut w = csv::Writer::from_path(path).map_err(io)?;
+    for r in &trace.rows {
+        w.serialize(r).map_err(io)?;
+    }
+    w.flush().map_err(|e| crate::DataError::Io { file: file.clone(), message: e.to_string() })?;
+    Ok(())
+}
+
 /// Reads one of our trace CSV files (`softsmart simulate`'s `trace.csv`, header
 /// `t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force`). Errors name the file and line.
 pub fn read_trace_csv(path: &std::path::Path) -> Result<Trace, crate::DataError> {

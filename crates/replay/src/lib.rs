@@ -3,7 +3,8 @@
 
 use serde::Serialize;
 use softsmart_control::{
-    AnyController, ControlError, Controller, ControllerKind, Measurement, Mode, Output, RefSample, Settings,
+    Command, ControlError, ControlTask, ControllerKind, Mode, Pose, RefSample, ReferenceOrigin, Settings, TaskSettings,
+    TaskStatus, Telemetry,
 };
 use softsmart_data::{AuthorsLog, LogKind, MPA_PER_PSI};
 
@@ -156,7 +157,14 @@ pub fn replay(
     if log.kind != LogKind::ClosedLoop {
         return Err(ReplayError::NotClosedLoop { file: log.file.clone() });
     }
-    let mut ctl = AnyController::new(kind, settings).map_err(ReplayError::Settings)?;
+    // The one control task every runner uses; replay gives it the logged θ_d, and every row's pose is fresh.
+    let mut ctl = ControlTask::new(
+        kind,
+        settings,
+        None,
+        TaskSettings { origin: ReferenceOrigin::Absolute, ..TaskSettings::default() },
+    )
+    .map_err(ReplayError::Settings)?;
     // τ̂ is in column 31 in the SMART logs and in column 28 (the "outer" one) in the SMC+NDOB logs.
     let closed = |r: &softsmart_data::AuthorsRow| r.closed.expect("closed-loop rows carry the controller columns");
     let tau_in_outer = log.rows.iter().all(|r| closed(r).tau_hat == 0.0);
@@ -174,7 +182,7 @@ pub fn replay(
             (Some(p), TicksPerRow::Auto) => (((now.0 - p.0) / settings.period).round() as usize).max(1),
             _ => 1,
         };
-        let mut last: Option<Output> = None;
+        let mut last: Option<(Telemetry, Command)> = None;
         for j in 1..=n {
             let (t, theta, theta_d, psi, p) = match prev {
                 Some(p) if n > 1 => {
@@ -184,18 +192,23 @@ pub fn replay(
                 }
                 _ => now,
             };
-            let m = Measurement { t, theta, psi, pressures: p };
+            let pose = Pose { received: t, theta, psi };
             let r = RefSample { theta: theta_d, theta_dot: theta_dot_d, theta_ddot: 0.0 };
-            let o = ctl.step(&m, &r).map_err(|source| ReplayError::Step {
-                file: log.file.clone(),
-                line: row.line,
-                source,
-            })?;
+            let o = ctl.step(t, Some(pose), p, Some(r));
+            let step = |source| ReplayError::Step { file: log.file.clone(), line: row.line, source };
+            match (o.status, o.telemetry, o.controller_command) {
+                (TaskStatus::Ok, Some(tm), Some(c)) => last = Some((tm, c)),
+                (TaskStatus::StepFailed(e), _, _) => return Err(step(e)),
+                (s, _, _) => {
+                    return Err(step(softsmart_control::ControlError::InvalidReference {
+                        message: format!("the control task did not step: {s:?}"),
+                    }));
+                }
+            }
             ticks += 1;
-            last = Some(o);
         }
-        let o = last.expect("at least one tick per row");
-        let tm = &o.telemetry;
+        let (tm, command) = last.expect("at least one tick per row");
+        let tm = &tm;
         out_rows.push(ReplayRow {
             t: row.t,
             line: row.line,
@@ -211,9 +224,9 @@ pub fn replay(
             log_u_s: c.u[2],
             log_u_n: c.u[3],
             log_p1_psi: row.p_cmd[0] / MPA_PER_PSI,
-            replay_p1_psi: o.command.pressures[0] / MPA_PER_PSI,
+            replay_p1_psi: command.pressures[0] / MPA_PER_PSI,
             log_p1_unclamped_psi: c.p1_unclamped / MPA_PER_PSI,
-            replay_p1_unclamped_psi: o.command.p1_unclamped / MPA_PER_PSI,
+            replay_p1_unclamped_psi: command.p1_unclamped / MPA_PER_PSI,
             sigma: tm.sliding_surface,
             theta_dot: tm.theta_dot,
             u_eq: tm.u_eq,

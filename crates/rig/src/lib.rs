@@ -1,9 +1,10 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
-pub mod clock;
 pub mod hw;
-pub mod link;
-pub mod natnet_input;
-pub mod nodes;
+pub mod runtime;
+pub mod ticklog;
+pub mod udp;
+
+pub use softsmart_nodes as nodes;
 pub use softsmart_wire as wire;

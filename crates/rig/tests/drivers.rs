@@ -9,8 +9,8 @@ use std::rc::Rc;
 
 use embedded_hal::delay::DelayNs;
 use embedded_hal::i2c::{ErrorKind, ErrorType, I2c, NoAcknowledgeSource, Operation};
+use softsmart_nodes::PressureBackend;
 use softsmart_rig::hw::{CONVERSION_US, ChamberCalibration, HardwareBackend, HwError, TIMEOUT_US};
-use softsmart_rig::nodes::PressureBackend;
 
 /// Simulated time (ns), shared by the bus and the delay.
 #[derive(Clone, Default)]
@@ -207,7 +207,7 @@ fn three_monitors_each_read_their_own_conversion() {
     let mut b = HardwareBackend::new(Handle(Rc::clone(&bus)), Delay(clock.clone()), chambers()).unwrap();
     for round in 0..3 {
         let t0 = clock.now();
-        let p = b.read();
+        let p = b.read(0);
         // One LSB at ±4.096 V is 2 mV, 0.36 kPa after the monitor's gain.
         let lsb = 0.002 * ChamberCalibration::default().monitor.gain;
         for i in 0..3 {
@@ -220,7 +220,7 @@ fn three_monitors_each_read_their_own_conversion() {
     }
     // Vary the inputs between rounds: the values follow.
     bus.borrow_mut().adc.as_mut().unwrap().inputs = [0.25, 4.0, 1.5, 0.0];
-    let p = b.read();
+    let p = b.read(0);
     for (i, v) in [0.25f64, 4.0, 1.5].into_iter().enumerate() {
         assert!((p[i] - pressure(v.min(4.094))).abs() < 0.001, "chamber {i}: {p:?}");
     }
@@ -233,7 +233,7 @@ fn a_stuck_conversion_times_out_and_reads_invalid() {
     let mut b = HardwareBackend::new(Handle(Rc::clone(&bus)), Delay(clock.clone()), chambers()).unwrap();
     bus.borrow_mut().adc.as_mut().unwrap().stuck = true;
     let t0 = clock.now();
-    let p = b.read();
+    let p = b.read(0);
     assert!(p.iter().all(|x| x.is_nan()), "{p:?}");
     assert!(matches!(b.last_error, Some(HwError::ConversionTimeout { .. })), "{:?}", b.last_error);
     assert!(
@@ -251,7 +251,7 @@ fn a_stuck_conversion_times_out_and_reads_invalid() {
 fn each_dac_gets_its_chambers_code() {
     let (bus, clock) = rig([1.0; 4]);
     let mut b = HardwareBackend::new(Handle(Rc::clone(&bus)), Delay(clock), chambers()).unwrap();
-    b.set([0.275, 0.1, 2.0]);
+    b.set(0, [0.275, 0.1, 2.0]);
     let code = |p: f64| {
         let c = ChamberCalibration::default().command;
         (c.gain * p + c.offset).round().clamp(0.0, 4095.0) as u16
@@ -267,7 +267,7 @@ fn each_dac_gets_its_chambers_code() {
     one[1].mux_channel = 0;
     let (bus, clock) = rig([1.0; 4]);
     let mut b = HardwareBackend::new(Handle(Rc::clone(&bus)), Delay(clock), one).unwrap();
-    b.set([0.1, 0.2, 0.05]);
+    b.set(0, [0.1, 0.2, 0.05]);
     assert_eq!(bus.borrow().dacs[0], Some((code(0.2), 0)));
     assert_eq!(bus.borrow().dacs[1], Some((0, 0)));
 }

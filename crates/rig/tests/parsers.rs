@@ -15,7 +15,7 @@ proptest! {
             prop_assert_eq!(decode(&buf[..n], key), Ok(p));
         }
         // The NatNet input: garbage gives an error or no pose, never a panic.
-        let natnet = softsmart_rig::natnet_input::NatNetPoses::new(4, 1, 1, 2).unwrap();
+        let natnet = softsmart_nodes::natnet_input::NatNetPoses::new(4, 1, 1, 2).unwrap();
         let _ = natnet.pose(&bytes);
         let mut rx = Receiver::new(key.map(|k| k.to_vec()), softsmart_rig::wire::Kind::Pose);
         let _ = rx.accept(&bytes);

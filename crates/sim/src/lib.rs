@@ -10,8 +10,9 @@ pub mod regulator_fit;
 pub mod runner;
 pub mod scenario;
 pub mod validation;
+pub mod virtual_rig;
 
 pub use error::SimError;
 pub use plant::{PlantParams, Regulator, State};
-pub use runner::{RunOptions, TrialResult, run_trial};
+pub use runner::{GraphRun, Links, RunOptions, SimGraph, TrialResult, run_graph, run_trial};
 pub use scenario::{Drive, LoadedScenario, Scenario};

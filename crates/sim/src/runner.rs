@@ -1,13 +1,20 @@
-//! The runner: owns time, the plant, the capture and the controller loop (100 Hz, zero-order hold).
+//! A trial: the rig's own nodes — the virtual rig (plant, regulators, capture), the controller node (the
+//! control task) and the pressure node — on a simulated clock over memory links, run by the one executor
+//! (`softsmart_nodes::Executor`). An observer records the trace: what the controller saw and did, beside the
+//! plant's truth (θ, chamber pressure, contact force) at the same instant.
 
-use softsmart_control::{AnyController, Controller, Measurement, Mode, RefSample, reference::Reference};
+use softsmart_control::{ControlTask, ReferenceOrigin, TaskSettings, reference::Reference};
 use softsmart_data::{Metrics, MetricsSettings, Trace, TraceRow, compute_metrics};
+use softsmart_nodes::{
+    ControllerNode, Executor, Graph, Link, MemLink, Nanos, Node, PoseInput, PressureNode, Safety, Schedule, Sender,
+    SimClock, TimingReport, drain, mem_pair, mem_pair_with, nanos, secs,
+};
+use softsmart_wire::{DropCounts, Kind, Message, Receiver};
 
-use crate::capture::Noise;
 use crate::error::SimError;
-use crate::obstacle::Obstacle;
-use crate::plant::{Inputs, State};
+use crate::plant::State;
 use crate::scenario::{LoadedScenario, PressureCommand};
+use crate::virtual_rig::{RigTiming, VirtualBackend, VirtualRig};
 
 /// Largest integration step (s): four per control tick.
 pub const MAX_STEP: f64 = 0.0025;
@@ -52,172 +59,310 @@ fn lerp_points(points: &[(f64, f64)], t: f64) -> f64 {
     }
 }
 
-/// Runs trial `trial` of a loaded scenario.
-pub fn run_trial(ls: &LoadedScenario, trial: u32, opts: &RunOptions) -> Result<TrialResult, SimError> {
-    let sc = &ls.scenario;
-    let seed = sc.seed + trial as u64;
-    let plant = &sc.plant;
-    let cap = &sc.capture;
-    let reg = &plant.regulator;
-    let period = sc.settings.period;
-    let mut noise = Noise::new(seed);
-    let rest = sc.initial_theta.unwrap_or_else(|| plant.rest_angle());
-    let reference = sc.reference.clone().map(|r| Reference::new(r).expect("validated at load"));
-    let offset = if sc.reference_relative_to_rest { rest } else { 0.0 };
-    let sample_ref = |t: f64| -> RefSample {
-        match &reference {
-            Some(r) => {
-                let mut s = r.sample(t);
-                s.theta += offset;
-                s
-            }
-            None => RefSample { theta: rest, ..RefSample::default() },
-        }
-    };
-    let mut controller = match sc.controller.controller() {
-        Some(kind) => {
-            Some(AnyController::new(kind, &sc.settings).map_err(|source| SimError::Controller { t: 0.0, source })?)
-        }
-        None => None,
-    };
-    let open_loop = |t: f64| -> f64 {
-        match (&sc.pressure_command, &ls.command_points) {
-            (Some(PressureCommand::Ramp { from, to, duration }), _) => {
-                from + (to - from) * (t / duration).clamp(0.0, 1.0)
-            }
-            (Some(PressureCommand::File { .. }), Some(pts)) => lerp_points(pts, t),
-            _ => reg.p_min,
-        }
-    };
-    let bend = plant.bend();
-    let mut obstacles: Vec<Obstacle> =
-        sc.obstacles.iter().map(|o| Obstacle::new(*o, &plant.model, plant.psi)).collect();
+/// An open-loop pressure source in the controller's place (`controller = "open-loop"`): the scenario's command
+/// on chamber 1, p_min on the others, at the control period.
+pub struct OpenLoopNode<M: Link, P: Link> {
+    schedule: Schedule,
+    command: PressureCommand,
+    points: Option<Vec<(f64, f64)>>,
+    p_min: f64,
+    theta_d: f64,
+    /// Capture in.
+    pub mocap: M,
+    /// Pressure node out.
+    pub pressure: P,
+    poses: Receiver,
+    tx: Sender,
+    theta: Option<f64>,
+    last: Option<TraceRow>,
+}
 
-    let p1_0 = if sc.initial_theta.is_some() { plant.holding_pressure(rest) } else { reg.p_min };
-    let mut state = State { theta: rest, theta_dot: 0.0, p: [p1_0, reg.p_min, reg.p_min] };
-    // Capture frames: (time, θ, ψ) of the latest frames, oldest first.
-    let frame_dt = 1.0 / cap.rate;
-    let mut frames: std::collections::VecDeque<(f64, f64, f64)> = std::collections::VecDeque::with_capacity(64);
-    let take_frame = |t: f64,
-                      s: &State,
-                      noise: &mut Noise,
-                      frames: &mut std::collections::VecDeque<(f64, f64, f64)>| {
-        frames.push_back((t, s.theta + cap.theta_noise * noise.normal(), plant.psi + cap.psi_noise * noise.normal()));
-        if frames.len() > 60 {
-            frames.pop_front();
-        }
-    };
-    take_frame(0.0, &state, &mut noise, &mut frames);
-    let mut next_frame = 1usize;
-    // Commands waiting out the transport delay: (time effective, clamped set points).
-    let mut pending: std::collections::VecDeque<(f64, [f64; 3])> = std::collections::VecDeque::with_capacity(16);
-    let mut applied = [p1_0, reg.p_min, reg.p_min];
-    let clamp = |p: f64| p.clamp(reg.p_min, reg.p_max);
+impl<M: Link, P: Link> OpenLoopNode<M, P> {
+    /// The trace row of the last tick.
+    pub fn last(&self) -> Option<TraceRow> {
+        self.last
+    }
 
-    let n_ticks = (sc.duration / period).round() as usize;
-    let mut rows = Vec::with_capacity(n_ticks);
-    let mut crushed_at = None;
-    let mut events: Vec<f64> = Vec::with_capacity(16);
-    for k in 0..n_ticks {
-        let t = k as f64 * period;
-        let available =
-            frames.iter().rev().find(|f| f.0 + cap.latency <= t + 1e-12).or(frames.front()).copied().unwrap();
-        let p_meas: [f64; 3] = core::array::from_fn(|i| state.p[i] + cap.pressure_noise * noise.normal());
-        let r = sample_ref(t);
-        let force_now = Inputs { command: applied, obstacles: &obstacles, t, bend: &bend, pressure_rate: None };
-        let (_, contact_force) = plant.acceleration(&state, &force_now);
-        let (command, tau_hat, mode, theta_a) = match controller.as_mut() {
-            Some(c) => {
-                let m = Measurement { t, theta: available.1, psi: available.2, pressures: p_meas };
-                let out = c.step(&m, &r).map_err(|source| SimError::Controller { t, source })?;
-                (out.command.pressures, out.telemetry.tau_hat, out.telemetry.mode, out.telemetry.theta_a)
-            }
-            None => ([open_loop(t), reg.p_min, reg.p_min], 0.0, Mode::Tracking, r.theta),
-        };
-        rows.push(TraceRow {
-            t,
-            theta: state.theta,
-            theta_measured: available.1,
-            theta_d: r.theta,
-            theta_a,
-            p1_cmd: command[0],
-            p1: state.p[0],
-            tau_hat,
-            mode: mode.code(),
-            contact_force: Some(contact_force),
-        });
-        pending.push_back((t + reg.delay, [clamp(command[0]), clamp(command[1]), clamp(command[2])]));
-
-        // Integrate over [t, t + period) in segments bounded by command switches, frames and obstacle events.
-        let t_end = t + period;
-        events.clear();
-        events.extend(pending.iter().map(|p| p.0).filter(|&x| x > t && x < t_end));
-        let mut f = next_frame;
-        while (f as f64) * frame_dt < t_end + 1e-9 {
-            events.push(f as f64 * frame_dt);
-            f += 1;
-        }
-        for o in &obstacles {
-            events.extend(o.events(t, t_end));
-        }
-        events.push(t_end);
-        events.sort_by(f64::total_cmp);
-        let mut t0 = t;
-        for &te in events.iter() {
-            if te <= t0 + 1e-12 {
-                continue;
-            }
-            while pending.front().is_some_and(|p| p.0 <= t0 + 1e-12) {
-                applied = pending.pop_front().unwrap().1;
-            }
-            let n = ((te - t0) / opts.max_step).ceil().max(1.0) as usize;
-            let h = (te - t0) / n as f64;
-            // Inputs are constant over the segment: one Jacobian approximation W serves all its steps.
-            let w = plant.jacobian(
-                &state,
-                &Inputs { command: applied, obstacles: &obstacles, t: t0 + 0.5 * h, bend: &bend, pressure_rate: None },
-            );
-            for j in 0..n {
-                let ts = t0 + j as f64 * h;
-                // Obstacle presence is evaluated at the step midpoint (events fall on step boundaries).
-                let inp = Inputs {
-                    command: applied,
-                    obstacles: &obstacles,
-                    t: ts + 0.5 * h,
-                    bend: &bend,
-                    pressure_rate: None,
-                };
-                let crushable = obstacles.iter().any(|o| o.spec.crush_force.is_some() && o.crushed_at.is_none());
-                let f0 = if crushable { plant.acceleration(&state, &inp).1 } else { 0.0 };
-                state = plant.ros2_step_with(&state, h, &inp, &w);
-                if !(state.theta.is_finite() && state.theta_dot.is_finite()) {
-                    return Err(SimError::Diverged { t: ts + h, theta: state.theta, theta_dot: state.theta_dot });
-                }
-                // Crushing, checked at every integration step, the time interpolated within it.
-                for o in obstacles.iter_mut().filter(|_| crushable) {
-                    if let (Some(limit), None) = (o.spec.crush_force, o.crushed_at) {
-                        let (pos, jac) = crate::obstacle::tip_in_plane(
-                            &plant.model,
-                            state.theta,
-                            plant.model.signed_offset(plant.psi, state.theta),
-                        );
-                        let (f1, _) = o.contact(ts + 0.5 * h, pos, jac, state.theta_dot);
-                        if f1 >= limit {
-                            let w = if f1 > f0 { ((limit - f0) / (f1 - f0)).clamp(0.0, 1.0) } else { 1.0 };
-                            o.crushed_at = Some(ts + w * h);
-                            crushed_at = o.crushed_at;
-                        }
-                    }
-                }
-            }
-            t0 = te;
-            if ((next_frame as f64) * frame_dt - te).abs() < 1e-9 {
-                take_frame(te, &state, &mut noise, &mut frames);
-                next_frame += 1;
-            }
+    fn p1(&self, t: f64) -> f64 {
+        match (&self.command, &self.points) {
+            (PressureCommand::Ramp { from, to, duration }, _) => from + (to - from) * (t / duration).clamp(0.0, 1.0),
+            (PressureCommand::File { .. }, Some(pts)) => lerp_points(pts, t),
+            _ => self.p_min,
         }
     }
-    let trace = Trace { rows, crushed_at, crushable: sc.obstacles.iter().any(|o| o.crush_force.is_some()) };
+}
+
+impl<M: Link, P: Link> Node for OpenLoopNode<M, P> {
+    fn next_wake(&self) -> Nanos {
+        self.schedule.due()
+    }
+    fn period(&self) -> Option<Nanos> {
+        Some(self.schedule.period)
+    }
+    fn tick(&mut self, now: Nanos) {
+        let mut theta = self.theta;
+        drain(&mut self.mocap, now, &mut self.poses, |p| {
+            if let Message::Pose { theta: th, .. } = p.msg {
+                theta = Some(th);
+            }
+        });
+        self.theta = theta;
+        let t = secs(now);
+        let cmd = [self.p1(t), self.p_min, self.p_min];
+        self.tx.send(&mut self.pressure, now, Message::Command { p: cmd });
+        self.last = self.theta.map(|th| TraceRow {
+            t,
+            theta: th,
+            theta_measured: th,
+            theta_d: self.theta_d,
+            theta_a: self.theta_d,
+            p1_cmd: cmd[0],
+            p1: f64::NAN,
+            tau_hat: 0.0,
+            mode: 0,
+            contact_force: None,
+        });
+        self.schedule.advance(now);
+    }
+}
+
+/// What drives the pressure node.
+pub enum Driver<L: Link> {
+    /// The controller node.
+    Closed(Box<ControllerNode<L, L>>),
+    /// An open-loop command.
+    Open(Box<OpenLoopNode<L, L>>),
+}
+
+/// The nodes of a simulated trial, in the order they run at the same instant: the virtual rig (so the plant
+/// has reached the instant), the driver, the pressure node (so a command goes out the tick it is made). Links
+/// of type `L`: memory links in the simulator, faulty ones in the fault tests.
+pub struct SimGraph<L: Link = MemLink> {
+    /// The virtual rig.
+    pub rig: VirtualRig<L, L>,
+    /// The controller node (or an open-loop source).
+    pub driver: Driver<L>,
+    /// The pressure node.
+    pub pressure: PressureNode<VirtualBackend<L>, L>,
+}
+
+/// The three links of a graph, each as its two ends: capture (rig, controller), command (controller,
+/// pressure node), regulators (pressure node, rig).
+pub struct Links<L> {
+    /// Rig → controller.
+    pub capture: (L, L),
+    /// Controller ⇄ pressure node.
+    pub command: (L, L),
+    /// Pressure node ⇄ rig.
+    pub regulators: (L, L),
+}
+
+impl Links<MemLink> {
+    /// Instantaneous memory links (the capture's latency is the rig's own).
+    pub fn memory() -> Self {
+        Self { capture: mem_pair_with(0, 0), command: mem_pair(), regulators: mem_pair() }
+    }
+}
+
+impl<L: Link> Graph for SimGraph<L> {
+    fn len(&self) -> usize {
+        3
+    }
+    fn node(&mut self, i: usize) -> &mut dyn Node {
+        match (i, &mut self.driver) {
+            (0, _) => &mut self.rig,
+            (1, Driver::Closed(c)) => c.as_mut(),
+            (1, Driver::Open(o)) => o.as_mut(),
+            _ => &mut self.pressure,
+        }
+    }
+    fn node_ref(&self, i: usize) -> &dyn Node {
+        match (i, &self.driver) {
+            (0, _) => &self.rig,
+            (1, Driver::Closed(c)) => c.as_ref(),
+            (1, Driver::Open(o)) => o.as_ref(),
+            _ => &self.pressure,
+        }
+    }
+}
+
+/// Node names in graph order.
+pub const NODES: [&str; 3] = ["virtual_rig", "controller", "pressure_node"];
+
+impl SimGraph<MemLink> {
+    /// The graph of trial `trial` of a scenario over memory links, packets under `key` (the simulator needs
+    /// none; the rig demo on a simulated clock uses the rig's).
+    pub fn build(ls: &LoadedScenario, trial: u32, opts: &RunOptions, key: Option<Vec<u8>>) -> Result<Self, SimError> {
+        Self::build_with(ls, trial, opts, key, Links::memory())
+    }
+}
+
+impl<L: Link> SimGraph<L> {
+    /// The graph of trial `trial` of a scenario over `links`.
+    pub fn build_with(
+        ls: &LoadedScenario,
+        trial: u32,
+        opts: &RunOptions,
+        key: Option<Vec<u8>>,
+        links: Links<L>,
+    ) -> Result<Self, SimError> {
+        let sc = &ls.scenario;
+        let seed = sc.seed + trial as u64;
+        let plant = sc.plant;
+        let reg = plant.regulator;
+        let rest = sc.initial_theta.unwrap_or_else(|| plant.rest_angle());
+        let p1_0 = if sc.initial_theta.is_some() { plant.holding_pressure(rest) } else { reg.p_min };
+        let initial = State { theta: rest, theta_dot: 0.0, p: [p1_0, reg.p_min, reg.p_min] };
+        let period = nanos(sc.settings.period);
+        // Capture → controller; controller ⇄ pressure node; pressure node ⇄ rig. The capture's latency is the
+        // rig's own (it holds each frame for it); links in memory are instantaneous.
+        let Links {
+            capture: (rig_pose, ctl_pose),
+            command: (ctl_press, press_ctl),
+            regulators: (press_rig, rig_press),
+        } = links;
+        let timing = RigTiming { report_period: period, max_step: opts.max_step };
+        let rig = VirtualRig::new(
+            plant,
+            initial,
+            &sc.obstacles,
+            sc.capture,
+            timing,
+            0,
+            seed,
+            rig_pose,
+            rig_press,
+            key.clone(),
+        );
+        let limits = sc.settings.limits;
+        let driver = match sc.controller.controller() {
+            Some(kind) => {
+                let reference = sc.reference.clone().map(|r| Reference::new(r).expect("validated at load"));
+                let origin =
+                    if sc.reference_relative_to_rest { ReferenceOrigin::FirstPose } else { ReferenceOrigin::Absolute };
+                let task = ControlTask::new(
+                    kind,
+                    &sc.settings,
+                    reference,
+                    TaskSettings { p_vent: limits.p_min, origin, ..TaskSettings::default() },
+                )
+                .map_err(|source| SimError::Controller { t: 0.0, source })?;
+                let poses = PoseInput::Wire(Receiver::new(key.clone(), Kind::Pose));
+                Driver::Closed(Box::new(ControllerNode::new(task, 0, period, ctl_pose, ctl_press, poses, key.clone())))
+            }
+            None => Driver::Open(Box::new(OpenLoopNode {
+                schedule: Schedule::new(0, period),
+                command: sc.pressure_command.clone().unwrap_or(PressureCommand::Ramp {
+                    from: reg.p_min,
+                    to: reg.p_min,
+                    duration: 1.0,
+                }),
+                points: ls.command_points.clone(),
+                p_min: reg.p_min,
+                theta_d: rest,
+                mocap: ctl_pose,
+                pressure: ctl_press,
+                poses: Receiver::new(key.clone(), Kind::Pose),
+                tx: Sender::new(key.clone()),
+                theta: None,
+                last: None,
+            })),
+        };
+        let safety = Safety { p_max: limits.p_max, p_vent: limits.p_min, ..Safety::default() };
+        let backend = VirtualBackend::new(press_rig, initial.p, key.clone());
+        let pressure = PressureNode::new(backend, press_ctl, safety, 0, period, key);
+        Ok(Self { rig, driver, pressure })
+    }
+
+    /// The controller's row of the last tick beside the plant's truth at that instant, once control has
+    /// started (a pose arrived).
+    pub fn row(&self) -> Option<TraceRow> {
+        let truth = self.rig.truth();
+        let mut r = match &self.driver {
+            Driver::Closed(c) => c.started().then(|| c.last().map(|l| l.0.trace)).flatten()?,
+            Driver::Open(o) => o.last()?,
+        };
+        r.theta = truth.state.theta;
+        r.p1 = truth.state.p[0];
+        r.contact_force = Some(truth.contact_force);
+        Some(r)
+    }
+
+    /// Drops by every receiver.
+    pub fn drops(&self) -> DropCounts {
+        let c = match &self.driver {
+            Driver::Closed(c) => c.drops(),
+            Driver::Open(_) => DropCounts::default(),
+        };
+        let (p, r) = (self.pressure.drops(), self.rig.drops());
+        DropCounts {
+            malformed: c.malformed + p.malformed + r.malformed,
+            unauthenticated: c.unauthenticated + p.unauthenticated + r.unauthenticated,
+            stale: c.stale + p.stale + r.stale,
+            foreign: c.foreign + p.foreign + r.foreign,
+            unexpected: c.unexpected + p.unexpected + r.unexpected,
+        }
+    }
+}
+
+/// The trace observer: one row per controller tick once control has started. Its buffer is sized for the
+/// run up front.
+pub struct TraceRecorder {
+    /// The rows.
+    pub rows: Vec<TraceRow>,
+}
+
+impl<L: Link> softsmart_nodes::Observer<SimGraph<L>> for TraceRecorder {
+    fn after_tick(&mut self, g: &SimGraph<L>, node: usize, _now: Nanos) {
+        if node == 1
+            && let Some(r) = g.row()
+        {
+            self.rows.push(r);
+        }
+    }
+}
+
+/// A finished simulated run: the trial, the graph (its counters) and the executor's timing per node.
+pub struct GraphRun {
+    /// The trial.
+    pub result: TrialResult,
+    /// The graph after the run.
+    pub graph: SimGraph,
+    /// Per node (in [`NODES`] order), its timing.
+    pub timing: Vec<TimingReport>,
+}
+
+/// Runs trial `trial` of a scenario for `seconds` (the scenario's duration if `None`), packets under `key`.
+pub fn run_graph(
+    ls: &LoadedScenario,
+    trial: u32,
+    opts: &RunOptions,
+    seconds: Option<f64>,
+    key: Option<Vec<u8>>,
+) -> Result<GraphRun, SimError> {
+    let sc = &ls.scenario;
+    let duration = seconds.unwrap_or(sc.duration);
+    let mut graph = SimGraph::build(ls, trial, opts, key)?;
+    let mut ex = Executor::new(SimClock::new(0));
+    let n = (duration / sc.settings.period).round() as usize + 1;
+    let mut rec = TraceRecorder { rows: Vec::with_capacity(n) };
+    // The last controller tick is at duration − period, as the scenario's `duration / period` ticks.
+    let until = nanos(duration) - nanos(sc.settings.period) / 2;
+    ex.run(&mut graph, until, &mut rec, &|| false);
+    if let Some(e) = graph.rig.error.take() {
+        return Err(e);
+    }
+    let trace = Trace {
+        rows: rec.rows,
+        crushed_at: graph.rig.crushed_at,
+        crushable: sc.obstacles.iter().any(|o| o.crush_force.is_some()),
+    };
     let metrics = compute_metrics(&trace, &opts.metrics);
-    Ok(TrialResult { trial, seed, trace, metrics })
+    let timing = ex.timing.iter().map(|t| t.report()).collect();
+    Ok(GraphRun { result: TrialResult { trial, seed: sc.seed + trial as u64, trace, metrics }, graph, timing })
+}
+
+/// Runs trial `trial` of a loaded scenario.
+pub fn run_trial(ls: &LoadedScenario, trial: u32, opts: &RunOptions) -> Result<TrialResult, SimError> {
+    Ok(run_graph(ls, trial, opts, None, None)?.result)
 }

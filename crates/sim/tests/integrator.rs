@@ -30,7 +30,7 @@ fn second_order_convergence_open_loop() {
     let mut ls = scenario("ramp.toml");
     ls.scenario.duration = 20.0;
     let reference = thetas(&ls, 1e-5);
-    let steps = [2.5e-3, 1.25e-3, 6.25e-4, 3.125e-4];
+    let steps = [2.5e-3, 1.25e-3, 6.25e-4, 3.125e-4, 1.5625e-4];
     let errs: Vec<f64> = steps.iter().map(|&h| max_diff(&thetas(&ls, h), &reference)).collect();
     let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
     eprintln!("steps {steps:?}: errors {errs:?}, orders {orders:?}");
@@ -38,6 +38,11 @@ fn second_order_convergence_open_loop() {
     // fill/vent switch are only piecewise smooth): every ratio within [1.7, 2.3], the finest within [1.9, 2.1].
     assert!(orders.iter().all(|o| (1.7..=2.3).contains(o)), "orders {orders:?}");
     assert!((1.9..=2.1).contains(orders.last().unwrap()), "orders {orders:?}");
+    // README states these orders.
+    let o: Vec<String> = orders.iter().map(|x| format!("{x:.2}")).collect();
+    let stated = format!("the observed order on the pressure ramp is {} between steps 2.5 → 0.156 ms", o.join(", "));
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    assert!(readme.contains(&stated), "README should state: {stated}");
 }
 
 fn worst(ls: &LoadedScenario) -> f64 {

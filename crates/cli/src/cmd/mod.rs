@@ -73,13 +73,3 @@ impl Drop for Staged {
         let _ = std::fs::remove_dir_all(&self.stage);
     }
 }
-
-/// Writes a trace as CSV (header `t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force`).
-pub fn write_trace(path: &Path, trace: &softsmart_data::Trace) -> Result<()> {
-    let mut w = csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
-    for r in &trace.rows {
-        w.serialize(r)?;
-    }
-    w.flush()?;
-    Ok(())
-}

@@ -47,7 +47,7 @@ pub fn run(a: Args) -> Result<()> {
     let r = run_trial(&ls, a.trial, &RunOptions::default())
         .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?;
     let mut out = Staged::new(&a.out)?;
-    super::write_trace(&out.path("trace.csv"), &r.trace)?;
+    softsmart_data::write_trace_csv(&out.path("trace.csv"), &r.trace)?;
     let json = serde_json::to_string_pretty(&r.metrics)?;
     std::fs::write(out.path("metrics.json"), format!("{json}\n"))?;
     if !a.no_plots {

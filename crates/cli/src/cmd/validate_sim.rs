@@ -86,7 +86,7 @@ pub fn run(a: Args) -> Result<()> {
                 path.parent().and_then(|p| p.file_name()).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
                 path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
             );
-            super::write_trace(&out.path(&format!("{stem}-sim.csv")), sim)?;
+            softsmart_data::write_trace_csv(&out.path(&format!("{stem}-sim.csv")), sim)?;
             crate::plots::validation_figure(&mut out, &stem, log, sim)?;
         }
         std::fs::write(

@@ -22,7 +22,7 @@ use embedded_hal_bus::i2c::RcDevice;
 use serde::{Deserialize, Serialize};
 use xca9548a::{SlaveAddr, Xca9548a};
 
-use crate::nodes::PressureBackend;
+use softsmart_nodes::PressureBackend;
 
 /// A linear calibration: value = gain·x + offset.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -176,7 +176,7 @@ impl<B: I2c, D: DelayNs> HardwareBackend<B, D> {
 }
 
 impl<B: I2c, D: DelayNs> PressureBackend for HardwareBackend<B, D> {
-    fn set(&mut self, p: [f64; 3]) {
+    fn set(&mut self, _now: softsmart_nodes::Nanos, p: [f64; 3]) {
         for (c, x) in self.chambers.into_iter().zip(p) {
             let code = (c.command.gain * x + c.command.offset).round().clamp(0.0, 4095.0) as u16;
             let mut mux = self.mux.borrow_mut();
@@ -193,7 +193,7 @@ impl<B: I2c, D: DelayNs> PressureBackend for HardwareBackend<B, D> {
     /// Reads the monitors one after another, each once its own conversion is done; a failed transfer or a
     /// conversion that times out reads as NaN (and the channels after it are not read), which the node treats
     /// as invalid and vents.
-    fn read(&mut self) -> [f64; 3] {
+    fn read(&mut self, _now: softsmart_nodes::Nanos) -> [f64; 3] {
         let mut out = [f64::NAN; 3];
         for (o, c) in out.iter_mut().zip(self.chambers) {
             match self.convert(c.adc_channel) {

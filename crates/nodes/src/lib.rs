@@ -1,0 +1,49 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod controller;
+pub mod executor;
+pub mod link;
+pub mod natnet_input;
+pub mod pressure;
+pub mod time;
+
+pub use controller::{ControllerNode, PoseInput, TickRecord};
+pub use executor::{Executor, Graph, Node, NodeTiming, Observer, One, TimingReport};
+pub use link::{Faults, FaultyLink, Link, MemLink, mem_pair, mem_pair_with};
+pub use pressure::{PressureBackend, PressureNode, Safety};
+pub use time::{Clock, Durations, MonotonicClock, Nanos, Quantiles, Schedule, SimClock, nanos, secs};
+
+use softsmart_wire::{LEN_AUTH, Message, Packet, Receiver, encode};
+
+/// What a node sends: sequence numbers and the key.
+pub struct Sender {
+    seq: u64,
+    key: Option<Vec<u8>>,
+    buf: [u8; LEN_AUTH],
+}
+
+impl Sender {
+    /// With an optional shared key.
+    pub fn new(key: Option<Vec<u8>>) -> Self {
+        Self { seq: 0, key, buf: [0; LEN_AUTH] }
+    }
+    /// Sends `msg` stamped with `now` (ns) on `link`.
+    pub fn send(&mut self, link: &mut dyn Link, now: Nanos, msg: Message) {
+        self.seq += 1;
+        let p = Packet { seq: self.seq, t_ns: now, msg };
+        let n = encode(&p, self.key.as_deref(), &mut self.buf);
+        link.send(now, &self.buf[..n]);
+    }
+}
+
+/// Every datagram delivered by `now` through `rx` (which counts what it drops), the link's foreign count with it.
+pub fn drain(link: &mut dyn Link, now: Nanos, rx: &mut Receiver, mut f: impl FnMut(Packet)) {
+    let mut buf = [0u8; 256];
+    while let Some(n) = link.recv(now, &mut buf) {
+        if let Some(p) = rx.accept(&buf[..n]) {
+            f(p);
+        }
+    }
+    rx.set_foreign(link.foreign());
+}

@@ -1,0 +1,663 @@
+//! The rig's processes: configuration, the port map, real-time setup, and the run loop of each node — the
+//! one executor (`softsmart_nodes::Executor`) on CLOCK_MONOTONIC over UDP — and, with the `virtual` feature,
+//! the demo: the three processes on loopback, or the same three nodes in one process on a simulated clock.
+
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use softsmart_control::{
+    ControlTask, ControllerKind, ReferenceOrigin, ReferenceSpec, Settings, TaskSettings, reference::Reference,
+};
+use softsmart_nodes::natnet_input::{NatNetError, NatNetPoses};
+use softsmart_nodes::{
+    ControllerNode, Executor, Graph, MonotonicClock, Nanos, Observer, PoseInput, PressureBackend, PressureNode,
+    Quantiles, Safety, TimingReport, nanos,
+};
+use softsmart_wire::{Kind, Receiver};
+
+use crate::ticklog::TickLog;
+use crate::udp::UdpLink;
+
+/// What can go wrong running the rig.
+#[non_exhaustive]
+#[derive(Debug, thiserror::Error)]
+pub enum RigError {
+    /// A configuration or scenario file is wrong.
+    #[error("{file}: {message}")]
+    Config {
+        /// The file.
+        file: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// A setting outside its range.
+    #[error("{field} = {value}: expected {expected}")]
+    Setting {
+        /// The setting.
+        field: &'static str,
+        /// Its value.
+        value: String,
+        /// What is valid.
+        expected: &'static str,
+    },
+    /// An I/O operation failed.
+    #[error("{what}: {source}")]
+    Io {
+        /// What was being done.
+        what: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The controller's settings.
+    #[error(transparent)]
+    Control(#[from] softsmart_control::ControlError),
+    /// The shared key.
+    #[error("key_hex: {0}")]
+    Key(#[from] softsmart_wire::KeyError),
+    /// The NatNet input.
+    #[error(transparent)]
+    NatNet(#[from] NatNetError),
+    /// A process of the demo.
+    #[error("the {role} process: {message}")]
+    Process {
+        /// controller, pressure or virtual.
+        role: &'static str,
+        /// What happened.
+        message: String,
+    },
+    /// The hardware backend.
+    #[error(transparent)]
+    Hardware(#[from] crate::hw::HwError),
+    /// The simulator (virtual rig).
+    #[cfg(feature = "virtual")]
+    #[error(transparent)]
+    Sim(#[from] softsmart_sim::SimError),
+    /// Reading a log.
+    #[error(transparent)]
+    Data(#[from] softsmart_data::DataError),
+}
+
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> RigError {
+    let what = what.into();
+    move |source| RigError::Io { what, source }
+}
+
+/// Settings of one node (a `--config` TOML file or flags).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigConfig {
+    /// Scenario providing the reference, the controller settings and (for the virtual rig) the plant.
+    pub scenario: PathBuf,
+    /// First of six loopback UDP ports ([`Ports`]).
+    pub base_port: u16,
+    /// Run time (s).
+    pub seconds: f64,
+    /// Shared HMAC key (hex), if packets are to be authenticated.
+    #[serde(default)]
+    pub key_hex: Option<String>,
+    /// Controller: the tick log (trace CSV, one unbuffered write per tick).
+    #[serde(default)]
+    pub log: Option<PathBuf>,
+    /// Controller: the tick log also as MCAP.
+    #[serde(default)]
+    pub mcap: Option<PathBuf>,
+    /// Where to write the node's statistics (JSON) at exit.
+    #[serde(default)]
+    pub stats: Option<PathBuf>,
+    /// Controller: take poses from an OptiTrack NatNet server instead of our pose stream.
+    #[serde(default)]
+    pub natnet: Option<NatNetConfig>,
+}
+
+/// OptiTrack NatNet input (unicast data stream).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NatNetConfig {
+    /// Streaming version, e.g. "4.1" (3.0 to 4.1).
+    pub version: String,
+    /// Rigid-body id of the base plate.
+    pub base_id: i32,
+    /// Rigid-body id of the top plate.
+    pub top_id: i32,
+    /// The Motive server's data address (host:port).
+    pub server: SocketAddr,
+    /// Local address the data stream arrives on (host:port).
+    pub bind: SocketAddr,
+}
+
+impl RigConfig {
+    /// Reads a config file (unknown fields rejected) and checks it.
+    pub fn load(path: &Path) -> Result<Self, RigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(io(format!("{file}: cannot read")))?;
+        let c: RigConfig = toml::from_str(&text).map_err(|e| RigError::Config { file, message: e.to_string() })?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks the run time and the key.
+    pub fn validate(&self) -> Result<(), RigError> {
+        if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= 86_400.0) {
+            return Err(RigError::Setting {
+                field: "seconds",
+                value: self.seconds.to_string(),
+                expected: "a run time in (0, 86400] s",
+            });
+        }
+        self.key()?;
+        Ok(())
+    }
+
+    /// The shared key, if any.
+    pub fn key(&self) -> Result<Option<Vec<u8>>, RigError> {
+        Ok(match &self.key_hex {
+            Some(h) => Some(softsmart_wire::key_from_hex(h)?),
+            None => None,
+        })
+    }
+}
+
+/// The six loopback UDP ports from a base: controller ⇄ rig poses (+0, +1), controller ⇄ pressure node (+2,
+/// +3), pressure node ⇄ rig (+4, +5). Each socket talks to one fixed peer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Ports(pub u16);
+
+fn lo(port: u16) -> SocketAddr {
+    SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::LOCALHOST, port))
+}
+
+impl Ports {
+    /// The controller's capture socket (local, peer).
+    pub fn controller_capture(self) -> (SocketAddr, SocketAddr) {
+        (lo(self.0), lo(self.0 + 1))
+    }
+    /// The virtual rig's capture socket.
+    pub fn rig_capture(self) -> (SocketAddr, SocketAddr) {
+        (lo(self.0 + 1), lo(self.0))
+    }
+    /// The controller's socket to the pressure node.
+    pub fn controller_pressure(self) -> (SocketAddr, SocketAddr) {
+        (lo(self.0 + 2), lo(self.0 + 3))
+    }
+    /// The pressure node's socket to the controller.
+    pub fn pressure_controller(self) -> (SocketAddr, SocketAddr) {
+        (lo(self.0 + 3), lo(self.0 + 2))
+    }
+    /// The pressure node's socket to the virtual rig.
+    pub fn pressure_rig(self) -> (SocketAddr, SocketAddr) {
+        (lo(self.0 + 4), lo(self.0 + 5))
+    }
+    /// The virtual rig's socket to the pressure node.
+    pub fn rig_pressure(self) -> (SocketAddr, SocketAddr) {
+        (lo(self.0 + 5), lo(self.0 + 4))
+    }
+    /// Six consecutive free ports on loopback.
+    pub fn free() -> Result<Self, RigError> {
+        for attempt in 0..50u16 {
+            let base = 40000 + ((std::process::id() as u16).wrapping_mul(7).wrapping_add(attempt * 13)) % 20000;
+            if (0..6).all(|i| std::net::UdpSocket::bind(lo(base + i)).is_ok()) {
+                return Ok(Self(base));
+            }
+        }
+        Err(RigError::Setting { field: "base_port", value: "any".into(), expected: "six free loopback UDP ports" })
+    }
+}
+
+fn udp(pair: (SocketAddr, SocketAddr), what: &str) -> Result<UdpLink, RigError> {
+    UdpLink::new(pair.0, pair.1).map_err(io(format!("{what}: cannot bind {}", pair.0)))
+}
+
+/// The controller's part of a scenario file: which controller, its settings, θ_d and where θ_d is measured
+/// from. Read without the simulator (the rest of the file is the plant's).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlSpec {
+    /// The controller.
+    pub kind: ControllerKind,
+    /// Its settings.
+    pub settings: Settings,
+    /// θ_d.
+    pub reference: Option<ReferenceSpec>,
+    /// Where θ_d is measured from.
+    pub origin: ReferenceOrigin,
+}
+
+impl ControlSpec {
+    /// From a scenario file's `controller`, `[settings]`, `[reference]` and `reference_relative_to_rest`.
+    pub fn from_scenario(path: &Path) -> Result<Self, RigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(io(format!("{file}: cannot read")))?;
+        let bad = |message: String| RigError::Config { file: file.clone(), message };
+        let table: toml::Table = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let kind = match table.get("controller").and_then(|v| v.as_str()) {
+            Some("smc") => ControllerKind::Smc,
+            Some("smc-ndob") => ControllerKind::SmcNdob,
+            Some("smart") => ControllerKind::Smart,
+            other => {
+                return Err(bad(format!(
+                    "controller = {other:?}: expected \"smc\", \"smc-ndob\" or \"smart\" (the rig runs a controller)"
+                )));
+            }
+        };
+        let settings: Settings = match table.get("settings") {
+            Some(v) => v.clone().try_into().map_err(|e| bad(format!("[settings]: {e}")))?,
+            None => Settings::default(),
+        };
+        settings.validate()?;
+        let reference: Option<ReferenceSpec> = match table.get("reference") {
+            Some(v) => Some(v.clone().try_into().map_err(|e| bad(format!("[reference]: {e}")))?),
+            None => None,
+        };
+        if let Some(r) = &reference {
+            Reference::new(r.clone())?;
+        }
+        let relative = table.get("reference_relative_to_rest").and_then(|v| v.as_bool()).unwrap_or(false);
+        Ok(Self {
+            kind,
+            settings,
+            reference,
+            origin: if relative { ReferenceOrigin::FirstPose } else { ReferenceOrigin::Absolute },
+        })
+    }
+
+    /// The control task.
+    pub fn task(&self) -> Result<ControlTask, RigError> {
+        let reference = self.reference.clone().map(Reference::new).transpose()?;
+        let t = TaskSettings { p_vent: self.settings.limits.p_min, origin: self.origin, ..TaskSettings::default() };
+        Ok(ControlTask::new(self.kind, &self.settings, reference, t)?)
+    }
+}
+
+/// A node's statistics at exit (the `stats` file).
+#[derive(Debug, Clone, Serialize, Deserialize, Default)]
+pub struct NodeStats {
+    /// controller, pressure or virtual.
+    pub node: String,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Ticks whose work ran past the next deadline.
+    pub overruns: u64,
+    /// Deadlines no tick served.
+    #[serde(default)]
+    pub missed_deadlines: u64,
+    /// |period − nominal| (µs).
+    pub period_jitter_us: Quantiles,
+    /// Wake-up − deadline (µs).
+    #[serde(default)]
+    pub lateness_us: Quantiles,
+    /// Datagrams dropped by the node's receivers and links.
+    pub dropped_packets: u64,
+    /// What the process warned about.
+    pub warnings: Vec<String>,
+    /// Controller: pose → command (µs).
+    #[serde(default)]
+    pub latency_us: Quantiles,
+    /// Controller: ticks vented for a stale pose.
+    #[serde(default)]
+    pub stalled_ticks: u64,
+    /// Pressure node: ticks vented for lack of commands.
+    #[serde(default)]
+    pub vent_ticks: u64,
+    /// Controller: ticks the tick log had to drop.
+    #[serde(default)]
+    pub log_dropped: u64,
+}
+
+impl NodeStats {
+    fn of(node: &str, t: &TimingReport, missed: u64, dropped_packets: u64, warnings: Vec<String>) -> Self {
+        Self {
+            node: node.into(),
+            ticks: t.ticks,
+            overruns: t.overruns,
+            missed_deadlines: missed,
+            period_jitter_us: t.period_jitter_us,
+            lateness_us: t.lateness_us,
+            dropped_packets,
+            warnings,
+            ..Self::default()
+        }
+    }
+
+    /// Writes the statistics to `path` (via a temporary file, so a reader never sees half of it).
+    pub fn write(&self, path: &Option<PathBuf>) -> Result<(), RigError> {
+        if let Some(p) = path {
+            let tmp = p.with_extension("tmp");
+            let text = serde_json::to_string_pretty(self)
+                .map_err(|e| RigError::Config { file: p.display().to_string(), message: e.to_string() })?;
+            std::fs::write(&tmp, text).map_err(io(format!("{}: cannot write", tmp.display())))?;
+            std::fs::rename(&tmp, p).map_err(io(format!("{}: cannot write", p.display())))?;
+        }
+        Ok(())
+    }
+}
+
+/// Pins the calling thread to `cpu` (when the machine has it). Returns a warning if refused.
+pub fn pin_to_cpu(cpu: usize) -> Option<String> {
+    // SAFETY: cpu_set_t is plain data; CPU_ZERO/CPU_SET only write into it; sched_setaffinity reads it.
+    unsafe {
+        let n = libc::sysconf(libc::_SC_NPROCESSORS_ONLN);
+        if n <= cpu as libc::c_long {
+            return None;
+        }
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_ZERO(&mut set);
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Some(format!("pinning to CPU {cpu} refused ({})", std::io::Error::last_os_error()));
+        }
+    }
+    None
+}
+
+/// Tries to make the calling process real-time: mlockall, SCHED_FIFO and a 1-ns timer slack. Returns what
+/// failed, as warnings.
+pub fn try_realtime(priority: i32) -> Vec<String> {
+    let mut warnings = Vec::new();
+    // SAFETY: plain system calls with constant arguments.
+    unsafe {
+        libc::prctl(
+            libc::PR_SET_TIMERSLACK,
+            1 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+            0 as libc::c_ulong,
+        );
+        if libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) != 0 {
+            warnings.push(format!("mlockall failed ({}): pages may be swapped out", std::io::Error::last_os_error()));
+        }
+        let param = libc::sched_param { sched_priority: priority };
+        if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
+            warnings.push(format!(
+                "SCHED_FIFO priority {priority} refused ({}): running with the default scheduler",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    warnings
+}
+
+/// When a process's nodes start: 50 ms from now, time to set up before the first deadline.
+fn start_time() -> Nanos {
+    softsmart_nodes::time::monotonic_now() + 50_000_000
+}
+
+/// Runs a graph on CLOCK_MONOTONIC (spinning the last `spin` ns before each deadline) for `seconds` from
+/// `start`, and returns the executor (its timing).
+pub fn run_realtime<G: Graph, O: Observer<G>>(
+    graph: &mut G,
+    start: Nanos,
+    seconds: f64,
+    spin: Nanos,
+    observer: &mut O,
+) -> Executor<MonotonicClock> {
+    let mut ex = Executor::new(MonotonicClock { spin });
+    ex.run(graph, start + nanos(seconds), observer, &|| false);
+    ex
+}
+
+/// The control period of a scenario's settings (ns).
+fn period(s: &Settings) -> Nanos {
+    nanos(s.period)
+}
+
+/// `softsmart rig controller`: the control task at its period; poses from our stream or NatNet; the tick log
+/// (CSV and MCAP) as the executor's observer.
+pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
+    let spec = ControlSpec::from_scenario(&c.scenario)?;
+    let key = c.key()?;
+    let ports = Ports(c.base_port);
+    let (mocap, poses) = match &c.natnet {
+        None => (udp(ports.controller_capture(), "capture")?, PoseInput::Wire(Receiver::new(key.clone(), Kind::Pose))),
+        Some(n) => {
+            let (maj, min) =
+                n.version.split_once('.').and_then(|(a, b)| Some((a.parse().ok()?, b.parse().ok()?))).ok_or(
+                    RigError::Setting {
+                        field: "natnet.version",
+                        value: n.version.clone(),
+                        expected: "MAJOR.MINOR, e.g. \"4.1\"",
+                    },
+                )?;
+            let nat = NatNetPoses::new(maj, min, n.base_id, n.top_id)?;
+            (udp((n.bind, n.server), "natnet.bind")?, PoseInput::NatNet(nat))
+        }
+    };
+    let press = udp(ports.controller_pressure(), "pressure")?;
+    let mut log = match &c.log {
+        Some(p) => {
+            Some(TickLog::create(p, c.mcap.as_deref()).map_err(io(format!("{}: cannot create the log", p.display())))?)
+        }
+        None => None,
+    };
+    let mut warnings = try_realtime(50);
+    // The controller gets the last CPU to itself; the pressure node and the virtual rig take the first.
+    let last_cpu = std::thread::available_parallelism().map_or(1, |n| n.get()).saturating_sub(1);
+    warnings.extend(pin_to_cpu(last_cpu));
+    let start = start_time();
+    let mut node = ControllerNode::new(spec.task()?, start, period(&spec.settings), mocap, press, poses, key);
+    // The controller spins the last millisecond before each deadline on its own CPU; the other nodes only
+    // sleep, so that no spinning process competes with it.
+    let ex = match log.as_mut() {
+        Some(l) => run_realtime(&mut node, start, c.seconds, 1_000_000, l),
+        None => run_realtime(&mut node, start, c.seconds, 1_000_000, &mut ()),
+    };
+    let log_dropped = log.as_mut().map_or(0, |l| {
+        l.close();
+        l.dropped()
+    });
+    let t = ex.timing[0].report();
+    if node.task().stale_ticks > 0 {
+        warnings.push(format!(
+            "the capture was stale (older than {} s) for {} of {} ticks: vent pressure held then",
+            node.task().settings().pose_timeout,
+            node.task().stale_ticks,
+            t.ticks
+        ));
+    }
+    if log_dropped > 0 {
+        warnings.push(format!("the tick log fell behind and dropped {log_dropped} ticks"));
+    }
+    use softsmart_nodes::Link;
+    let stats = NodeStats {
+        latency_us: node.latencies.quantiles(),
+        stalled_ticks: node.task().stale_ticks,
+        log_dropped,
+        ..NodeStats::of(
+            "controller",
+            &t,
+            node.missed(),
+            node.drops().total() + node.mocap.foreign() + node.pressure.foreign(),
+            warnings,
+        )
+    };
+    stats.write(&c.stats)?;
+    Ok(stats)
+}
+
+/// `softsmart rig pressure`: the pressure node on `backend` for `seconds` (its safety limits from the scenario's
+/// settings).
+pub fn run_pressure<B: PressureBackend>(
+    c: &RigConfig,
+    backend: B,
+    seconds: f64,
+) -> Result<(NodeStats, PressureNode<B, UdpLink>), RigError> {
+    let spec = ControlSpec::from_scenario(&c.scenario)?;
+    let limits = spec.settings.limits;
+    let safety = Safety { p_max: limits.p_max, p_vent: limits.p_min, ..Safety::default() };
+    let link = udp(Ports(c.base_port).pressure_controller(), "controller")?;
+    let mut warnings = try_realtime(49);
+    warnings.extend(pin_to_cpu(0));
+    let start = start_time();
+    let mut node = PressureNode::new(backend, link, safety, start, period(&spec.settings), c.key()?);
+    let ex = run_realtime(&mut node, start, seconds, 0, &mut ());
+    let t = ex.timing[0].report();
+    let stats = NodeStats {
+        vent_ticks: node.vent_ticks,
+        ..NodeStats::of("pressure", &t, node.missed(), node.drops().total(), warnings)
+    };
+    stats.write(&c.stats)?;
+    Ok((stats, node))
+}
+
+#[cfg(feature = "virtual")]
+pub use self::sim::*;
+
+#[cfg(feature = "virtual")]
+mod sim {
+    use std::time::Duration;
+
+    use softsmart_data::{MetricsSettings, compute_metrics, read_trace_csv};
+    use softsmart_sim::virtual_rig::{RigTiming, VirtualBackend, VirtualRig};
+    use softsmart_sim::{LoadedScenario, RunOptions, State, run_graph};
+
+    use super::*;
+
+    /// The pressure node's virtual backend: the virtual rig over UDP.
+    pub fn virtual_backend(c: &RigConfig) -> Result<VirtualBackend<UdpLink>, RigError> {
+        let ls = LoadedScenario::load(&c.scenario)?;
+        let p = ls.scenario.plant.regulator.p_min;
+        Ok(VirtualBackend::new(udp(Ports(c.base_port).pressure_rig(), "virtual rig")?, [p; 3], c.key()?))
+    }
+
+    /// `softsmart rig virtual`: the scenario's plant, regulators, obstacles and capture behind the protocol.
+    pub fn run_virtual(c: &RigConfig) -> Result<NodeStats, RigError> {
+        let ls = LoadedScenario::load(&c.scenario)?;
+        let sc = &ls.scenario;
+        let ports = Ports(c.base_port);
+        let _ = pin_to_cpu(0);
+        let plant = sc.plant;
+        let rest = sc.initial_theta.unwrap_or_else(|| plant.rest_angle());
+        let reg = plant.regulator;
+        let initial = State { theta: rest, theta_dot: 0.0, p: [reg.p_min; 3] };
+        let start = start_time();
+        let timing = RigTiming { report_period: period(&sc.settings), ..RigTiming::default() };
+        let mut rig = VirtualRig::new(
+            plant,
+            initial,
+            &sc.obstacles,
+            sc.capture,
+            timing,
+            start,
+            sc.seed,
+            udp(ports.rig_capture(), "capture")?,
+            udp(ports.rig_pressure(), "pressure")?,
+            c.key()?,
+        );
+        // A second longer than the controller, so that it sees the controller stop.
+        let ex = run_realtime(&mut rig, start, c.seconds + 1.0, 0, &mut ());
+        let stats = NodeStats::of("virtual", &ex.timing[0].report(), 0, rig.drops().total(), vec![]);
+        stats.write(&c.stats)?;
+        Ok(stats)
+    }
+
+    /// The demo's report: the run's metrics and every node's timing, as `softsmart rig demo --json` prints it.
+    pub fn demo_report(
+        metrics: &softsmart_data::Metrics,
+        c: &NodeStats,
+        p: &NodeStats,
+        v: &NodeStats,
+        warnings: &[String],
+        log: &Path,
+        mcap: Option<&Path>,
+    ) -> serde_json::Value {
+        serde_json::json!({
+            "metrics": metrics,
+            "period_jitter_us": c.period_jitter_us,
+            "lateness_us": c.lateness_us,
+            "overruns": c.overruns,
+            "missed_deadlines": c.missed_deadlines,
+            "dropped_packets": c.dropped_packets + p.dropped_packets + v.dropped_packets,
+            "latency_pose_to_command_us": c.latency_us,
+            "controller_ticks": c.ticks,
+            "stalled_ticks": c.stalled_ticks,
+            "pressure_node": { "period_jitter_us": p.period_jitter_us, "overruns": p.overruns, "missed_deadlines": p.missed_deadlines, "vent_ticks": p.vent_ticks },
+            "virtual_rig": { "period_jitter_us": v.period_jitter_us, "overruns": v.overruns, "missed_deadlines": v.missed_deadlines },
+            "warnings": c.warnings.iter().chain(p.warnings.iter()).chain(warnings.iter()).collect::<Vec<_>>(),
+            "log": log,
+            "mcap": mcap,
+        })
+    }
+
+    /// `softsmart rig demo`: starts the three processes (`exe rig virtual|pressure|controller …`) on loopback,
+    /// waits for them to stop (killing any that hangs), and reports the run from the tick log and the stats.
+    pub fn demo(exe: &Path, scenario: &Path, seconds: f64) -> Result<serde_json::Value, RigError> {
+        LoadedScenario::load(scenario)?;
+        let dir = std::env::temp_dir().join(format!("softsmart-rig-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).map_err(io(format!("{}: cannot create", dir.display())))?;
+        let base = Ports::free()?;
+        let spawn = |role: &'static str, extra: &[&std::ffi::OsStr]| -> Result<std::process::Child, RigError> {
+            let stats = dir.join(format!("{role}.json"));
+            let mut cmd = std::process::Command::new(exe);
+            cmd.args(["rig", role, "--scenario"])
+                .arg(scenario)
+                .args(["--base-port", &base.0.to_string(), "--seconds", &seconds.to_string(), "--stats"])
+                .arg(&stats)
+                .args(extra);
+            cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped());
+            cmd.spawn().map_err(|e| RigError::Process { role, message: format!("cannot start: {e}") })
+        };
+        let log = dir.join("controller-log.csv");
+        let mcap = dir.join("controller-log.mcap");
+        let mut children = vec![("virtual", spawn("virtual", &[])?), ("pressure", spawn("pressure", &[])?)];
+        std::thread::sleep(Duration::from_millis(100));
+        let args = ["--log".as_ref(), log.as_os_str(), "--mcap".as_ref(), mcap.as_os_str()];
+        children.push(("controller", spawn("controller", &args)?));
+        let deadline = std::time::Instant::now() + Duration::from_secs_f64(seconds + 10.0);
+        let mut warnings = Vec::new();
+        for (role, child) in children.iter_mut() {
+            loop {
+                match child.try_wait().map_err(io("waiting for a process"))? {
+                    Some(status) => {
+                        let mut err = String::new();
+                        if let Some(mut e) = child.stderr.take() {
+                            use std::io::Read;
+                            let _ = e.read_to_string(&mut err);
+                        }
+                        warnings.extend(err.lines().map(|l| l.to_string()));
+                        if !status.success() {
+                            return Err(RigError::Process {
+                                role,
+                                message: format!("failed ({status}): {}", err.trim()),
+                            });
+                        }
+                        break;
+                    }
+                    None if std::time::Instant::now() > deadline => {
+                        let _ = child.kill();
+                        return Err(RigError::Process { role, message: "did not stop in time: killed".into() });
+                    }
+                    None => std::thread::sleep(Duration::from_millis(20)),
+                }
+            }
+        }
+        let read = |role: &str| -> Result<NodeStats, RigError> {
+            let p = dir.join(format!("{role}.json"));
+            let text = std::fs::read_to_string(&p).map_err(io(format!("{}: no statistics", p.display())))?;
+            serde_json::from_str(&text)
+                .map_err(|e| RigError::Config { file: p.display().to_string(), message: e.to_string() })
+        };
+        let (c, p, v) = (read("controller")?, read("pressure")?, read("virtual")?);
+        let metrics = compute_metrics(&read_trace_csv(&log)?, &MetricsSettings::default());
+        Ok(demo_report(&metrics, &c, &p, &v, &warnings, &log, Some(&mcap)))
+    }
+
+    /// `softsmart rig demo --simulated-clock`: the same three nodes in one process on a simulated clock (no
+    /// sleeping), over memory links, packets under the rig's key; the report of [`demo`], the metrics from
+    /// the run's trace (the plant's truth beside what the controller saw, as `softsmart simulate` gives them).
+    pub fn demo_simulated(scenario: &Path, seconds: f64, log: &Path) -> Result<serde_json::Value, RigError> {
+        let ls = LoadedScenario::load(scenario)?;
+        let key = Some(b"softsmart-simulated-demo-key".to_vec());
+        let run = run_graph(&ls, 0, &RunOptions::default(), Some(seconds.min(ls.scenario.duration)), key)?;
+        softsmart_data::write_trace_csv(log, &run.result.trace)?;
+        let g = &run.graph;
+        let stat = |node: &str, i: usize, dropped: u64| NodeStats::of(node, &run.timing[i], 0, dropped, vec![]);
+        let drops = g.drops().total();
+        let (mut c, mut p, v) = (stat("controller", 1, drops), stat("pressure", 2, 0), stat("virtual", 0, 0));
+        if let softsmart_sim::runner::Driver::Closed(ctl) = &g.driver {
+            c.latency_us = ctl.latencies.quantiles();
+            c.stalled_ticks = ctl.task().stale_ticks;
+            c.missed_deadlines = ctl.missed();
+        }
+        p.vent_ticks = g.pressure.vent_ticks;
+        Ok(demo_report(&run.result.metrics, &c, &p, &v, &[], log, None))
+    }
+}
