@@ -127,6 +127,16 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
+    /// From its command-line and file name (`smc`, `smc-ndob`, `smart`).
+    pub fn from_name(name: &str) -> Result<Self, String> {
+        match name {
+            "smc" => Ok(ControllerKind::Smc),
+            "smc-ndob" => Ok(ControllerKind::SmcNdob),
+            "smart" => Ok(ControllerKind::Smart),
+            other => Err(format!("{other:?}: expected smc, smc-ndob or smart")),
+        }
+    }
+
     /// The command-line and file name.
     pub fn name(self) -> &'static str {
         match self {

@@ -4,6 +4,7 @@
 pub mod authors;
 mod error;
 pub mod metrics;
+pub mod output;
 pub mod shared;
 pub mod synthetic;
 pub mod trace;
@@ -11,7 +12,7 @@ pub mod trace;
 pub use authors::{AuthorsLog, AuthorsRow, ClosedLoopColumns, LogKind, ReadOptions, SkippedLine, read_authors_log};
 pub use error::DataError;
 pub use metrics::{Metrics, MetricsSettings, compute as compute_metrics};
-pub use trace::{Trace, TraceRow, read_trace_csv, read_trace_mcap, write_trace_csv};
+pub use trace::{Trace, TraceRow, read_any_trace, read_trace_csv, read_trace_mcap, write_trace_csv};
 
 /// One psi in MPa.
 pub const MPA_PER_PSI: f64 = 0.006_894_757_293_168;

@@ -137,3 +137,30 @@ pub fn read_trace_mcap(path: &std::path::Path) -> Result<Trace, crate::DataError
     }
     Ok(Trace { rows, crushed_at: None, crushable: false })
 }
+
+/// Reads a trace from any file the tools write or read: our trace CSV (`t,theta…` header), an MCAP tick log
+/// (`\x89MCAP` magic), else an authors' closed-loop log (with `skip_malformed`, malformed rows are skipped and
+/// returned with the trace). An open-loop log is refused: it has no θ_d.
+pub fn read_any_trace(
+    path: &std::path::Path,
+    skip_malformed: bool,
+) -> Result<(Trace, Vec<crate::SkippedLine>), crate::DataError> {
+    use std::io::Read;
+    let mut head = [0u8; 8];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .map_err(|e| crate::DataError::Io { file: path.display().to_string(), message: e.to_string() })?;
+    let head = &head[..n];
+    if head.starts_with(b"t,theta") {
+        return Ok((read_trace_csv(path)?, Vec::new()));
+    }
+    if head.starts_with(b"\x89MCAP") {
+        return Ok((read_trace_mcap(path)?, Vec::new()));
+    }
+    let log = crate::read_authors_log(path, &crate::ReadOptions { skip_malformed, ..crate::ReadOptions::default() })?;
+    let trace = log.to_trace().ok_or_else(|| crate::DataError::Empty {
+        file: log.file.clone(),
+        expected: "a closed-loop log (an open-loop log has no θ_d: metrics need a closed-loop log)",
+    })?;
+    Ok((trace, log.skipped))
+}

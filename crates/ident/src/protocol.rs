@@ -198,3 +198,41 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
         fit_options: opts,
     })
 }
+
+impl Identification {
+    /// The model file: a header of comments saying how it was made (trials, model, sign, bounds, per-trial
+    /// means and fits), then the [`Model`] as TOML.
+    pub fn model_file_text(&self, trials: &[&str], options: &ProtocolOptions, seconds: f64) -> String {
+        let rep = self.report();
+        let h = &self.half_trial;
+        let fit = rep.pooled.fit_percent.iter().sum::<f64>() / rep.pooled.fit_percent.len().max(1) as f64;
+        let mut s = format!(
+            "# Identified by `softsmart identify` from {} trials ({} model, offset sign {}), {seconds:.2} s.\n\
+             # Nominal k, d, alpha: the pooled fit (one parameter set for all trials), fit {fit:.1} % overall.\n\
+             # Bounds: {}.\n\
+             # Per-trial means: k {:.4} d {:.4} alpha {:.4}; 95 % half-widths {:.4} {:.4} {:.4}; authors' Delta {:.4} {:.4} {:.4}.\n",
+            trials.len(),
+            if options.model == ModelKind::Pcc { "PCC" } else { "extended" },
+            rep.sign,
+            match options.bounds {
+                Bounds::HalfWidth95 => "95 % confidence half-width of the per-trial values (Student t)",
+                Bounds::Authors => "the authors' mean - 1.96 sd/sqrt(n) over half-trial fits",
+            },
+            rep.k.mean,
+            rep.d.mean,
+            rep.alpha.mean,
+            rep.k.half_width_95,
+            rep.d.half_width_95,
+            rep.alpha.half_width_95,
+            h.k.authors_delta,
+            h.d.authors_delta,
+            h.alpha.authors_delta,
+        );
+        for (name, f) in trials.iter().zip(&rep.per_trial) {
+            s.push_str(&format!("# {name}: fit {:.1} %\n", f.fit_percent[0]));
+        }
+        s.push('\n');
+        s.push_str(&toml::to_string(&self.model).expect("a model serialises"));
+        s
+    }
+}

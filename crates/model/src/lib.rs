@@ -4,6 +4,7 @@
 pub mod allocation;
 pub mod dynamics;
 mod error;
+pub mod evaluation;
 pub mod kinematics;
 pub mod offset;
 pub mod paper;
@@ -16,6 +17,7 @@ pub use dynamics::{
     pressure_map,
 };
 pub use error::ModelError;
+pub use evaluation::Evaluation;
 pub use kinematics::{Arm, BendState, Frame, bend_from_positions, tip_force_torque, tip_jacobian, top_position};
 pub use offset::{BendSide, OffsetModel, OffsetSign, Triangle};
 pub use params::{BoundKind, Geometry, Identified};

@@ -17,6 +17,51 @@ use crate::plant::PlantParams;
 use crate::runner::{RunOptions, run_trial};
 use crate::scenario::{Drive, LoadedScenario, Scenario};
 
+/// The authors' controllers as they ran for `0531` (`settings/authors-0531*.toml`, compiled in so the
+/// validation works from any folder): SMART, the SMC, and SMC+NDOB (SMART's settings with one observer update
+/// per tick and no recomputed law, as that code ran; docs/replay.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AuthorsControllers {
+    /// SMART.
+    pub smart: Settings,
+    /// The SMC.
+    pub smc: Settings,
+}
+
+/// `settings/authors-0531.toml`.
+pub const AUTHORS_SMART_TOML: &str = include_str!("../../../settings/authors-0531.toml");
+/// `settings/authors-0531-smc.toml`.
+pub const AUTHORS_SMC_TOML: &str = include_str!("../../../settings/authors-0531-smc.toml");
+
+impl AuthorsControllers {
+    /// The compiled-in settings.
+    pub fn compiled() -> Self {
+        let parse = |name: &str, text: &str| -> Settings {
+            let s: Settings = toml::from_str(text).unwrap_or_else(|e| panic!("{name} is a valid settings file: {e}"));
+            s.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+            s
+        };
+        Self {
+            smart: parse("settings/authors-0531.toml", AUTHORS_SMART_TOML),
+            smc: parse("settings/authors-0531-smc.toml", AUTHORS_SMC_TOML),
+        }
+    }
+
+    /// The settings for a log made with `kind`.
+    pub fn for_kind(&self, kind: ControllerKind) -> Settings {
+        match kind {
+            ControllerKind::Smart => self.smart,
+            ControllerKind::Smc => self.smc,
+            ControllerKind::SmcNdob => {
+                let mut s = self.smart;
+                s.observer.updates_in_tracking = 1;
+                s.observer.recompute_law = false;
+                s
+            }
+        }
+    }
+}
+
 /// Which controller a closed-loop log was made with, from its columns.
 pub fn logged_controller(log: &AuthorsLog) -> Option<ControllerKind> {
     let closed: Vec<_> = log.rows.iter().filter_map(|r| r.closed).collect();
@@ -186,4 +231,16 @@ pub fn compare(
         obstacle_stiffness_n_per_m: placed.map(|p| p.stiffness),
     };
     Ok((c, sim))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_compiled_settings_parse_and_ndob_steps_once() {
+        let a = AuthorsControllers::compiled();
+        assert_eq!(a.for_kind(ControllerKind::SmcNdob).observer.updates_in_tracking, 1);
+        assert_eq!(a.for_kind(ControllerKind::Smart), a.smart);
+    }
 }

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::ValueEnum;
 use softsmart_data::{ReadOptions, read_authors_log};
 use softsmart_ident::{Bounds, ModelKind, ProtocolOptions, Summary, Trial, identify, simulate_theta};
@@ -67,49 +67,16 @@ pub fn run(a: Args) -> Result<()> {
         BoundsArg::Authors => Bounds::Authors,
     };
     let id = identify(&trials, &ProtocolOptions { model: kind, bounds, leave_one_out: a.leave_one_out })?;
-    let (rep, model, opts) = (id.report(), id.model, id.fit_options);
+    let (rep, opts) = (id.report(), id.fit_options);
     let (hk, hd, ha) = (id.half_trial.k, id.half_trial.d, id.half_trial.alpha);
     let loo = &id.leave_one_out_fit_percent;
     let elapsed = started.elapsed().as_secs_f64();
 
-    let mut header = format!(
-        "# Identified by `softsmart identify` from {} trials ({} model, offset sign {}), {elapsed:.2} s.\n\
-         # Nominal k, d, alpha: the pooled fit (one parameter set for all trials), fit {:.1} % overall.\n\
-         # Bounds: {}.\n\
-         # Per-trial means: k {:.4} d {:.4} alpha {:.4}; 95 % half-widths {:.4} {:.4} {:.4}; authors' Delta {:.4} {:.4} {:.4}.\n",
-        trials.len(),
-        if kind == ModelKind::Pcc { "PCC" } else { "extended" },
-        rep.sign,
-        statrs::statistics::Statistics::mean(rep.pooled.fit_percent.iter()),
-        if a.bounds == BoundsArg::HalfWidth {
-            "95 % confidence half-width of the per-trial values (Student t)"
-        } else {
-            "the authors' mean - 1.96 sd/sqrt(n) over half-trial fits"
-        },
-        rep.k.mean,
-        rep.d.mean,
-        rep.alpha.mean,
-        rep.k.half_width_95,
-        rep.d.half_width_95,
-        rep.alpha.half_width_95,
-        hk.authors_delta,
-        hd.authors_delta,
-        ha.authors_delta,
-    );
-    for (i, t) in a.trials.iter().enumerate() {
-        header.push_str(&format!("# {}: fit {:.1} %\n", t.display(), rep.per_trial[i].fit_percent[0]));
-    }
-    let text = format!("{header}\n{}", toml::to_string(&model)?);
-    let parent =
-        a.out.parent().filter(|p| !p.as_os_str().is_empty()).map(|p| p.to_path_buf()).unwrap_or_else(|| ".".into());
-    std::fs::create_dir_all(&parent)?;
-    let tmp = parent.join(format!(
-        ".{}.tmp-{}",
-        a.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, text)?;
-    std::fs::rename(&tmp, &a.out).with_context(|| format!("cannot write {}", a.out.display()))?;
+    let names: Vec<String> = a.trials.iter().map(|t| t.display().to_string()).collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    let text =
+        id.model_file_text(&names, &ProtocolOptions { model: kind, bounds, leave_one_out: a.leave_one_out }, elapsed);
+    softsmart_data::output::write_atomic(&a.out, &text)?;
 
     if let Some(dir) = &a.plots {
         let mut out = Staged::new(dir)?;

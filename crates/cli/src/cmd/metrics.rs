@@ -4,9 +4,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::Result;
-use softsmart_data::{
-    MPA_PER_PSI, Metrics, MetricsSettings, ReadOptions, compute_metrics, read_authors_log, read_trace_csv,
-};
+use softsmart_data::{MPA_PER_PSI, Metrics, MetricsSettings, compute_metrics};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -31,20 +29,10 @@ pub fn run(a: Args) -> Result<()> {
     let ms = MetricsSettings { p_max: a.p_max_psi * MPA_PER_PSI, ..MetricsSettings::default() };
     let mut out: Vec<(String, Metrics)> = Vec::new();
     for p in &a.logs {
-        let head = std::fs::read(p).ok().map(|b| b[..b.len().min(8)].to_vec()).unwrap_or_default();
-        let trace = if head.starts_with(b"t,theta") {
-            read_trace_csv(p)?
-        } else if head.starts_with(b"\x89MCAP") {
-            softsmart_data::read_trace_mcap(p)?
-        } else {
-            let log = read_authors_log(p, &ReadOptions { skip_malformed: a.skip_malformed, ..ReadOptions::default() })?;
-            for s in &log.skipped {
-                eprintln!("warning: skipped {}", s.error);
-            }
-            log.to_trace().ok_or_else(|| {
-                anyhow::anyhow!("{}: an open-loop log has no θ_d: metrics need a closed-loop log", p.display())
-            })?
-        };
+        let (trace, skipped) = softsmart_data::read_any_trace(p, a.skip_malformed)?;
+        for s in &skipped {
+            eprintln!("warning: skipped {}", s.error);
+        }
         out.push((p.display().to_string(), compute_metrics(&trace, &ms)));
     }
     if a.json {

@@ -10,9 +10,9 @@ pub mod simulate;
 pub mod validate;
 pub mod validate_sim;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use softsmart_control::Settings;
 
 /// Loads controller settings from TOML (unknown fields rejected) and validates them.
@@ -23,53 +23,4 @@ pub fn load_settings(path: &Path) -> Result<Settings> {
     Ok(s)
 }
 
-/// Files written to a staging folder beside `dir` and moved into `dir` only when all are complete, so an
-/// error never leaves `dir` half-overwritten.
-pub struct Staged {
-    dir: PathBuf,
-    stage: PathBuf,
-    files: Vec<String>,
-}
-
-impl Staged {
-    /// Starts staging output for `dir`.
-    pub fn new(dir: &Path) -> Result<Self> {
-        if dir.exists() && !dir.is_dir() {
-            bail!("--out {}: exists and is not a folder", dir.display());
-        }
-        let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        std::fs::create_dir_all(parent).with_context(|| format!("cannot create {}", parent.display()))?;
-        let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
-        let stage = parent.join(format!(".{name}.staging-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&stage);
-        std::fs::create_dir_all(&stage).with_context(|| format!("cannot create {}", stage.display()))?;
-        Ok(Self { dir: dir.to_path_buf(), stage, files: Vec::new() })
-    }
-
-    /// Path to write `name` to while staging.
-    pub fn path(&mut self, name: &str) -> PathBuf {
-        self.files.push(name.to_owned());
-        self.stage.join(name)
-    }
-
-    /// Moves every staged file into the output folder.
-    pub fn commit(self) -> Result<()> {
-        std::fs::create_dir_all(&self.dir).with_context(|| format!("cannot create {}", self.dir.display()))?;
-        for f in &self.files {
-            let (from, to) = (self.stage.join(f), self.dir.join(f));
-            if let Some(p) = to.parent() {
-                std::fs::create_dir_all(p)?;
-            }
-            std::fs::rename(&from, &to)
-                .with_context(|| format!("cannot move {} to {}", from.display(), to.display()))?;
-        }
-        let _ = std::fs::remove_dir_all(&self.stage);
-        Ok(())
-    }
-}
-
-impl Drop for Staged {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.stage);
-    }
-}
+pub use softsmart_data::output::Staged;

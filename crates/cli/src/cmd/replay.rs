@@ -3,37 +3,19 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use clap::ValueEnum;
 use softsmart_control::{ControllerKind, Settings};
 use softsmart_data::{ReadOptions, read_authors_log};
 use softsmart_replay::{ReplayOptions, TicksPerRow, replay};
 
 use super::{Staged, load_settings};
 
-#[derive(Clone, Copy, ValueEnum)]
-pub enum KindArg {
-    Smc,
-    SmcNdob,
-    Smart,
-}
-
-impl From<KindArg> for ControllerKind {
-    fn from(k: KindArg) -> Self {
-        match k {
-            KindArg::Smc => ControllerKind::Smc,
-            KindArg::SmcNdob => ControllerKind::SmcNdob,
-            KindArg::Smart => ControllerKind::Smart,
-        }
-    }
-}
-
 #[derive(clap::Args)]
 pub struct Args {
     /// A closed-loop log of the authors' format (SPEC §9).
     log: PathBuf,
-    /// Which controller to run.
-    #[arg(long, value_enum)]
-    controller: KindArg,
+    /// Which controller to run: smc, smc-ndob or smart.
+    #[arg(long, value_parser = ControllerKind::from_name)]
+    controller: ControllerKind,
     /// Controller settings (TOML); our defaults if not given.
     #[arg(long)]
     settings: Option<PathBuf>,
@@ -65,7 +47,7 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("warning: skipped {}", s.error);
     }
     let ticks_per_row = if a.one_tick_per_row { TicksPerRow::One } else { TicksPerRow::Auto };
-    let r = replay(&log, a.controller.into(), &settings, &ReplayOptions { ticks_per_row })?;
+    let r = replay(&log, a.controller, &settings, &ReplayOptions { ticks_per_row })?;
     let mut out = Staged::new(&a.out)?;
     let csv_path = out.path("replay.csv");
     let mut w = csv::Writer::from_path(&csv_path).with_context(|| format!("cannot write {}", csv_path.display()))?;

@@ -3,16 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use softsmart_control::{ControllerKind, Settings};
 use softsmart_data::{ReadOptions, read_authors_log};
 use softsmart_sim::PlantParams;
-use softsmart_sim::validation::compare;
+use softsmart_sim::validation::{AuthorsControllers, compare};
 
 use super::{Staged, load_settings};
-
-/// The authors' controllers as they ran for `0531` (compiled in, so the command works from any folder).
-const AUTHORS_SMART: &str = include_str!("../../../../settings/authors-0531.toml");
-const AUTHORS_SMC: &str = include_str!("../../../../settings/authors-0531-smc.toml");
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -36,25 +31,14 @@ pub struct Args {
     plant: Option<PathBuf>,
 }
 
-fn parse(name: &str, text: &str) -> Result<Settings> {
-    let s: Settings = toml::from_str(text).with_context(|| name.to_string())?;
-    s.validate().with_context(|| name.to_string())?;
-    Ok(s)
-}
-
 pub fn run(a: Args) -> Result<()> {
-    let smart = match &a.smart_settings {
-        Some(p) => load_settings(p)?,
-        None => parse("settings/authors-0531.toml", AUTHORS_SMART)?,
-    };
-    let smc = match &a.smc_settings {
-        Some(p) => load_settings(p)?,
-        None => parse("settings/authors-0531-smc.toml", AUTHORS_SMC)?,
-    };
-    // The 0531 SMC+NDOB code stepped its observer once per tick (docs/replay.md).
-    let mut ndob = smart;
-    ndob.observer.updates_in_tracking = 1;
-    ndob.observer.recompute_law = false;
+    let mut authors = AuthorsControllers::compiled();
+    if let Some(p) = &a.smart_settings {
+        authors.smart = load_settings(p)?;
+    }
+    if let Some(p) = &a.smc_settings {
+        authors.smc = load_settings(p)?;
+    }
     let plant = match &a.plant {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
@@ -64,11 +48,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => PlantParams::default(),
     };
-    let settings_for = |k: ControllerKind| match k {
-        ControllerKind::Smart => smart,
-        ControllerKind::Smc => smc,
-        ControllerKind::SmcNdob => ndob,
-    };
+    let settings_for = |k| authors.for_kind(k);
     let mut results = Vec::new();
     let mut traces = Vec::new();
     for path in &a.logs {

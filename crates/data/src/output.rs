@@ -1,0 +1,73 @@
+//! Outputs written whole or not at all: files are staged beside the output folder and moved into it only
+//! when every one is complete, so an error never leaves a half-written output.
+
+use std::path::{Path, PathBuf};
+
+use crate::DataError;
+
+fn io(file: &Path) -> impl Fn(std::io::Error) -> DataError + '_ {
+    move |e| DataError::Io { file: file.display().to_string(), message: e.to_string() }
+}
+
+/// Files staged for an output folder.
+pub struct Staged {
+    dir: PathBuf,
+    stage: PathBuf,
+    files: Vec<String>,
+}
+
+impl Staged {
+    /// Starts staging output for `dir` (which must be a folder if it exists).
+    pub fn new(dir: &Path) -> Result<Self, DataError> {
+        if dir.exists() && !dir.is_dir() {
+            return Err(DataError::Io {
+                file: dir.display().to_string(),
+                message: "exists and is not a folder".into(),
+            });
+        }
+        let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        std::fs::create_dir_all(parent).map_err(io(parent))?;
+        let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+        let stage = parent.join(format!(".{name}.staging-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&stage);
+        std::fs::create_dir_all(&stage).map_err(io(&stage))?;
+        Ok(Self { dir: dir.to_path_buf(), stage, files: Vec::new() })
+    }
+
+    /// Path to write `name` to while staging.
+    pub fn path(&mut self, name: &str) -> PathBuf {
+        self.files.push(name.to_owned());
+        self.stage.join(name)
+    }
+
+    /// Moves every staged file into the output folder.
+    pub fn commit(self) -> Result<(), DataError> {
+        std::fs::create_dir_all(&self.dir).map_err(io(&self.dir))?;
+        for f in &self.files {
+            let (from, to) = (self.stage.join(f), self.dir.join(f));
+            if let Some(p) = to.parent() {
+                std::fs::create_dir_all(p).map_err(io(p))?;
+            }
+            std::fs::rename(&from, &to).map_err(io(&to))?;
+        }
+        let _ = std::fs::remove_dir_all(&self.stage);
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.stage);
+    }
+}
+
+/// Writes `text` to `path` through a temporary file beside it and a rename: readers see the old file or the
+/// whole new one.
+pub fn write_atomic(path: &Path, text: &str) -> Result<(), DataError> {
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(io(parent))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    std::fs::write(&tmp, text).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
