@@ -3,8 +3,9 @@
 //! (`softsmart_rig::udp`). Every buffer is allocated once: a link holds at most a fixed number of datagrams in
 //! flight and counts what it had to drop.
 
+use std::cell::RefCell;
 use std::collections::VecDeque;
-use std::sync::{Arc, Mutex};
+use std::rc::Rc;
 
 use crate::time::Nanos;
 
@@ -73,7 +74,8 @@ impl Ring {
     }
 }
 
-type Queue = Arc<Mutex<Ring>>;
+/// A queue shared by the two ends of a memory link; the executor runs a graph on one thread.
+type Queue = Rc<RefCell<Ring>>;
 
 /// One end of an in-memory link: what it sends arrives at the other end `latency` later, in order.
 #[derive(Debug, Clone)]
@@ -94,26 +96,26 @@ pub fn mem_pair() -> (MemLink, MemLink) {
 /// Two connected ends: a → b takes `ab` ns, b → a takes `ba` ns.
 pub fn mem_pair_with(ab: Nanos, ba: Nanos) -> (MemLink, MemLink) {
     let (x, y): (Queue, Queue) =
-        (Arc::new(Mutex::new(Ring::new(MEM_CAPACITY))), Arc::new(Mutex::new(Ring::new(MEM_CAPACITY))));
+        (Rc::new(RefCell::new(Ring::new(MEM_CAPACITY))), Rc::new(RefCell::new(Ring::new(MEM_CAPACITY))));
     (MemLink { tx: x.clone(), rx: y.clone(), latency: ab }, MemLink { tx: y, rx: x, latency: ba })
 }
 
 impl MemLink {
     /// Datagrams dropped because the other end did not read and the queue was full.
     pub fn overflow(&self) -> u64 {
-        self.tx.lock().expect("link queue").overflow
+        self.tx.borrow_mut().overflow
     }
 }
 
 impl Link for MemLink {
     fn send(&mut self, now: Nanos, bytes: &[u8]) {
-        self.tx.lock().expect("link queue").push(now + self.latency, bytes);
+        self.tx.borrow_mut().push(now + self.latency, bytes);
     }
     fn recv(&mut self, now: Nanos, buf: &mut [u8]) -> Option<usize> {
-        self.rx.lock().expect("link queue").pop_due(now, buf)
+        self.rx.borrow_mut().pop_due(now, buf)
     }
     fn next_delivery(&self) -> Option<Nanos> {
-        self.rx.lock().expect("link queue").slots.front().map(|s| s.at)
+        self.rx.borrow_mut().slots.front().map(|s| s.at)
     }
 }
 

@@ -184,7 +184,16 @@ impl Obstacle {
         if delta <= 0.0 {
             return (0.0, 0.0);
         }
-        let f = (self.spec.stiffness * delta.powf(self.spec.exponent) * (1.0 + self.spec.damping * delta_dot)).max(0.0);
+        // δ^e without `powf` for the two exponents the scenarios use (a flat plate, a Hertzian sphere).
+        let e = self.spec.exponent;
+        let de = if e == 1.0 {
+            delta
+        } else if e == 1.5 {
+            delta * delta.sqrt()
+        } else {
+            delta.powf(e)
+        };
+        let f = (self.spec.stiffness * de * (1.0 + self.spec.damping * delta_dot)).max(0.0);
         (f, (j[0] * n[0] + j[1] * n[1]) * f)
     }
 

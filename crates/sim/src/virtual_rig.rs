@@ -38,7 +38,7 @@ impl Default for RigTiming {
 pub struct Truth {
     /// The state.
     pub state: State,
-    /// Total contact force on the tip (N).
+    /// Total contact force on the tip (N), at the last pressure report.
     pub contact_force: f64,
 }
 
@@ -68,9 +68,14 @@ pub struct VirtualRig<C: Link, P: Link> {
     report_tx: Sender,
     noise: Noise,
     contact_force: f64,
+    /// Obstacle appearances and removals (ns), sorted.
+    events: Vec<Nanos>,
+    /// The Jacobian approximation W of the ROS2 steps and the inputs it was evaluated for: ROS2 keeps its order
+    /// for any W, so W is reused until the regulator command changes or a control period has passed.
+    w: Option<(crate::plant::Jacobian, [f64; 3], Nanos)>,
     /// Stop sending poses (a stalled capture), for fault tests.
     pub stall_capture: bool,
-    /// Largest contact force so far (N).
+    /// Largest contact force so far (N), over the pressure reports.
     pub peak_force: f64,
     /// When an obstacle was crushed (s from the origin).
     pub crushed_at: Option<f64>,
@@ -118,6 +123,17 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             report_tx: Sender::new(key),
             noise: Noise::new(seed),
             contact_force: 0.0,
+            events: {
+                let mut e: Vec<Nanos> = obstacles
+                    .iter()
+                    .flat_map(|o| [Some(o.appear_at), o.remove_at])
+                    .flatten()
+                    .map(|t| origin + nanos(t))
+                    .collect();
+                e.sort_unstable();
+                e
+            },
+            w: None,
             stall_capture: false,
             peak_force: 0.0,
             crushed_at: None,
@@ -159,13 +175,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
     }
 
     fn next_obstacle_event(&self) -> Option<Nanos> {
-        let now = self.rel(self.t);
-        self.obstacles
-            .iter()
-            .flat_map(|o| o.events(now, f64::INFINITY))
-            .map(|e| self.origin + nanos(e))
-            .filter(|&e| e > self.t)
-            .min()
+        self.events.iter().copied().find(|&e| e > self.t)
     }
 
     /// Integrates from `self.t` to `to` with constant inputs.
@@ -178,16 +188,18 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
         let n = ((t1 - t0) / self.timing.max_step).ceil().max(1.0) as usize;
         let h = (t1 - t0) / n as f64;
         let plant = self.plant;
-        let w = plant.jacobian(
-            &self.state,
-            &Inputs {
+        let fresh = self.w.is_some_and(|(_, c, at)| c == self.applied && self.t - at < self.timing.report_period);
+        if !fresh {
+            let inp = Inputs {
                 command: self.applied,
                 obstacles: &self.obstacles,
                 t: t0 + 0.5 * h,
                 bend: &self.bend,
                 pressure_rate: None,
-            },
-        );
+            };
+            self.w = Some((plant.jacobian(&self.state, &inp), self.applied, self.t));
+        }
+        let w = self.w.expect("set above").0;
         for j in 0..n {
             let ts = t0 + j as f64 * h;
             let crushable = self.obstacles.iter().any(|o| o.spec.crush_force.is_some() && o.crushed_at.is_none());
@@ -205,7 +217,6 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
                     Some(SimError::Diverged { t: ts + h, theta: self.state.theta, theta_dot: self.state.theta_dot });
                 break;
             }
-            self.peak_force = self.peak_force.max(self.plant.acceleration(&self.state, &inp).1);
             // Crushing, checked at every integration step, the time interpolated within it.
             if crushable {
                 let (pos, jac) = crate::obstacle::tip_in_plane(
@@ -248,7 +259,16 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
     }
 
     fn tick(&mut self, now: Nanos) {
-        self.advance(now);
+        // The plant is advanced only when its state is needed or its inputs change (a frame, a report, a command
+        // taking effect, an obstacle event); a wake that only sends a held pose or takes a command in leaves it
+        // where it was, so the integration is not cut more often than the physics asks.
+        let needs_state = self.frames.due() <= now
+            || self.reports.due() <= now
+            || self.pending.front().is_some_and(|c| c.0 <= now)
+            || self.next_obstacle_event().is_some_and(|e| e <= now);
+        if needs_state {
+            self.advance(now);
+        }
         let reg = self.plant.regulator;
         let delay = nanos(reg.delay);
         let pending = &mut self.pending;
@@ -281,14 +301,15 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
             self.pose_tx.send(&mut self.pose_link, now, Message::Pose { theta, psi, frame_time });
         }
         if self.reports.due() <= now {
+            // The truth the simulator's trace reads is taken at the report instants (the control ticks).
+            self.contact_force = self.force_now();
+            self.peak_force = self.peak_force.max(self.contact_force);
             let n = self.capture.pressure_noise;
             let p = self.state.p;
             let meas = [0, 1, 2].map(|i| p[i] + n * self.noise.normal());
             self.report_tx.send(&mut self.regulator_link, now, Message::Report { p: meas, status: 0 });
             self.reports.advance(now);
         }
-        self.contact_force = self.force_now();
-        self.peak_force = self.peak_force.max(self.contact_force);
     }
 }
 
