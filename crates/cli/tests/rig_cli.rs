@@ -88,3 +88,34 @@ fn kill_9_of_the_controller_loses_no_logged_tick_and_the_pressure_node_vents() {
     assert!(p["vent_ticks"].as_u64().unwrap() >= 100, "{p}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The simulator is the rig's own nodes: `rig demo --simulated-clock` (the three nodes in one process on a
+/// simulated clock, under the rig's key) gives `simulate`'s metrics for the same scenario and trial, key by key.
+#[test]
+fn the_rig_on_a_simulated_clock_equals_simulate() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let out = std::env::temp_dir().join(format!("softsmart-sim-eq-{}", std::process::id()));
+    let bin = env!("CARGO_BIN_EXE_softsmart");
+    for sc in ["scenarios/stiff-smart.toml", "scenarios/grape-smc.toml"] {
+        let st = Command::new(bin)
+            .current_dir(&root)
+            .args(["simulate", sc, "--trial", "0", "--no-plots", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let sim: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+        let st = Command::new(bin)
+            .current_dir(&root)
+            .args(["rig", "demo", "--scenario", sc, "--simulated-clock", "--seconds", "1000", "--json"])
+            .output()
+            .unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let rig: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+        assert_eq!(rig["metrics"], sim, "{sc}");
+        assert!(rig["metrics"]["peak_contact_force_n"].as_f64().is_some_and(|f| f > 0.5), "{sc}: {rig}");
+        assert_eq!(rig["dropped_packets"], 0);
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
