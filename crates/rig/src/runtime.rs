@@ -507,7 +507,7 @@ mod sim {
 
     use softsmart_data::{MetricsSettings, compute_metrics, read_trace_csv};
     use softsmart_sim::virtual_rig::{RigTiming, VirtualBackend, VirtualRig};
-    use softsmart_sim::{LoadedScenario, RunOptions, State, run_graph};
+    use softsmart_sim::{LoadedScenario, RunOptions, run_graph};
 
     use super::*;
 
@@ -525,9 +525,7 @@ mod sim {
         let ports = Ports(c.base_port);
         let _ = pin_to_cpu(0);
         let plant = sc.plant;
-        let rest = sc.initial_theta.unwrap_or_else(|| plant.rest_angle());
-        let reg = plant.regulator;
-        let initial = State { theta: rest, theta_dot: 0.0, p: [reg.p_min; 3] };
+        let initial = sc.initial_state();
         let start = start_time();
         let timing = RigTiming { report_period: period(&sc.settings), ..RigTiming::default() };
         let mut rig = VirtualRig::new(

@@ -210,9 +210,8 @@ impl<L: Link> SimGraph<L> {
         let seed = sc.seed + trial as u64;
         let plant = sc.plant;
         let reg = plant.regulator;
-        let rest = sc.initial_theta.unwrap_or_else(|| plant.rest_angle());
-        let p1_0 = if sc.initial_theta.is_some() { plant.holding_pressure(rest) } else { reg.p_min };
-        let initial = State { theta: rest, theta_dot: 0.0, p: [p1_0, reg.p_min, reg.p_min] };
+        let initial = sc.initial_state();
+        let rest = initial.theta;
         let period = nanos(sc.settings.period);
         // Capture → controller; controller ⇄ pressure node; pressure node ⇄ rig. The capture's latency is the
         // rig's own (it holds each frame for it); links in memory are instantaneous.

@@ -125,6 +125,16 @@ pub struct LoadedScenario {
 }
 
 impl Scenario {
+    /// The plant's state at the start: at rest with every chamber at p_min, or at `initial_theta` held
+    /// statically by chamber 1.
+    pub fn initial_state(&self) -> crate::State {
+        let plant = &self.plant;
+        let reg = plant.regulator;
+        let rest = self.initial_theta.unwrap_or_else(|| plant.rest_angle());
+        let p1 = if self.initial_theta.is_some() { plant.holding_pressure(rest) } else { reg.p_min };
+        crate::State { theta: rest, theta_dot: 0.0, p: [p1, reg.p_min, reg.p_min] }
+    }
+
     /// Parses TOML; `file` labels errors.
     pub fn from_toml(file: &str, text: &str) -> Result<Self, SimError> {
         toml::from_str(text).map_err(|e| SimError::Scenario { file: file.into(), message: e.to_string() })
