@@ -12,7 +12,6 @@ use softsmart_nodes::{
 use softsmart_wire::{DropCounts, Kind, Message, Receiver};
 
 use crate::error::SimError;
-use crate::plant::State;
 use crate::scenario::{LoadedScenario, PressureCommand};
 use crate::virtual_rig::{RigTiming, VirtualBackend, VirtualRig};
 
