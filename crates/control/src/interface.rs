@@ -95,6 +95,9 @@ pub struct Telemetry {
     pub r_s: f64,
     /// Inertia M (kg·m²).
     pub inertia: f64,
+    /// SMART's detector statistic this tick (`crate::detector`; 0 outside tracking and for SMC, SMC+NDOB).
+    #[serde(default)]
+    pub detector_statistic: f64,
 }
 
 /// A command and its telemetry.

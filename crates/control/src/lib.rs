@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod detector;
 mod error;
 pub mod interface;
 pub mod law;

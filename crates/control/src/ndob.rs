@@ -134,6 +134,7 @@ pub(crate) fn telemetry(
         theta_a,
         r_s: k.r_s,
         inertia: k.dynamics.inertia,
+        detector_statistic: 0.0,
     }
 }
 

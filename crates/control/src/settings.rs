@@ -228,6 +228,8 @@ pub struct SwitchSettings {
     pub recovery: Recovery,
     /// When τ̂ is read.
     pub timing: SwitchTiming,
+    /// What detects a contact in tracking (the paper's threshold by default; `crate::detector`).
+    pub detector: crate::detector::Detector,
 }
 
 /// Torque budget of SPEC §5: α0·|R1(ψ)|·(p_max − p_min) at the authors' rig (|R1| ≈ 0.9), N·m.
@@ -256,6 +258,7 @@ impl Default for SwitchSettings {
             relatch: Relatch::Current,
             recovery: Recovery::Ramp { rate: 2f64.to_radians() },
             timing: SwitchTiming::Current,
+            detector: crate::detector::Detector::Threshold,
         }
     }
 }
@@ -285,6 +288,7 @@ impl SwitchSettings {
             relatch: Relatch::First,
             recovery: Recovery::Carrot { step: 1f64.to_radians() },
             timing: SwitchTiming::Authors0531,
+            detector: crate::detector::Detector::Threshold,
         }
     }
 
@@ -300,6 +304,7 @@ impl SwitchSettings {
             relatch: Relatch::Current,
             recovery: Recovery::Ramp { rate: 2f64.to_radians() },
             timing: SwitchTiming::Current,
+            detector: crate::detector::Detector::Threshold,
         }
     }
 }
@@ -415,6 +420,14 @@ impl Settings {
         match s.recovery {
             Recovery::Ramp { rate } => positive("switching.recovery.rate", rate, "a ramp rate > 0 rad/s")?,
             Recovery::Carrot { step } => positive("switching.recovery.step", step, "a carrot step > 0 rad")?,
+        }
+        s.detector.validate()?;
+        if s.timing == SwitchTiming::Authors0531 && s.detector != crate::detector::Detector::Threshold {
+            return Err(ControlError::InvalidSetting {
+                field: "switching.detector",
+                value: f64::NAN,
+                expected: "the threshold detector with timing = \"authors-0531\" (the authors' code had no other)",
+            });
         }
         let v = &self.velocity;
         positive("velocity.measurement_noise", v.measurement_noise, "a noise level > 0 rad")?;

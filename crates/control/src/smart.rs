@@ -5,6 +5,7 @@
 //! recovery → compliance when |τ̂| > Δ_th1 (its own threshold); recovery → tracking when |e| < e_th.
 //! z is not reset on a switch.
 
+use crate::detector::{DetectorInput, DetectorState};
 use crate::law::{Front, allocate};
 use crate::ndob::{Observer, telemetry};
 use crate::settings::{Latch, Recovery, Relatch, SwitchTiming};
@@ -28,6 +29,10 @@ pub struct Smart {
     tau_prev: f64,
     /// Number of mode changes so far.
     switches: u64,
+    /// The contact detector's state (tracking only).
+    det: DetectorState,
+    /// The input u of the previous tick (MPa), for the kinematic detector.
+    u_prev: f64,
 }
 
 impl Smart {
@@ -45,6 +50,8 @@ impl Smart {
             ramp_reached: false,
             tau_prev: 0.0,
             switches: 0,
+            det: DetectorState::default(),
+            u_prev: 0.0,
         })
     }
 
@@ -76,7 +83,7 @@ impl Smart {
                 self.ramp = theta;
                 self.ramp_reached = false;
             }
-            Mode::Tracking => {}
+            Mode::Tracking => self.det.reset(),
         }
         if mode != self.mode {
             self.switches += 1;
@@ -138,7 +145,22 @@ impl Controller for Smart {
             SwitchTiming::Current => {
                 let a = self.target(m.theta, r);
                 let tau = inertia * self.observer.law(&s, &k, m.theta, &a).disturbance_estimate;
-                let next = next_mode(&sw, self.mode, tau, e, true);
+                // In tracking the detector decides (the paper's threshold by default); the other transitions
+                // are the rule of SPEC §6.
+                let next = if self.mode == Mode::Tracking {
+                    let inp = DetectorInput {
+                        tau_hat: tau,
+                        error: e,
+                        theta_dot: k.theta_dot,
+                        theta_d_dot: r.theta_dot,
+                        u: self.u_prev,
+                        dt: k.dt,
+                    };
+                    let th = (sw.tracking_to_compliance_tau, sw.tracking_to_compliance_error);
+                    if self.det.update(&sw.detector, &inp, th.0, th.1) { Mode::Compliance } else { Mode::Tracking }
+                } else {
+                    next_mode(&sw, self.mode, tau, e, false)
+                };
                 if next != self.mode {
                     self.enter(next, m.theta, r);
                 }
@@ -173,7 +195,9 @@ impl Controller for Smart {
         }
         let tau_post = inertia * self.observer.disturbance_estimate(&s, law.sigma);
         self.tau_prev = tau_post;
-        let t = telemetry(&k, &law, &alloc, e, tau_post, self.mode, theta_a);
+        self.u_prev = law.u;
+        let mut t = telemetry(&k, &law, &alloc, e, tau_post, self.mode, theta_a);
+        t.detector_statistic = if start_mode == Mode::Tracking { self.det.statistic } else { 0.0 };
         Ok(Output { command: alloc.command, telemetry: t })
     }
 

@@ -168,3 +168,44 @@ fn recovery_ramp_moves_theta_a_at_the_configured_rate() {
         }
     }
 }
+
+/// Issue 11, item 3: each detector is a setting of SMART; on the scripted wall (met at 5 s, when θ_d passes
+/// −0.2 rad) each detects the contact within 3 s, and without the wall none fires.
+#[test]
+fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
+    use softsmart_control::detector::Detector;
+    let detectors: [(&str, Detector); 3] = [
+        ("threshold", Detector::Threshold),
+        ("cusum", Detector::Cusum { drift: 0.03, threshold: 0.02 }),
+        ("stall", Detector::Stall { stall_rate: 0.005, reference_rate: 0.01, hold: 0.5 }),
+    ];
+    for (name, d) in detectors {
+        let text = match d {
+            Detector::Threshold => "[switching.detector]\nkind = \"threshold\"\n".to_string(),
+            Detector::Cusum { drift, threshold } => {
+                format!("[switching.detector]\nkind = \"cusum\"\ndrift = {drift}\nthreshold = {threshold}\n")
+            }
+            Detector::Stall { stall_rate, reference_rate, hold } => format!(
+                "[switching.detector]\nkind = \"stall\"\nstall_rate = {stall_rate}\nreference_rate = {reference_rate}\nhold = {hold}\n"
+            ),
+        };
+        let s: Settings = toml::from_str(&text).unwrap();
+        assert_eq!(s.switching.detector, d, "{name} from TOML");
+        let mut plant = Plant::new(s.model, -0.1);
+        let mut c = Smart::new(&s).unwrap();
+        let log = run(&mut c, &mut plant, 14.0, &ramp_and_hold, &*wall(-0.2, 20.0, |t| t < 12.0));
+        let first = log.iter().find(|t| t.out.telemetry.mode == Mode::Compliance).map(|t| t.t);
+        let first = first.unwrap_or_else(|| panic!("{name}: no detection, modes {:?}", mode_sequence(&log)));
+        eprintln!("{name}: detected at {first:.2} s (the wall is met at 5 s)");
+        assert!((5.0..8.0).contains(&first), "{name}: detected at {first:.2} s");
+        let mut plant = Plant::new(s.model, -0.1);
+        let mut c = Smart::new(&s).unwrap();
+        let free = run(&mut c, &mut plant, 30.0, &ramp_and_hold, &*no_torque());
+        assert_eq!(mode_sequence(&free), [Mode::Tracking], "{name}: a detection without contact");
+    }
+    // The authors' timing only had the threshold.
+    let mut s =
+        Settings { switching: softsmart_control::settings::SwitchSettings::authors_0531(), ..Settings::default() };
+    s.switching.detector = Detector::Cusum { drift: 0.03, threshold: 0.02 };
+    assert!(s.validate().is_err());
+}

@@ -1,0 +1,181 @@
+//! Contact detectors for SMART's tracking → compliance switch, each a setting (`switching.detector`) and a small
+//! state machine stepped once per tracking tick. All are gated by |e| ≥ e_th (`tracking_to_compliance_error`):
+//! while the arm follows θ_d there is nothing to comply with.
+//!
+//! - `threshold`, the paper's rule (SPEC §6): |τ̂| ≥ Δ_th1 (`tracking_to_compliance_tau`).
+//! - `cusum`, a one-sided CUSUM on |τ̂| (Page 1954): S_k = max(0, S_{k−1} + (|τ̂_k| − drift)·dt), detect when
+//!   S ≥ `threshold` (N·m·s). `drift` is the level of |τ̂| free motion must not accumulate (its spread: the model
+//!   error the observer carries without contact); a contact torque above it integrates, so a small steady contact
+//!   is detected after threshold/(|τ̂| − drift) s and a large one sooner.
+//! - `stall`, kinematic: the arm stalls (|θ̇| ≤ `stall_rate`) while θ_d moves on (|θ̇_d| ≥ `reference_rate`) and
+//!   the input has grown in θ_d's direction since the stall began; detect when that has lasted `hold` s. It needs
+//!   no torque model at all.
+
+use serde::{Deserialize, Serialize};
+
+use crate::ControlError;
+
+/// Which detector switches SMART from tracking to compliance.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case", tag = "kind", deny_unknown_fields)]
+pub enum Detector {
+    /// The paper's threshold on |τ̂|.
+    #[default]
+    Threshold,
+    /// CUSUM on |τ̂|.
+    Cusum {
+        /// |τ̂| level that does not accumulate (N·m).
+        drift: f64,
+        /// Accumulated excess that detects (N·m·s).
+        threshold: f64,
+    },
+    /// The arm stalls while θ_d moves on and the input rises.
+    Stall {
+        /// |θ̇| at or below this is a stall (rad/s).
+        stall_rate: f64,
+        /// |θ̇_d| at or above this is θ_d moving on (rad/s).
+        reference_rate: f64,
+        /// How long the stall must last (s).
+        hold: f64,
+    },
+}
+
+fn positive(field: &'static str, v: f64, expected: &'static str) -> Result<(), ControlError> {
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(ControlError::InvalidSetting { field, value: v, expected }) }
+}
+
+impl Detector {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        match *self {
+            Detector::Threshold => Ok(()),
+            Detector::Cusum { drift, threshold } => {
+                if !(drift.is_finite() && drift >= 0.0) {
+                    return Err(ControlError::InvalidSetting {
+                        field: "switching.detector.drift",
+                        value: drift,
+                        expected: "a torque >= 0 N*m",
+                    });
+                }
+                positive("switching.detector.threshold", threshold, "an accumulated torque > 0 N*m*s")
+            }
+            Detector::Stall { stall_rate, reference_rate, hold } => {
+                positive("switching.detector.stall_rate", stall_rate, "a rate > 0 rad/s")?;
+                positive("switching.detector.reference_rate", reference_rate, "a rate > 0 rad/s")?;
+                positive("switching.detector.hold", hold, "a duration > 0 s")
+            }
+        }
+    }
+}
+
+/// What a detector reads each tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorInput {
+    /// τ̂ (N·m).
+    pub tau_hat: f64,
+    /// e = θ − θ_d (rad).
+    pub error: f64,
+    /// Estimated θ̇ (rad/s).
+    pub theta_dot: f64,
+    /// θ̇_d (rad/s).
+    pub theta_d_dot: f64,
+    /// The input u of the previous tick (MPa).
+    pub u: f64,
+    /// Time step (s).
+    pub dt: f64,
+}
+
+/// A detector's state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DetectorState {
+    /// The statistic: |τ̂| (threshold), S (cusum, N·m·s) or the stall's duration (s).
+    pub statistic: f64,
+    /// The input when the current stall began (MPa).
+    u_start: Option<f64>,
+}
+
+impl DetectorState {
+    /// Forgets the past (on entering tracking).
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Steps the statistic and says whether `detector` detects a contact, with `tau_threshold` the paper's
+    /// Δ_th1 and `error_threshold` e_th.
+    pub fn update(&mut self, d: &Detector, i: &DetectorInput, tau_threshold: f64, error_threshold: f64) -> bool {
+        let gate = i.error.abs() >= error_threshold;
+        let fired = match *d {
+            Detector::Threshold => {
+                self.statistic = i.tau_hat.abs();
+                self.statistic >= tau_threshold
+            }
+            Detector::Cusum { drift, threshold } => {
+                self.statistic = (self.statistic + (i.tau_hat.abs() - drift) * i.dt).max(0.0);
+                self.statistic >= threshold
+            }
+            Detector::Stall { stall_rate, reference_rate, hold } => {
+                let stalled = i.theta_dot.abs() <= stall_rate && i.theta_d_dot.abs() >= reference_rate;
+                if stalled {
+                    self.statistic += i.dt;
+                    self.u_start.get_or_insert(i.u);
+                } else {
+                    self.statistic = 0.0;
+                    self.u_start = None;
+                }
+                // The effort has grown in the direction θ_d moves (b = α/M > 0: u pushes θ its own way).
+                let pushing = self.u_start.is_some_and(|u0| (i.u - u0) * i.theta_d_dot.signum() >= 0.0);
+                self.statistic >= hold && pushing
+            }
+        };
+        gate && fired
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn input(tau: f64, e: f64) -> DetectorInput {
+        DetectorInput { tau_hat: tau, error: e, theta_dot: 0.0, theta_d_dot: -0.02, u: 0.1, dt: 0.01 }
+    }
+
+    #[test]
+    fn cusum_integrates_the_excess_and_ignores_the_drift() {
+        let d = Detector::Cusum { drift: 0.05, threshold: 0.02 };
+        let mut s = DetectorState::default();
+        // At the drift level nothing accumulates, for ever.
+        assert!((0..10_000).all(|_| !s.update(&d, &input(0.05, 0.1), 0.1, 0.01)));
+        assert_eq!(s.statistic, 0.0);
+        // 0.03 N·m above the drift: 0.02 N·m·s after 0.667 s, i.e. on the 67th tick.
+        let n = (1..1000).find(|_| s.update(&d, &input(0.08, 0.1), 0.1, 0.01)).unwrap();
+        assert_eq!(n, 67);
+        // The error gate holds it back while the arm follows.
+        let mut s = DetectorState::default();
+        assert!((0..1000).all(|_| !s.update(&d, &input(0.5, 0.0), 0.1, 0.01)));
+    }
+
+    #[test]
+    fn stall_needs_the_arm_stopped_the_reference_moving_for_the_hold() {
+        let d = Detector::Stall { stall_rate: 0.005, reference_rate: 0.01, hold: 0.5 };
+        let mut s = DetectorState::default();
+        let n = (1..1000).find(|_| s.update(&d, &input(0.0, 0.1), 0.1, 0.01)).unwrap();
+        assert_eq!(n, 50, "0.5 s of stall at 100 Hz");
+        // Moving with the reference: no stall.
+        let mut s = DetectorState::default();
+        let moving = DetectorInput { theta_dot: -0.02, ..input(0.0, 0.1) };
+        assert!((0..1000).all(|_| !s.update(&d, &moving, 0.1, 0.01)));
+        // The reference at rest: a held arm is not a stall against it.
+        let mut s = DetectorState::default();
+        let resting = DetectorInput { theta_d_dot: 0.0, ..input(0.0, 0.1) };
+        assert!((0..1000).all(|_| !s.update(&d, &resting, 0.1, 0.01)));
+    }
+
+    #[test]
+    fn threshold_is_the_papers_rule_and_settings_are_checked() {
+        let mut s = DetectorState::default();
+        assert!(!s.update(&Detector::Threshold, &input(0.09, 0.1), 0.1, 0.01));
+        assert!(s.update(&Detector::Threshold, &input(-0.1, 0.1), 0.1, 0.01));
+        assert!(Detector::Cusum { drift: -1.0, threshold: 1.0 }.validate().is_err());
+        assert!(Detector::Stall { stall_rate: 0.1, reference_rate: 0.1, hold: 0.0 }.validate().is_err());
+    }
+}
