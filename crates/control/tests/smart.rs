@@ -179,6 +179,7 @@ fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
         ("cusum", Detector::Cusum { drift: 0.03, threshold: 0.02 }),
         ("stall", Detector::Stall { stall_rate: 0.005, reference_rate: 0.01, hold: 0.5 }),
     ];
+    let mut firsts = Vec::new();
     for (name, d) in detectors {
         let text = match d {
             Detector::Threshold => "[switching.detector]\nkind = \"threshold\"\n".to_string(),
@@ -198,11 +199,16 @@ fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
         let first = first.unwrap_or_else(|| panic!("{name}: no detection, modes {:?}", mode_sequence(&log)));
         eprintln!("{name}: detected at {first:.2} s (the wall is met at 5 s)");
         assert!((5.0..8.0).contains(&first), "{name}: detected at {first:.2} s");
+        firsts.push(first);
         let mut plant = Plant::new(s.model, -0.1);
         let mut c = Smart::new(&s).unwrap();
         let free = run(&mut c, &mut plant, 30.0, &ramp_and_hold, &*no_torque());
         assert_eq!(mode_sequence(&free), [Mode::Tracking], "{name}: a detection without contact");
     }
+    // README states these times.
+    let stated = format!("they detect at {:.2}, {:.2} and {:.2} s", firsts[0], firsts[1], firsts[2]);
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    assert!(readme.replace('\n', " ").contains(&stated), "README should state: {stated}");
     // The authors' timing only had the threshold.
     let mut s =
         Settings { switching: softsmart_control::settings::SwitchSettings::authors_0531(), ..Settings::default() };
