@@ -38,6 +38,9 @@ enum Command {
     Simulate(cmd::simulate::Args),
     /// Simulate logged closed-loop experiments as they were run and compare with the logs.
     ValidateSim(cmd::validate_sim::Args),
+    /// The Monte-Carlo contact-detection study, its shards and their merge.
+    #[command(subcommand)]
+    Study(cmd::study::StudyCommand),
 }
 
 fn main() -> ExitCode {
@@ -53,6 +56,7 @@ fn main() -> ExitCode {
         Command::Validate(a) => cmd::validate::run(a),
         Command::FitRegulator(a) => cmd::fit_regulator::run(a),
         Command::ValidateSim(a) => cmd::validate_sim::run(a),
+        Command::Study(a) => cmd::study::run_cmd(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

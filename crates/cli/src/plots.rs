@@ -194,35 +194,66 @@ pub fn validation_figure(out: &mut Staged, stem: &str, log: &AuthorsLog, sim: &T
     draw(&out.path(&format!("{stem}.png")), &fig)
 }
 
-/// Measured against simulated θ of one identification trial.
-pub fn identification_trial(path: &Path, trial: &softsmart_ident::Trial, sim: &[f64], fit: f64) -> Result<()> {
+/// Curves (label, points) on one chart, with markers when `marks`.
+pub fn xy(
+    path: &Path,
+    title: &str,
+    axes: (&str, &str),
+    series: &[(String, Vec<(f64, f64)>)],
+    marks: bool,
+) -> Result<()> {
     register_font();
-    let root = BitMapBackend::new(path, (1000, 450)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let t_max = trial.t.last().copied().unwrap_or(1.0);
-    let (lo, hi) = range(trial.theta.iter().chain(sim).copied());
+    let (x0, x1) = range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
+    let (y0, y1) = range(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)));
     let mut c = ChartBuilder::on(&root)
-        .caption(format!("{}: fit {fit:.1} %", trial.file), ("sans-serif", 16))
+        .caption(title, ("sans-serif", 16))
         .margin(10)
         .x_label_area_size(30)
         .y_label_area_size(64)
-        .build_cartesian_2d(0.0..t_max, lo..hi)
+        .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
-    c.configure_mesh().x_desc("t (s)").y_desc("θ (rad)").draw().map_err(err)?;
-    c.draw_series(LineSeries::new(
-        trial.t.iter().copied().zip(trial.theta.iter().copied()),
-        RGBColor(31, 90, 200).stroke_width(2),
-    ))
-    .map_err(err)?
-    .label("measured")
-    .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RGBColor(31, 90, 200).stroke_width(2)));
-    c.draw_series(LineSeries::new(trial.t.iter().copied().zip(sim.iter().copied()), BLACK.stroke_width(2)))
-        .map_err(err)?
-        .label("simulated")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK.stroke_width(2)));
+    c.configure_mesh().x_desc(axes.0).y_desc(axes.1).draw().map_err(err)?;
+    for (i, (label, pts)) in series.iter().enumerate() {
+        let col = COLORS[i % COLORS.len()];
+        c.draw_series(LineSeries::new(pts.iter().copied(), col.stroke_width(2)))
+            .map_err(err)?
+            .label(label.as_str())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], col.stroke_width(2)));
+        if marks {
+            c.draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled()))).map_err(err)?;
+        }
+    }
     c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
+}
+
+/// A histogram of `values` in 20 bins.
+pub fn histogram(path: &Path, title: &str, x_desc: &str, values: &[f64]) -> Result<()> {
+    let (lo, hi) = range(values.iter().copied());
+    let w = (hi - lo) / 20.0;
+    let mut counts = [0usize; 20];
+    for v in values.iter().filter(|v| v.is_finite()) {
+        counts[(((v - lo) / w) as usize).min(19)] += 1;
+    }
+    let steps: Vec<(f64, f64)> = counts
+        .iter()
+        .enumerate()
+        .flat_map(|(i, &n)| [(lo + i as f64 * w, n as f64), (lo + (i + 1) as f64 * w, n as f64)])
+        .collect();
+    xy(path, title, (x_desc, "trials"), &[("trials".into(), steps)], false)
+}
+
+/// Measured against simulated θ of one identification trial.
+pub fn identification_trial(path: &Path, trial: &softsmart_ident::Trial, sim: &[f64], fit: f64) -> Result<()> {
+    let t = trial.t.iter().copied();
+    let series = [
+        ("measured".to_string(), t.clone().zip(trial.theta.iter().copied()).collect()),
+        ("simulated".to_string(), t.zip(sim.iter().copied()).collect()),
+    ];
+    xy(path, &format!("{}: fit {fit:.1} %", trial.file), ("t (s)", "θ (rad)"), &series, false)
 }
 
 /// Per-trial k, d, α with the mean and its 95 % interval.

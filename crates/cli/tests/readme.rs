@@ -288,3 +288,61 @@ fn validate_sim_table() {
     ));
     expect_block("validate-sim", &want);
 }
+
+/// The detection study's figures (`study detection --trials 1000 --seed 7`).
+#[test]
+fn detection_study_figures() {
+    let out = std::env::temp_dir().join(format!("softsmart-readme-study-{}", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .args(["study", "detection", "--trials", "1000", "--seed", "7", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    let fmt = |p: &Value| {
+        let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
+        format!(
+            "{} {}: {}/{} contacts detected, latency p50 {} s, p90 {} s, peak force p50 {} N, max {} N, {} false detections ({:.1} per hour)",
+            p["threshold_nm"],
+            p["threshold_unit"].as_str().unwrap(),
+            p["detected"],
+            p["contact_trials"],
+            n(&p["latency_s"]["p50"]),
+            n(&p["latency_s"]["p90"]),
+            n(&p["peak_force_n"]["p50"]),
+            n(&p["peak_force_n"]["max"]),
+            p["false_detections"],
+            f(&p["false_detections_per_hour"])
+        )
+    };
+    let d = &s["default"];
+    let mut want = format!(
+        "Over {} trials ({} with a contact, {} free), the chosen point is `{}` at {}.\n\n| detector | its best point without a false detection |\n|---|---|\n",
+        s["trials"],
+        d["contact_trials"],
+        d["free_trials"],
+        d["detector"].as_str().unwrap(),
+        fmt(d)
+    );
+    for det in s["detectors"].as_array().unwrap() {
+        let best = det["operating_points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|p| p["false_detections"] == 0 && p["detected"].as_u64().unwrap() > 0)
+            .max_by_key(|p| p["detected"].as_u64().unwrap());
+        want.push_str(&format!("| {} | {} |\n", det["name"].as_str().unwrap(), best.map_or("none".into(), fmt)));
+    }
+    let met = |ok: bool| if ok { "met" } else { "not met" };
+    let (lat, peak) = (
+        d["latency_s"]["p50"].as_f64().unwrap_or(f64::INFINITY),
+        d["peak_force_n"]["max"].as_f64().unwrap_or(f64::INFINITY),
+    );
+    want.push_str(&format!(
+        "\nAgainst the targets for the defaults: every contact detected, {}; no false detection, {}; median latency ≤ 1.0 s, {}; peak force ≤ 1.5 N, {}.\n",
+        met(d["detected"] == d["contact_trials"]), met(d["false_detections"] == 0), met(lat <= 1.0), met(peak <= 1.5)
+    ));
+    expect_block("study", &want);
+}

@@ -100,20 +100,21 @@ impl DetectorState {
         *self = Self::default();
     }
 
-    /// Steps the statistic and says whether `detector` detects a contact, with `tau_threshold` the paper's
-    /// Δ_th1 and `error_threshold` e_th.
-    pub fn update(&mut self, d: &Detector, i: &DetectorInput, tau_threshold: f64, error_threshold: f64) -> bool {
+    /// Steps the statistic and says whether it may detect now (the error gate, and for `stall` the effort
+    /// growing): the detector fires when armed and the statistic reaches its threshold ([`Self::update`]). A
+    /// study sweeps the threshold over one run with this.
+    pub fn observe(&mut self, d: &Detector, i: &DetectorInput, error_threshold: f64) -> (f64, bool) {
         let gate = i.error.abs() >= error_threshold;
-        let fired = match *d {
+        let armed = match *d {
             Detector::Threshold => {
                 self.statistic = i.tau_hat.abs();
-                self.statistic >= tau_threshold
+                gate
             }
-            Detector::Cusum { drift, threshold } => {
+            Detector::Cusum { drift, .. } => {
                 self.statistic = (self.statistic + (i.tau_hat.abs() - drift) * i.dt).max(0.0);
-                self.statistic >= threshold
+                gate
             }
-            Detector::Stall { stall_rate, reference_rate, hold } => {
+            Detector::Stall { stall_rate, reference_rate, .. } => {
                 let stalled = i.theta_dot.abs() <= stall_rate && i.theta_d_dot.abs() >= reference_rate;
                 if stalled {
                     self.statistic += i.dt;
@@ -123,11 +124,26 @@ impl DetectorState {
                     self.u_start = None;
                 }
                 // The effort has grown in the direction θ_d moves (b = α/M > 0: u pushes θ its own way).
-                let pushing = self.u_start.is_some_and(|u0| (i.u - u0) * i.theta_d_dot.signum() >= 0.0);
-                self.statistic >= hold && pushing
+                gate && self.u_start.is_some_and(|u0| (i.u - u0) * i.theta_d_dot.signum() >= 0.0)
             }
         };
-        gate && fired
+        (self.statistic, armed)
+    }
+
+    /// The detector's threshold on its statistic: Δ_th1 (`tau_threshold`) for `threshold`, else its own.
+    pub fn threshold(d: &Detector, tau_threshold: f64) -> f64 {
+        match *d {
+            Detector::Threshold => tau_threshold,
+            Detector::Cusum { threshold, .. } => threshold,
+            Detector::Stall { hold, .. } => hold,
+        }
+    }
+
+    /// Steps the statistic and says whether `detector` detects a contact, with `tau_threshold` the paper's
+    /// Δ_th1 and `error_threshold` e_th.
+    pub fn update(&mut self, d: &Detector, i: &DetectorInput, tau_threshold: f64, error_threshold: f64) -> bool {
+        let (stat, armed) = self.observe(d, i, error_threshold);
+        armed && stat >= Self::threshold(d, tau_threshold)
     }
 }
 

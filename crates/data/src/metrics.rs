@@ -251,3 +251,57 @@ pub fn compute(trace: &Trace, s: &MetricsSettings) -> Metrics {
         control_energy,
     }
 }
+
+/// The last `n` characters of `s` (file names in tables).
+fn tail(s: &str, n: usize) -> String {
+    let c: Vec<char> = s.chars().collect();
+    c[c.len().saturating_sub(n)..].iter().collect()
+}
+
+/// The metrics of several logs as a text table, then their means by folder (an experiment's trials) beside
+/// the paper's table where the paper reports the experiment.
+pub fn text_table(logs: &[(String, Metrics)]) -> String {
+    use std::fmt::Write;
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
+    let mut s = format!(
+        "{:<46} {:>7} {:>8} {:>8} {:>9} {:>6} {:>6}\n",
+        "log", "NCAP", "MPO rad", "RMSE", "detect s", "false", "modes"
+    );
+    for (file, m) in logs {
+        let (n, o, r, d) = (f(m.ncap), f(m.mpo_rad), f(m.rmse_rad), f(m.detection_latency_s));
+        let _ = writeln!(
+            s,
+            "{:<46} {n:>7} {o:>8} {r:>8} {d:>9} {:>6} {:>6}",
+            tail(file, 46),
+            m.false_detections,
+            m.mode_switches
+        );
+    }
+    let mut groups: std::collections::BTreeMap<String, Vec<&Metrics>> = Default::default();
+    for (file, m) in logs {
+        let dir =
+            std::path::Path::new(file).parent().and_then(|p| p.file_name()).map(|s| s.to_string_lossy().into_owned());
+        groups.entry(dir.unwrap_or_default()).or_default().push(m);
+    }
+    let _ = writeln!(s, "\n{:<16} {:>7} {:>10} {:>10} {:>12}", "set (mean)", "trials", "NCAP", "MPO rad", "paper");
+    for (dir, ms) in &groups {
+        let mean = |g: fn(&Metrics) -> Option<f64>| {
+            let v: Vec<f64> = ms.iter().filter_map(|m| g(m)).collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
+        use softsmart_model::paper::{TABLE_SMART, TABLE_SMC};
+        let paper = match dir.as_str() {
+            "smc_contact" => format!("SMC: NCAP {}, MPO {}", TABLE_SMC.ncap, TABLE_SMC.mpo_rad),
+            "nssmc_contact" => format!("SMART: NCAP {}, MPO {}", TABLE_SMART.ncap, TABLE_SMART.mpo_rad),
+            _ => String::new(),
+        };
+        let _ = writeln!(
+            s,
+            "{dir:<16} {:>7} {:>10} {:>10}   {paper}",
+            ms.len(),
+            f(mean(|m| m.ncap)),
+            f(mean(|m| m.mpo_rad))
+        );
+    }
+    s
+}

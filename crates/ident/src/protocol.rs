@@ -236,3 +236,53 @@ impl Identification {
         s
     }
 }
+
+impl Identification {
+    /// The report as text tables: both conventions' pooled fits, the preferred one, per trial k, d, α, fit %,
+    /// condition number and leave-one-out fit %, the statistics and the pooled correlations.
+    pub fn text_report(&self, trials: &[&str]) -> String {
+        use std::fmt::Write;
+        let mut s = String::new();
+        for r in &self.signs {
+            let p = &r.pooled;
+            let _ = writeln!(
+                s,
+                "offset sign {}: pooled k {:.4} d {:.4} alpha {:.4}, rms {:.4} rad, condition number {:.3e}, {:?}",
+                r.sign, p.params.k, p.params.d, p.params.alpha, p.rms_rad, p.condition_number, p.status
+            );
+        }
+        let rep = self.report();
+        let _ = writeln!(s, "preferred: {} (lower pooled output error)\n", rep.sign);
+        let _ = writeln!(
+            s,
+            "{:<40} {:>8} {:>8} {:>8} {:>8} {:>10} {:>8}",
+            "trial", "k", "d", "alpha", "fit %", "cond", "LOO %"
+        );
+        for (i, f) in rep.per_trial.iter().enumerate() {
+            let name = trials.get(i).copied().unwrap_or("?");
+            let name: String = name.chars().rev().take(40).collect::<Vec<_>>().into_iter().rev().collect();
+            let l = self.leave_one_out_fit_percent.as_ref().map_or("-".into(), |v| format!("{:.1}", v[i]));
+            let p = f.params;
+            let _ = writeln!(
+                s,
+                "{name:<40} {:>8.4} {:>8.4} {:>8.4} {:>8.1} {:>10.2e} {l:>8}",
+                p.k, p.d, p.alpha, f.fit_percent[0], f.condition_number
+            );
+        }
+        let h = &self.half_trial;
+        for (n, x, y) in [("k", &rep.k, &h.k), ("d", &rep.d, &h.d), ("alpha", &rep.alpha, &h.alpha)] {
+            let _ = writeln!(
+                s,
+                "{n:<6} mean {:.4} sd {:.4} 95% half-width {:.4} | authors' Delta (2N half-trial fits) {:.4}",
+                x.mean, x.sd, x.half_width_95, y.authors_delta
+            );
+        }
+        let c = rep.pooled.correlations;
+        let _ = writeln!(
+            s,
+            "pooled correlations (log k, log d, log alpha): k-d {:.3}, k-alpha {:.3}, d-alpha {:.3}",
+            c[0][1], c[0][2], c[1][2]
+        );
+        s
+    }
+}

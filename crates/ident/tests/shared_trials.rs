@@ -70,4 +70,22 @@ fn the_nine_trials_give_the_readme_figures() {
     assert!((mean_loo - 56.5).abs() <= 0.1, "mean leave-one-out fit {mean_loo}");
     // The model file holds the pooled values and the half-widths.
     near(id.model.identified.k_bound, HALF_WIDTH.0, "model k bound");
+    // settings/identified-sysid.toml (the detection study's default spread of plants) is this model.
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../settings/identified-sysid.toml")).unwrap();
+    let committed: softsmart_model::Model = toml::from_str(&text).unwrap();
+    let (a, b) = (committed.identified, id.model.identified);
+    for (x, y, what) in [
+        (a.k, b.k, "k"),
+        (a.d, b.d, "d"),
+        (a.alpha, b.alpha, "alpha"),
+        (a.k_bound, b.k_bound, "k_bound"),
+        (a.d_bound, b.d_bound, "d_bound"),
+        (a.alpha_bound, b.alpha_bound, "alpha_bound"),
+    ] {
+        assert!(
+            (x - y).abs() <= 1e-9 * y.abs(),
+            "settings/identified-sysid.toml {what} = {x}, identify gives {y}: regenerate it"
+        );
+    }
 }

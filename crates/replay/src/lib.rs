@@ -293,3 +293,13 @@ pub fn summarise(file: &str, kind: ControllerKind, rows: &[ReplayRow], ticks: us
         p1_unclamped_rms_diff_psi: rms(rows, |r| r.replay_p1_unclamped_psi - r.log_p1_unclamped_psi),
     }
 }
+
+/// Writes the replay's rows as CSV (one row per log row, logged beside replayed).
+pub fn write_rows_csv(path: &std::path::Path, rows: &[ReplayRow]) -> Result<(), csv::Error> {
+    let mut w = csv::Writer::from_path(path)?;
+    for r in rows {
+        w.serialize(r)?;
+    }
+    w.flush()?;
+    Ok(())
+}

@@ -233,6 +233,26 @@ pub fn compare(
     Ok((c, sim))
 }
 
+/// Comparisons as a text table.
+pub fn text_table(results: &[Comparison]) -> String {
+    use std::fmt::Write;
+    let mut s = format!(
+        "{:<44} {:>9} {:>10} {:>10} {:>8} {:>8} {:>9} {:>9}\n",
+        "log", "controller", "theta rms", "pm1 rms", "MPO log", "MPO sim", "det log", "det sim"
+    );
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+    for c in results {
+        let name: String = c.file.chars().rev().take(44).collect::<Vec<_>>().into_iter().rev().collect();
+        let (a, b, d, e) = (f(c.mpo_log_rad), f(c.mpo_sim_rad), f(c.detection_log_s), f(c.detection_sim_s));
+        let _ = writeln!(
+            s,
+            "{name:<44} {:>9} {:>10.4} {:>10.2} {a:>8} {b:>8} {d:>9} {e:>9}",
+            c.controller, c.theta_rms_rad, c.pm1_rms_psi
+        );
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::ValueEnum;
 use softsmart_data::{ReadOptions, read_authors_log};
-use softsmart_ident::{Bounds, ModelKind, ProtocolOptions, Summary, Trial, identify, simulate_theta};
+use softsmart_ident::{Bounds, ModelKind, ProtocolOptions, Trial, identify, simulate_theta};
 
 use super::Staged;
 
@@ -68,8 +68,6 @@ pub fn run(a: Args) -> Result<()> {
     };
     let id = identify(&trials, &ProtocolOptions { model: kind, bounds, leave_one_out: a.leave_one_out })?;
     let (rep, opts) = (id.report(), id.fit_options);
-    let (hk, hd, ha) = (id.half_trial.k, id.half_trial.d, id.half_trial.alpha);
-    let loo = &id.leave_one_out_fit_percent;
     let elapsed = started.elapsed().as_secs_f64();
 
     let names: Vec<String> = a.trials.iter().map(|t| t.display().to_string()).collect();
@@ -101,43 +99,7 @@ pub fn run(a: Args) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    for r in &id.signs {
-        println!(
-            "offset sign {}: pooled k {:.4} d {:.4} alpha {:.4}, rms {:.4} rad, condition number {:.3e}, {:?}",
-            r.sign,
-            r.pooled.params.k,
-            r.pooled.params.d,
-            r.pooled.params.alpha,
-            r.pooled.rms_rad,
-            r.pooled.condition_number,
-            r.pooled.status
-        );
-    }
-    println!("preferred: {} (lower pooled output error)\n", rep.sign);
-    println!("{:<40} {:>8} {:>8} {:>8} {:>8} {:>10} {:>8}", "trial", "k", "d", "alpha", "fit %", "cond", "LOO %");
-    for (i, f) in rep.per_trial.iter().enumerate() {
-        let name: String =
-            a.trials[i].display().to_string().chars().rev().take(40).collect::<Vec<_>>().into_iter().rev().collect();
-        let l = loo.as_ref().map_or("-".into(), |v| format!("{:.1}", v[i]));
-        println!(
-            "{name:<40} {:>8.4} {:>8.4} {:>8.4} {:>8.1} {:>10.2e} {:>8}",
-            f.params.k, f.params.d, f.params.alpha, f.fit_percent[0], f.condition_number, l
-        );
-    }
-    let line = |n: &str, s: &Summary, h: &Summary| {
-        println!(
-            "{n:<6} mean {:.4} sd {:.4} 95% half-width {:.4} | authors' Delta (2N half-trial fits) {:.4}",
-            s.mean, s.sd, s.half_width_95, h.authors_delta
-        )
-    };
-    line("k", &rep.k, &hk);
-    line("d", &rep.d, &hd);
-    line("alpha", &rep.alpha, &ha);
-    let c = rep.pooled.correlations;
-    println!(
-        "pooled correlations (log k, log d, log alpha): k-d {:.3}, k-alpha {:.3}, d-alpha {:.3}",
-        c[0][1], c[0][2], c[1][2]
-    );
+    print!("{}", id.text_report(&names));
     println!("model written to {} in {elapsed:.2} s", a.out.display());
     Ok(())
 }

@@ -1,6 +1,5 @@
 //! `softsmart metrics`: the metrics of real logs (or of our traces), next to the paper's table.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::Result;
@@ -40,47 +39,15 @@ pub fn run(a: Args) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": logs }))?);
         return Ok(());
     }
-    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
-    println!(
-        "{:<46} {:>7} {:>8} {:>8} {:>9} {:>6} {:>6}",
-        "log", "NCAP", "MPO rad", "RMSE", "detect s", "false", "modes"
-    );
-    for (file, m) in &out {
-        let name: String = file.chars().rev().take(46).collect::<Vec<_>>().into_iter().rev().collect();
+    // The mean NCAP of every log given, for the summary line (statrs).
+    let ncap: Vec<f64> = out.iter().filter_map(|(_, m)| m.ncap).collect();
+    print!("{}", softsmart_data::metrics::text_table(&out));
+    if !ncap.is_empty() {
         println!(
-            "{name:<46} {:>7} {:>8} {:>8} {:>9} {:>6} {:>6}",
-            f(m.ncap),
-            f(m.mpo_rad),
-            f(m.rmse_rad),
-            f(m.detection_latency_s),
-            m.false_detections,
-            m.mode_switches
+            "\nmean NCAP over the {} logs with a contact: {:.4}",
+            ncap.len(),
+            statrs::statistics::Statistics::mean(ncap.iter())
         );
-    }
-    // Means by folder (an experiment's trials), next to the paper where it reports the experiment.
-    let mut groups: BTreeMap<String, Vec<&Metrics>> = BTreeMap::new();
-    for (file, m) in &out {
-        let dir = std::path::Path::new(file)
-            .parent()
-            .and_then(|p| p.file_name())
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        groups.entry(dir).or_default().push(m);
-    }
-    println!("\n{:<16} {:>7} {:>10} {:>10} {:>12}", "set (mean)", "trials", "NCAP", "MPO rad", "paper");
-    for (dir, ms) in &groups {
-        let mean = |g: fn(&Metrics) -> Option<f64>| {
-            use statrs::statistics::Statistics;
-            let v: Vec<f64> = ms.iter().filter_map(|m| g(m)).collect();
-            (!v.is_empty()).then(|| v.iter().mean())
-        };
-        use softsmart_model::paper::{TABLE_SMART, TABLE_SMC};
-        let paper = match dir.as_str() {
-            "smc_contact" => format!("SMC: NCAP {}, MPO {}", TABLE_SMC.ncap, TABLE_SMC.mpo_rad),
-            "nssmc_contact" => format!("SMART: NCAP {}, MPO {}", TABLE_SMART.ncap, TABLE_SMART.mpo_rad),
-            _ => String::new(),
-        };
-        println!("{dir:<16} {:>7} {:>10} {:>10}   {paper}", ms.len(), f(mean(|m| m.ncap)), f(mean(|m| m.mpo_rad)));
     }
     Ok(())
 }

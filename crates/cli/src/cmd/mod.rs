@@ -7,6 +7,7 @@ pub mod replay;
 pub mod reproduce;
 pub mod rig;
 pub mod simulate;
+pub mod study;
 pub mod validate;
 pub mod validate_sim;
 

@@ -50,12 +50,8 @@ pub fn run(a: Args) -> Result<()> {
     let r = replay(&log, a.controller, &settings, &ReplayOptions { ticks_per_row })?;
     let mut out = Staged::new(&a.out)?;
     let csv_path = out.path("replay.csv");
-    let mut w = csv::Writer::from_path(&csv_path).with_context(|| format!("cannot write {}", csv_path.display()))?;
-    for row in &r.rows {
-        w.serialize(row)?;
-    }
-    w.flush()?;
-    drop(w);
+    softsmart_replay::write_rows_csv(&csv_path, &r.rows)
+        .with_context(|| format!("cannot write {}", csv_path.display()))?;
     let json = serde_json::to_string_pretty(&r.summary)?;
     std::fs::write(out.path("replay.json"), format!("{json}\n"))?;
     out.commit()?;

@@ -78,25 +78,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": results }))?);
     } else {
-        println!(
-            "{:<44} {:>9} {:>10} {:>10} {:>8} {:>8} {:>9} {:>9}",
-            "log", "controller", "theta rms", "pm1 rms", "MPO log", "MPO sim", "det log", "det sim"
-        );
-        let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
-        for c in &results {
-            let name: String = c.file.chars().rev().take(44).collect::<Vec<_>>().into_iter().rev().collect();
-            println!(
-                "{:<44} {:>9} {:>10.4} {:>10.2} {:>8} {:>8} {:>9} {:>9}",
-                name,
-                c.controller,
-                c.theta_rms_rad,
-                c.pm1_rms_psi,
-                f(c.mpo_log_rad),
-                f(c.mpo_sim_rad),
-                f(c.detection_log_s),
-                f(c.detection_sim_s)
-            );
-        }
+        print!("{}", softsmart_sim::validation::text_table(&results));
     }
     Ok(())
 }

@@ -1,0 +1,93 @@
+//! `softsmart study detection|merge`: the Monte-Carlo detection study (softsmart_study), its figures.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::Subcommand;
+use indicatif::{ProgressBar, ProgressStyle};
+use softsmart_study::{Shard, ShardFile, Study, StudySpec, aggregate, merge, run};
+
+use super::{Staged, load_settings};
+
+#[derive(Subcommand)]
+pub enum StudyCommand {
+    /// Runs the detection study (or one shard of it) and writes study.json, trials.json and the figures.
+    Detection(DetectionArgs),
+    /// Merges shards' folders into the study.json of the unsharded run.
+    Merge(MergeArgs),
+}
+
+#[derive(clap::Args)]
+pub struct DetectionArgs {
+    #[arg(long, default_value_t = 1000)]
+    trials: u32,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// I/N: this shard's trials only (i mod N = I − 1).
+    #[arg(long, default_value = "1/1")]
+    shard: String,
+    /// SMART's settings (TOML); default: ours with the observer fed the measured pressure, as the scenarios;
+    /// the controller's nominal model is the model file's in any case.
+    #[arg(long)]
+    settings: Option<PathBuf>,
+    /// The model whose bounds the plant is drawn within (default: settings/identified-sysid.toml, compiled in).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Writes study.json, the shard's trials.json and the figures, all or nothing.
+fn write(out: &Path, study: &Study, shard: Option<&ShardFile>) -> Result<()> {
+    let mut o = Staged::new(out)?;
+    std::fs::write(o.path("study.json"), serde_json::to_string_pretty(study)?)?;
+    let axes = ("false detections per hour", "p90 latency (s)");
+    crate::plots::xy(&o.path("roc.png"), "p90 detection latency against false detections", axes, &study.roc(), true)?;
+    if let Some(s) = shard {
+        std::fs::write(o.path("trials.json"), serde_json::to_string(s)?)?;
+        let (lat, force) = softsmart_study::latency_and_force(study, &s.records);
+        for (f, t, x, v) in [
+            ("latency.png", "detection latency", "latency (s)", lat),
+            ("peak-force.png", "peak contact force", "force (N)", force),
+        ] {
+            crate::plots::histogram(&o.path(f), &format!("{t} at the default point"), x, &v)?;
+        }
+    }
+    o.commit()?;
+    println!("{}", study.summary_line());
+    Ok(())
+}
+
+pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
+    match cmd {
+        StudyCommand::Detection(a) => {
+            let shard = Shard::parse(&a.shard)?;
+            let settings = a.settings.as_deref().map(load_settings).transpose()?;
+            let model = a.model.as_deref().map(super::validate::load_model).transpose()?;
+            let spec = StudySpec::new(a.trials, a.seed, settings, model);
+            spec.validate()
+                .with_context(|| a.model.as_ref().map_or("the study".into(), |p| p.display().to_string()))?;
+            let bar = ProgressBar::new((0..a.trials).filter(|&i| shard.has(i)).count() as u64);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}").expect("valid template"),
+            );
+            let records = run(&spec, shard, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            let study = aggregate(&spec, &format!("{}/{}", shard.index, shard.count), &records);
+            write(&a.out, &study, Some(&ShardFile { spec, shard, records }))
+        }
+        StudyCommand::Merge(a) => {
+            let shards = a.dirs.iter().map(|d| softsmart_study::read_shard(d)).collect::<Result<Vec<_>, _>>()?;
+            let (spec, records) = merge(&shards)?;
+            write(&a.out, &aggregate(&spec, "1/1", &records), None)
+        }
+    }
+}

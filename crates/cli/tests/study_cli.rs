@@ -1,0 +1,149 @@
+//! `softsmart study detection|merge`: shards merged equal the unsharded run, and bad input is refused with the
+//! reason, writing nothing.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn study(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_softsmart")).arg("study").args(args).output().unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("softsmart-study-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_study() {
+    let d = tmp("merge");
+    let p = |s: &str| d.join(s).display().to_string();
+    let ok = |o: std::process::Output| assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(study(&["detection", "--trials", "30", "--seed", "3", "--out", &p("all")]));
+    for i in 1..=3 {
+        ok(study(&[
+            "detection",
+            "--trials",
+            "30",
+            "--seed",
+            "3",
+            "--shard",
+            &format!("{i}/3"),
+            "--out",
+            &p(&format!("s{i}")),
+        ]));
+    }
+    ok(study(&["merge", &p("s1"), &p("s2"), &p("s3"), "--out", &p("merged")]));
+    let read = |s: &str| -> serde_json::Value {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join(s).join("study.json")).unwrap()).unwrap();
+        v.as_object_mut().unwrap().remove("shard");
+        v
+    };
+    assert_eq!(read("all"), read("merged"));
+    let all = read("all");
+    for k in ["trials", "seed", "detectors", "default"] {
+        assert!(all.get(k).is_some(), "{k}");
+    }
+    let op = &all["detectors"][0]["operating_points"][0];
+    for k in [
+        "threshold_nm",
+        "contact_trials",
+        "detected",
+        "latency_s",
+        "free_trials",
+        "false_detections",
+        "false_detections_per_hour",
+        "peak_force_n",
+    ] {
+        assert!(op.get(k).is_some(), "{k}: {op}");
+    }
+    for f in ["roc.png", "latency.png", "peak-force.png", "trials.json"] {
+        assert!(d.join("all").join(f).exists(), "{f}");
+    }
+    // Shards of another seed do not merge; a shard missing is said.
+    ok(study(&["detection", "--trials", "30", "--seed", "4", "--shard", "3/3", "--out", &p("other")]));
+    let e = study(&["merge", &p("s1"), &p("s2"), &p("other"), "--out", &p("bad")]);
+    assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("another study"));
+    let e = study(&["merge", &p("s1"), &p("s2"), "--out", &p("bad")]);
+    assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("in no shard"));
+    assert!(!d.join("bad").exists(), "nothing written on error");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_shards_and_models_are_refused() {
+    let d = tmp("bad");
+    for shard in ["0/4", "5/4", "x"] {
+        let o = study(&["detection", "--trials", "8", "--shard", shard, "--out", &d.display().to_string()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains("--shard") && !err.contains("panicked"), "{shard}: {err}");
+    }
+    let model = d.with_extension("toml");
+    std::fs::write(
+        &model,
+        "[identified]\nk = 0.5\nd = 0.9\nalpha = 1.3\nk_bound = 0.0\nd_bound = 0.1\nalpha_bound = 0.1\n",
+    )
+    .unwrap();
+    let o = study(&[
+        "detection",
+        "--trials",
+        "8",
+        "--model",
+        &model.display().to_string(),
+        "--out",
+        &d.display().to_string(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("k_bound"), "{err}");
+    assert!(!d.exists(), "nothing written on error");
+    let _ = std::fs::remove_file(&model);
+}
+
+/// deploy/slurm-study.sh end to end under a stand-in `sbatch` that runs each array task and then the merge as
+/// Slurm would (SLURM_ARRAY_TASK_ID set): the merged study equals the unsharded run.
+#[test]
+fn the_slurm_script_shards_and_merges() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let d = tmp("slurm");
+    std::fs::create_dir_all(d.join("bin")).unwrap();
+    let sbatch = d.join("bin/sbatch");
+    std::fs::write(
+        &sbatch,
+        r#"#!/bin/sh
+# A stand-in for sbatch: runs the job at once. --array=1-N runs the --wrap command N times.
+array=""; wrap=""
+for a in "$@"; do
+  case "$a" in --array=*) array="${a#--array=1-}";; --wrap=*) wrap="${a#--wrap=}";; esac
+done
+if [ -n "$array" ]; then
+  for i in $(seq 1 "$array"); do SLURM_ARRAY_TASK_ID=$i sh -c "$wrap" || exit 1; done
+else sh -c "$wrap" || exit 1; fi
+echo 4242
+"#,
+    )
+    .unwrap();
+    Command::new("chmod").arg("+x").arg(&sbatch).status().unwrap();
+    let bin_dir = PathBuf::from(env!("CARGO_BIN_EXE_softsmart")).parent().unwrap().to_path_buf();
+    let path =
+        format!("{}:{}:{}", d.join("bin").display(), bin_dir.display(), std::env::var("PATH").unwrap_or_default());
+    let out = d.join("out");
+    let st = Command::new("sh")
+        .arg(root.join("deploy/slurm-study.sh"))
+        .args(["20", "3", "5"])
+        .arg(&out)
+        .env("PATH", &path)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}{}", String::from_utf8_lossy(&st.stdout), String::from_utf8_lossy(&st.stderr));
+    let o = study(&["detection", "--trials", "20", "--seed", "5", "--out", &d.join("all").display().to_string()]);
+    assert!(o.status.success());
+    let read = |p: PathBuf| -> serde_json::Value {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p.join("study.json")).unwrap()).unwrap();
+        v.as_object_mut().unwrap().remove("shard");
+        v
+    };
+    assert_eq!(read(out.join("merged")), read(d.join("all")));
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -1,0 +1,686 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use softsmart_control::detector::{Detector, DetectorInput, DetectorState};
+use softsmart_control::{ReferenceSpec, Settings};
+use softsmart_model::{Identified, Model};
+use softsmart_nodes::{Executor, Nanos, Observer, SimClock, nanos, secs};
+use softsmart_noise::Noise;
+use softsmart_sim::obstacle::{ObstacleSpec, Shape};
+use softsmart_sim::runner::{Driver, Links};
+use softsmart_sim::{Drive, LoadedScenario, PlantParams, RunOptions, Scenario, SimGraph};
+
+/// The study crate's one error type.
+#[non_exhaustive]
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// A shard spec outside 1..=N.
+    #[error("--shard {given}: expected I/N with 1 <= I <= N (e.g. 2/4)")]
+    Shard {
+        /// What was given.
+        given: String,
+    },
+    /// A setting out of range.
+    #[error("{field} = {value}: expected {expected}")]
+    Setting {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: String,
+        /// What is valid.
+        expected: &'static str,
+    },
+    /// Shards that do not belong together.
+    #[error("{file}: {message}")]
+    Merge {
+        /// The shard's folder or file.
+        file: String,
+        /// What does not match.
+        message: String,
+    },
+    /// The simulator.
+    #[error(transparent)]
+    Sim(#[from] softsmart_sim::SimError),
+}
+
+/// A shard: trials i with i mod N = I − 1 (1-based I).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// I (1-based).
+    pub index: u32,
+    /// N.
+    pub count: u32,
+}
+
+impl Shard {
+    /// All trials.
+    pub const ALL: Shard = Shard { index: 1, count: 1 };
+
+    /// From "I/N".
+    pub fn parse(s: &str) -> Result<Self, StudyError> {
+        let bad = || StudyError::Shard { given: s.into() };
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (i, n): (u32, u32) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if n == 0 || i == 0 || i > n {
+            return Err(bad());
+        }
+        Ok(Self { index: i, count: n })
+    }
+
+    /// Whether trial `i` is in this shard.
+    pub fn has(&self, i: u32) -> bool {
+        i % self.count == self.index - 1
+    }
+}
+
+/// What the study varies and how.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudySpec {
+    /// Trials in the whole study.
+    pub trials: u32,
+    /// Base seed; trial i's draws come from a stream of (seed, i) only.
+    pub seed: u64,
+    /// The controller (SMART's settings; its law and observer run the trials).
+    pub settings: Settings,
+    /// k, d, α are drawn uniformly within nominal ± bound of this model.
+    pub model: Model,
+    /// Share of free-motion trials.
+    pub free_share: f64,
+}
+
+/// One detector configuration swept over thresholds.
+#[derive(Debug, Clone, Copy)]
+struct Sweep {
+    name: &'static str,
+    detector: Detector,
+    /// Thresholds on the statistic, ascending.
+    thresholds: &'static [f64],
+    unit: &'static str,
+}
+
+const TAU_THRESHOLDS: &[f64] = &[0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10, 0.12, 0.15, 0.20, 0.25, 0.30];
+const CUSUM_THRESHOLDS: &[f64] = &[0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3, 0.5];
+const STALL_HOLDS: &[f64] = &[0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0];
+
+/// The detectors compared (each a setting of SMART, `softsmart_control::detector`).
+fn sweeps() -> [Sweep; 3] {
+    [
+        Sweep { name: "threshold", detector: Detector::Threshold, thresholds: TAU_THRESHOLDS, unit: "N*m" },
+        Sweep {
+            name: "cusum",
+            detector: Detector::Cusum { drift: 0.03, threshold: 1.0 },
+            thresholds: CUSUM_THRESHOLDS,
+            unit: "N*m*s",
+        },
+        Sweep {
+            name: "stall",
+            detector: Detector::Stall { stall_rate: 0.005, reference_rate: 0.005, hold: 1.0 },
+            thresholds: STALL_HOLDS,
+            unit: "s",
+        },
+    ]
+}
+
+/// The draws of one trial.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Draw {
+    /// Free motion (no obstacle).
+    pub free: bool,
+    /// The plant's k, d, α.
+    pub k: f64,
+    /// d.
+    pub d: f64,
+    /// α.
+    pub alpha: f64,
+    /// Regulator fill and vent time constants (s) and delay (s).
+    pub regulator: [f64; 3],
+    /// Capture θ noise (rad).
+    pub theta_noise: f64,
+    /// Reference ramp duration (s) for a −15° excursion.
+    pub ramp: f64,
+    /// Where along the excursion the obstacle stands (0–1).
+    pub obstacle_at: f64,
+    /// Its stiffness (N/m).
+    pub stiffness: f64,
+    /// When it is removed, after the excursion is reached (s).
+    pub removed_after: f64,
+}
+
+/// splitmix64: trial i's stream depends on (seed, i) only.
+fn trial_seed(seed: u64, i: u32) -> u64 {
+    let mut z = seed ^ (u64::from(i).wrapping_add(1)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl StudySpec {
+    /// Checks the spec: trials, share, and a model with bounds to draw within.
+    pub fn validate(&self) -> Result<(), StudyError> {
+        if self.trials == 0 || self.trials > 10_000_000 {
+            return Err(StudyError::Setting {
+                field: "trials",
+                value: self.trials.to_string(),
+                expected: "1 to 10^7 trials",
+            });
+        }
+        if !(0.0..1.0).contains(&self.free_share) {
+            return Err(StudyError::Setting {
+                field: "free_share",
+                value: self.free_share.to_string(),
+                expected: "a share in [0, 1)",
+            });
+        }
+        let id = &self.model.identified;
+        for (field, b, v) in [
+            ("model.k_bound", id.k_bound, id.k),
+            ("model.d_bound", id.d_bound, id.d),
+            ("model.alpha_bound", id.alpha_bound, id.alpha),
+        ] {
+            if !(b.is_finite() && b > 0.0 && b < v) {
+                return Err(StudyError::Setting {
+                    field,
+                    value: b.to_string(),
+                    expected: "a bound > 0 and below the nominal value: the study draws within nominal ± bound",
+                });
+            }
+        }
+        self.settings.validate().map_err(|e| StudyError::Setting {
+            field: "settings",
+            value: e.to_string(),
+            expected: "valid settings",
+        })
+    }
+
+    /// The draws of trial `i`.
+    pub fn draw(&self, i: u32) -> Draw {
+        let mut n = Noise::new(trial_seed(self.seed, i));
+        let id = &self.model.identified;
+        let around = |n: &mut Noise, v: f64, b: f64| n.uniform(v - b, v + b);
+        Draw {
+            free: n.uniform(0.0, 1.0) < self.free_share,
+            k: around(&mut n, id.k, id.k_bound),
+            d: around(&mut n, id.d, id.d_bound),
+            alpha: around(&mut n, id.alpha, id.alpha_bound),
+            // The ranges `softsmart fit-regulator` finds on the `0531` logs (README, Simulator).
+            regulator: [n.uniform(0.45, 0.95), n.uniform(0.40, 0.90), n.uniform(0.0, 0.03)],
+            theta_noise: n.uniform(0.5e-4, 3e-4),
+            ramp: [10.0, 15.0, 20.0][(n.uniform(0.0, 3.0) as usize).min(2)],
+            obstacle_at: n.uniform(0.3, 0.8),
+            stiffness: (n.uniform(200f64.ln(), 2e4f64.ln())).exp(),
+            removed_after: n.uniform(2.0, 8.0),
+        }
+    }
+
+    /// The scenario of trial `i`.
+    pub fn scenario(&self, i: u32) -> LoadedScenario {
+        let d = self.draw(i);
+        let mut plant = PlantParams::default();
+        plant.model.identified = Identified { k: d.k, d: d.d, alpha: d.alpha, ..plant.model.identified };
+        plant.regulator.tau_fill = d.regulator[0];
+        plant.regulator.tau_vent = d.regulator[1];
+        plant.regulator.delay = d.regulator[2];
+        let amplitude = -15f64.to_radians();
+        let (delay, hold, final_hold) = (2.0, 10.0, 5.0);
+        let rest = plant.rest_angle();
+        let obstacles = if d.free {
+            vec![]
+        } else {
+            vec![ObstacleSpec {
+                shape: Shape::Plane,
+                contact_angle: rest + d.obstacle_at * amplitude,
+                radius: None,
+                final_contact_angle: None,
+                stiffness: d.stiffness,
+                exponent: 1.0,
+                damping: 5.0,
+                appear_at: 0.0,
+                remove_at: Some(delay + d.ramp + d.removed_after),
+                crush_force: None,
+            }]
+        };
+        let capture = softsmart_sim::capture::CaptureParams { theta_noise: d.theta_noise, ..Default::default() };
+        let scenario = Scenario {
+            experiment: format!("study-{i}"),
+            controller: Drive::SmcNdob,
+            trials: 1,
+            seed: trial_seed(self.seed, i),
+            duration: delay + d.ramp + hold + d.ramp + final_hold,
+            reference: Some(ReferenceSpec::Trapezoid {
+                theta0: 0.0,
+                amplitude,
+                delay,
+                ramp: d.ramp,
+                hold,
+                ramp_back: d.ramp,
+                final_hold,
+            }),
+            reference_relative_to_rest: true,
+            initial_theta: None,
+            pressure_command: None,
+            settings: self.settings,
+            plant,
+            capture,
+            obstacles,
+        };
+        LoadedScenario { scenario, file: format!("study trial {i}").into(), command_points: None }
+    }
+}
+
+/// What one trial gave each operating point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialRecord {
+    /// Trial index.
+    pub index: u32,
+    /// Free motion.
+    pub free: bool,
+    /// Seconds of the trial watched for false detections (all of a free trial; before the contact otherwise).
+    pub watched_s: f64,
+    /// Per detector, per threshold: the first firing (s from the contact, negative before it), if any.
+    pub fired: Vec<Vec<Option<f64>>>,
+    /// Per detector, per threshold: the peak contact force until the firing, or over the whole contact (N).
+    pub peak_force_n: Vec<Vec<f64>>,
+}
+
+struct Recorder {
+    sweeps: [Sweep; 3],
+    states: [DetectorState; 3],
+    e_th: f64,
+    contact_start: Option<f64>,
+    /// Per detector, per threshold: first firing time (s, absolute).
+    first: Vec<Vec<Option<f64>>>,
+    /// Per tick: (t, force) during contact, for the peaks.
+    forces: Vec<(f64, f64)>,
+    end: f64,
+}
+
+impl Observer<SimGraph> for Recorder {
+    fn after_tick(&mut self, g: &SimGraph, node: usize, now: Nanos) {
+        if node != 1 {
+            return;
+        }
+        let Driver::Closed(c) = &g.driver else { return };
+        let Some((_, out)) = c.last().filter(|_| c.started()) else { return };
+        let Some(tm) = out.telemetry else { return };
+        let t = secs(now);
+        self.end = t;
+        let force = g.rig.truth().contact_force;
+        if force > 0.0 {
+            self.contact_start.get_or_insert(t);
+            self.forces.push((t, force));
+        }
+        let inp = DetectorInput {
+            tau_hat: tm.tau_hat,
+            error: tm.error,
+            theta_dot: tm.theta_dot,
+            theta_d_dot: out.reference.theta_dot,
+            u: tm.u,
+            dt: 0.01,
+        };
+        for (k, sw) in self.sweeps.iter().enumerate() {
+            let (stat, armed) = self.states[k].observe(&sw.detector, &inp, self.e_th);
+            if armed {
+                for (j, th) in sw.thresholds.iter().enumerate() {
+                    if stat >= *th && self.first[k][j].is_none() {
+                        self.first[k][j] = Some(t);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Runs trial `i` of the study.
+pub fn run_trial(spec: &StudySpec, i: u32) -> Result<TrialRecord, StudyError> {
+    let ls = spec.scenario(i);
+    let mut g = SimGraph::build_with(&ls, 0, &RunOptions::default(), None, Links::memory())?;
+    let sweeps = sweeps();
+    let mut rec = Recorder {
+        sweeps,
+        states: Default::default(),
+        e_th: spec.settings.switching.tracking_to_compliance_error,
+        contact_start: None,
+        first: sweeps.iter().map(|s| vec![None; s.thresholds.len()]).collect(),
+        forces: Vec::with_capacity(8192),
+        end: 0.0,
+    };
+    let mut ex = Executor::new(SimClock::new(0));
+    ex.run(&mut g, nanos(ls.scenario.duration), &mut rec, &|| false);
+    if let Some(e) = g.rig.error.take() {
+        return Err(e.into());
+    }
+    let free = ls.scenario.obstacles.is_empty();
+    let c0 = rec.contact_start;
+    let peak_until = |until: f64| rec.forces.iter().filter(|f| f.0 <= until).map(|f| f.1).fold(0.0, f64::max);
+    let fired = rec.first.iter().map(|v| v.iter().map(|f| f.map(|t| t - c0.unwrap_or(0.0))).collect()).collect();
+    let peak_force_n = rec
+        .first
+        .iter()
+        .map(|v| {
+            v.iter().map(|f| peak_until(f.filter(|&t| c0.is_some_and(|c| t >= c)).unwrap_or(f64::INFINITY))).collect()
+        })
+        .collect();
+    let watched_s = if free { rec.end } else { c0.unwrap_or(rec.end) };
+    Ok(TrialRecord { index: i, free: free || c0.is_none(), watched_s, fired, peak_force_n })
+}
+
+/// Runs the shard's trials in parallel (`tick` after each), in index order.
+pub fn run(spec: &StudySpec, shard: Shard, tick: &(dyn Fn() + Sync)) -> Result<Vec<TrialRecord>, StudyError> {
+    spec.validate()?;
+    let idx: Vec<u32> = (0..spec.trials).filter(|&i| shard.has(i)).collect();
+    idx.par_iter()
+        .map(|&i| {
+            let r = run_trial(spec, i);
+            tick();
+            r
+        })
+        .collect()
+}
+
+/// Quantiles of a sample (nearest rank), `None` when empty.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Spread {
+    /// Median.
+    pub p50: Option<f64>,
+    /// 90th percentile.
+    pub p90: Option<f64>,
+    /// Largest.
+    pub max: Option<f64>,
+}
+
+fn spread(mut v: Vec<f64>) -> Spread {
+    v.sort_by(f64::total_cmp);
+    let q = |p: f64| (!v.is_empty()).then(|| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]);
+    Spread { p50: q(0.5), p90: q(0.9), max: v.last().copied() }
+}
+
+/// One operating point (a detector at one threshold) over the study's trials.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OperatingPoint {
+    /// The threshold on the detector's statistic (`threshold_unit`); N·m for `threshold`.
+    pub threshold_nm: f64,
+    /// Its unit.
+    pub threshold_unit: String,
+    /// Trials with a contact.
+    pub contact_trials: u32,
+    /// Of them, detected at or after the contact.
+    pub detected: u32,
+    /// Contact → detection (s), over the detected.
+    pub latency_s: Spread,
+    /// Free-motion trials.
+    pub free_trials: u32,
+    /// Detections without contact (free trials, and contact trials before their contact).
+    pub false_detections: u32,
+    /// The same per hour watched.
+    pub false_detections_per_hour: f64,
+    /// Peak contact force until detection (the whole contact if undetected) (N).
+    pub peak_force_n: Spread,
+}
+
+/// A detector's operating points.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectorPoints {
+    /// The detector (`softsmart_control::detector::Detector`'s kind).
+    pub name: String,
+    /// Its settings apart from the threshold.
+    pub detector: Detector,
+    /// One per threshold.
+    pub operating_points: Vec<OperatingPoint>,
+}
+
+/// The chosen operating point and the rule that chose it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Default_ {
+    /// The detector.
+    pub detector: String,
+    /// The rule.
+    pub rule: String,
+    /// The point.
+    #[serde(flatten)]
+    pub point: OperatingPoint,
+}
+
+/// `study.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Study {
+    /// Trials in the study.
+    pub trials: u32,
+    /// Base seed.
+    pub seed: u64,
+    /// Which shard this file covers (`1/1`: all).
+    pub shard: String,
+    /// SHA-256 of the spec (settings, model, share): shards of different studies do not merge.
+    pub spec_sha256: String,
+    /// Per detector, its operating points.
+    pub detectors: Vec<DetectorPoints>,
+    /// The chosen point.
+    pub default: Default_,
+}
+
+/// SHA-256 of the spec's settings, model and share (hex).
+pub fn spec_hash(spec: &StudySpec) -> String {
+    use sha2::{Digest, Sha256};
+    let text = serde_json::to_string(&(&spec.settings, &spec.model, spec.free_share, spec.trials, spec.seed))
+        .expect("serialisable");
+    hex::encode(Sha256::digest(text.as_bytes()))
+}
+
+/// Aggregates records (any order; they are taken by index) into the study.
+pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Study {
+    let mut recs: Vec<&TrialRecord> = records.iter().collect();
+    recs.sort_by_key(|r| r.index);
+    let detectors: Vec<DetectorPoints> = sweeps()
+        .iter()
+        .enumerate()
+        .map(|(k, sw)| DetectorPoints {
+            name: sw.name.into(),
+            detector: sw.detector,
+            operating_points: sw
+                .thresholds
+                .iter()
+                .enumerate()
+                .map(|(j, &th)| {
+                    let (mut contact, mut detected, mut free, mut false_) = (0, 0, 0, 0);
+                    let (mut lat, mut peak, mut watched) = (Vec::new(), Vec::new(), 0.0);
+                    for r in &recs {
+                        watched += r.watched_s;
+                        let f = r.fired[k][j];
+                        if r.free {
+                            free += 1;
+                            false_ += u32::from(f.is_some());
+                        } else {
+                            contact += 1;
+                            peak.push(r.peak_force_n[k][j]);
+                            match f {
+                                Some(x) if x >= 0.0 => {
+                                    detected += 1;
+                                    lat.push(x);
+                                }
+                                Some(_) => false_ += 1,
+                                None => {}
+                            }
+                        }
+                    }
+                    OperatingPoint {
+                        threshold_nm: th,
+                        threshold_unit: sw.unit.into(),
+                        contact_trials: contact,
+                        detected,
+                        latency_s: spread(lat),
+                        free_trials: free,
+                        false_detections: false_,
+                        false_detections_per_hour: if watched > 0.0 {
+                            f64::from(false_) / (watched / 3600.0)
+                        } else {
+                            0.0
+                        },
+                        peak_force_n: spread(peak),
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    let rule = "the lowest p90 latency among the points with no false detection that detect every contact; \
+                failing that, the fewest false detections, then the most detected";
+    let mut best: Option<(&DetectorPoints, &OperatingPoint)> = None;
+    let key = |p: &OperatingPoint| {
+        let all = p.detected == p.contact_trials && p.false_detections == 0;
+        (u8::from(!all), p.false_detections, p.contact_trials - p.detected, p.latency_s.p90.unwrap_or(f64::INFINITY))
+    };
+    for d in &detectors {
+        for p in &d.operating_points {
+            if best.is_none_or(|(_, b)| key(p).partial_cmp(&key(b)) == Some(std::cmp::Ordering::Less)) {
+                best = Some((d, p));
+            }
+        }
+    }
+    let (d, p) = best.expect("at least one operating point");
+    Study {
+        trials: spec.trials,
+        seed: spec.seed,
+        shard: shard.into(),
+        spec_sha256: spec_hash(spec),
+        default: Default_ { detector: d.name.clone(), rule: rule.into(), point: p.clone() },
+        detectors,
+    }
+}
+
+/// The trial records of a shard, as `trials.json` holds them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardFile {
+    /// The spec.
+    pub spec: StudySpec,
+    /// The shard.
+    pub shard: Shard,
+    /// Its records.
+    pub records: Vec<TrialRecord>,
+}
+
+/// Merges shards of one study: same spec, every trial exactly once.
+pub fn merge(shards: &[(String, ShardFile)]) -> Result<(StudySpec, Vec<TrialRecord>), StudyError> {
+    let (name0, first) =
+        shards.first().ok_or(StudyError::Merge { file: "-".into(), message: "no shards given".into() })?;
+    let h = spec_hash(&first.spec);
+    let mut seen = vec![false; first.spec.trials as usize];
+    let mut all = Vec::new();
+    for (name, s) in shards {
+        if spec_hash(&s.spec) != h {
+            return Err(StudyError::Merge {
+                file: name.clone(),
+                message: format!(
+                    "another study than {name0} (seed {} vs {}, or other settings, model or trials)",
+                    s.spec.seed, first.spec.seed
+                ),
+            });
+        }
+        for r in &s.records {
+            let i = r.index as usize;
+            if i >= seen.len() || seen[i] {
+                return Err(StudyError::Merge {
+                    file: name.clone(),
+                    message: format!("trial {i} twice or out of range"),
+                });
+            }
+            seen[i] = true;
+            all.push(r.clone());
+        }
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        return Err(StudyError::Merge {
+            file: name0.clone(),
+            message: format!("trial {missing} is in no shard given"),
+        });
+    }
+    Ok((first.spec.clone(), all))
+}
+
+/// `settings/identified-sysid.toml` (compiled in): what `softsmart identify` gives on the nine shared
+/// identification trials — the pooled k, d, α and the 95 % half-widths of the per-trial values, the study's
+/// default spread of plants.
+pub const IDENTIFIED_SYSID_TOML: &str = include_str!("../../../settings/identified-sysid.toml");
+
+/// The model of [`IDENTIFIED_SYSID_TOML`].
+pub fn identified_sysid() -> Model {
+    toml::from_str(IDENTIFIED_SYSID_TOML).expect("settings/identified-sysid.toml is a model file")
+}
+
+/// At the default operating point: the latencies of the detected contacts (s) and the peak forces (N).
+pub fn latency_and_force(study: &Study, records: &[TrialRecord]) -> (Vec<f64>, Vec<f64>) {
+    let Some(k) = study.detectors.iter().position(|d| d.name == study.default.detector) else {
+        return (vec![], vec![]);
+    };
+    let Some(j) =
+        study.detectors[k].operating_points.iter().position(|p| p.threshold_nm == study.default.point.threshold_nm)
+    else {
+        return (vec![], vec![]);
+    };
+    let contact = records.iter().filter(|r| !r.free);
+    (
+        contact.clone().filter_map(|r| r.fired[k][j].filter(|&x| x >= 0.0)).collect(),
+        contact.map(|r| r.peak_force_n[k][j]).collect(),
+    )
+}
+
+/// SMART as the scenarios run it: our defaults with the observer fed the measured chamber pressure (on this rig
+/// the regulators lag the command by 0.4–0.9 s, so the command is not what acts on the arm).
+pub fn default_settings() -> Settings {
+    let mut s = Settings::default();
+    s.observer.input = softsmart_control::settings::ObserverInput::Measured;
+    s
+}
+
+impl Study {
+    /// One line: the default operating point and its figures.
+    pub fn summary_line(&self) -> String {
+        let d = &self.default;
+        let p = &d.point;
+        let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
+        format!(
+            "{} trials: default {} at {} {}: {}/{} detected, latency p50 {} s p90 {} s, {} false in {} free trials, peak force max {} N",
+            self.trials,
+            d.detector,
+            p.threshold_nm,
+            p.threshold_unit,
+            p.detected,
+            p.contact_trials,
+            o(p.latency_s.p50),
+            o(p.latency_s.p90),
+            p.false_detections,
+            p.free_trials,
+            o(p.peak_force_n.max)
+        )
+    }
+}
+
+/// Reads a shard's `trials.json` from its folder.
+pub fn read_shard(dir: &std::path::Path) -> Result<(String, ShardFile), StudyError> {
+    let p = dir.join("trials.json");
+    let file = p.display().to_string();
+    let text = std::fs::read_to_string(&p)
+        .map_err(|e| StudyError::Merge { file: file.clone(), message: format!("cannot read: {e}") })?;
+    let s =
+        serde_json::from_str(&text).map_err(|e| StudyError::Merge { file: file.clone(), message: e.to_string() })?;
+    Ok((file, s))
+}
+
+impl Study {
+    /// Per detector, its (false detections per hour, p90 latency) points: the ROC-style curve.
+    pub fn roc(&self) -> Vec<(String, Vec<(f64, f64)>)> {
+        let pts = |d: &DetectorPoints| {
+            d.operating_points.iter().filter_map(|p| Some((p.false_detections_per_hour, p.latency_s.p90?))).collect()
+        };
+        self.detectors.iter().map(|d| (d.name.clone(), pts(d))).collect()
+    }
+}
+
+impl StudySpec {
+    /// A study of `trials` from `seed` with SMART's `settings` ([`default_settings`] if none) run on `model`'s
+    /// nominal values ([`identified_sysid`] if none), the plants drawn within its bounds, 30 % free motion.
+    pub fn new(trials: u32, seed: u64, settings: Option<Settings>, model: Option<Model>) -> Self {
+        let model = model.unwrap_or_else(identified_sysid);
+        let settings = Settings { model, ..settings.unwrap_or_else(default_settings) };
+        Self { trials, seed, settings, model, free_share: 0.3 }
+    }
+}

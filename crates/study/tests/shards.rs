@@ -1,0 +1,62 @@
+//! The study's shards: trial draws that do not depend on the sharding, four merged shards equal to one run,
+//! and clear refusals of shards that do not belong together.
+
+use softsmart_model::Model;
+use softsmart_study::{Shard, ShardFile, StudySpec, aggregate, merge, run};
+
+fn spec(trials: u32, seed: u64) -> StudySpec {
+    // The paper's model with half its bounds (k 0.49 ± 0.22, d 0.86 ± 0.33, α 1.26 ± 0.51).
+    let mut model = Model::default();
+    model.identified.k_bound *= 0.5;
+    model.identified.d_bound *= 0.5;
+    model.identified.alpha_bound *= 0.5;
+    StudySpec { trials, seed, settings: Default::default(), model, free_share: 0.3 }
+}
+
+#[test]
+fn four_merged_shards_equal_one_run_and_draws_ignore_the_sharding() {
+    let s = spec(24, 7);
+    let all = run(&s, Shard::ALL, &|| {}).unwrap();
+    let one = aggregate(&s, "1/1", &all);
+    let shards: Vec<(String, ShardFile)> = (1..=4)
+        .map(|i| {
+            let sh = Shard { index: i, count: 4 };
+            (format!("s{i}"), ShardFile { spec: s.clone(), shard: sh, records: run(&s, sh, &|| {}).unwrap() })
+        })
+        .collect();
+    let (spec_m, recs) = merge(&shards).unwrap();
+    let merged = aggregate(&spec_m, "1/1", &recs);
+    assert_eq!(merged, one);
+    // Trial 5 is drawn the same whether alone in shard 2/4 or among all.
+    assert_eq!(s.draw(5), spec(24, 7).draw(5));
+    assert_ne!(s.draw(5), spec(24, 8).draw(5), "another seed, another trial");
+    // Both kinds of trial are there, and the default point is one of the sweep's.
+    let d = &one.default;
+    assert!(d.point.contact_trials > 0 && d.point.free_trials > 0, "{d:?}");
+    assert_eq!(d.point.contact_trials + d.point.free_trials, 24);
+}
+
+#[test]
+fn bad_shards_and_specs_are_refused() {
+    for bad in ["0/4", "5/4", "a/b", "3", "1/0"] {
+        assert!(Shard::parse(bad).is_err(), "{bad}");
+    }
+    assert_eq!(Shard::parse("2/4").unwrap(), Shard { index: 2, count: 4 });
+    let a = spec(8, 1);
+    let b = spec(8, 2);
+    let ra = run(&a, Shard { index: 1, count: 2 }, &|| {}).unwrap();
+    let rb = run(&b, Shard { index: 2, count: 2 }, &|| {}).unwrap();
+    let e = merge(&[
+        ("a".into(), ShardFile { spec: a.clone(), shard: Shard { index: 1, count: 2 }, records: ra.clone() }),
+        ("b".into(), ShardFile { spec: b, shard: Shard { index: 2, count: 2 }, records: rb }),
+    ])
+    .unwrap_err();
+    assert!(e.to_string().contains("another study"), "{e}");
+    let e = merge(&[("a".into(), ShardFile { spec: a.clone(), shard: Shard { index: 1, count: 2 }, records: ra })])
+        .unwrap_err();
+    assert!(e.to_string().contains("in no shard"), "{e}");
+    let mut no_bounds = spec(8, 1);
+    no_bounds.model.identified.k_bound = 0.0;
+    let e = run(&no_bounds, Shard::ALL, &|| {}).unwrap_err();
+    assert!(e.to_string().contains("model.k_bound"), "{e}");
+}
