@@ -7,9 +7,11 @@
 //!   S ≥ `threshold` (N·m·s). `drift` is the level of |τ̂| free motion must not accumulate (its spread: the model
 //!   error the observer carries without contact); a contact torque above it integrates, so a small steady contact
 //!   is detected after threshold/(|τ̂| − drift) s and a large one sooner.
-//! - `stall`, kinematic: the arm stalls (|θ̇| ≤ `stall_rate`) while θ_d moves on (|θ̇_d| ≥ `reference_rate`) and
-//!   the input has grown in θ_d's direction since the stall began; detect when that has lasted `hold` s. It needs
-//!   no torque model at all.
+//! - `stall`, kinematic: the arm stalls while θ_d moves on (|θ̇_d| ≥ `reference_rate`) and the input has grown in
+//!   θ_d's direction since the stall began; detect when that has lasted `hold` s. It needs no torque model at all.
+//!   The arm's rate is measured over a window of [`STALL_WINDOW`] ticks, |θ(t) − θ(t − W)|/W ≤ `stall_rate`:
+//!   over 0.25 s the capture noise (10⁻⁴ rad) gives under 10⁻³ rad/s, where a per-tick velocity estimate is two
+//!   orders noisier than the reference's speed.
 
 use serde::{Deserialize, Serialize};
 
@@ -68,9 +70,14 @@ impl Detector {
     }
 }
 
+/// Ticks over which the stall test measures the arm's rate (0.25 s at 100 Hz).
+pub const STALL_WINDOW: usize = 25;
+
 /// What a detector reads each tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DetectorInput {
+    /// Measured θ (rad).
+    pub theta: f64,
     /// τ̂ (N·m).
     pub tau_hat: f64,
     /// e = θ − θ_d (rad).
@@ -92,6 +99,10 @@ pub struct DetectorState {
     pub statistic: f64,
     /// The input when the current stall began (MPa).
     u_start: Option<f64>,
+    /// The last θ and time steps (a ring of [`STALL_WINDOW`]), and how many are held.
+    thetas: [(f64, f64); STALL_WINDOW],
+    next: usize,
+    held: usize,
 }
 
 impl DetectorState {
@@ -115,7 +126,16 @@ impl DetectorState {
                 gate
             }
             Detector::Stall { stall_rate, reference_rate, .. } => {
-                let stalled = i.theta_dot.abs() <= stall_rate && i.theta_d_dot.abs() >= reference_rate;
+                // The rate over the window: the oldest θ held against this one.
+                let rate = (self.held == STALL_WINDOW).then(|| {
+                    let (old, _) = self.thetas[self.next];
+                    let span: f64 = self.thetas.iter().map(|x| x.1).sum();
+                    (i.theta - old).abs() / span.max(1e-9)
+                });
+                self.thetas[self.next] = (i.theta, i.dt);
+                self.next = (self.next + 1) % STALL_WINDOW;
+                self.held = (self.held + 1).min(STALL_WINDOW);
+                let stalled = rate.is_some_and(|r| r <= stall_rate) && i.theta_d_dot.abs() >= reference_rate;
                 if stalled {
                     self.statistic += i.dt;
                     self.u_start.get_or_insert(i.u);
@@ -152,7 +172,7 @@ mod tests {
     use super::*;
 
     fn input(tau: f64, e: f64) -> DetectorInput {
-        DetectorInput { tau_hat: tau, error: e, theta_dot: 0.0, theta_d_dot: -0.02, u: 0.1, dt: 0.01 }
+        DetectorInput { theta: -0.2, tau_hat: tau, error: e, theta_dot: 0.0, theta_d_dot: -0.02, u: 0.1, dt: 0.01 }
     }
 
     #[test]
@@ -175,11 +195,11 @@ mod tests {
         let d = Detector::Stall { stall_rate: 0.005, reference_rate: 0.01, hold: 0.5 };
         let mut s = DetectorState::default();
         let n = (1..1000).find(|_| s.update(&d, &input(0.0, 0.1), 0.1, 0.01)).unwrap();
-        assert_eq!(n, 50, "0.5 s of stall at 100 Hz");
-        // Moving with the reference: no stall.
+        assert_eq!(n, 75, "the window fills (25 ticks), then 0.5 s of stall at 100 Hz");
+        // Moving with the reference (θ falls 0.02 rad/s): no stall.
         let mut s = DetectorState::default();
-        let moving = DetectorInput { theta_dot: -0.02, ..input(0.0, 0.1) };
-        assert!((0..1000).all(|_| !s.update(&d, &moving, 0.1, 0.01)));
+        let moving = |k: usize| DetectorInput { theta: -0.2 - 0.0002 * k as f64, ..input(0.0, 0.1) };
+        assert!((0..1000).all(|k| !s.update(&d, &moving(k), 0.1, 0.01)));
         // The reference at rest: a held arm is not a stall against it.
         let mut s = DetectorState::default();
         let resting = DetectorInput { theta_d_dot: 0.0, ..input(0.0, 0.1) };

@@ -151,6 +151,9 @@ impl ControllerKind {
 }
 
 /// Any of the three, chosen at run time.
+// SMART carries its stall detector's 0.25-s window; the controller is built once and stepped in place, so
+// boxing the variant would only add an allocation.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum AnyController {
     /// Baseline SMC.

@@ -149,6 +149,7 @@ impl Controller for Smart {
                 // are the rule of SPEC §6.
                 let next = if self.mode == Mode::Tracking {
                     let inp = DetectorInput {
+                        theta: m.theta,
                         tau_hat: tau,
                         error: e,
                         theta_dot: k.theta_dot,

@@ -311,7 +311,9 @@ impl Observer<SimGraph> for Recorder {
             self.contact_start.get_or_insert(t);
             self.forces.push((t, force));
         }
+        let theta = out.pose.map_or(f64::NAN, |p| p.theta);
         let inp = DetectorInput {
+            theta,
             tau_hat: tm.tau_hat,
             error: tm.error,
             theta_dot: tm.theta_dot,
