@@ -41,6 +41,8 @@ enum Command {
     /// The Monte-Carlo contact-detection study, its shards and their merge.
     #[command(subcommand)]
     Study(cmd::study::StudyCommand),
+    /// Tune SMART's gains and threshold on the study's trials (Nelder–Mead), compared on held-out trials.
+    Tune(cmd::study::TuneArgs),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +59,7 @@ fn main() -> ExitCode {
         Command::FitRegulator(a) => cmd::fit_regulator::run(a),
         Command::ValidateSim(a) => cmd::validate_sim::run(a),
         Command::Study(a) => cmd::study::run_cmd(a),
+        Command::Tune(a) => cmd::study::tune(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

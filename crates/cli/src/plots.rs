@@ -256,34 +256,23 @@ pub fn identification_trial(path: &Path, trial: &softsmart_ident::Trial, sim: &[
     xy(path, &format!("{}: fit {fit:.1} %", trial.file), ("t (s)", "θ (rad)"), &series, false)
 }
 
-/// Per-trial k, d, α with the mean and its 95 % interval.
+/// Per-trial k, d, α (marks) with the mean and its 95 % interval (lines), one panel per parameter.
 pub fn parameter_intervals(path: &Path, per: &[[f64; 3]], summary: &[softsmart_ident::Summary; 3]) -> Result<()> {
-    register_font();
-    let root = BitMapBackend::new(path, (1000, 400)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let panels = root.split_evenly((1, 3));
-    for (j, name) in ["k (N·m/rad)", "d (N·m·s/rad)", "α (N·m/MPa)"].iter().enumerate() {
-        let s = &summary[j];
-        let (lo, hi) = range(per.iter().map(|p| p[j]).chain([s.mean - s.half_width_95, s.mean + s.half_width_95]));
-        let n = per.len() as f64;
-        let mut c = ChartBuilder::on(&panels[j])
-            .caption(*name, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.5..n + 0.5, lo..hi)
-            .map_err(err)?;
-        c.configure_mesh().x_desc("trial").draw().map_err(err)?;
-        c.draw_series([Rectangle::new(
-            [(0.5, s.mean - s.half_width_95), (n + 0.5, s.mean + s.half_width_95)],
-            RGBColor(31, 90, 200).mix(0.15).filled(),
-        )])
-        .map_err(err)?;
-        c.draw_series(LineSeries::new([(0.5, s.mean), (n + 0.5, s.mean)], RGBColor(31, 90, 200).stroke_width(2)))
-            .map_err(err)?;
-        c.draw_series(per.iter().enumerate().map(|(i, p)| Circle::new((i as f64 + 1.0, p[j]), 5, BLACK.filled())))
-            .map_err(err)?;
-    }
-    root.present().map_err(err)?;
-    Ok(())
+    let n = per.len() as f64 + 0.5;
+    let series: Vec<(String, Vec<(f64, f64)>)> = ["k (N·m/rad)", "d (N·m·s/rad)", "α (N·m/MPa)"]
+        .iter()
+        .zip(summary)
+        .enumerate()
+        .flat_map(|(j, (name, s))| {
+            let line = |v: f64| vec![(0.5, v), (n, v)];
+            let pts = per.iter().enumerate().map(|(i, p)| (i as f64 + 1.0, p[j] / s.mean)).collect();
+            let band = |v: f64| line(v / s.mean);
+            [
+                (format!("{name} / mean"), pts),
+                (format!("{name} 95 % low"), band(s.mean - s.half_width_95)),
+                (format!("{name} 95 % high"), band(s.mean + s.half_width_95)),
+            ]
+        })
+        .collect();
+    xy(path, "per-trial parameters over their mean, with the 95 % interval", ("trial", "value / mean"), &series, true)
 }

@@ -147,3 +147,22 @@ echo 4242
     assert_eq!(read(out.join("merged")), read(d.join("all")));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `softsmart tune` writes settings the tools read back.
+#[test]
+fn tune_writes_settings_that_load() {
+    let d = tmp("tune");
+    std::fs::create_dir_all(&d).unwrap();
+    let out = d.join("tuned.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .args(["tune", "--trials", "12", "--iterations", "2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(j["tuned_held_out"]["objective"].is_number() && j["given_held_out"]["objective"].is_number(), "{j}");
+    let s: softsmart_control::Settings = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    s.validate().unwrap();
+    let _ = std::fs::remove_dir_all(&d);
+}

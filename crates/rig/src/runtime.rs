@@ -149,6 +149,27 @@ impl RigConfig {
         Ok(())
     }
 
+    /// From command-line flags (no NatNet input), checked.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_flags(
+        scenario: Option<PathBuf>,
+        base_port: u16,
+        seconds: f64,
+        key_hex: Option<String>,
+        log: Option<PathBuf>,
+        mcap: Option<PathBuf>,
+        stats: Option<PathBuf>,
+    ) -> Result<Self, RigError> {
+        let scenario = scenario.ok_or(RigError::Setting {
+            field: "scenario",
+            value: "none".into(),
+            expected: "--scenario FILE or --config FILE",
+        })?;
+        let c = Self { scenario, base_port, seconds, key_hex, log, mcap, stats, natnet: None };
+        c.validate()?;
+        Ok(c)
+    }
+
     /// The shared key, if any.
     pub fn key(&self) -> Result<Option<Vec<u8>>, RigError> {
         Ok(match &self.key_hex {
@@ -206,6 +227,12 @@ impl Ports {
 
 fn udp(pair: (SocketAddr, SocketAddr), what: &str) -> Result<UdpLink, RigError> {
     UdpLink::new(pair.0, pair.1).map_err(io(format!("{what}: cannot bind {}", pair.0)))
+}
+
+/// The demo's scenario: `scenarios/stiff-smart.toml` here, else the repository's.
+pub fn default_scenario() -> PathBuf {
+    let here = PathBuf::from("scenarios/stiff-smart.toml");
+    if here.exists() { here } else { Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/stiff-smart.toml") }
 }
 
 /// The controller's part of a scenario file: which controller, its settings, θ_d and where θ_d is measured

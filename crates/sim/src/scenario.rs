@@ -189,6 +189,16 @@ impl Scenario {
     }
 }
 
+/// Reads controller settings from a TOML file (unknown fields rejected) and validates them; errors name the file.
+pub fn load_settings(path: &Path) -> Result<Settings, SimError> {
+    let file = path.display().to_string();
+    let err = |message: String| SimError::Scenario { file: file.clone(), message };
+    let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read settings: {e}")))?;
+    let s: Settings = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
+    s.validate().map_err(|e| err(format!("invalid settings: {e}")))?;
+    Ok(s)
+}
+
 impl LoadedScenario {
     /// Reads, parses and validates a scenario file (errors name the file).
     pub fn load(path: &Path) -> Result<Self, SimError> {

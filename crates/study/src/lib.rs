@@ -12,6 +12,8 @@ use softsmart_sim::obstacle::{ObstacleSpec, Shape};
 use softsmart_sim::runner::{Driver, Links};
 use softsmart_sim::{Drive, LoadedScenario, PlantParams, RunOptions, Scenario, SimGraph};
 
+pub mod tune;
+
 /// The study crate's one error type.
 #[non_exhaustive]
 #[derive(Debug, thiserror::Error)]
@@ -91,13 +93,16 @@ pub struct StudySpec {
 }
 
 /// One detector configuration swept over thresholds.
-#[derive(Debug, Clone, Copy)]
-struct Sweep {
-    name: &'static str,
-    detector: Detector,
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    /// Its name.
+    pub name: &'static str,
+    /// The detector (its threshold is swept).
+    pub detector: Detector,
     /// Thresholds on the statistic, ascending.
-    thresholds: &'static [f64],
-    unit: &'static str,
+    pub thresholds: Vec<f64>,
+    /// Their unit.
+    pub unit: &'static str,
 }
 
 const TAU_THRESHOLDS: &[f64] = &[0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10, 0.12, 0.15, 0.20, 0.25, 0.30];
@@ -105,19 +110,19 @@ const CUSUM_THRESHOLDS: &[f64] = &[0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0
 const STALL_HOLDS: &[f64] = &[0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0];
 
 /// The detectors compared (each a setting of SMART, `softsmart_control::detector`).
-fn sweeps() -> [Sweep; 3] {
-    [
-        Sweep { name: "threshold", detector: Detector::Threshold, thresholds: TAU_THRESHOLDS, unit: "N*m" },
+pub fn sweeps() -> Vec<Sweep> {
+    vec![
+        Sweep { name: "threshold", detector: Detector::Threshold, thresholds: TAU_THRESHOLDS.to_vec(), unit: "N*m" },
         Sweep {
             name: "cusum",
             detector: Detector::Cusum { drift: 0.03, threshold: 1.0 },
-            thresholds: CUSUM_THRESHOLDS,
+            thresholds: CUSUM_THRESHOLDS.to_vec(),
             unit: "N*m*s",
         },
         Sweep {
             name: "stall",
             detector: Detector::Stall { stall_rate: 0.005, reference_rate: 0.005, hold: 1.0 },
-            thresholds: STALL_HOLDS,
+            thresholds: STALL_HOLDS.to_vec(),
             unit: "s",
         },
     ]
@@ -285,8 +290,8 @@ pub struct TrialRecord {
 }
 
 struct Recorder {
-    sweeps: [Sweep; 3],
-    states: [DetectorState; 3],
+    sweeps: Vec<Sweep>,
+    states: Vec<DetectorState>,
     e_th: f64,
     contact_start: Option<f64>,
     /// Per detector, per threshold: first firing time (s, absolute).
@@ -336,12 +341,16 @@ impl Observer<SimGraph> for Recorder {
 
 /// Runs trial `i` of the study.
 pub fn run_trial(spec: &StudySpec, i: u32) -> Result<TrialRecord, StudyError> {
+    run_trial_with(spec, i, sweeps())
+}
+
+/// Runs trial `i` of the study for the detectors and thresholds of `sweeps`.
+pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<TrialRecord, StudyError> {
     let ls = spec.scenario(i);
     let mut g = SimGraph::build_with(&ls, 0, &RunOptions::default(), None, Links::memory())?;
-    let sweeps = sweeps();
     let mut rec = Recorder {
-        sweeps,
-        states: Default::default(),
+        states: vec![DetectorState::default(); sweeps.len()],
+        sweeps: sweeps.clone(),
         e_th: spec.settings.switching.tracking_to_compliance_error,
         contact_start: None,
         first: sweeps.iter().map(|s| vec![None; s.thresholds.len()]).collect(),

@@ -11,17 +11,9 @@ pub mod study;
 pub mod validate;
 pub mod validate_sim;
 
-use std::path::Path;
-
-use anyhow::{Context, Result};
-use softsmart_control::Settings;
+pub use softsmart_data::output::Staged;
 
 /// Loads controller settings from TOML (unknown fields rejected) and validates them.
-pub fn load_settings(path: &Path) -> Result<Settings> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read settings", path.display()))?;
-    let s: Settings = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    s.validate().with_context(|| format!("{}: invalid settings", path.display()))?;
-    Ok(s)
+pub fn load_settings(path: &std::path::Path) -> anyhow::Result<softsmart_control::Settings> {
+    Ok(softsmart_sim::scenario::load_settings(path)?)
 }
-
-pub use softsmart_data::output::Staged;

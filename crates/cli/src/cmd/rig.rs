@@ -1,7 +1,7 @@
 //! `softsmart rig controller|pressure|virtual|demo`: parses the arguments and prints; the processes, their
 //! configuration and the demo are `softsmart_rig::runtime`'s.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Subcommand;
@@ -65,22 +65,14 @@ pub struct DemoArgs {
 }
 
 fn config(a: &NodeArgs) -> Result<RigConfig> {
-    if let Some(p) = &a.config {
-        return Ok(RigConfig::load(p)?);
-    }
-    let scenario = a.scenario.clone().ok_or_else(|| anyhow::anyhow!("--scenario or --config is required"))?;
-    let c = RigConfig {
-        scenario,
-        base_port: a.base_port,
-        seconds: a.seconds,
-        key_hex: a.key_hex.clone(),
-        log: a.log.clone(),
-        mcap: a.mcap.clone(),
-        stats: a.stats.clone(),
-        natnet: None,
-    };
-    c.validate().map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?;
-    Ok(c)
+    Ok(match &a.config {
+        Some(p) => RigConfig::load(p)?,
+        None => {
+            let (k, l, m, s) = (a.key_hex.clone(), a.log.clone(), a.mcap.clone(), a.stats.clone());
+            RigConfig::from_flags(a.scenario.clone(), a.base_port, a.seconds, k, l, m, s)
+                .map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?
+        }
+    })
 }
 
 fn warn(node: &str, w: &[String]) {
@@ -119,17 +111,7 @@ fn demo(a: DemoArgs) -> Result<()> {
     if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0) {
         bail!("--seconds {}: expected a duration in (0, 3600] s", a.seconds);
     }
-    let scenario = match a.scenario {
-        Some(s) => s,
-        None => {
-            let here = PathBuf::from("scenarios/stiff-smart.toml");
-            if here.exists() {
-                here
-            } else {
-                Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/stiff-smart.toml")
-            }
-        }
-    };
+    let scenario = a.scenario.unwrap_or_else(runtime::default_scenario);
     let out = if a.simulated_clock {
         let log = std::env::temp_dir().join(format!("softsmart-rig-sim-{}.csv", std::process::id()));
         runtime::demo_simulated(&scenario, a.seconds, &log)?

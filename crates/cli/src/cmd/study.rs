@@ -91,3 +91,36 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
         }
     }
 }
+
+#[derive(clap::Args)]
+pub struct TuneArgs {
+    /// Training trials per evaluation (as many again, from another seed, for the comparison).
+    #[arg(long, default_value_t = 100)]
+    trials: u32,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Nelder–Mead iterations.
+    #[arg(long, default_value_t = 30)]
+    iterations: u64,
+    /// The settings to start from (TOML); as `study detection` if not given.
+    #[arg(long)]
+    settings: Option<PathBuf>,
+    /// The tuned settings (TOML).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// `softsmart tune`: SMART's gains and threshold tuned on the study's trials (softsmart_study::tune).
+pub fn tune(a: TuneArgs) -> Result<()> {
+    let base = StudySpec::new(a.trials, a.seed, a.settings.as_deref().map(load_settings).transpose()?, None);
+    let t = softsmart_study::tune::tune(&base, a.trials, a.iterations)?;
+    let header = format!(
+        "# Tuned by `softsmart tune --trials {} --seed {}`: {}\n",
+        a.trials,
+        a.seed,
+        serde_json::to_string(&t)?
+    );
+    softsmart_data::output::write_atomic(&a.out, &format!("{header}{}", toml::to_string(&t.settings)?))?;
+    println!("{}", serde_json::to_string_pretty(&t)?);
+    Ok(())
+}

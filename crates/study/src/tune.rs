@@ -1,0 +1,171 @@
+//! Tuning SMART without derivatives (argmin's Nelder–Mead): k_sf, k_w, η, λ and the detector's Δ_th1, in log
+//! space, to minimise, over the training trials of a study,
+//!
+//! J = p90(latency, an undetected contact counting [`MISSED_S`]) + p90(peak contact force until detection, N)
+//!     + [`FALSE_COST`] · (false detections),
+//!
+//! seconds and newtons weighted one to one, a false detection costing as much as 10 s of latency. The tuned and
+//! the given settings are then compared on trials drawn from another seed, not used for tuning.
+
+use argmin::core::{CostFunction, Error, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use rayon::prelude::*;
+use serde::Serialize;
+use softsmart_control::Settings;
+use softsmart_control::detector::Detector;
+
+use crate::{StudyError, StudySpec, Sweep, run_trial_with};
+
+/// The latency an undetected contact counts for (s).
+pub const MISSED_S: f64 = 30.0;
+/// What one false detection costs in J.
+pub const FALSE_COST: f64 = 10.0;
+
+/// The tuned quantities, in order.
+pub const NAMES: [&str; 5] =
+    ["law.k_sf", "observer.k_w", "law.eta", "law.lambda", "switching.tracking_to_compliance_tau"];
+
+fn get(s: &Settings) -> [f64; 5] {
+    [s.law.k_sf, s.observer.k_w, s.law.eta, s.law.lambda, s.switching.tracking_to_compliance_tau]
+}
+
+fn set(s: &Settings, x: &[f64]) -> Settings {
+    let mut t = *s;
+    t.law.k_sf = x[0].exp();
+    t.observer.k_w = x[1].exp();
+    t.law.eta = x[2].exp();
+    t.law.lambda = x[3].exp();
+    t.switching.tracking_to_compliance_tau = x[4].exp();
+    t.switching.detector = Detector::Threshold;
+    t
+}
+
+/// How a setting did on a set of trials (the threshold detector at its Δ_th1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Score {
+    /// J.
+    pub objective: f64,
+    /// Contacts.
+    pub contact_trials: u32,
+    /// Detected.
+    pub detected: u32,
+    /// False detections.
+    pub false_detections: u32,
+    /// Latency p50, p90 over the detected (s).
+    pub latency_s: (f64, f64),
+    /// Peak force p90 (N).
+    pub peak_force_p90_n: f64,
+}
+
+fn p(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+}
+
+/// Scores `settings` on trials `0..trials` of a study like `base` from `seed`.
+pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> Result<Score, StudyError> {
+    let spec = StudySpec { trials, seed, settings: Settings { model: base.model, ..*settings }, ..base.clone() };
+    spec.validate()?;
+    let th = settings.switching.tracking_to_compliance_tau;
+    let sweep = vec![Sweep { name: "threshold", detector: Detector::Threshold, thresholds: vec![th], unit: "N*m" }];
+    let recs: Vec<_> =
+        (0..trials).into_par_iter().map(|i| run_trial_with(&spec, i, sweep.clone())).collect::<Result<_, _>>()?;
+    let (mut lat, mut all_lat, mut peak) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut contact, mut detected, mut false_) = (0, 0, 0);
+    for r in &recs {
+        let f = r.fired[0][0];
+        if r.free {
+            false_ += u32::from(f.is_some());
+            continue;
+        }
+        contact += 1;
+        peak.push(r.peak_force_n[0][0]);
+        match f {
+            Some(x) if x >= 0.0 => {
+                detected += 1;
+                lat.push(x);
+                all_lat.push(x);
+            }
+            Some(_) => {
+                false_ += 1;
+                all_lat.push(MISSED_S);
+            }
+            None => all_lat.push(MISSED_S),
+        }
+    }
+    let objective = p(&mut all_lat, 0.9).max(0.0) + p(&mut peak.clone(), 0.9).max(0.0) + FALSE_COST * f64::from(false_);
+    Ok(Score {
+        objective: if objective.is_finite() { objective } else { f64::MAX },
+        contact_trials: contact,
+        detected,
+        false_detections: false_,
+        latency_s: (p(&mut lat.clone(), 0.5), p(&mut lat, 0.9)),
+        peak_force_p90_n: p(&mut peak, 0.9),
+    })
+}
+
+struct Problem<'a> {
+    base: &'a StudySpec,
+    seed: u64,
+    trials: u32,
+}
+
+impl CostFunction for Problem<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, Error> {
+        // Invalid settings (a gain out of range) cost the most rather than stopping the search.
+        Ok(score(self.base, &set(&self.base.settings, x), self.seed, self.trials).map_or(f64::MAX, |s| s.objective))
+    }
+}
+
+/// A tuning's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct Tuning {
+    /// The tuned settings.
+    #[serde(skip)]
+    pub settings: Settings,
+    /// (name, given, tuned) of each tuned quantity.
+    pub values: Vec<(&'static str, f64, f64)>,
+    /// Cost evaluations.
+    pub evaluations: u64,
+    /// The given settings on the held-out trials.
+    pub given_held_out: Score,
+    /// The tuned settings on the held-out trials.
+    pub tuned_held_out: Score,
+}
+
+/// Tunes `base.settings` on `trials` training trials from `base.seed` for `iterations` Nelder–Mead iterations,
+/// and scores both on as many trials from `base.seed + 1_000_003`.
+pub fn tune(base: &StudySpec, trials: u32, iterations: u64) -> Result<Tuning, StudyError> {
+    let x0: Vec<f64> = get(&base.settings).iter().map(|v| v.ln()).collect();
+    // The initial simplex: the given point and one step of ln 2 along each axis.
+    let mut simplex = vec![x0.clone()];
+    for k in 0..x0.len() {
+        let mut x = x0.clone();
+        x[k] += std::f64::consts::LN_2;
+        simplex.push(x);
+    }
+    let problem = Problem { base, seed: base.seed, trials };
+    let solver = NelderMead::new(simplex);
+    let res = Executor::new(problem, solver)
+        .configure(|s| s.max_iters(iterations))
+        .run()
+        .map_err(|e| StudyError::Setting { field: "tune", value: e.to_string(), expected: "a search that runs" })?;
+    let best = res.state().get_best_param().cloned().unwrap_or(x0);
+    let tuned = set(&base.settings, &best);
+    let held = base.seed.wrapping_add(1_000_003);
+    let given_held_out = score(base, &base.settings, held, trials)?;
+    let tuned_held_out = score(base, &tuned, held, trials)?;
+    let values = NAMES.iter().zip(get(&base.settings)).zip(get(&tuned)).map(|((n, a), b)| (*n, a, b)).collect();
+    Ok(Tuning {
+        settings: tuned,
+        values,
+        evaluations: res.state().get_func_counts().values().sum(),
+        given_held_out,
+        tuned_held_out,
+    })
+}
