@@ -59,7 +59,7 @@ pub struct NodeTiming {
     /// |interval between wake-ups − nominal period| (ns) for a periodic node, |interval − asked interval| for
     /// others.
     pub jitter: Durations,
-    /// Ticks whose work ran past the node's next asked time.
+    /// Ticks of a periodic node whose own work (wake-up to return) took longer than its period.
     pub overruns: u64,
     last: Option<(Nanos, Nanos)>,
 }
@@ -140,7 +140,11 @@ impl<C: Clock> Executor<C> {
             tm.last = Some((t, woke));
             tm.ticks += 1;
             graph.node(i).tick(woke);
-            if self.clock.now() > graph.node_ref(i).next_wake() && graph.node_ref(i).next_wake() > t {
+            // An overrun is a tick whose own work took longer than the node's period (a late wake-up is
+            // lateness, not an overrun).
+            if let Some(period) = graph.node_ref(i).period()
+                && self.clock.now().saturating_sub(woke) > period
+            {
                 self.timing[i].overruns += 1;
             }
             observer.after_tick(graph, i, woke);

@@ -302,7 +302,7 @@ pub struct NodeStats {
     pub node: String,
     /// Ticks run.
     pub ticks: u64,
-    /// Ticks whose work ran past the next deadline.
+    /// Ticks whose own work took longer than the period.
     pub overruns: u64,
     /// Deadlines no tick served.
     #[serde(default)]
