@@ -262,13 +262,6 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
         // The plant is advanced only when its state is needed or its inputs change (a frame, a report, a command
         // taking effect, an obstacle event); a wake that only sends a held pose or takes a command in leaves it
         // where it was, so the integration is not cut more often than the physics asks.
-        let needs_state = self.frames.due() <= now
-            || self.reports.due() <= now
-            || self.pending.front().is_some_and(|c| c.0 <= now)
-            || self.next_obstacle_event().is_some_and(|e| e <= now);
-        if needs_state {
-            self.advance(now);
-        }
         let reg = self.plant.regulator;
         let delay = nanos(reg.delay);
         let pending = &mut self.pending;
@@ -280,6 +273,13 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
                 pending.push_back((now + delay, p.map(|x| x.clamp(reg.p_min, reg.p_max))));
             }
         });
+        let needs_state = self.frames.due() <= now
+            || self.reports.due() <= now
+            || self.pending.front().is_some_and(|c| c.0 <= now)
+            || self.next_obstacle_event().is_some_and(|e| e <= now);
+        if needs_state {
+            self.advance(now);
+        }
         while self.pending.front().is_some_and(|c| c.0 <= now) {
             self.applied = self.pending.pop_front().expect("non-empty").1;
         }
