@@ -253,7 +253,7 @@ pub fn compute(trace: &Trace, s: &MetricsSettings) -> Metrics {
 }
 
 /// The last `n` characters of `s` (file names in tables).
-fn tail(s: &str, n: usize) -> String {
+pub fn tail(s: &str, n: usize) -> String {
     let c: Vec<char> = s.chars().collect();
     c[c.len().saturating_sub(n)..].iter().collect()
 }

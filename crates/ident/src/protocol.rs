@@ -259,8 +259,7 @@ impl Identification {
             "trial", "k", "d", "alpha", "fit %", "cond", "LOO %"
         );
         for (i, f) in rep.per_trial.iter().enumerate() {
-            let name = trials.get(i).copied().unwrap_or("?");
-            let name: String = name.chars().rev().take(40).collect::<Vec<_>>().into_iter().rev().collect();
+            let name = softsmart_data::metrics::tail(trials.get(i).copied().unwrap_or("?"), 40);
             let l = self.leave_one_out_fit_percent.as_ref().map_or("-".into(), |v| format!("{:.1}", v[i]));
             let p = f.params;
             let _ = writeln!(

@@ -125,14 +125,7 @@ impl<M: Link, P: Link> ControllerNode<M, P> {
             PoseInput::Wire(r) => r.drops,
             PoseInput::NatNet(_) => DropCounts::default(),
         };
-        let b = self.reports.drops;
-        DropCounts {
-            malformed: a.malformed + b.malformed,
-            unauthenticated: a.unauthenticated + b.unauthenticated,
-            stale: a.stale + b.stale,
-            foreign: a.foreign + b.foreign,
-            unexpected: a.unexpected + b.unexpected,
-        }
+        a + self.reports.drops
     }
 
     fn read_inputs(&mut self, now: Nanos) {

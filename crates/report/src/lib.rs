@@ -55,6 +55,15 @@ pub struct Reproduction {
     pub seconds: f64,
 }
 
+/// The scenario of (`experiment`, `controller`) among `scenarios`.
+pub fn find_scenario<'a>(
+    scenarios: &'a [LoadedScenario],
+    experiment: &str,
+    controller: &str,
+) -> Option<&'a LoadedScenario> {
+    scenarios.iter().find(|l| l.scenario.experiment == experiment && l.scenario.controller.name() == controller)
+}
+
 /// The scenario files of a folder, sorted.
 pub fn scenario_files(dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
     let err = |message: String| ReportError::Scenarios { dir: dir.display().to_string(), message };

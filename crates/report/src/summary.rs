@@ -67,7 +67,7 @@ fn stats(runs: &[RunRecord], sc: &str, c: &str, metric: &str) -> String {
 }
 
 fn scenario<'a>(r: &'a Reproduction, sc: &str, c: &str) -> Option<&'a LoadedScenario> {
-    r.scenarios.iter().find(|l| l.scenario.experiment == sc && l.scenario.controller.name() == c)
+    crate::find_scenario(&r.scenarios, sc, c)
 }
 
 fn compare(ours: f64, theirs: f64) -> &'static str {

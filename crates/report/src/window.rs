@@ -37,13 +37,11 @@ fn variant(l: &LoadedScenario, stiffness: f64) -> LoadedScenario {
     v
 }
 
-fn grape<'a>(scenarios: &'a [LoadedScenario], controller: &str) -> Option<&'a LoadedScenario> {
-    scenarios.iter().find(|l| l.scenario.experiment == "grape" && l.scenario.controller.name() == controller)
-}
-
 /// Runs the window (trial 0 of each grape scenario at each stiffness); empty without both grape scenarios.
 pub fn crush_window(scenarios: &[LoadedScenario]) -> Result<(Vec<CrushWindow>, Vec<RunRecord>), SimError> {
-    let (Some(smc), Some(smart)) = (grape(scenarios, "smc"), grape(scenarios, "smart")) else {
+    let (Some(smc), Some(smart)) =
+        (crate::find_scenario(scenarios, "grape", "smc"), crate::find_scenario(scenarios, "grape", "smart"))
+    else {
         return Ok((Vec::new(), Vec::new()));
     };
     let Some(k0) = smc.scenario.obstacles.first().map(|o| o.stiffness) else {
@@ -74,7 +72,8 @@ pub fn crush_window(scenarios: &[LoadedScenario]) -> Result<(Vec<CrushWindow>, V
 
 /// The trend at the grape's own stiffness: SMART's peak force below SMC's (crushing off).
 pub fn trend(scenarios: &[LoadedScenario], window: &[CrushWindow], runs: &[RunRecord]) -> Option<Trend> {
-    let (smc, smart) = (grape(scenarios, "smc")?, grape(scenarios, "smart")?);
+    let (smc, smart) =
+        (crate::find_scenario(scenarios, "grape", "smc")?, crate::find_scenario(scenarios, "grape", "smart")?);
     let k0 = smc.scenario.obstacles.first()?.stiffness;
     window.iter().find(|w| w.stiffness == k0)?;
     let side = |l: &LoadedScenario| {

@@ -256,16 +256,9 @@ impl ControlSpec {
         let text = std::fs::read_to_string(path).map_err(io(format!("{file}: cannot read")))?;
         let bad = |message: String| RigError::Config { file: file.clone(), message };
         let table: toml::Table = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
-        let kind = match table.get("controller").and_then(|v| v.as_str()) {
-            Some("smc") => ControllerKind::Smc,
-            Some("smc-ndob") => ControllerKind::SmcNdob,
-            Some("smart") => ControllerKind::Smart,
-            other => {
-                return Err(bad(format!(
-                    "controller = {other:?}: expected \"smc\", \"smc-ndob\" or \"smart\" (the rig runs a controller)"
-                )));
-            }
-        };
+        let name = table.get("controller").and_then(|v| v.as_str()).unwrap_or("(none)");
+        let kind = ControllerKind::from_name(name)
+            .map_err(|e| bad(format!("controller = {e} (the rig runs a controller)")))?;
         let settings: Settings = match table.get("settings") {
             Some(v) => v.clone().try_into().map_err(|e| bad(format!("[settings]: {e}")))?,
             None => Settings::default(),

@@ -292,14 +292,7 @@ impl<L: Link> SimGraph<L> {
             Driver::Closed(c) => c.drops(),
             Driver::Open(_) => DropCounts::default(),
         };
-        let (p, r) = (self.pressure.drops(), self.rig.drops());
-        DropCounts {
-            malformed: c.malformed + p.malformed + r.malformed,
-            unauthenticated: c.unauthenticated + p.unauthenticated + r.unauthenticated,
-            stale: c.stale + p.stale + r.stale,
-            foreign: c.foreign + p.foreign + r.foreign,
-            unexpected: c.unexpected + p.unexpected + r.unexpected,
-        }
+        c + self.pressure.drops() + self.rig.drops()
     }
 }
 

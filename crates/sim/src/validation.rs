@@ -242,7 +242,7 @@ pub fn text_table(results: &[Comparison]) -> String {
     );
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
     for c in results {
-        let name: String = c.file.chars().rev().take(44).collect::<Vec<_>>().into_iter().rev().collect();
+        let name = softsmart_data::metrics::tail(&c.file, 44);
         let (a, b, d, e) = (f(c.mpo_log_rad), f(c.mpo_sim_rad), f(c.detection_log_s), f(c.detection_sim_s));
         let _ = writeln!(
             s,

@@ -250,6 +250,20 @@ pub struct DropCounts {
     pub unexpected: u64,
 }
 
+impl std::ops::Add for DropCounts {
+    type Output = DropCounts;
+    /// Counts of two receivers together.
+    fn add(self, o: DropCounts) -> DropCounts {
+        DropCounts {
+            malformed: self.malformed + o.malformed,
+            unauthenticated: self.unauthenticated + o.unauthenticated,
+            stale: self.stale + o.stale,
+            foreign: self.foreign + o.foreign,
+            unexpected: self.unexpected + o.unexpected,
+        }
+    }
+}
+
 impl DropCounts {
     /// All drops.
     pub fn total(&self) -> u64 {

@@ -47,7 +47,7 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         println!("{:<44} {:>8} {:>10} {:>12} {:>10}", "trial", "fit %", "RMSE rad", "FK ext. %", "FK PCC %");
         for v in &out {
-            let name: String = v.file.chars().rev().take(44).collect::<Vec<_>>().into_iter().rev().collect();
+            let name = softsmart_data::metrics::tail(&v.file, 44);
             println!(
                 "{name:<44} {:>8.1} {:>10.4} {:>12.2} {:>10.2}",
                 v.fit_percent,
