@@ -299,6 +299,8 @@ struct Recorder {
     /// Per tick: (t, force) during contact, for the peaks.
     forces: Vec<(f64, f64)>,
     end: f64,
+    /// The control period the detectors integrate over (s), the controller's own `settings.period`.
+    dt: f64,
 }
 
 impl Observer<SimGraph> for Recorder {
@@ -324,7 +326,7 @@ impl Observer<SimGraph> for Recorder {
             theta_dot: tm.theta_dot,
             theta_d_dot: out.reference.theta_dot,
             u: tm.u,
-            dt: 0.01,
+            dt: self.dt,
         };
         for (k, sw) in self.sweeps.iter().enumerate() {
             let (stat, armed) = self.states[k].observe(&sw.detector, &inp, self.e_th);
@@ -356,6 +358,7 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
         first: sweeps.iter().map(|s| vec![None; s.thresholds.len()]).collect(),
         forces: Vec::with_capacity(8192),
         end: 0.0,
+        dt: spec.settings.period,
     };
     let mut ex = Executor::new(SimClock::new(0));
     ex.run(&mut g, nanos(ls.scenario.duration), &mut rec, &|| false);
@@ -478,6 +481,59 @@ pub fn spec_hash(spec: &StudySpec) -> String {
     hex::encode(Sha256::digest(text.as_bytes()))
 }
 
+/// What the records give one operating point (detector `k`, threshold `j`), before the percentiles; the one
+/// count behind both the study and the tuner's score.
+pub(crate) struct Tally {
+    /// Contact trials.
+    pub contact: u32,
+    /// Of them, detected at or after the contact.
+    pub detected: u32,
+    /// Free-motion trials.
+    pub free: u32,
+    /// Detections without contact.
+    pub false_: u32,
+    /// Contact → detection, over the detected (s).
+    pub latency_s: Vec<f64>,
+    /// Per contact trial, the peak force until detection (N).
+    pub peak_force_n: Vec<f64>,
+    /// Seconds watched for false detections.
+    pub watched_s: f64,
+}
+
+impl Tally {
+    pub(crate) fn of<'a>(recs: impl IntoIterator<Item = &'a TrialRecord>, k: usize, j: usize) -> Tally {
+        let mut t = Tally {
+            contact: 0,
+            detected: 0,
+            free: 0,
+            false_: 0,
+            latency_s: Vec::new(),
+            peak_force_n: Vec::new(),
+            watched_s: 0.0,
+        };
+        for r in recs {
+            t.watched_s += r.watched_s;
+            let f = r.fired[k][j];
+            if r.free {
+                t.free += 1;
+                t.false_ += u32::from(f.is_some());
+            } else {
+                t.contact += 1;
+                t.peak_force_n.push(r.peak_force_n[k][j]);
+                match f {
+                    Some(x) if x >= 0.0 => {
+                        t.detected += 1;
+                        t.latency_s.push(x);
+                    }
+                    Some(_) => t.false_ += 1,
+                    None => {}
+                }
+            }
+        }
+        t
+    }
+}
+
 /// Aggregates records (any order; they are taken by index) into the study.
 pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Study {
     let mut recs: Vec<&TrialRecord> = records.iter().collect();
@@ -493,41 +549,21 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                 .iter()
                 .enumerate()
                 .map(|(j, &th)| {
-                    let (mut contact, mut detected, mut free, mut false_) = (0, 0, 0, 0);
-                    let (mut lat, mut peak, mut watched) = (Vec::new(), Vec::new(), 0.0);
-                    for r in &recs {
-                        watched += r.watched_s;
-                        let f = r.fired[k][j];
-                        if r.free {
-                            free += 1;
-                            false_ += u32::from(f.is_some());
-                        } else {
-                            contact += 1;
-                            peak.push(r.peak_force_n[k][j]);
-                            match f {
-                                Some(x) if x >= 0.0 => {
-                                    detected += 1;
-                                    lat.push(x);
-                                }
-                                Some(_) => false_ += 1,
-                                None => {}
-                            }
-                        }
-                    }
+                    let t = Tally::of(recs.iter().copied(), k, j);
                     OperatingPoint {
                         threshold_nm: th,
                         threshold_unit: sw.unit.into(),
-                        contact_trials: contact,
-                        detected,
-                        latency_s: spread(lat),
-                        free_trials: free,
-                        false_detections: false_,
-                        false_detections_per_hour: if watched > 0.0 {
-                            f64::from(false_) / (watched / 3600.0)
+                        contact_trials: t.contact,
+                        detected: t.detected,
+                        latency_s: spread(t.latency_s),
+                        free_trials: t.free,
+                        false_detections: t.false_,
+                        false_detections_per_hour: if t.watched_s > 0.0 {
+                            f64::from(t.false_) / (t.watched_s / 3600.0)
                         } else {
                             0.0
                         },
-                        peak_force_n: spread(peak),
+                        peak_force_n: spread(t.peak_force_n),
                     }
                 })
                 .collect(),

@@ -14,7 +14,7 @@ use serde::Serialize;
 use softsmart_control::Settings;
 use softsmart_control::detector::Detector;
 
-use crate::{StudyError, StudySpec, Sweep, run_trial_with};
+use crate::{StudyError, StudySpec, Sweep, Tally, run_trial_with, spread};
 
 /// The latency an undetected contact counts for (s).
 pub const MISSED_S: f64 = 30.0;
@@ -57,14 +57,6 @@ pub struct Score {
     pub peak_force_p90_n: f64,
 }
 
-fn p(v: &mut [f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
-}
-
 /// Scores `settings` on trials `0..trials` of a study like `base` from `seed`.
 pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> Result<Score, StudyError> {
     let spec = StudySpec { trials, seed, settings: Settings { model: base.model, ..*settings }, ..base.clone() };
@@ -73,37 +65,19 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
     let sweep = vec![Sweep { name: "threshold", detector: Detector::Threshold, thresholds: vec![th], unit: "N*m" }];
     let recs: Vec<_> =
         (0..trials).into_par_iter().map(|i| run_trial_with(&spec, i, sweep.clone())).collect::<Result<_, _>>()?;
-    let (mut lat, mut all_lat, mut peak) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut contact, mut detected, mut false_) = (0, 0, 0);
-    for r in &recs {
-        let f = r.fired[0][0];
-        if r.free {
-            false_ += u32::from(f.is_some());
-            continue;
-        }
-        contact += 1;
-        peak.push(r.peak_force_n[0][0]);
-        match f {
-            Some(x) if x >= 0.0 => {
-                detected += 1;
-                lat.push(x);
-                all_lat.push(x);
-            }
-            Some(_) => {
-                false_ += 1;
-                all_lat.push(MISSED_S);
-            }
-            None => all_lat.push(MISSED_S),
-        }
-    }
-    let objective = p(&mut all_lat, 0.9).max(0.0) + p(&mut peak.clone(), 0.9).max(0.0) + FALSE_COST * f64::from(false_);
+    let t = Tally::of(&recs, 0, 0);
+    let missed = (t.contact - t.detected) as usize;
+    let all_lat = spread(t.latency_s.iter().copied().chain(std::iter::repeat_n(MISSED_S, missed)).collect());
+    let (lat, peak) = (spread(t.latency_s), spread(t.peak_force_n));
+    let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    let objective = nan(all_lat.p90).max(0.0) + nan(peak.p90).max(0.0) + FALSE_COST * f64::from(t.false_);
     Ok(Score {
         objective: if objective.is_finite() { objective } else { f64::MAX },
-        contact_trials: contact,
-        detected,
-        false_detections: false_,
-        latency_s: (p(&mut lat.clone(), 0.5), p(&mut lat, 0.9)),
-        peak_force_p90_n: p(&mut peak, 0.9),
+        contact_trials: t.contact,
+        detected: t.detected,
+        false_detections: t.false_,
+        latency_s: (nan(lat.p50), nan(lat.p90)),
+        peak_force_p90_n: nan(peak.p90),
     })
 }
 
