@@ -344,5 +344,50 @@ fn detection_study_figures() {
         "\nAgainst the targets for the defaults: every contact detected, {}; no false detection, {}; median latency ≤ 1.0 s, {}; peak force ≤ 1.5 N, {}.\n",
         met(d["detected"] == d["contact_trials"]), met(d["false_detections"] == 0), met(lat <= 1.0), met(peak <= 1.5)
     ));
+    // The physical limit: how long the plant's own contact torque takes to reach each level, against the
+    // zero-false floor of each detector on τ̂.
+    let levels = s["contact_torque_reached"].as_array().unwrap();
+    want.push_str(
+        "\n| contact torque |τ_c| | contacts reaching it | contact → reaching it, p50 / p90 |\n|---|---|---|\n",
+    );
+    for l in levels {
+        want.push_str(&format!(
+            "| {} N·m | {} | {:.2} s / {:.2} s |\n",
+            l["level_nm"],
+            l["reached"],
+            f(&l["latency_s"]["p50"]),
+            f(&l["latency_s"]["p90"])
+        ));
+    }
+    let need =
+        levels.iter().filter(|l| f(&l["latency_s"]["p50"]) <= 1.0).map(|l| f(&l["level_nm"])).fold(f64::NAN, f64::max);
+    let floor = |name: &str| {
+        s["detectors"].as_array().unwrap().iter().find(|d| d["name"] == name).and_then(|d| {
+            d["operating_points"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|p| p["false_detections"] == 0)
+                .map(|p| f(&p["threshold_nm"]))
+        })
+    };
+    let reach = |x: f64| {
+        levels.iter().find(|l| (f(&l["level_nm"]) - x).abs() < 1e-12).map_or("beyond the table".to_string(), |l| {
+            format!("reached by {} contacts, in a median {:.2} s", l["reached"], f(&l["latency_s"]["p50"]))
+        })
+    };
+    let (ft, fc) = (floor("threshold"), floor("change"));
+    let show = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x} N·m ({})", reach(x)));
+    want.push_str(&format!(
+        "\nA detector reading τ̂ cannot detect before the contact torque reaches its zero-false floor: a median latency ≤ 1.0 s needs a floor of at most {need} N·m. The lowest zero-false floor of `threshold` is {}; of `change`, {}; `change` then detects in a median {} s.\n",
+        show(ft),
+        show(fc),
+        fc.and_then(|x| {
+            s["detectors"].as_array().unwrap().iter().find(|d| d["name"] == "change").and_then(|d| {
+                d["operating_points"].as_array().unwrap().iter().find(|p| (f(&p["threshold_nm"]) - x).abs() < 1e-12)
+            })
+        })
+        .map_or("–".to_string(), |p| format!("{:.2}", f(&p["latency_s"]["p50"])))
+    ));
     expect_block("study", &want);
 }

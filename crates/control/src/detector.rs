@@ -12,6 +12,15 @@
 //!   The arm's rate is measured over a window of [`STALL_WINDOW`] ticks, |θ(t) − θ(t − W)|/W ≤ `stall_rate`:
 //!   over 0.25 s the capture noise (10⁻⁴ rad) gives under 10⁻³ rad/s, where a per-tick velocity estimate is two
 //!   orders noisier than the reference's speed.
+//! - `change`, a change in τ̂ against its own recent past: r = τ̂ − b with the baseline b a first-order low-pass
+//!   of τ̂ (time constant T, started at the first tracking tick); detect when |r| ≥ `threshold`. Without contact τ̂
+//!   carries the model error (Δk·θ + Δα·u + Δd·θ̇ for a plant off the nominal one), which is large (up to ≈ 0.2 N·m
+//!   over the identified spread, two thirds of chamber 1's torque budget) but changes only as slowly as the arm
+//!   moves: with the model error changing at a rate ρ the residual settles at ρ·T, while a contact adds its
+//!   torque at the rate its stiffness and the reference's speed set. The baseline is frozen outside tracking, so
+//!   in compliance and recovery SMART compares τ̂ − b (the contact torque) with Δ_th2 and Δ_th1
+//!   ([`DetectorState::contact_torque`]): a plant whose free-motion τ̂ sits above Δ_th2 still leaves compliance
+//!   when the obstacle goes.
 
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +49,17 @@ pub enum Detector {
         /// How long the stall must last (s).
         hold: f64,
     },
+    /// τ̂ departs from its low-passed recent past.
+    Change {
+        /// The baseline's time constant T (s).
+        time_constant: f64,
+        /// |τ̂ − b| that detects (N·m).
+        threshold: f64,
+        /// The baseline holds while |τ̂ − b| is at or above this (N·m): a contact's torque, once clear of the
+        /// free-motion residual, is not absorbed into the baseline however slowly it rises. `None`: never held.
+        #[serde(default)]
+        hold_above: Option<f64>,
+    },
 }
 
 fn positive(field: &'static str, v: f64, expected: &'static str) -> Result<(), ControlError> {
@@ -65,6 +85,13 @@ impl Detector {
                 positive("switching.detector.stall_rate", stall_rate, "a rate > 0 rad/s")?;
                 positive("switching.detector.reference_rate", reference_rate, "a rate > 0 rad/s")?;
                 positive("switching.detector.hold", hold, "a duration > 0 s")
+            }
+            Detector::Change { time_constant, threshold, hold_above } => {
+                positive("switching.detector.time_constant", time_constant, "a time constant > 0 s")?;
+                if let Some(h) = hold_above {
+                    positive("switching.detector.hold_above", h, "a torque > 0 N*m")?;
+                }
+                positive("switching.detector.threshold", threshold, "a torque > 0 N*m")
             }
         }
     }
@@ -99,6 +126,8 @@ pub struct DetectorState {
     pub statistic: f64,
     /// The input when the current stall began (MPa).
     u_start: Option<f64>,
+    /// The `change` detector's baseline b (N·m), once started.
+    baseline: Option<f64>,
     /// The last θ and time steps (a ring of [`STALL_WINDOW`]), and how many are held.
     thetas: [(f64, f64); STALL_WINDOW],
     next: usize,
@@ -109,6 +138,12 @@ impl DetectorState {
     /// Forgets the past (on entering tracking).
     pub fn reset(&mut self) {
         *self = Self::default();
+    }
+
+    /// The contact torque the mode exits compare with Δ_th2 and Δ_th1: τ̂ less the `change` detector's frozen
+    /// baseline, τ̂ itself for the others.
+    pub fn contact_torque(&self, tau_hat: f64) -> f64 {
+        tau_hat - self.baseline.unwrap_or(0.0)
     }
 
     /// Steps the statistic and says whether it may detect now (the error gate, and for `stall` the effort
@@ -123,6 +158,14 @@ impl DetectorState {
             }
             Detector::Cusum { drift, .. } => {
                 self.statistic = (self.statistic + (i.tau_hat.abs() - drift) * i.dt).max(0.0);
+                gate
+            }
+            Detector::Change { time_constant, hold_above, .. } => {
+                let b = *self.baseline.get_or_insert(i.tau_hat);
+                self.statistic = (i.tau_hat - b).abs();
+                if hold_above.is_none_or(|h| self.statistic < h) {
+                    self.baseline = Some(b + (i.dt / time_constant).min(1.0) * (i.tau_hat - b));
+                }
                 gate
             }
             Detector::Stall { stall_rate, reference_rate, .. } => {
@@ -156,6 +199,7 @@ impl DetectorState {
             Detector::Threshold => tau_threshold,
             Detector::Cusum { threshold, .. } => threshold,
             Detector::Stall { hold, .. } => hold,
+            Detector::Change { threshold, .. } => threshold,
         }
     }
 
@@ -204,6 +248,24 @@ mod tests {
         let mut s = DetectorState::default();
         let resting = DetectorInput { theta_d_dot: 0.0, ..input(0.0, 0.1) };
         assert!((0..1000).all(|_| !s.update(&d, &resting, 0.1, 0.01)));
+    }
+
+    #[test]
+    fn change_ignores_a_constant_offset_and_a_slow_drift_and_detects_a_rise() {
+        let d = Detector::Change { time_constant: 2.0, threshold: 0.03, hold_above: None };
+        let mut s = DetectorState::default();
+        // A model-error offset of 0.2 N·m, drifting at 0.01 N·m/s for 30 s: the residual settles at ρ·T = 0.02.
+        let drift = |k: usize| input(0.2 + 0.01 * 0.01 * k as f64, 0.0);
+        assert!((0..3000).all(|k| !s.update(&d, &drift(k), 0.1, 0.0)));
+        assert!((s.statistic - 0.02).abs() < 1e-3, "residual {}", s.statistic);
+        // A contact adding 0.1 N·m/s on top: r = 0.02 + 0.09·T·(1 − e^(−t/T)) reaches 0.03 after
+        // t = −T·ln(1 − 0.01/0.18) = 0.114 s, the 12th tick.
+        let base = 0.2 + 0.01 * 0.01 * 3000.0;
+        let n = (1..1000).find(|&k| s.update(&d, &input(base + 0.1 * 0.01 * k as f64, 0.0), 0.1, 0.0)).unwrap();
+        assert_eq!(n, 12);
+        // Outside tracking the baseline is frozen: the contact torque is τ̂ less it.
+        assert!((s.contact_torque(base) - (base - s.baseline.unwrap())).abs() < 1e-15);
+        assert!(Detector::Change { time_constant: 0.0, threshold: 0.1, hold_above: None }.validate().is_err());
     }
 
     #[test]

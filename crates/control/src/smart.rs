@@ -160,7 +160,7 @@ impl Controller for Smart {
                     let th = (sw.tracking_to_compliance_tau, sw.tracking_to_compliance_error);
                     if self.det.update(&sw.detector, &inp, th.0, th.1) { Mode::Compliance } else { Mode::Tracking }
                 } else {
-                    next_mode(&sw, self.mode, tau, e, false)
+                    next_mode(&sw, self.mode, self.det.contact_torque(tau), e, false)
                 };
                 if next != self.mode {
                     self.enter(next, m.theta, r);

@@ -170,14 +170,16 @@ fn recovery_ramp_moves_theta_a_at_the_configured_rate() {
 }
 
 /// Issue 11, item 3: each detector is a setting of SMART; on the scripted wall (met at 5 s, when θ_d passes
-/// −0.2 rad) each detects the contact within 3 s, and without the wall none fires.
+/// −0.2 rad) each detects the contact within 3 s, is back in tracking after the wall goes (12 s), and without the
+/// wall none fires.
 #[test]
 fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
     use softsmart_control::detector::Detector;
-    let detectors: [(&str, Detector); 3] = [
+    let detectors: [(&str, Detector); 4] = [
         ("threshold", Detector::Threshold),
         ("cusum", Detector::Cusum { drift: 0.03, threshold: 0.02 }),
         ("stall", Detector::Stall { stall_rate: 0.005, reference_rate: 0.01, hold: 0.5 }),
+        ("change", Detector::Change { time_constant: 0.5, threshold: 0.02, hold_above: None }),
     ];
     let mut firsts = Vec::new();
     for (name, d) in detectors {
@@ -189,12 +191,18 @@ fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
             Detector::Stall { stall_rate, reference_rate, hold } => format!(
                 "[switching.detector]\nkind = \"stall\"\nstall_rate = {stall_rate}\nreference_rate = {reference_rate}\nhold = {hold}\n"
             ),
+            // `change` needs no error gate (its point is to see a contact the observer compensates).
+            Detector::Change { time_constant, threshold, .. } => format!(
+                "[switching]\ntracking_to_compliance_error = 0.0\n[switching.detector]\nkind = \"change\"\ntime_constant = {time_constant}\nthreshold = {threshold}\n"
+            ),
         };
         let s: Settings = toml::from_str(&text).unwrap();
         assert_eq!(s.switching.detector, d, "{name} from TOML");
         let mut plant = Plant::new(s.model, -0.1);
         let mut c = Smart::new(&s).unwrap();
-        let log = run(&mut c, &mut plant, 14.0, &ramp_and_hold, &*wall(-0.2, 20.0, |t| t < 12.0));
+        let log = run(&mut c, &mut plant, 30.0, &ramp_and_hold, &*wall(-0.2, 20.0, |t| t < 12.0));
+        let last = log.last().map(|t| t.out.telemetry.mode);
+        assert_eq!(last, Some(Mode::Tracking), "{name}: not back in tracking, modes {:?}", mode_sequence(&log));
         let first = log.iter().find(|t| t.out.telemetry.mode == Mode::Compliance).map(|t| t.t);
         let first = first.unwrap_or_else(|| panic!("{name}: no detection, modes {:?}", mode_sequence(&log)));
         eprintln!("{name}: detected at {first:.2} s (the wall is met at 5 s)");
@@ -206,7 +214,7 @@ fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
         assert_eq!(mode_sequence(&free), [Mode::Tracking], "{name}: a detection without contact");
     }
     // README states these times.
-    let stated = format!("they detect at {:.2}, {:.2} and {:.2} s", firsts[0], firsts[1], firsts[2]);
+    let stated = format!("they detect at {:.2}, {:.2}, {:.2} and {:.2} s", firsts[0], firsts[1], firsts[2], firsts[3]);
     let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
     assert!(readme.replace('\n', " ").contains(&stated), "README should state: {stated}");
     // The authors' timing only had the threshold.

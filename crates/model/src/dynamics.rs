@@ -57,10 +57,14 @@ impl ArmTerms {
     #[inline]
     pub fn new(geometry: &Geometry, theta: f64, r_s: f64) -> Self {
         let arm = Arm::new(geometry.length, theta, r_s);
+        // cos θ = 1 − 2·sin²(θ/2) from the arm's half-angle sine: one sin_cos per evaluation.
+        let cos_theta = 1.0 - 2.0 * arm.sin_half * arm.sin_half;
         Self {
             inertia: inertia_of(geometry, &arm, r_s),
             inertia_derivative: inertia_derivative_of(geometry, &arm, theta),
-            gravity_torque: gravity_torque(geometry, theta, r_s),
+            gravity_torque: geometry.mass
+                * geometry.gravity
+                * (0.5 * geometry.length * dsinc(theta) - 0.5 * r_s * cos_theta),
             arm,
         }
     }

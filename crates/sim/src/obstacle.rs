@@ -59,6 +59,24 @@ fn one() -> f64 {
     1.0
 }
 
+/// A contact: the normal force, its bending torque and the torque's partials.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// Normal force f ≥ 0 (N).
+    pub force: f64,
+    /// Bending torque τ = (J·n)·f (N·m).
+    pub torque: f64,
+    /// ∂τ/∂θ (N·m/rad).
+    pub torque_theta: f64,
+    /// ∂τ/∂θ̇ (N·m·s/rad).
+    pub torque_omega: f64,
+}
+
+impl Contact {
+    /// No contact.
+    pub const NONE: Contact = Contact { force: 0.0, torque: 0.0, torque_theta: 0.0, torque_omega: 0.0 };
+}
+
 /// An obstacle placed in the plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Obstacle {
@@ -166,35 +184,58 @@ impl Obstacle {
     /// Normal force (N) and bending torque (N·m) on the tip at (θ, θ̇).
     #[inline]
     pub fn contact(&self, t: f64, p: [f64; 2], j: [f64; 2], theta_dot: f64) -> (f64, f64) {
+        let c = self.contact_with_partials(t, p, j, theta_dot);
+        (c.force, c.torque)
+    }
+
+    /// The contact and its torque's partials. With g = J·n, δ̇ = −g·θ̇ and ∂δ/∂θ = −g (exact for the plane
+    /// and the sphere): ∂τ/∂θ = −g²·k·e·δ^(e−1)·(1 + c·δ̇) and ∂τ/∂θ̇ = −g²·k·δ^e·c, leaving out ∂g/∂θ
+    /// (the tip Jacobian's own change; for the Rosenbrock W only).
+    #[inline]
+    pub fn contact_with_partials(&self, t: f64, p: [f64; 2], j: [f64; 2], theta_dot: f64) -> Contact {
         if !self.present(t) {
-            return (0.0, 0.0);
+            return Contact::NONE;
         }
         let (point, normal) = self.placement(t);
-        let (delta, n, delta_dot) = if self.radius > 0.0 {
+        let n = if self.radius > 0.0 {
             let d = [p[0] - point[0], p[1] - point[1]];
             let dist = (d[0] * d[0] + d[1] * d[1]).sqrt().max(1e-12);
-            let n = [d[0] / dist, d[1] / dist];
-            let delta = self.radius - dist;
-            (delta, n, -(j[0] * n[0] + j[1] * n[1]) * theta_dot)
+            [d[0] / dist, d[1] / dist]
         } else {
-            let n = normal;
-            let delta = -((p[0] - point[0]) * n[0] + (p[1] - point[1]) * n[1]);
-            (delta, n, -(j[0] * n[0] + j[1] * n[1]) * theta_dot)
+            normal
+        };
+        let delta = if self.radius > 0.0 {
+            let d = [p[0] - point[0], p[1] - point[1]];
+            self.radius - (d[0] * d[0] + d[1] * d[1]).sqrt().max(1e-12)
+        } else {
+            -((p[0] - point[0]) * n[0] + (p[1] - point[1]) * n[1])
         };
         if delta <= 0.0 {
-            return (0.0, 0.0);
+            return Contact::NONE;
         }
-        // δ^e without `powf` for the two exponents the scenarios use (a flat plate, a Hertzian sphere).
+        let g = j[0] * n[0] + j[1] * n[1];
+        let delta_dot = -g * theta_dot;
+        // δ^e and δ^(e−1) without `powf` for the two exponents the scenarios use (a flat plate, a Hertzian sphere).
         let e = self.spec.exponent;
-        let de = if e == 1.0 {
-            delta
+        let (de, de1) = if e == 1.0 {
+            (delta, 1.0)
         } else if e == 1.5 {
-            delta * delta.sqrt()
+            let r = delta.sqrt();
+            (delta * r, r)
         } else {
-            delta.powf(e)
+            (delta.powf(e), delta.powf(e - 1.0))
         };
-        let f = (self.spec.stiffness * de * (1.0 + self.spec.damping * delta_dot)).max(0.0);
-        (f, (j[0] * n[0] + j[1] * n[1]) * f)
+        let (k, c) = (self.spec.stiffness, self.spec.damping);
+        let f = k * de * (1.0 + c * delta_dot);
+        if f <= 0.0 {
+            return Contact::NONE;
+        }
+        Contact {
+            force: f,
+            torque: g * f,
+            torque_theta: -g * g * k * e * de1 * (1.0 + c * delta_dot),
+            torque_omega: -g * g * k * de * c,
+        }
     }
 
     /// Event times (appearance, removal) within [a, b).

@@ -183,6 +183,29 @@ impl PlantParams {
     /// θ̈ and the total contact force (N) at a state.
     #[inline]
     pub fn acceleration(&self, s: &State, inp: &Inputs) -> (f64, f64) {
+        let e = self.evaluate::<false>(s, inp);
+        (e.acceleration, e.force)
+    }
+
+    /// θ̈, the contact force and torque at a state (no partials).
+    #[inline]
+    pub fn evaluation(&self, s: &State, inp: &Inputs) -> Evaluation {
+        self.evaluate::<false>(s, inp)
+    }
+
+    /// θ̈, the contact force and the analytic partials ∂θ̈/∂θ, ∂θ̈/∂θ̇ at a state, from one evaluation of the arm.
+    #[inline]
+    pub fn evaluate_with_partials(&self, s: &State, inp: &Inputs) -> Evaluation {
+        self.evaluate::<true>(s, inp)
+    }
+
+    /// The right-hand side of eq. 4 at a state, and with `PARTIALS` its derivatives for the Rosenbrock W:
+    /// with τ = α·u − ½M′θ̇² − G − kθ − d(θ̇)θ̇ + τ_c and θ̈ = τ/M,
+    /// ∂θ̈/∂θ̇ = (−M′θ̇ − (d(θ̇) + θ̇·d′(θ̇)) + ∂τ_c/∂θ̇)/M and
+    /// ∂θ̈/∂θ = (−G′ − k + ∂τ_c/∂θ)/M − θ̈·M′/M. The ½M″θ̇² term is left out of ∂θ̈/∂θ (2·10⁻⁴ of
+    /// ∂θ̈/∂θ at 1.5 rad/s, and ROS2 keeps its order for any W).
+    #[inline]
+    fn evaluate<const PARTIALS: bool>(&self, s: &State, inp: &Inputs) -> Evaluation {
         let m = &self.model;
         let g = &m.geometry;
         let r_s = inp.bend.r_s(s.theta);
@@ -191,13 +214,15 @@ impl PlantParams {
         let (a, inertia, m_prime, gravity) = (terms.arm, terms.inertia, terms.inertia_derivative, terms.gravity_torque);
         let r = inp.bend.map;
         let u = r[0] * s.p[0] + r[1] * s.p[1] + r[2] * s.p[2];
-        let (mut force, mut tau) = (0.0, 0.0);
+        let (mut force, mut tau, mut tau_theta, mut tau_omega) = (0.0, 0.0, 0.0, 0.0);
         if !inp.obstacles.is_empty() {
             let (pos, jac) = crate::obstacle::tip_from_arm(&a);
             for o in inp.obstacles {
-                let (f, t) = o.contact(inp.t, pos, jac, s.theta_dot);
-                force += f;
-                tau += t;
+                let c = o.contact_with_partials(inp.t, pos, jac, s.theta_dot);
+                force += c.force;
+                tau += c.torque;
+                tau_theta += c.torque_theta;
+                tau_omega += c.torque_omega;
             }
         }
         let torque = m.identified.alpha * u
@@ -206,7 +231,21 @@ impl PlantParams {
             - m.identified.k * s.theta
             - self.damping(s.theta_dot) * s.theta_dot
             + tau;
-        (torque / inertia, force)
+        let acceleration = torque / inertia;
+        let (mut a_theta, mut a_omega) = (0.0, 0.0);
+        if PARTIALS {
+            let x = s.theta_dot / self.damping_knee;
+            let q = 1.0 + x * x;
+            // d(d(θ̇)·θ̇)/dθ̇ = d_fast + (d − d_fast)(1 − x²)/(1 + x²)².
+            let damping_rate = self.fast_damping + (m.identified.d - self.fast_damping) * (1.0 - x * x) / (q * q);
+            let sin_theta = 2.0 * a.sin_half * a.cos_half;
+            let gravity_rate = g.mass
+                * g.gravity
+                * (0.5 * g.length * softsmart_model::series::d2sinc(s.theta) + 0.5 * r_s * sin_theta);
+            a_omega = (-m_prime * s.theta_dot - damping_rate + tau_omega) / inertia;
+            a_theta = (-gravity_rate - m.identified.k + tau_theta) / inertia - acceleration * m_prime / inertia;
+        }
+        Evaluation { acceleration, force, contact_torque: tau, a_theta, a_omega, inertia }
     }
 
     #[inline]
@@ -218,6 +257,11 @@ impl PlantParams {
     #[inline]
     pub fn derivative(&self, s: &State, inp: &Inputs) -> [f64; 5] {
         let (a, _) = self.acceleration(s, inp);
+        self.derivative_from(s, inp, a)
+    }
+
+    #[inline]
+    fn derivative_from(&self, s: &State, inp: &Inputs, a: f64) -> [f64; 5] {
         let mut out = [s.theta_dot, a, 0.0, 0.0, 0.0];
         for i in 0..3 {
             out[2 + i] = match inp.pressure_rate {
@@ -228,23 +272,21 @@ impl PlantParams {
         out
     }
 
-    /// The Jacobian approximation W of the ROS2 step at `y`: the acceleration row differentiated numerically
-    /// in θ and θ̇ and exactly in p, the pressure rows diagonal (−1/τ).
+    /// The Jacobian W of the ROS2 step at `y`, analytic ([`Self::evaluate_with_partials`]): the acceleration
+    /// row in θ, θ̇ and p, the pressure rows diagonal (−1/τ).
     pub fn jacobian(&self, y: &State, inp: &Inputs) -> Jacobian {
-        let (a0, _) = self.acceleration(y, inp);
-        let eps_t = 1e-7 * (1.0 + y.theta.abs());
-        let eps_v = 1e-6 * (1.0 + y.theta_dot.abs());
-        let a_theta = (self.acceleration(&State { theta: y.theta + eps_t, ..*y }, inp).0 - a0) / eps_t;
-        let a_omega = (self.acceleration(&State { theta_dot: y.theta_dot + eps_v, ..*y }, inp).0 - a0) / eps_v;
-        let m = &self.model;
-        let inertia = softsmart_model::inertia(&m.geometry, y.theta, inp.bend.r_s(y.theta));
+        self.jacobian_of(y, inp, &self.evaluate_with_partials(y, inp))
+    }
+
+    #[inline]
+    fn jacobian_of(&self, y: &State, inp: &Inputs, e: &Evaluation) -> Jacobian {
         let r = inp.bend.map;
-        let b = core::array::from_fn(|i| m.identified.alpha * r[i] / inertia);
+        let b = core::array::from_fn(|i| self.model.identified.alpha * r[i] / e.inertia);
         let lam = core::array::from_fn(|i| match inp.pressure_rate {
             Some(_) => 0.0,
             None => -1.0 / self.tau_p(inp.command[i], y.p[i]),
         });
-        Jacobian { a_theta, a_omega, b, lam }
+        Jacobian { a_theta: e.a_theta, a_omega: e.a_omega, b, lam }
     }
 
     /// One step of ROS2 (Verwer et al. 1999), a 2-stage Rosenbrock-W method with γ = 1 + 1/√2: second order for
@@ -254,35 +296,86 @@ impl PlantParams {
     /// (I − γhW)k₁ = F(y); (I − γhW)k₂ = F(y + h·k₁) − 2k₁; y⁺ = y + h(3k₁ + k₂)/2.
     /// The linear systems are solved by eliminating the (diagonal) pressure rows, then a 2×2 solve.
     pub fn ros2_step_with(&self, y: &State, h: f64, inp: &Inputs, w: &Jacobian) -> State {
+        self.ros2_stages(y, h, inp, w, self.derivative(y, inp))
+    }
+
+    #[inline]
+    fn ros2_stages(&self, y: &State, h: f64, inp: &Inputs, w: &Jacobian, f0: [f64; 5]) -> State {
         const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
         let gh = GAMMA * h;
-        let (m01, m10, m11) = (-gh, -gh * w.a_theta, 1.0 - gh * w.a_omega);
-        let det = m11 - m01 * m10;
-        let solve = |rhs: [f64; 5]| -> [f64; 5] {
-            let mut x = [0.0; 5];
-            let mut coupling = 0.0;
-            for i in 0..3 {
-                x[2 + i] = rhs[2 + i] / (1.0 - gh * w.lam[i]);
-                coupling += w.b[i] * x[2 + i];
-            }
-            // [1, −γh; −γh·a_θ, 1 − γh·a_ω]·[x0, x1] = [rhs0, rhs1 + γh·Σ b_i x_i]
-            let (r0, r1) = (rhs[0], rhs[1] + gh * coupling);
-            x[0] = (r0 * m11 - m01 * r1) / det;
-            x[1] = (r1 - m10 * r0) / det;
-            x
-        };
-        let k1 = solve(self.derivative(y, inp));
+        let k1 = solve(w, gh, &f0);
         let f1 = self.derivative(&add(y, &k1, h), inp);
-        let k2 = solve(core::array::from_fn(|i| f1[i] - 2.0 * k1[i]));
+        let k2 = solve(w, gh, &core::array::from_fn(|i| f1[i] - 2.0 * k1[i]));
         let k: [f64; 5] = core::array::from_fn(|i| 1.5 * k1[i] + 0.5 * k2[i]);
         add(y, &k, h)
     }
 
-    /// [`Self::ros2_step_with`] with W evaluated at `y`.
-    pub fn ros2_step(&self, y: &State, h: f64, inp: &Inputs) -> State {
-        let w = self.jacobian(y, inp);
-        self.ros2_step_with(y, h, inp, &w)
+    /// One step of ROS3 (Sandu et al. 1997, the KPP `Ros3`), the simulator's stepper: 3 stages, order 3, L-stable,
+    /// and two evaluations of the right-hand side (its third stage reuses the second's), with the exact Jacobian
+    /// at `y` from the first ([`Self::evaluate_with_partials`]). In the form of Hairer & Wanner (IV.7.25) with
+    /// G = I − γhJ: G·k₁ = hγ·F(y); G·k₂ = hγ·(F(y + k₁) + c₂₁k₁/h); G·k₃ = hγ·(F(y + k₁) + (c₃₁k₁ + c₃₂k₂)/h);
+    /// y⁺ = y + m₁k₁ + m₂k₂ + m₃k₃. Also returns the evaluation at `y` (its acceleration and contact force).
+    pub fn ros3_step_evaluated(&self, y: &State, h: f64, inp: &Inputs) -> (State, Evaluation) {
+        let (next, e, _) = self.ros3_step_estimated(y, h, inp);
+        (next, e)
     }
+
+    /// [`Self::ros3_step_evaluated`] with the embedded second-order solution's difference (e₁k₁ + e₂k₂ + e₃k₃ of
+    /// the same method): the local error estimate in θ (rad) and θ̇ (rad/s), for step-size control.
+    // The coefficients as published (32 digits); f64 rounds them.
+    #[allow(clippy::excessive_precision)]
+    pub fn ros3_step_estimated(&self, y: &State, h: f64, inp: &Inputs) -> (State, Evaluation, [f64; 2]) {
+        const E: [f64; 3] =
+            [0.5, -2.907_955_871_680_546_982_171_823_620_801_7, 0.223_540_698_978_115_696_273_609_092_761_99];
+        const GAMMA: f64 = 0.435_866_521_508_458_999_416_019_451_193_56;
+        const C21: f64 = -1.015_617_108_387_770_209_197_560_011_554_5;
+        const C31: f64 = 4.075_995_645_253_769_982_480_583_535_806_7;
+        const C32: f64 = 9.207_679_429_833_079_124_215_681_847_400_3;
+        const M: [f64; 3] =
+            [1.0, 6.169_794_704_382_824_559_255_361_568_973_0, -0.427_722_565_432_185_733_262_383_738_065_14];
+        let e = self.evaluate_with_partials(y, inp);
+        let w = self.jacobian_of(y, inp, &e);
+        let gh = GAMMA * h;
+        let f0 = self.derivative_from(y, inp, e.acceleration);
+        let k1 = solve(&w, gh, &f0.map(|v| gh * v));
+        let y2 = add(y, &k1, 1.0);
+        let f2 = self.derivative(&y2, inp);
+        let k2 = solve(&w, gh, &core::array::from_fn(|i| gh * (f2[i] + C21 * k1[i] / h)));
+        let k3 = solve(&w, gh, &core::array::from_fn(|i| gh * (f2[i] + (C31 * k1[i] + C32 * k2[i]) / h)));
+        let k: [f64; 5] = core::array::from_fn(|i| M[0] * k1[i] + M[1] * k2[i] + M[2] * k3[i]);
+        let err = [0, 1].map(|i| E[0] * k1[i] + E[1] * k2[i] + E[2] * k3[i]);
+        (add(y, &k, 1.0), e, err)
+    }
+
+    /// [`Self::ros2_step_with`] with the exact W at `y`: one evaluation of the arm gives F(y) and W.
+    pub fn ros2_step_evaluated(&self, y: &State, h: f64, inp: &Inputs) -> (State, Evaluation) {
+        let e = self.evaluate_with_partials(y, inp);
+        let w = self.jacobian_of(y, inp, &e);
+        let f0 = self.derivative_from(y, inp, e.acceleration);
+        (self.ros2_stages(y, h, inp, &w, f0), e)
+    }
+
+    /// [`Self::ros2_step_evaluated`]'s new state.
+    pub fn ros2_step(&self, y: &State, h: f64, inp: &Inputs) -> State {
+        self.ros2_step_evaluated(y, h, inp).0
+    }
+}
+
+/// The right-hand side at one state, with the partials W needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Evaluation {
+    /// θ̈ (rad/s²).
+    pub acceleration: f64,
+    /// Total contact force (N).
+    pub force: f64,
+    /// The contacts' bending torque τ_c (N·m).
+    pub contact_torque: f64,
+    /// ∂θ̈/∂θ (1/s²); 0 unless evaluated with partials.
+    pub a_theta: f64,
+    /// ∂θ̈/∂θ̇ (1/s); 0 unless evaluated with partials.
+    pub a_omega: f64,
+    /// M(θ) (kg·m²).
+    pub inertia: f64,
 }
 
 /// The Jacobian approximation W used by the ROS2 step.
@@ -298,11 +391,91 @@ pub struct Jacobian {
     pub lam: [f64; 3],
 }
 
+/// Solves (I − γh·W)·x = rhs: the diagonal pressure rows eliminated, then the 2×2 arm block
+/// [1, −γh; −γh·a_θ, 1 − γh·a_ω]·[x0, x1] = [rhs0, rhs1 + γh·Σ b_i x_i].
+#[inline]
+fn solve(w: &Jacobian, gh: f64, rhs: &[f64; 5]) -> [f64; 5] {
+    let (m01, m10, m11) = (-gh, -gh * w.a_theta, 1.0 - gh * w.a_omega);
+    let det = m11 - m01 * m10;
+    let mut x = [0.0; 5];
+    let mut coupling = 0.0;
+    for i in 0..3 {
+        x[2 + i] = rhs[2 + i] / (1.0 - gh * w.lam[i]);
+        coupling += w.b[i] * x[2 + i];
+    }
+    let (r0, r1) = (rhs[0], rhs[1] + gh * coupling);
+    x[0] = (r0 * m11 - m01 * r1) / det;
+    x[1] = (r1 - m10 * r0) / det;
+    x
+}
+
 #[inline]
 fn add(y: &State, k: &[f64; 5], h: f64) -> State {
     State {
         theta: y.theta + h * k[0],
         theta_dot: y.theta_dot + h * k[1],
         p: [y.p[0] + h * k[2], y.p[1] + h * k[3], y.p[2] + h * k[4]],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::obstacle::{ObstacleSpec, Shape};
+
+    /// The analytic partials against central differences of the acceleration (steps 1e-6 rad, 1e-5 rad/s;
+    /// truncation ≈ 1e-10 relative), in free motion at speed and pressed into a plane and a Hertzian sphere.
+    /// Tolerance, from the terms W leaves out: 1e-3 of the partial's scale in free motion (½M″θ̇², 2·10⁻⁴ at 1.5 rad/s), 5e-3 in contact
+    /// (∂(J·n)/∂θ, which enters with the contact's damping and θ̇).
+    #[test]
+    fn analytic_partials_match_central_differences() {
+        let plant = PlantParams::default();
+        let bend = plant.bend();
+        let rest = plant.rest_angle();
+        let plate = ObstacleSpec {
+            shape: Shape::Plane,
+            contact_angle: rest - 0.1,
+            radius: None,
+            final_contact_angle: None,
+            stiffness: 2000.0,
+            exponent: 1.0,
+            damping: 5.0,
+            appear_at: 0.0,
+            remove_at: None,
+            crush_force: None,
+        };
+        let sphere = ObstacleSpec { shape: Shape::Sphere, radius: Some(0.01), exponent: 1.5, stiffness: 2e5, ..plate };
+        for (spec, tol) in [(None, 1e-3), (Some(plate), 5e-3), (Some(sphere), 5e-3)] {
+            let obstacles: Vec<Obstacle> =
+                spec.into_iter().map(|s| Obstacle::new(s, &plant.model, plant.psi)).collect();
+            for (theta, theta_dot) in [(rest - 0.05, 0.02), (rest - 0.12, -0.3), (rest - 0.11, 0.0), (0.3, 1.5)] {
+                let inp = Inputs {
+                    command: [0.1, 0.01, 0.01],
+                    obstacles: &obstacles,
+                    t: 1.0,
+                    bend: &bend,
+                    pressure_rate: None,
+                };
+                let y = State { theta, theta_dot, p: [0.08, 0.01, 0.01] };
+                let e = plant.evaluate_with_partials(&y, &inp);
+                let acc = |t: f64, v: f64| plant.acceleration(&State { theta: t, theta_dot: v, ..y }, &inp).0;
+                let (ht, hv) = (1e-6, 1e-5);
+                let a_theta = (acc(theta + ht, theta_dot) - acc(theta - ht, theta_dot)) / (2.0 * ht);
+                let a_omega = (acc(theta, theta_dot + hv) - acc(theta, theta_dot - hv)) / (2.0 * hv);
+                let scale_t = a_theta.abs().max(plant.model.identified.k / e.inertia);
+                let scale_v = a_omega.abs().max(plant.model.identified.d / e.inertia);
+                assert!(
+                    (e.a_theta - a_theta).abs() <= tol * scale_t,
+                    "θ {theta} θ̇ {theta_dot}: {} vs {a_theta}",
+                    e.a_theta
+                );
+                assert!(
+                    (e.a_omega - a_omega).abs() <= tol * scale_v,
+                    "θ {theta} θ̇ {theta_dot}: {} vs {a_omega}",
+                    e.a_omega
+                );
+                assert_eq!(e.acceleration, acc(theta, theta_dot));
+            }
+        }
     }
 }

@@ -15,8 +15,9 @@ use crate::error::SimError;
 use crate::scenario::{LoadedScenario, PressureCommand};
 use crate::virtual_rig::{RigTiming, VirtualBackend, VirtualRig};
 
-/// Largest integration step (s): four per control tick.
-pub const MAX_STEP: f64 = 0.0025;
+/// Largest integration step (s): one ROS3 step per 10-ms control tick (`tests/integrator.rs`: within 10⁻⁷ rad of a
+/// 0.1-ms run over 60 s).
+pub const MAX_STEP: f64 = 0.01;
 
 /// The result of one trial.
 #[derive(Debug, Clone)]

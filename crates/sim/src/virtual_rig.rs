@@ -3,9 +3,15 @@
 //! on a simulated clock over memory links; `softsmart rig virtual` runs it on CLOCK_MONOTONIC over UDP.
 //!
 //! It wakes when something happens: a capture frame (at `capture.rate`), a pose due out (a frame plus the capture
-//! latency), a pressure report (every `report_period`), a command arriving, a command taking effect (after the
-//! regulator's transport delay), an obstacle appearing or going. Between wakes the inputs are constant, and the
-//! plant is integrated over the interval by ROS2 with steps ≤ `max_step` and one Jacobian (SPEC §7).
+//! latency), a pressure report (every `report_period`), a command arriving.
+//!
+//! The plant is integrated by ROS3 (SPEC §7; `PlantParams::ros3_step_evaluated`) in steps that end where its inputs change: a command taking effect
+//! (after the regulator's transport delay), an obstacle appearing or going, and never later than `max_step`
+//! after the step's start. It may run ahead of the rig's time, up to the earliest instant an input could still
+//! change: a command not yet received takes effect no sooner than now + delay. The state at a frame or a report
+//! instant inside a step is the step's cubic Hermite interpolant (θ with θ̇, p with ṗ: fourth order, above the
+//! integrator's second), so frames and reports never cut a step. With the default timing that is one 10-ms step
+//! per control period.
 
 use std::collections::VecDeque;
 
@@ -40,9 +46,27 @@ pub struct Truth {
     pub state: State,
     /// Total contact force on the tip (N), at the last pressure report.
     pub contact_force: f64,
+    /// Its bending torque τ_c (N·m), at the last pressure report.
+    pub contact_torque: f64,
 }
 
 const PENDING: usize = 32;
+
+/// Local error tolerances of a ROS3 step: θ (rad) and θ̇ (rad/s). A step above them is halved.
+const TOL_THETA: f64 = 1e-7;
+const TOL_THETA_DOT: f64 = 1e-4;
+/// The shortest step the error control halves to (ns).
+const MIN_STEP: Nanos = 10_000;
+
+/// A capture frame: taken at `exposed`, its θ known once the integration has passed that instant.
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    due: Nanos,
+    exposed: Nanos,
+    theta: Option<f64>,
+    theta_noise: f64,
+    psi: f64,
+}
 
 /// The virtual rig node.
 pub struct VirtualRig<C: Link, P: Link> {
@@ -52,12 +76,22 @@ pub struct VirtualRig<C: Link, P: Link> {
     capture: CaptureParams,
     timing: RigTiming,
     origin: Nanos,
+    /// The rig's time (its last wake).
     t: Nanos,
+    /// The integrated state and its time (≥ the rig's own at a wake's end, up to the input horizon).
     state: State,
+    t_int: Nanos,
+    /// The last step: its start, start state and command, to interpolate within [start, `t_int`].
+    last: (Nanos, State, [f64; 3]),
+    /// The state at the last pressure report (the truth the trace reads).
+    reported: State,
+    /// The next step's length (ns), from the error control.
+    h_hint: Nanos,
     applied: [f64; 3],
     pending: VecDeque<(Nanos, [f64; 3])>,
     frames: Schedule,
-    poses_out: VecDeque<(Nanos, f64, f64, f64)>,
+    /// Frames taken, oldest first: (due out, exposure time, θ once known, θ noise, ψ measured).
+    poses_out: VecDeque<Frame>,
     reports: Schedule,
     /// The controller's capture link.
     pub pose_link: C,
@@ -68,11 +102,9 @@ pub struct VirtualRig<C: Link, P: Link> {
     report_tx: Sender,
     noise: Noise,
     contact_force: f64,
+    contact_torque: f64,
     /// Obstacle appearances and removals (ns), sorted.
     events: Vec<Nanos>,
-    /// The Jacobian approximation W of the ROS2 steps and the inputs it was evaluated for: ROS2 keeps its order
-    /// for any W, so W is reused until the regulator command changes or a control period has passed.
-    w: Option<(crate::plant::Jacobian, [f64; 3], Nanos)>,
     /// Stop sending poses (a stalled capture), for fault tests.
     pub stall_capture: bool,
     /// Largest contact force so far (N), over the pressure reports.
@@ -111,6 +143,10 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             origin,
             t: origin,
             state: initial,
+            t_int: origin,
+            last: (origin, initial, initial.p),
+            reported: initial,
+            h_hint: nanos(timing.max_step).max(1),
             applied: initial.p,
             pending: VecDeque::with_capacity(PENDING),
             frames: Schedule::new(origin, frame),
@@ -123,6 +159,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             report_tx: Sender::new(key),
             noise: Noise::new(seed),
             contact_force: 0.0,
+            contact_torque: 0.0,
             events: {
                 let mut e: Vec<Nanos> = obstacles
                     .iter()
@@ -133,25 +170,24 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
                 e.sort_unstable();
                 e
             },
-            w: None,
             stall_capture: false,
             peak_force: 0.0,
             crushed_at: None,
             last_pose_theta: None,
             error: None,
         };
-        r.contact_force = r.force_now();
+        (r.contact_force, r.contact_torque) = r.contact_at(&initial, 0.0);
         r
     }
 
-    /// The plant's truth now.
+    /// The plant's truth at the last pressure report (the control ticks).
     pub fn truth(&self) -> Truth {
-        Truth { state: self.state, contact_force: self.contact_force }
+        Truth { state: self.reported, contact_force: self.contact_force, contact_torque: self.contact_torque }
     }
 
-    /// The plant's θ (rad).
+    /// The plant's θ (rad) at the last pressure report.
     pub fn theta(&self) -> f64 {
-        self.state.theta
+        self.reported.theta
     }
 
     /// Drop counters.
@@ -163,80 +199,144 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
         secs(t - self.origin)
     }
 
-    fn force_now(&self) -> f64 {
+    /// The contact force (N) and torque (N·m) at a state.
+    fn contact_at(&self, state: &State, t: f64) -> (f64, f64) {
+        if self.obstacles.is_empty() {
+            return (0.0, 0.0);
+        }
+        let inp =
+            Inputs { command: self.applied, obstacles: &self.obstacles, t, bend: &self.bend, pressure_rate: None };
+        let e = self.plant.evaluation(state, &inp);
+        (e.force, e.contact_torque)
+    }
+
+    /// The first obstacle event after the integrated time.
+    fn next_obstacle_event(&self) -> Option<Nanos> {
+        self.events.iter().copied().find(|&e| e > self.t_int)
+    }
+
+    /// The state at `at` ∈ [last step's start, `t_int`]: the step's cubic Hermite interpolant.
+    fn sample(&self, at: Nanos) -> State {
+        let (t0, y0, command) = self.last;
+        if at >= self.t_int || self.t_int == t0 {
+            return self.state;
+        }
+        debug_assert!(at >= t0, "sample at {at} before the last step's start {t0}");
+        let y1 = &self.state;
+        let h = secs(self.t_int - t0);
+        let s = (secs(at.max(t0) - t0) / h).clamp(0.0, 1.0);
+        // Hermite basis on [0, 1] and its derivative.
+        let (s2, s3) = (s * s, s * s * s);
+        let (h00, h10, h01, h11) = (2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2);
+        let (d00, d10, d01, d11) =
+            (6.0 * s2 - 6.0 * s, 3.0 * s2 - 4.0 * s + 1.0, -6.0 * s2 + 6.0 * s, 3.0 * s2 - 2.0 * s);
+        let reg = &self.plant.regulator;
+        let rate = |c: f64, p: f64| (c - p) / if c > p { reg.tau_fill } else { reg.tau_vent };
+        let p = core::array::from_fn(|i| {
+            let (p0, p1) = (y0.p[i], y1.p[i]);
+            h00 * p0 + h10 * h * rate(command[i], p0) + h01 * p1 + h11 * h * rate(command[i], p1)
+        });
+        State {
+            theta: h00 * y0.theta + h10 * h * y0.theta_dot + h01 * y1.theta + h11 * h * y1.theta_dot,
+            theta_dot: (d00 * y0.theta + d01 * y1.theta) / h + d10 * y0.theta_dot + d11 * y1.theta_dot,
+            p,
+        }
+    }
+
+    /// Integrates until `t_int` ≥ `at` (≤ `now`), applying commands as they take effect. Each step ends at the
+    /// input horizon: the next command taking effect, the next obstacle event, now + delay (the soonest a command
+    /// not yet received can act), and at most `max_step` after its start.
+    fn integrate_to(&mut self, at: Nanos, now: Nanos) {
+        let max_step = nanos(self.timing.max_step).max(1);
+        let delay = nanos(self.plant.regulator.delay);
+        loop {
+            while self.pending.front().is_some_and(|c| c.0 <= self.t_int) {
+                self.applied = self.pending.pop_front().expect("non-empty").1;
+            }
+            if self.t_int >= at || self.error.is_some() {
+                return;
+            }
+            let mut target = (now + delay).min(self.t_int + max_step);
+            if let Some(c) = self.pending.front() {
+                target = target.min(c.0);
+            }
+            if let Some(e) = self.next_obstacle_event() {
+                target = target.min(e);
+            }
+            // Error control: a step whose local error estimate exceeds the tolerance is halved and retried (the
+            // fast motion after a release); after an easy step the next may be twice as long, up to `max_step`.
+            let target = target.max(self.t_int + 1);
+            let to = (self.t_int + self.h_hint.max(MIN_STEP)).min(target);
+            if self.step(to) {
+                self.resolve_frames();
+            }
+        }
+    }
+
+    /// One ROS3 step from `t_int` to `to` with the inputs constant; false (and nothing changed but the step
+    /// hint) when its local error is above tolerance and the step can still be halved.
+    fn step(&mut self, to: Nanos) -> bool {
+        let (t0, t1) = (self.rel(self.t_int), self.rel(to));
+        let h = t1 - t0;
+        let plant = self.plant;
+        let crushable = self.obstacles.iter().any(|o| o.spec.crush_force.is_some() && o.crushed_at.is_none());
         let inp = Inputs {
             command: self.applied,
             obstacles: &self.obstacles,
-            t: self.rel(self.t),
+            t: t0 + 0.5 * h,
             bend: &self.bend,
             pressure_rate: None,
         };
-        self.plant.acceleration(&self.state, &inp).1
-    }
-
-    fn next_obstacle_event(&self) -> Option<Nanos> {
-        self.events.iter().copied().find(|&e| e > self.t)
-    }
-
-    /// Integrates from `self.t` to `to` with constant inputs.
-    fn advance(&mut self, to: Nanos) {
-        if to <= self.t || self.error.is_some() {
-            self.t = self.t.max(to);
-            return;
+        let (next, e0, err) = plant.ros3_step_estimated(&self.state, h, &inp);
+        let norm = (err[0] / TOL_THETA).abs().max((err[1] / TOL_THETA_DOT).abs());
+        let span = to - self.t_int;
+        if norm > 1.0 && span > MIN_STEP {
+            self.h_hint = span / 2;
+            return false;
         }
-        let (t0, t1) = (self.rel(self.t), self.rel(to));
-        let n = ((t1 - t0) / self.timing.max_step).ceil().max(1.0) as usize;
-        let h = (t1 - t0) / n as f64;
-        let plant = self.plant;
-        let fresh = self.w.is_some_and(|(_, c, at)| c == self.applied && self.t - at < self.timing.report_period);
-        if !fresh {
-            let inp = Inputs {
-                command: self.applied,
-                obstacles: &self.obstacles,
-                t: t0 + 0.5 * h,
-                bend: &self.bend,
-                pressure_rate: None,
-            };
-            self.w = Some((plant.jacobian(&self.state, &inp), self.applied, self.t));
+        if norm < 0.1 {
+            self.h_hint = (span * 2).max(self.h_hint).min(nanos(self.timing.max_step).max(1));
+        } else {
+            self.h_hint = span;
         }
-        let w = self.w.expect("set above").0;
-        for j in 0..n {
-            let ts = t0 + j as f64 * h;
-            let crushable = self.obstacles.iter().any(|o| o.spec.crush_force.is_some() && o.crushed_at.is_none());
-            let inp = Inputs {
-                command: self.applied,
-                obstacles: &self.obstacles,
-                t: ts + 0.5 * h,
-                bend: &self.bend,
-                pressure_rate: None,
-            };
-            let f0 = if crushable { plant.acceleration(&self.state, &inp).1 } else { 0.0 };
-            self.state = plant.ros2_step_with(&self.state, h, &inp, &w);
-            if !(self.state.theta.is_finite() && self.state.theta_dot.is_finite()) {
-                self.error =
-                    Some(SimError::Diverged { t: ts + h, theta: self.state.theta, theta_dot: self.state.theta_dot });
-                break;
-            }
-            // Crushing, checked at every integration step, the time interpolated within it.
-            if crushable {
-                let (pos, jac) = crate::obstacle::tip_in_plane(
-                    &plant.model,
-                    self.state.theta,
-                    plant.model.signed_offset(plant.psi, self.state.theta),
-                );
-                for o in self.obstacles.iter_mut() {
-                    if let (Some(limit), None) = (o.spec.crush_force, o.crushed_at) {
-                        let (f1, _) = o.contact(ts + 0.5 * h, pos, jac, self.state.theta_dot);
-                        if f1 >= limit {
-                            let w = if f1 > f0 { ((limit - f0) / (f1 - f0)).clamp(0.0, 1.0) } else { 1.0 };
-                            o.crushed_at = Some(ts + w * h);
-                            self.crushed_at = o.crushed_at;
-                        }
+        self.last = (self.t_int, self.state, self.applied);
+        self.state = next;
+        self.t_int = to;
+        if !(next.theta.is_finite() && next.theta_dot.is_finite()) {
+            self.error = Some(SimError::Diverged { t: t1, theta: next.theta, theta_dot: next.theta_dot });
+            return true;
+        }
+        // Crushing, checked at every integration step, the time interpolated within it.
+        if crushable {
+            let f0 = e0.force;
+            let (pos, jac) = crate::obstacle::tip_in_plane(
+                &plant.model,
+                next.theta,
+                plant.model.signed_offset(plant.psi, next.theta),
+            );
+            for o in self.obstacles.iter_mut() {
+                if let (Some(limit), None) = (o.spec.crush_force, o.crushed_at) {
+                    let (f1, _) = o.contact(t0 + 0.5 * h, pos, jac, next.theta_dot);
+                    if f1 >= limit {
+                        let w = if f1 > f0 { ((limit - f0) / (f1 - f0)).clamp(0.0, 1.0) } else { 1.0 };
+                        o.crushed_at = Some(t0 + w * h);
+                        self.crushed_at = o.crushed_at;
                     }
                 }
             }
         }
-        self.t = to;
+        true
+    }
+
+    /// Gives the frames exposed within the last step their θ.
+    fn resolve_frames(&mut self) {
+        for i in 0..self.poses_out.len() {
+            let f = self.poses_out[i];
+            if f.theta.is_none() && f.exposed <= self.t_int {
+                let theta = self.sample(f.exposed).theta + f.theta_noise;
+                self.poses_out[i].theta = Some(theta);
+            }
+        }
     }
 }
 
@@ -244,24 +344,18 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
     fn next_wake(&self) -> Nanos {
         let mut t = self.frames.due().min(self.reports.due());
         if let Some(p) = self.poses_out.front() {
-            t = t.min(p.0);
-        }
-        if let Some(c) = self.pending.front() {
-            t = t.min(c.0);
+            t = t.min(p.due);
         }
         if let Some(d) = self.regulator_link.next_delivery() {
             t = t.min(d.max(self.t));
-        }
-        if let Some(e) = self.next_obstacle_event() {
-            t = t.min(e);
         }
         t
     }
 
     fn tick(&mut self, now: Nanos) {
-        // The plant is advanced only when its state is needed or its inputs change (a frame, a report, a command
-        // taking effect, an obstacle event); a wake that only sends a held pose or takes a command in leaves it
-        // where it was, so the integration is not cut more often than the physics asks.
+        // The plant is integrated only as far as a value is needed (a pose out, a report), and then in steps
+        // that end where its inputs change (`integrate_to`), so frames and reports never cut a step.
+        self.t = now;
         let reg = self.plant.regulator;
         let delay = nanos(reg.delay);
         let pending = &mut self.pending;
@@ -273,40 +367,47 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
                 pending.push_back((now + delay, p.map(|x| x.clamp(reg.p_min, reg.p_max))));
             }
         });
-        let needs_state = self.frames.due() <= now
-            || self.reports.due() <= now
-            || self.pending.front().is_some_and(|c| c.0 <= now)
-            || self.next_obstacle_event().is_some_and(|e| e <= now);
-        if needs_state {
-            self.advance(now);
-        }
-        while self.pending.front().is_some_and(|c| c.0 <= now) {
-            self.applied = self.pending.pop_front().expect("non-empty").1;
-        }
         if self.frames.due() <= now {
             if !self.stall_capture {
                 let c = self.capture;
-                let theta = self.state.theta + c.theta_noise * self.noise.normal();
+                // The noise is drawn in the order of the frames, whenever their θ becomes known.
+                let theta_noise = c.theta_noise * self.noise.normal();
                 let psi = self.plant.psi + c.psi_noise * self.noise.normal();
                 if self.poses_out.len() == PENDING {
                     self.poses_out.pop_front();
                 }
-                self.poses_out.push_back((now + nanos(c.latency), theta, psi, self.rel(now)));
+                self.poses_out.push_back(Frame {
+                    due: now + nanos(c.latency),
+                    exposed: now,
+                    theta: None,
+                    theta_noise,
+                    psi,
+                });
+                self.resolve_frames();
             }
             self.frames.advance(now);
         }
-        while self.poses_out.front().is_some_and(|p| p.0 <= now) {
-            let (_, theta, psi, frame_time) = self.poses_out.pop_front().expect("non-empty");
+        while self.poses_out.front().is_some_and(|p| p.due <= now) {
+            let f = *self.poses_out.front().expect("non-empty");
+            if f.theta.is_none() {
+                self.integrate_to(f.exposed, now);
+                self.resolve_frames();
+            }
+            let f = self.poses_out.pop_front().expect("non-empty");
+            let theta = f.theta.unwrap_or(f64::NAN);
             self.last_pose_theta = Some(theta);
-            self.pose_tx.send(&mut self.pose_link, now, Message::Pose { theta, psi, frame_time });
+            let frame_time = self.rel(f.exposed);
+            self.pose_tx.send(&mut self.pose_link, now, Message::Pose { theta, psi: f.psi, frame_time });
         }
         if self.reports.due() <= now {
             // The truth the simulator's trace reads is taken at the report instants (the control ticks).
-            self.contact_force = self.force_now();
+            self.integrate_to(now, now);
+            let state = self.sample(now);
+            self.reported = state;
+            (self.contact_force, self.contact_torque) = self.contact_at(&state, self.rel(now));
             self.peak_force = self.peak_force.max(self.contact_force);
             let n = self.capture.pressure_noise;
-            let p = self.state.p;
-            let meas = [0, 1, 2].map(|i| p[i] + n * self.noise.normal());
+            let meas = [0, 1, 2].map(|i| state.p[i] + n * self.noise.normal());
             self.report_tx.send(&mut self.regulator_link, now, Message::Report { p: meas, status: 0 });
             self.reports.advance(now);
         }

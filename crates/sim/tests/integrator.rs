@@ -1,4 +1,4 @@
-//! The integrator (ROS2): its order of convergence, and the default step against a fine-step reference.
+//! The integrator (ROS3): its order of convergence, and the default step against a fine-step reference.
 
 use std::path::PathBuf;
 
@@ -24,25 +24,58 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 }
 
 #[test]
-fn second_order_convergence_open_loop() {
+fn third_order_convergence_open_loop() {
     // Open-loop pressure ramp (the model-validation experiment, first 20 s): halving the step divides the
-    // error by about 4. Reference: 1e-5 s.
+    // error by about 8. Reference: 1e-4 s.
     let mut ls = scenario("ramp.toml");
     ls.scenario.duration = 20.0;
-    let reference = thetas(&ls, 1e-5);
-    let steps = [2.5e-3, 1.25e-3, 6.25e-4, 3.125e-4, 1.5625e-4];
+    let reference = thetas(&ls, 1e-4);
+    let steps = [1e-2, 5e-3, 2.5e-3, 1.25e-3];
     let errs: Vec<f64> = steps.iter().map(|&h| max_diff(&thetas(&ls, h), &reference)).collect();
     let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
     eprintln!("steps {steps:?}: errors {errs:?}, orders {orders:?}");
-    // The observed order approaches 2 from below as the step shrinks (the damping's knee and the regulator's
-    // fill/vent switch are only piecewise smooth): every ratio within [1.7, 2.3], the finest within [1.9, 2.1].
-    assert!(orders.iter().all(|o| (1.7..=2.3).contains(o)), "orders {orders:?}");
-    assert!((1.9..=2.1).contains(orders.last().unwrap()), "orders {orders:?}");
+    // The ramp's ends are kinks the steps do not always meet (the command is a ramp sampled by the controller's
+    // period, not a step boundary), so the observed order scatters about 3: every ratio within [2.5, 3.5].
+    assert!(orders.iter().all(|o| (2.5..=3.5).contains(o)), "orders {orders:?}");
     // README states these orders.
     let o: Vec<String> = orders.iter().map(|x| format!("{x:.2}")).collect();
-    let stated = format!("the observed order on the pressure ramp is {} between steps 2.5 → 0.156 ms", o.join(", "));
+    let stated = format!("the observed order on the pressure ramp is {} between steps 10 → 1.25 ms", o.join(", "));
     let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
     assert!(readme.contains(&stated), "README should state: {stated}");
+}
+
+#[test]
+fn ros3_is_third_order_on_a_smooth_motion() {
+    // The stepper alone on a smooth problem: the arm at rest as chamber 1 fills toward a constant set point
+    // through the regulator's lag (no kink: the pressure stays below it), 2 s, against h = 1e-5 s. Halving h divides the
+    // largest error over the run (at every 20 ms) by about 2³: every observed order within 3 ± 0.4.
+    use softsmart_sim::PlantParams;
+    use softsmart_sim::plant::{Inputs, State};
+    let plant = PlantParams::default();
+    let bend = plant.bend();
+    let inp = Inputs { command: [0.15, 0.01, 0.01], obstacles: &[], t: 0.0, bend: &bend, pressure_rate: None };
+    let p_min = plant.regulator.p_min;
+    let y0 = State { theta: plant.rest_angle(), theta_dot: 0.0, p: [p_min; 3] };
+    let inp = Inputs { command: [0.15, p_min, p_min], ..inp };
+    // θ at every 20 ms over 2 s.
+    let run = |h: f64| {
+        let per = (0.02 / h).round() as usize;
+        let mut y = y0;
+        (0..100)
+            .map(|_| {
+                for _ in 0..per {
+                    y = plant.ros3_step_evaluated(&y, h, &inp).0;
+                }
+                y.theta
+            })
+            .collect::<Vec<f64>>()
+    };
+    let reference = run(1e-5);
+    let steps = [2e-2, 1e-2, 5e-3, 2.5e-3];
+    let errs: Vec<f64> = steps.iter().map(|&h| max_diff(&run(h), &reference)).collect();
+    let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    eprintln!("smooth motion: steps {steps:?}, errors {errs:?}, orders {orders:?}");
+    assert!(orders.iter().all(|o| (2.6..=3.4).contains(o)), "orders {orders:?}");
 }
 
 fn worst(ls: &LoadedScenario) -> f64 {
@@ -50,8 +83,8 @@ fn worst(ls: &LoadedScenario) -> f64 {
 }
 
 #[test]
-fn default_step_stays_within_a_micro_radian_of_the_fine_reference_for_60_s() {
-    // The default 2.5-ms step against 1e-4 s: |Δθ| ≤ 1e-6 rad at every tick over 60 s, open loop (the
+fn default_step_stays_within_a_tenth_of_a_micro_radian_of_the_fine_reference_for_60_s() {
+    // The default 10-ms step against 1e-4 s: |Δθ| ≤ 1e-7 rad at every tick over 60 s (ROS2 at 2.5 ms kept 1e-6), open loop (the
     // identification excitation) and closed loop (SMART tracking the trapezoid without contact). With contact
     // or a switching law the comparison would test the switch, not the integrator: a 1e-9 difference can move
     // a mode change or a sign(σ) flip by one tick, after which the two runs differ by the physics of that
@@ -59,11 +92,13 @@ fn default_step_stays_within_a_micro_radian_of_the_fine_reference_for_60_s() {
     let mut ex = scenario("excitation.toml");
     ex.scenario.duration = 60.0;
     let d = worst(&ex);
-    assert!(d <= 1e-6, "excitation: {d:e} rad");
+    eprintln!("excitation: {d:e} rad");
+    assert!(d <= 1e-7, "excitation: {d:e} rad");
     let mut free = scenario("free-smart.toml");
     free.scenario.duration = 60.0;
     let d = worst(&free);
-    assert!(d <= 1e-6, "free-smart: {d:e} rad");
+    eprintln!("free-smart: {d:e} rad");
+    assert!(d <= 1e-7, "free-smart: {d:e} rad");
 }
 
 #[test]
@@ -73,5 +108,22 @@ fn contact_onset_is_resolved() {
     let mut ls = scenario("stiff-smart.toml");
     ls.scenario.duration = 7.0;
     let d = worst(&ls);
+    eprintln!("stiff contact onset: {d:e} rad");
     assert!(d <= 1e-5, "stiff contact onset: {d:e} rad");
+}
+
+#[test]
+fn release_overshoot_is_converged_at_the_default_step() {
+    // The release of the stiff-obstacle SMC run is the fastest motion of the scenarios (the arm springs back
+    // with the damping 15 times lower at speed). Without error control a 10-ms ROS3 step put its overshoot at
+    // 0.168 rad against 0.144 rad converged; with it the default step's MPO is within 1e-6 rad of a 0.1-ms run.
+    let ls =
+        LoadedScenario::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join("stiff-smc.toml"))
+            .unwrap();
+    let mpo = |h: f64| {
+        run_trial(&ls, 0, &RunOptions { max_step: h, ..RunOptions::default() }).unwrap().metrics.mpo_rad.unwrap()
+    };
+    let (coarse, fine) = (mpo(softsmart_sim::runner::MAX_STEP), mpo(1e-4));
+    eprintln!("stiff-smc MPO: default step {coarse}, 0.1 ms {fine}");
+    assert!((coarse - fine).abs() <= 1e-6, "MPO {coarse} vs {fine}");
 }

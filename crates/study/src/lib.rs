@@ -103,27 +103,45 @@ pub struct Sweep {
     pub thresholds: Vec<f64>,
     /// Their unit.
     pub unit: &'static str,
+    /// The error gate e_th it is armed by (rad); `None`: the settings' `tracking_to_compliance_error`.
+    pub error_threshold: Option<f64>,
 }
 
 const TAU_THRESHOLDS: &[f64] = &[0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10, 0.12, 0.15, 0.20, 0.25, 0.30];
 const CUSUM_THRESHOLDS: &[f64] = &[0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3, 0.5];
 const STALL_HOLDS: &[f64] = &[0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0];
+const CHANGE_THRESHOLDS: &[f64] = &[0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.05, 0.06, 0.08, 0.1, 0.15];
 
 /// The detectors compared (each a setting of SMART, `softsmart_control::detector`).
 pub fn sweeps() -> Vec<Sweep> {
     vec![
-        Sweep { name: "threshold", detector: Detector::Threshold, thresholds: TAU_THRESHOLDS.to_vec(), unit: "N*m" },
+        Sweep {
+            name: "threshold",
+            detector: Detector::Threshold,
+            thresholds: TAU_THRESHOLDS.to_vec(),
+            unit: "N*m",
+            error_threshold: None,
+        },
         Sweep {
             name: "cusum",
             detector: Detector::Cusum { drift: 0.03, threshold: 1.0 },
             thresholds: CUSUM_THRESHOLDS.to_vec(),
             unit: "N*m*s",
+            error_threshold: None,
         },
         Sweep {
             name: "stall",
             detector: Detector::Stall { stall_rate: 0.005, reference_rate: 0.005, hold: 1.0 },
             thresholds: STALL_HOLDS.to_vec(),
             unit: "s",
+            error_threshold: None,
+        },
+        Sweep {
+            name: "change",
+            detector: Detector::Change { time_constant: 0.5, threshold: 1.0, hold_above: None },
+            thresholds: CHANGE_THRESHOLDS.to_vec(),
+            unit: "N*m",
+            error_threshold: Some(0.0),
         },
     ]
 }
@@ -287,7 +305,14 @@ pub struct TrialRecord {
     pub fired: Vec<Vec<Option<f64>>>,
     /// Per detector, per threshold: the peak contact force until the firing, or over the whole contact (N).
     pub peak_force_n: Vec<Vec<f64>>,
+    /// Per level of [`TORQUE_LEVELS`]: when the plant's own contact torque |τ_c| first reached it (s from the
+    /// contact), if it did. No detector that reads τ̂ can detect a contact before its torque reaches the
+    /// detector's free-motion floor: this is that limit, trial by trial.
+    pub torque_reached_s: Vec<Option<f64>>,
 }
+
+/// The contact-torque levels whose reaching time the study records (N·m): the `change` detector's thresholds.
+pub const TORQUE_LEVELS: &[f64] = CHANGE_THRESHOLDS;
 
 struct Recorder {
     sweeps: Vec<Sweep>,
@@ -298,6 +323,8 @@ struct Recorder {
     first: Vec<Vec<Option<f64>>>,
     /// Per tick: (t, force) during contact, for the peaks.
     forces: Vec<(f64, f64)>,
+    /// When |τ_c| first reached each of [`TORQUE_LEVELS`] (s, absolute).
+    torque_reached: Vec<Option<f64>>,
     end: f64,
     /// The control period the detectors integrate over (s), the controller's own `settings.period`.
     dt: f64,
@@ -313,10 +340,16 @@ impl Observer<SimGraph> for Recorder {
         let Some(tm) = out.telemetry else { return };
         let t = secs(now);
         self.end = t;
-        let force = g.rig.truth().contact_force;
+        let truth = g.rig.truth();
+        let force = truth.contact_force;
         if force > 0.0 {
             self.contact_start.get_or_insert(t);
             self.forces.push((t, force));
+            for (r, level) in self.torque_reached.iter_mut().zip(TORQUE_LEVELS) {
+                if r.is_none() && truth.contact_torque.abs() >= *level {
+                    *r = Some(t);
+                }
+            }
         }
         let theta = out.pose.map_or(f64::NAN, |p| p.theta);
         let inp = DetectorInput {
@@ -329,7 +362,7 @@ impl Observer<SimGraph> for Recorder {
             dt: self.dt,
         };
         for (k, sw) in self.sweeps.iter().enumerate() {
-            let (stat, armed) = self.states[k].observe(&sw.detector, &inp, self.e_th);
+            let (stat, armed) = self.states[k].observe(&sw.detector, &inp, sw.error_threshold.unwrap_or(self.e_th));
             if armed {
                 for (j, th) in sw.thresholds.iter().enumerate() {
                     if stat >= *th && self.first[k][j].is_none() {
@@ -357,6 +390,7 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
         contact_start: None,
         first: sweeps.iter().map(|s| vec![None; s.thresholds.len()]).collect(),
         forces: Vec::with_capacity(8192),
+        torque_reached: vec![None; TORQUE_LEVELS.len()],
         end: 0.0,
         dt: spec.settings.period,
     };
@@ -377,7 +411,8 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
         })
         .collect();
     let watched_s = if free { rec.end } else { c0.unwrap_or(rec.end) };
-    Ok(TrialRecord { index: i, free: free || c0.is_none(), watched_s, fired, peak_force_n })
+    let torque_reached_s = rec.torque_reached.iter().map(|r| r.map(|t| t - c0.unwrap_or(0.0))).collect();
+    Ok(TrialRecord { index: i, free: free || c0.is_none(), watched_s, fired, peak_force_n, torque_reached_s })
 }
 
 /// Runs the shard's trials in parallel (`tick` after each), in index order.
@@ -471,6 +506,20 @@ pub struct Study {
     pub detectors: Vec<DetectorPoints>,
     /// The chosen point.
     pub default: Default_,
+    /// The physical limit: per contact-torque level, how long the plant's own contact torque took to reach it
+    /// (no detector reading τ̂ can detect before the torque reaches its free-motion floor).
+    pub contact_torque_reached: Vec<TorqueLevel>,
+}
+
+/// How long contacts took to load the obstacle to one torque level.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TorqueLevel {
+    /// |τ_c| level (N·m).
+    pub level_nm: f64,
+    /// Contact trials whose torque reached it.
+    pub reached: u32,
+    /// Contact → reaching it (s), over those.
+    pub latency_s: Spread,
 }
 
 /// SHA-256 of the spec's settings, model and share (hex).
@@ -584,7 +633,17 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
         }
     }
     let (d, p) = best.expect("at least one operating point");
+    let contact: Vec<&&TrialRecord> = recs.iter().filter(|r| !r.free).collect();
+    let contact_torque_reached = TORQUE_LEVELS
+        .iter()
+        .enumerate()
+        .map(|(j, &level)| {
+            let v: Vec<f64> = contact.iter().filter_map(|r| r.torque_reached_s.get(j).copied().flatten()).collect();
+            TorqueLevel { level_nm: level, reached: v.len() as u32, latency_s: spread(v) }
+        })
+        .collect();
     Study {
+        contact_torque_reached,
         trials: spec.trials,
         seed: spec.seed,
         shard: shard.into(),

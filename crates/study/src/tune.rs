@@ -62,7 +62,13 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
     let spec = StudySpec { trials, seed, settings: Settings { model: base.model, ..*settings }, ..base.clone() };
     spec.validate()?;
     let th = settings.switching.tracking_to_compliance_tau;
-    let sweep = vec![Sweep { name: "threshold", detector: Detector::Threshold, thresholds: vec![th], unit: "N*m" }];
+    let sweep = vec![Sweep {
+        name: "threshold",
+        detector: Detector::Threshold,
+        thresholds: vec![th],
+        unit: "N*m",
+        error_threshold: None,
+    }];
     let recs: Vec<_> =
         (0..trials).into_par_iter().map(|i| run_trial_with(&spec, i, sweep.clone())).collect::<Result<_, _>>()?;
     let t = Tally::of(&recs, 0, 0);
