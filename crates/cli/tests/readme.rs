@@ -344,6 +344,21 @@ fn detection_study_figures() {
         "\nAgainst the targets for the defaults: every contact detected, {}; no false detection, {}; median latency ≤ 1.0 s, {}; peak force ≤ 1.5 N, {}.\n",
         met(d["detected"] == d["contact_trials"]), met(d["false_detections"] == 0), met(lat <= 1.0), met(peak <= 1.5)
     ));
+    // SMART itself, switching with its default detector, on the same trials.
+    let m = &s["smart"];
+    want.push_str(&format!(
+        "\nSMART with its default detector ({}), switching: {}/{} contacts detected, latency p50 {} s, p90 {} s, {} false detections, back in tracking at the end of {}/{} contact trials, peak force over the trial p50 {:.2} N, max {:.2} N.\n",
+        serde_json::to_string(&m["detector"]).unwrap(),
+        m["detected"],
+        m["contact_trials"],
+        m["latency_s"]["p50"].as_f64().map_or("–".into(), |x| format!("{x:.2}")),
+        m["latency_s"]["p90"].as_f64().map_or("–".into(), |x| format!("{x:.2}")),
+        m["false_detections"],
+        m["back_in_tracking"],
+        m["contact_trials"],
+        f(&m["peak_force_n"]["p50"]),
+        f(&m["peak_force_n"]["max"])
+    ));
     // The physical limit: how long the plant's own contact torque takes to reach each level, against the
     // zero-false floor of each detector on τ̂.
     let levels = s["contact_torque_reached"].as_array().unwrap();
@@ -376,14 +391,14 @@ fn detection_study_figures() {
             format!("reached by {} contacts, in a median {:.2} s", l["reached"], f(&l["latency_s"]["p50"]))
         })
     };
-    let (ft, fc) = (floor("threshold"), floor("change"));
+    let (ft, fc) = (floor("threshold"), floor("change-4s"));
     let show = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x} N·m ({})", reach(x)));
     want.push_str(&format!(
-        "\nA detector reading τ̂ cannot detect before the contact torque reaches its zero-false floor: a median latency ≤ 1.0 s needs a floor of at most {need} N·m. The lowest zero-false floor of `threshold` is {}; of `change`, {}; `change` then detects in a median {} s.\n",
+        "\nA detector reading τ̂ cannot detect before the contact torque reaches its zero-false floor: a median latency ≤ 1.0 s needs a floor of at most {need} N·m. The lowest zero-false floor of `threshold` is {}; of `change-4s`, {}; `change-4s` then detects in a median {} s.\n",
         show(ft),
         show(fc),
         fc.and_then(|x| {
-            s["detectors"].as_array().unwrap().iter().find(|d| d["name"] == "change").and_then(|d| {
+            s["detectors"].as_array().unwrap().iter().find(|d| d["name"] == "change-4s").and_then(|d| {
                 d["operating_points"].as_array().unwrap().iter().find(|p| (f(&p["threshold_nm"]) - x).abs() < 1e-12)
             })
         })

@@ -1,6 +1,6 @@
 //! Contact detectors for SMART's tracking → compliance switch, each a setting (`switching.detector`) and a small
-//! state machine stepped once per tracking tick. All are gated by |e| ≥ e_th (`tracking_to_compliance_error`):
-//! while the arm follows θ_d there is nothing to comply with.
+//! state machine stepped once per tracking tick. All but `change` are gated by |e| ≥ e_th
+//! (`tracking_to_compliance_error`): while the arm follows θ_d there is nothing to comply with.
 //!
 //! - `threshold`, the paper's rule (SPEC §6): |τ̂| ≥ Δ_th1 (`tracking_to_compliance_tau`).
 //! - `cusum`, a one-sided CUSUM on |τ̂| (Page 1954): S_k = max(0, S_{k−1} + (|τ̂_k| − drift)·dt), detect when
@@ -13,14 +13,20 @@
 //!   over 0.25 s the capture noise (10⁻⁴ rad) gives under 10⁻³ rad/s, where a per-tick velocity estimate is two
 //!   orders noisier than the reference's speed.
 //! - `change`, a change in τ̂ against its own recent past: r = τ̂ − b with the baseline b a first-order low-pass
-//!   of τ̂ (time constant T, started at the first tracking tick); detect when |r| ≥ `threshold`. Without contact τ̂
+//!   of τ̂ (time constant T, started at the first tracking tick); detect when r, signed against θ_d's direction of
+//!   motion, reaches `threshold` (a contact resists the motion; a release moves r the other way). It is armed
+//!   while θ_d moves, and while θ_d holds with the arm behind it, with no error gate (the observer compensates a
+//!   soft contact, so the arm keeps following θ_d); a contact before θ_d first moves is not its case. Without
+//!   contact τ̂
 //!   carries the model error (Δk·θ + Δα·u + Δd·θ̇ for a plant off the nominal one), which is large (up to ≈ 0.2 N·m
 //!   over the identified spread, two thirds of chamber 1's torque budget) but changes only as slowly as the arm
 //!   moves: with the model error changing at a rate ρ the residual settles at ρ·T, while a contact adds its
 //!   torque at the rate its stiffness and the reference's speed set. The baseline is frozen outside tracking, so
-//!   in compliance and recovery SMART compares τ̂ − b (the contact torque) with Δ_th2 and Δ_th1
-//!   ([`DetectorState::contact_torque`]): a plant whose free-motion τ̂ sits above Δ_th2 still leaves compliance
-//!   when the obstacle goes.
+//!   in compliance (the arm held at the pose of detection, so the model error is still b) SMART compares
+//!   τ̂ − b, the contact torque ([`DetectorState::contact_torque`]), with half the threshold to release
+//!   ([`release_level`]): a plant whose free-motion τ̂ sits above Δ_th2 still leaves compliance when the
+//!   obstacle goes. In recovery the arm moves again, so b no longer holds: the detector restarts there and
+//!   decides recovery → compliance itself ([`rearms_in_recovery`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -55,10 +61,6 @@ pub enum Detector {
         time_constant: f64,
         /// |τ̂ − b| that detects (N·m).
         threshold: f64,
-        /// The baseline holds while |τ̂ − b| is at or above this (N·m): a contact's torque, once clear of the
-        /// free-motion residual, is not absorbed into the baseline however slowly it rises. `None`: never held.
-        #[serde(default)]
-        hold_above: Option<f64>,
     },
 }
 
@@ -86,14 +88,26 @@ impl Detector {
                 positive("switching.detector.reference_rate", reference_rate, "a rate > 0 rad/s")?;
                 positive("switching.detector.hold", hold, "a duration > 0 s")
             }
-            Detector::Change { time_constant, threshold, hold_above } => {
+            Detector::Change { time_constant, threshold } => {
                 positive("switching.detector.time_constant", time_constant, "a time constant > 0 s")?;
-                if let Some(h) = hold_above {
-                    positive("switching.detector.hold_above", h, "a torque > 0 N*m")?;
-                }
                 positive("switching.detector.threshold", threshold, "a torque > 0 N*m")
             }
         }
+    }
+}
+
+/// Whether the detector restarts on entering recovery and decides recovery → compliance (`change`); the others
+/// leave it to |τ̂| > Δ_th1 (SPEC §6).
+pub fn rearms_in_recovery(d: &Detector) -> bool {
+    matches!(d, Detector::Change { .. })
+}
+
+/// The contact torque below which compliance releases to recovery: half the `change` threshold (hysteresis
+/// below the level that detected), Δ_th2 (`tau_release`) for the others.
+pub fn release_level(d: &Detector, tau_release: f64) -> f64 {
+    match *d {
+        Detector::Change { threshold, .. } => 0.5 * threshold,
+        _ => tau_release,
     }
 }
 
@@ -128,6 +142,8 @@ pub struct DetectorState {
     u_start: Option<f64>,
     /// The `change` detector's baseline b (N·m), once started.
     baseline: Option<f64>,
+    /// θ_d's last direction of motion (±1; 0 before it first moves).
+    direction: f64,
     /// The last θ and time steps (a ring of [`STALL_WINDOW`]), and how many are held.
     thetas: [(f64, f64); STALL_WINDOW],
     next: usize,
@@ -160,13 +176,21 @@ impl DetectorState {
                 self.statistic = (self.statistic + (i.tau_hat.abs() - drift) * i.dt).max(0.0);
                 gate
             }
-            Detector::Change { time_constant, hold_above, .. } => {
+            Detector::Change { time_constant, .. } => {
                 let b = *self.baseline.get_or_insert(i.tau_hat);
-                self.statistic = (i.tau_hat - b).abs();
-                if hold_above.is_none_or(|h| self.statistic < h) {
-                    self.baseline = Some(b + (i.dt / time_constant).min(1.0) * (i.tau_hat - b));
+                // One-sided: a contact resists the motion, so τ̂ − b rises against θ_d's direction (its last
+                // one while θ_d holds); a release (the contact's torque gone) moves it the other way. Armed while
+                // θ_d moves, and while it holds only with the arm behind it: after a release the arm overshoots
+                // ahead of θ_d, and that is no contact.
+                let moving = i.theta_d_dot.abs() > 1e-6;
+                if moving {
+                    self.direction = i.theta_d_dot.signum();
                 }
-                gate
+                let armed = moving || i.error * self.direction < 0.0;
+                let against = if armed { -self.direction } else { 0.0 };
+                self.statistic = (against * (i.tau_hat - b)).max(0.0);
+                self.baseline = Some(b + (i.dt / time_constant).min(1.0) * (i.tau_hat - b));
+                true
             }
             Detector::Stall { stall_rate, reference_rate, .. } => {
                 // The rate over the window: the oldest θ held against this one.
@@ -252,7 +276,7 @@ mod tests {
 
     #[test]
     fn change_ignores_a_constant_offset_and_a_slow_drift_and_detects_a_rise() {
-        let d = Detector::Change { time_constant: 2.0, threshold: 0.03, hold_above: None };
+        let d = Detector::Change { time_constant: 2.0, threshold: 0.03 };
         let mut s = DetectorState::default();
         // A model-error offset of 0.2 N·m, drifting at 0.01 N·m/s for 30 s: the residual settles at ρ·T = 0.02.
         let drift = |k: usize| input(0.2 + 0.01 * 0.01 * k as f64, 0.0);
@@ -265,7 +289,7 @@ mod tests {
         assert_eq!(n, 12);
         // Outside tracking the baseline is frozen: the contact torque is τ̂ less it.
         assert!((s.contact_torque(base) - (base - s.baseline.unwrap())).abs() < 1e-15);
-        assert!(Detector::Change { time_constant: 0.0, threshold: 0.1, hold_above: None }.validate().is_err());
+        assert!(Detector::Change { time_constant: 0.0, threshold: 0.1 }.validate().is_err());
     }
 
     #[test]

@@ -258,7 +258,7 @@ impl Default for SwitchSettings {
             relatch: Relatch::Current,
             recovery: Recovery::Ramp { rate: 2f64.to_radians() },
             timing: SwitchTiming::Current,
-            detector: crate::detector::Detector::Threshold,
+            detector: crate::detector::Detector::Change { time_constant: 4.0, threshold: 0.08 },
         }
     }
 }
@@ -271,6 +271,7 @@ impl SwitchSettings {
             tracking_to_compliance_tau: softsmart_model::paper::DETECTION_THRESHOLD_NM,
             compliance_to_recovery_tau: 0.3,
             recovery_to_compliance_tau: softsmart_model::paper::DETECTION_THRESHOLD_NM,
+            detector: crate::detector::Detector::Threshold,
             ..Self::default()
         }
     }

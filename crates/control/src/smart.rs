@@ -82,6 +82,10 @@ impl Smart {
             Mode::Recovery => {
                 self.ramp = theta;
                 self.ramp_reached = false;
+                // A detector with a baseline watches recovery afresh (`crate::detector::rearms_in_recovery`).
+                if crate::detector::rearms_in_recovery(&sw.detector) {
+                    self.det.reset();
+                }
             }
             Mode::Tracking => self.det.reset(),
         }
@@ -145,22 +149,41 @@ impl Controller for Smart {
             SwitchTiming::Current => {
                 let a = self.target(m.theta, r);
                 let tau = inertia * self.observer.law(&s, &k, m.theta, &a).disturbance_estimate;
-                // In tracking the detector decides (the paper's threshold by default); the other transitions
-                // are the rule of SPEC §6.
-                let next = if self.mode == Mode::Tracking {
-                    let inp = DetectorInput {
-                        theta: m.theta,
-                        tau_hat: tau,
-                        error: e,
-                        theta_dot: k.theta_dot,
-                        theta_d_dot: r.theta_dot,
-                        u: self.u_prev,
-                        dt: k.dt,
-                    };
-                    let th = (sw.tracking_to_compliance_tau, sw.tracking_to_compliance_error);
-                    if self.det.update(&sw.detector, &inp, th.0, th.1) { Mode::Compliance } else { Mode::Tracking }
-                } else {
-                    next_mode(&sw, self.mode, self.det.contact_torque(tau), e, false)
+                // In tracking the detector decides; the other transitions are the rule of SPEC §6, except that a
+                // detector with a baseline also decides recovery → compliance and sets the release level
+                // (`crate::detector`).
+                // θ_d's rate, or in recovery the rate of the ramp θ_a returns along.
+                let inp = DetectorInput {
+                    theta: m.theta,
+                    tau_hat: tau,
+                    error: e,
+                    theta_dot: k.theta_dot,
+                    theta_d_dot: if self.mode == Mode::Recovery { a.theta_dot } else { r.theta_dot },
+                    u: self.u_prev,
+                    dt: k.dt,
+                };
+                let th = (sw.tracking_to_compliance_tau, sw.tracking_to_compliance_error);
+                let rearms = crate::detector::rearms_in_recovery(&sw.detector);
+                let next = match self.mode {
+                    Mode::Tracking => {
+                        if self.det.update(&sw.detector, &inp, th.0, th.1) {
+                            Mode::Compliance
+                        } else {
+                            Mode::Tracking
+                        }
+                    }
+                    Mode::Recovery if rearms => {
+                        if self.det.update(&sw.detector, &inp, th.0, th.1) {
+                            Mode::Compliance
+                        } else {
+                            next_mode(&sw, Mode::Recovery, 0.0, e, false)
+                        }
+                    }
+                    mode => {
+                        let release = crate::detector::release_level(&sw.detector, sw.compliance_to_recovery_tau);
+                        let rule = crate::settings::SwitchSettings { compliance_to_recovery_tau: release, ..sw };
+                        next_mode(&rule, mode, self.det.contact_torque(tau), e, false)
+                    }
                 };
                 if next != self.mode {
                     self.enter(next, m.theta, r);

@@ -156,6 +156,8 @@ fn recovery_ramp_moves_theta_a_at_the_configured_rate() {
             let mut s = Settings::default();
             s.switching.recovery = Recovery::Ramp { rate };
             s.switching.timing = timing;
+            // The authors' timing has only the paper's detector.
+            s.switching.detector = softsmart_control::detector::Detector::Threshold;
             let mut plant = Plant::new(s.model, -0.1);
             let mut c = Smart::new(&s).unwrap();
             // One wall at −0.2 rad until 12 s; θ_d holds −0.5 rad from 20 s, so the ramp has ≥ 0.3 rad to go.
@@ -179,7 +181,7 @@ fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
         ("threshold", Detector::Threshold),
         ("cusum", Detector::Cusum { drift: 0.03, threshold: 0.02 }),
         ("stall", Detector::Stall { stall_rate: 0.005, reference_rate: 0.01, hold: 0.5 }),
-        ("change", Detector::Change { time_constant: 0.5, threshold: 0.02, hold_above: None }),
+        ("change", Settings::default().switching.detector),
     ];
     let mut firsts = Vec::new();
     for (name, d) in detectors {
@@ -191,9 +193,8 @@ fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
             Detector::Stall { stall_rate, reference_rate, hold } => format!(
                 "[switching.detector]\nkind = \"stall\"\nstall_rate = {stall_rate}\nreference_rate = {reference_rate}\nhold = {hold}\n"
             ),
-            // `change` needs no error gate (its point is to see a contact the observer compensates).
-            Detector::Change { time_constant, threshold, .. } => format!(
-                "[switching]\ntracking_to_compliance_error = 0.0\n[switching.detector]\nkind = \"change\"\ntime_constant = {time_constant}\nthreshold = {threshold}\n"
+            Detector::Change { time_constant, threshold } => format!(
+                "[switching.detector]\nkind = \"change\"\ntime_constant = {time_constant}\nthreshold = {threshold}\n"
             ),
         };
         let s: Settings = toml::from_str(&text).unwrap();

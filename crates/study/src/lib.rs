@@ -103,8 +103,6 @@ pub struct Sweep {
     pub thresholds: Vec<f64>,
     /// Their unit.
     pub unit: &'static str,
-    /// The error gate e_th it is armed by (rad); `None`: the settings' `tracking_to_compliance_error`.
-    pub error_threshold: Option<f64>,
 }
 
 const TAU_THRESHOLDS: &[f64] = &[0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10, 0.12, 0.15, 0.20, 0.25, 0.30];
@@ -115,33 +113,30 @@ const CHANGE_THRESHOLDS: &[f64] = &[0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.05, 
 /// The detectors compared (each a setting of SMART, `softsmart_control::detector`).
 pub fn sweeps() -> Vec<Sweep> {
     vec![
-        Sweep {
-            name: "threshold",
-            detector: Detector::Threshold,
-            thresholds: TAU_THRESHOLDS.to_vec(),
-            unit: "N*m",
-            error_threshold: None,
-        },
+        Sweep { name: "threshold", detector: Detector::Threshold, thresholds: TAU_THRESHOLDS.to_vec(), unit: "N*m" },
         Sweep {
             name: "cusum",
             detector: Detector::Cusum { drift: 0.03, threshold: 1.0 },
             thresholds: CUSUM_THRESHOLDS.to_vec(),
             unit: "N*m*s",
-            error_threshold: None,
         },
         Sweep {
             name: "stall",
             detector: Detector::Stall { stall_rate: 0.005, reference_rate: 0.005, hold: 1.0 },
             thresholds: STALL_HOLDS.to_vec(),
             unit: "s",
-            error_threshold: None,
         },
         Sweep {
-            name: "change",
-            detector: Detector::Change { time_constant: 0.5, threshold: 1.0, hold_above: None },
+            name: "change-1s",
+            detector: Detector::Change { time_constant: 1.0, threshold: 1.0 },
             thresholds: CHANGE_THRESHOLDS.to_vec(),
             unit: "N*m",
-            error_threshold: Some(0.0),
+        },
+        Sweep {
+            name: "change-4s",
+            detector: Detector::Change { time_constant: 4.0, threshold: 1.0 },
+            thresholds: CHANGE_THRESHOLDS.to_vec(),
+            unit: "N*m",
         },
     ]
 }
@@ -305,10 +300,52 @@ pub struct TrialRecord {
     pub fired: Vec<Vec<Option<f64>>>,
     /// Per detector, per threshold: the peak contact force until the firing, or over the whole contact (N).
     pub peak_force_n: Vec<Vec<f64>>,
+    /// SMART itself on the same trial, switching with its configured detector.
+    pub smart: SmartRecord,
     /// Per level of [`TORQUE_LEVELS`]: when the plant's own contact torque |τ_c| first reached it (s from the
     /// contact), if it did. No detector that reads τ̂ can detect a contact before its torque reaches the
     /// detector's free-motion floor: this is that limit, trial by trial.
     pub torque_reached_s: Vec<Option<f64>>,
+}
+
+/// What SMART, switching with its own detector, did in one trial.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SmartRecord {
+    /// Its first tracking → compliance switch (s from the contact, negative before it), if any.
+    pub fired: Option<f64>,
+    /// In tracking at the end of the trial (the obstacle gone, θ_d back at rest for its final hold).
+    pub back_in_tracking: bool,
+    /// The largest contact force of the whole trial (N).
+    pub peak_force_n: f64,
+}
+
+/// SMART's tracking → compliance switches and mode, per controller tick.
+struct SmartRecorder {
+    contact_start: Option<f64>,
+    first: Option<f64>,
+    last_mode: Option<softsmart_control::Mode>,
+    peak: f64,
+}
+
+impl Observer<SimGraph> for SmartRecorder {
+    fn after_tick(&mut self, g: &SimGraph, node: usize, now: Nanos) {
+        if node != 1 {
+            return;
+        }
+        let Driver::Closed(c) = &g.driver else { return };
+        let Some((_, out)) = c.last().filter(|_| c.started()) else { return };
+        let Some(tm) = out.telemetry else { return };
+        let t = secs(now);
+        let force = g.rig.truth().contact_force;
+        if force > 0.0 {
+            self.contact_start.get_or_insert(t);
+        }
+        self.peak = self.peak.max(force);
+        if tm.mode == softsmart_control::Mode::Compliance && self.first.is_none() {
+            self.first = Some(t);
+        }
+        self.last_mode = Some(tm.mode);
+    }
 }
 
 /// The contact-torque levels whose reaching time the study records (N·m): the `change` detector's thresholds.
@@ -362,7 +399,7 @@ impl Observer<SimGraph> for Recorder {
             dt: self.dt,
         };
         for (k, sw) in self.sweeps.iter().enumerate() {
-            let (stat, armed) = self.states[k].observe(&sw.detector, &inp, sw.error_threshold.unwrap_or(self.e_th));
+            let (stat, armed) = self.states[k].observe(&sw.detector, &inp, self.e_th);
             if armed {
                 for (j, th) in sw.thresholds.iter().enumerate() {
                     if stat >= *th && self.first[k][j].is_none() {
@@ -411,8 +448,24 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
         })
         .collect();
     let watched_s = if free { rec.end } else { c0.unwrap_or(rec.end) };
+    // SMART itself, switching with its own detector, on the same trial.
+    let mut smart_ls = ls.clone();
+    smart_ls.scenario.controller = Drive::Smart;
+    let mut g = SimGraph::build_with(&smart_ls, 0, &RunOptions::default(), None, Links::memory())?;
+    let mut sr = SmartRecorder { contact_start: None, first: None, last_mode: None, peak: 0.0 };
+    Executor::new(SimClock::new(0)).run(&mut g, nanos(smart_ls.scenario.duration), &mut sr, &|| false);
+    if let Some(e) = g.rig.error.take() {
+        return Err(e.into());
+    }
+    // Latency from the contact of this run (SMART's own trajectory), or from the sweep run's in a free trial.
+    let s0 = sr.contact_start.or(c0).unwrap_or(0.0);
+    let smart = SmartRecord {
+        fired: sr.first.map(|t| t - s0),
+        back_in_tracking: sr.last_mode == Some(softsmart_control::Mode::Tracking),
+        peak_force_n: sr.peak,
+    };
     let torque_reached_s = rec.torque_reached.iter().map(|r| r.map(|t| t - c0.unwrap_or(0.0))).collect();
-    Ok(TrialRecord { index: i, free: free || c0.is_none(), watched_s, fired, peak_force_n, torque_reached_s })
+    Ok(TrialRecord { index: i, free: free || c0.is_none(), watched_s, fired, peak_force_n, smart, torque_reached_s })
 }
 
 /// Runs the shard's trials in parallel (`tick` after each), in index order.
@@ -506,9 +559,32 @@ pub struct Study {
     pub detectors: Vec<DetectorPoints>,
     /// The chosen point.
     pub default: Default_,
+    /// SMART with its configured detector (the settings'), switching, on the same trials.
+    pub smart: SmartSummary,
     /// The physical limit: per contact-torque level, how long the plant's own contact torque took to reach it
     /// (no detector reading τ̂ can detect before the torque reaches its free-motion floor).
     pub contact_torque_reached: Vec<TorqueLevel>,
+}
+
+/// SMART on the study's trials.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SmartSummary {
+    /// Its detector (`switching.detector`).
+    pub detector: Detector,
+    /// Contact trials.
+    pub contact_trials: u32,
+    /// Of them, switched to compliance at or after the contact.
+    pub detected: u32,
+    /// Contact → first switch (s), over the detected.
+    pub latency_s: Spread,
+    /// Free-motion trials.
+    pub free_trials: u32,
+    /// Switches without contact (free trials, and contact trials before their contact).
+    pub false_detections: u32,
+    /// Contact trials in tracking at their end, after the release.
+    pub back_in_tracking: u32,
+    /// The largest contact force of each contact trial (N).
+    pub peak_force_n: Spread,
 }
 
 /// How long contacts took to load the obstacle to one torque level.
@@ -642,7 +718,24 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
             TorqueLevel { level_nm: level, reached: v.len() as u32, latency_s: spread(v) }
         })
         .collect();
+    let smart = {
+        let c: Vec<&&TrialRecord> = recs.iter().filter(|r| !r.free).collect();
+        let free = recs.iter().filter(|r| r.free).count() as u32;
+        let early = c.iter().filter(|r| r.smart.fired.is_some_and(|t| t < 0.0)).count() as u32;
+        let false_free = recs.iter().filter(|r| r.free && r.smart.fired.is_some()).count() as u32;
+        SmartSummary {
+            detector: spec.settings.switching.detector,
+            contact_trials: c.len() as u32,
+            detected: c.iter().filter(|r| r.smart.fired.is_some_and(|t| t >= 0.0)).count() as u32,
+            latency_s: spread(c.iter().filter_map(|r| r.smart.fired.filter(|&t| t >= 0.0)).collect()),
+            free_trials: free,
+            false_detections: early + false_free,
+            back_in_tracking: c.iter().filter(|r| r.smart.back_in_tracking).count() as u32,
+            peak_force_n: spread(c.iter().map(|r| r.smart.peak_force_n).collect()),
+        }
+    };
     Study {
+        smart,
         contact_torque_reached,
         trials: spec.trials,
         seed: spec.seed,
@@ -743,8 +836,9 @@ impl Study {
         let d = &self.default;
         let p = &d.point;
         let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
+        let m = &self.smart;
         format!(
-            "{} trials: default {} at {} {}: {}/{} detected, latency p50 {} s p90 {} s, {} false in {} free trials, peak force max {} N",
+            "{} trials: default {} at {} {}: {}/{} detected, latency p50 {} s p90 {} s, {} false in {} free trials, peak force max {} N; SMART switching: {}/{} detected, {} false, back in tracking in {}/{}",
             self.trials,
             d.detector,
             p.threshold_nm,
@@ -755,7 +849,12 @@ impl Study {
             o(p.latency_s.p90),
             p.false_detections,
             p.free_trials,
-            o(p.peak_force_n.max)
+            o(p.peak_force_n.max),
+            m.detected,
+            m.contact_trials,
+            m.false_detections,
+            m.back_in_tracking,
+            m.contact_trials
         )
     }
 }

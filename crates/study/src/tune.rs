@@ -1,5 +1,6 @@
-//! Tuning SMART without derivatives (argmin's Nelder–Mead): k_sf, k_w, η, λ and the detector's Δ_th1, in log
-//! space, to minimise, over the training trials of a study,
+//! Tuning SMART without derivatives (argmin's Nelder–Mead): k_sf, k_w, η, λ and its detector's threshold (Δ_th1
+//! for the paper's rule, `threshold` for `change` and `cusum`, `hold` for `stall`), in log space, to minimise,
+//! over the training trials of a study,
 //!
 //! J = p90(latency, an undetected contact counting [`MISSED_S`]) + p90(peak contact force until detection, N)
 //!     + [`FALSE_COST`] · (false detections),
@@ -12,7 +13,7 @@ use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 use serde::Serialize;
 use softsmart_control::Settings;
-use softsmart_control::detector::Detector;
+use softsmart_control::detector::{Detector, DetectorState};
 
 use crate::{StudyError, StudySpec, Sweep, Tally, run_trial_with, spread};
 
@@ -21,12 +22,12 @@ pub const MISSED_S: f64 = 30.0;
 /// What one false detection costs in J.
 pub const FALSE_COST: f64 = 10.0;
 
-/// The tuned quantities, in order.
-pub const NAMES: [&str; 5] =
-    ["law.k_sf", "observer.k_w", "law.eta", "law.lambda", "switching.tracking_to_compliance_tau"];
+/// The tuned quantities, in order; the last is the detector's threshold (see the module docs).
+pub const NAMES: [&str; 5] = ["law.k_sf", "observer.k_w", "law.eta", "law.lambda", "switching.detector threshold"];
 
 fn get(s: &Settings) -> [f64; 5] {
-    [s.law.k_sf, s.observer.k_w, s.law.eta, s.law.lambda, s.switching.tracking_to_compliance_tau]
+    let th = DetectorState::threshold(&s.switching.detector, s.switching.tracking_to_compliance_tau);
+    [s.law.k_sf, s.observer.k_w, s.law.eta, s.law.lambda, th]
 }
 
 fn set(s: &Settings, x: &[f64]) -> Settings {
@@ -35,12 +36,16 @@ fn set(s: &Settings, x: &[f64]) -> Settings {
     t.observer.k_w = x[1].exp();
     t.law.eta = x[2].exp();
     t.law.lambda = x[3].exp();
-    t.switching.tracking_to_compliance_tau = x[4].exp();
-    t.switching.detector = Detector::Threshold;
+    let th = x[4].exp();
+    match &mut t.switching.detector {
+        Detector::Threshold => t.switching.tracking_to_compliance_tau = th,
+        Detector::Cusum { threshold, .. } | Detector::Change { threshold, .. } => *threshold = th,
+        Detector::Stall { hold, .. } => *hold = th,
+    }
     t
 }
 
-/// How a setting did on a set of trials (the threshold detector at its Δ_th1).
+/// How a setting did on a set of trials (its detector at its threshold).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Score {
     /// J.
@@ -61,14 +66,9 @@ pub struct Score {
 pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> Result<Score, StudyError> {
     let spec = StudySpec { trials, seed, settings: Settings { model: base.model, ..*settings }, ..base.clone() };
     spec.validate()?;
-    let th = settings.switching.tracking_to_compliance_tau;
-    let sweep = vec![Sweep {
-        name: "threshold",
-        detector: Detector::Threshold,
-        thresholds: vec![th],
-        unit: "N*m",
-        error_threshold: None,
-    }];
+    let detector = settings.switching.detector;
+    let th = DetectorState::threshold(&detector, settings.switching.tracking_to_compliance_tau);
+    let sweep = vec![Sweep { name: "tuned", detector, thresholds: vec![th], unit: "" }];
     let recs: Vec<_> =
         (0..trials).into_par_iter().map(|i| run_trial_with(&spec, i, sweep.clone())).collect::<Result<_, _>>()?;
     let t = Tally::of(&recs, 0, 0);

@@ -34,6 +34,27 @@ fn four_merged_shards_equal_one_run_and_draws_ignore_the_sharding() {
     let d = &one.default;
     assert!(d.point.contact_trials > 0 && d.point.free_trials > 0, "{d:?}");
     assert_eq!(d.point.contact_trials + d.point.free_trials, 24);
+    // SMART's own pass covers the same trials.
+    assert_eq!((one.smart.contact_trials, one.smart.free_trials), (d.point.contact_trials, d.point.free_trials));
+    assert!(one.smart.detected + one.smart.false_detections <= 24 && one.smart.back_in_tracking <= 24);
+}
+
+#[test]
+fn a_higher_contact_torque_is_reached_later_and_by_fewer_contacts() {
+    // The plant's contact torque is continuous from zero at touch-down: in every contact trial it reaches a
+    // level no sooner than any lower level, so over the trials the count of contacts reaching a level cannot
+    // grow with the level, and neither can the median time shrink (nearest rank over nested samples).
+    let s = spec(40, 3);
+    let recs = run(&s, Shard::ALL, &|| {}).unwrap();
+    for r in recs.iter().filter(|r| !r.free) {
+        let t: Vec<f64> = r.torque_reached_s.iter().map_while(|x| *x).collect();
+        assert!(t.windows(2).all(|w| w[0] <= w[1]), "trial {}: {t:?}", r.index);
+        assert!(r.torque_reached_s[t.len()..].iter().all(Option::is_none), "trial {}: a gap", r.index);
+        assert!(t.first().is_none_or(|&x| x >= 0.0), "trial {}: reached before the contact", r.index);
+    }
+    let study = aggregate(&s, "1/1", &recs);
+    let levels = &study.contact_torque_reached;
+    assert!(levels.windows(2).all(|w| w[1].reached <= w[0].reached), "{levels:?}");
 }
 
 #[test]
