@@ -344,8 +344,16 @@ fn detection_study_figures() {
         "\nAgainst the targets for the defaults: every contact detected, {}; no false detection, {}; median latency ≤ 1.0 s, {}; peak force ≤ 1.5 N, {}.\n",
         met(d["detected"] == d["contact_trials"]), met(d["false_detections"] == 0), met(lat <= 1.0), met(peak <= 1.5)
     ));
-    // SMART itself, switching with its default detector, on the same trials.
+    // SMART itself, switching with its default detector, on the same trials; the default is the study's choice.
     let m = &s["smart"];
+    let mut chosen =
+        s["detectors"].as_array().unwrap().iter().find(|x| x["name"] == d["detector"]).unwrap()["detector"].clone();
+    if chosen["kind"] == "threshold" {
+        assert_eq!(f(&d["threshold_nm"]), softsmart_control::Settings::default().switching.tracking_to_compliance_tau);
+    } else {
+        chosen["threshold"] = d["threshold_nm"].clone();
+    }
+    assert_eq!(m["detector"], chosen, "SMART's default detector is not the study's chosen point");
     want.push_str(&format!(
         "\nSMART with its default detector ({}), switching: {}/{} contacts detected, latency p50 {} s, p90 {} s, {} false detections, back in tracking at the end of {}/{} contact trials, peak force over the trial p50 {:.2} N, max {:.2} N.\n",
         serde_json::to_string(&m["detector"]).unwrap(),
@@ -391,14 +399,14 @@ fn detection_study_figures() {
             format!("reached by {} contacts, in a median {:.2} s", l["reached"], f(&l["latency_s"]["p50"]))
         })
     };
-    let (ft, fc) = (floor("threshold"), floor("change-4s"));
+    let (ft, fc) = (floor("threshold"), floor("change-2deg"));
     let show = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x} N·m ({})", reach(x)));
     want.push_str(&format!(
-        "\nA detector reading τ̂ cannot detect before the contact torque reaches its zero-false floor: a median latency ≤ 1.0 s needs a floor of at most {need} N·m. The lowest zero-false floor of `threshold` is {}; of `change-4s`, {}; `change-4s` then detects in a median {} s.\n",
+        "\nA detector reading τ̂ cannot detect before the contact torque reaches its zero-false floor: a median latency ≤ 1.0 s needs a floor of at most {need} N·m. The lowest zero-false floor of `threshold` is {}; of `change-2deg`, {}; `change-2deg` then detects in a median {} s.\n",
         show(ft),
         show(fc),
         fc.and_then(|x| {
-            s["detectors"].as_array().unwrap().iter().find(|d| d["name"] == "change-4s").and_then(|d| {
+            s["detectors"].as_array().unwrap().iter().find(|d| d["name"] == "change-2deg").and_then(|d| {
                 d["operating_points"].as_array().unwrap().iter().find(|p| (f(&p["threshold_nm"]) - x).abs() < 1e-12)
             })
         })

@@ -12,21 +12,20 @@
 //!   The arm's rate is measured over a window of [`STALL_WINDOW`] ticks, |θ(t) − θ(t − W)|/W ≤ `stall_rate`:
 //!   over 0.25 s the capture noise (10⁻⁴ rad) gives under 10⁻³ rad/s, where a per-tick velocity estimate is two
 //!   orders noisier than the reference's speed.
-//! - `change`, a change in τ̂ against its own recent past: r = τ̂ − b with the baseline b a first-order low-pass
-//!   of τ̂ (time constant T, started at the first tracking tick); detect when r, signed against θ_d's direction of
-//!   motion, reaches `threshold` (a contact resists the motion; a release moves r the other way). It is armed
-//!   while θ_d moves, and while θ_d holds with the arm behind it, with no error gate (the observer compensates a
-//!   soft contact, so the arm keeps following θ_d); a contact before θ_d first moves is not its case. Without
-//!   contact τ̂
-//!   carries the model error (Δk·θ + Δα·u + Δd·θ̇ for a plant off the nominal one), which is large (up to ≈ 0.2 N·m
-//!   over the identified spread, two thirds of chamber 1's torque budget) but changes only as slowly as the arm
-//!   moves: with the model error changing at a rate ρ the residual settles at ρ·T, while a contact adds its
-//!   torque at the rate its stiffness and the reference's speed set. The baseline is frozen outside tracking, so
-//!   in compliance (the arm held at the pose of detection, so the model error is still b) SMART compares
-//!   τ̂ − b, the contact torque ([`DetectorState::contact_torque`]), with half the threshold to release
-//!   ([`release_level`]): a plant whose free-motion τ̂ sits above Δ_th2 still leaves compliance when the
-//!   obstacle goes. In recovery the arm moves again, so b no longer holds: the detector restarts there and
-//!   decides recovery → compliance itself ([`rearms_in_recovery`]).
+//! - `change`, a change in τ̂ against its value along the arm's path: r = τ̂ − b with the baseline b moving
+//!   toward τ̂ by a share |θ̇|·dt/Θ per tick (memory angle Θ, started at the first tracking tick), so b follows τ̂
+//!   as the arm moves and holds while it stands; detect when r, signed against θ_d's direction of motion, reaches
+//!   `threshold` (a contact resists the motion; a release moves r the other way). It is armed while θ_d moves,
+//!   and while θ_d holds with the arm behind it, with no error gate (the observer compensates a soft contact, so
+//!   the arm keeps following θ_d); a contact before θ_d first moves is not its case. Without contact τ̂ carries
+//!   the model error of a plant off the nominal one (Δk·θ + Δα·u + Δd·θ̇), which is large (up to ≈ 0.2 N·m over
+//!   the identified spread, two thirds of chamber 1's torque budget) but a function of the configuration: moving
+//!   the baseline with the configuration leaves a residual of about (dτ̂/dθ)·Θ, while an obstacle that stops the
+//!   arm freezes b and its whole torque shows. In compliance (the arm held at the pose of detection, so the model
+//!   error is still b) SMART compares τ̂ − b, the contact torque ([`DetectorState::contact_torque`]), with half
+//!   the threshold to release ([`release_level`]): a plant whose free-motion τ̂ sits above Δ_th2 still leaves
+//!   compliance when the obstacle goes. In recovery the arm moves again, so b no longer holds: the detector
+//!   restarts there and decides recovery → compliance itself ([`rearms_in_recovery`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -55,11 +54,11 @@ pub enum Detector {
         /// How long the stall must last (s).
         hold: f64,
     },
-    /// τ̂ departs from its low-passed recent past.
+    /// τ̂ departs from its value along the arm's path.
     Change {
-        /// The baseline's time constant T (s).
-        time_constant: f64,
-        /// |τ̂ − b| that detects (N·m).
+        /// The baseline's memory angle Θ (rad): b moves toward τ̂ by a share |θ̇|·dt/Θ per tick.
+        memory_angle: f64,
+        /// τ̂ − b against θ_d's motion that detects (N·m).
         threshold: f64,
     },
 }
@@ -88,8 +87,8 @@ impl Detector {
                 positive("switching.detector.reference_rate", reference_rate, "a rate > 0 rad/s")?;
                 positive("switching.detector.hold", hold, "a duration > 0 s")
             }
-            Detector::Change { time_constant, threshold } => {
-                positive("switching.detector.time_constant", time_constant, "a time constant > 0 s")?;
+            Detector::Change { memory_angle, threshold } => {
+                positive("switching.detector.memory_angle", memory_angle, "an angle > 0 rad")?;
                 positive("switching.detector.threshold", threshold, "a torque > 0 N*m")
             }
         }
@@ -176,7 +175,7 @@ impl DetectorState {
                 self.statistic = (self.statistic + (i.tau_hat.abs() - drift) * i.dt).max(0.0);
                 gate
             }
-            Detector::Change { time_constant, .. } => {
+            Detector::Change { memory_angle, .. } => {
                 let b = *self.baseline.get_or_insert(i.tau_hat);
                 // One-sided: a contact resists the motion, so τ̂ − b rises against θ_d's direction (its last
                 // one while θ_d holds); a release (the contact's torque gone) moves it the other way. Armed while
@@ -189,7 +188,7 @@ impl DetectorState {
                 let armed = moving || i.error * self.direction < 0.0;
                 let against = if armed { -self.direction } else { 0.0 };
                 self.statistic = (against * (i.tau_hat - b)).max(0.0);
-                self.baseline = Some(b + (i.dt / time_constant).min(1.0) * (i.tau_hat - b));
+                self.baseline = Some(b + (i.theta_dot.abs() * i.dt / memory_angle).min(1.0) * (i.tau_hat - b));
                 true
             }
             Detector::Stall { stall_rate, reference_rate, .. } => {
@@ -275,21 +274,27 @@ mod tests {
     }
 
     #[test]
-    fn change_ignores_a_constant_offset_and_a_slow_drift_and_detects_a_rise() {
-        let d = Detector::Change { time_constant: 2.0, threshold: 0.03 };
+    fn change_follows_the_path_and_sees_a_stall() {
+        let d = Detector::Change { memory_angle: 0.035, threshold: 0.03 };
         let mut s = DetectorState::default();
-        // A model-error offset of 0.2 N·m, drifting at 0.01 N·m/s for 30 s: the residual settles at ρ·T = 0.02.
-        let drift = |k: usize| input(0.2 + 0.01 * 0.01 * k as f64, 0.0);
-        assert!((0..3000).all(|k| !s.update(&d, &drift(k), 0.1, 0.0)));
-        assert!((s.statistic - 0.02).abs() < 1e-3, "residual {}", s.statistic);
-        // A contact adding 0.1 N·m/s on top: r = 0.02 + 0.09·T·(1 − e^(−t/T)) reaches 0.03 after
-        // t = −T·ln(1 − 0.01/0.18) = 0.114 s, the 12th tick.
+        // Moving at θ̇_d = θ̇ = −0.02 rad/s with a model-error offset of 0.2 N·m drifting at 0.01 N·m/s (against
+        // the motion) for 30 s: the residual settles at ρ·Θ/|θ̇| = 0.01 × 0.035/0.02 = 0.0175 N·m.
+        let moving = |k: usize| DetectorInput { theta_dot: -0.02, ..input(0.2 + 0.01 * 0.01 * k as f64, 0.0) };
+        assert!((0..3000).all(|k| !s.update(&d, &moving(k), 0.1, 0.0)));
+        assert!((s.statistic - 0.0175).abs() < 1e-4, "residual {}", s.statistic);
+        // A stall (θ̇ = 0) against an obstacle whose torque rises at 0.1 N·m/s: b holds, r = 0.0175 + 0.1·t
+        // reaches 0.03 after 0.125 s: on the 13th tick, not the 12th.
         let base = 0.2 + 0.01 * 0.01 * 3000.0;
-        let n = (1..1000).find(|&k| s.update(&d, &input(base + 0.1 * 0.01 * k as f64, 0.0), 0.1, 0.0)).unwrap();
-        assert_eq!(n, 12);
+        let stalled = |k: usize| DetectorInput { theta_dot: 0.0, ..input(base + 0.1 * 0.01 * k as f64, 0.0) };
+        let n = (1..1000).find(|&k| s.update(&d, &stalled(k), 0.1, 0.0)).unwrap();
+        assert!((12..=13).contains(&n), "fired on tick {n}");
+        // A release (τ̂ falling, with the motion) is not a contact.
+        let mut s = DetectorState::default();
+        let release = |k: usize| DetectorInput { theta_dot: -0.02, ..input(0.3 - 0.01 * k as f64, 0.0) };
+        assert!((0..30).all(|k| !s.update(&d, &release(k), 0.1, 0.0)));
         // Outside tracking the baseline is frozen: the contact torque is τ̂ less it.
-        assert!((s.contact_torque(base) - (base - s.baseline.unwrap())).abs() < 1e-15);
-        assert!(Detector::Change { time_constant: 0.0, threshold: 0.1 }.validate().is_err());
+        assert!((s.contact_torque(0.25) - (0.25 - s.baseline.unwrap())).abs() < 1e-15);
+        assert!(Detector::Change { memory_angle: 0.0, threshold: 0.1 }.validate().is_err());
     }
 
     #[test]

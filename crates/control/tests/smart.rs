@@ -73,7 +73,13 @@ fn no_mode_change_without_contact_when_the_plant_is_off_by_up_to_the_paper_bound
     // left out by `reachable` and reported: with k − Δk = 0.055 gravity pulls the arm past −0.1 rad with p1
     // already at p_min (chamber 1 can only bend further), and with α − Δα = 0.245 the whole torque budget is
     // 0.06 N·m. That leaves the 12 plants k ∈ {k0, k0 + Δk} × d ∈ {d0 − Δd, d0, d0 + Δd} × α ∈ {α0, α0 + Δα}.
-    let s = Settings::default();
+    // The paper's detector never switches on them; the default `change`, chosen by the detection study over the
+    // narrower identified spread (±30–45 %), switches on some of these corners (up to +88 % in k), counted and
+    // stated in README.
+    let mut s = Settings::default();
+    let change = s.switching.detector;
+    s.switching.detector = softsmart_control::detector::Detector::Threshold;
+    let mut change_false = Vec::new();
     let id = Identified::default();
     let path: Vec<f64> = (0..=60).map(|i| gentle_ramp(i as f64 * 0.5).theta).collect();
     let (mut tested, mut skipped) = (0, Vec::new());
@@ -106,11 +112,24 @@ fn no_mode_change_without_contact_when_the_plant_is_off_by_up_to_the_paper_bound
                 );
                 let worst = log.iter().skip(200).map(|t| (t.theta - t.reference.theta).abs()).fold(0.0, f64::max);
                 assert!(worst < 1f64.to_radians(), "plant {plant_id:?}: tracking error {worst:.4} rad");
+                let sc = Settings {
+                    switching: softsmart_control::settings::SwitchSettings { detector: change, ..s.switching },
+                    ..s
+                };
+                let mut plant = Plant::new(model, -0.1);
+                let mut c = Smart::new(&sc).unwrap();
+                let log = run(&mut c, &mut plant, 30.0, &gentle_ramp, &*no_torque());
+                if mode_sequence(&log) != [Mode::Tracking] {
+                    change_false.push((plant_id.k, plant_id.d, plant_id.alpha));
+                }
             }
         }
     }
-    eprintln!("tested {tested} plants; unreachable (left out): {skipped:?}");
+    eprintln!("tested {tested} plants; unreachable (left out): {skipped:?}; `change` switches on {change_false:?}");
     assert_eq!(tested, 12, "plants tested");
+    let stated = format!("the default `change` switches on {} of them", change_false.len());
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    assert!(readme.replace('\n', " ").contains(&stated), "README should state: {stated}");
 }
 
 #[test]
@@ -193,8 +212,8 @@ fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
             Detector::Stall { stall_rate, reference_rate, hold } => format!(
                 "[switching.detector]\nkind = \"stall\"\nstall_rate = {stall_rate}\nreference_rate = {reference_rate}\nhold = {hold}\n"
             ),
-            Detector::Change { time_constant, threshold } => format!(
-                "[switching.detector]\nkind = \"change\"\ntime_constant = {time_constant}\nthreshold = {threshold}\n"
+            Detector::Change { memory_angle, threshold } => format!(
+                "[switching.detector]\nkind = \"change\"\nmemory_angle = {memory_angle}\nthreshold = {threshold}\n"
             ),
         };
         let s: Settings = toml::from_str(&text).unwrap();

@@ -127,14 +127,14 @@ pub fn sweeps() -> Vec<Sweep> {
             unit: "s",
         },
         Sweep {
-            name: "change-1s",
-            detector: Detector::Change { time_constant: 1.0, threshold: 1.0 },
+            name: "change-1deg",
+            detector: Detector::Change { memory_angle: 1f64.to_radians(), threshold: 1.0 },
             thresholds: CHANGE_THRESHOLDS.to_vec(),
             unit: "N*m",
         },
         Sweep {
-            name: "change-4s",
-            detector: Detector::Change { time_constant: 4.0, threshold: 1.0 },
+            name: "change-2deg",
+            detector: Detector::Change { memory_angle: 2f64.to_radians(), threshold: 1.0 },
             thresholds: CHANGE_THRESHOLDS.to_vec(),
             unit: "N*m",
         },
