@@ -414,3 +414,66 @@ fn detection_study_figures() {
     ));
     expect_block("study", &want);
 }
+
+/// The same study with the settings `softsmart tune` made (settings/tuned-study.toml).
+#[test]
+fn tuned_study_figures() {
+    let out = std::env::temp_dir().join(format!("softsmart-readme-study-tuned-{}", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .current_dir(root())
+        .args([
+            "study",
+            "detection",
+            "--trials",
+            "1000",
+            "--seed",
+            "7",
+            "--settings",
+            "settings/tuned-study.toml",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    let text = std::fs::read_to_string(root().join("settings/tuned-study.toml")).unwrap();
+    let tuned: softsmart_control::Settings = toml::from_str(&text).unwrap();
+    let d = &s["default"];
+    let m = &s["smart"];
+    let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
+    let level = s["contact_torque_reached"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| (f(&l["level_nm"]) - f(&d["threshold_nm"])).abs() < 1e-12);
+    let want = format!(
+        "Tuned: λ = {:.1} 1/s, k_sf = {:.1} 1/s, η = {:.1} rad/s², k_w = {:.2} 1/s, `change` threshold {:.4} N·m. Over the same 1000 trials the chosen point is `{}` at {} N·m: {}/{} contacts detected, latency p50 {} s, p90 {} s, peak force p50 {} N, max {} N, {} false detections; the plant's contact torque reaches that level in a median {} s. SMART switching with the tuned settings: {}/{} detected, latency p50 {} s, {} false detections, back in tracking at the end of {}/{} contact trials.\n",
+        tuned.law.lambda,
+        tuned.law.k_sf,
+        tuned.law.eta,
+        tuned.observer.k_w,
+        softsmart_control::detector::DetectorState::threshold(
+            &tuned.switching.detector,
+            tuned.switching.tracking_to_compliance_tau
+        ),
+        d["detector"].as_str().unwrap(),
+        d["threshold_nm"],
+        d["detected"],
+        d["contact_trials"],
+        n(&d["latency_s"]["p50"]),
+        n(&d["latency_s"]["p90"]),
+        n(&d["peak_force_n"]["p50"]),
+        n(&d["peak_force_n"]["max"]),
+        d["false_detections"],
+        level.map_or("–".to_string(), |l| n(&l["latency_s"]["p50"])),
+        m["detected"],
+        m["contact_trials"],
+        n(&m["latency_s"]["p50"]),
+        m["false_detections"],
+        m["back_in_tracking"],
+        m["contact_trials"]
+    );
+    expect_block("study-tuned", &want);
+}

@@ -115,9 +115,10 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     let base = StudySpec::new(a.trials, a.seed, a.settings.as_deref().map(load_settings).transpose()?, None);
     let t = softsmart_study::tune::tune(&base, a.trials, a.iterations)?;
     let header = format!(
-        "# Tuned by `softsmart tune --trials {} --seed {}`: {}\n",
+        "# Tuned by `softsmart tune --trials {} --seed {} --iterations {}`: {}\n",
         a.trials,
         a.seed,
+        a.iterations,
         serde_json::to_string(&t)?
     );
     softsmart_data::output::write_atomic(&a.out, &format!("{header}{}", toml::to_string(&t.settings)?))?;
