@@ -176,15 +176,20 @@ impl DetectorState {
                 gate
             }
             Detector::Change { memory_angle, .. } => {
-                let b = *self.baseline.get_or_insert(i.tau_hat);
                 // One-sided: a contact resists the motion, so τ̂ − b rises against θ_d's direction (its last
                 // one while θ_d holds); a release (the contact's torque gone) moves it the other way. Armed while
                 // θ_d moves, and while it holds only with the arm behind it: after a release the arm overshoots
-                // ahead of θ_d, and that is no contact.
+                // ahead of θ_d, and that is no contact. When θ_d reverses, b restarts at τ̂: the model error's
+                // rate-dependent part (Δd·θ̇) changes sign with the motion, so the old baseline does not apply.
                 let moving = i.theta_d_dot.abs() > 1e-6;
                 if moving {
-                    self.direction = i.theta_d_dot.signum();
+                    let d = i.theta_d_dot.signum();
+                    if self.direction != 0.0 && d != self.direction {
+                        self.baseline = None;
+                    }
+                    self.direction = d;
                 }
+                let b = *self.baseline.get_or_insert(i.tau_hat);
                 let armed = moving || i.error * self.direction < 0.0;
                 let against = if armed { -self.direction } else { 0.0 };
                 self.statistic = (against * (i.tau_hat - b)).max(0.0);

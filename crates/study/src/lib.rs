@@ -365,6 +365,8 @@ struct Recorder {
     end: f64,
     /// The control period the detectors integrate over (s), the controller's own `settings.period`.
     dt: f64,
+    /// The last tick's input (MPa), as SMART passes its detector.
+    u_prev: f64,
 }
 
 impl Observer<SimGraph> for Recorder {
@@ -395,9 +397,11 @@ impl Observer<SimGraph> for Recorder {
             error: tm.error,
             theta_dot: tm.theta_dot,
             theta_d_dot: out.reference.theta_dot,
-            u: tm.u,
+            // As SMART passes its detector: the previous tick's input.
+            u: self.u_prev,
             dt: self.dt,
         };
+        self.u_prev = tm.u;
         for (k, sw) in self.sweeps.iter().enumerate() {
             let (stat, armed) = self.states[k].observe(&sw.detector, &inp, self.e_th);
             if armed {
@@ -430,6 +434,7 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
         torque_reached: vec![None; TORQUE_LEVELS.len()],
         end: 0.0,
         dt: spec.settings.period,
+        u_prev: 0.0,
     };
     let mut ex = Executor::new(SimClock::new(0));
     ex.run(&mut g, nanos(ls.scenario.duration), &mut rec, &|| false);
