@@ -299,6 +299,13 @@ mod tests {
         assert!((0..30).all(|k| !s.update(&d, &release(k), 0.1, 0.0)));
         // Outside tracking the baseline is frozen: the contact torque is τ̂ less it.
         assert!((s.contact_torque(0.25) - (0.25 - s.baseline.unwrap())).abs() < 1e-15);
+        // θ_d reversing: the rate-dependent model error flips (here τ̂ steps by −0.06 N·m, which against the new,
+        // positive motion would read as a contact); the baseline restarts there, so nothing fires.
+        let mut s = DetectorState::default();
+        let before = DetectorInput { theta_dot: -0.02, ..input(0.2, 0.0) };
+        assert!((0..100).all(|_| !s.update(&d, &before, 0.1, 0.0)));
+        let after = DetectorInput { theta_dot: 0.02, theta_d_dot: 0.02, ..input(0.14, 0.0) };
+        assert!((0..100).all(|_| !s.update(&d, &after, 0.1, 0.0)), "statistic {}", s.statistic);
         assert!(Detector::Change { memory_angle: 0.0, threshold: 0.1 }.validate().is_err());
     }
 
