@@ -1,5 +1,6 @@
 //! The plant: eq. 4 with its own true parameters, a speed-dependent damping, the regulators and chambers,
-//! and contact; integrated with an L-stable linearly implicit (Rosenbrock) method.
+//! and contact; integrated with L-stable linearly implicit (Rosenbrock) methods: ROS3 with the exact Jacobian and
+//! an error estimate for the simulator, ROS2-W (any W) for identification's prescribed-pressure runs.
 
 use serde::{Deserialize, Serialize};
 use softsmart_model::{Model, pressure_map};
@@ -292,7 +293,7 @@ impl PlantParams {
     /// One step of ROS2 (Verwer et al. 1999), a 2-stage Rosenbrock-W method with γ = 1 + 1/√2: second order for
     /// any Jacobian approximation W and L-stable, so the fast velocity mode (d/M ≈ 10³ s⁻¹) and stiff contacts are
     /// damped at steps far beyond an explicit method's limit (RK4: 2.8/(d/M) ≈ 3 ms). Because any W keeps the
-    /// order, the runner evaluates W once per segment (the inputs are constant there) and reuses it.
+    /// order, identification evaluates W once every few rows and reuses it (`softsmart_ident::fit`).
     /// (I − γhW)k₁ = F(y); (I − γhW)k₂ = F(y + h·k₁) − 2k₁; y⁺ = y + h(3k₁ + k₂)/2.
     /// The linear systems are solved by eliminating the (diagonal) pressure rows, then a 2×2 solve.
     pub fn ros2_step_with(&self, y: &State, h: f64, inp: &Inputs, w: &Jacobian) -> State {
