@@ -127,3 +127,35 @@ fn release_overshoot_is_converged_at_the_default_step() {
     eprintln!("stiff-smc MPO: default step {coarse}, 0.1 ms {fine}");
     assert!((coarse - fine).abs() <= 1e-6, "MPO {coarse} vs {fine}");
 }
+
+#[test]
+fn a_pressure_step_acts_after_the_transport_delay_as_the_first_order_lag() {
+    // Open loop, chamber 1 commanded to 0.1 MPa from t = 0 (from p_min): the regulator holds p_min until the
+    // transport delay d has passed, then p1 = c + (p_min − c)·e^(−(t − d)/τ_fill) exactly. The virtual rig's
+    // steps must end at the command's effect (its input horizon) for the pressure to start at d and not at the
+    // step around it; the reports read the steps' Hermite interpolant. At the default step the error is the
+    // integrator's (≤ 2e-9 MPa), and it falls with the step as order 3 does (≥ 100× at a tenth of the step): a
+    // pressure starting at the wrong instant would leave an error the step cannot shrink.
+    let mut ls = scenario("ramp.toml");
+    ls.scenario.duration = 5.0;
+    ls.scenario.pressure_command =
+        Some(softsmart_sim::scenario::PressureCommand::Ramp { from: 0.1, to: 0.1, duration: 1.0 });
+    let reg = ls.scenario.plant.regulator;
+    let (c, p0, d, tau) = (0.1, reg.p_min, reg.delay, reg.tau_fill);
+    let worst = |max_step: f64| {
+        let r = run_trial(&ls, 0, &RunOptions { max_step, ..RunOptions::default() }).unwrap();
+        assert!(r.trace.rows.len() >= 400, "{} rows", r.trace.rows.len());
+        r.trace
+            .rows
+            .iter()
+            .map(|row| {
+                let want = if row.t <= d { p0 } else { c + (p0 - c) * (-(row.t - d) / tau).exp() };
+                (row.p1 - want).abs()
+            })
+            .fold(0.0, f64::max)
+    };
+    let (coarse, fine) = (worst(softsmart_sim::runner::MAX_STEP), worst(softsmart_sim::runner::MAX_STEP / 10.0));
+    eprintln!("pressure step: largest error {coarse:e} MPa at the default step, {fine:e} at a tenth");
+    assert!(coarse <= 2e-9, "largest error {coarse:e} MPa");
+    assert!(fine * 100.0 <= coarse, "{coarse:e} → {fine:e} MPa");
+}
