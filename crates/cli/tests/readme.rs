@@ -300,6 +300,16 @@ fn detection_study_figures() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    // README shows the study's figures: the committed ones are this run's, byte for byte (the plots are
+    // deterministic: seeded trials, a committed font).
+    for (made, shown) in
+        [("roc.png", "study-roc.png"), ("latency.png", "study-latency.png"), ("peak-force.png", "study-peak-force.png")]
+    {
+        let a = std::fs::read(out.join(made)).unwrap();
+        let b = std::fs::read(root().join("docs/figures").join(shown)).unwrap();
+        assert!(a == b, "docs/figures/{shown} is not what the study draws: copy {made} from the study's folder");
+        assert!(readme().contains(&format!("docs/figures/{shown}")), "README should show docs/figures/{shown}");
+    }
     let _ = std::fs::remove_dir_all(&out);
     let fmt = |p: &Value| {
         let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
