@@ -151,8 +151,7 @@ impl Controller for Smart {
                 let tau = inertia * self.observer.law(&s, &k, m.theta, &a).disturbance_estimate;
                 // In tracking the detector decides; the other transitions are the rule of SPEC §6, except that a
                 // detector with a baseline also decides recovery → compliance and sets the release level
-                // (`crate::detector`).
-                // θ_d's rate, or in recovery the rate of the ramp θ_a returns along.
+                // (`crate::detector`). It reads θ_d's rate, in recovery the rate of the ramp θ_a returns along.
                 let inp = DetectorInput {
                     theta: m.theta,
                     tau_hat: tau,
