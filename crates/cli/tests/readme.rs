@@ -485,5 +485,26 @@ fn tuned_study_figures() {
         m["back_in_tracking"],
         m["contact_trials"]
     );
+    let mut want = want;
+    for det in s["detectors"].as_array().unwrap().iter().filter(|x| x["name"] == "change-2deg") {
+        let best = det["operating_points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|p| p["false_detections"] == 0 && p["detected"].as_u64().unwrap() > 0)
+            .max_by_key(|p| p["detected"].as_u64().unwrap());
+        if let Some(p) = best {
+            want.push_str(&format!(
+                "\n`change-2deg`'s best point without a false detection: {} N·m, {}/{} contacts detected, latency p50 {} s, p90 {} s, peak force p50 {} N, max {} N.\n",
+                p["threshold_nm"],
+                p["detected"],
+                p["contact_trials"],
+                n(&p["latency_s"]["p50"]),
+                n(&p["latency_s"]["p90"]),
+                n(&p["peak_force_n"]["p50"]),
+                n(&p["peak_force_n"]["max"])
+            ));
+        }
+    }
     expect_block("study-tuned", &want);
 }

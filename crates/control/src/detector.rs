@@ -12,7 +12,8 @@
 //!   The arm's rate is measured over a window of [`STALL_WINDOW`] ticks, |θ(t) − θ(t − W)|/W ≤ `stall_rate`:
 //!   over 0.25 s the capture noise (10⁻⁴ rad) gives under 10⁻³ rad/s, where a per-tick velocity estimate is two
 //!   orders noisier than the reference's speed.
-//! - `change`, a change in τ̂ against its value along the arm's path: r = τ̂ − b with the baseline b moving
+//! - `change`, a change in τ̂ against its value along the arm's path: r = τ̃ − b, with τ̃ = τ̂ plus the damping the
+//!   law leaves to the observer ([`uncompensated_damping`], through the observer's lag) and the baseline b moving
 //!   toward τ̂ by a share |θ̇|·dt/Θ per tick (memory angle Θ, started at the first tracking tick), so b follows τ̂
 //!   as the arm moves and holds while it stands; detect when r, signed against θ_d's direction of motion, reaches
 //!   `threshold` (a contact resists the motion; a release moves r the other way). It is armed while θ_d moves,
@@ -130,6 +131,19 @@ pub struct DetectorInput {
     pub u: f64,
     /// Time step (s).
     pub dt: f64,
+    /// The nominal damping torque the law leaves to the observer, (1 − c_d)·d0·θ̇ (N·m, [`uncompensated_damping`]).
+    pub damping_torque: f64,
+    /// The observer's gain k_w (1/s): how fast τ̂ follows a change of the torque it estimates.
+    pub observer_gain: f64,
+}
+
+/// (1 − c_d)·d0·θ̇ (N·m). With c_d < 1 (`law.damping_compensation`, for the velocity loop's stability) the
+/// observer carries that share of the damping as a disturbance: in steady motion τ̂ holds about −(1 − c_d)·d0·θ̇,
+/// and when an obstacle stops the arm the contact takes over the damping's torque while τ̂ stays where it was.
+/// `change` adds it back, through the observer's own first-order lag (k_w), so that the stop shows at once and
+/// the two terms change together while the arm speeds up or slows down.
+pub fn uncompensated_damping(s: &crate::Settings, theta_dot: f64) -> f64 {
+    (1.0 - s.law.damping_compensation) * s.model.identified.d * theta_dot
 }
 
 /// A detector's state.
@@ -143,6 +157,8 @@ pub struct DetectorState {
     baseline: Option<f64>,
     /// θ_d's last direction of motion (±1; 0 before it first moves).
     direction: f64,
+    /// The uncompensated damping through the observer's lag (N·m), once started.
+    damping: Option<f64>,
     /// The last θ and time steps (a ring of [`STALL_WINDOW`]), and how many are held.
     thetas: [(f64, f64); STALL_WINDOW],
     next: usize,
@@ -156,7 +172,7 @@ impl DetectorState {
     }
 
     /// The contact torque the mode exits compare with Δ_th2 and Δ_th1: τ̂ less the `change` detector's frozen
-    /// baseline, τ̂ itself for the others.
+    /// baseline (in compliance the arm is held, so no damping is to be added back), τ̂ itself for the others.
     pub fn contact_torque(&self, tau_hat: f64) -> f64 {
         tau_hat - self.baseline.unwrap_or(0.0)
     }
@@ -189,11 +205,15 @@ impl DetectorState {
                     }
                     self.direction = d;
                 }
-                let b = *self.baseline.get_or_insert(i.tau_hat);
+                // τ̂ with the damping the law leaves to the observer added back through the observer's lag.
+                let f = self.damping.get_or_insert(i.damping_torque);
+                *f += (i.observer_gain * i.dt).min(1.0) * (i.damping_torque - *f);
+                let tau = i.tau_hat + *f;
+                let b = *self.baseline.get_or_insert(tau);
                 let armed = moving || i.error * self.direction < 0.0;
                 let against = if armed { -self.direction } else { 0.0 };
-                self.statistic = (against * (i.tau_hat - b)).max(0.0);
-                self.baseline = Some(b + (i.theta_dot.abs() * i.dt / memory_angle).min(1.0) * (i.tau_hat - b));
+                self.statistic = (against * (tau - b)).max(0.0);
+                self.baseline = Some(b + (i.theta_dot.abs() * i.dt / memory_angle).min(1.0) * (tau - b));
                 true
             }
             Detector::Stall { stall_rate, reference_rate, .. } => {
@@ -244,7 +264,17 @@ mod tests {
     use super::*;
 
     fn input(tau: f64, e: f64) -> DetectorInput {
-        DetectorInput { theta: -0.2, tau_hat: tau, error: e, theta_dot: 0.0, theta_d_dot: -0.02, u: 0.1, dt: 0.01 }
+        DetectorInput {
+            theta: -0.2,
+            tau_hat: tau,
+            error: e,
+            theta_dot: 0.0,
+            theta_d_dot: -0.02,
+            u: 0.1,
+            dt: 0.01,
+            damping_torque: 0.0,
+            observer_gain: 10.0,
+        }
     }
 
     #[test]
@@ -307,6 +337,26 @@ mod tests {
         let after = DetectorInput { theta_dot: 0.02, theta_d_dot: 0.02, ..input(0.14, 0.0) };
         assert!((0..100).all(|_| !s.update(&d, &after, 0.1, 0.0)), "statistic {}", s.statistic);
         assert!(Detector::Change { memory_angle: 0.0, threshold: 0.1 }.validate().is_err());
+    }
+
+    #[test]
+    fn change_sees_a_stop_that_tau_hat_alone_hides() {
+        // Moving at −0.02 rad/s, the observer carries the damping the law leaves to it: τ̂ = 0.2 − (−0.03) with the
+        // damping torque −0.03 N·m. An obstacle stops the arm and takes over that torque: τ̂ stays at 0.23 while
+        // the damping term goes to 0. τ̂ alone shows nothing; τ̃ = τ̂ + damping (through the observer's lag,
+        // k_w = 10/s) rises by 0.03 N·m against the motion: past 0.02 N·m after −ln(1/3)/10 = 0.11 s.
+        let d = Detector::Change { memory_angle: 0.035, threshold: 0.02 };
+        let mut s = DetectorState::default();
+        let moving = DetectorInput { theta_dot: -0.02, damping_torque: -0.03, ..input(0.23, 0.0) };
+        assert!((0..500).all(|_| !s.update(&d, &moving, 0.1, 0.0)));
+        let stopped = DetectorInput { theta_dot: 0.0, damping_torque: 0.0, ..input(0.23, 0.0) };
+        let n = (1..100).find(|_| s.update(&d, &stopped, 0.1, 0.0)).expect("the stop is seen");
+        assert!((11..=12).contains(&n), "fired on tick {n}");
+        // Without the damping added back the same stop is invisible.
+        let mut s = DetectorState::default();
+        let blind = |v: f64| DetectorInput { theta_dot: v, damping_torque: 0.0, ..input(0.23, 0.0) };
+        assert!((0..500).all(|_| !s.update(&d, &blind(-0.02), 0.1, 0.0)));
+        assert!((0..500).all(|_| !s.update(&d, &blind(0.0), 0.1, 0.0)));
     }
 
     #[test]

@@ -258,7 +258,7 @@ impl Default for SwitchSettings {
             relatch: Relatch::Current,
             recovery: Recovery::Ramp { rate: 2f64.to_radians() },
             timing: SwitchTiming::Current,
-            detector: crate::detector::Detector::Change { memory_angle: 0.034_906_585_039_886_59, threshold: 0.05 },
+            detector: crate::detector::Detector::Change { memory_angle: 0.034_906_585_039_886_59, threshold: 0.04 },
         }
     }
 }

@@ -160,6 +160,8 @@ impl Controller for Smart {
                     theta_d_dot: if self.mode == Mode::Recovery { a.theta_dot } else { r.theta_dot },
                     u: self.u_prev,
                     dt: k.dt,
+                    damping_torque: crate::detector::uncompensated_damping(&s, k.theta_dot),
+                    observer_gain: s.observer.k_w,
                 };
                 let th = (sw.tracking_to_compliance_tau, sw.tracking_to_compliance_error);
                 let rearms = crate::detector::rearms_in_recovery(&sw.detector);

@@ -367,6 +367,8 @@ struct Recorder {
     dt: f64,
     /// The last tick's input (MPa), as SMART passes its detector.
     u_prev: f64,
+    /// The controller's settings (the damping and observer gain the detectors read).
+    settings: Settings,
 }
 
 impl Observer<SimGraph> for Recorder {
@@ -400,6 +402,8 @@ impl Observer<SimGraph> for Recorder {
             // As SMART passes its detector: the previous tick's input.
             u: self.u_prev,
             dt: self.dt,
+            damping_torque: softsmart_control::detector::uncompensated_damping(&self.settings, tm.theta_dot),
+            observer_gain: self.settings.observer.k_w,
         };
         self.u_prev = tm.u;
         for (k, sw) in self.sweeps.iter().enumerate() {
@@ -435,6 +439,7 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
         end: 0.0,
         dt: spec.settings.period,
         u_prev: 0.0,
+        settings: spec.settings,
     };
     let mut ex = Executor::new(SimClock::new(0));
     ex.run(&mut g, nanos(ls.scenario.duration), &mut rec, &|| false);
