@@ -14,8 +14,9 @@
 //!   orders noisier than the reference's speed.
 //! - `change`, a change in τ̂ against its value along the arm's path: r = τ̃ − b, with τ̃ = τ̂ plus the damping the
 //!   law leaves to the observer ([`uncompensated_damping`], through the observer's lag) and the baseline b moving
-//!   toward τ̂ by a share |θ̇|·dt/Θ per tick (memory angle Θ, started at the first tracking tick), so b follows τ̂
-//!   as the arm moves and holds while it stands; detect when r, signed against θ_d's direction of motion, reaches
+//!   toward τ̃ by a share |θ̇|·dt/Θ per tick (memory angle Θ, started at the first tracking tick and restarted when
+//!   θ_d reverses), so b follows τ̃ as the arm moves and holds while it stands; detect when r, signed against θ_d's
+//!   direction of motion, reaches
 //!   `threshold` (a contact resists the motion; a release moves r the other way). It is armed while θ_d moves,
 //!   and while θ_d holds with the arm behind it, with no error gate (the observer compensates a soft contact, so
 //!   the arm keeps following θ_d); a contact before θ_d first moves is not its case. Without contact τ̂ carries
@@ -32,7 +33,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::ControlError;
 
-/// Which detector switches SMART from tracking to compliance.
+/// Which detector switches SMART from tracking to compliance. `Detector::default()` is the paper's rule; SMART's
+/// default is `SwitchSettings::default().detector`, the detection study's choice (`change`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case", tag = "kind", deny_unknown_fields)]
 pub enum Detector {
@@ -57,7 +59,7 @@ pub enum Detector {
     },
     /// τ̂ departs from its value along the arm's path.
     Change {
-        /// The baseline's memory angle Θ (rad): b moves toward τ̂ by a share |θ̇|·dt/Θ per tick.
+        /// The baseline's memory angle Θ (rad): b moves toward τ̃ by a share |θ̇|·dt/Θ per tick.
         memory_angle: f64,
         /// τ̂ − b against θ_d's motion that detects (N·m).
         threshold: f64,
