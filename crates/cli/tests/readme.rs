@@ -51,6 +51,23 @@ fn logs(data: &Path, sets: &[&str]) -> Vec<PathBuf> {
     sets.iter().flat_map(|s| (1..=3).map(move |n| data.join(format!("0531/{s}/trial_{n}.txt")))).collect()
 }
 
+/// `softsmart study detection --trials 1000 --seed 7` with `extra` arguments, from the project root, into a
+/// temporary folder named by `tag`: its `study.json` and the folder (the caller removes it).
+fn study(tag: &str, extra: &[&str]) -> (Value, PathBuf) {
+    let out = std::env::temp_dir().join(format!("softsmart-readme-study-{tag}-{}", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .current_dir(root())
+        .args(["study", "detection", "--trials", "1000", "--seed", "7"])
+        .args(extra)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    (s, out)
+}
+
 /// The plant's and regulator's defaults as README states them.
 #[test]
 fn plant_defaults() {
@@ -292,14 +309,7 @@ fn validate_sim_table() {
 /// The detection study's figures (`study detection --trials 1000 --seed 7`).
 #[test]
 fn detection_study_figures() {
-    let out = std::env::temp_dir().join(format!("softsmart-readme-study-{}", std::process::id()));
-    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
-        .args(["study", "detection", "--trials", "1000", "--seed", "7", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let (s, out) = study("default", &[]);
     // README shows the study's figures: the committed ones are this run's, byte for byte (the plots are
     // deterministic: seeded trials, a committed font).
     for (made, shown) in
@@ -428,25 +438,7 @@ fn detection_study_figures() {
 /// The same study with the settings `softsmart tune` made (settings/tuned-study.toml).
 #[test]
 fn tuned_study_figures() {
-    let out = std::env::temp_dir().join(format!("softsmart-readme-study-tuned-{}", std::process::id()));
-    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
-        .current_dir(root())
-        .args([
-            "study",
-            "detection",
-            "--trials",
-            "1000",
-            "--seed",
-            "7",
-            "--settings",
-            "settings/tuned-study.toml",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let (s, out) = study("tuned", &["--settings", "settings/tuned-study.toml"]);
     let _ = std::fs::remove_dir_all(&out);
     let text = std::fs::read_to_string(root().join("settings/tuned-study.toml")).unwrap();
     let tuned: softsmart_control::Settings = toml::from_str(&text).unwrap();

@@ -319,6 +319,16 @@ pub struct SmartRecord {
     pub peak_force_n: f64,
 }
 
+/// The controller's output and telemetry after its own tick (node 1 of the graph), once control has started.
+fn controller_tick(
+    g: &SimGraph,
+    node: usize,
+) -> Option<(&softsmart_control::TaskOutput, softsmart_control::Telemetry)> {
+    let Driver::Closed(c) = &g.driver else { return None };
+    let (_, out) = c.last().filter(|_| node == 1 && c.started())?;
+    Some((out, out.telemetry?))
+}
+
 /// SMART's tracking → compliance switches and mode, per controller tick.
 struct SmartRecorder {
     contact_start: Option<f64>,
@@ -329,12 +339,7 @@ struct SmartRecorder {
 
 impl Observer<SimGraph> for SmartRecorder {
     fn after_tick(&mut self, g: &SimGraph, node: usize, now: Nanos) {
-        if node != 1 {
-            return;
-        }
-        let Driver::Closed(c) = &g.driver else { return };
-        let Some((_, out)) = c.last().filter(|_| c.started()) else { return };
-        let Some(tm) = out.telemetry else { return };
+        let Some((_, tm)) = controller_tick(g, node) else { return };
         let t = secs(now);
         let force = g.rig.truth().contact_force;
         if force > 0.0 {
@@ -373,12 +378,7 @@ struct Recorder {
 
 impl Observer<SimGraph> for Recorder {
     fn after_tick(&mut self, g: &SimGraph, node: usize, now: Nanos) {
-        if node != 1 {
-            return;
-        }
-        let Driver::Closed(c) = &g.driver else { return };
-        let Some((_, out)) = c.last().filter(|_| c.started()) else { return };
-        let Some(tm) = out.telemetry else { return };
+        let Some((out, tm)) = controller_tick(g, node) else { return };
         let t = secs(now);
         self.end = t;
         let truth = g.rig.truth();
