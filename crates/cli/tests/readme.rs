@@ -54,10 +54,14 @@ fn logs(data: &Path, sets: &[&str]) -> Vec<PathBuf> {
 /// `softsmart study detection --trials 1000 --seed 7` with `extra` arguments, from the project root, into a
 /// temporary folder named by `tag`: its `study.json` and the folder (the caller removes it).
 fn study(tag: &str, extra: &[&str]) -> (Value, PathBuf) {
+    study_seed(tag, "7", extra)
+}
+
+fn study_seed(tag: &str, seed: &str, extra: &[&str]) -> (Value, PathBuf) {
     let out = std::env::temp_dir().join(format!("softsmart-readme-study-{tag}-{}", std::process::id()));
     let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
         .current_dir(root())
-        .args(["study", "detection", "--trials", "1000", "--seed", "7"])
+        .args(["study", "detection", "--trials", "1000", "--seed", seed])
         .args(extra)
         .arg("--out")
         .arg(&out)
@@ -306,6 +310,13 @@ fn validate_sim_table() {
     expect_block("validate-sim", &want);
 }
 
+/// The better of two operating points: more contacts detected, then the lower p90 latency (the study's rule).
+fn best_first(a: &Value, b: &Value) -> std::cmp::Ordering {
+    let key = |p: &Value| (p["detected"].as_u64().unwrap(), p["latency_s"]["p90"].as_f64().unwrap_or(f64::INFINITY));
+    let (ka, kb) = (key(a), key(b));
+    kb.0.cmp(&ka.0).then(ka.1.total_cmp(&kb.1))
+}
+
 /// The detection study's figures (`study detection --trials 1000 --seed 7`).
 #[test]
 fn detection_study_figures() {
@@ -352,7 +363,7 @@ fn detection_study_figures() {
             .unwrap()
             .iter()
             .filter(|p| p["false_detections"] == 0 && p["detected"].as_u64().unwrap() > 0)
-            .max_by_key(|p| p["detected"].as_u64().unwrap());
+            .min_by(|a, b| best_first(a, b));
         want.push_str(&format!("| {} | {} |\n", det["name"].as_str().unwrap(), best.map_or("none".into(), fmt)));
     }
     let met = |ok: bool| if ok { "met" } else { "not met" };
@@ -484,7 +495,7 @@ fn tuned_study_figures() {
             .unwrap()
             .iter()
             .filter(|p| p["false_detections"] == 0 && p["detected"].as_u64().unwrap() > 0)
-            .max_by_key(|p| p["detected"].as_u64().unwrap());
+            .min_by(|a, b| best_first(a, b));
         if let Some(p) = best {
             want.push_str(&format!(
                 "\n`change-2deg`'s best point without a false detection: {} N·m, {}/{} contacts detected, latency p50 {} s, p90 {} s, peak force p50 {} N, max {} N.\n",
@@ -499,4 +510,31 @@ fn tuned_study_figures() {
         }
     }
     expect_block("study-tuned", &want);
+}
+
+/// The default detector on studies of other seeds than the one it was chosen on.
+#[test]
+fn study_held_out_seeds() {
+    let mut want = String::new();
+    for seed in ["8", "9"] {
+        let (s, out) = study_seed(&format!("held-out-{seed}"), seed, &[]);
+        let _ = std::fs::remove_dir_all(&out);
+        let m = &s["smart"];
+        let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
+        want.push_str(&format!(
+            "- `--seed {seed}`: {}/{} contacts detected, latency p50 {} s, p90 {} s, {} false detections in {} free \
+             trials, back in tracking at the end of {}/{} contact trials, peak force over the trial p50 {} N, max {} N.\n",
+            m["detected"],
+            m["contact_trials"],
+            n(&m["latency_s"]["p50"]),
+            n(&m["latency_s"]["p90"]),
+            m["false_detections"],
+            m["free_trials"],
+            m["back_in_tracking"],
+            m["contact_trials"],
+            n(&m["peak_force_n"]["p50"]),
+            n(&m["peak_force_n"]["max"]),
+        ));
+    }
+    expect_block("study-held-out", &want);
 }

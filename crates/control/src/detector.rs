@@ -113,6 +113,16 @@ pub fn release_level(d: &Detector, tau_release: f64) -> f64 {
     }
 }
 
+/// The half-width of the play operator whose motion moves the `change` baseline (rad): 0.17°, five times the
+/// largest capture noise the study draws (3·10⁻⁴ rad) and 9 % of the default memory angle, so noise alone
+/// seldom moves it and a real motion moves it after at most this much.
+pub const CHANGE_PLAY: f64 = 3e-3;
+
+/// |θ̇ − θ̇_d| above which the `change` detector sees a transient, not a contact (rad/s): 0.15 rad/s (8.6°/s),
+/// four times the fastest target the scenarios move (the 2°/s recovery ramp) and five times the velocity
+/// estimate's noise; an obstacle stops an arm at the target's speed, so a contact is never this fast.
+pub const CHANGE_TRANSIENT_RATE: f64 = 0.15;
+
 /// Ticks over which the stall test measures the arm's rate (0.25 s at 100 Hz).
 pub const STALL_WINDOW: usize = 25;
 
@@ -137,6 +147,16 @@ pub struct DetectorInput {
     pub damping_torque: f64,
     /// The observer's gain k_w (1/s): how fast τ̂ follows a change of the torque it estimates.
     pub observer_gain: f64,
+    /// The torque the nominal model credited the previous tick's input with, M·b·u_in (N·m).
+    pub input_torque: f64,
+    /// α_m = Δα/α, the model's relative bound on the actuator gain (eq. 7), at most 1: the share of a change of
+    /// the input torque that an actuator weaker than nominal lets appear in τ̂ as a resisting torque.
+    pub input_share: f64,
+    /// |Δd|, the model's bound on the damping (N·m·s/rad).
+    pub damping_bound: f64,
+    /// The previous tick's chamber-1 command was clamped up to p_min: the actuator pushed nothing it could take
+    /// back, so there was nothing for compliance to lower.
+    pub input_at_floor: bool,
 }
 
 /// (1 − c_d)·d0·θ̇ (N·m). With c_d < 1 (`law.damping_compensation`, for the velocity loop's stability) the
@@ -159,6 +179,20 @@ pub struct DetectorState {
     baseline: Option<f64>,
     /// θ_d's last direction of motion (±1; 0 before it first moves).
     direction: f64,
+    /// Time left of the settling after a transient (s; [`CHANGE_TRANSIENT_RATE`]).
+    settling: f64,
+    /// The largest contact torque estimate since compliance was entered (N·m; [`Self::released`]).
+    peak_contact: f64,
+    /// Time in compliance so far (s; [`Self::released`]).
+    held_time: f64,
+    /// The `change` detector's baselines of the arm's lagged speed and of θ̇_d (rad/s), once started.
+    speed_baseline: Option<(f64, f64)>,
+    /// The arm's speed through the observer's lag (rad/s), once started; it runs on across a restart.
+    speed: Option<f64>,
+    /// The `change` detector's baseline of the input torque (N·m), once started.
+    input_baseline: Option<f64>,
+    /// The play operator's output on θ (rad), once started ([`CHANGE_PLAY`]).
+    frontier: Option<f64>,
     /// The uncompensated damping through the observer's lag (N·m), once started.
     damping: Option<f64>,
     /// The last θ and time steps (a ring of [`STALL_WINDOW`]), and how many are held.
@@ -168,15 +202,44 @@ pub struct DetectorState {
 }
 
 impl DetectorState {
-    /// Forgets the past (on entering tracking).
+    /// Forgets the past (on entering recovery from compliance, where the arm was held).
     pub fn reset(&mut self) {
         *self = Self::default();
+    }
+
+    /// Starts the statistic afresh but keeps the damping filter, which follows the arm's motion (on entering
+    /// tracking from recovery, where the arm moves on).
+    pub fn restart(&mut self) {
+        *self = Self { damping: self.damping, speed: self.speed, ..Self::default() };
     }
 
     /// The contact torque the mode exits compare with Δ_th2 and Δ_th1: τ̂ less the `change` detector's frozen
     /// baseline (in compliance the arm is held, so no damping is to be added back), τ̂ itself for the others.
     pub fn contact_torque(&self, tau_hat: f64) -> f64 {
         tau_hat - self.baseline.unwrap_or(0.0)
+    }
+
+    /// In compliance, whether the `change` detector sees the contact released: c = (τ̂ − b)·(−dir), the change
+    /// of τ̂ against the motion since the frozen baseline b, has fallen below `level`, or to half its largest
+    /// value in compliance (counted once the observer has settled on the held pose, 3/k_w). The second catches
+    /// a contact detected while the model error made up much of the statistic: c stays above `level` when it
+    /// goes, but not near its height; a contact that stays holds c near it (a drop by `level` alone is within
+    /// the model error's drift while the pose is held). Unlike detection it does not discount the input's
+    /// growth: holding the pose against the obstacle, the input grows with the contact.
+    pub fn released(&mut self, i: &DetectorInput, level: f64) -> bool {
+        let b = self.baseline.unwrap_or(i.tau_hat);
+        let c = -self.direction * (i.tau_hat - b);
+        // The peak counts once the observer has settled on the held pose (3/k_w): entering compliance moves
+        // the target, and τ̂'s transient there is no contact.
+        self.held_time += i.dt;
+        if self.held_time >= 3.0 / i.observer_gain.max(1e-9) {
+            self.peak_contact = self.peak_contact.max(c);
+        }
+        let released = c < level || c < 0.5 * self.peak_contact;
+        if released {
+            (self.peak_contact, self.held_time) = (0.0, 0.0);
+        }
+        released
     }
 
     /// Steps the statistic and says whether it may detect now (the error gate, and for `stall` the effort
@@ -202,20 +265,62 @@ impl DetectorState {
                 let moving = i.theta_d_dot.abs() > 1e-6;
                 if moving {
                     let d = i.theta_d_dot.signum();
-                    if self.direction != 0.0 && d != self.direction {
+                    if d != self.direction {
                         self.baseline = None;
+                        self.input_baseline = None;
+                        self.speed_baseline = None;
+                        self.frontier = None;
                     }
                     self.direction = d;
                 }
                 // τ̂ with the damping the law leaves to the observer added back through the observer's lag.
-                let f = self.damping.get_or_insert(i.damping_torque);
-                *f += (i.observer_gain * i.dt).min(1.0) * (i.damping_torque - *f);
+                // It starts from rest (the arm held, so τ̂ holds no damping) and runs on across a restart.
+                let lag = (i.observer_gain * i.dt).min(1.0);
+                let f = self.damping.get_or_insert(0.0);
+                *f += lag * (i.damping_torque - *f);
                 let tau = i.tau_hat + *f;
+                let v = self.speed.get_or_insert(0.0);
+                *v += lag * (i.theta_dot - *v);
+                let (v, vd) = (*v, i.theta_d_dot);
+                // A transient (the arm much faster than its target, as when a released arm springs forward) and
+                // the observer's settling after it (3/k_w) are no contact: b follows τ̃ there, so the model
+                // error's damping share (Δd·θ̇, large at such speeds) does not show as a change.
+                if (i.theta_dot - i.theta_d_dot).abs() > CHANGE_TRANSIENT_RATE {
+                    self.settling = 3.0 / i.observer_gain.max(1e-9);
+                }
+                // So is an arm clearly ahead of its target (by more than the play): nothing resists it there,
+                // and the change it will show as its target catches up is the transient's, not a contact's.
+                let ahead = self.direction != 0.0 && i.error * self.direction > CHANGE_PLAY;
+                // And so is an arm whose chamber pressure is at its floor: it moves passively, compliance could
+                // not lower the pressure, and the passive model's error (Δk, Δd) is all τ̂ shows.
+                if self.settling > 0.0 || ahead || i.input_at_floor {
+                    self.settling = (self.settling - i.dt).max(0.0);
+                    self.baseline = Some(tau);
+                    self.input_baseline = Some(i.input_torque);
+                    self.speed_baseline = Some((v, vd));
+                }
                 let b = *self.baseline.get_or_insert(tau);
-                let armed = moving || i.error * self.direction < 0.0;
+                let b_in = *self.input_baseline.get_or_insert(i.input_torque);
+                let (b_v, b_vd) = *self.speed_baseline.get_or_insert((v, vd));
+                let armed = i.error * self.direction < 0.0 && !i.input_at_floor;
                 let against = if armed { -self.direction } else { 0.0 };
-                self.statistic = (against * (tau - b)).max(0.0);
-                self.baseline = Some(b + (i.theta_dot.abs() * i.dt / memory_angle).min(1.0) * (tau - b));
+                // Less the share α_m of the input's growth in θ_d's direction that a weak actuator hides in τ̂.
+                let grown = (-against * (i.input_torque - b_in)).max(0.0);
+                // And less what the damping's bound explains of a change of the arm's speed that θ_d asked for
+                // (|Δd|·|Δθ̇|, at most the change of θ̇_d): the arm slowing into a hold, speeding up on a ramp.
+                let asked = (v - b_v).abs().min((vd - b_vd).abs());
+                self.statistic = (against * (tau - b) - i.input_share * grown - i.damping_bound * asked).max(0.0);
+                // The arm's path length: the motion of a play operator on θ of half-width [`CHANGE_PLAY`], so
+                // capture noise and a stalled arm do not move b (|θ̇|·dt would, at the noise's rate) while a
+                // motion either way does.
+                let y = *self.frontier.get_or_insert(i.theta);
+                let y_next = y.clamp(i.theta - CHANGE_PLAY, i.theta + CHANGE_PLAY);
+                self.frontier = Some(y_next);
+                let advance = (y_next - y).abs();
+                let share = (advance / memory_angle).min(1.0);
+                self.baseline = Some(b + share * (tau - b));
+                self.input_baseline = Some(b_in + share * (i.input_torque - b_in));
+                self.speed_baseline = Some((b_v + share * (v - b_v), b_vd + share * (vd - b_vd)));
                 true
             }
             Detector::Stall { stall_rate, reference_rate, .. } => {
@@ -276,7 +381,16 @@ mod tests {
             dt: 0.01,
             damping_torque: 0.0,
             observer_gain: 10.0,
+            input_torque: 0.0,
+            input_share: 0.4,
+            damping_bound: 0.5,
+            input_at_floor: false,
         }
+    }
+
+    /// Tick `k` of an arm moving with θ_d at −0.02 rad/s, 0.001 rad behind it, with τ̂ = `tau`.
+    fn moving(k: usize, tau: f64) -> DetectorInput {
+        DetectorInput { theta: -0.2 - 0.0002 * k as f64, theta_dot: -0.02, ..input(tau, 0.001) }
     }
 
     #[test]
@@ -314,31 +428,60 @@ mod tests {
     fn change_follows_the_path_and_sees_a_stall() {
         let d = Detector::Change { memory_angle: 0.035, threshold: 0.03 };
         let mut s = DetectorState::default();
-        // Moving at θ̇_d = θ̇ = −0.02 rad/s with a model-error offset of 0.2 N·m drifting at 0.01 N·m/s (against
-        // the motion) for 30 s: the residual settles at ρ·Θ/|θ̇| = 0.01 × 0.035/0.02 = 0.0175 N·m.
-        let moving = |k: usize| DetectorInput { theta_dot: -0.02, ..input(0.2 + 0.01 * 0.01 * k as f64, 0.0) };
-        assert!((0..3000).all(|k| !s.update(&d, &moving(k), 0.1, 0.0)));
-        assert!((s.statistic - 0.0175).abs() < 1e-4, "residual {}", s.statistic);
-        // A stall (θ̇ = 0) against an obstacle whose torque rises at 0.1 N·m/s: b holds, r = 0.0175 + 0.1·t
-        // reaches 0.03 after 0.125 s: on the 13th tick, not the 12th.
-        let base = 0.2 + 0.01 * 0.01 * 3000.0;
-        let stalled = |k: usize| DetectorInput { theta_dot: 0.0, ..input(base + 0.1 * 0.01 * k as f64, 0.0) };
+        // Moving 0.0002 rad a tick with a model-error offset of 0.2 N·m drifting at 0.01 N·m/s (against the
+        // motion) for 30 s: b follows per radian, so the residual settles at ρ·Θ/|θ̇| = 0.01 × 0.035/0.02 =
+        // 0.0175 N·m (the play takes up 0.003 rad once, which only delays b).
+        assert!((0..3000).all(|k| !s.update(&d, &moving(k, 0.2 + 0.0001 * k as f64), 0.1, 0.0)));
+        assert!((s.statistic - 0.0175).abs() < 2e-4, "residual {}", s.statistic);
+        // A stall against an obstacle whose torque rises at 0.1 N·m/s: θ stands, b holds, r = 0.0175 + 0.1·t
+        // reaches 0.03 after 0.125 s: on the 12th or 13th tick.
+        let (theta, base) = (-0.2 - 0.0002 * 2999.0, 0.2 + 0.0001 * 2999.0);
+        let stalled = |k: usize| DetectorInput { theta, ..input(base + 0.001 * k as f64, 0.001) };
         let n = (1..1000).find(|&k| s.update(&d, &stalled(k), 0.1, 0.0)).unwrap();
         assert!((12..=13).contains(&n), "fired on tick {n}");
         // A release (τ̂ falling, with the motion) is not a contact.
         let mut s = DetectorState::default();
-        let release = |k: usize| DetectorInput { theta_dot: -0.02, ..input(0.3 - 0.01 * k as f64, 0.0) };
-        assert!((0..30).all(|k| !s.update(&d, &release(k), 0.1, 0.0)));
+        assert!((0..30).all(|k| !s.update(&d, &moving(k, 0.3 - 0.01 * k as f64), 0.1, 0.0)));
         // Outside tracking the baseline is frozen: the contact torque is τ̂ less it.
         assert!((s.contact_torque(0.25) - (0.25 - s.baseline.unwrap())).abs() < 1e-15);
         // θ_d reversing: the rate-dependent model error flips (here τ̂ steps by −0.06 N·m, which against the new,
         // positive motion would read as a contact); the baseline restarts there, so nothing fires.
         let mut s = DetectorState::default();
-        let before = DetectorInput { theta_dot: -0.02, ..input(0.2, 0.0) };
-        assert!((0..100).all(|_| !s.update(&d, &before, 0.1, 0.0)));
-        let after = DetectorInput { theta_dot: 0.02, theta_d_dot: 0.02, ..input(0.14, 0.0) };
-        assert!((0..100).all(|_| !s.update(&d, &after, 0.1, 0.0)), "statistic {}", s.statistic);
+        assert!((0..100).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+        let back = |k: usize| DetectorInput {
+            theta: -0.22 + 0.0002 * k as f64,
+            theta_dot: 0.02,
+            theta_d_dot: 0.02,
+            ..input(0.14, -0.001)
+        };
+        assert!((0..100).all(|k| !s.update(&d, &back(k), 0.1, 0.0)), "statistic {}", s.statistic);
         assert!(Detector::Change { memory_angle: 0.0, threshold: 0.1 }.validate().is_err());
+    }
+
+    #[test]
+    fn change_ignores_capture_noise_in_theta() {
+        // The same stall, with θ jittering by ±0.0025 rad (inside the play): b holds as it does on a clean θ,
+        // so the stall fires on the same tick. With |θ̇|·dt as the path length the jitter would move b.
+        let d = Detector::Change { memory_angle: 0.035, threshold: 0.03 };
+        let fire = |jitter: f64| {
+            let mut s = DetectorState::default();
+            for k in 0..500 {
+                s.update(&d, &moving(k, 0.2), 0.1, 0.0);
+            }
+            let theta = -0.2 - 0.0002 * 499.0;
+            (1..1000)
+                .find(|&k| {
+                    let i = DetectorInput {
+                        theta: theta + jitter * if k % 2 == 0 { 1.0 } else { -1.0 },
+                        ..input(0.2 + 0.001 * k as f64, 0.001)
+                    };
+                    s.update(&d, &i, 0.1, 0.0)
+                })
+                .unwrap()
+        };
+        assert_eq!(fire(0.0), 30, "0.03 N·m at 0.1 N·m/s");
+        // The play re-centres once on the jitter (b moves by at most 0.0025/Θ of the residual), then holds.
+        assert!((30..=31).contains(&fire(0.0025)), "fired on tick {}", fire(0.0025));
     }
 
     #[test]
@@ -349,16 +492,103 @@ mod tests {
         // k_w = 10/s) rises by 0.03 N·m against the motion: past 0.02 N·m after −ln(1/3)/10 = 0.11 s.
         let d = Detector::Change { memory_angle: 0.035, threshold: 0.02 };
         let mut s = DetectorState::default();
-        let moving = DetectorInput { theta_dot: -0.02, damping_torque: -0.03, ..input(0.23, 0.0) };
-        assert!((0..500).all(|_| !s.update(&d, &moving, 0.1, 0.0)));
-        let stopped = DetectorInput { theta_dot: 0.0, damping_torque: 0.0, ..input(0.23, 0.0) };
+        // 2000 ticks (0.4 rad, 11 memory angles): b has forgotten the damping filter's start from rest.
+        assert!((0..2000).all(|k| !s.update(
+            &d,
+            &DetectorInput { damping_torque: -0.03, ..moving(k, 0.23) },
+            0.1,
+            0.0
+        )));
+        let theta = -0.2 - 0.0002 * 1999.0;
+        let stopped = DetectorInput { theta, ..input(0.23, 0.001) };
         let n = (1..100).find(|_| s.update(&d, &stopped, 0.1, 0.0)).expect("the stop is seen");
         assert!((11..=12).contains(&n), "fired on tick {n}");
         // Without the damping added back the same stop is invisible.
         let mut s = DetectorState::default();
-        let blind = |v: f64| DetectorInput { theta_dot: v, damping_torque: 0.0, ..input(0.23, 0.0) };
-        assert!((0..500).all(|_| !s.update(&d, &blind(-0.02), 0.1, 0.0)));
-        assert!((0..500).all(|_| !s.update(&d, &blind(0.0), 0.1, 0.0)));
+        assert!((0..2000).all(|k| !s.update(&d, &moving(k, 0.23), 0.1, 0.0)));
+        assert!((0..500).all(|_| !s.update(&d, &stopped, 0.1, 0.0)));
+    }
+
+    #[test]
+    fn change_discounts_what_a_weak_actuator_hides() {
+        // The arm stalls while the input torque grows by 0.1 N·m toward θ_d's motion (negative here). An actuator
+        // 40 % weaker than nominal (α_m = 0.4) shows 0.4 of it in τ̂, 0.04 N·m, above the threshold: discounted,
+        // no contact. An obstacle that takes all of it shows 0.1 N·m, 0.1 − 0.4 × 0.1 = 0.06 N·m beyond the bound.
+        let d = Detector::Change { memory_angle: 0.035, threshold: 0.03 };
+        let run = |seen: f64| {
+            let mut s = DetectorState::default();
+            (0..200).any(|k| {
+                let grown = 0.1 * (k as f64 / 100.0).min(1.0);
+                s.update(&d, &DetectorInput { input_torque: -grown, ..input(0.2 + seen * grown, 0.001) }, 0.1, 0.0)
+            })
+        };
+        assert!(!run(0.4), "a weak actuator");
+        assert!(run(1.0), "a contact");
+    }
+
+    #[test]
+    fn change_waits_out_transients_floors_and_an_arm_ahead() {
+        let d = Detector::Change { memory_angle: 0.035, threshold: 0.02 };
+        // A released arm springing at 0.5 rad/s, with τ̂ stepping by 0.05 N·m: no contact, during the transient or
+        // the observer's settling (3/k_w = 0.3 s) after it; after that b has the new level.
+        let mut s = DetectorState::default();
+        let spring = |k: usize| DetectorInput { theta_dot: -0.5, ..moving(k, 0.2) };
+        assert!((0..5).all(|k| !s.update(&d, &spring(k), 0.1, 0.0)));
+        assert!((0..100).all(|_| !s.update(&d, &input(0.25, 0.001), 0.1, 0.0)));
+        // The same step without the transient is a contact.
+        let mut s = DetectorState::default();
+        assert!((0..5).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+        assert!((0..100).any(|_| s.update(&d, &input(0.25, 0.001), 0.1, 0.0)));
+        // An arm ahead of θ_d (by more than the play), or with its pressure at the floor, is not armed, and b
+        // follows τ̂ there: the step is no contact when the arm falls back behind.
+        for ahead in [
+            DetectorInput { error: -0.01, ..input(0.25, 0.0) },
+            DetectorInput { input_at_floor: true, ..input(0.25, 0.001) },
+        ] {
+            let mut s = DetectorState::default();
+            assert!((0..5).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+            assert!((0..100).all(|_| !s.update(&d, &ahead, 0.1, 0.0)));
+            assert!((0..100).all(|_| !s.update(&d, &input(0.25, 0.001), 0.1, 0.0)));
+        }
+    }
+
+    #[test]
+    fn change_discounts_the_damping_bound_on_a_speed_change_the_reference_asks_for() {
+        // θ_d stops (a hold) and the arm, behind it, slows from 0.02 rad/s to rest; a plant whose damping is off
+        // by |Δd| = 0.5 N·m·s/rad shows 0.5 × 0.02 = 0.01 N·m of it in τ̂. Discounted: no contact. The same
+        // change while θ_d moves on at constant speed (it asked for no speed change) is one.
+        let d = Detector::Change { memory_angle: 0.035, threshold: 0.008 };
+        let run = |hold: bool| {
+            let mut s = DetectorState::default();
+            for k in 0..300 {
+                s.update(&d, &moving(k, 0.2), 0.1, 0.0);
+            }
+            let theta = -0.2 - 0.0002 * 299.0;
+            (0..300).any(|k| {
+                let tau = 0.2 + 0.01 * (k as f64 / 50.0).min(1.0);
+                let i = DetectorInput { theta, theta_d_dot: if hold { 0.0 } else { -0.02 }, ..input(tau, 0.001) };
+                s.update(&d, &i, 0.1, 0.0)
+            })
+        };
+        assert!(!run(true), "slowing into a hold");
+        assert!(run(false), "a stop while θ_d moves on");
+    }
+
+    #[test]
+    fn compliance_releases_below_the_level_or_at_half_the_peak() {
+        let d = Detector::Change { memory_angle: 0.035, threshold: 0.02 };
+        let mut s = DetectorState::default();
+        assert!((0..100).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+        // In compliance the contact estimate is c = (τ̂ − b) against the motion, here τ̂ − 0.2. The first 0.3 s
+        // (3/k_w) the peak is not counted: a transient of τ̂ there does not set it.
+        assert!((0..25).all(|_| !s.released(&input(0.3, 0.0), 0.01)), "c = 0.1 while the observer settles");
+        assert!((0..10).all(|_| !s.released(&input(0.24, 0.0), 0.01)), "settling on c = 0.04");
+        assert!(!s.released(&input(0.24, 0.0), 0.01), "c = 0.04: the peak, once settled");
+        assert!(!s.released(&input(0.221, 0.0), 0.01), "c = 0.021, above half its peak");
+        assert!(s.released(&input(0.219, 0.0), 0.01), "c = 0.019, below half its peak 0.04");
+        let mut s = DetectorState::default();
+        assert!((0..100).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+        assert!(s.released(&input(0.209, 0.0), 0.01), "c = 0.009 < 0.01");
     }
 
     #[test]

@@ -98,6 +98,9 @@ pub struct Telemetry {
     /// SMART's detector statistic this tick (`crate::detector`; 0 outside tracking and for SMC, SMC+NDOB).
     #[serde(default)]
     pub detector_statistic: f64,
+    /// The torque the nominal model credits the observer's input with, M·b·u_in (N·m; SMC+NDOB and SMART).
+    #[serde(default)]
+    pub input_torque: f64,
 }
 
 /// A command and its telemetry.

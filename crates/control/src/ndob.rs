@@ -71,11 +71,7 @@ impl Observer {
     pub fn update(&mut self, s: &Settings, k: &Tick, law: &Law, alloc: &Allocated) {
         let k_w = s.observer.k_w;
         let d_hat = self.disturbance_estimate(s, law.sigma);
-        let u_in = match s.observer.input {
-            ObserverInput::Applied => alloc.u_applied,
-            ObserverInput::Commanded => law.u,
-            ObserverInput::Measured => alloc.u_measured,
-        };
+        let u_in = observer_input(s, law, alloc);
         let z_dot = match s.observer.form {
             ObserverForm::General => -k_w * (s.law.lambda * law.e_dot - law.theta_ddot_a + k.f + k.b * u_in + d_hat),
             // b(u_n + u_s) with the chosen input: u_in − u_eq (= u_n + u_s exactly when commanded).
@@ -107,6 +103,20 @@ impl SmcNdob {
     }
 }
 
+/// The input the observer is fed (`observer.input`).
+pub(crate) fn observer_input(s: &Settings, law: &Law, alloc: &Allocated) -> f64 {
+    match s.observer.input {
+        ObserverInput::Applied => alloc.u_applied,
+        ObserverInput::Commanded => law.u,
+        ObserverInput::Measured => alloc.u_measured,
+    }
+}
+
+/// M·b·u_in, the torque the nominal model credits the observer's input with (N·m).
+pub(crate) fn input_torque(s: &Settings, k: &Tick, law: &Law, alloc: &Allocated) -> f64 {
+    k.dynamics.inertia * k.b * observer_input(s, law, alloc)
+}
+
 /// Fills the telemetry common to SMC+NDOB and SMART.
 pub(crate) fn telemetry(
     k: &Tick,
@@ -135,6 +145,7 @@ pub(crate) fn telemetry(
         r_s: k.r_s,
         inertia: k.dynamics.inertia,
         detector_statistic: 0.0,
+        input_torque: 0.0,
     }
 }
 
@@ -152,7 +163,8 @@ impl Controller for SmcNdob {
             self.observer.update(s, &k, &law, &alloc);
         }
         let tau_post = k.dynamics.inertia * self.observer.disturbance_estimate(s, law.sigma);
-        let t = telemetry(&k, &law, &alloc, law.e, tau_post, Mode::Tracking, r.theta);
+        let mut t = telemetry(&k, &law, &alloc, law.e, tau_post, Mode::Tracking, r.theta);
+        t.input_torque = input_torque(s, &k, &law, &alloc);
         Ok(Output { command: alloc.command, telemetry: t })
     }
 

@@ -182,10 +182,16 @@ pub enum Relatch {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", tag = "kind", deny_unknown_fields)]
 pub enum Recovery {
-    /// θ_a ramps from θ at entry toward θ_d(t) at `rate` (rad/s), then follows θ_d (paper: 2°/s).
+    /// θ_a ramps from θ at entry toward θ_d(t) at `rate` (rad/s), then follows θ_d (paper: 2°/s). With
+    /// `arrival` > 0 it slows down as it nears θ_d, at the constant deceleration rate/arrival, so the arm arrives
+    /// at rest instead of at `rate` (a regulator lag of 0.5–1 s turns an abrupt stop into an overshoot).
     Ramp {
         /// Ramp rate (rad/s).
         rate: f64,
+        /// Time to slow down from `rate` to rest on arrival (s); 0, the default when omitted: the paper's ramp,
+        /// at `rate` until it reaches θ_d.
+        #[serde(default)]
+        arrival: f64,
     },
     /// θ_a = θ − sign(θ − θ_d)·step, θ̇_a = θ̈_a = 0: the authors' "carrot" (`0531`, step 1°).
     Carrot {
@@ -256,9 +262,9 @@ impl Default for SwitchSettings {
             recovery_to_tracking_error: 1f64.to_radians(),
             latch: Latch::Theta,
             relatch: Relatch::Current,
-            recovery: Recovery::Ramp { rate: 2f64.to_radians() },
+            recovery: Recovery::Ramp { rate: 2f64.to_radians(), arrival: 1.0 },
             timing: SwitchTiming::Current,
-            detector: crate::detector::Detector::Change { memory_angle: 0.034_906_585_039_886_59, threshold: 0.04 },
+            detector: crate::detector::Detector::Change { memory_angle: 0.034_906_585_039_886_59, threshold: 0.015 },
         }
     }
 }
@@ -272,6 +278,7 @@ impl SwitchSettings {
             compliance_to_recovery_tau: 0.3,
             recovery_to_compliance_tau: softsmart_model::paper::DETECTION_THRESHOLD_NM,
             detector: crate::detector::Detector::Threshold,
+            recovery: Recovery::Ramp { rate: 2f64.to_radians(), arrival: 0.0 },
             ..Self::default()
         }
     }
@@ -303,7 +310,7 @@ impl SwitchSettings {
             recovery_to_tracking_error: 3f64.to_radians(),
             latch: Latch::ThetaD,
             relatch: Relatch::Current,
-            recovery: Recovery::Ramp { rate: 2f64.to_radians() },
+            recovery: Recovery::Ramp { rate: 2f64.to_radians(), arrival: 0.0 },
             timing: SwitchTiming::Current,
             detector: crate::detector::Detector::Threshold,
         }
@@ -419,7 +426,10 @@ impl Settings {
         non_negative("switching.recovery_to_compliance_tau", s.recovery_to_compliance_tau, "a torque >= 0 N*m")?;
         non_negative("switching.recovery_to_tracking_error", s.recovery_to_tracking_error, "an angle >= 0 rad")?;
         match s.recovery {
-            Recovery::Ramp { rate } => positive("switching.recovery.rate", rate, "a ramp rate > 0 rad/s")?,
+            Recovery::Ramp { rate, arrival } => {
+                positive("switching.recovery.rate", rate, "a ramp rate > 0 rad/s")?;
+                non_negative("switching.recovery.arrival", arrival, "a time >= 0 s")?
+            }
             Recovery::Carrot { step } => positive("switching.recovery.step", step, "a carrot step > 0 rad")?,
         }
         s.detector.validate()?;

@@ -7,7 +7,7 @@
 
 use crate::detector::{DetectorInput, DetectorState};
 use crate::law::{Front, allocate};
-use crate::ndob::{Observer, telemetry};
+use crate::ndob::{Observer, input_torque, telemetry};
 use crate::settings::{Latch, Recovery, Relatch, SwitchTiming};
 use crate::{ControlError, Controller, Measurement, Mode, Output, RefSample, Settings};
 
@@ -25,6 +25,8 @@ pub struct Smart {
     /// Ramp position in recovery (rad) and whether it has reached θ_d.
     ramp: f64,
     ramp_reached: bool,
+    /// The recovery ramp's speed (rad/s): it starts from rest and speeds up at rate/arrival when `arrival` > 0.
+    ramp_speed: f64,
     /// τ̂ at the end of the previous tick (N·m), for the authors' timing.
     tau_prev: f64,
     /// Number of mode changes so far.
@@ -33,6 +35,10 @@ pub struct Smart {
     det: DetectorState,
     /// The input u of the previous tick (MPa), for the kinematic detector.
     u_prev: f64,
+    /// The previous tick's input torque M·b·u_in (N·m), for the `change` detector.
+    input_torque_prev: f64,
+    /// The previous tick's chamber-1 command was clamped up to p_min.
+    floor_prev: bool,
 }
 
 impl Smart {
@@ -48,10 +54,13 @@ impl Smart {
             first_latch: None,
             ramp: 0.0,
             ramp_reached: false,
+            ramp_speed: 0.0,
             tau_prev: 0.0,
             switches: 0,
             det: DetectorState::default(),
             u_prev: 0.0,
+            input_torque_prev: 0.0,
+            floor_prev: false,
         })
     }
 
@@ -82,12 +91,13 @@ impl Smart {
             Mode::Recovery => {
                 self.ramp = theta;
                 self.ramp_reached = false;
+                self.ramp_speed = 0.0;
                 // A detector with a baseline watches recovery afresh (`crate::detector::rearms_in_recovery`).
                 if crate::detector::rearms_in_recovery(&sw.detector) {
                     self.det.reset();
                 }
             }
-            Mode::Tracking => self.det.reset(),
+            Mode::Tracking => self.det.restart(),
         }
         if mode != self.mode {
             self.switches += 1;
@@ -96,16 +106,20 @@ impl Smart {
     }
 
     /// Advances the recovery ramp toward θ_d by one tick (`rate·dt`); called once per tick, and not on the
-    /// tick recovery is entered (the ramp then starts at the measured θ).
+    /// tick recovery is entered (the ramp then starts at the measured θ). With `arrival` > 0 the ramp closes on
+    /// θ_d at its speed relative to θ_d, so it also arrives at a θ_d that moves.
     fn advance_ramp(&mut self, r: &RefSample, dt: f64) {
-        if let (Mode::Recovery, Recovery::Ramp { rate }) = (self.mode, self.settings.switching.recovery)
+        if let (Mode::Recovery, Recovery::Ramp { rate, arrival }) = (self.mode, self.settings.switching.recovery)
             && !self.ramp_reached
         {
             let gap = r.theta - self.ramp;
-            if gap.abs() <= rate * dt {
+            let v = ramp_speed(rate, arrival, gap, self.ramp_speed, dt);
+            self.ramp_speed = v;
+            let carried = if arrival > 0.0 { r.theta_dot } else { 0.0 };
+            if gap.abs() <= (v + carried.abs()) * dt {
                 self.ramp_reached = true;
             } else {
-                self.ramp += rate * dt * gap.signum();
+                self.ramp += (carried + v * gap.signum()) * dt;
             }
         }
     }
@@ -120,12 +134,13 @@ impl Smart {
                     let dir = if theta > r.theta { 1.0 } else { -1.0 };
                     RefSample { theta: theta - dir * step, theta_dot: 0.0, theta_ddot: 0.0 }
                 }
-                Recovery::Ramp { rate } => {
+                Recovery::Ramp { rate, arrival } => {
                     if self.ramp_reached {
                         *r
                     } else {
-                        let dir = (r.theta - self.ramp).signum();
-                        RefSample { theta: self.ramp, theta_dot: rate * dir, theta_ddot: 0.0 }
+                        let gap = r.theta - self.ramp;
+                        let (v, carried) = if arrival > 0.0 { (self.ramp_speed, r.theta_dot) } else { (rate, 0.0) };
+                        RefSample { theta: self.ramp, theta_dot: carried + v * gap.signum(), theta_ddot: 0.0 }
                     }
                 }
             },
@@ -155,13 +170,18 @@ impl Controller for Smart {
                 let inp = DetectorInput {
                     theta: m.theta,
                     tau_hat: tau,
-                    error: e,
+                    // Against the target the arm follows: θ_a, the ramp in recovery.
+                    error: m.theta - a.theta,
                     theta_dot: k.theta_dot,
                     theta_d_dot: if self.mode == Mode::Recovery { a.theta_dot } else { r.theta_dot },
                     u: self.u_prev,
                     dt: k.dt,
                     damping_torque: crate::detector::uncompensated_damping(&s, k.theta_dot),
                     observer_gain: s.observer.k_w,
+                    input_torque: self.input_torque_prev,
+                    input_share: s.model.identified.alpha_relative_bound().min(1.0),
+                    damping_bound: s.model.identified.d_bound,
+                    input_at_floor: self.floor_prev,
                 };
                 let th = (sw.tracking_to_compliance_tau, sw.tracking_to_compliance_error);
                 let rearms = crate::detector::rearms_in_recovery(&sw.detector);
@@ -177,8 +197,16 @@ impl Controller for Smart {
                         if self.det.update(&sw.detector, &inp, th.0, th.1) {
                             Mode::Compliance
                         } else {
-                            next_mode(&sw, Mode::Recovery, 0.0, e, false)
+                            // A ramp that slows on arrival hands over to tracking once it has arrived: the
+                            // error alone is small also while a released arm springs through θ_d.
+                            let arriving = matches!(sw.recovery, Recovery::Ramp { arrival, .. } if arrival > 0.0)
+                                && !self.ramp_reached;
+                            if arriving { Mode::Recovery } else { next_mode(&sw, Mode::Recovery, 0.0, e, false) }
                         }
+                    }
+                    Mode::Compliance if rearms => {
+                        let release = crate::detector::release_level(&sw.detector, sw.compliance_to_recovery_tau);
+                        if self.det.released(&inp, release) { Mode::Recovery } else { Mode::Compliance }
                     }
                     mode => {
                         let release = crate::detector::release_level(&sw.detector, sw.compliance_to_recovery_tau);
@@ -222,12 +250,27 @@ impl Controller for Smart {
         self.tau_prev = tau_post;
         self.u_prev = law.u;
         let mut t = telemetry(&k, &law, &alloc, e, tau_post, self.mode, theta_a);
+        t.input_torque = input_torque(&s, &k, &law, &alloc);
+        self.input_torque_prev = t.input_torque;
+        self.floor_prev = alloc.command.clamp == softsmart_model::allocation::Clamp::Low;
         t.detector_statistic = if start_mode == Mode::Tracking { self.det.statistic } else { 0.0 };
         Ok(Output { command: alloc.command, telemetry: t })
     }
 
     fn reset(&mut self) {
         *self = Smart::new(&self.settings).expect("settings were validated at construction");
+    }
+}
+
+/// The recovery ramp's next speed (rad/s) from its speed `v` and its distance `gap` = θ_d − θ_a: `rate`, or with
+/// `arrival` > 0 the lowest of `rate`, v sped up by rate/arrival over dt, and the speed from which that deceleration
+/// stops it at θ_d, √(2·(rate/arrival)·|gap|): it starts and arrives at rest instead of stepping θ̇_a by `rate`.
+fn ramp_speed(rate: f64, arrival: f64, gap: f64, v: f64, dt: f64) -> f64 {
+    if arrival > 0.0 {
+        let a = rate / arrival;
+        rate.min(v + a * dt).min((2.0 * a * gap.abs()).sqrt())
+    } else {
+        rate
     }
 }
 

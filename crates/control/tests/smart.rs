@@ -173,7 +173,7 @@ fn recovery_ramp_moves_theta_a_at_the_configured_rate() {
     for timing in [SwitchTiming::Current, SwitchTiming::Authors0531] {
         for rate in [0.01, 0.05] {
             let mut s = Settings::default();
-            s.switching.recovery = Recovery::Ramp { rate };
+            s.switching.recovery = Recovery::Ramp { rate, arrival: 0.0 };
             s.switching.timing = timing;
             // The authors' timing has only the paper's detector.
             s.switching.detector = softsmart_control::detector::Detector::Threshold;
@@ -242,4 +242,54 @@ fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
         Settings { switching: softsmart_control::settings::SwitchSettings::authors_0531(), ..Settings::default() };
     s.switching.detector = Detector::Cusum { drift: 0.03, threshold: 0.02 };
     assert!(s.validate().is_err());
+}
+
+/// Issue 11: the default recovery ramp (`arrival` = 1 s) starts from rest and arrives at rest: θ̇_a rises and falls
+/// by about rate/arrival·dt a tick at most (the paper's ramp steps it by the whole rate), never exceeds the rate, and
+/// recovery hands over to tracking only once θ_a has reached θ_d — here a θ_d that moves (0.01 rad/s), which the
+/// ramp closes on at its speed relative to θ_d.
+#[test]
+fn recovery_ramp_starts_and_arrives_at_rest_and_reaches_a_moving_reference() {
+    use softsmart_control::settings::Recovery;
+    let s = Settings::default();
+    let Recovery::Ramp { rate, arrival } = s.switching.recovery else { panic!("the default recovery is a ramp") };
+    assert!(arrival > 0.0);
+    let dt = s.period;
+    // θ_d moves on at −0.01 rad/s throughout; a wall at −0.2 rad (met at 10 s) until 20 s holds the arm back.
+    let moving_on = |t: f64| RefSample { theta: -0.1 - 0.01 * t, theta_dot: -0.01, theta_ddot: 0.0 };
+    let mut worsts = Vec::new();
+    // The square-root profile of the stop, discretised, changes θ̇_a by up to 6 % more than a·dt near its end.
+    for (arrival, step_limit) in [(arrival, 1.1 * rate / arrival * dt), (0.0, f64::INFINITY)] {
+        let mut s = s;
+        s.switching.recovery = Recovery::Ramp { rate, arrival };
+        let mut plant = Plant::new(s.model, -0.1);
+        let mut c = Smart::new(&s).unwrap();
+        let log = run(&mut c, &mut plant, 40.0, &moving_on, &*wall(-0.2, 20.0, |t| t < 20.0));
+        let seq = mode_sequence(&log);
+        assert!(seq.contains(&Mode::Recovery) && seq.last() == Some(&Mode::Tracking), "arrival {arrival}: {seq:?}");
+        // θ̇_a relative to θ_d, tick by tick, while recovery ramps.
+        let rel: Vec<f64> = log
+            .windows(2)
+            .filter(|w| w.iter().all(|t| t.out.telemetry.mode == Mode::Recovery))
+            .map(|w| (w[1].out.telemetry.theta_a - w[0].out.telemetry.theta_a) / dt - w[1].reference.theta_dot)
+            .collect();
+        let steps = rel.windows(2).map(|v| (v[1] - v[0]).abs()).fold(0.0, f64::max);
+        let fastest = rel.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        if arrival > 0.0 {
+            assert!(steps <= step_limit, "θ̇_a changed by {steps:.2e} rad/s in one tick");
+            assert!(fastest <= rate * 1.000_001, "θ̇_a − θ̇_d reached {fastest}");
+            // It starts from rest, and arrives with under a tenth of the rate left (the paper's: all of it).
+            assert!(rel.first().unwrap().abs() <= step_limit, "starts at {:?}", rel.first());
+            assert!(rel.last().unwrap().abs() <= 0.1 * rate, "arrives at {:?}", rel.last());
+        } else {
+            // The paper's ramp moves at its rate from the start (absolute: it does not carry θ̇_d = −0.01 rad/s).
+            assert!((rel.first().unwrap() - 0.01).abs() >= 0.99 * rate, "the paper's ramp starts at {:?}", rel.first());
+        }
+        // Once in tracking again the arm follows θ_d: within 1° after the default ramp's hand-over; the paper's
+        // hands over with the arm moving at its rate, and the overshoot passes 1°.
+        let back = log.iter().rposition(|t| t.out.telemetry.mode != Mode::Tracking).unwrap();
+        let worst = log[back + 1..].iter().map(|t| (t.theta - t.reference.theta).abs()).fold(0.0, f64::max);
+        worsts.push(worst);
+    }
+    assert!(worsts[0] < 1f64.to_radians() && worsts[1] > worsts[0], "tracking errors after recovery {worsts:?} rad");
 }

@@ -108,7 +108,7 @@ pub struct Sweep {
 const TAU_THRESHOLDS: &[f64] = &[0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10, 0.12, 0.15, 0.20, 0.25, 0.30];
 const CUSUM_THRESHOLDS: &[f64] = &[0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3, 0.5];
 const STALL_HOLDS: &[f64] = &[0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0];
-const CHANGE_THRESHOLDS: &[f64] = &[0.01, 0.015, 0.02, 0.025, 0.03, 0.04, 0.05, 0.06, 0.08, 0.1, 0.15];
+const CHANGE_THRESHOLDS: &[f64] = &[0.01, 0.015, 0.0175, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.06, 0.08, 0.1, 0.15];
 
 /// The detectors compared (each a setting of SMART, `softsmart_control::detector`).
 pub fn sweeps() -> Vec<Sweep> {
@@ -374,6 +374,10 @@ struct Recorder {
     u_prev: f64,
     /// The controller's settings (the damping and observer gain the detectors read).
     settings: Settings,
+    /// The last tick's input torque (N·m), as SMART passes its detector.
+    input_torque_prev: f64,
+    /// The last tick's chamber-1 command was clamped up to p_min, as SMART passes its detector.
+    floor_prev: bool,
 }
 
 impl Observer<SimGraph> for Recorder {
@@ -404,8 +408,14 @@ impl Observer<SimGraph> for Recorder {
             dt: self.dt,
             damping_torque: softsmart_control::detector::uncompensated_damping(&self.settings, tm.theta_dot),
             observer_gain: self.settings.observer.k_w,
+            input_torque: self.input_torque_prev,
+            input_share: self.settings.model.identified.alpha_relative_bound().min(1.0),
+            damping_bound: self.settings.model.identified.d_bound,
+            input_at_floor: self.floor_prev,
         };
+        self.floor_prev = out.controller_command.is_some_and(|c| c.clamp == softsmart_model::allocation::Clamp::Low);
         self.u_prev = tm.u;
+        self.input_torque_prev = tm.input_torque;
         for (k, sw) in self.sweeps.iter().enumerate() {
             let (stat, armed) = self.states[k].observe(&sw.detector, &inp, self.e_th);
             if armed {
@@ -440,6 +450,8 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
         dt: spec.settings.period,
         u_prev: 0.0,
         settings: spec.settings,
+        input_torque_prev: 0.0,
+        floor_prev: false,
     };
     let mut ex = Executor::new(SimClock::new(0));
     ex.run(&mut g, nanos(ls.scenario.duration), &mut rec, &|| false);
