@@ -51,4 +51,14 @@ pub enum DataError {
         /// What a valid value looks like.
         expected: &'static str,
     },
+    /// An option's value is not valid.
+    #[error("{option} {value:?}: expected {expected}")]
+    Option {
+        /// The option.
+        option: &'static str,
+        /// The text given.
+        value: String,
+        /// What a valid value looks like.
+        expected: &'static str,
+    },
 }

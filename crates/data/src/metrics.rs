@@ -6,7 +6,11 @@
 //!   move of θ toward θ_d within `release_window` (0.1 s), if it is at least `release_jump` (0.1 rad) — the
 //!   arm springing free; t_c is the last time before t_r when |θ − θ_d| < `contact_error` (1°), i.e. when
 //!   the arm stopped following θ_d for good. Without such a jump: the longest stretch with |θ − θ_d| ≥
-//!   `hold_error` (3°) lasting at least `min_contact` (1 s), open-ended (no release).
+//!   `hold_error` (3°) lasting at least `min_contact` (1 s), open-ended (no release), starting where the arm
+//!   last followed θ_d within `contact_error` before it: a slow, soft contact (a grape) pulls the arm off θ_d
+//!   gradually, and the 3° mark comes seconds after the contact began.
+//!   Or given explicitly (`contact`, `softsmart metrics --contact T0:T1`): it then overrides both rules, and
+//!   false detections are the entries into compliance outside [T0 − grace, T1 + grace].
 //! - **NCAP**: time average of p1 over [t_c, t_r] divided by `p_max` (40 psi = 0.2758 MPa unless told otherwise).
 //! - **MPO**: the largest excursion of θ past θ_d, in the direction of the release motion, within
 //!   `overshoot_window` (10 s) after t_r; `None` without a release.
@@ -44,6 +48,23 @@ pub struct MetricsSettings {
     pub hold_error: f64,
     /// Grace period around contact for false detections (s).
     pub grace: f64,
+    /// The contact interval [t_c, t_r] given explicitly (s), instead of the rules; t_r past the log's end leaves
+    /// it open.
+    pub contact: Option<(f64, f64)>,
+}
+
+impl MetricsSettings {
+    /// Reads a contact interval "T0:T1" (s, T0 < T1), as `--contact` takes it.
+    pub fn parse_contact(text: &str) -> Result<(f64, f64), crate::DataError> {
+        let bad = || crate::DataError::Option {
+            option: "--contact",
+            value: text.into(),
+            expected: "T0:T1, two times in seconds with T0 < T1 (e.g. 4.5:20)",
+        };
+        let (a, b) = text.split_once(':').ok_or_else(bad)?;
+        let (a, b): (f64, f64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+        if a.is_finite() && b.is_finite() && a < b { Ok((a, b)) } else { Err(bad()) }
+    }
 }
 
 impl Default for MetricsSettings {
@@ -57,6 +78,7 @@ impl Default for MetricsSettings {
             min_contact: 1.0,
             hold_error: 3f64.to_radians(),
             grace: 1.0,
+            contact: None,
         }
     }
 }
@@ -104,6 +126,11 @@ pub fn find_contact(trace: &Trace, s: &MetricsSettings) -> Option<Contact> {
     let rows = &trace.rows;
     if rows.len() < 2 {
         return None;
+    }
+    if let Some((t0, t1)) = s.contact {
+        let start = rows.iter().position(|r| r.t >= t0)?;
+        let release = rows.iter().rposition(|r| r.t <= t1).filter(|&r| r >= start && r + 1 < rows.len());
+        return Some(Contact { start, release });
     }
     if trace.knows_contact() {
         let touching = |r: &TraceRow| r.contact_force.unwrap_or(0.0) > 0.0;
@@ -159,7 +186,11 @@ pub fn find_contact(trace: &Trace, s: &MetricsSettings) -> Option<Contact> {
         }
     }
     let (a, b) = longest?;
-    (rows[b].t - rows[a].t >= s.min_contact).then_some(Contact { start: a, release: None })
+    let mut start = a;
+    while start > 0 && error(&rows[start]).abs() >= s.contact_error {
+        start -= 1;
+    }
+    (rows[b].t - rows[a].t >= s.min_contact).then_some(Contact { start, release: None })
 }
 
 /// Computes every metric of a trace.
@@ -216,7 +247,7 @@ pub fn compute(trace: &Trace, s: &MetricsSettings) -> Metrics {
     let false_detections = entries
         .iter()
         .filter(|&&i| {
-            if trace.knows_contact() {
+            if trace.knows_contact() && s.contact.is_none() {
                 !rows[..=i]
                     .iter()
                     .rev()

@@ -155,3 +155,44 @@ fn synthetic_contact_and_release_give_the_known_answers() {
     assert_eq!(m.false_detections, 1);
     assert_eq!(m.crushed, Some(false));
 }
+
+/// A slow, soft contact (a grape) in a log without forces: from 5 s the arm falls behind θ_d by 1° a second
+/// (θ_d moves on at 0.05 rad/s, the arm slows), SMART enters compliance at 6.5 s, and the grape is never
+/// released in the log. The 3° mark of the no-release rule comes at 8 s; the contact starts where the arm last
+/// followed θ_d within 1°, at 6 s, so the detection counts as one (0.5 s after) and not as a false one (it came
+/// before 8 s − grace). Given explicitly (`contact`), the interval is the one given.
+#[test]
+fn a_slow_soft_contact_without_release_counts_its_detection() {
+    let rows: Vec<TraceRow> = (0..2000)
+        .map(|k| {
+            let t = k as f64 * 0.01;
+            let theta_d = -0.05 * t;
+            let lag = ((t - 5.0).max(0.0)).to_radians();
+            let mode = if t >= 6.5 { 1 } else { 0 };
+            row(t, theta_d + lag, theta_d, 0.1, mode, None)
+        })
+        .collect();
+    let tr = Trace { rows, crushed_at: None, crushable: false };
+    let s = MetricsSettings::default();
+    let c = softsmart_data::metrics::find_contact(&tr, &s).expect("a contact");
+    assert!((tr.rows[c.start].t - 6.0).abs() <= 0.011 && c.release.is_none(), "contact from {}", tr.rows[c.start].t);
+    let m = compute_metrics(&tr, &s);
+    assert_eq!(m.false_detections, 0, "{m:?}");
+    assert!((m.detection_latency_s.unwrap() - 0.5).abs() <= 0.011, "{m:?}");
+    // Explicit: from 4.5 s to 12 s (released inside the log).
+    let given = MetricsSettings { contact: Some((4.5, 12.0)), ..s };
+    let c = softsmart_data::metrics::find_contact(&tr, &given).unwrap();
+    assert_eq!((tr.rows[c.start].t, c.release.map(|r| tr.rows[r].t)), (4.5, Some(12.0)));
+    let m = compute_metrics(&tr, &given);
+    assert!((m.detection_latency_s.unwrap() - 2.0).abs() < 1e-9 && m.false_detections == 0, "{m:?}");
+    // An interval that ends before the detection makes it a false one; past the log's end leaves it open.
+    let early = MetricsSettings { contact: Some((1.0, 3.0)), ..s };
+    assert_eq!(compute_metrics(&tr, &early).false_detections, 1);
+    let open = MetricsSettings { contact: Some((4.5, 99.0)), ..s };
+    assert_eq!(softsmart_data::metrics::find_contact(&tr, &open).unwrap().release, None);
+    for bad in ["3", "5:4", "a:b", "1:inf"] {
+        let e = MetricsSettings::parse_contact(bad).unwrap_err().to_string();
+        assert!(e.contains("--contact") && e.contains(bad) && e.contains("T0 < T1"), "{e}");
+    }
+    assert_eq!(MetricsSettings::parse_contact("4.5:20").unwrap(), (4.5, 20.0));
+}

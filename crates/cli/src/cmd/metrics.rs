@@ -19,13 +19,17 @@ pub struct Args {
     /// Skip malformed rows (each reported) instead of stopping at the first.
     #[arg(long)]
     skip_malformed: bool,
+    /// The contact interval T0:T1 (s), instead of the rules that find it (README, Metrics).
+    #[arg(long)]
+    contact: Option<String>,
 }
 
 pub fn run(a: Args) -> Result<()> {
     if !(a.p_max_psi.is_finite() && a.p_max_psi > 0.0) {
         anyhow::bail!("--p-max-psi {}: expected a pressure > 0 psi", a.p_max_psi);
     }
-    let ms = MetricsSettings { p_max: a.p_max_psi * MPA_PER_PSI, ..MetricsSettings::default() };
+    let contact = a.contact.as_deref().map(MetricsSettings::parse_contact).transpose()?;
+    let ms = MetricsSettings { p_max: a.p_max_psi * MPA_PER_PSI, contact, ..MetricsSettings::default() };
     let mut out: Vec<(String, Metrics)> = Vec::new();
     for p in &a.logs {
         let (trace, skipped) = softsmart_data::read_any_trace(p, a.skip_malformed)?;
@@ -43,11 +47,8 @@ pub fn run(a: Args) -> Result<()> {
     let ncap: Vec<f64> = out.iter().filter_map(|(_, m)| m.ncap).collect();
     print!("{}", softsmart_data::metrics::text_table(&out));
     if !ncap.is_empty() {
-        println!(
-            "\nmean NCAP over the {} logs with a contact: {:.4}",
-            ncap.len(),
-            statrs::statistics::Statistics::mean(ncap.iter())
-        );
+        let mean = statrs::statistics::Statistics::mean(ncap.iter());
+        println!("\nmean NCAP over the {} logs with a contact: {mean:.4}", ncap.len());
     }
     Ok(())
 }
