@@ -161,3 +161,85 @@ fn metrics_on_the_authors_log() {
     let m = &j["logs"][0]["metrics"];
     assert!((m["mpo_rad"].as_f64().unwrap() - 0.165).abs() < 0.01, "{m}");
 }
+
+/// Writes `file` with a garbage row inserted as line 41, and returns its path.
+fn with_garbage_row(src: &Path, dst: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(src).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines.insert(40, "1|2|oops|");
+    std::fs::write(dst, lines.join("\n")).unwrap();
+    dst.to_path_buf()
+}
+
+/// Everywhere (issue 12, item 5): every command that reads logs stops at a malformed row naming file and line,
+/// and with --skip-malformed skips it, says so, and counts it in its JSON.
+#[test]
+fn skip_malformed_works_everywhere_and_is_counted() {
+    let d = tmp("skip");
+    let (files, _) = plant_trials(&d, 3, 2.5);
+    let bad = with_garbage_row(&files[0], &d.join("bad_open.txt"));
+    let model = d.join("model.toml");
+    let identify = |skip: bool| {
+        let mut c = bin();
+        c.arg("identify").arg(&bad).args(&files[1..]).arg("--out").arg(&model).arg("--json");
+        if skip {
+            c.arg("--skip-malformed");
+        }
+        c.output().unwrap()
+    };
+    let st = identify(false);
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains(&format!("{}:41", bad.display())), "{err}");
+    let st = identify(true);
+    assert!(st.status.success() && String::from_utf8_lossy(&st.stderr).contains("skipped"));
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(j["skipped_rows"], serde_json::json!([1, 0, 0]));
+    let st = bin()
+        .arg("validate")
+        .arg(&model)
+        .arg(&bad)
+        .arg(&files[1])
+        .args(["--json", "--skip-malformed"])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(j["skipped_rows"], serde_json::json!([1, 0]));
+    assert!(!bin().arg("validate").arg(&model).arg(&bad).output().unwrap().status.success());
+    // Closed-loop: metrics, replay and validate-sim.
+    let log = d.join("nssmc_contact_trial.txt");
+    std::fs::write(&log, authors_log_text(&contact_and_release(), &Default::default(), &Default::default())).unwrap();
+    let bad = with_garbage_row(&log, &d.join("bad_closed.txt"));
+    let st = bin().arg("metrics").arg(&bad).args(["--json", "--skip-malformed"]).output().unwrap();
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(j["logs"][0]["skipped_rows"], 1);
+    let out = d.join("replay");
+    let st = bin()
+        .arg("replay")
+        .arg(&bad)
+        .args(["--controller", "smart", "--skip-malformed", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(j["skipped_rows"], 1);
+    assert!(
+        !bin()
+            .arg("replay")
+            .arg(&bad)
+            .args(["--controller", "smart", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap()
+            .status
+            .success()
+    );
+    let st = bin().arg("validate-sim").arg(&bad).args(["--json", "--skip-malformed"]).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(j["skipped_rows"], serde_json::json!([1]));
+    let st = bin().arg("validate-sim").arg(&bad).arg("--json").output().unwrap();
+    assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains(":41"));
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -72,6 +72,19 @@ impl Default for FitOptions {
 }
 
 impl FitOptions {
+    /// The options that simulate a model file as `identify` wrote it: its structure (the PCC triangle is the
+    /// PCC model), offset sign and geometry.
+    pub fn for_model(m: &Model) -> Self {
+        let pcc = m.offset.triangle == Triangle::Pcc;
+        Self {
+            model: if pcc { ModelKind::Pcc } else { ModelKind::Extended },
+            sign: m.offset.sign,
+            triangle: if pcc { Triangle::Authors } else { m.offset.triangle },
+            geometry: m.geometry,
+            ..Self::default()
+        }
+    }
+
     fn model(&self, p: &Params) -> Model {
         let triangle = match self.model {
             ModelKind::Extended => self.triangle,

@@ -191,12 +191,31 @@ impl Scenario {
 
 /// Reads controller settings from a TOML file (unknown fields rejected) and validates them; errors name the file.
 pub fn load_settings(path: &Path) -> Result<Settings, SimError> {
+    load_toml(path, "settings", Settings::validate)
+}
+
+/// Reads a TOML file of `what` (unknown fields rejected) and validates it with `check`; errors name the file.
+fn load_toml<T: serde::de::DeserializeOwned, E: std::fmt::Display>(
+    path: &Path,
+    what: &str,
+    check: impl Fn(&T) -> Result<(), E>,
+) -> Result<T, SimError> {
     let file = path.display().to_string();
     let err = |message: String| SimError::Scenario { file: file.clone(), message };
-    let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read settings: {e}")))?;
-    let s: Settings = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
-    s.validate().map_err(|e| err(format!("invalid settings: {e}")))?;
-    Ok(s)
+    let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read {what}: {e}")))?;
+    let v: T = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
+    check(&v).map_err(|e| err(format!("invalid {what}: {e}")))?;
+    Ok(v)
+}
+
+/// Reads a model file (TOML of `softsmart_model::Model`, as `identify` writes it) and validates it.
+pub fn load_model(path: &Path) -> Result<softsmart_model::Model, SimError> {
+    load_toml(path, "model", softsmart_model::Model::validate)
+}
+
+/// Reads plant parameters (TOML of a scenario's `[plant]` table) and validates them.
+pub fn load_plant(path: &Path) -> Result<PlantParams, SimError> {
+    load_toml(path, "plant parameters", PlantParams::validate)
 }
 
 impl LoadedScenario {

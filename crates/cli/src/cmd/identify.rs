@@ -4,7 +4,6 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::ValueEnum;
-use softsmart_data::{ReadOptions, read_authors_log};
 use softsmart_ident::{Bounds, ModelKind, ProtocolOptions, Trial, identify, simulate_theta};
 
 use super::Staged;
@@ -46,18 +45,15 @@ pub struct Args {
     /// Print JSON instead of tables.
     #[arg(long)]
     json: bool,
+    /// Skip malformed rows (each reported, and counted in the JSON) instead of stopping at the first.
+    #[arg(long)]
+    skip_malformed: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
     let started = std::time::Instant::now();
-    let trials: Vec<Trial> = a
-        .trials
-        .iter()
-        .map(|p| -> Result<Trial> {
-            let log = read_authors_log(p, &ReadOptions::default())?;
-            Ok(Trial::from_log(&log)?)
-        })
-        .collect::<Result<_>>()?;
+    let logs: Vec<_> = a.trials.iter().map(|p| super::read_log(p, a.skip_malformed)).collect::<Result<_>>()?;
+    let trials: Vec<Trial> = logs.iter().map(Trial::from_log).collect::<Result<_, _>>()?;
     let kind = match a.model {
         ModelArg::Extended => ModelKind::Extended,
         ModelArg::Pcc => ModelKind::Pcc,
@@ -96,6 +92,7 @@ pub fn run(a: Args) -> Result<()> {
         let mut v = serde_json::to_value(&id)?;
         v["seconds"] = serde_json::json!(elapsed);
         v["model_file"] = serde_json::json!(a.out);
+        v["skipped_rows"] = logs.iter().map(|l| l.skipped.len()).collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }

@@ -30,16 +30,21 @@ pub fn run(a: Args) -> Result<()> {
     }
     let contact = a.contact.as_deref().map(MetricsSettings::parse_contact).transpose()?;
     let ms = MetricsSettings { p_max: a.p_max_psi * MPA_PER_PSI, contact, ..MetricsSettings::default() };
-    let mut out: Vec<(String, Metrics)> = Vec::new();
+    let (mut out, mut skips): (Vec<(String, Metrics)>, Vec<usize>) = (Vec::new(), Vec::new());
     for p in &a.logs {
         let (trace, skipped) = softsmart_data::read_any_trace(p, a.skip_malformed)?;
         for s in &skipped {
             eprintln!("warning: skipped {}", s.error);
         }
         out.push((p.display().to_string(), compute_metrics(&trace, &ms)));
+        skips.push(skipped.len());
     }
     if a.json {
-        let logs: Vec<_> = out.iter().map(|(f, m)| serde_json::json!({ "file": f, "metrics": m })).collect();
+        let logs: Vec<_> = out
+            .iter()
+            .zip(&skips)
+            .map(|((f, m), n)| serde_json::json!({ "file": f, "metrics": m, "skipped_rows": n }))
+            .collect();
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": logs }))?);
         return Ok(());
     }

@@ -17,3 +17,11 @@ pub use softsmart_data::output::Staged;
 pub fn load_settings(path: &std::path::Path) -> anyhow::Result<softsmart_control::Settings> {
     Ok(softsmart_sim::scenario::load_settings(path)?)
 }
+
+/// Reads an authors' log; with `skip`, malformed rows are skipped instead of stopping the read, each reported.
+pub fn read_log(path: &std::path::Path, skip: bool) -> anyhow::Result<softsmart_data::AuthorsLog> {
+    let opts = softsmart_data::ReadOptions { skip_malformed: skip, ..Default::default() };
+    let log = softsmart_data::read_authors_log(path, &opts)?;
+    log.skipped.iter().for_each(|s| eprintln!("warning: skipped {}", s.error));
+    Ok(log)
+}

@@ -4,7 +4,6 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use softsmart_control::{ControllerKind, Settings};
-use softsmart_data::{ReadOptions, read_authors_log};
 use softsmart_replay::{ReplayOptions, TicksPerRow, replay};
 
 use super::{Staged, load_settings};
@@ -41,18 +40,16 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.model {
         settings.model = super::validate::load_model(p)?;
     }
-    let opts = ReadOptions { skip_malformed: a.skip_malformed, ..ReadOptions::default() };
-    let log = read_authors_log(&a.log, &opts)?;
-    for s in &log.skipped {
-        eprintln!("warning: skipped {}", s.error);
-    }
+    let log = super::read_log(&a.log, a.skip_malformed)?;
     let ticks_per_row = if a.one_tick_per_row { TicksPerRow::One } else { TicksPerRow::Auto };
     let r = replay(&log, a.controller, &settings, &ReplayOptions { ticks_per_row })?;
     let mut out = Staged::new(&a.out)?;
     let csv_path = out.path("replay.csv");
     softsmart_replay::write_rows_csv(&csv_path, &r.rows)
         .with_context(|| format!("cannot write {}", csv_path.display()))?;
-    let json = serde_json::to_string_pretty(&r.summary)?;
+    let mut v = serde_json::to_value(&r.summary)?;
+    v["skipped_rows"] = log.skipped.len().into();
+    let json = serde_json::to_string_pretty(&v)?;
     std::fs::write(out.path("replay.json"), format!("{json}\n"))?;
     out.commit()?;
     println!("{json}");

@@ -2,10 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
-use softsmart_data::{ReadOptions, read_authors_log};
-use softsmart_ident::{FitOptions, ModelKind, Params, Trial, validate_trial};
-use softsmart_model::{Model, Triangle};
+use anyhow::Result;
+use softsmart_ident::{FitOptions, Params, Trial, validate_trial};
+use softsmart_model::Model;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -17,33 +16,27 @@ pub struct Args {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+    /// Skip malformed rows (each reported, and counted in the JSON) instead of stopping at the first.
+    #[arg(long)]
+    skip_malformed: bool,
 }
 
 pub fn load_model(p: &std::path::Path) -> Result<Model> {
-    let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read model", p.display()))?;
-    let m: Model = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-    m.validate().with_context(|| format!("{}: invalid model", p.display()))?;
-    Ok(m)
+    Ok(softsmart_sim::scenario::load_model(p)?)
 }
 
 pub fn run(a: Args) -> Result<()> {
     let m = load_model(&a.model)?;
-    let opts = FitOptions {
-        model: if m.offset.triangle == Triangle::Pcc { ModelKind::Pcc } else { ModelKind::Extended },
-        sign: m.offset.sign,
-        triangle: if m.offset.triangle == Triangle::Pcc { Triangle::Authors } else { m.offset.triangle },
-        geometry: m.geometry,
-        ..FitOptions::default()
-    };
+    let opts = FitOptions::for_model(&m);
     let p = Params { k: m.identified.k, d: m.identified.d, alpha: m.identified.alpha };
-    let mut out = Vec::new();
+    let (mut out, mut skipped) = (Vec::new(), Vec::new());
     for t in &a.trials {
-        let log = read_authors_log(t, &ReadOptions::default())?;
-        let tr = Trial::from_log(&log)?;
-        out.push(validate_trial(&tr, &p, &opts).0);
+        let log = super::read_log(t, a.skip_malformed)?;
+        out.push(validate_trial(&Trial::from_log(&log)?, &p, &opts).0);
+        skipped.push(log.skipped.len());
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "trials": out }))?);
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "trials": out, "skipped_rows": skipped }))?);
     } else {
         println!("{:<44} {:>8} {:>10} {:>12} {:>10}", "trial", "fit %", "RMSE rad", "FK ext. %", "FK PCC %");
         for v in &out {

@@ -3,8 +3,6 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use softsmart_data::{ReadOptions, read_authors_log};
-use softsmart_sim::PlantParams;
 use softsmart_sim::validation::{AuthorsControllers, compare};
 
 use super::{Staged, load_settings};
@@ -29,6 +27,9 @@ pub struct Args {
     /// Plant parameters (TOML of the scenario `[plant]` table); the default plant if not given.
     #[arg(long)]
     plant: Option<PathBuf>,
+    /// Skip malformed rows (each reported, and counted in the JSON) instead of stopping at the first.
+    #[arg(long)]
+    skip_malformed: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -39,24 +40,17 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.smc_settings {
         authors.smc = load_settings(p)?;
     }
-    let plant = match &a.plant {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            let plant: PlantParams = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-            plant.validate().with_context(|| p.display().to_string())?;
-            plant
-        }
-        None => PlantParams::default(),
-    };
+    let plant = a.plant.as_deref().map(softsmart_sim::scenario::load_plant).transpose()?.unwrap_or_default();
     let settings_for = |k| authors.for_kind(k);
     let mut results = Vec::new();
     let mut traces = Vec::new();
     for path in &a.logs {
-        let log = read_authors_log(path, &ReadOptions::default())?;
+        let log = super::read_log(path, a.skip_malformed)?;
         let (c, sim) = compare(&log, &settings_for, &plant).with_context(|| path.display().to_string())?;
         traces.push((path.clone(), log, sim));
         results.push(c);
     }
+    let skipped: Vec<usize> = traces.iter().map(|(_, l, _)| l.skipped.len()).collect();
     if let Some(dir) = &a.out {
         let mut out = Staged::new(dir)?;
         for (i, (path, log, sim)) in traces.iter().enumerate() {
@@ -71,12 +65,12 @@ pub fn run(a: Args) -> Result<()> {
         }
         std::fs::write(
             out.path("validate-sim.json"),
-            serde_json::to_string_pretty(&serde_json::json!({ "logs": results }))?,
+            serde_json::to_string_pretty(&serde_json::json!({ "logs": results, "skipped_rows": skipped }))?,
         )?;
         out.commit()?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": results }))?);
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": results, "skipped_rows": skipped }))?);
     } else {
         print!("{}", softsmart_sim::validation::text_table(&results));
     }
