@@ -12,22 +12,24 @@
 //!   The arm's rate is measured over a window of [`STALL_WINDOW`] ticks, |θ(t) − θ(t − W)|/W ≤ `stall_rate`:
 //!   over 0.25 s the capture noise (10⁻⁴ rad) gives under 10⁻³ rad/s, where a per-tick velocity estimate is two
 //!   orders noisier than the reference's speed.
-//! - `change`, a change in τ̂ against its value along the arm's path: r = τ̃ − b, with τ̃ = τ̂ plus the damping the
-//!   law leaves to the observer ([`uncompensated_damping`], through the observer's lag) and the baseline b moving
-//!   toward τ̃ by a share |θ̇|·dt/Θ per tick (memory angle Θ, started at the first tracking tick and restarted when
-//!   θ_d reverses), so b follows τ̃ as the arm moves and holds while it stands; detect when r, signed against θ_d's
-//!   direction of motion, reaches
-//!   `threshold` (a contact resists the motion; a release moves r the other way). It is armed while θ_d moves,
-//!   and while θ_d holds with the arm behind it, with no error gate (the observer compensates a soft contact, so
-//!   the arm keeps following θ_d); a contact before θ_d first moves is not its case. Without contact τ̂ carries
-//!   the model error of a plant off the nominal one (Δk·θ + Δα·u + Δd·θ̇), which is large (up to ≈ 0.2 N·m over
-//!   the identified spread, two thirds of chamber 1's torque budget) but a function of the configuration: moving
-//!   the baseline with the configuration leaves a residual of about (dτ̂/dθ)·Θ, while an obstacle that stops the
-//!   arm freezes b and its whole torque shows. In compliance (the arm held at the pose of detection, so the model
-//!   error is still b) SMART compares τ̂ − b, the contact torque ([`DetectorState::contact_torque`]), with half
-//!   the threshold to release ([`release_level`]): a plant whose free-motion τ̂ sits above Δ_th2 still leaves
-//!   compliance when the obstacle goes. In recovery the arm moves again, so b no longer holds: the detector
-//!   restarts there and decides recovery → compliance itself ([`rearms_in_recovery`]).
+//! - `change`, a change in τ̂ against its value along the arm's path. τ̃ = τ̂ plus the damping the law leaves to
+//!   the observer ([`uncompensated_damping`], through the observer's lag); the baseline b moves toward τ̃ by a
+//!   share of the arm's path length over the memory angle Θ, the path being the motion of a play operator of
+//!   half-width [`CHANGE_PLAY`] on θ (so capture noise and a stalled arm leave b where it is); b restarts when
+//!   θ_d changes direction. The statistic is (τ̃ − b) against θ_d's direction of motion, less what the model's
+//!   bounds explain: α_m = Δα/α (eq. 7) times the growth of the input torque M·b·u toward θ_d's motion (a weak
+//!   actuator hides that share of its input in τ̂, as a contact would while the arm stalls), and |Δd| times the
+//!   change of the arm's speed that θ_d asked for (slowing into a hold). Without contact τ̂ carries the model
+//!   error of a plant off the nominal one (Δk·θ + Δα·u + Δd·θ̇), large (up to ≈ 0.2 N·m over the identified
+//!   spread) but mostly a function of the configuration: moving b with the configuration leaves a residual of
+//!   about (dτ̂/dθ)·Θ, while an obstacle that stops the arm freezes b and its whole torque shows. No error gate
+//!   (the observer compensates a soft contact, so the arm keeps following θ_d); it is armed only with the arm
+//!   behind its target, and b follows τ̃ instead while the arm is ahead of it by more than the play, while
+//!   chamber 1 is at p_min (nothing for compliance to lower), and for 3/k_w after a transient faster than
+//!   [`CHANGE_TRANSIENT_RATE`] relative to the target. In compliance (the arm held at the pose of detection)
+//!   SMART releases when (τ̂ − b) against the motion falls below half the threshold ([`release_level`]) or to
+//!   half its largest value there ([`DetectorState::released`]). In recovery the detector restarts and
+//!   decides recovery → compliance itself ([`rearms_in_recovery`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -59,7 +61,7 @@ pub enum Detector {
     },
     /// τ̂ departs from its value along the arm's path.
     Change {
-        /// The baseline's memory angle Θ (rad): b moves toward τ̃ by a share |θ̇|·dt/Θ per tick.
+        /// The baseline's memory angle Θ (rad): b moves toward τ̃ by a share Δs/Θ of each path step Δs.
         memory_angle: f64,
         /// τ̂ − b against θ_d's motion that detects (N·m).
         threshold: f64,
@@ -258,10 +260,10 @@ impl DetectorState {
             }
             Detector::Change { memory_angle, .. } => {
                 // One-sided: a contact resists the motion, so τ̂ − b rises against θ_d's direction (its last
-                // one while θ_d holds); a release (the contact's torque gone) moves it the other way. Armed while
-                // θ_d moves, and while it holds only with the arm behind it: after a release the arm overshoots
-                // ahead of θ_d, and that is no contact. When θ_d reverses, b restarts at τ̂: the model error's
-                // rate-dependent part (Δd·θ̇) changes sign with the motion, so the old baseline does not apply.
+                // one while θ_d holds); a release (the contact's torque gone) moves it the other way. Armed only
+                // with the arm behind its target: after a release the arm overshoots ahead of θ_d, and that is no
+                // contact. When θ_d changes direction, b restarts at τ̃: the model error's rate-dependent part
+                // (Δd·θ̇) changes sign with the motion, so the old baseline does not apply.
                 let moving = i.theta_d_dot.abs() > 1e-6;
                 if moving {
                     let d = i.theta_d_dot.signum();
