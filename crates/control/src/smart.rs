@@ -197,11 +197,15 @@ impl Controller for Smart {
                         if self.det.update(&sw.detector, &inp, th.0, th.1) {
                             Mode::Compliance
                         } else {
-                            // A ramp that slows on arrival hands over to tracking once it has arrived: the
-                            // error alone is small also while a released arm springs through θ_d.
-                            let arriving = matches!(sw.recovery, Recovery::Ramp { arrival, .. } if arrival > 0.0)
-                                && !self.ramp_reached;
-                            if arriving { Mode::Recovery } else { next_mode(&sw, Mode::Recovery, 0.0, e, false) }
+                            // A ramp that slows on arrival hands over to tracking once it has arrived (θ_a is θ_d
+                            // from then on, so recovery is over), not on the error: that is small also while a
+                            // released arm springs through θ_d, and may stay above e_rt where the arm cannot
+                            // follow θ_d at all (its chamber at p_min).
+                            if matches!(sw.recovery, Recovery::Ramp { arrival, .. } if arrival > 0.0) {
+                                if self.ramp_reached { Mode::Tracking } else { Mode::Recovery }
+                            } else {
+                                next_mode(&sw, Mode::Recovery, 0.0, e, false)
+                            }
                         }
                     }
                     Mode::Compliance if rearms => {
