@@ -129,7 +129,7 @@ pub const CHANGE_TRANSIENT_RATE: f64 = 0.15;
 pub const STALL_WINDOW: usize = 25;
 
 /// What a detector reads each tick.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DetectorInput {
     /// Measured θ (rad).
     pub theta: f64,
@@ -161,6 +161,20 @@ pub struct DetectorInput {
     pub input_at_floor: bool,
 }
 
+impl DetectorInput {
+    /// This input with the terms that come from the controller's settings filled in: the damping the law
+    /// leaves to the observer at this θ̇ ([`uncompensated_damping`]), k_w, α_m (at most 1) and |Δd|.
+    pub fn with_settings(self, s: &crate::Settings) -> Self {
+        Self {
+            damping_torque: uncompensated_damping(s, self.theta_dot),
+            observer_gain: s.observer.k_w,
+            input_share: s.model.identified.alpha_relative_bound().min(1.0),
+            damping_bound: s.model.identified.d_bound,
+            ..self
+        }
+    }
+}
+
 /// (1 − c_d)·d0·θ̇ (N·m). With c_d < 1 (`law.damping_compensation`, for the velocity loop's stability) the
 /// observer carries that share of the damping as a disturbance: in steady motion τ̂ holds about −(1 − c_d)·d0·θ̇,
 /// and when an obstacle stops the arm the contact takes over the damping's torque while τ̂ stays where it was.
@@ -170,6 +184,32 @@ pub fn uncompensated_damping(s: &crate::Settings, theta_dot: f64) -> f64 {
     (1.0 - s.law.damping_compensation) * s.model.identified.d * theta_dot
 }
 
+/// What the `change` detector's baselines follow along the arm's path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Levels {
+    /// τ̃ (N·m): the baseline b.
+    tau: f64,
+    /// The input torque M·b·u (N·m).
+    input: f64,
+    /// The arm's lagged speed (rad/s).
+    speed: f64,
+    /// θ̇_d (rad/s).
+    reference_speed: f64,
+}
+
+impl Levels {
+    /// These levels moved toward `to` by `share` (0–1).
+    fn toward(self, to: Levels, share: f64) -> Levels {
+        let f = |a: f64, b: f64| a + share * (b - a);
+        Levels {
+            tau: f(self.tau, to.tau),
+            input: f(self.input, to.input),
+            speed: f(self.speed, to.speed),
+            reference_speed: f(self.reference_speed, to.reference_speed),
+        }
+    }
+}
+
 /// A detector's state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DetectorState {
@@ -177,8 +217,8 @@ pub struct DetectorState {
     pub statistic: f64,
     /// The input when the current stall began (MPa).
     u_start: Option<f64>,
-    /// The `change` detector's baseline b (N·m), once started.
-    baseline: Option<f64>,
+    /// The `change` detector's baselines, once started: b and those of the discounts.
+    baseline: Option<Levels>,
     /// θ_d's last direction of motion (±1; 0 before it first moves).
     direction: f64,
     /// Time left of the settling after a transient (s; [`CHANGE_TRANSIENT_RATE`]).
@@ -187,12 +227,8 @@ pub struct DetectorState {
     peak_contact: f64,
     /// Time in compliance so far (s; [`Self::released`]).
     held_time: f64,
-    /// The `change` detector's baselines of the arm's lagged speed and of θ̇_d (rad/s), once started.
-    speed_baseline: Option<(f64, f64)>,
     /// The arm's speed through the observer's lag (rad/s), once started; it runs on across a restart.
     speed: Option<f64>,
-    /// The `change` detector's baseline of the input torque (N·m), once started.
-    input_baseline: Option<f64>,
     /// The play operator's output on θ (rad), once started ([`CHANGE_PLAY`]).
     frontier: Option<f64>,
     /// The uncompensated damping through the observer's lag (N·m), once started.
@@ -218,7 +254,7 @@ impl DetectorState {
     /// The contact torque the mode exits compare with Δ_th2 and Δ_th1: τ̂ less the `change` detector's frozen
     /// baseline (in compliance the arm is held, so no damping is to be added back), τ̂ itself for the others.
     pub fn contact_torque(&self, tau_hat: f64) -> f64 {
-        tau_hat - self.baseline.unwrap_or(0.0)
+        tau_hat - self.baseline.map_or(0.0, |b| b.tau)
     }
 
     /// In compliance, whether the `change` detector sees the contact released: c = (τ̂ − b)·(−dir), the change
@@ -229,8 +265,7 @@ impl DetectorState {
     /// the model error's drift while the pose is held). Unlike detection it does not discount the input's
     /// growth: holding the pose against the obstacle, the input grows with the contact.
     pub fn released(&mut self, i: &DetectorInput, level: f64) -> bool {
-        let b = self.baseline.unwrap_or(i.tau_hat);
-        let c = -self.direction * (i.tau_hat - b);
+        let c = -self.direction * self.contact_torque(i.tau_hat);
         // The peak counts once the observer has settled on the held pose (3/k_w): entering compliance moves
         // the target, and τ̂'s transient there is no contact.
         self.held_time += i.dt;
@@ -269,8 +304,6 @@ impl DetectorState {
                     let d = i.theta_d_dot.signum();
                     if d != self.direction {
                         self.baseline = None;
-                        self.input_baseline = None;
-                        self.speed_baseline = None;
                         self.frontier = None;
                     }
                     self.direction = d;
@@ -283,7 +316,7 @@ impl DetectorState {
                 let tau = i.tau_hat + *f;
                 let v = self.speed.get_or_insert(0.0);
                 *v += lag * (i.theta_dot - *v);
-                let (v, vd) = (*v, i.theta_d_dot);
+                let now = Levels { tau, input: i.input_torque, speed: *v, reference_speed: i.theta_d_dot };
                 // A transient (the arm much faster than its target, as when a released arm springs forward) and
                 // the observer's settling after it (3/k_w) are no contact: b follows τ̃ there, so the model
                 // error's damping share (Δd·θ̇, large at such speeds) does not show as a change.
@@ -297,21 +330,17 @@ impl DetectorState {
                 // not lower the pressure, and the passive model's error (Δk, Δd) is all τ̂ shows.
                 if self.settling > 0.0 || ahead || i.input_at_floor {
                     self.settling = (self.settling - i.dt).max(0.0);
-                    self.baseline = Some(tau);
-                    self.input_baseline = Some(i.input_torque);
-                    self.speed_baseline = Some((v, vd));
+                    self.baseline = Some(now);
                 }
-                let b = *self.baseline.get_or_insert(tau);
-                let b_in = *self.input_baseline.get_or_insert(i.input_torque);
-                let (b_v, b_vd) = *self.speed_baseline.get_or_insert((v, vd));
+                let b = *self.baseline.get_or_insert(now);
                 let armed = i.error * self.direction < 0.0 && !i.input_at_floor;
                 let against = if armed { -self.direction } else { 0.0 };
                 // Less the share α_m of the input's growth in θ_d's direction that a weak actuator hides in τ̂.
-                let grown = (-against * (i.input_torque - b_in)).max(0.0);
+                let grown = (-against * (now.input - b.input)).max(0.0);
                 // And less what the damping's bound explains of a change of the arm's speed that θ_d asked for
                 // (|Δd|·|Δθ̇|, at most the change of θ̇_d): the arm slowing into a hold, speeding up on a ramp.
-                let asked = (v - b_v).abs().min((vd - b_vd).abs());
-                self.statistic = (against * (tau - b) - i.input_share * grown - i.damping_bound * asked).max(0.0);
+                let asked = (now.speed - b.speed).abs().min((now.reference_speed - b.reference_speed).abs());
+                self.statistic = (against * (tau - b.tau) - i.input_share * grown - i.damping_bound * asked).max(0.0);
                 // The arm's path length: the motion of a play operator on θ of half-width [`CHANGE_PLAY`], so
                 // capture noise and a stalled arm do not move b (|θ̇|·dt would, at the noise's rate) while a
                 // motion either way does.
@@ -320,9 +349,7 @@ impl DetectorState {
                 self.frontier = Some(y_next);
                 let advance = (y_next - y).abs();
                 let share = (advance / memory_angle).min(1.0);
-                self.baseline = Some(b + share * (tau - b));
-                self.input_baseline = Some(b_in + share * (i.input_torque - b_in));
-                self.speed_baseline = Some((b_v + share * (v - b_v), b_vd + share * (vd - b_vd)));
+                self.baseline = Some(b.toward(now, share));
                 true
             }
             Detector::Stall { stall_rate, reference_rate, .. } => {
@@ -395,6 +422,13 @@ mod tests {
         DetectorInput { theta: -0.2 - 0.0002 * k as f64, theta_dot: -0.02, ..input(tau, 0.001) }
     }
 
+    /// The state after `ticks` of [`moving`] at τ̂ = `tau` without firing, and θ where the arm then stands.
+    fn after_moving(d: &Detector, ticks: usize, tau: f64) -> (DetectorState, f64) {
+        let mut s = DetectorState::default();
+        assert!((0..ticks).all(|k| !s.update(d, &moving(k, tau), 0.1, 0.0)));
+        (s, moving(ticks - 1, tau).theta)
+    }
+
     #[test]
     fn cusum_integrates_the_excess_and_ignores_the_drift() {
         let d = Detector::Cusum { drift: 0.05, threshold: 0.02 };
@@ -445,11 +479,10 @@ mod tests {
         let mut s = DetectorState::default();
         assert!((0..30).all(|k| !s.update(&d, &moving(k, 0.3 - 0.01 * k as f64), 0.1, 0.0)));
         // Outside tracking the baseline is frozen: the contact torque is τ̂ less it.
-        assert!((s.contact_torque(0.25) - (0.25 - s.baseline.unwrap())).abs() < 1e-15);
+        assert!((s.contact_torque(0.25) - (0.25 - s.baseline.unwrap().tau)).abs() < 1e-15);
         // θ_d reversing: the rate-dependent model error flips (here τ̂ steps by −0.06 N·m, which against the new,
         // positive motion would read as a contact); the baseline restarts there, so nothing fires.
-        let mut s = DetectorState::default();
-        assert!((0..100).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+        let (mut s, _) = after_moving(&d, 100, 0.2);
         let back = |k: usize| DetectorInput {
             theta: -0.22 + 0.0002 * k as f64,
             theta_dot: 0.02,
@@ -466,11 +499,7 @@ mod tests {
         // so the stall fires on the same tick. With |θ̇|·dt as the path length the jitter would move b.
         let d = Detector::Change { memory_angle: 0.035, threshold: 0.03 };
         let fire = |jitter: f64| {
-            let mut s = DetectorState::default();
-            for k in 0..500 {
-                s.update(&d, &moving(k, 0.2), 0.1, 0.0);
-            }
-            let theta = -0.2 - 0.0002 * 499.0;
+            let (mut s, theta) = after_moving(&d, 500, 0.2);
             (1..1000)
                 .find(|&k| {
                     let i = DetectorInput {
@@ -506,8 +535,7 @@ mod tests {
         let n = (1..100).find(|_| s.update(&d, &stopped, 0.1, 0.0)).expect("the stop is seen");
         assert!((11..=12).contains(&n), "fired on tick {n}");
         // Without the damping added back the same stop is invisible.
-        let mut s = DetectorState::default();
-        assert!((0..2000).all(|k| !s.update(&d, &moving(k, 0.23), 0.1, 0.0)));
+        let (mut s, _) = after_moving(&d, 2000, 0.23);
         assert!((0..500).all(|_| !s.update(&d, &stopped, 0.1, 0.0)));
     }
 
@@ -538,8 +566,7 @@ mod tests {
         assert!((0..5).all(|k| !s.update(&d, &spring(k), 0.1, 0.0)));
         assert!((0..100).all(|_| !s.update(&d, &input(0.25, 0.001), 0.1, 0.0)));
         // The same step without the transient is a contact.
-        let mut s = DetectorState::default();
-        assert!((0..5).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+        let (mut s, _) = after_moving(&d, 5, 0.2);
         assert!((0..100).any(|_| s.update(&d, &input(0.25, 0.001), 0.1, 0.0)));
         // An arm ahead of θ_d (by more than the play), or with its pressure at the floor, is not armed, and b
         // follows τ̂ there: the step is no contact when the arm falls back behind.
@@ -547,8 +574,7 @@ mod tests {
             DetectorInput { error: -0.01, ..input(0.25, 0.0) },
             DetectorInput { input_at_floor: true, ..input(0.25, 0.001) },
         ] {
-            let mut s = DetectorState::default();
-            assert!((0..5).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+            let (mut s, _) = after_moving(&d, 5, 0.2);
             assert!((0..100).all(|_| !s.update(&d, &ahead, 0.1, 0.0)));
             assert!((0..100).all(|_| !s.update(&d, &input(0.25, 0.001), 0.1, 0.0)));
         }
@@ -561,11 +587,7 @@ mod tests {
         // change while θ_d moves on at constant speed (it asked for no speed change) is one.
         let d = Detector::Change { memory_angle: 0.035, threshold: 0.008 };
         let run = |hold: bool| {
-            let mut s = DetectorState::default();
-            for k in 0..300 {
-                s.update(&d, &moving(k, 0.2), 0.1, 0.0);
-            }
-            let theta = -0.2 - 0.0002 * 299.0;
+            let (mut s, theta) = after_moving(&d, 300, 0.2);
             (0..300).any(|k| {
                 let tau = 0.2 + 0.01 * (k as f64 / 50.0).min(1.0);
                 let i = DetectorInput { theta, theta_d_dot: if hold { 0.0 } else { -0.02 }, ..input(tau, 0.001) };
@@ -579,8 +601,7 @@ mod tests {
     #[test]
     fn compliance_releases_below_the_level_or_at_half_the_peak() {
         let d = Detector::Change { memory_angle: 0.035, threshold: 0.02 };
-        let mut s = DetectorState::default();
-        assert!((0..100).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+        let (mut s, _) = after_moving(&d, 100, 0.2);
         // In compliance the contact estimate is c = (τ̂ − b) against the motion, here τ̂ − 0.2. The first 0.3 s
         // (3/k_w) the peak is not counted: a transient of τ̂ there does not set it.
         assert!((0..25).all(|_| !s.released(&input(0.3, 0.0), 0.01)), "c = 0.1 while the observer settles");
@@ -588,8 +609,7 @@ mod tests {
         assert!(!s.released(&input(0.24, 0.0), 0.01), "c = 0.04: the peak, once settled");
         assert!(!s.released(&input(0.221, 0.0), 0.01), "c = 0.021, above half its peak");
         assert!(s.released(&input(0.219, 0.0), 0.01), "c = 0.019, below half its peak 0.04");
-        let mut s = DetectorState::default();
-        assert!((0..100).all(|k| !s.update(&d, &moving(k, 0.2), 0.1, 0.0)));
+        let (mut s, _) = after_moving(&d, 100, 0.2);
         assert!(s.released(&input(0.209, 0.0), 0.01), "c = 0.009 < 0.01");
     }
 

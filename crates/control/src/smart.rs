@@ -176,13 +176,11 @@ impl Controller for Smart {
                     theta_d_dot: if self.mode == Mode::Recovery { a.theta_dot } else { r.theta_dot },
                     u: self.u_prev,
                     dt: k.dt,
-                    damping_torque: crate::detector::uncompensated_damping(&s, k.theta_dot),
-                    observer_gain: s.observer.k_w,
                     input_torque: self.input_torque_prev,
-                    input_share: s.model.identified.alpha_relative_bound().min(1.0),
-                    damping_bound: s.model.identified.d_bound,
                     input_at_floor: self.floor_prev,
-                };
+                    ..DetectorInput::default()
+                }
+                .with_settings(&s);
                 let th = (sw.tracking_to_compliance_tau, sw.tracking_to_compliance_error);
                 let rearms = crate::detector::rearms_in_recovery(&sw.detector);
                 let next = match self.mode {
@@ -212,11 +210,8 @@ impl Controller for Smart {
                         let release = crate::detector::release_level(&sw.detector, sw.compliance_to_recovery_tau);
                         if self.det.released(&inp, release) { Mode::Recovery } else { Mode::Compliance }
                     }
-                    mode => {
-                        let release = crate::detector::release_level(&sw.detector, sw.compliance_to_recovery_tau);
-                        let rule = crate::settings::SwitchSettings { compliance_to_recovery_tau: release, ..sw };
-                        next_mode(&rule, mode, self.det.contact_torque(tau), e, false)
-                    }
+                    // The other detectors: the rule of SPEC §6 on τ̂.
+                    mode => next_mode(&sw, mode, tau, e, false),
                 };
                 if next != self.mode {
                     self.enter(next, m.theta, r);

@@ -406,13 +406,11 @@ impl Observer<SimGraph> for Recorder {
             // As SMART passes its detector: the previous tick's input.
             u: self.u_prev,
             dt: self.dt,
-            damping_torque: softsmart_control::detector::uncompensated_damping(&self.settings, tm.theta_dot),
-            observer_gain: self.settings.observer.k_w,
             input_torque: self.input_torque_prev,
-            input_share: self.settings.model.identified.alpha_relative_bound().min(1.0),
-            damping_bound: self.settings.model.identified.d_bound,
             input_at_floor: self.floor_prev,
-        };
+            ..DetectorInput::default()
+        }
+        .with_settings(&self.settings);
         self.floor_prev = out.controller_command.is_some_and(|c| c.clamp == softsmart_model::allocation::Clamp::Low);
         self.u_prev = tm.u;
         self.input_torque_prev = tm.input_torque;
