@@ -12,7 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::kinematics::Arm;
-use crate::series::{d2sinc, dsinc, sinc};
+use crate::series::{dsinc, sinc};
 use crate::{Geometry, Identified, ModelError, OffsetModel};
 
 /// Inertia M(θ) (kg·m²).
@@ -27,15 +27,24 @@ fn inertia_of(geometry: &Geometry, a: &Arm, r_s: f64) -> f64 {
 }
 
 #[inline]
-fn inertia_derivative_of(geometry: &Geometry, a: &Arm, theta: f64) -> f64 {
-    let x = 0.5 * theta;
-    geometry.mass * a.h * 0.25 * geometry.length * (sinc(x) + d2sinc(x))
+fn inertia_derivative_of(geometry: &Geometry, a: &Arm) -> f64 {
+    geometry.mass * a.h * 0.25 * geometry.length * (a.sinc[0] + a.sinc[2])
+}
+
+/// G(θ) from the arm's half-angle terms, with no further trigonometry or series: sinc θ = sinc x·cos x, so
+/// sinc′ θ = ½(sinc′ x·cos x − sinc x·sin x) (two terms of the same sign, no cancellation) and
+/// cos θ = 1 − 2 sin² x.
+#[inline]
+fn gravity_of(geometry: &Geometry, a: &Arm, r_s: f64) -> f64 {
+    let dsinc_theta = 0.5 * (a.sinc[1] * a.cos_half - a.sinc[0] * a.sin_half);
+    let cos_theta = 1.0 - 2.0 * a.sin_half * a.sin_half;
+    geometry.mass * geometry.gravity * (0.5 * geometry.length * dsinc_theta - 0.5 * r_s * cos_theta)
 }
 
 /// dM/dθ (kg·m²/rad).
 #[inline]
 pub fn inertia_derivative(geometry: &Geometry, theta: f64, r_s: f64) -> f64 {
-    inertia_derivative_of(geometry, &Arm::new(geometry.length, theta, r_s), theta)
+    inertia_derivative_of(geometry, &Arm::new(geometry.length, theta, r_s))
 }
 
 /// The configuration-dependent terms of eq. 4 from one evaluation of the arm: what a plant integrator needs at
@@ -56,15 +65,12 @@ impl ArmTerms {
     /// M, M′ and G at θ for the signed offset r_s.
     #[inline]
     pub fn new(geometry: &Geometry, theta: f64, r_s: f64) -> Self {
+        // One sin_cos and three series per evaluation, all in the arm.
         let arm = Arm::new(geometry.length, theta, r_s);
-        // cos θ = 1 − 2·sin²(θ/2) from the arm's half-angle sine: one sin_cos per evaluation.
-        let cos_theta = 1.0 - 2.0 * arm.sin_half * arm.sin_half;
         Self {
             inertia: inertia_of(geometry, &arm, r_s),
-            inertia_derivative: inertia_derivative_of(geometry, &arm, theta),
-            gravity_torque: geometry.mass
-                * geometry.gravity
-                * (0.5 * geometry.length * dsinc(theta) - 0.5 * r_s * cos_theta),
+            inertia_derivative: inertia_derivative_of(geometry, &arm),
+            gravity_torque: gravity_of(geometry, &arm, r_s),
             arm,
         }
     }
@@ -156,9 +162,9 @@ impl Model {
         let p = &self.identified;
         let a = Arm::new(g.length, theta, r_s);
         let inertia = inertia_of(g, &a, r_s);
-        let inertia_derivative = inertia_derivative_of(g, &a, theta);
+        let inertia_derivative = inertia_derivative_of(g, &a);
         let coriolis_torque = 0.5 * inertia_derivative * theta_dot * theta_dot;
-        let gravity_torque = gravity_torque(g, theta, r_s);
+        let gravity_torque = gravity_of(g, &a, r_s);
         let f = -(coriolis_torque + p.d * theta_dot + p.k * theta + gravity_torque) / inertia;
         Dynamics { inertia, inertia_derivative, coriolis_torque, gravity_torque, f, b: p.alpha / inertia }
     }

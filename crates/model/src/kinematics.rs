@@ -27,6 +27,8 @@ pub struct Arm {
     pub sin_half: f64,
     /// cos(θ/2).
     pub cos_half: f64,
+    /// sinc(θ/2), sinc′(θ/2) and sinc″(θ/2) ([`crate::series`]): what the dynamics take from the arm too.
+    pub sinc: [f64; 3],
 }
 
 impl Arm {
@@ -35,12 +37,14 @@ impl Arm {
     pub fn new(length: f64, theta: f64, r_s: f64) -> Self {
         let x = 0.5 * theta;
         let (sin_half, cos_half) = x.sin_cos();
+        let sinc = [sinc(x), dsinc(x), d2sinc(x)];
         Self {
-            l: 0.5 * length * sinc(x) - r_s * sin_half,
-            h: 0.25 * length * dsinc(x) - 0.5 * r_s * cos_half,
-            h_prime: 0.125 * length * d2sinc(x) + 0.25 * r_s * sin_half,
+            l: 0.5 * length * sinc[0] - r_s * sin_half,
+            h: 0.25 * length * sinc[1] - 0.5 * r_s * cos_half,
+            h_prime: 0.125 * length * sinc[2] + 0.25 * r_s * sin_half,
             sin_half,
             cos_half,
+            sinc,
         }
     }
 

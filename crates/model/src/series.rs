@@ -5,12 +5,12 @@
 //! terms), so for `|x| < SERIES_RADIUS` we sum the Taylor series in `x²` with Horner's rule; beyond it
 //! the closed forms lose at most a few ulps (the cancellation factor at `|x| = 1` is about 3 for
 //! `sinc'` and 15 for `sinc''`). The series has [`TERMS`] terms: the first neglected term at `|x| = 1`
-//! is `1/(2·TERMS + 1)! < 1e-28`, far below one ulp.
+//! is at most `22·21/23! < 2e-20` (sinc″; `1/21!` for sinc), far below one ulp of values of order 1/3 to 1.
 
 /// Below this |x| the series are used (see the module docs).
 pub const SERIES_RADIUS: f64 = 1.0;
 /// Number of series terms.
-pub const TERMS: usize = 14;
+pub const TERMS: usize = 10;
 
 const fn factorial(n: usize) -> f64 {
     let mut f = 1.0;

@@ -14,7 +14,7 @@ pub use link::{Faults, FaultyLink, Link, MemLink, mem_pair, mem_pair_with};
 pub use pressure::{PressureBackend, PressureNode, Safety};
 pub use time::{Clock, Durations, MonotonicClock, Nanos, Quantiles, Schedule, SimClock, nanos, secs};
 
-use softsmart_wire::{LEN_AUTH, Message, Packet, Receiver, encode};
+use softsmart_wire::{LEN_AUTH, Message, Packet, Receiver};
 
 /// What a node sends: sequence numbers and the key.
 pub struct Sender {
@@ -32,16 +32,14 @@ impl Sender {
     pub fn send(&mut self, link: &mut dyn Link, now: Nanos, msg: Message) {
         self.seq += 1;
         let p = Packet { seq: self.seq, t_ns: now, msg };
-        let n = encode(&p, self.key.as_deref(), &mut self.buf);
-        link.send(now, &self.buf[..n]);
+        link.send_packet(now, &p, self.key.as_deref(), &mut self.buf);
     }
 }
 
 /// Every datagram delivered by `now` through `rx` (which counts what it drops), the link's foreign count with it.
 pub fn drain(link: &mut dyn Link, now: Nanos, rx: &mut Receiver, mut f: impl FnMut(Packet)) {
-    let mut buf = [0u8; 256];
-    while let Some(n) = link.recv(now, &mut buf) {
-        if let Some(p) = rx.accept(&buf[..n]) {
+    while let Some(p) = link.recv_packet(now, rx) {
+        if let Some(p) = p {
             f(p);
         }
     }

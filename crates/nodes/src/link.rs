@@ -1,18 +1,23 @@
-//! Links between nodes: a trait carrying datagrams (the wire protocol's bytes) at a time, an in-memory link
-//! with a latency for the simulator and the tests, and a fault injector. The UDP link is the rig's
-//! (`softsmart_rig::udp`). Every buffer is allocated once: a link holds at most a fixed number of datagrams in
-//! flight and counts what it had to drop.
+//! Links between nodes: a trait carrying packets at a time, an in-memory link with a latency for the simulator
+//! and the tests, and a fault injector. A datagram link (the rig's UDP, `softsmart_rig::udp`) carries the wire
+//! protocol's bytes: it encodes what it sends and decodes what it receives, with the CRC and the HMAC tag. A
+//! memory link carries the packet itself, since nothing on the way can corrupt or forge it; bytes sent on it
+//! (a test's garbage, a fault injector's corruption) arrive as bytes and are decoded and checked as on a wire.
+//! Every buffer is allocated at most once: a link holds at most a fixed number of items in flight and counts what
+//! it had to drop.
 
 use std::cell::RefCell;
 use std::collections::VecDeque;
 use std::rc::Rc;
+
+use softsmart_wire::{LEN_AUTH, Packet, Receiver, encode};
 
 use crate::time::Nanos;
 
 /// Largest datagram a memory link carries (bytes): an Ethernet MTU.
 pub const MAX_DATAGRAM: usize = 1500;
 
-/// A datagram link to one peer.
+/// A link to one peer.
 pub trait Link {
     /// Sends one datagram at `now` (best effort).
     fn send(&mut self, now: Nanos, bytes: &[u8]);
@@ -26,20 +31,35 @@ pub trait Link {
     fn next_delivery(&self) -> Option<Nanos> {
         None
     }
+    /// Sends a packet at `now`. A datagram link encodes it by the wire protocol, under `key`, in `buf`, and sends
+    /// the bytes (this default); a memory link carries the packet as it is.
+    fn send_packet(&mut self, now: Nanos, p: &Packet, key: Option<&[u8]>, buf: &mut [u8; LEN_AUTH]) {
+        let n = encode(p, key, buf);
+        self.send(now, &buf[..n]);
+    }
+    /// The next item delivered by `now`, through `rx`, which counts what it drops: `None` when there is none,
+    /// `Some(None)` when `rx` dropped it.
+    fn recv_packet(&mut self, now: Nanos, rx: &mut Receiver) -> Option<Option<Packet>> {
+        let mut buf = [0u8; 256];
+        let n = self.recv(now, &mut buf)?;
+        Some(rx.accept(&buf[..n]))
+    }
 }
 
+/// What a memory link holds in flight: a packet, or the bytes of a datagram.
 #[derive(Debug)]
-struct Slot {
-    at: Nanos,
-    len: usize,
-    bytes: Box<[u8; MAX_DATAGRAM]>,
+enum Item {
+    Packet(Packet),
+    Bytes(usize, Box<[u8; MAX_DATAGRAM]>),
 }
 
-/// A bounded FIFO of datagrams with delivery times.
+/// A bounded FIFO of items with delivery times.
 #[derive(Debug)]
 struct Ring {
-    slots: VecDeque<Slot>,
-    // Boxed: a buffer moves between the free list and the queue by pointer, not by a 1.5-KB copy.
+    slots: VecDeque<(Nanos, Item)>,
+    capacity: usize,
+    // Boxed: a buffer moves between the free list and the queue by pointer, not by a 1.5-KB copy. Allocated when
+    // bytes are first sent, at most `capacity` of them: a link that carries only packets allocates none.
     #[allow(clippy::vec_box)]
     free: Vec<Box<[u8; MAX_DATAGRAM]>>,
     overflow: u64,
@@ -47,30 +67,47 @@ struct Ring {
 
 impl Ring {
     fn new(capacity: usize) -> Self {
-        Self {
-            slots: VecDeque::with_capacity(capacity),
-            free: (0..capacity).map(|_| Box::new([0u8; MAX_DATAGRAM])).collect(),
-            overflow: 0,
-        }
+        Self { slots: VecDeque::with_capacity(capacity), capacity, free: Vec::new(), overflow: 0 }
     }
-    fn push(&mut self, at: Nanos, b: &[u8]) {
-        let Some(mut buf) = self.free.pop() else {
+    fn push(&mut self, at: Nanos, item: Item) {
+        if self.slots.len() == self.capacity {
             self.overflow += 1;
+            if let Item::Bytes(_, b) = item {
+                self.free.push(b);
+            }
             return;
-        };
+        }
+        self.slots.push_back((at, item));
+    }
+    fn push_bytes(&mut self, at: Nanos, b: &[u8]) {
+        let mut buf = self.free.pop().unwrap_or_else(|| Box::new([0u8; MAX_DATAGRAM]));
         let len = b.len().min(MAX_DATAGRAM);
         buf[..len].copy_from_slice(&b[..len]);
-        self.slots.push_back(Slot { at, len, bytes: buf });
+        self.push(at, Item::Bytes(len, buf));
     }
-    fn pop_due(&mut self, now: Nanos, out: &mut [u8]) -> Option<usize> {
-        if self.slots.front()?.at > now {
+    fn pop_due(&mut self, now: Nanos) -> Option<Item> {
+        if self.slots.front()?.0 > now {
             return None;
         }
-        let s = self.slots.pop_front()?;
-        let n = s.len.min(out.len());
-        out[..n].copy_from_slice(&s.bytes[..n]);
-        self.free.push(s.bytes);
-        Some(n)
+        self.slots.pop_front().map(|s| s.1)
+    }
+    /// The next item due, as bytes: a packet is encoded without a key.
+    fn pop_due_bytes(&mut self, now: Nanos, out: &mut [u8]) -> Option<usize> {
+        match self.pop_due(now)? {
+            Item::Bytes(len, b) => {
+                let n = len.min(out.len());
+                out[..n].copy_from_slice(&b[..n]);
+                self.free.push(b);
+                Some(n)
+            }
+            Item::Packet(p) => {
+                let mut buf = [0u8; LEN_AUTH];
+                let len = encode(&p, None, &mut buf);
+                let n = len.min(out.len());
+                out[..n].copy_from_slice(&buf[..n]);
+                Some(n)
+            }
+        }
     }
 }
 
@@ -85,7 +122,7 @@ pub struct MemLink {
     latency: Nanos,
 }
 
-/// Datagrams a memory link holds in flight per direction.
+/// Items a memory link holds in flight per direction.
 pub const MEM_CAPACITY: usize = 64;
 
 /// Two connected in-memory ends with no latency.
@@ -101,7 +138,7 @@ pub fn mem_pair_with(ab: Nanos, ba: Nanos) -> (MemLink, MemLink) {
 }
 
 impl MemLink {
-    /// Datagrams dropped because the other end did not read and the queue was full.
+    /// Items dropped because the other end did not read and the queue was full.
     pub fn overflow(&self) -> u64 {
         self.tx.borrow_mut().overflow
     }
@@ -109,13 +146,28 @@ impl MemLink {
 
 impl Link for MemLink {
     fn send(&mut self, now: Nanos, bytes: &[u8]) {
-        self.tx.borrow_mut().push(now + self.latency, bytes);
+        self.tx.borrow_mut().push_bytes(now + self.latency, bytes);
     }
     fn recv(&mut self, now: Nanos, buf: &mut [u8]) -> Option<usize> {
-        self.rx.borrow_mut().pop_due(now, buf)
+        self.rx.borrow_mut().pop_due_bytes(now, buf)
     }
     fn next_delivery(&self) -> Option<Nanos> {
-        self.rx.borrow_mut().slots.front().map(|s| s.at)
+        self.rx.borrow_mut().slots.front().map(|s| s.0)
+    }
+    /// The packet itself, with no encoding: 30 % of a simulated trial went to encoding, the CRC and decoding.
+    fn send_packet(&mut self, now: Nanos, p: &Packet, _key: Option<&[u8]>, _buf: &mut [u8; LEN_AUTH]) {
+        self.tx.borrow_mut().push(now + self.latency, Item::Packet(*p));
+    }
+    fn recv_packet(&mut self, now: Nanos, rx: &mut Receiver) -> Option<Option<Packet>> {
+        let item = self.rx.borrow_mut().pop_due(now)?;
+        Some(match item {
+            Item::Packet(p) => rx.accept_packet(p),
+            Item::Bytes(len, b) => {
+                let p = rx.accept(&b[..len]);
+                self.rx.borrow_mut().free.push(b);
+                p
+            }
+        })
     }
 }
 
@@ -168,17 +220,22 @@ impl<L: Link> Link for FaultyLink<L> {
             b[i] ^= 0x5a;
         }
         let dup = self.uniform() < self.faults.duplicate;
-        self.held.push(now, &b[..n]);
+        self.held.push_bytes(now, &b[..n]);
         if dup {
-            self.held.push(now, &b[..n]);
+            self.held.push_bytes(now, &b[..n]);
         }
         while self.held.slots.len() > self.faults.delay {
-            let m = self.held.pop_due(Nanos::MAX, &mut b[..]).expect("non-empty");
+            let m = self.held.pop_due_bytes(Nanos::MAX, &mut b[..]).expect("non-empty");
             self.inner.send(now, &b[..m]);
         }
     }
     fn recv(&mut self, now: Nanos, buf: &mut [u8]) -> Option<usize> {
         self.inner.recv(now, buf)
+    }
+    // Sends go through the bytes (the default `send_packet`), so that they can be corrupted; the faults are on the
+    // sending side only, so receiving is the inner link's.
+    fn recv_packet(&mut self, now: Nanos, rx: &mut Receiver) -> Option<Option<Packet>> {
+        self.inner.recv_packet(now, rx)
     }
     fn foreign(&self) -> u64 {
         self.inner.foreign()

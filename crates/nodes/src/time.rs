@@ -141,11 +141,17 @@ impl Schedule {
 }
 
 /// A distribution of durations in bounded memory, for runs of hours: an HDR histogram (`hdrhistogram`) of
-/// nanoseconds from 1 ns to 60 s at 3 significant digits (≈ 0.1 % resolution, about 400 KiB whatever the run's
-/// length); longer durations are recorded as 60 s, and the exact maximum is kept beside it.
+/// nanoseconds at 3 significant digits (≈ 0.1 % resolution). It starts small and grows with the largest
+/// duration recorded, never past 60 s (about 400 KiB whatever the run's length): a simulated run, whose
+/// durations are all near 0, holds a few KiB instead of allocating and zeroing the whole range for every trial
+/// (that was 5 % of a 60-s trial in the bench). Longer durations are recorded as 60 s, and the exact maximum is
+/// kept beside it.
 #[derive(Debug, Clone)]
 pub struct Durations {
     h: hdrhistogram::Histogram<u64>,
+    /// Zero durations, counted beside the histogram: on a simulated clock nearly every lateness and jitter is 0,
+    /// and counting them costs nothing where recording each cost 6 % of a simulated trial (criterion bench).
+    zeros: u64,
     max: Nanos,
 }
 
@@ -178,14 +184,21 @@ impl Durations {
 
     /// Empty.
     pub fn new() -> Self {
-        let h = hdrhistogram::Histogram::new_with_bounds(1, Self::HIGHEST_NS, 3).expect("valid histogram bounds");
-        Self { h, max: 0 }
+        // Auto-resizing: the counts cover [0, largest recorded], grown as needed.
+        let h = hdrhistogram::Histogram::new(3).expect("3 significant digits are valid");
+        Self { h, zeros: 0, max: 0 }
     }
 
     /// Records a duration (ns).
     pub fn record(&mut self, d: Nanos) {
         self.max = self.max.max(d);
-        self.h.saturating_record(d);
+        if d == 0 {
+            self.zeros += 1;
+            return;
+        }
+        // `record` grows an auto-resizing histogram (`saturating_record` would clamp it at its current size); the
+        // value is within the 60-s range, so it cannot fail.
+        self.h.record(d.min(Self::HIGHEST_NS)).expect("an auto-resizing histogram takes any value up to 60 s");
     }
 
     /// Records a duration in seconds (negative counts as 0, non-finite as 60 s).
@@ -195,12 +208,12 @@ impl Durations {
 
     /// Number of samples.
     pub fn len(&self) -> u64 {
-        self.h.len()
+        self.h.len() + self.zeros
     }
 
     /// Whether no sample was recorded.
     pub fn is_empty(&self) -> bool {
-        self.h.is_empty()
+        self.len() == 0
     }
 
     /// Distinct buckets held (constant: the memory does not grow with samples).
@@ -210,11 +223,22 @@ impl Durations {
 
     /// p50, p99, p99.9 (to the histogram's resolution) and the exact max, in µs; zeros when empty.
     pub fn quantiles(&self) -> Quantiles {
-        if self.h.is_empty() {
+        if self.is_empty() {
             return Quantiles::default();
         }
-        let q = |x: f64| self.h.value_at_quantile(x) as f64 * 1e-3;
-        Quantiles { count: self.h.len(), p50: q(0.5), p99: q(0.99), p99_9: q(0.999), max: self.max as f64 * 1e-3 }
+        let n = self.len();
+        // The quantile x is the zeros' while they hold at least x of the samples; above, the histogram's own
+        // quantile of what is left ((x·n − zeros) of its h.len() samples).
+        let q = |x: f64| {
+            let rank = x * n as f64;
+            if rank <= self.zeros as f64 {
+                0.0
+            } else {
+                let y = ((rank - self.zeros as f64) / self.h.len() as f64).min(1.0);
+                self.h.value_at_quantile(y) as f64 * 1e-3
+            }
+        };
+        Quantiles { count: n, p50: q(0.5), p99: q(0.99), p99_9: q(0.999), max: self.max as f64 * 1e-3 }
     }
 }
 
@@ -255,7 +279,29 @@ mod tests {
         assert_eq!(d.buckets(), before, "memory does not grow with samples");
         d.record_secs(3600.0);
         assert_eq!(d.quantiles().max, 3.6e9);
+        // Bounded by the 60-s range, whatever is recorded; and small while the durations are small.
+        let full = d.buckets();
+        d.record_secs(1e6);
+        assert_eq!(d.buckets(), full);
+        let mut small = Durations::new();
+        small.record(0);
+        small.record(2_000);
+        assert!(small.buckets() * 10 < full, "{} of {full}", small.buckets());
         assert_eq!(Durations::new().quantiles(), Quantiles::default());
+        // Zeros, counted beside the histogram, give the quantiles a histogram of all the samples would.
+        let (mut z, mut h) = (Durations::new(), hdrhistogram::Histogram::<u64>::new(3).unwrap());
+        for i in 0..10_000u64 {
+            let v = if i % 10 < 7 { 0 } else { 1_000 * (i % 97) };
+            z.record(v);
+            h.record(v).unwrap();
+        }
+        let q = z.quantiles();
+        assert_eq!(q.count, 10_000);
+        for (got, x) in [(q.p50, 0.5), (q.p99, 0.99), (q.p99_9, 0.999)] {
+            let want = h.value_at_quantile(x) as f64 * 1e-3;
+            assert!((got - want).abs() <= 1e-3 * want.max(1.0), "quantile {x}: {got} vs {want}");
+        }
+        assert_eq!(q.p50, 0.0);
     }
 
     #[test]

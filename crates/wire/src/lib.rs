@@ -306,19 +306,36 @@ impl Receiver {
                 self.drops.malformed += 1;
                 None
             }
-            Ok(p) if p.msg.kind() != self.kind => {
-                self.drops.unexpected += 1;
-                None
-            }
-            Ok(p) if self.last_seq.is_some_and(|l| p.seq <= l) => {
-                self.drops.stale += 1;
-                None
-            }
-            Ok(p) => {
-                self.last_seq = Some(p.seq);
-                self.accepted += 1;
-                Some(p)
-            }
+            Ok(p) => self.admit(p),
+        }
+    }
+
+    /// Accepts a packet that never left the process (a link in memory carries packets, not bytes): there is no
+    /// CRC or tag to check, since nothing can corrupt or forge it on the way, but everything else is as in
+    /// [`Self::accept`]: a non-finite payload is malformed, another kind unexpected, an old sequence number stale.
+    pub fn accept_packet(&mut self, p: Packet) -> Option<Packet> {
+        let finite = match p.msg {
+            Message::Pose { theta, psi, frame_time } => [theta, psi, frame_time].iter().all(|v| v.is_finite()),
+            Message::Command { p } | Message::Report { p, .. } => p.iter().all(|v| v.is_finite()),
+        };
+        if !finite {
+            self.drops.malformed += 1;
+            return None;
+        }
+        self.admit(p)
+    }
+
+    fn admit(&mut self, p: Packet) -> Option<Packet> {
+        if p.msg.kind() != self.kind {
+            self.drops.unexpected += 1;
+            None
+        } else if self.last_seq.is_some_and(|l| p.seq <= l) {
+            self.drops.stale += 1;
+            None
+        } else {
+            self.last_seq = Some(p.seq);
+            self.accepted += 1;
+            Some(p)
         }
     }
 }
@@ -397,5 +414,13 @@ mod tests {
         let m = encode(&Packet { seq: 101, ..p }, Some(&key), &mut buf);
         assert!(rx.accept(&buf[..m]).is_some());
         assert_eq!(rx.drops.total(), 5);
+        // A packet handed over in memory passes the same checks, but for the CRC and the tag.
+        assert!(rx.accept_packet(Packet { seq: 102, ..p }).is_some());
+        assert!(rx.accept_packet(Packet { seq: 102, ..p }).is_none(), "duplicate");
+        assert!(rx.accept_packet(r).is_none(), "another kind");
+        let nan = Packet { seq: 103, t_ns: 1, msg: Message::Command { p: [f64::NAN, 0.006, 0.006] } };
+        assert!(rx.accept_packet(nan).is_none(), "non-finite");
+        assert_eq!((rx.drops.stale, rx.drops.unexpected, rx.drops.malformed), (2, 2, 2));
+        assert!(rx.accept_packet(Packet { seq: 104, ..p }).is_some(), "the bad ones did not advance the sequence");
     }
 }
