@@ -1,7 +1,7 @@
 //! What every controller does each tick before and after its law: time step, velocity, model terms
 //! (SPEC §3), the switching function, and allocation of u to chamber 1 (SPEC §2).
 
-use softsmart_model::{Dynamics, allocate_chamber1, pressure_map};
+use softsmart_model::{Dynamics, allocate_chamber1};
 
 use crate::interface::check_measurement;
 use crate::settings::{Feedforward, SwitchingFunction};
@@ -113,7 +113,7 @@ pub fn allocate(s: &Settings, u: f64, m: &Measurement) -> Result<Allocated, Cont
         return Err(ControlError::NonFiniteMeasurement { field: "computed input u (MPa)", value: u });
     }
     let a = allocate_chamber1(u / scale, m.psi, m.pressures[1], m.pressures[2], &s.limits)?;
-    let r = pressure_map(m.psi);
+    let r = a.map;
     let u_measured = scale * (r[0] * m.pressures[0] + r[1] * m.pressures[1] + r[2] * m.pressures[2]);
     Ok(Allocated {
         command: Command {

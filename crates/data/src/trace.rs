@@ -47,14 +47,42 @@ impl Trace {
 }
 
 /// Writes a trace as our CSV (header `t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force`).
+/// A long trace is formatted in chunks on every core (`std::thread::scope`), then written in order: the bytes
+/// are those of one writer, and formatting the floats was a third of `softsmart simulate`'s time.
 pub fn write_trace_csv(path: &std::path::Path, trace: &Trace) -> Result<(), crate::DataError> {
     let file = path.display().to_string();
-    let io = |e: csv::Error| crate::DataError::Io { file: file.clone(), message: e.to_string() };
-    let mut w = csv::Writer::from_path(path).map_err(io)?;
-    for r in &trace.rows {
-        w.serialize(r).map_err(io)?;
+    let io = |e: &dyn std::fmt::Display| crate::DataError::Io { file: file.clone(), message: e.to_string() };
+    let format = |rows: &[TraceRow], header: bool| -> Result<Vec<u8>, csv::Error> {
+        let mut w = csv::WriterBuilder::new().has_headers(header).from_writer(Vec::with_capacity(rows.len() * 160));
+        for r in rows {
+            w.serialize(r)?;
+        }
+        w.into_inner().map_err(|e| e.into_error().into())
+    };
+    const CHUNK_MIN: usize = 2000;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(8);
+    let chunks = (trace.rows.len() / CHUNK_MIN).clamp(1, threads);
+    let size = trace.rows.len().div_ceil(chunks).max(1);
+    let parts: Vec<Result<Vec<u8>, csv::Error>> = if chunks == 1 {
+        vec![format(&trace.rows, true)]
+    } else {
+        std::thread::scope(|s| {
+            let handles: Vec<_> = trace
+                .rows
+                .chunks(size)
+                .enumerate()
+                .map(|(i, c)| {
+                    let format = &format;
+                    s.spawn(move || format(c, i == 0))
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().expect("formatting a trace chunk does not panic")).collect()
+        })
+    };
+    let mut f = std::fs::File::create(path).map_err(|e| io(&e))?;
+    for part in parts {
+        std::io::Write::write_all(&mut f, &part.map_err(|e| io(&e))?).map_err(|e| io(&e))?;
     }
-    w.flush().map_err(|e| crate::DataError::Io { file: file.clone(), message: e.to_string() })?;
     Ok(())
 }
 
@@ -163,4 +191,42 @@ pub fn read_any_trace(
         expected: "a closed-loop log (an open-loop log has no θ_d: metrics need a closed-loop log)",
     })?;
     Ok((trace, log.skipped))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_trace_written_in_chunks_is_the_bytes_of_one_writer_and_reads_back() {
+        let rows: Vec<TraceRow> = (0..7001)
+            .map(|i| {
+                let t = i as f64 * 0.01;
+                TraceRow {
+                    t,
+                    theta: -0.3 * t.sin(),
+                    theta_measured: -0.3 * t.sin() + 1e-4,
+                    theta_d: -0.3,
+                    theta_a: -0.3,
+                    p1_cmd: 0.1 + 0.01 * t.cos(),
+                    p1: 0.1,
+                    tau_hat: 1e-3 * t,
+                    mode: (i % 3) as u8,
+                    contact_force: (i % 2 == 0).then_some(0.5 * t),
+                }
+            })
+            .collect();
+        let trace = Trace { rows, crushed_at: None, crushable: false };
+        let dir = std::env::temp_dir().join(format!("softsmart-trace-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("trace.csv");
+        write_trace_csv(&path, &trace).unwrap();
+        let mut one = csv::Writer::from_writer(Vec::new());
+        for r in &trace.rows {
+            one.serialize(r).unwrap();
+        }
+        assert_eq!(std::fs::read(&path).unwrap(), one.into_inner().unwrap(), "the same bytes as one writer");
+        assert_eq!(read_trace_csv(&path).unwrap().rows, trace.rows);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

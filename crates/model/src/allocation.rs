@@ -70,6 +70,8 @@ pub struct Allocation {
     pub clamp: Clamp,
     /// The input actually realised, R(ψ)·(p1, p2, p3) (MPa).
     pub u_applied: f64,
+    /// The pressure map R(ψ) it used, for a caller that needs it too (one sin_cos per control step).
+    pub map: [f64; 3],
 }
 
 /// Solves u = R1·p1 + R2·p2 + R3·p3 for p1 with p2, p3 at their measured values, then clamps to
@@ -99,7 +101,7 @@ pub fn allocate_chamber1(
         (p1_requested, Clamp::None)
     };
     let u_applied = r[0] * p1 + r[1] * p2 + r[2] * p3;
-    Ok(Allocation { p1, p1_requested, clamp, u_applied })
+    Ok(Allocation { p1, p1_requested, clamp, u_applied, map: r })
 }
 
 #[cfg(test)]

@@ -268,4 +268,39 @@ mod tests {
         }
         assert_eq!(b.overflow(), 10);
     }
+
+    #[test]
+    fn memory_links_carry_packets_and_check_bytes_as_a_wire_would() {
+        use softsmart_wire::{Kind, Message};
+        let (mut a, mut b) = mem_pair_with(5, 0);
+        let mut buf = [0u8; LEN_AUTH];
+        let cmd = |seq| Packet { seq, t_ns: 1, msg: Message::Command { p: [0.1, 0.006, 0.006] } };
+        // A packet arrives as it was sent, after the latency, whatever the key (nothing on the way can forge it).
+        a.send_packet(10, &cmd(1), Some(b"key"), &mut buf);
+        let mut rx = Receiver::new(Some(b"key".to_vec()), Kind::Command);
+        assert_eq!(b.recv_packet(14, &mut rx), None);
+        assert_eq!(b.recv_packet(15, &mut rx), Some(Some(cmd(1))));
+        // Garbage bytes are decoded and dropped as malformed; a duplicate packet as stale.
+        a.send(20, b"garbage");
+        a.send_packet(20, &cmd(1), None, &mut buf);
+        assert_eq!(b.recv_packet(30, &mut rx), Some(None));
+        assert_eq!(b.recv_packet(30, &mut rx), Some(None));
+        assert_eq!(b.recv_packet(30, &mut rx), None);
+        assert_eq!((rx.drops.malformed, rx.drops.stale, rx.accepted), (1, 1, 1));
+        // Encoded bytes sent as bytes are checked with the key: untagged ones are refused.
+        let n = encode(&cmd(2), None, &mut buf);
+        a.send(40, &buf[..n]);
+        assert_eq!(b.recv_packet(50, &mut rx), Some(None));
+        assert_eq!(rx.drops.unauthenticated, 1);
+        // Through the byte interface a packet comes out encoded, without a key.
+        a.send_packet(60, &cmd(3), None, &mut buf);
+        let mut out = [0u8; 256];
+        let n = b.recv(70, &mut out).unwrap();
+        assert_eq!(softsmart_wire::decode(&out[..n], None), Ok(cmd(3)));
+        // A link that carried only packets allocated no datagram buffer; one that carried bytes holds one.
+        let (mut c, d) = mem_pair();
+        c.send_packet(0, &cmd(1), None, &mut buf);
+        assert!(d.rx.borrow().free.is_empty() && c.tx.borrow().free.is_empty());
+        assert_eq!(b.rx.borrow().free.len(), 1);
+    }
 }

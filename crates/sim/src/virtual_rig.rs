@@ -74,7 +74,11 @@ pub struct VirtualRig<C: Link, P: Link> {
     bend: Bend,
     obstacles: Vec<Obstacle>,
     capture: CaptureParams,
-    timing: RigTiming,
+    /// `timing.max_step`, the regulator's delay and the capture latency in ns, converted once (the rounding
+    /// was 2 % of a simulated trial when done at every wake).
+    max_step_ns: Nanos,
+    delay_ns: Nanos,
+    latency_ns: Nanos,
     origin: Nanos,
     /// The rig's time (its last wake).
     t: Nanos,
@@ -139,7 +143,9 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             bend: plant.bend(),
             plant,
             capture,
-            timing,
+            max_step_ns: nanos(timing.max_step).max(1),
+            delay_ns: nanos(plant.regulator.delay),
+            latency_ns: nanos(capture.latency),
             origin,
             t: origin,
             state: initial,
@@ -247,8 +253,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
     /// input horizon: the next command taking effect, the next obstacle event, now + delay (the soonest a command
     /// not yet received can act), and at most `max_step` after its start.
     fn integrate_to(&mut self, at: Nanos, now: Nanos) {
-        let max_step = nanos(self.timing.max_step).max(1);
-        let delay = nanos(self.plant.regulator.delay);
+        let (max_step, delay) = (self.max_step_ns, self.delay_ns);
         loop {
             while self.pending.front().is_some_and(|c| c.0 <= self.t_int) {
                 self.applied = self.pending.pop_front().expect("non-empty").1;
@@ -295,7 +300,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             return false;
         }
         if norm < 0.1 {
-            self.h_hint = (span * 2).max(self.h_hint).min(nanos(self.timing.max_step).max(1));
+            self.h_hint = (span * 2).max(self.h_hint).min(self.max_step_ns);
         } else {
             self.h_hint = span;
         }
@@ -357,7 +362,7 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
         // that end where its inputs change (`integrate_to`), so frames and reports never cut a step.
         self.t = now;
         let reg = self.plant.regulator;
-        let delay = nanos(reg.delay);
+        let delay = self.delay_ns;
         let pending = &mut self.pending;
         drain(&mut self.regulator_link, now, &mut self.rx, |p| {
             if let Message::Command { p } = p.msg {
@@ -377,7 +382,7 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
                     self.poses_out.pop_front();
                 }
                 self.poses_out.push_back(Frame {
-                    due: now + nanos(c.latency),
+                    due: now + self.latency_ns,
                     exposed: now,
                     theta: None,
                     theta_noise,
