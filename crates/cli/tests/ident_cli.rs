@@ -47,10 +47,19 @@ fn identify_and_validate_on_logs_of_the_simulators_plant() {
     let d = tmp("plant");
     let (files, truth) = plant_trials(&d, 4, 2.5);
     let out = d.join("model.toml");
-    let st = bin().arg("identify").args(&files[..3]).arg("--out").arg(&out).arg("--json").output().unwrap();
+    // The plant is of the constant class: that class recovers it.
+    let st = bin()
+        .arg("identify")
+        .args(&files[..3])
+        .args(["--class", "constant", "--out"])
+        .arg(&out)
+        .arg("--json")
+        .output()
+        .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
     assert_eq!(j["preferred_sign"], "signed (r_s = sign(theta) r)");
+    assert_eq!(j["model_class"], "constant");
     let m: Model = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     for (got, want) in [(m.identified.k, truth.k), (m.identified.d, truth.d), (m.identified.alpha, truth.alpha)] {
         assert!((got - want).abs() < 0.01 * want, "{:?} vs {truth:?}", m.identified);
@@ -71,7 +80,7 @@ fn identify_writes_a_model_that_validate_and_the_controllers_read() {
     let data = || data.clone();
     let out = std::env::temp_dir().join(format!("softsmart-ident-{}.toml", std::process::id()));
     let trials: Vec<PathBuf> = (1..=6).map(|n| data().join(format!("sysid/trial_{n}.txt"))).collect();
-    let st = bin().arg("identify").args(&trials).arg("--out").arg(&out).output().unwrap();
+    let st = bin().arg("identify").args(&trials).args(["--class", "constant", "--out"]).arg(&out).output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let stdout = String::from_utf8_lossy(&st.stdout);
     assert!(stdout.contains("preferred: signed"), "the data prefer r_s = sign(θ)·r: {stdout}");
@@ -93,6 +102,7 @@ fn identify_writes_a_model_that_validate_and_the_controllers_read() {
             .replace("[geometry]", "[model.geometry]")
             .replace("[identified]", "[model.identified]")
             .replace("[offset]", "[model.offset]")
+            .replace("[terms]", "[model.terms]")
     );
     let s: softsmart_control::Settings = toml::from_str(&settings).unwrap();
     assert_eq!(s.model, m);
@@ -118,6 +128,46 @@ fn identify_writes_a_model_that_validate_and_the_controllers_read() {
         assert!(x["fit_percent"].as_f64().unwrap().is_finite());
     }
     let _ = std::fs::remove_file(&out);
+}
+
+/// Issue 12: identified on trials 1–6 and validated on 7–9 (the `identify` check's split), the default class
+/// predicts the trials it has not seen better than the constant class does, trial by trial (on the shared trials
+/// 71–77 % against 32–48 %).
+#[test]
+fn the_default_class_predicts_unseen_trials_better_than_the_constant_one() {
+    let Some(data) = authors_data_or_skip("the_default_class_predicts_unseen_trials_better_than_the_constant_one")
+    else {
+        return;
+    };
+    let fit = |class: Option<&str>| -> Vec<f64> {
+        let out = std::env::temp_dir().join(format!(
+            "softsmart-class-{}-{}.toml",
+            class.unwrap_or("default"),
+            std::process::id()
+        ));
+        let mut c = bin();
+        c.arg("identify").args((1..=6).map(|n| data.join(format!("sysid/trial_{n}.txt")))).arg("--out").arg(&out);
+        if let Some(class) = class {
+            c.args(["--class", class]);
+        }
+        let st = c.output().unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let v = bin()
+            .arg("validate")
+            .arg(&out)
+            .args((7..=9).map(|n| data.join(format!("sysid/trial_{n}.txt"))))
+            .arg("--json")
+            .output()
+            .unwrap();
+        assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+        let _ = std::fs::remove_file(&out);
+        let j: serde_json::Value = serde_json::from_slice(&v.stdout).unwrap();
+        j["trials"].as_array().unwrap().iter().map(|t| t["fit_percent"].as_f64().unwrap()).collect()
+    };
+    let (default, constant) = (fit(None), fit(Some("constant")));
+    for (i, (a, b)) in default.iter().zip(&constant).enumerate() {
+        assert!(a > b && *a >= 70.0, "trial {}: default class {a:.1} %, constant {b:.1} %", i + 7);
+    }
 }
 
 /// Everywhere, on a synthetic closed-loop log: metrics reads it, refuses a garbage row naming file and line,

@@ -185,9 +185,10 @@ fn identification_and_validation() {
     let trials: Vec<PathBuf> = (1..=9).map(|n| data.join(format!("sysid/trial_{n}.txt"))).collect();
     let model = std::env::temp_dir().join(format!("softsmart-readme-model-{}.toml", std::process::id()));
     let model_s = model.display().to_string();
-    let j = json(&["identify", "--leave-one-out", "--json", "--out", &model_s], &trials);
-    let signs = j["signs"].as_array().unwrap();
-    let rep = signs.iter().find(|s| s["sign"] == j["preferred_sign"]).unwrap();
+    let j = json(&["identify", "--class", "constant", "--leave-one-out", "--json", "--out", &model_s], &trials);
+    assert_eq!(j["model_class"], "constant");
+    let rep = &j["report"];
+    assert_eq!(rep["sign"], j["preferred_sign"]);
     let loo = j["leave_one_out_fit_percent"].as_array().unwrap();
     let mut want = String::from(
         "| trial | k | d | α | fit % | condition number | leave-one-out fit % |\n|---|---|---|---|---|---|---|\n",
@@ -213,9 +214,42 @@ fn identification_and_validation() {
     ));
     expect_block("identify-table", &want);
 
+    // The classes side by side (the same run: `--leave-one-out` fits every class).
+    let classes = j["classes"].as_array().unwrap();
+    let mut want = String::from(
+        "| model class | parameters | pooled RMS (rad) | leave-one-out fit %: mean | lowest (trial) | AIC | BIC | condition number |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
+    let mut best = ("", f64::NEG_INFINITY);
+    for c in classes {
+        let per: Vec<f64> = c["leave_one_out_fit_percent"].as_array().unwrap().iter().map(f).collect();
+        let (lo, at) =
+            per.iter().enumerate().fold((f64::INFINITY, 0), |m, (i, &v)| if v < m.0 { (v, i + 1) } else { m });
+        let mean = f(&c["leave_one_out_mean_percent"]);
+        let name = c["model_class"].as_str().unwrap();
+        if mean > best.1 {
+            best = (name, mean);
+        }
+        want.push_str(&format!(
+            "| {name} | {} | {:.4} | {mean:.1} | {lo:.1} ({at}) | {:.0} | {:.0} | {:.0} |\n",
+            c["parameters"],
+            f(&c["pooled"]["rms_rad"]),
+            f(&c["aic"]),
+            f(&c["bic"]),
+            f(&c["pooled"]["condition_number"]),
+        ));
+    }
+    assert_eq!(best.0, softsmart_ident::protocol::DEFAULT_CLASS.name(), "the default class generalises best");
+    want.push_str(&format!(
+        "\nThe default class, `{}`, has the highest mean leave-one-out fit ({} rows).\n",
+        best.0, classes[0]["pooled"]["rows"]
+    ));
+    expect_block("identify-classes", &want);
+
     let p = &rep["pooled"]["params"];
     let s = |k: &str, w: &str| f(&rep[k][w]);
     let h = |k: &str| f(&j["half_trial"][k]["authors_delta"]);
+    assert_eq!(j["leave_one_out_fit_percent"], classes[0]["leave_one_out_fit_percent"]);
     let want = format!(
         "| | k (N·m/rad) | d (N·m·s/rad) | α (N·m/MPa) |\n|---|---|---|---|\n\
          | paper: mean | {} | {} | {} |\n\

@@ -9,7 +9,7 @@ pub mod trial;
 pub mod validate;
 
 pub use error::IdentError;
-pub use fit::{Fit, FitOptions, FitStatus, ModelKind, Params, fit_trials, simulate_theta};
+pub use fit::{Fit, FitOptions, FitStatus, ModelClass, ModelKind, Params, fit_trials, fit_trials_from, simulate_theta};
 pub use protocol::{Bounds, Identification, ProtocolOptions, identify};
 pub use stats::{Summary, summarise};
 pub use trial::Trial;

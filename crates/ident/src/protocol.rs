@@ -1,13 +1,21 @@
-//! The identification protocol (SPEC §2, §8): fit k, d, α per trial, per half-trial and pooled, under both
-//! offset sign conventions; prefer the convention with the lower pooled output error; optionally fit every
-//! trial left out by the pooled fit of the others; and turn the result into a [`Model`] with bounds.
+//! The identification protocol (SPEC §2, §8): fit a model class pooled under both offset sign conventions; prefer
+//! the convention with the lower pooled output error; under it fit per trial and per half-trial (each from the
+//! pooled fit); optionally, for every class, fit every trial left out by the pooled fit of the others and report
+//! the classes side by side (leave-one-out fit, parameter count, AIC, BIC); and turn the result into a [`Model`]
+//! with bounds.
 
 use rayon::prelude::*;
 use serde::Serialize;
 use softsmart_model::{BoundKind, Identified, Model, OffsetModel, OffsetSign, Triangle};
 
 use crate::fit::fit_percent;
-use crate::{Fit, FitOptions, ModelKind, Summary, Trial, fit_trials, simulate_theta, summarise};
+use crate::{
+    Fit, FitOptions, ModelClass, ModelKind, Summary, Trial, fit_trials, fit_trials_from, simulate_theta, summarise,
+};
+
+/// The class `identify` fits unless told otherwise: the one that generalises best on the nine shared trials
+/// (mean leave-one-out fit, README's table of classes; `tests/shared_trials.rs` keeps it so).
+pub const DEFAULT_CLASS: ModelClass = ModelClass::Hysteresis;
 
 /// Which bounds the model file holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -25,14 +33,44 @@ pub struct ProtocolOptions {
     pub model: ModelKind,
     /// Which bounds go into the model.
     pub bounds: Bounds,
-    /// Fit every trial left out by the pooled fit of the others.
+    /// For every class, fit every trial left out by the pooled fit of the others.
     pub leave_one_out: bool,
+    /// The model class.
+    pub class: ModelClass,
 }
 
 impl Default for ProtocolOptions {
     fn default() -> Self {
-        Self { model: ModelKind::Extended, bounds: Bounds::HalfWidth95, leave_one_out: false }
+        Self { model: ModelKind::Extended, bounds: Bounds::HalfWidth95, leave_one_out: false, class: DEFAULT_CLASS }
     }
+}
+
+/// One convention's pooled fit.
+#[derive(Debug, Clone, Serialize)]
+pub struct SignFit {
+    /// The convention, in words.
+    pub sign: &'static str,
+    /// One parameter set for all trials.
+    pub pooled: Fit,
+}
+
+/// One model class on the trials, for the table of classes (`--leave-one-out`).
+#[derive(Debug, Clone, Serialize)]
+pub struct ClassReport {
+    /// Its name.
+    pub model_class: &'static str,
+    /// Fitted parameters.
+    pub parameters: usize,
+    /// The pooled fit over all trials.
+    pub pooled: Fit,
+    /// Fit % of each trial simulated with the pooled fit of the others.
+    pub leave_one_out_fit_percent: Vec<f64>,
+    /// Their mean (%).
+    pub leave_one_out_mean_percent: f64,
+    /// Akaike's criterion of the pooled fit, n·ln(RSS/n) + 2p (Gaussian residuals; lower is better).
+    pub aic: f64,
+    /// The Bayesian criterion, n·ln(RSS/n) + p·ln n.
+    pub bic: f64,
 }
 
 /// The fits under one offset sign convention.
@@ -66,20 +104,24 @@ pub struct HalfTrial {
 /// What the protocol found.
 #[derive(Debug, Clone, Serialize)]
 pub struct Identification {
+    /// The model class fitted.
+    pub model_class: &'static str,
     /// The preferred convention's name.
     pub preferred_sign: &'static str,
     /// The preferred convention.
     #[serde(skip)]
     pub sign: OffsetSign,
-    /// Both conventions (one for PCC), the preferred one at `preferred`.
-    pub signs: Vec<SignReport>,
-    /// Index of the preferred convention in `signs`.
-    #[serde(skip)]
-    pub preferred: usize,
-    /// The half-trial statistics under the preferred convention.
-    pub half_trial: HalfTrial,
-    /// Fit % of each trial simulated with the pooled fit of the others, when asked.
+    /// Both conventions' pooled fits (one for PCC).
+    pub signs: Vec<SignFit>,
+    /// The preferred convention's fits: pooled, per trial, and their statistics.
+    pub report: SignReport,
+    /// The half-trial statistics under the preferred convention, when the authors' bounds or the leave-one-out
+    /// report were asked (2N more fits, a quarter of the protocol's time).
+    pub half_trial: Option<HalfTrial>,
+    /// Fit % of each trial simulated with the pooled fit of the others, for the class fitted, when asked.
     pub leave_one_out_fit_percent: Option<Vec<f64>>,
+    /// Every class side by side, when the leave-one-out fits were asked.
+    pub classes: Option<Vec<ClassReport>>,
     /// The model: pooled k, d, α as nominal values, the chosen bounds, the preferred convention.
     #[serde(skip)]
     pub model: Model,
@@ -91,7 +133,7 @@ pub struct Identification {
 impl Identification {
     /// The preferred convention's fits.
     pub fn report(&self) -> &SignReport {
-        &self.signs[self.preferred]
+        &self.report
     }
 }
 
@@ -103,9 +145,10 @@ pub fn sign_name(s: OffsetSign) -> &'static str {
     }
 }
 
-fn sign_report(refs: &[&Trial], opts: &FitOptions) -> SignReport {
-    let (pooled, per_trial) =
-        rayon::join(|| fit_trials(refs, opts), || refs.par_iter().map(|t| fit_trials(&[*t], opts)).collect::<Vec<_>>());
+/// The per-trial fits under the preferred convention, each from the pooled fit.
+fn sign_report(refs: &[&Trial], opts: &FitOptions, pooled: Fit) -> SignReport {
+    let from = pooled.params;
+    let per_trial: Vec<Fit> = refs.par_iter().map(|t| fit_trials_from(&[*t], opts, Some(from))).collect();
     let col = |f: fn(&Fit) -> f64| summarise(&per_trial.iter().map(f).collect::<Vec<_>>());
     SignReport {
         sign: sign_name(opts.sign),
@@ -117,57 +160,129 @@ fn sign_report(refs: &[&Trial], opts: &FitOptions) -> SignReport {
     }
 }
 
+/// Fit % of each trial simulated with the pooled fit of the others (each from `from`, the pooled fit of all).
+pub fn leave_one_out(trials: &[&Trial], opts: &FitOptions, from: Option<crate::Params>) -> Vec<f64> {
+    (0..trials.len())
+        .into_par_iter()
+        .map(|i| {
+            let others: Vec<&Trial> = trials.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, t)| *t).collect();
+            let f = fit_trials_from(&others, opts, from);
+            fit_percent(&trials[i].theta, &simulate_theta(trials[i], &f.params, opts))
+        })
+        .collect()
+}
+
+/// One class on `trials`: the pooled fit (given, or fitted from the better of its own start and `constant`, the
+/// constant class's pooled fit with the class's terms neutral, so that a class containing the constant one never
+/// fits worse than it), the leave-one-out fits, AIC and BIC.
+pub fn class_report(trials: &[&Trial], opts: &FitOptions, pooled: Option<Fit>, constant: Option<&Fit>) -> ClassReport {
+    let pooled = pooled.unwrap_or_else(|| {
+        let own = fit_trials(trials, opts);
+        match constant {
+            Some(c) if opts.class != ModelClass::Constant => {
+                let from = fit_trials_from(trials, opts, Some(crate::fit::neutral(opts.class, c.params)));
+                if from.rss < own.rss { from } else { own }
+            }
+            _ => own,
+        }
+    });
+    let loo = leave_one_out(trials, opts, Some(pooled.params));
+    let n = pooled.rows.max(1) as f64;
+    let k = opts.class.parameter_count() as f64;
+    let ll = n * (pooled.rss / n).ln();
+    ClassReport {
+        model_class: opts.class.name(),
+        parameters: opts.class.parameter_count(),
+        leave_one_out_mean_percent: loo.iter().sum::<f64>() / loo.len().max(1) as f64,
+        leave_one_out_fit_percent: loo,
+        aic: ll + 2.0 * k,
+        bic: ll + k * n.ln(),
+        pooled,
+    }
+}
+
+/// A convention's per-trial report and, when asked, its half-trial fits.
+type Details = (SignReport, Option<Vec<Fit>>);
+
 /// Runs the protocol on `trials` (at least one).
 pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification, crate::IdentError> {
     if trials.is_empty() {
         return Err(crate::IdentError::NoTrials);
     }
     let refs: Vec<&Trial> = trials.iter().collect();
-    let base = FitOptions { model: p.model, ..FitOptions::default() };
+    let base = FitOptions { model: p.model, class: p.class, ..FitOptions::default() };
     let signs: Vec<OffsetSign> = if p.model == ModelKind::Pcc {
         vec![OffsetSign::Signed]
     } else {
         vec![OffsetSign::Signed, OffsetSign::Opposite]
     };
-    let reports: Vec<SignReport> =
-        signs.par_iter().map(|&sign| sign_report(&refs, &FitOptions { sign, ..base })).collect();
-    let preferred = (0..reports.len())
-        .min_by(|&x, &y| reports[x].pooled.rms_rad.total_cmp(&reports[y].pooled.rms_rad))
+    let want_halves = p.bounds == Bounds::Authors || p.leave_one_out;
+    let halves: Vec<Trial> = if want_halves {
+        trials
+            .iter()
+            .flat_map(|t| {
+                let (x, y) = t.halves();
+                [x, y]
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    // The per-trial (and half-trial) fits under a convention, from its pooled fit.
+    let details = |opts: &FitOptions, pooled: Fit| {
+        let from = pooled.params;
+        rayon::join(
+            || sign_report(&refs, opts, pooled),
+            || want_halves.then(|| halves.par_iter().map(|t| fit_trials_from(&[t], opts, Some(from))).collect()),
+        )
+    };
+    // The first convention's details start as soon as its pooled fit is done, beside the other's pooled fit (the
+    // signed convention, which the shared trials prefer, finishes first); the other's are fitted only if it wins.
+    let first = FitOptions { sign: signs[0], ..base };
+    let ((first_pooled, first_details), others): ((Fit, Details), Vec<Fit>) = rayon::join(
+        || {
+            let pooled = fit_trials(&refs, &first);
+            (pooled.clone(), details(&first, pooled))
+        },
+        || signs[1..].par_iter().map(|&sign| fit_trials(&refs, &FitOptions { sign, ..base })).collect(),
+    );
+    let pooled: Vec<Fit> = std::iter::once(first_pooled).chain(others).collect();
+    let preferred = (0..pooled.len())
+        .min_by(|&x, &y| pooled[x].rms_rad.total_cmp(&pooled[y].rms_rad))
         .expect("at least one convention");
     let sign = signs[preferred];
     let opts = FitOptions { sign, ..base };
-    let halves: Vec<Trial> = trials
-        .iter()
-        .flat_map(|t| {
-            let (x, y) = t.halves();
-            [x, y]
-        })
-        .collect();
-    let half_fits: Vec<Fit> = halves.par_iter().map(|t| fit_trials(&[t], &opts)).collect();
-    let hs = |f: fn(&Fit) -> f64| summarise(&half_fits.iter().map(f).collect::<Vec<_>>());
-    let half_trial = HalfTrial { k: hs(|f| f.params.k), d: hs(|f| f.params.d), alpha: hs(|f| f.params.alpha) };
-    let loo = (p.leave_one_out && trials.len() > 1).then(|| {
-        (0..trials.len())
-            .into_par_iter()
-            .map(|i| {
-                let others: Vec<&Trial> = refs.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, t)| *t).collect();
-                let f = fit_trials(&others, &opts);
-                fit_percent(&trials[i].theta, &simulate_theta(&trials[i], &f.params, &opts))
-            })
-            .collect()
+    let sign_fits: Vec<SignFit> =
+        signs.iter().zip(&pooled).map(|(&s, f)| SignFit { sign: sign_name(s), pooled: f.clone() }).collect();
+    let (report, half_fits) = if preferred == 0 { first_details } else { details(&opts, pooled[preferred].clone()) };
+    let half_trial = half_fits.map(|half_fits: Vec<Fit>| {
+        let hs = |f: fn(&Fit) -> f64| summarise(&half_fits.iter().map(f).collect::<Vec<_>>());
+        HalfTrial { k: hs(|f| f.params.k), d: hs(|f| f.params.d), alpha: hs(|f| f.params.alpha) }
     });
-    let rep = &reports[preferred];
+    let classes = (p.leave_one_out && trials.len() > 1).then(|| {
+        let given = |class: ModelClass| (class == p.class).then(|| report.pooled.clone());
+        let o = FitOptions { class: ModelClass::Constant, ..opts };
+        let constant = class_report(&refs, &o, given(ModelClass::Constant), None);
+        let mut all = vec![constant.clone()];
+        for &class in &ModelClass::ALL[1..] {
+            all.push(class_report(&refs, &FitOptions { class, ..opts }, given(class), Some(&constant.pooled)));
+        }
+        all
+    });
+    let loo = classes
+        .as_ref()
+        .and_then(|c| c.iter().find(|r| r.model_class == p.class.name()))
+        .map(|r| r.leave_one_out_fit_percent.clone());
+    let rep = &report;
     let pooled = rep.pooled.params;
     let (k_bound, d_bound, alpha_bound, bound_kind) = match p.bounds {
         Bounds::HalfWidth95 => {
             (rep.k.half_width_95, rep.d.half_width_95, rep.alpha.half_width_95, BoundKind::HalfWidth95)
         }
-        Bounds::Authors => (
-            half_trial.k.authors_delta,
-            half_trial.d.authors_delta,
-            half_trial.alpha.authors_delta,
-            BoundKind::AuthorsMeanMinusCi,
-        ),
+        Bounds::Authors => {
+            let h = half_trial.as_ref().expect("fitted for the authors' bounds");
+            (h.k.authors_delta, h.d.authors_delta, h.alpha.authors_delta, BoundKind::AuthorsMeanMinusCi)
+        }
     };
     let model = Model {
         identified: Identified {
@@ -184,16 +299,19 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
             sign,
             ..OffsetModel::default()
         },
+        terms: pooled.terms,
         ..Model::default()
     };
     model.validate().map_err(crate::IdentError::Model)?;
     Ok(Identification {
+        model_class: p.class.name(),
         preferred_sign: sign_name(sign),
         sign,
-        signs: reports,
-        preferred,
+        signs: sign_fits,
+        report,
         half_trial,
         leave_one_out_fit_percent: loo,
+        classes,
         model,
         fit_options: opts,
     })
@@ -204,15 +322,15 @@ impl Identification {
     /// means and fits), then the [`Model`] as TOML.
     pub fn model_file_text(&self, trials: &[&str], options: &ProtocolOptions, seconds: f64) -> String {
         let rep = self.report();
-        let h = &self.half_trial;
         let fit = rep.pooled.fit_percent.iter().sum::<f64>() / rep.pooled.fit_percent.len().max(1) as f64;
         let mut s = format!(
-            "# Identified by `softsmart identify` from {} trials ({} model, offset sign {}), {seconds:.2} s.\n\
+            "# Identified by `softsmart identify` from {} trials ({} model, class {}, offset sign {}), {seconds:.2} s.\n\
              # Nominal k, d, alpha: the pooled fit (one parameter set for all trials), fit {fit:.1} % overall.\n\
              # Bounds: {}.\n\
-             # Per-trial means: k {:.4} d {:.4} alpha {:.4}; 95 % half-widths {:.4} {:.4} {:.4}; authors' Delta {:.4} {:.4} {:.4}.\n",
+             # Per-trial means: k {:.4} d {:.4} alpha {:.4}; 95 % half-widths {:.4} {:.4} {:.4}{}.\n",
             trials.len(),
             if options.model == ModelKind::Pcc { "PCC" } else { "extended" },
+            self.model_class,
             rep.sign,
             match options.bounds {
                 Bounds::HalfWidth95 => "95 % confidence half-width of the per-trial values (Student t)",
@@ -224,9 +342,10 @@ impl Identification {
             rep.k.half_width_95,
             rep.d.half_width_95,
             rep.alpha.half_width_95,
-            h.k.authors_delta,
-            h.d.authors_delta,
-            h.alpha.authors_delta,
+            self.half_trial.as_ref().map_or(String::new(), |h| format!(
+                "; authors' Delta {:.4} {:.4} {:.4}",
+                h.k.authors_delta, h.d.authors_delta, h.alpha.authors_delta
+            )),
         );
         for (name, f) in trials.iter().zip(&rep.per_trial) {
             s.push_str(&format!("# {name}: fit {:.1} %\n", f.fit_percent[0]));
@@ -252,7 +371,13 @@ impl Identification {
             );
         }
         let rep = self.report();
-        let _ = writeln!(s, "preferred: {} (lower pooled output error)\n", rep.sign);
+        let _ = writeln!(s, "preferred: {} (lower pooled output error)", rep.sign);
+        let t = rep.pooled.params.terms;
+        let _ = writeln!(
+            s,
+            "model class {}: k3 {:.4} a_theta {:.4} d_fast {:.4} v_knee {:.4} k_h {:.4} play {:.4}\n",
+            self.model_class, t.k3, t.alpha_theta, t.d_fast, t.v_knee, t.k_h, t.play
+        );
         let _ = writeln!(
             s,
             "{:<40} {:>8} {:>8} {:>8} {:>8} {:>10} {:>8}",
@@ -268,20 +393,44 @@ impl Identification {
                 p.k, p.d, p.alpha, f.fit_percent[0], f.condition_number
             );
         }
-        let h = &self.half_trial;
-        for (n, x, y) in [("k", &rep.k, &h.k), ("d", &rep.d, &h.d), ("alpha", &rep.alpha, &h.alpha)] {
-            let _ = writeln!(
-                s,
-                "{n:<6} mean {:.4} sd {:.4} 95% half-width {:.4} | authors' Delta (2N half-trial fits) {:.4}",
-                x.mean, x.sd, x.half_width_95, y.authors_delta
-            );
+        let h = self.half_trial.as_ref();
+        for (n, x, y) in [
+            ("k", &rep.k, h.map(|h| h.k.authors_delta)),
+            ("d", &rep.d, h.map(|h| h.d.authors_delta)),
+            ("alpha", &rep.alpha, h.map(|h| h.alpha.authors_delta)),
+        ] {
+            let delta = y.map_or(String::new(), |y| format!(" | authors' Delta (2N half-trial fits) {y:.4}"));
+            let _ =
+                writeln!(s, "{n:<6} mean {:.4} sd {:.4} 95% half-width {:.4}{delta}", x.mean, x.sd, x.half_width_95);
         }
-        let c = rep.pooled.correlations;
+        let c = &rep.pooled.correlations;
         let _ = writeln!(
             s,
             "pooled correlations (log k, log d, log alpha): k-d {:.3}, k-alpha {:.3}, d-alpha {:.3}",
             c[0][1], c[0][2], c[1][2]
         );
+        if let Some(classes) = &self.classes {
+            let _ = writeln!(
+                s,
+                "\n{:<16} {:>6} {:>10} {:>8} {:>12} {:>12} {:>10}  leave-one-out fit % per trial",
+                "model class", "params", "pooled rms", "LOO %", "AIC", "BIC", "cond"
+            );
+            for c in classes {
+                let per: Vec<String> = c.leave_one_out_fit_percent.iter().map(|v| format!("{v:.1}")).collect();
+                let _ = writeln!(
+                    s,
+                    "{:<16} {:>6} {:>10.4} {:>8.1} {:>12.0} {:>12.0} {:>10.1}  {}",
+                    c.model_class,
+                    c.parameters,
+                    c.pooled.rms_rad,
+                    c.leave_one_out_mean_percent,
+                    c.aic,
+                    c.bic,
+                    c.pooled.condition_number,
+                    per.join(" ")
+                );
+            }
+        }
         s
     }
 }

@@ -5,26 +5,26 @@
 
 use softsmart_data::shared::authors_data_or_skip;
 use softsmart_data::{ReadOptions, read_authors_log};
-use softsmart_ident::{ProtocolOptions, Trial, identify};
+use softsmart_ident::{ModelClass, ProtocolOptions, Trial, identify};
 
-/// Per trial: k, d, α, fit %, leave-one-out fit % (README, identification table).
+/// Per trial, the constant class: k, d, α, fit %, leave-one-out fit % (README, identification table).
 const PER_TRIAL: [(f64, f64, f64, f64, f64); 9] = [
-    (1.114, 2.868, 3.948, 85.0, 82.4),
-    (0.987, 2.179, 3.164, 89.2, 57.6),
-    (0.704, 1.395, 1.817, 82.0, 12.1),
-    (0.774, 1.519, 2.322, 83.2, 60.4),
-    (0.719, 1.523, 2.212, 80.9, 69.2),
-    (0.475, 0.870, 1.348, 73.0, 63.0),
-    (0.474, 0.752, 1.385, 88.4, 64.0),
-    (0.449, 0.855, 1.333, 81.9, 46.0),
-    (0.475, 0.979, 1.503, 83.4, 53.6),
+    (1.116, 2.877, 3.958, 85.0, 82.4),
+    (0.983, 2.165, 3.147, 89.2, 57.6),
+    (0.704, 1.396, 1.816, 82.0, 12.1),
+    (0.774, 1.518, 2.321, 83.2, 60.4),
+    (0.717, 1.516, 2.205, 80.9, 69.2),
+    (0.475, 0.867, 1.346, 73.0, 63.0),
+    (0.474, 0.753, 1.387, 88.4, 64.1),
+    (0.448, 0.853, 1.332, 81.9, 45.9),
+    (0.475, 0.978, 1.504, 83.4, 53.6),
 ];
 /// The pooled fit (the model file's nominal k, d, α).
-const POOLED: (f64, f64, f64) = (0.580, 1.143, 1.719);
+const POOLED: (f64, f64, f64) = (0.580, 1.141, 1.718);
 /// Mean and 95 % half-width of the per-trial values, and the authors' Δ over 18 half-trial fits.
-const MEAN: (f64, f64, f64) = (0.686, 1.438, 2.115);
-const HALF_WIDTH: (f64, f64, f64) = (0.187, 0.540, 0.704);
-const AUTHORS_DELTA: (f64, f64, f64) = (0.485, 0.849, 1.317);
+const MEAN: (f64, f64, f64) = (0.685, 1.436, 2.113);
+const HALF_WIDTH: (f64, f64, f64) = (0.187, 0.541, 0.704);
+const AUTHORS_DELTA: (f64, f64, f64) = (0.486, 0.849, 1.317);
 
 fn near(got: f64, want: f64, what: &str) {
     assert!((got - want).abs() <= 0.005 * want.abs() + 5e-4, "{what}: {got:.4} against {want}");
@@ -39,7 +39,8 @@ fn the_nine_trials_give_the_readme_figures() {
             Trial::from_log(&log).unwrap()
         })
         .collect();
-    let id = identify(&trials, &ProtocolOptions { leave_one_out: true, ..ProtocolOptions::default() }).unwrap();
+    let options = ProtocolOptions { leave_one_out: true, class: ModelClass::Constant, ..ProtocolOptions::default() };
+    let id = identify(&trials, &options).unwrap();
     assert_eq!(id.sign, softsmart_model::OffsetSign::Signed, "the data prefer r_s = sign(θ)·r");
     let r = id.report();
     let loo = id.leave_one_out_fit_percent.as_ref().unwrap();
@@ -63,9 +64,23 @@ fn the_nine_trials_give_the_readme_figures() {
         near(s.mean, m, &format!("mean {name}"));
         near(s.half_width_95, h, &format!("95 % half-width {name}"));
     }
-    near(id.half_trial.k.authors_delta, AUTHORS_DELTA.0, "authors' Delta k");
-    near(id.half_trial.d.authors_delta, AUTHORS_DELTA.1, "authors' Delta d");
-    near(id.half_trial.alpha.authors_delta, AUTHORS_DELTA.2, "authors' Delta alpha");
+    let half = id.half_trial.as_ref().expect("fitted with the leave-one-out report");
+    near(half.k.authors_delta, AUTHORS_DELTA.0, "authors' Delta k");
+    near(half.d.authors_delta, AUTHORS_DELTA.1, "authors' Delta d");
+    near(half.alpha.authors_delta, AUTHORS_DELTA.2, "authors' Delta alpha");
+    // Issue 12: the classes side by side. The default class generalises best, and reaches the target of a mean
+    // leave-one-out fit of 70 % where the constant class has 56.5 %.
+    let classes = id.classes.as_ref().expect("every class with --leave-one-out");
+    assert_eq!(classes.len(), ModelClass::ALL.len());
+    let best = classes.iter().max_by(|a, b| a.leave_one_out_mean_percent.total_cmp(&b.leave_one_out_mean_percent));
+    let best = best.unwrap();
+    assert_eq!(best.model_class, softsmart_ident::protocol::DEFAULT_CLASS.name());
+    assert!(best.leave_one_out_mean_percent >= 70.0, "{}: {}", best.model_class, best.leave_one_out_mean_percent);
+    assert_eq!(classes[0].leave_one_out_fit_percent, *loo, "the constant class's row is the run's own");
+    // AIC and BIC follow the pooled residuals: the hysteresis class has the lowest of both.
+    for c in classes {
+        assert!(best.aic <= c.aic && best.bic <= c.bic, "{} against {}", best.model_class, c.model_class);
+    }
     let mean_loo = loo.iter().sum::<f64>() / 9.0;
     assert!((mean_loo - 56.5).abs() <= 0.1, "mean leave-one-out fit {mean_loo}");
     // The model file holds the pooled values and the half-widths.

@@ -4,7 +4,7 @@ use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use softsmart_ident::{FitOptions, Params, Trial, fit_trials, simulate_theta};
 use softsmart_model::{OffsetModel, pressure_map, top_position};
 
-const TRUTH: Params = Params { k: 0.49, d: 0.86, alpha: 1.26 };
+const TRUTH: Params = Params::constant(0.49, 0.86, 1.26);
 
 /// An eq. 20 excitation (10 sines, 0.001–0.1 Hz, amplitude 2.5 psi each, clipped to [1, 25] psi) through an ideal
 /// regulator, sampled at 48 Hz for 69 s; θ simulated with the truth (plus noise σ), θ(0) at rest.

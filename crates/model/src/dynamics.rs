@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::kinematics::Arm;
 use crate::series::{dsinc, sinc};
-use crate::{Geometry, Identified, ModelError, OffsetModel};
+use crate::{Geometry, Identified, ModelError, OffsetModel, Terms};
 
 /// Inertia M(θ) (kg·m²).
 #[inline]
@@ -114,9 +114,10 @@ pub struct Dynamics {
     pub coriolis_torque: f64,
     /// G(θ) (N·m).
     pub gravity_torque: f64,
-    /// f(θ,θ̇) = −(C·θ̇ + d·θ̇ + k·θ + G)/M (rad/s²), eq. 5 with the nominal k, d.
+    /// f(θ,θ̇) = −(C·θ̇ + d·θ̇ + k·θ + G)/M (rad/s²), eq. 5 with the nominal k, d (with the model's [`Terms`]: the
+    /// spring k·θ + k₃·θ³ and the damping d(θ̇)·θ̇).
     pub f: f64,
-    /// b(θ) = α/M (rad/s² per MPa), eq. 5 with the nominal α.
+    /// b(θ) = α/M (rad/s² per MPa), eq. 5 with the nominal α (with the model's [`Terms`]: α·(1 + a_θ·θ)/M).
     pub b: f64,
 }
 
@@ -131,6 +132,8 @@ pub struct Model {
     pub identified: Identified,
     /// How r_s follows from ψ and θ (SPEC §1).
     pub offset: OffsetModel,
+    /// Terms beyond constant k, d, α (the model class; all zero: the paper's model).
+    pub terms: Terms,
 }
 
 impl Model {
@@ -138,6 +141,7 @@ impl Model {
     pub fn validate(&self) -> Result<(), ModelError> {
         self.geometry.validate()?;
         self.identified.validate()?;
+        self.terms.validate()?;
         let (a, _) = self.offset.triangle.inradius_and_phase(&self.geometry);
         if 2.0 * a >= self.geometry.max_offset() {
             return Err(ModelError::InvalidParameter {
@@ -165,8 +169,11 @@ impl Model {
         let inertia_derivative = inertia_derivative_of(g, &a);
         let coriolis_torque = 0.5 * inertia_derivative * theta_dot * theta_dot;
         let gravity_torque = gravity_of(g, &a, r_s);
-        let f = -(coriolis_torque + p.d * theta_dot + p.k * theta + gravity_torque) / inertia;
-        Dynamics { inertia, inertia_derivative, coriolis_torque, gravity_torque, f, b: p.alpha / inertia }
+        let (spring, _) = self.terms.spring(p.k, theta);
+        let (damping, _) = self.terms.damping(p.d, theta_dot);
+        let (gain, _) = self.terms.gain(p.alpha, theta);
+        let f = -(coriolis_torque + damping + spring + gravity_torque) / inertia;
+        Dynamics { inertia, inertia_derivative, coriolis_torque, gravity_torque, f, b: gain / inertia }
     }
 
     /// θ̈ of eq. 4 for the input u = R(ψ)·p (MPa) and external torque τ_ext (N·m).

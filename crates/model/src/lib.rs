@@ -10,6 +10,7 @@ pub mod offset;
 pub mod paper;
 mod params;
 pub mod series;
+pub mod terms;
 
 pub use allocation::{Allocation, Clamp, PressureLimits, allocate_chamber1};
 pub use dynamics::{
@@ -21,3 +22,4 @@ pub use evaluation::Evaluation;
 pub use kinematics::{Arm, BendState, Frame, bend_from_positions, tip_force_torque, tip_jacobian, top_position};
 pub use offset::{BendSide, OffsetModel, OffsetSign, Triangle};
 pub use params::{BoundKind, Geometry, Identified};
+pub use terms::Terms;

@@ -201,9 +201,10 @@ impl PlantParams {
     }
 
     /// The right-hand side of eq. 4 at a state, and with `PARTIALS` its derivatives for the Rosenbrock W:
-    /// with τ = α·u − ½M′θ̇² − G − kθ − d(θ̇)θ̇ + τ_c and θ̈ = τ/M,
+    /// with τ = α(θ)·u − ½M′θ̇² − G − k(θ)·θ − d(θ̇)θ̇ + τ_c and θ̈ = τ/M (α(θ) = α·(1 + a_θθ) and k(θ)·θ = kθ + k₃θ³
+    /// by the model's [`softsmart_model::Terms`]; constant for the paper's model),
     /// ∂θ̈/∂θ̇ = (−M′θ̇ − (d(θ̇) + θ̇·d′(θ̇)) + ∂τ_c/∂θ̇)/M and
-    /// ∂θ̈/∂θ = (−G′ − k + ∂τ_c/∂θ)/M − θ̈·M′/M. The ½M″θ̇² term is left out of ∂θ̈/∂θ (2·10⁻⁴ of
+    /// ∂θ̈/∂θ = (−G′ − (k + 3k₃θ²) + α·a_θ·u + ∂τ_c/∂θ)/M − θ̈·M′/M. The ½M″θ̇² term is left out of ∂θ̈/∂θ (2·10⁻⁴ of
     /// ∂θ̈/∂θ at 1.5 rad/s, and ROS2 keeps its order for any W).
     #[inline]
     fn evaluate<const PARTIALS: bool>(&self, s: &State, inp: &Inputs) -> Evaluation {
@@ -226,10 +227,13 @@ impl PlantParams {
                 tau_omega += c.torque_omega;
             }
         }
-        let torque = m.identified.alpha * u
+        // The model's terms beyond constant k and α (all zero: the paper's); the damping is the plant's own.
+        let (gain, gain_rate) = m.terms.gain(m.identified.alpha, s.theta);
+        let (spring, spring_rate) = m.terms.spring(m.identified.k, s.theta);
+        let torque = gain * u
             - 0.5 * m_prime * s.theta_dot * s.theta_dot
             - gravity
-            - m.identified.k * s.theta
+            - spring
             - self.damping(s.theta_dot) * s.theta_dot
             + tau;
         let acceleration = torque / inertia;
@@ -244,7 +248,8 @@ impl PlantParams {
                 * g.gravity
                 * (0.5 * g.length * softsmart_model::series::d2sinc(s.theta) + 0.5 * r_s * sin_theta);
             a_omega = (-m_prime * s.theta_dot - damping_rate + tau_omega) / inertia;
-            a_theta = (-gravity_rate - m.identified.k + tau_theta) / inertia - acceleration * m_prime / inertia;
+            a_theta =
+                (-gravity_rate - spring_rate + gain_rate * u + tau_theta) / inertia - acceleration * m_prime / inertia;
         }
         Evaluation { acceleration, force, contact_torque: tau, a_theta, a_omega, inertia }
     }
@@ -282,7 +287,8 @@ impl PlantParams {
     #[inline]
     fn jacobian_of(&self, y: &State, inp: &Inputs, e: &Evaluation) -> Jacobian {
         let r = inp.bend.map;
-        let b = core::array::from_fn(|i| self.model.identified.alpha * r[i] / e.inertia);
+        let gain = self.model.terms.gain(self.model.identified.alpha, y.theta).0;
+        let b = core::array::from_fn(|i| gain * r[i] / e.inertia);
         let lam = core::array::from_fn(|i| match inp.pressure_rate {
             Some(_) => 0.0,
             None => -1.0 / self.tau_p(inp.command[i], y.p[i]),
@@ -427,10 +433,17 @@ mod tests {
     /// The analytic partials against central differences of the acceleration (steps 1e-6 rad, 1e-5 rad/s;
     /// truncation ≈ 1e-10 relative), in free motion at speed and pressed into a plane and a Hertzian sphere.
     /// Tolerance, from the terms W leaves out: 1e-3 of the partial's scale in free motion (½M″θ̇², 2·10⁻⁴ at 1.5 rad/s), 5e-3 in contact
-    /// (∂(J·n)/∂θ, which enters with the contact's damping and θ̇).
+    /// (∂(J·n)/∂θ, which enters with the contact's damping and θ̇). With the paper's model and with a cubic spring
+    /// and an angle-dependent gain (`Terms`).
     #[test]
     fn analytic_partials_match_central_differences() {
-        let plant = PlantParams::default();
+        let terms = softsmart_model::Terms { k3: 0.8, alpha_theta: -0.25, ..Default::default() };
+        for model in [Model::default(), Model { terms, ..Model::default() }] {
+            analytic_partials_match_for(PlantParams { model, ..PlantParams::default() });
+        }
+    }
+
+    fn analytic_partials_match_for(plant: PlantParams) {
         let bend = plant.bend();
         let rest = plant.rest_angle();
         let plate = ObstacleSpec {

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::ValueEnum;
-use softsmart_ident::{Bounds, ModelKind, ProtocolOptions, Trial, identify, simulate_theta};
+use softsmart_ident::{Bounds, ModelClass, ModelKind, ProtocolOptions, Trial, identify, simulate_theta};
 
 use super::Staged;
 
@@ -36,7 +36,11 @@ pub struct Args {
     /// Which bounds the model file holds.
     #[arg(long, value_enum, default_value = "half-width")]
     bounds: BoundsArg,
-    /// Also fit every trial left out by the pooled fit of the others (the generalisation figure).
+    /// Model class (constant, cubic-stiffness, angle-gain, speed-damping, hysteresis; default: the best generaliser).
+    #[arg(long, default_value_t = softsmart_ident::protocol::DEFAULT_CLASS)]
+    class: ModelClass,
+    /// For every class, also fit every trial left out by the pooled fit of the others (the generalisation
+    /// figure), and print the classes side by side with their parameter counts, AIC and BIC.
     #[arg(long)]
     leave_one_out: bool,
     /// Folder for plots: measured vs simulated θ per trial; per-trial parameters with their interval.
@@ -62,14 +66,14 @@ pub fn run(a: Args) -> Result<()> {
         BoundsArg::HalfWidth => Bounds::HalfWidth95,
         BoundsArg::Authors => Bounds::Authors,
     };
-    let id = identify(&trials, &ProtocolOptions { model: kind, bounds, leave_one_out: a.leave_one_out })?;
+    let options = ProtocolOptions { model: kind, bounds, leave_one_out: a.leave_one_out, class: a.class };
+    let id = identify(&trials, &options)?;
     let (rep, opts) = (id.report(), id.fit_options);
     let elapsed = started.elapsed().as_secs_f64();
 
     let names: Vec<String> = a.trials.iter().map(|t| t.display().to_string()).collect();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    let text =
-        id.model_file_text(&names, &ProtocolOptions { model: kind, bounds, leave_one_out: a.leave_one_out }, elapsed);
+    let text = id.model_file_text(&names, &options, elapsed);
     softsmart_data::output::write_atomic(&a.out, &text)?;
 
     if let Some(dir) = &a.plots {

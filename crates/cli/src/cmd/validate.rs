@@ -28,7 +28,7 @@ pub fn load_model(p: &std::path::Path) -> Result<Model> {
 pub fn run(a: Args) -> Result<()> {
     let m = load_model(&a.model)?;
     let opts = FitOptions::for_model(&m);
-    let p = Params { k: m.identified.k, d: m.identified.d, alpha: m.identified.alpha };
+    let p = Params::of_model(&m);
     let (mut out, mut skipped) = (Vec::new(), Vec::new());
     for t in &a.trials {
         let log = super::read_log(t, a.skip_malformed)?;

@@ -1,0 +1,112 @@
+//! The model classes (issue 12): a class recovers its own truth from data it made, extends the constant class
+//! (never fits worse), and the identification's integration step is accurate enough on the shared trials.
+
+use softsmart_data::shared::authors_data_or_skip;
+use softsmart_data::{ReadOptions, read_authors_log};
+use softsmart_ident::fit::neutral;
+use softsmart_ident::{FitOptions, ModelClass, Params, Trial, fit_trials, fit_trials_from, simulate_theta};
+use softsmart_model::{Terms, pressure_map};
+
+/// An eq.-20-like excitation (10 sines, 0.001–0.1 Hz, seeded phases, clipped to [1, 25] psi), 48 Hz for 69 s,
+/// θ simulated by `p` under `class` from a rest at −0.09 rad.
+fn trial(seed: u64, p: &Params, class: ModelClass) -> Trial {
+    let psi = 5.3;
+    let map = pressure_map(psi);
+    let n = (69.0 * 48.0) as usize;
+    let mut tr =
+        Trial { file: format!("synthetic-{seed}"), t: vec![], theta: vec![], psi: vec![], u: vec![], top: vec![] };
+    for i in 0..n {
+        let t = i as f64 / 48.0;
+        let p_psi = if t < 60.0 {
+            (0..10)
+                .map(|j| {
+                    let phase = (seed as f64 * 1.7 + j as f64 * 2.3) % std::f64::consts::TAU;
+                    2.5 * (std::f64::consts::TAU * (0.001 + 0.011 * j as f64) * t + phase).sin() + 1.25
+                })
+                .sum::<f64>()
+                .clamp(1.0, 25.0)
+        } else {
+            1.0
+        };
+        let p1 = p_psi * 0.006_894_757;
+        tr.t.push(t);
+        tr.psi.push(psi);
+        tr.u.push(map[0] * p1 + (map[1] + map[2]) * 0.006_894_757);
+        tr.theta.push(-0.09);
+        tr.top.push([0.0, 0.0, 0.185]);
+    }
+    tr.theta = simulate_theta(&tr, p, &FitOptions { class, ..FitOptions::default() });
+    tr
+}
+
+/// Noise-free data of the hysteresis class, pooled over three trials, give back its parameters (the start is the
+/// class's own, far from the truth): the ratios d/k, α/k, k_h/k and the play within 1 %, the common scale of
+/// k, d, α, k_h within 3 % (it is seen only through gravity: their correlations are 0.999, and LM stops at a
+/// relative change of 1e-7 in the cost).
+#[test]
+fn the_hysteresis_class_recovers_its_truth() {
+    let truth =
+        Params { terms: Terms { k_h: 0.08, play: 0.12, ..Terms::default() }, ..Params::constant(0.3, 0.4, 0.8) };
+    let trials: Vec<Trial> = (1..=3).map(|s| trial(s, &truth, ModelClass::Hysteresis)).collect();
+    let refs: Vec<&Trial> = trials.iter().collect();
+    let f = fit_trials(&refs, &FitOptions { class: ModelClass::Hysteresis, ..FitOptions::default() });
+    let p = f.params;
+    let ratios = |p: &Params| [p.d / p.k, p.alpha / p.k, p.terms.k_h / p.k, p.terms.play];
+    for ((got, want), name) in ratios(&p).into_iter().zip(ratios(&truth)).zip(["d/k", "alpha/k", "k_h/k", "play"]) {
+        assert!((got - want).abs() <= 0.01 * want, "{name}: {got} against {want} ({f:?})");
+    }
+    assert!((p.k - truth.k).abs() <= 0.03 * truth.k, "k: {} against {}", p.k, truth.k);
+    assert!(f.fit_percent.iter().all(|&x| x > 99.0), "{:?}", f.fit_percent);
+    // A constant model cannot: it leaves a tenth of the output unexplained or more.
+    let c = fit_trials(&refs, &FitOptions::default());
+    assert!(c.rss > 10.0 * f.rss, "constant {} against hysteresis {}", c.rss, f.rss);
+}
+
+/// On data of the constant class every class that contains it (all but the hysteresis class, whose set makes θ(0) a
+/// rest at zero input, which these trials' θ(0) is not), started from the constant fit with its terms neutral, fits as well
+/// (within 1e-6 of the cost, LM's tolerance, or 1e-9 rad² over the 6624 rows, an RMS of 4·10⁻⁷ rad: the noise-free
+/// fits are at round-off), and its extra terms stay near neutral.
+#[test]
+fn every_class_extends_the_constant_one() {
+    let truth = Params::constant(0.49, 0.86, 1.26);
+    let trials: Vec<Trial> = (1..=2).map(|s| trial(s, &truth, ModelClass::Constant)).collect();
+    let refs: Vec<&Trial> = trials.iter().collect();
+    let c = fit_trials(&refs, &FitOptions::default());
+    for class in &[ModelClass::CubicStiffness, ModelClass::AngleGain, ModelClass::SpeedDamping] {
+        let o = FitOptions { class: *class, ..FitOptions::default() };
+        let f = fit_trials_from(&refs, &o, Some(neutral(*class, c.params)));
+        assert!(f.rss <= c.rss * (1.0 + 1e-6) + 1e-9, "{class}: {} against {}", f.rss, c.rss);
+        let t = f.params.terms;
+        assert!(t.k3.abs() < 0.05 && t.alpha_theta.abs() < 0.01, "{class}: {t:?}");
+        assert_eq!(f.correlations.len(), class.parameter_count());
+    }
+}
+
+/// The identification's step (at most 50 ms, spanning whole rows) against a 1-ms integration on the nine shared
+/// trials: within 2.5·10⁻³ rad for the constant and the hysteresis class at their pooled fits (README).
+#[test]
+fn the_fit_step_is_within_its_stated_accuracy_on_the_shared_trials() {
+    let Some(data) = authors_data_or_skip("the_fit_step_is_within_its_stated_accuracy_on_the_shared_trials") else {
+        return;
+    };
+    let trials: Vec<Trial> = (1..=9)
+        .map(|n| {
+            let log = read_authors_log(&data.join(format!("sysid/trial_{n}.txt")), &ReadOptions::default()).unwrap();
+            Trial::from_log(&log).unwrap()
+        })
+        .collect();
+    let hysteresis = Params {
+        terms: Terms { k_h: 0.0474, play: 0.137, ..Terms::default() },
+        ..Params::constant(0.148, 0.156, 0.310)
+    };
+    for (class, p) in [(ModelClass::Constant, Params::constant(0.58, 1.14, 1.72)), (ModelClass::Hysteresis, hysteresis)]
+    {
+        let mut worst: f64 = 0.0;
+        for tr in &trials {
+            let fine = simulate_theta(tr, &p, &FitOptions { max_step: 0.001, class, ..FitOptions::default() });
+            let used = simulate_theta(tr, &p, &FitOptions { class, ..FitOptions::default() });
+            worst = worst.max(fine.iter().zip(&used).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+        }
+        assert!(worst <= 2.5e-3, "{class}: {worst} rad");
+    }
+}
