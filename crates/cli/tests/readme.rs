@@ -295,6 +295,52 @@ fn identification_and_validation() {
     expect_block("validate", &want);
 }
 
+/// `validate-sim --k-fold 3` on the six `0531` contact logs: the plant fitted in and out of sample (README).
+#[test]
+fn plant_fit_k_fold() {
+    let Some(data) = authors_data_or_skip("readme plant_fit_k_fold") else { return };
+    let j = json(&["validate-sim", "--k-fold", "3", "--json"], &logs(&data, &["smc_contact", "nssmc_contact"]));
+    let o = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.3}"));
+    let mut want = String::from(
+        "| log | fold | θ rms in / out (rad) | MPO log / in / out (rad) | detection log / in / out (s) |\n|---|---|---|---|---|\n",
+    );
+    for g in j["logs"].as_array().unwrap() {
+        let (a, b) = (&g["in_sample"], &g["out_of_sample"]);
+        let file = a["file"].as_str().unwrap();
+        let name = file.rsplit('/').take(2).collect::<Vec<_>>();
+        want.push_str(&format!(
+            "| {}/{} | {} | {:.4} / {:.4} | {} / {} / {} | {} / {} / {} |\n",
+            name[1],
+            name[0],
+            f(&g["fold"]) as usize + 1,
+            f(&a["theta_rms_rad"]),
+            f(&b["theta_rms_rad"]),
+            o(&a["mpo_log_rad"]),
+            o(&a["mpo_sim_rad"]),
+            o(&b["mpo_sim_rad"]),
+            o(&a["detection_log_s"]),
+            o(&a["detection_sim_s"]),
+            o(&b["detection_sim_s"]),
+        ));
+    }
+    let fits = std::iter::once(("all six logs".to_string(), &j["all"]))
+        .chain(j["folds"].as_array().unwrap().iter().enumerate().map(|(i, f)| (format!("all but fold {}", i + 1), f)));
+    want.push('\n');
+    for (name, p) in fits {
+        let r = &p["regulator"];
+        want.push_str(&format!(
+            "- fitted on {name}: d_fast {:.3} N·m·s/rad, v_knee {:.2} rad/s, fill {:.2} s, vent {:.2} s, delay {:.1} ms, cost {:.4} rad.\n",
+            f(&p["fast_damping"]),
+            f(&p["damping_knee"]),
+            f(&r[0]),
+            f(&r[1]),
+            1e3 * f(&r[2]),
+            f(&p["cost_rad"]),
+        ));
+    }
+    expect_block("plant-fit", &want);
+}
+
 /// `validate-sim` on the `0531` logs.
 #[test]
 fn validate_sim_table() {

@@ -18,4 +18,15 @@ pub enum IdentError {
     /// The identified values do not make a valid model (e.g. a fit ran to a bound).
     #[error("identified model: {0}")]
     Model(softsmart_model::ModelError),
+    /// A closed-loop log could not be simulated.
+    #[error("{0}")]
+    Simulation(String),
+    /// A k-fold split that cannot be made.
+    #[error("--k-fold {folds}: expected at least 2 folds and no more than the logs given ({logs})")]
+    Folds {
+        /// Folds asked for.
+        folds: usize,
+        /// Logs given.
+        logs: usize,
+    },
 }

@@ -3,6 +3,7 @@
 
 mod error;
 pub mod fit;
+pub mod plant_fit;
 pub mod protocol;
 pub mod stats;
 pub mod trial;

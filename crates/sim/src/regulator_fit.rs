@@ -42,6 +42,15 @@ pub fn rms(log: &AuthorsLog, reg: &Regulator) -> f64 {
     (se / n.max(1) as f64).sqrt()
 }
 
+/// Per log (its name and fit), fill, vent, delay and RMS as a text table.
+pub fn text_table(fits: &[(String, RegulatorFit)]) -> String {
+    let mut s = format!("{:<50} {:>9} {:>9} {:>9} {:>10}\n", "log", "fill (s)", "vent (s)", "delay (s)", "rms (psi)");
+    for (f, r) in fits {
+        s.push_str(&format!("{f:<50} {:>9.2} {:>9.2} {:>9.3} {:>10.3}\n", r.tau_fill, r.tau_vent, r.delay, r.rms_psi));
+    }
+    s
+}
+
 /// Grid search: τ_fill, τ_vent in 0.1…1.5 s by 0.05 s, delay 0…40 ms by 5 ms; clamps from `base`.
 pub fn fit(log: &AuthorsLog, base: &Regulator) -> RegulatorFit {
     let mut best =

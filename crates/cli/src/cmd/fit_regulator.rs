@@ -4,8 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use softsmart_data::{MPA_PER_PSI, ReadOptions, read_authors_log};
-use softsmart_sim::Regulator;
-use softsmart_sim::regulator_fit::fit;
+use softsmart_sim::{Regulator, regulator_fit::fit};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -22,17 +21,13 @@ pub fn run(a: Args) -> Result<()> {
     let base = Regulator { p_min: MPA_PER_PSI, p_max: 40.0 * MPA_PER_PSI, ..Regulator::default() };
     let mut out = Vec::new();
     for p in &a.logs {
-        let log = read_authors_log(p, &ReadOptions::default())?;
-        out.push((p.display().to_string(), fit(&log, &base)));
+        out.push((p.display().to_string(), fit(&read_authors_log(p, &ReadOptions::default())?, &base)));
     }
     if a.json {
         let v: Vec<_> = out.iter().map(|(f, r)| serde_json::json!({ "file": f, "fit": r })).collect();
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": v }))?);
     } else {
-        println!("{:<50} {:>9} {:>9} {:>9} {:>10}", "log", "fill (s)", "vent (s)", "delay (s)", "rms (psi)");
-        for (f, r) in &out {
-            println!("{f:<50} {:>9.2} {:>9.2} {:>9.3} {:>10.3}", r.tau_fill, r.tau_vent, r.delay, r.rms_psi);
-        }
+        print!("{}", softsmart_sim::regulator_fit::text_table(&out));
     }
     Ok(())
 }

@@ -30,6 +30,12 @@ pub struct Args {
     /// Skip malformed rows (each reported, and counted in the JSON) instead of stopping at the first.
     #[arg(long)]
     skip_malformed: bool,
+    /// Fit the plant's regulator and damping at speed to the logs, and write it (TOML of a scenario's `[plant]`).
+    #[arg(long)]
+    fit_plant: Option<PathBuf>,
+    /// Grade that fit out of sample: K folds (log i in fold i mod K), each simulated on the plant of the others.
+    #[arg(long)]
+    k_fold: Option<usize>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -41,36 +47,38 @@ pub fn run(a: Args) -> Result<()> {
         authors.smc = load_settings(p)?;
     }
     let plant = a.plant.as_deref().map(softsmart_sim::scenario::load_plant).transpose()?.unwrap_or_default();
-    let settings_for = |k| authors.for_kind(k);
-    let mut results = Vec::new();
-    let mut traces = Vec::new();
-    for path in &a.logs {
-        let log = super::read_log(path, a.skip_malformed)?;
-        let (c, sim) = compare(&log, &settings_for, &plant).with_context(|| path.display().to_string())?;
-        traces.push((path.clone(), log, sim));
+    let logs = a.logs.iter().map(|p| super::read_log(p, a.skip_malformed)).collect::<Result<Vec<_>>>()?;
+    if a.fit_plant.is_some() || a.k_fold.is_some() {
+        let logs: Vec<_> = logs.iter().collect();
+        let kf = softsmart_ident::plant_fit::fit_and_grade(&logs, a.k_fold, &authors, &plant)?;
+        if let Some(out) = &a.fit_plant {
+            softsmart_data::output::write_atomic(out, &toml::to_string(&kf.all.plant)?)?;
+        }
+        print!("{}", if a.json { serde_json::to_string_pretty(&kf)? + "\n" } else { kf.text_table() });
+        return Ok(());
+    }
+    let (mut results, mut sims) = (Vec::new(), Vec::new());
+    for (path, log) in a.logs.iter().zip(&logs) {
+        let (c, sim) = compare(log, &|k| authors.for_kind(k), &plant).with_context(|| path.display().to_string())?;
+        sims.push(sim);
         results.push(c);
     }
-    let skipped: Vec<usize> = traces.iter().map(|(_, l, _)| l.skipped.len()).collect();
+    let skipped: Vec<usize> = logs.iter().map(|l| l.skipped.len()).collect();
+    let json = serde_json::to_string_pretty(&serde_json::json!({ "logs": results, "skipped_rows": skipped }))?;
     if let Some(dir) = &a.out {
         let mut out = Staged::new(dir)?;
-        for (i, (path, log, sim)) in traces.iter().enumerate() {
-            let stem = format!(
-                "{:02}-{}-{}",
-                i + 1,
-                path.parent().and_then(|p| p.file_name()).map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
-                path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
-            );
+        for (i, ((path, log), sim)) in a.logs.iter().zip(&logs).zip(&sims).enumerate() {
+            let name = |p: Option<&std::ffi::OsStr>| p.map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let stem =
+                format!("{:02}-{}-{}", i + 1, name(path.parent().and_then(|p| p.file_name())), name(path.file_stem()));
             softsmart_data::write_trace_csv(&out.path(&format!("{stem}-sim.csv")), sim)?;
             crate::plots::validation_figure(&mut out, &stem, log, sim)?;
         }
-        std::fs::write(
-            out.path("validate-sim.json"),
-            serde_json::to_string_pretty(&serde_json::json!({ "logs": results, "skipped_rows": skipped }))?,
-        )?;
+        std::fs::write(out.path("validate-sim.json"), &json)?;
         out.commit()?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": results, "skipped_rows": skipped }))?);
+        println!("{json}");
     } else {
         print!("{}", softsmart_sim::validation::text_table(&results));
     }

@@ -1,0 +1,250 @@
+//! The simulator's plant parameters from closed-loop logs (issue 12, item 3), instead of a grid search against the
+//! check that grades them: the regulator's fill and vent time constants and transport delay, and the plant's
+//! damping at speed (d_fast, v_knee; the identified d holds for slow motion only, SPEC §8).
+//!
+//! - The regulator: per log, the lag model fitted to commanded → measured chamber-1 pressure
+//!   (`softsmart_sim::regulator_fit`); the plant takes the median over the logs.
+//! - The damping at speed: Nelder–Mead (argmin) in (ln d_fast, ln v_knee), minimising the mean over the logs of
+//!   the RMS of simulated − logged θ plus, for a log with a release, |MPO simulated − MPO logged| (both rad), each
+//!   log simulated as it was run (`softsmart_sim::validation::compare`: the logged controller and reference, a
+//!   plate where the arm stopped, removed at the logged release). The release is where the speed reaches several
+//!   rad/s, so that is what the damping at speed is seen through; the RMS alone weighs its 0.1-s overshoot so
+//!   little that the fit leaves the overshoot half the logged one.
+//!
+//! The excitation trials (`identify --class speed-damping`) cannot pin it: they move at under 0.3 rad/s, where
+//! d(θ̇) is d (README: condition number 3·10⁴).
+//!
+//! [`k_fold`] grades the fit out of sample: the logs in `k` folds (log i in fold i mod k, in the order given), each
+//! fold simulated with the plant fitted on the others, beside the in-sample figures of the plant fitted on all.
+
+use argmin::core::{CostFunction, Error, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use rayon::prelude::*;
+use serde::Serialize;
+use softsmart_data::AuthorsLog;
+use softsmart_sim::PlantParams;
+use softsmart_sim::regulator_fit::{RegulatorFit, fit as fit_regulator};
+use softsmart_sim::validation::{AuthorsControllers, Comparison, compare};
+
+use crate::IdentError;
+
+/// Nelder–Mead iterations of the damping fit: the cost changes by under 10⁻⁴ rad past 40 on the shared logs.
+pub const ITERATIONS: u64 = 40;
+
+/// A plant fitted to logs.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlantFit {
+    /// The plant: `base` with the fitted regulator and damping at speed.
+    #[serde(skip)]
+    pub plant: PlantParams,
+    /// Damping at speed d_fast (N·m·s/rad).
+    pub fast_damping: f64,
+    /// Its knee v_knee (rad/s).
+    pub damping_knee: f64,
+    /// Fill, vent (s) and delay (s) of the regulator: the medians of `regulators`.
+    pub regulator: [f64; 3],
+    /// Per log, the regulator's own fit.
+    pub regulators: Vec<RegulatorFit>,
+    /// The cost at the fitted plant ([`cost`], rad).
+    pub cost_rad: f64,
+    /// Cost evaluations.
+    pub evaluations: u64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// The fit's cost (rad) of `logs` simulated on `plant`: the mean over the logs of the θ RMS plus, where the log has
+/// a release, |MPO simulated − MPO logged|. A log that cannot be simulated is an error.
+pub fn cost(logs: &[&AuthorsLog], authors: &AuthorsControllers, plant: &PlantParams) -> Result<f64, IdentError> {
+    let r: Vec<f64> = logs
+        .par_iter()
+        .map(|l| {
+            compare(l, &|k| authors.for_kind(k), plant).map(|(c, _)| {
+                let mpo = match (c.mpo_sim_rad, c.mpo_log_rad) {
+                    (Some(a), Some(b)) => (a - b).abs(),
+                    _ => 0.0,
+                };
+                c.theta_rms_rad + mpo
+            })
+        })
+        .collect::<Result<_, _>>()
+        .map_err(|e| IdentError::Simulation(e.to_string()))?;
+    Ok(r.iter().sum::<f64>() / r.len().max(1) as f64)
+}
+
+struct Damping<'a> {
+    logs: &'a [&'a AuthorsLog],
+    authors: &'a AuthorsControllers,
+    base: PlantParams,
+}
+
+impl Damping<'_> {
+    fn plant(&self, x: &[f64]) -> PlantParams {
+        PlantParams { fast_damping: x[0].exp(), damping_knee: x[1].exp(), ..self.base }
+    }
+}
+
+impl CostFunction for Damping<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Self::Param) -> Result<f64, Error> {
+        let p = self.plant(x);
+        // An invalid plant (d_fast above d, a knee out of range) or a diverged run costs the most rather than
+        // stopping the search.
+        if p.validate().is_err() || p.fast_damping > p.model.identified.d {
+            return Ok(f64::MAX);
+        }
+        Ok(cost(self.logs, self.authors, &p).unwrap_or(f64::MAX))
+    }
+}
+
+/// Fits the regulator and the damping at speed of `base` to closed-loop `logs` (at least one).
+pub fn fit_plant(
+    logs: &[&AuthorsLog],
+    authors: &AuthorsControllers,
+    base: &PlantParams,
+) -> Result<PlantFit, IdentError> {
+    if logs.is_empty() {
+        return Err(IdentError::NoTrials);
+    }
+    let regulators: Vec<RegulatorFit> = logs.par_iter().map(|l| fit_regulator(l, &base.regulator)).collect();
+    let mut plant = *base;
+    plant.regulator.tau_fill = median(regulators.iter().map(|r| r.tau_fill).collect());
+    plant.regulator.tau_vent = median(regulators.iter().map(|r| r.tau_vent).collect());
+    plant.regulator.delay = median(regulators.iter().map(|r| r.delay).collect());
+    let problem = Damping { logs, authors, base: plant };
+    let x0 = vec![base.fast_damping.ln(), base.damping_knee.ln()];
+    // The initial simplex: the base and a step of ln 2 along each axis.
+    let simplex =
+        vec![x0.clone(), vec![x0[0] + std::f64::consts::LN_2, x0[1]], vec![x0[0], x0[1] + std::f64::consts::LN_2]];
+    let res = Executor::new(problem, NelderMead::new(simplex).with_sd_tolerance(1e-5).expect("a positive tolerance"))
+        .configure(|s| s.max_iters(ITERATIONS))
+        .run()
+        .map_err(|e| IdentError::Simulation(e.to_string()))?;
+    let best = res.state().get_best_param().cloned().unwrap_or(x0);
+    let problem = Damping { logs, authors, base: plant };
+    let plant = problem.plant(&best);
+    Ok(PlantFit {
+        plant,
+        fast_damping: plant.fast_damping,
+        damping_knee: plant.damping_knee,
+        regulator: [plant.regulator.tau_fill, plant.regulator.tau_vent, plant.regulator.delay],
+        regulators,
+        cost_rad: res.state().get_best_cost(),
+        evaluations: res.state().get_func_counts().values().sum(),
+    })
+}
+
+/// One log, in and out of sample.
+#[derive(Debug, Clone, Serialize)]
+pub struct Graded {
+    /// Its fold.
+    pub fold: usize,
+    /// Simulated with the plant fitted on every log (in sample).
+    pub in_sample: Comparison,
+    /// Simulated with the plant fitted on the other folds (out of sample).
+    pub out_of_sample: Comparison,
+}
+
+/// A k-fold validation of the plant fit.
+#[derive(Debug, Clone, Serialize)]
+pub struct KFold {
+    /// The fit on every log.
+    pub all: PlantFit,
+    /// Per fold, the fit on the other folds.
+    pub folds: Vec<PlantFit>,
+    /// Per log, in the order given.
+    pub logs: Vec<Graded>,
+}
+
+/// Fits on all `logs` and on each `k`-fold split (2 ≤ k ≤ logs), and simulates every log both ways.
+pub fn k_fold(
+    logs: &[&AuthorsLog],
+    k: usize,
+    authors: &AuthorsControllers,
+    base: &PlantParams,
+) -> Result<KFold, IdentError> {
+    if k < 2 || k > logs.len() {
+        return Err(IdentError::Folds { folds: k, logs: logs.len() });
+    }
+    let all = fit_plant(logs, authors, base)?;
+    let folds: Vec<PlantFit> = (0..k)
+        .map(|f| {
+            let train: Vec<&AuthorsLog> =
+                logs.iter().enumerate().filter(|(i, _)| i % k != f).map(|(_, l)| *l).collect();
+            fit_plant(&train, authors, base)
+        })
+        .collect::<Result<_, _>>()?;
+    let sim = |l: &AuthorsLog, p: &PlantParams| {
+        compare(l, &|c| authors.for_kind(c), p).map(|(c, _)| c).map_err(|e| IdentError::Simulation(e.to_string()))
+    };
+    let graded = logs
+        .par_iter()
+        .enumerate()
+        .map(|(i, l)| {
+            Ok(Graded { fold: i % k, in_sample: sim(l, &all.plant)?, out_of_sample: sim(l, &folds[i % k].plant)? })
+        })
+        .collect::<Result<Vec<_>, IdentError>>()?;
+    Ok(KFold { all, folds, logs: graded })
+}
+
+/// With `k`, [`k_fold`]; without, only the fit on all `logs` (no folds, no logs graded).
+pub fn fit_and_grade(
+    logs: &[&AuthorsLog],
+    k: Option<usize>,
+    authors: &AuthorsControllers,
+    base: &PlantParams,
+) -> Result<KFold, IdentError> {
+    match k {
+        Some(k) => k_fold(logs, k, authors, base),
+        None => Ok(KFold { all: fit_plant(logs, authors, base)?, folds: Vec::new(), logs: Vec::new() }),
+    }
+}
+
+impl KFold {
+    /// The figures as a text table: per log, θ RMS, MPO and SMART's detection time, logged, in sample, out of
+    /// sample; then the plants.
+    pub fn text_table(&self) -> String {
+        use std::fmt::Write;
+        let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+        let mut s = String::new();
+        if !self.logs.is_empty() {
+            let _ = writeln!(
+                s,
+                "{:<40} {:>4} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
+                "log", "fold", "rms in", "rms out", "MPO log", "MPO in", "MPO out", "det log", "det in", "det out"
+            );
+        }
+        for g in &self.logs {
+            let (a, b) = (&g.in_sample, &g.out_of_sample);
+            let _ = writeln!(
+                s,
+                "{:<40} {:>4} {:>9.4} {:>9.4} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
+                softsmart_data::metrics::tail(&a.file, 40),
+                g.fold + 1,
+                a.theta_rms_rad,
+                b.theta_rms_rad,
+                o(a.mpo_log_rad),
+                o(a.mpo_sim_rad),
+                o(b.mpo_sim_rad),
+                o(a.detection_log_s),
+                o(a.detection_sim_s),
+                o(b.detection_sim_s)
+            );
+        }
+        for (name, f) in std::iter::once(("all logs".to_string(), &self.all))
+            .chain(self.folds.iter().enumerate().map(|(i, f)| (format!("without fold {}", i + 1), f)))
+        {
+            let _ = writeln!(
+                s,
+                "plant fitted on {name}: d_fast {:.3} N*m*s/rad, v_knee {:.3} rad/s, fill {:.2} s, vent {:.2} s, delay {:.3} s, cost {:.4} rad",
+                f.fast_damping, f.damping_knee, f.regulator[0], f.regulator[1], f.regulator[2], f.cost_rad
+            );
+        }
+        s
+    }
+}

@@ -1,0 +1,88 @@
+//! The simulator's plant parameters from closed-loop logs (issue 12, item 3): logs made by a known plant give back
+//! a plant that reproduces them, where the base plant does not; and the k-fold split refuses what it cannot make.
+
+use softsmart_data::authors::parse_authors_log;
+use softsmart_data::synthetic::{SyntheticRow, authors_log_text, contact_and_release};
+use softsmart_data::{AuthorsLog, ClosedLoopColumns, ReadOptions, Trace};
+use softsmart_ident::IdentError;
+use softsmart_ident::plant_fit::{cost, fit_plant, k_fold};
+use softsmart_sim::PlantParams;
+use softsmart_sim::validation::{AuthorsControllers, compare};
+
+fn log_of(name: &str, rows: &[SyntheticRow]) -> AuthorsLog {
+    let text = authors_log_text(rows, &Default::default(), &Default::default());
+    parse_authors_log(name, &text, &ReadOptions::default()).unwrap()
+}
+
+/// A trace as the SMC's log of it (no τ̂, no modes: the log reads as the SMC's).
+fn as_smc_log(name: &str, tr: &Trace) -> AuthorsLog {
+    let rows: Vec<SyntheticRow> = tr
+        .rows
+        .iter()
+        .map(|r| SyntheticRow {
+            t: r.t,
+            p_cmd: [r.p1_cmd, 0.0069, 0.0069],
+            p_meas: [r.p1, 0.0069, 0.0069],
+            theta: r.theta,
+            psi: 5.3,
+            closed: Some(ClosedLoopColumns {
+                theta_d: r.theta_d,
+                theta: r.theta,
+                p1_unclamped: r.p1_cmd,
+                u: [0.0; 4],
+                tau_hat_outer: 0.0,
+                theta_a: r.theta_d,
+                mode: 0,
+                tau_hat: 0.0,
+            }),
+        })
+        .collect();
+    log_of(name, &rows)
+}
+
+/// Two SMC runs against a plate, released at 8 s, made by a plant whose damping falls to 0.04 N·m·s/rad above
+/// 0.5 rad/s: fitted from the default plant (0.08 above 0.2 rad/s), the plant reproduces their release overshoot
+/// within 0.01 rad and lowers the cost below half the default's.
+#[test]
+fn logs_of_a_known_plant_give_a_plant_that_reproduces_them() {
+    let authors = AuthorsControllers::compiled();
+    let truth = PlantParams { fast_damping: 0.04, damping_knee: 0.5, ..PlantParams::default() };
+    let mut template: Vec<SyntheticRow> = contact_and_release();
+    for r in &mut template {
+        if let Some(c) = r.closed.as_mut() {
+            c.mode = 0;
+            c.tau_hat = 0.0;
+        }
+    }
+    let logs: Vec<AuthorsLog> = (0..2)
+        .map(|i| {
+            let mut rows = template.clone();
+            // The second run presses a little deeper.
+            rows.iter_mut().for_each(|r| r.theta -= 0.02 * i as f64);
+            let made = compare(&log_of(&format!("template-{i}"), &rows), &|k| authors.for_kind(k), &truth).unwrap().1;
+            as_smc_log(&format!("smc_contact/trial_{i}.txt"), &made)
+        })
+        .collect();
+    let refs: Vec<&AuthorsLog> = logs.iter().collect();
+    let base = PlantParams::default();
+    let fitted = fit_plant(&refs, &authors, &base).unwrap();
+    let (c_fit, c_base) = (fitted.cost_rad, cost(&refs, &authors, &base).unwrap());
+    assert!(c_fit < 0.5 * c_base, "cost {c_fit} against the default plant's {c_base}");
+    for l in &refs {
+        let c = compare(l, &|k| authors.for_kind(k), &fitted.plant).unwrap().0;
+        let (sim, log) = (c.mpo_sim_rad.unwrap(), c.mpo_log_rad.unwrap());
+        assert!((sim - log).abs() <= 0.01, "{}: MPO {sim} against {log} ({fitted:?})", c.file);
+    }
+}
+
+#[test]
+fn a_k_fold_split_that_cannot_be_made_is_refused() {
+    let authors = AuthorsControllers::compiled();
+    let log = log_of("smc_contact/trial_1.txt", &contact_and_release());
+    for k in [0, 1, 2] {
+        let e = k_fold(&[&log], k, &authors, &PlantParams::default()).unwrap_err();
+        assert_eq!(e, IdentError::Folds { folds: k, logs: 1 });
+        assert!(e.to_string().contains(&format!("--k-fold {k}")), "{e}");
+    }
+    assert_eq!(fit_plant(&[], &authors, &PlantParams::default()).unwrap_err(), IdentError::NoTrials);
+}
