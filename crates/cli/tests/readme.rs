@@ -295,6 +295,59 @@ fn identification_and_validation() {
     expect_block("validate", &want);
 }
 
+/// The controllers on the better model (issue 12, item 4): SMART replayed over the six free-motion `0531` logs with
+/// the nominal model of each class, as `identify` writes it.
+#[test]
+fn nominal_model_of_each_class_in_free_motion() {
+    let Some(data) = authors_data_or_skip("readme nominal_model_of_each_class_in_free_motion") else { return };
+    let trials: Vec<PathBuf> = (1..=9).map(|n| data.join(format!("sysid/trial_{n}.txt"))).collect();
+    let dir = std::env::temp_dir().join(format!("softsmart-readme-nominal-{}", std::process::id()));
+    let hyst = dir.join("hysteresis.toml");
+    let _ = json(&["identify", "--json", "--out", hyst.to_str().unwrap()], &trials);
+    let models = [root().join("settings/identified-sysid.toml"), hyst];
+    let mut want = String::from(
+        "| free-motion log | τ̂ sd (N·m): constant / hysteresis | p99 of abs τ̂ (N·m) | SMART's first detection (s) |\n|---|---|---|---|\n",
+    );
+    let (mut ratios, mut false_detections) = (Vec::new(), [0, 0]);
+    for file in logs(&data, &["ndob_base", "smc_base"]) {
+        let r: Vec<Value> = models
+            .iter()
+            .map(|m| {
+                let out = dir.join("replay");
+                let args =
+                    ["replay", "--controller", "smart", "--model", m.to_str().unwrap(), "--out", out.to_str().unwrap()];
+                json(&args, std::slice::from_ref(&file))
+            })
+            .collect();
+        let det = |v: &Value| v["first_detection_replay_s"].as_f64().map_or("none".to_string(), |t| format!("{t:.1}"));
+        ratios.push(f(&r[0]["tau_hat_tracking_sd_nm"]) / f(&r[1]["tau_hat_tracking_sd_nm"]));
+        for (i, v) in r.iter().enumerate() {
+            false_detections[i] += usize::from(v["first_detection_replay_s"].is_f64());
+        }
+        let name = file.display().to_string();
+        let name = name.rsplit('/').take(2).collect::<Vec<_>>();
+        want.push_str(&format!(
+            "| {}/{} | {:.3} / {:.3} | {:.3} / {:.3} | {} / {} |\n",
+            name[1],
+            name[0],
+            f(&r[0]["tau_hat_tracking_sd_nm"]),
+            f(&r[1]["tau_hat_tracking_sd_nm"]),
+            f(&r[0]["tau_hat_tracking_p99_nm"]),
+            f(&r[1]["tau_hat_tracking_p99_nm"]),
+            det(&r[0]),
+            det(&r[1]),
+        ));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let (lo, hi) = span(&ratios);
+    want.push_str(&format!(
+        "\nWith the hysteresis class τ̂'s spread is {lo:.1}–{hi:.1} times smaller; SMART detects a contact that is not \
+         there in {} of the six free-motion logs, against {} with the constant class.\n",
+        false_detections[1], false_detections[0]
+    ));
+    expect_block("nominal-model", &want);
+}
+
 /// `validate-sim --k-fold 3` on the six `0531` contact logs: the plant fitted in and out of sample (README).
 #[test]
 fn plant_fit_k_fold() {

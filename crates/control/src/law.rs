@@ -51,17 +51,38 @@ pub struct Tick {
     pub b: f64,
 }
 
-/// Time keeping and velocity estimation shared by all controllers.
+/// Time keeping, velocity estimation and the nominal model's own state, shared by all controllers.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Front {
     velocity: VelocityEstimator,
     last_t: Option<f64>,
+    /// The hysteresis of a model of that class (`Terms::k_h` > 0): the play operator's z (rad) and the set θ_s
+    /// (rad), from the first measurement, taken as a rest at zero input with the slider at its edge, as
+    /// identification takes each trial's start (`softsmart_ident::fit`). The fabric's state: it survives `reset`.
+    hysteresis: Option<(f64, f64)>,
 }
 
 impl Front {
     /// From settings.
     pub fn new(s: &Settings) -> Self {
-        Self { velocity: VelocityEstimator::new(&s.velocity), last_t: None }
+        Self { velocity: VelocityEstimator::new(&s.velocity), last_t: None, hysteresis: None }
+    }
+
+    /// The hysteresis's torque on the arm (N·m) at `theta`, −k_h·(θ − z) + k·θ_s, its state moved to `theta`;
+    /// 0 for a model without one.
+    fn hysteresis_torque(&mut self, s: &Settings, theta: f64, r_s: f64) -> f64 {
+        let t = s.model.terms;
+        if t.k_h <= 0.0 {
+            return 0.0;
+        }
+        let k = s.model.identified.k;
+        let (z, theta_s) = self.hysteresis.get_or_insert_with(|| {
+            let g = s.model.dynamics(theta, 0.0, r_s).gravity_torque;
+            let z0 = theta - t.play;
+            (z0, theta + (g + t.k_h * (theta - z0)) / k)
+        });
+        *z = z.clamp(theta - t.play, theta + t.play);
+        -t.k_h * (theta - *z) + k * *theta_s
     }
 
     /// Forgets the past.
@@ -83,7 +104,8 @@ impl Front {
         self.last_t = Some(m.t);
         let theta_dot = self.velocity.update(m.t, m.theta);
         let r_s = s.model.signed_offset(m.psi, m.theta);
-        let dynamics = s.model.dynamics(m.theta, theta_dot, r_s);
+        let mut dynamics = s.model.dynamics(m.theta, theta_dot, r_s);
+        dynamics.f += self.hysteresis_torque(s, m.theta, r_s) / dynamics.inertia;
         // f of eq. 5 with only the fraction c_d of d0·θ̇ cancelled (c_d = 1: the paper).
         let f = dynamics.f + (1.0 - s.law.damping_compensation) * s.model.identified.d * theta_dot / dynamics.inertia;
         let f = match s.law.feedforward {
@@ -124,4 +146,35 @@ pub fn allocate(s: &Settings, u: f64, m: &Measurement) -> Result<Allocated, Cont
         u_applied: scale * a.u_applied,
         u_measured,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use softsmart_model::Terms;
+
+    /// A nominal model of the hysteresis class: its first measurement is a rest at zero input (f = 0 at θ̇ = 0, to
+    /// round-off); the slider, starting at its edge θ(0) − w, stays while θ moves inside the play and follows at
+    /// θ + w once θ drags it down.
+    #[test]
+    fn the_hysteresis_state_starts_at_rest_and_follows_the_play_operator() {
+        let mut s = Settings::default();
+        s.model.terms = Terms { k_h: 0.05, play: 0.1, ..Terms::default() };
+        let mut front = Front::new(&s);
+        let m = |t: f64, theta: f64| Measurement { t, theta, psi: 5.3, pressures: [0.006; 3] };
+        let k0 = front.begin(&s, &m(0.0, -0.1)).unwrap();
+        assert!(k0.f.abs() < 1e-9, "f at the first pose: {}", k0.f);
+        let slider = |front: &Front| front.hysteresis.unwrap().0;
+        // Inside the play (the slider starts at its lower edge, θ(0) − w) the slider does not move.
+        front.begin(&s, &m(0.01, -0.15)).unwrap();
+        assert!((slider(&front) - (-0.2)).abs() < 1e-15);
+        // Dragged down past it, the slider follows at θ + w.
+        front.begin(&s, &m(0.02, -0.35)).unwrap();
+        assert!((slider(&front) - (-0.25)).abs() < 1e-15);
+        // A model without hysteresis has no such state.
+        let plain = Settings::default();
+        let mut f2 = Front::new(&plain);
+        f2.begin(&plain, &m(0.0, -0.1)).unwrap();
+        assert!(f2.hysteresis.is_none());
+    }
 }

@@ -128,6 +128,11 @@ pub struct ReplaySummary {
     pub first_detection_row_offset: Option<i64>,
     /// RMS of replay τ̂ − logged τ̂ (N·m).
     pub tau_hat_rms_diff_nm: f64,
+    /// Standard deviation of the replay's τ̂ over the rows it spent in tracking (N·m): the observer's spread in free
+    /// motion, which a contact threshold must clear (issue 12, item 4).
+    pub tau_hat_tracking_sd_nm: f64,
+    /// The 99th percentile of |τ̂| over those rows (N·m).
+    pub tau_hat_tracking_p99_nm: f64,
     /// RMS of replay − logged commanded p1 after the clamp (psi).
     pub p1_rms_diff_psi: f64,
     /// RMS of replay − logged p1 before the clamp (psi).
@@ -249,6 +254,24 @@ fn first_detection(rows: &[ReplayRow], mode: impl Fn(&ReplayRow) -> u8) -> Optio
         .map(|i| i + 1)
 }
 
+/// Standard deviation and 99th percentile of the magnitude of a sample (`statrs`); zeros when empty.
+struct Spread {
+    sd: f64,
+    p99: f64,
+}
+
+impl Spread {
+    fn of(v: Vec<f64>) -> Self {
+        use statrs::statistics::{Data, OrderStatistics, Statistics};
+        if v.len() < 2 {
+            return Self { sd: 0.0, p99: 0.0 };
+        }
+        let sd = v.iter().std_dev();
+        let mut abs = Data::new(v.iter().map(|x| x.abs()).collect::<Vec<_>>());
+        Self { sd, p99: abs.quantile(0.99) }
+    }
+}
+
 fn rms(rows: &[ReplayRow], d: impl Fn(&ReplayRow) -> f64) -> f64 {
     if rows.is_empty() {
         return 0.0;
@@ -277,6 +300,7 @@ pub fn summarise(file: &str, kind: ControllerKind, rows: &[ReplayRow], ticks: us
     let contact_agreement = rows.iter().filter(|r| (r.log_mode != 0) == (r.replay_mode != 0)).count() as f64 / n;
     let dl = first_detection(rows, |r| r.log_mode);
     let dr = first_detection(rows, |r| r.replay_mode);
+    let tracking = Spread::of(rows.iter().filter(|r| r.replay_mode == 0).map(|r| r.replay_tau_hat).collect());
     ReplaySummary {
         file: file.into(),
         controller: kind.name(),
@@ -289,6 +313,8 @@ pub fn summarise(file: &str, kind: ControllerKind, rows: &[ReplayRow], ticks: us
         first_detection_replay_s: dr.map(|i| rows[i].t),
         first_detection_row_offset: dl.zip(dr).map(|(a, b)| b as i64 - a as i64),
         tau_hat_rms_diff_nm: rms(rows, |r| r.replay_tau_hat - r.log_tau_hat),
+        tau_hat_tracking_sd_nm: tracking.sd,
+        tau_hat_tracking_p99_nm: tracking.p99,
         p1_rms_diff_psi: rms(rows, |r| r.replay_p1_psi - r.log_p1_psi),
         p1_unclamped_rms_diff_psi: rms(rows, |r| r.replay_p1_unclamped_psi - r.log_p1_unclamped_psi),
     }
