@@ -48,16 +48,20 @@ pub enum ModelClass {
     /// The fabric's hysteresis: a stop element (a spring k_h in series with a slider of play ±w, a
     /// Prandtl–Ishlinskii operator of one element) and a set, the rest angle read from the trial's initial rest (5).
     Hysteresis,
+    /// The input through the regulator's lag from the commanded pressure, fitted with the arm, for when only the
+    /// command is trusted (4).
+    RegulatorLag,
 }
 
 impl ModelClass {
     /// Every class, in the order reports list them.
-    pub const ALL: [ModelClass; 5] = [
+    pub const ALL: [ModelClass; 6] = [
         ModelClass::Constant,
         ModelClass::CubicStiffness,
         ModelClass::AngleGain,
         ModelClass::SpeedDamping,
         ModelClass::Hysteresis,
+        ModelClass::RegulatorLag,
     ];
 
     /// Its name (as the CLI and the JSON spell it).
@@ -68,6 +72,7 @@ impl ModelClass {
             ModelClass::AngleGain => "angle-gain",
             ModelClass::SpeedDamping => "speed-damping",
             ModelClass::Hysteresis => "hysteresis",
+            ModelClass::RegulatorLag => "regulator-lag",
         }
     }
 
@@ -75,14 +80,16 @@ impl ModelClass {
     pub fn parameter_count(self) -> usize {
         3 + match self {
             ModelClass::Constant => 0,
-            ModelClass::CubicStiffness | ModelClass::AngleGain => 1,
+            ModelClass::CubicStiffness | ModelClass::AngleGain | ModelClass::RegulatorLag => 1,
             ModelClass::SpeedDamping | ModelClass::Hysteresis => 2,
         }
     }
 
     /// The class a model's terms belong to (the first whose terms are set; constant when none is).
     pub fn of_terms(t: &Terms) -> Self {
-        if t.k_h > 0.0 {
+        if t.input_lag > 0.0 {
+            ModelClass::RegulatorLag
+        } else if t.k_h > 0.0 {
             ModelClass::Hysteresis
         } else if t.v_knee > 0.0 {
             ModelClass::SpeedDamping
@@ -113,6 +120,7 @@ impl ModelClass {
             ModelClass::AngleGain => &["log k", "log d", "log alpha", "a_theta"],
             ModelClass::SpeedDamping => &["log k", "log d", "log alpha", "log d_fast", "log v_knee"],
             ModelClass::Hysteresis => &["log k", "log d", "log alpha", "log k_h", "log w"],
+            ModelClass::RegulatorLag => &["log k", "log d", "log alpha", "log tau_u"],
         }
     }
 }
@@ -148,7 +156,12 @@ pub struct Params {
 impl Params {
     /// Constant k, d, α.
     pub const fn constant(k: f64, d: f64, alpha: f64) -> Self {
-        Self { k, d, alpha, terms: Terms { k3: 0.0, alpha_theta: 0.0, d_fast: 0.0, v_knee: 0.0, k_h: 0.0, play: 0.0 } }
+        Self {
+            k,
+            d,
+            alpha,
+            terms: Terms { k3: 0.0, alpha_theta: 0.0, d_fast: 0.0, v_knee: 0.0, k_h: 0.0, play: 0.0, input_lag: 0.0 },
+        }
     }
 
     /// The nominal parameters of a model file, its terms with them.
@@ -276,8 +289,16 @@ pub fn simulate_theta_at(trial: &Trial, psi: f64, p: &Params, opts: &FitOptions)
     model.identified.k += p.terms.k_h;
     // The damping at speed is the plant's own d(θ̇) (constant when v_knee = 0).
     let (fast_damping, damping_knee) = if p.terms.v_knee > 0.0 { (p.terms.d_fast, p.terms.v_knee) } else { (p.d, 1.0) };
-    let plant =
+    // The regulator-lag class: the input is a state that follows the commanded one (held over each step) with the
+    // lag τ_u, from the measured input at the start; a trial without commanded pressures is commanded its measured
+    // ones.
+    let lag = p.terms.input_lag;
+    let command = if trial.u_cmd.len() == trial.u.len() { &trial.u_cmd } else { &trial.u };
+    let mut plant =
         softsmart_sim::PlantParams { model, fast_damping, damping_knee, psi, ..softsmart_sim::PlantParams::default() };
+    if lag > 0.0 {
+        (plant.regulator.tau_fill, plant.regulator.tau_vent) = (lag, lag);
+    }
     let bend = Bend {
         map: [1.0, 0.0, 0.0],
         r_s: [model.signed_offset(psi, -1.0), model.signed_offset(psi, 0.0), model.signed_offset(psi, 1.0)],
@@ -318,8 +339,11 @@ pub fn simulate_theta_at(trial: &Trial, psi: f64, p: &Params, opts: &FitOptions)
         let n = ((t1 - t0) / opts.max_step).ceil().max(1.0) as usize;
         let h = (t1 - t0) / n as f64;
         let rate = (trial.u[i1] - trial.u[i0]) / (t1 - t0);
-        let inp =
-            Inputs { command: [0.0; 3], obstacles: &[], t: t0, bend: &bend, pressure_rate: Some([rate, 0.0, 0.0]) };
+        let inp = if lag > 0.0 {
+            Inputs { command: [command[i0], 0.0, 0.0], obstacles: &[], t: t0, bend: &bend, pressure_rate: None }
+        } else {
+            Inputs { command: [0.0; 3], obstacles: &[], t: t0, bend: &bend, pressure_rate: Some([rate, 0.0, 0.0]) }
+        };
         // W every 8 steps (a W-method keeps order 2 for any W; the slow state changes little in 8 steps).
         if steps.is_multiple_of(8) || w.is_none() {
             w = Some(plant.jacobian(&s, &inp));
@@ -345,7 +369,9 @@ pub fn simulate_theta_at(trial: &Trial, psi: f64, p: &Params, opts: &FitOptions)
         if hysteretic {
             z = z.clamp(s.theta - play, s.theta + play);
         }
-        s.p[0] = trial.u[i1] + offset(z);
+        if lag <= 0.0 {
+            s.p[0] = trial.u[i1] + offset(z);
+        }
         out.push(s.theta);
         i0 = i1;
     }
@@ -407,6 +433,7 @@ fn coordinates(class: ModelClass, p: &Params) -> DVector<f64> {
             x.push(p.terms.k_h.ln());
             x.push(p.terms.play.ln());
         }
+        ModelClass::RegulatorLag => x.push(p.terms.input_lag.ln()),
     }
     clamp(class, &DVector::from_vec(x))
 }
@@ -416,7 +443,7 @@ fn clamp(class: ModelClass, x: &DVector<f64>) -> DVector<f64> {
     match class {
         ModelClass::CubicStiffness => y[3] = x[3].clamp(-K3_MAX, K3_MAX),
         ModelClass::AngleGain => y[3] = x[3].clamp(-A_THETA_MAX, A_THETA_MAX),
-        ModelClass::Constant | ModelClass::SpeedDamping | ModelClass::Hysteresis => {}
+        ModelClass::Constant | ModelClass::SpeedDamping | ModelClass::Hysteresis | ModelClass::RegulatorLag => {}
     }
     y
 }
@@ -435,6 +462,7 @@ fn params_of(class: ModelClass, x: &DVector<f64>) -> Params {
             p.terms.k_h = x[3].exp();
             p.terms.play = x[4].exp();
         }
+        ModelClass::RegulatorLag => p.terms.input_lag = x[3].exp(),
     }
     p
 }
@@ -450,6 +478,9 @@ fn start(class: ModelClass, g: Params) -> Params {
     if class == ModelClass::Hysteresis {
         p.terms.k_h = 0.3 * g.k;
         p.terms.play = 0.1;
+    }
+    if class == ModelClass::RegulatorLag {
+        p.terms.input_lag = 0.5;
     }
     p
 }
@@ -467,6 +498,7 @@ pub fn neutral(class: ModelClass, c: Params) -> Params {
             p.terms.k_h = 1e-3 * c.k;
             p.terms.play = 0.1;
         }
+        ModelClass::RegulatorLag => p.terms.input_lag = 0.05,
         _ => {}
     }
     p

@@ -375,8 +375,8 @@ impl Identification {
         let t = rep.pooled.params.terms;
         let _ = writeln!(
             s,
-            "model class {}: k3 {:.4} a_theta {:.4} d_fast {:.4} v_knee {:.4} k_h {:.4} play {:.4}\n",
-            self.model_class, t.k3, t.alpha_theta, t.d_fast, t.v_knee, t.k_h, t.play
+            "model class {}: k3 {:.4} a_theta {:.4} d_fast {:.4} v_knee {:.4} k_h {:.4} play {:.4} input_lag {:.4}\n",
+            self.model_class, t.k3, t.alpha_theta, t.d_fast, t.v_knee, t.k_h, t.play, t.input_lag
         );
         let _ = writeln!(
             s,

@@ -18,6 +18,8 @@ pub struct Trial {
     pub psi: Vec<f64>,
     /// Input u = R(ψ)·p_meas (MPa).
     pub u: Vec<f64>,
+    /// The commanded input R(ψ)·p_cmd (MPa), for the regulator-lag class; empty when the trial has none.
+    pub u_cmd: Vec<f64>,
     /// Top-plate centre relative to the base, base frame (m).
     pub top: Vec<[f64; 3]>,
 }
@@ -31,13 +33,22 @@ impl Trial {
                 message: format!("{} rows: expected at least 50", log.rows.len()),
             });
         }
-        let mut tr = Trial { file: log.file.clone(), t: vec![], theta: vec![], psi: vec![], u: vec![], top: vec![] };
+        let mut tr = Trial {
+            file: log.file.clone(),
+            t: vec![],
+            theta: vec![],
+            psi: vec![],
+            u: vec![],
+            u_cmd: vec![],
+            top: vec![],
+        };
         for r in &log.rows {
             let m = pressure_map(r.psi);
             tr.t.push(r.t);
             tr.theta.push(r.theta_pose);
             tr.psi.push(r.psi);
             tr.u.push(m[0] * r.p_meas[0] + m[1] * r.p_meas[1] + m[2] * r.p_meas[2]);
+            tr.u_cmd.push(m[0] * r.p_cmd[0] + m[1] * r.p_cmd[1] + m[2] * r.p_cmd[2]);
             tr.top.push([r.top[0] - r.base[0], r.top[1] - r.base[1], r.top[2] - r.base[2]]);
         }
         Ok(tr)
@@ -52,6 +63,7 @@ impl Trial {
             theta: idx.iter().map(|&i| self.theta[i]).collect(),
             psi: idx.iter().map(|&i| self.psi[i]).collect(),
             u: idx.iter().map(|&i| self.u[i]).collect(),
+            u_cmd: if self.u_cmd.is_empty() { vec![] } else { idx.iter().map(|&i| self.u_cmd[i]).collect() },
             top: idx.iter().map(|&i| self.top[i]).collect(),
         }
     }

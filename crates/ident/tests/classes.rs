@@ -13,8 +13,15 @@ fn trial(seed: u64, p: &Params, class: ModelClass) -> Trial {
     let psi = 5.3;
     let map = pressure_map(psi);
     let n = (69.0 * 48.0) as usize;
-    let mut tr =
-        Trial { file: format!("synthetic-{seed}"), t: vec![], theta: vec![], psi: vec![], u: vec![], top: vec![] };
+    let mut tr = Trial {
+        file: format!("synthetic-{seed}"),
+        t: vec![],
+        theta: vec![],
+        psi: vec![],
+        u: vec![],
+        u_cmd: vec![],
+        top: vec![],
+    };
     for i in 0..n {
         let t = i as f64 / 48.0;
         let p_psi = if t < 60.0 {
@@ -32,6 +39,7 @@ fn trial(seed: u64, p: &Params, class: ModelClass) -> Trial {
         tr.t.push(t);
         tr.psi.push(psi);
         tr.u.push(map[0] * p1 + (map[1] + map[2]) * 0.006_894_757);
+        tr.u_cmd.push(map[0] * p1 + (map[1] + map[2]) * 0.006_894_757);
         tr.theta.push(-0.09);
         tr.top.push([0.0, 0.0, 0.185]);
     }
@@ -60,6 +68,26 @@ fn the_hysteresis_class_recovers_its_truth() {
     // A constant model cannot: it leaves a tenth of the output unexplained or more.
     let c = fit_trials(&refs, &FitOptions::default());
     assert!(c.rss > 10.0 * f.rss, "constant {} against hysteresis {}", c.rss, f.rss);
+}
+
+/// Data of the regulator-lag class (the input through a 0.3-s lag from the command) give back the lag within 1 %
+/// and k/α, d/α within 1 %, from a start at 0.5 s; the constant class, which takes the command as the input,
+/// fits them worse.
+#[test]
+fn the_regulator_lag_class_recovers_its_lag() {
+    let truth = Params { terms: Terms { input_lag: 0.3, ..Terms::default() }, ..Params::constant(0.49, 0.86, 1.26) };
+    let trials: Vec<Trial> = (1..=2).map(|s| trial(s, &truth, ModelClass::RegulatorLag)).collect();
+    let refs: Vec<&Trial> = trials.iter().collect();
+    let f = fit_trials(&refs, &FitOptions { class: ModelClass::RegulatorLag, ..FitOptions::default() });
+    let p = f.params;
+    assert!((p.terms.input_lag - 0.3).abs() <= 0.003, "{f:?}");
+    for (got, want, name) in
+        [(p.k / p.alpha, truth.k / truth.alpha, "k/alpha"), (p.d / p.alpha, truth.d / truth.alpha, "d/alpha")]
+    {
+        assert!((got - want).abs() <= 0.01 * want, "{name}: {got} against {want}");
+    }
+    let c = fit_trials(&refs, &FitOptions::default());
+    assert!(c.rss > 10.0 * f.rss, "constant {} against regulator-lag {}", c.rss, f.rss);
 }
 
 /// On data of the constant class every class that contains it (all but the hysteresis class, whose set makes θ(0) a

@@ -32,6 +32,10 @@ pub struct Terms {
     pub k_h: f64,
     /// The slider's play ±w (rad): the half-width of the play operator.
     pub play: f64,
+    /// The regulator's lag τ_u (s) between the commanded input and the chamber's, for a model identified from the
+    /// commanded pressure alone; 0: the input is measured. The simulator's regulator and the controllers' observer
+    /// (fed the measured pressure) have their own.
+    pub input_lag: f64,
 }
 
 impl Terms {
@@ -57,6 +61,9 @@ impl Terms {
         }
         if !self.play.is_finite() || self.play < 0.0 {
             return bad("terms.play", self.play, "a finite play >= 0 rad");
+        }
+        if !self.input_lag.is_finite() || self.input_lag < 0.0 {
+            return bad("terms.input_lag", self.input_lag, "a finite lag >= 0 s (0: the measured input)");
         }
         Ok(())
     }
