@@ -284,9 +284,7 @@ pub fn simulate_theta(trial: &Trial, p: &Params, opts: &FitOptions) -> Vec<f64> 
 /// the ψ column was a tenth of `identify`'s time).
 pub fn simulate_theta_at(trial: &Trial, psi: f64, p: &Params, opts: &FitOptions) -> Vec<f64> {
     use softsmart_sim::plant::{Bend, Inputs, State};
-    let mut model = opts.model(p);
-    // The stop element's spring adds to the plant's stiffness; its slider's position enters as an input offset.
-    model.identified.k += p.terms.k_h;
+    let model = opts.model(p);
     // The damping at speed is the plant's own d(θ̇) (constant when v_knee = 0).
     let (fast_damping, damping_knee) = if p.terms.v_knee > 0.0 { (p.terms.d_fast, p.terms.v_knee) } else { (p.d, 1.0) };
     // The regulator-lag class: the input is a state that follows the commanded one (held over each step) with the
@@ -303,25 +301,16 @@ pub fn simulate_theta_at(trial: &Trial, psi: f64, p: &Params, opts: &FitOptions)
         map: [1.0, 0.0, 0.0],
         r_s: [model.signed_offset(psi, -1.0), model.signed_offset(psi, 0.0), model.signed_offset(psi, 1.0)],
     };
-    // The hysteresis class (`Terms::k_h`, `Terms::play`): a stop element, the spring k_h in series with a slider,
-    // whose torque −k_h·(θ − z) has z the play operator of θ (half-width w), and a set: the spring's rest angle
-    // θ_s, which the fabric carries over from trial to trial (the shared trials rest at −0.03 to −0.12 rad). Each
-    // trial is taken to start at rest at zero input, with the slider at its edge from the unloading that ended
-    // the previous excitation (z = θ(0) − w): θ_s is the angle that makes θ(0) that equilibrium. Both enter the
-    // plant as an input offset (k·θ_s + k_h·z)/α, z updated once a row (it moves only while θ drags it, slowly
-    // against the arm's d/k ≈ 1–2 s).
-    let (k_h, play) = (p.terms.k_h, p.terms.play);
-    let hysteretic = k_h > 0.0;
+    // The hysteresis class (`Terms::k_h`, `Terms::play`; the plant's `Hysteresis`): a stop element, the spring k_h
+    // in series with a slider, whose torque −k_h·(θ − z) has z the play operator of θ (half-width w), and a set:
+    // the spring's rest angle θ_s, which the fabric carries over from trial to trial (the shared trials rest at
+    // −0.03 to −0.12 rad). Each trial is taken to start at rest at zero input, with the slider at its edge from the
+    // unloading that ended the previous excitation (z = θ(0) − w): θ_s is the angle that makes θ(0) that
+    // equilibrium. z is moved once a step (it moves only while θ drags it, slowly against the arm's d/k ≈ 1–2 s).
+    let play = p.terms.play;
     let theta0 = trial.theta[0];
-    let mut z = theta0 - play;
-    let theta_s = if hysteretic {
-        let g = model.dynamics(theta0, 0.0, model.signed_offset(psi, theta0)).gravity_torque;
-        theta0 + (g + k_h * (theta0 - z)) / p.k
-    } else {
-        0.0
-    };
-    let offset = |z: f64| if hysteretic { (p.k * theta_s + k_h * z) / p.alpha } else { 0.0 };
-    let mut s = State { theta: theta0, theta_dot: 0.0, p: [trial.u[0] + offset(z), 0.0, 0.0] };
+    let mut hysteresis = plant.hysteresis_at_rest(theta0, 0.0);
+    let mut s = State { theta: theta0, theta_dot: 0.0, p: [trial.u[0], 0.0, 0.0] };
     let mut out = Vec::with_capacity(trial.t.len());
     out.push(s.theta);
     let mut w = None;
@@ -340,9 +329,17 @@ pub fn simulate_theta_at(trial: &Trial, psi: f64, p: &Params, opts: &FitOptions)
         let h = (t1 - t0) / n as f64;
         let rate = (trial.u[i1] - trial.u[i0]) / (t1 - t0);
         let inp = if lag > 0.0 {
-            Inputs { command: [command[i0], 0.0, 0.0], obstacles: &[], t: t0, bend: &bend, pressure_rate: None }
+            Inputs {
+                command: [command[i0], 0.0, 0.0],
+                obstacles: &[],
+                t: t0,
+                bend: &bend,
+                pressure_rate: None,
+                hysteresis,
+            }
         } else {
-            Inputs { command: [0.0; 3], obstacles: &[], t: t0, bend: &bend, pressure_rate: Some([rate, 0.0, 0.0]) }
+            let pressure_rate = Some([rate, 0.0, 0.0]);
+            Inputs { command: [0.0; 3], obstacles: &[], t: t0, bend: &bend, pressure_rate, hysteresis }
         };
         // W every 8 steps (a W-method keeps order 2 for any W; the slow state changes little in 8 steps).
         if steps.is_multiple_of(8) || w.is_none() {
@@ -366,11 +363,9 @@ pub fn simulate_theta_at(trial: &Trial, psi: f64, p: &Params, opts: &FitOptions)
             out.resize(trial.t.len(), f64::NAN);
             return out;
         }
-        if hysteretic {
-            z = z.clamp(s.theta - play, s.theta + play);
-        }
+        hysteresis.follow(s.theta, play);
         if lag <= 0.0 {
-            s.p[0] = trial.u[i1] + offset(z);
+            s.p[0] = trial.u[i1];
         }
         out.push(s.theta);
         i0 = i1;

@@ -7,9 +7,9 @@
 //! - damping that falls with speed, d(θ̇) = d_fast + (d − d_fast)/(1 + (θ̇/v_knee)²), as the simulator's plant has
 //!   (SPEC §8); v_knee = 0 is the constant d;
 //! - hysteresis: a stop element, a spring k_h in series with a slider of play ±w, torque −k_h·(θ − z) with z the
-//!   play operator of θ (a one-element Prandtl–Ishlinskii model). It has a state, z: identification
-//!   (`softsmart_ident::fit`) and the controllers' front end (`softsmart_control::law::Front`) carry it; the
-//!   simulator's plant does not yet.
+//!   play operator of θ (a one-element Prandtl–Ishlinskii model). It has a state, z, with the fabric's set θ_s:
+//!   the plant (`softsmart_sim::plant::Hysteresis`, also identification's) and the controllers' front end
+//!   (`softsmart_control::law::Front`) carry it.
 
 use serde::{Deserialize, Serialize};
 

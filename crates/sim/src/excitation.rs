@@ -77,7 +77,14 @@ pub fn open_loop_rows(
         let t_sample = i as f64 / rate;
         while t + 0.5 * step <= t_sample {
             let cmd = command((t - plant.regulator.delay).max(0.0));
-            let inp = Inputs { command: cmd, obstacles: &[], t, bend: &bend, pressure_rate: None };
+            let inp = Inputs {
+                command: cmd,
+                obstacles: &[],
+                t,
+                bend: &bend,
+                pressure_rate: None,
+                hysteresis: Default::default(),
+            };
             s = plant.ros2_step(&s, step, &inp);
             t += step;
         }

@@ -85,6 +85,23 @@ impl PlantParams {
         self.fast_damping + (self.model.identified.d - self.fast_damping) / (1.0 + x * x)
     }
 
+    /// The hysteresis's state that makes `theta` a rest under the input `u` (MPa, through R(ψ) already) with the
+    /// slider at its edge θ − w, as after an unloading: the set θ_s solves α(θ)·u − G(θ) − k(θ)·θ − k_h·w + k·θ_s = 0.
+    /// Zero for a model without hysteresis.
+    pub fn hysteresis_at_rest(&self, theta: f64, u: f64) -> Hysteresis {
+        let m = &self.model;
+        if m.terms.k_h <= 0.0 {
+            return Hysteresis::default();
+        }
+        let r_s = self.bend().r_s(theta);
+        let g = softsmart_model::ArmTerms::new(&m.geometry, theta, r_s).gravity_torque;
+        let z = theta - m.terms.play;
+        let (gain, _) = m.terms.gain(m.identified.alpha, theta);
+        let (spring, _) = m.terms.spring(m.identified.k, theta);
+        let set = (g + spring + m.terms.k_h * (theta - z) - gain * u) / m.identified.k;
+        Hysteresis { z, set }
+    }
+
     /// The rest angle with all chambers at p_min and no contact: k·θ + G(θ) = α·R(ψ)·p (bisection).
     pub fn rest_angle(&self) -> f64 {
         let r = pressure_map(self.psi);
@@ -178,6 +195,27 @@ pub struct Inputs<'a> {
     /// Chamber pressures prescribed as ramps (MPa/s) instead of following the regulators: identification
     /// drives the arm with measured pressures, linear between samples. `None`: the regulators of `command`.
     pub pressure_rate: Option<[f64; 3]>,
+    /// The hysteresis's state, held over a step (used when the model's `terms.k_h` > 0).
+    pub hysteresis: Hysteresis,
+}
+
+/// The state of the hysteresis class (`softsmart_model::Terms::k_h`, `play`): the stop element's slider z and the
+/// fabric's set θ_s (rad). The arm feels −k_h·(θ − z) − k·(θ − θ_s) in place of −k·θ; z is the play operator of θ,
+/// moved after each step (it moves only while θ drags it).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Hysteresis {
+    /// The slider's position z (rad).
+    pub z: f64,
+    /// The set θ_s (rad).
+    pub set: f64,
+}
+
+impl Hysteresis {
+    /// The play operator of half-width `play` moved to `theta`.
+    #[inline]
+    pub fn follow(&mut self, theta: f64, play: f64) {
+        self.z = self.z.clamp(theta - play, theta + play);
+    }
 }
 
 impl PlantParams {
@@ -230,10 +268,17 @@ impl PlantParams {
         // The model's terms beyond constant k and α (all zero: the paper's); the damping is the plant's own.
         let (gain, gain_rate) = m.terms.gain(m.identified.alpha, s.theta);
         let (spring, spring_rate) = m.terms.spring(m.identified.k, s.theta);
+        let (h_torque, h_rate) = if m.terms.k_h > 0.0 {
+            let h = inp.hysteresis;
+            (m.terms.k_h * (s.theta - h.z) - m.identified.k * h.set, m.terms.k_h)
+        } else {
+            (0.0, 0.0)
+        };
         let torque = gain * u
             - 0.5 * m_prime * s.theta_dot * s.theta_dot
             - gravity
             - spring
+            - h_torque
             - self.damping(s.theta_dot) * s.theta_dot
             + tau;
         let acceleration = torque / inertia;
@@ -248,8 +293,8 @@ impl PlantParams {
                 * g.gravity
                 * (0.5 * g.length * softsmart_model::series::d2sinc(s.theta) + 0.5 * r_s * sin_theta);
             a_omega = (-m_prime * s.theta_dot - damping_rate + tau_omega) / inertia;
-            a_theta =
-                (-gravity_rate - spring_rate + gain_rate * u + tau_theta) / inertia - acceleration * m_prime / inertia;
+            a_theta = (-gravity_rate - spring_rate - h_rate + gain_rate * u + tau_theta) / inertia
+                - acceleration * m_prime / inertia;
         }
         Evaluation { acceleration, force, contact_torque: tau, a_theta, a_omega, inertia }
     }
@@ -437,7 +482,7 @@ mod tests {
     /// and an angle-dependent gain (`Terms`).
     #[test]
     fn analytic_partials_match_central_differences() {
-        let terms = softsmart_model::Terms { k3: 0.8, alpha_theta: -0.25, ..Default::default() };
+        let terms = softsmart_model::Terms { k3: 0.8, alpha_theta: -0.25, k_h: 0.3, play: 0.1, ..Default::default() };
         for model in [Model::default(), Model { terms, ..Model::default() }] {
             analytic_partials_match_for(PlantParams { model, ..PlantParams::default() });
         }
@@ -469,6 +514,7 @@ mod tests {
                     t: 1.0,
                     bend: &bend,
                     pressure_rate: None,
+                    hysteresis: Hysteresis { z: theta + 0.05, set: -0.05 },
                 };
                 let y = State { theta, theta_dot, p: [0.08, 0.01, 0.01] };
                 let e = plant.evaluate_with_partials(&y, &inp);

@@ -22,7 +22,7 @@ use softsmart_wire::{DropCounts, Kind, Message, Receiver};
 use crate::capture::CaptureParams;
 use crate::error::SimError;
 use crate::obstacle::{Obstacle, ObstacleSpec};
-use crate::plant::{Bend, Inputs, PlantParams, State};
+use crate::plant::{Bend, Hysteresis, Inputs, PlantParams, State};
 
 /// How the virtual rig runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,6 +92,8 @@ pub struct VirtualRig<C: Link, P: Link> {
     /// The next step's length (ns), from the error control.
     h_hint: Nanos,
     applied: [f64; 3],
+    /// The hysteresis's state (a model of that class): from the initial state, taken as a rest.
+    hysteresis: Hysteresis,
     pending: VecDeque<(Nanos, [f64; 3])>,
     frames: Schedule,
     /// Frames taken, oldest first: (due out, exposure time, θ once known, θ noise, ψ measured).
@@ -154,6 +156,10 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             reported: initial,
             h_hint: nanos(timing.max_step).max(1),
             applied: initial.p,
+            hysteresis: {
+                let r = crate::plant::PlantParams::bend(&plant).map;
+                plant.hysteresis_at_rest(initial.theta, r[0] * initial.p[0] + r[1] * initial.p[1] + r[2] * initial.p[2])
+            },
             pending: VecDeque::with_capacity(PENDING),
             frames: Schedule::new(origin, frame),
             poses_out: VecDeque::with_capacity(PENDING),
@@ -210,8 +216,14 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
         if self.obstacles.is_empty() {
             return (0.0, 0.0);
         }
-        let inp =
-            Inputs { command: self.applied, obstacles: &self.obstacles, t, bend: &self.bend, pressure_rate: None };
+        let inp = Inputs {
+            command: self.applied,
+            obstacles: &self.obstacles,
+            t,
+            bend: &self.bend,
+            pressure_rate: None,
+            hysteresis: self.hysteresis,
+        };
         let e = self.plant.evaluation(state, &inp);
         (e.force, e.contact_torque)
     }
@@ -291,6 +303,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             t: t0 + 0.5 * h,
             bend: &self.bend,
             pressure_rate: None,
+            hysteresis: self.hysteresis,
         };
         let (next, e0, err) = plant.ros3_step_estimated(&self.state, h, &inp);
         let norm = (err[0] / TOL_THETA).abs().max((err[1] / TOL_THETA_DOT).abs());
@@ -307,6 +320,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
         self.last = (self.t_int, self.state, self.applied);
         self.state = next;
         self.t_int = to;
+        self.hysteresis.follow(next.theta, plant.model.terms.play);
         if !(next.theta.is_finite() && next.theta_dot.is_finite()) {
             self.error = Some(SimError::Diverged { t: t1, theta: next.theta, theta_dot: next.theta_dot });
             return true;

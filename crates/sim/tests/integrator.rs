@@ -53,7 +53,14 @@ fn ros3_is_third_order_on_a_smooth_motion() {
     use softsmart_sim::plant::{Inputs, State};
     let plant = PlantParams::default();
     let bend = plant.bend();
-    let inp = Inputs { command: [0.15, 0.01, 0.01], obstacles: &[], t: 0.0, bend: &bend, pressure_rate: None };
+    let inp = Inputs {
+        command: [0.15, 0.01, 0.01],
+        obstacles: &[],
+        t: 0.0,
+        bend: &bend,
+        pressure_rate: None,
+        hysteresis: Default::default(),
+    };
     let p_min = plant.regulator.p_min;
     let y0 = State { theta: plant.rest_angle(), theta_dot: 0.0, p: [p_min; 3] };
     let inp = Inputs { command: [0.15, p_min, p_min], ..inp };
