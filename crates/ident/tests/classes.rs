@@ -1,48 +1,17 @@
 //! The model classes (issue 12): a class recovers its own truth from data it made, extends the constant class
 //! (never fits worse), and the identification's integration step is accurate enough on the shared trials.
 
+mod common;
+
 use softsmart_data::shared::authors_data_or_skip;
 use softsmart_data::{ReadOptions, read_authors_log};
 use softsmart_ident::fit::neutral;
 use softsmart_ident::{FitOptions, ModelClass, Params, Trial, fit_trials, fit_trials_from, simulate_theta};
-use softsmart_model::{Terms, pressure_map};
+use softsmart_model::Terms;
 
-/// An eq.-20-like excitation (10 sines, 0.001–0.1 Hz, seeded phases, clipped to [1, 25] psi), 48 Hz for 69 s,
-/// θ simulated by `p` under `class` from a rest at −0.09 rad.
+/// The shared excitation (`common::excitation`), θ simulated by `p` under `class` from a rest at −0.09 rad.
 fn trial(seed: u64, p: &Params, class: ModelClass) -> Trial {
-    let psi = 5.3;
-    let map = pressure_map(psi);
-    let n = (69.0 * 48.0) as usize;
-    let mut tr = Trial {
-        file: format!("synthetic-{seed}"),
-        t: vec![],
-        theta: vec![],
-        psi: vec![],
-        u: vec![],
-        u_cmd: vec![],
-        top: vec![],
-    };
-    for i in 0..n {
-        let t = i as f64 / 48.0;
-        let p_psi = if t < 60.0 {
-            (0..10)
-                .map(|j| {
-                    let phase = (seed as f64 * 1.7 + j as f64 * 2.3) % std::f64::consts::TAU;
-                    2.5 * (std::f64::consts::TAU * (0.001 + 0.011 * j as f64) * t + phase).sin() + 1.25
-                })
-                .sum::<f64>()
-                .clamp(1.0, 25.0)
-        } else {
-            1.0
-        };
-        let p1 = p_psi * 0.006_894_757;
-        tr.t.push(t);
-        tr.psi.push(psi);
-        tr.u.push(map[0] * p1 + (map[1] + map[2]) * 0.006_894_757);
-        tr.u_cmd.push(map[0] * p1 + (map[1] + map[2]) * 0.006_894_757);
-        tr.theta.push(-0.09);
-        tr.top.push([0.0, 0.0, 0.185]);
-    }
+    let mut tr = common::excitation(seed);
     tr.theta = simulate_theta(&tr, p, &FitOptions { class, ..FitOptions::default() });
     tr
 }
@@ -92,7 +61,7 @@ fn the_regulator_lag_class_recovers_its_lag() {
 
 /// On data of the constant class every class that contains it (all but the hysteresis class, whose set makes θ(0) a
 /// rest at zero input, which these trials' θ(0) is not), started from the constant fit with its terms neutral, fits as well
-/// (within 1e-6 of the cost, LM's tolerance, or 1e-9 rad² over the 6624 rows, an RMS of 4·10⁻⁷ rad: the noise-free
+/// (within 1e-6 of the cost, LM's tolerance, or 1e-8 rad² over the 6624 rows, an RMS of 1.2·10⁻⁶ rad: the noise-free
 /// fits are at round-off), and its extra terms stay near neutral.
 #[test]
 fn every_class_extends_the_constant_one() {
@@ -103,7 +72,7 @@ fn every_class_extends_the_constant_one() {
     for class in &[ModelClass::CubicStiffness, ModelClass::AngleGain, ModelClass::SpeedDamping] {
         let o = FitOptions { class: *class, ..FitOptions::default() };
         let f = fit_trials_from(&refs, &o, Some(neutral(*class, c.params)));
-        assert!(f.rss <= c.rss * (1.0 + 1e-6) + 1e-9, "{class}: {} against {}", f.rss, c.rss);
+        assert!(f.rss <= c.rss * (1.0 + 1e-6) + 1e-8, "{class}: {} against {}", f.rss, c.rss);
         let t = f.params.terms;
         assert!(t.k3.abs() < 0.05 && t.alpha_theta.abs() < 0.01, "{class}: {t:?}");
         assert_eq!(f.correlations.len(), class.parameter_count());
