@@ -25,6 +25,11 @@ pub struct Trial {
 }
 
 impl Trial {
+    /// A trial of `file` with no rows yet.
+    pub fn empty(file: &str) -> Self {
+        Trial { file: file.into(), t: vec![], theta: vec![], psi: vec![], u: vec![], u_cmd: vec![], top: vec![] }
+    }
+
     /// From an authors' log (open or closed loop): θ and ψ from the poses, u from the measured pressures.
     pub fn from_log(log: &AuthorsLog) -> Result<Self, IdentError> {
         if log.rows.len() < 50 {
@@ -33,15 +38,7 @@ impl Trial {
                 message: format!("{} rows: expected at least 50", log.rows.len()),
             });
         }
-        let mut tr = Trial {
-            file: log.file.clone(),
-            t: vec![],
-            theta: vec![],
-            psi: vec![],
-            u: vec![],
-            u_cmd: vec![],
-            top: vec![],
-        };
+        let mut tr = Trial::empty(&log.file);
         for r in &log.rows {
             let m = pressure_map(r.psi);
             tr.t.push(r.t);

@@ -19,15 +19,7 @@ pub fn excitation_from(rng: &mut ChaCha8Rng, seed: u64) -> Trial {
     let psi = 5.3;
     let map = pressure_map(psi);
     let n = (69.0 * 48.0) as usize;
-    let mut tr = Trial {
-        file: format!("synthetic-{seed}"),
-        t: vec![],
-        theta: vec![],
-        psi: vec![],
-        u: vec![],
-        u_cmd: vec![],
-        top: vec![],
-    };
+    let mut tr = Trial::empty(&format!("synthetic-{seed}"));
     for i in 0..n {
         let t = i as f64 / 48.0;
         let p_psi = if t < 60.0 {
