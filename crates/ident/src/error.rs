@@ -22,7 +22,7 @@ pub enum IdentError {
     #[error("{0}")]
     Simulation(String),
     /// A k-fold split that cannot be made.
-    #[error("--k-fold {folds}: expected at least 2 folds and no more than the logs given ({logs})")]
+    #[error("--k-fold {folds}: expected at least 2 folds and no more than the closed-loop logs given ({logs})")]
     Folds {
         /// Folds asked for.
         folds: usize,

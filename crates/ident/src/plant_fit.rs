@@ -14,6 +14,9 @@
 //! The excitation trials (`identify --class speed-damping`) cannot pin it: they move at under 0.3 rad/s, where
 //! d(θ̇) is d (README: condition number 3·10⁴).
 //!
+//! Logs of both kinds are taken: every log fits the regulator (open-loop excitation trials too), the closed-loop
+//! ones the damping at speed and the grading.
+//!
 //! [`k_fold`] grades the fit out of sample: the logs in `k` folds (log i in fold i mod k, in the order given), each
 //! fold simulated with the plant fitted on the others, beside the in-sample figures of the plant fitted on all.
 
@@ -24,7 +27,7 @@ use serde::Serialize;
 use softsmart_data::AuthorsLog;
 use softsmart_sim::PlantParams;
 use softsmart_sim::regulator_fit::{RegulatorFit, fit as fit_regulator};
-use softsmart_sim::validation::{AuthorsControllers, Comparison, compare};
+use softsmart_sim::validation::{AuthorsControllers, Comparison, compare, logged_controller};
 
 use crate::IdentError;
 
@@ -102,16 +105,18 @@ impl CostFunction for Damping<'_> {
     }
 }
 
-/// Fits the regulator and the damping at speed of `base` to closed-loop `logs` (at least one).
+/// Fits the regulator of `base` to every log and its damping at speed to the closed-loop ones (at least one).
 pub fn fit_plant(
     logs: &[&AuthorsLog],
     authors: &AuthorsControllers,
     base: &PlantParams,
 ) -> Result<PlantFit, IdentError> {
+    let regulators: Vec<RegulatorFit> = logs.par_iter().map(|l| fit_regulator(l, &base.regulator)).collect();
+    let logs: Vec<&AuthorsLog> = logs.iter().copied().filter(|l| logged_controller(l).is_some()).collect();
+    let logs = &logs[..];
     if logs.is_empty() {
         return Err(IdentError::NoTrials);
     }
-    let regulators: Vec<RegulatorFit> = logs.par_iter().map(|l| fit_regulator(l, &base.regulator)).collect();
     let mut plant = *base;
     plant.regulator.tau_fill = median(regulators.iter().map(|r| r.tau_fill).collect());
     plant.regulator.tau_vent = median(regulators.iter().map(|r| r.tau_vent).collect());
@@ -161,21 +166,25 @@ pub struct KFold {
     pub logs: Vec<Graded>,
 }
 
-/// Fits on all `logs` and on each `k`-fold split (2 ≤ k ≤ logs), and simulates every log both ways.
+/// Fits on all `logs` and on each `k`-fold split of the closed-loop ones (2 ≤ k ≤ their number; the open-loop
+/// logs fit the regulator of every fold), and simulates every closed-loop log both ways.
 pub fn k_fold(
-    logs: &[&AuthorsLog],
+    all: &[&AuthorsLog],
     k: usize,
     authors: &AuthorsControllers,
     base: &PlantParams,
 ) -> Result<KFold, IdentError> {
+    let (logs, open): (Vec<&AuthorsLog>, Vec<&AuthorsLog>) = all.iter().partition(|l| logged_controller(l).is_some());
+    let logs = &logs[..];
     if k < 2 || k > logs.len() {
         return Err(IdentError::Folds { folds: k, logs: logs.len() });
     }
-    let all = fit_plant(logs, authors, base)?;
+    let all = fit_plant(all, authors, base)?;
     let folds: Vec<PlantFit> = (0..k)
         .map(|f| {
-            let train: Vec<&AuthorsLog> =
+            let mut train: Vec<&AuthorsLog> =
                 logs.iter().enumerate().filter(|(i, _)| i % k != f).map(|(_, l)| *l).collect();
+            train.extend(&open);
             fit_plant(&train, authors, base)
         })
         .collect::<Result<_, _>>()?;

@@ -86,3 +86,20 @@ fn a_k_fold_split_that_cannot_be_made_is_refused() {
     }
     assert_eq!(fit_plant(&[], &authors, &PlantParams::default()).unwrap_err(), IdentError::NoTrials);
 }
+
+/// Excitation trials (open loop) fit the regulator beside the closed-loop logs, but cannot fit the damping alone.
+#[test]
+fn open_loop_trials_fit_the_regulator_and_not_the_damping() {
+    let authors = AuthorsControllers::compiled();
+    let open_rows: Vec<SyntheticRow> =
+        contact_and_release().into_iter().map(|r| SyntheticRow { closed: None, ..r }).collect();
+    let open = log_of("sysid/trial_1.txt", &open_rows);
+    let closed = log_of("smc_contact/trial_1.txt", &contact_and_release());
+    let base = PlantParams::default();
+    assert_eq!(fit_plant(&[&open], &authors, &base).unwrap_err(), IdentError::NoTrials);
+    let f = fit_plant(&[&open, &closed], &authors, &base).unwrap();
+    assert_eq!(f.regulators.len(), 2, "the regulator from both");
+    // k-fold counts the closed-loop logs only.
+    let e = k_fold(&[&open, &closed], 2, &authors, &base).unwrap_err();
+    assert_eq!(e, IdentError::Folds { folds: 2, logs: 1 });
+}

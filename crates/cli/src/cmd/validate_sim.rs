@@ -30,7 +30,7 @@ pub struct Args {
     /// Skip malformed rows (each reported, and counted in the JSON) instead of stopping at the first.
     #[arg(long)]
     skip_malformed: bool,
-    /// Fit the plant's regulator and damping at speed to the logs, and write it (TOML of a scenario's `[plant]`).
+    /// Fit the plant's regulator (every log) and damping at speed (the closed-loop ones); write it as `[plant]` TOML.
     #[arg(long)]
     fit_plant: Option<PathBuf>,
     /// Grade that fit out of sample: K folds (log i in fold i mod K), each simulated on the plant of the others.
