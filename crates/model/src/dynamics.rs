@@ -142,6 +142,14 @@ impl Model {
         self.geometry.validate()?;
         self.identified.validate()?;
         self.terms.validate()?;
+        if self.terms.k_h > 0.0 && self.identified.k <= 0.0 {
+            // The set θ_s is found through k (the spring's rest angle): without a spring there is none.
+            return Err(ModelError::InvalidParameter {
+                field: "identified.k",
+                value: self.identified.k,
+                expected: "a stiffness > 0 N*m/rad for a model with hysteresis (terms.k_h > 0)",
+            });
+        }
         let (a, _) = self.offset.triangle.inradius_and_phase(&self.geometry);
         if 2.0 * a >= self.geometry.max_offset() {
             return Err(ModelError::InvalidParameter {

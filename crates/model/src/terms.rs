@@ -127,6 +127,11 @@ mod tests {
         assert!((t.damping(1.1, 1e-9).0 / 1e-9 - 1.1).abs() < 1e-9);
         assert!((t.damping(1.1, 0.2).0 / 0.2 - (0.08 + 0.51)).abs() < 1e-12);
         assert!((t.damping(1.1, 100.0).0 / 100.0 - 0.08).abs() < 1e-4);
+        let hysteretic = crate::Model { terms: Terms { k_h: 0.1, play: 0.1, ..z }, ..crate::Model::default() };
+        hysteretic.validate().unwrap();
+        let no_spring =
+            crate::Model { identified: crate::Identified { k: 0.0, ..crate::Identified::default() }, ..hysteretic };
+        assert!(matches!(no_spring.validate(), Err(ModelError::InvalidParameter { field: "identified.k", .. })));
         for (bad, field) in [
             (Terms { alpha_theta: 0.4, ..z }, "terms.alpha_theta"),
             (Terms { k3: f64::NAN, ..z }, "terms.k3"),
