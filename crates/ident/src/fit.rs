@@ -111,18 +111,6 @@ impl ModelClass {
     pub fn names() -> String {
         Self::ALL.map(|c| c.name()).join(", ")
     }
-
-    /// Names of the fitted coordinates, in order (for the correlations).
-    pub fn coordinates(self) -> &'static [&'static str] {
-        match self {
-            ModelClass::Constant => &["log k", "log d", "log alpha"],
-            ModelClass::CubicStiffness => &["log k", "log d", "log alpha", "k3"],
-            ModelClass::AngleGain => &["log k", "log d", "log alpha", "a_theta"],
-            ModelClass::SpeedDamping => &["log k", "log d", "log alpha", "log d_fast", "log v_knee"],
-            ModelClass::Hysteresis => &["log k", "log d", "log alpha", "log k_h", "log w"],
-            ModelClass::RegulatorLag => &["log k", "log d", "log alpha", "log tau_u"],
-        }
-    }
 }
 
 impl std::str::FromStr for ModelClass {
@@ -259,8 +247,8 @@ pub struct Fit {
     pub fit_percent: Vec<f64>,
     /// Condition number of the Jacobian in log parameters, without the ridge.
     pub condition_number: f64,
-    /// Correlations of the fitted coordinates ([`ModelClass::coordinates`]: log k, log d, log α, then the class's
-    /// own) from (JᵀJ)⁻¹.
+    /// Correlations of the fitted coordinates from (JᵀJ)⁻¹: log k, log d, log α, then the class's own (k₃; a_θ;
+    /// log d_fast, log v_knee; log k_h, log w; log τ_u), in the order of `coordinates`.
     pub correlations: Vec<Vec<f64>>,
     /// The residual sum of squares over all rows (rad²), for AIC and BIC.
     pub rss: f64,

@@ -54,10 +54,10 @@ pub struct PlantFit {
     pub evaluations: u64,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+/// The median (`statrs`: the middle value, or the mean of the two middle ones).
+fn median(v: Vec<f64>) -> f64 {
+    use statrs::statistics::{Data, OrderStatistics};
+    Data::new(v).median()
 }
 
 /// The fit's cost (rad) of `logs` simulated on `plant`: the mean over the logs of the θ RMS plus, where the log has

@@ -156,10 +156,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             reported: initial,
             h_hint: nanos(timing.max_step).max(1),
             applied: initial.p,
-            hysteresis: {
-                let r = crate::plant::PlantParams::bend(&plant).map;
-                plant.hysteresis_at_rest(initial.theta, r[0] * initial.p[0] + r[1] * initial.p[1] + r[2] * initial.p[2])
-            },
+            hysteresis: Hysteresis::default(),
             pending: VecDeque::with_capacity(PENDING),
             frames: Schedule::new(origin, frame),
             poses_out: VecDeque::with_capacity(PENDING),
@@ -188,6 +185,10 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             last_pose_theta: None,
             error: None,
         };
+        // The hysteresis's state makes the initial state a rest (a plant of that class).
+        let m = r.bend.map;
+        r.hysteresis =
+            r.plant.hysteresis_at_rest(initial.theta, m[0] * initial.p[0] + m[1] * initial.p[1] + m[2] * initial.p[2]);
         (r.contact_force, r.contact_torque) = r.contact_at(&initial, 0.0);
         r
     }
