@@ -340,6 +340,8 @@ fn nominal_model_of_each_class_in_free_motion() {
     }
     let _ = std::fs::remove_dir_all(&dir);
     let (lo, hi) = span(&ratios);
+    // The sentence says "smaller": it has to be, on every log.
+    assert!(lo > 1.0, "the hysteresis class's spread is not smaller on every log: {ratios:?}");
     want.push_str(&format!(
         "\nWith the hysteresis class τ̂'s spread is {lo:.1}–{hi:.1} times smaller; SMART detects a contact that is not \
          there in {} of the six free-motion logs, against {} with the constant class.\n",
@@ -391,6 +393,18 @@ fn plant_fit_k_fold() {
             f(&p["cost_rad"]),
         ));
     }
+    // README's reading of the block: out of sample the θ RMS is what it is in sample (within a quarter), and the
+    // fits lie along a ridge (a lower d_fast with a later knee).
+    for g in j["logs"].as_array().unwrap() {
+        let (a, b) = (f(&g["in_sample"]["theta_rms_rad"]), f(&g["out_of_sample"]["theta_rms_rad"]));
+        assert!(b <= 1.25 * a, "{}: θ RMS {b} out of sample against {a} in sample", g["in_sample"]["file"]);
+    }
+    let mut ridge: Vec<(f64, f64)> = std::iter::once(&j["all"])
+        .chain(j["folds"].as_array().unwrap())
+        .map(|p| (f(&p["fast_damping"]), f(&p["damping_knee"])))
+        .collect();
+    ridge.sort_by(|a, b| a.0.total_cmp(&b.0));
+    assert!(ridge.windows(2).all(|w| w[1].1 < w[0].1), "not a ridge of d_fast against v_knee: {ridge:?}");
     expect_block("plant-fit", &want);
 }
 

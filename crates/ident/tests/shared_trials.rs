@@ -81,6 +81,12 @@ fn the_nine_trials_give_the_readme_figures() {
     for c in classes {
         assert!(best.aic <= c.aic && best.bic <= c.bic, "{} against {}", best.model_class, c.model_class);
     }
+    // README's explanation of trial 3: its leave-one-out fit is 12.1 % with the constant class and 69.2 % with the
+    // hysteresis class, and its own static gain α/k is 13 % below the pooled one.
+    assert!((best.leave_one_out_fit_percent[2] - 69.2).abs() <= 0.1, "{:?}", best.leave_one_out_fit_percent);
+    let own = r.per_trial[2].params;
+    let below = 1.0 - (own.alpha / own.k) / (r.pooled.params.alpha / r.pooled.params.k);
+    assert!((below - 0.13).abs() <= 0.005, "trial 3's static gain {below} below the pooled one");
     let mean_loo = loo.iter().sum::<f64>() / 9.0;
     assert!((mean_loo - 56.5).abs() <= 0.1, "mean leave-one-out fit {mean_loo}");
     // The model file holds the pooled values and the half-widths.
