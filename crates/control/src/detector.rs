@@ -28,7 +28,8 @@
 //!   chamber 1 is at p_min (nothing for compliance to lower), and for 3/k_w after a transient faster than
 //!   [`CHANGE_TRANSIENT_RATE`] relative to the target. In compliance (the arm held at the pose of detection)
 //!   SMART releases when (τ̂ − b) against the motion falls below half the threshold ([`release_level`]) or to
-//!   half its largest value there ([`DetectorState::released`]). In recovery the detector restarts and
+//!   half its largest value there, or when the arm moves ahead of the pose it was held at by more than twice the
+//!   play ([`DetectorState::released`]). In recovery the detector restarts and
 //!   decides recovery → compliance itself ([`rearms_in_recovery`]).
 
 use serde::{Deserialize, Serialize};
@@ -227,6 +228,8 @@ pub struct DetectorState {
     peak_contact: f64,
     /// Time in compliance so far (s; [`Self::released`]).
     held_time: f64,
+    /// The arm's θ once the observer had settled on the held pose (rad; [`Self::released`]).
+    held_at: Option<f64>,
     /// The arm's speed through the observer's lag (rad/s), once started; it runs on across a restart.
     speed: Option<f64>,
     /// The play operator's output on θ (rad), once started ([`CHANGE_PLAY`]).
@@ -263,18 +266,27 @@ impl DetectorState {
     /// a contact detected while the model error made up much of the statistic: c stays above `level` when it
     /// goes, but not near its height; a contact that stays holds c near it (a drop by `level` alone is within
     /// the model error's drift while the pose is held). Unlike detection it does not discount the input's
-    /// growth: holding the pose against the obstacle, the input grows with the contact.
+    /// growth: holding the pose against the obstacle, the input grows with the contact. Third, kinematic: once
+    /// settled, the arm moves ahead of the pose it settled at, in θ_d's direction, by more than twice
+    /// [`CHANGE_PLAY`]. That catches a small contact read over a large model error (a plant whose damping is off
+    /// the nominal one leaves up to |Δd|·|θ̇| in c, the arm having been moving at b): c then does not halve when
+    /// the contact goes, but the arm, no longer held back, springs forward before the law brings it back.
     pub fn released(&mut self, i: &DetectorInput, level: f64) -> bool {
         let c = -self.direction * self.contact_torque(i.tau_hat);
         // The peak counts once the observer has settled on the held pose (3/k_w): entering compliance moves
         // the target, and τ̂'s transient there is no contact.
         self.held_time += i.dt;
+        // Kinematic: once settled, the arm moving ahead of where it was held, in θ_d's direction, by more than
+        // twice the play: nothing resists it there any more (an obstacle pushes a held arm back, not forward).
+        let mut ahead = false;
         if self.held_time >= 3.0 / i.observer_gain.max(1e-9) {
             self.peak_contact = self.peak_contact.max(c);
+            let y = *self.held_at.get_or_insert(i.theta);
+            ahead = (i.theta - y) * self.direction > 2.0 * CHANGE_PLAY;
         }
-        let released = c < level || c < 0.5 * self.peak_contact;
+        let released = c < level || c < 0.5 * self.peak_contact || ahead;
         if released {
-            (self.peak_contact, self.held_time) = (0.0, 0.0);
+            (self.peak_contact, self.held_time, self.held_at) = (0.0, 0.0, None);
         }
         released
     }
@@ -599,7 +611,7 @@ mod tests {
     }
 
     #[test]
-    fn compliance_releases_below_the_level_or_at_half_the_peak() {
+    fn compliance_releases_below_the_level_at_half_the_peak_or_once_the_arm_moves_ahead() {
         let d = Detector::Change { memory_angle: 0.035, threshold: 0.02 };
         let (mut s, _) = after_moving(&d, 100, 0.2);
         // In compliance the contact estimate is c = (τ̂ − b) against the motion, here τ̂ − 0.2. The first 0.3 s
@@ -611,6 +623,19 @@ mod tests {
         assert!(s.released(&input(0.219, 0.0), 0.01), "c = 0.019, below half its peak 0.04");
         let (mut s, _) = after_moving(&d, 100, 0.2);
         assert!(s.released(&input(0.209, 0.0), 0.01), "c = 0.009 < 0.01");
+        // Kinematic: once settled (0.3 s), the arm moving ahead of the pose it settled at, in θ_d's direction
+        // (negative here), by more than 2·CHANGE_PLAY = 0.006 rad releases, whatever c reads (here 0.04, at its
+        // peak); backward (an obstacle pushing the held arm back) it does not.
+        let (mut s, theta) = after_moving(&d, 100, 0.2);
+        let held = |dtheta: f64| DetectorInput { theta: theta + dtheta, ..input(0.24, 0.0) };
+        assert!((0..31).all(|_| !s.released(&held(0.0), 0.01)), "settling, then settled at θ");
+        assert!(!s.released(&held(-0.005), 0.01), "0.005 rad ahead: within twice the play");
+        assert!(!s.released(&held(0.02), 0.01), "0.02 rad back");
+        assert!(s.released(&held(-0.007), 0.01), "0.007 rad ahead");
+        // Before the observer has settled, no pose is taken: the arm coming to rest after the switch moves it.
+        let (mut s, theta) = after_moving(&d, 100, 0.2);
+        let moved = DetectorInput { theta: theta - 0.01, ..input(0.24, 0.0) };
+        assert!((0..29).all(|_| !s.released(&moved, 0.01)));
     }
 
     #[test]
