@@ -150,9 +150,9 @@ impl Smart {
 
 impl Controller for Smart {
     fn step(&mut self, m: &Measurement, r: &RefSample) -> Result<Output, ControlError> {
-        let s = self.settings;
-        let sw = s.switching;
-        let k = self.front.begin(&s, m)?;
+        // The settings are read in place, not copied (416 bytes a tick was 3 % of a simulated trial).
+        let sw = self.settings.switching;
+        let k = self.front.begin(&self.settings, m)?;
         let inertia = k.dynamics.inertia;
         let e = m.theta - r.theta;
         let start_mode = self.mode;
@@ -163,7 +163,7 @@ impl Controller for Smart {
         match sw.timing {
             SwitchTiming::Current => {
                 let a = self.target(m.theta, r);
-                let tau = inertia * self.observer.law(&s, &k, m.theta, &a).disturbance_estimate;
+                let tau = inertia * self.observer.law(&self.settings, &k, m.theta, &a).disturbance_estimate;
                 // In tracking the detector decides; the other transitions are the rule of SPEC §6, except that a
                 // detector with a baseline also decides recovery → compliance and sets the release level
                 // (`crate::detector`). It reads θ_d's rate, in recovery the rate of the ramp θ_a returns along.
@@ -180,7 +180,7 @@ impl Controller for Smart {
                     input_at_floor: self.floor_prev,
                     ..DetectorInput::default()
                 }
-                .with_settings(&s);
+                .with_settings(&self.settings);
                 let th = (sw.tracking_to_compliance_tau, sw.tracking_to_compliance_error);
                 let rearms = crate::detector::rearms_in_recovery(&sw.detector);
                 let next = match self.mode {
@@ -226,30 +226,30 @@ impl Controller for Smart {
             }
         }
         let a = self.target(m.theta, r);
-        let mut law = self.observer.law(&s, &k, m.theta, &a);
-        let mut alloc = allocate(&s, law.u, m)?;
+        let mut law = self.observer.law(&self.settings, &k, m.theta, &a);
+        let mut alloc = allocate(&self.settings, law.u, m)?;
 
-        let updates = if self.mode == Mode::Tracking { s.observer.updates_in_tracking } else { 1 };
+        let updates = if self.mode == Mode::Tracking { self.settings.observer.updates_in_tracking } else { 1 };
         let mut theta_a = a.theta;
         for i in 0..updates {
-            if i > 0 && s.observer.recompute_law {
-                law = self.observer.law(&s, &k, m.theta, &a);
-                alloc = allocate(&s, law.u, m)?;
+            if i > 0 && self.settings.observer.recompute_law {
+                law = self.observer.law(&self.settings, &k, m.theta, &a);
+                alloc = allocate(&self.settings, law.u, m)?;
             }
-            self.observer.update(&s, &k, &law, &alloc);
+            self.observer.update(&self.settings, &k, &law, &alloc);
             if i == 0 && sw.timing == SwitchTiming::Authors0531 && start_mode == Mode::Tracking {
-                let tau1 = inertia * self.observer.disturbance_estimate(&s, law.sigma);
+                let tau1 = inertia * self.observer.disturbance_estimate(&self.settings, law.sigma);
                 if tau1.abs() >= sw.tracking_to_compliance_tau && e.abs() >= sw.tracking_to_compliance_error {
                     self.enter(Mode::Compliance, m.theta, r);
                     theta_a = self.latched;
                 }
             }
         }
-        let tau_post = inertia * self.observer.disturbance_estimate(&s, law.sigma);
+        let tau_post = inertia * self.observer.disturbance_estimate(&self.settings, law.sigma);
         self.tau_prev = tau_post;
         self.u_prev = law.u;
         let mut t = telemetry(&k, &law, &alloc, e, tau_post, self.mode, theta_a);
-        t.input_torque = input_torque(&s, &k, &law, &alloc);
+        t.input_torque = input_torque(&self.settings, &k, &law, &alloc);
         self.input_torque_prev = t.input_torque;
         self.floor_prev = alloc.command.clamp == softsmart_model::allocation::Clamp::Low;
         t.detector_statistic = if start_mode == Mode::Tracking { self.det.statistic } else { 0.0 };

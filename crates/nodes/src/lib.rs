@@ -45,3 +45,13 @@ pub fn drain(link: &mut dyn Link, now: Nanos, rx: &mut Receiver, mut f: impl FnM
     }
     rx.set_foreign(link.foreign());
 }
+
+/// [`drain`] with each packet's delivery time (ns; [`Link::recv_packet_at`]).
+pub fn drain_at(link: &mut dyn Link, now: Nanos, rx: &mut Receiver, mut f: impl FnMut(Nanos, Packet)) {
+    while let Some((at, p)) = link.recv_packet_at(now, rx) {
+        if let Some(p) = p {
+            f(at, p);
+        }
+    }
+    rx.set_foreign(link.foreign());
+}

@@ -44,6 +44,11 @@ pub trait Link {
         let n = self.recv(now, &mut buf)?;
         Some(rx.accept(&buf[..n]))
     }
+    /// [`Self::recv_packet`] with the time the item was delivered (ns): a memory link knows it; a datagram
+    /// link does not, and gives `now` (this default), as if the item had arrived when it was read.
+    fn recv_packet_at(&mut self, now: Nanos, rx: &mut Receiver) -> Option<(Nanos, Option<Packet>)> {
+        self.recv_packet(now, rx).map(|p| (now, p))
+    }
 }
 
 /// What a memory link holds in flight: a packet, or the bytes of a datagram.
@@ -86,10 +91,14 @@ impl Ring {
         self.push(at, Item::Bytes(len, buf));
     }
     fn pop_due(&mut self, now: Nanos) -> Option<Item> {
+        self.pop_due_at(now).map(|s| s.1)
+    }
+    /// The next item due with its delivery time.
+    fn pop_due_at(&mut self, now: Nanos) -> Option<(Nanos, Item)> {
         if self.slots.front()?.0 > now {
             return None;
         }
-        self.slots.pop_front().map(|s| s.1)
+        self.slots.pop_front()
     }
     /// The next item due, as bytes: a packet is encoded without a key.
     fn pop_due_bytes(&mut self, now: Nanos, out: &mut [u8]) -> Option<usize> {
@@ -159,15 +168,21 @@ impl Link for MemLink {
         self.tx.borrow_mut().push(now + self.latency, Item::Packet(*p));
     }
     fn recv_packet(&mut self, now: Nanos, rx: &mut Receiver) -> Option<Option<Packet>> {
-        let item = self.rx.borrow_mut().pop_due(now)?;
-        Some(match item {
-            Item::Packet(p) => rx.accept_packet(p),
-            Item::Bytes(len, b) => {
-                let p = rx.accept(&b[..len]);
-                self.rx.borrow_mut().free.push(b);
-                p
-            }
-        })
+        self.recv_packet_at(now, rx).map(|p| p.1)
+    }
+    fn recv_packet_at(&mut self, now: Nanos, rx: &mut Receiver) -> Option<(Nanos, Option<Packet>)> {
+        let (at, item) = self.rx.borrow_mut().pop_due_at(now)?;
+        Some((
+            at,
+            match item {
+                Item::Packet(p) => rx.accept_packet(p),
+                Item::Bytes(len, b) => {
+                    let p = rx.accept(&b[..len]);
+                    self.rx.borrow_mut().free.push(b);
+                    p
+                }
+            },
+        ))
     }
 }
 
@@ -237,6 +252,9 @@ impl<L: Link> Link for FaultyLink<L> {
     fn recv_packet(&mut self, now: Nanos, rx: &mut Receiver) -> Option<Option<Packet>> {
         self.inner.recv_packet(now, rx)
     }
+    fn recv_packet_at(&mut self, now: Nanos, rx: &mut Receiver) -> Option<(Nanos, Option<Packet>)> {
+        self.inner.recv_packet_at(now, rx)
+    }
     fn foreign(&self) -> u64 {
         self.inner.foreign()
     }
@@ -280,23 +298,26 @@ mod tests {
         let mut rx = Receiver::new(Some(b"key".to_vec()), Kind::Command);
         assert_eq!(b.recv_packet(14, &mut rx), None);
         assert_eq!(b.recv_packet(15, &mut rx), Some(Some(cmd(1))));
+        // Read late, a packet tells when it was delivered.
+        a.send_packet(11, &cmd(2), None, &mut buf);
+        assert_eq!(b.recv_packet_at(100, &mut rx), Some((16, Some(cmd(2)))));
         // Garbage bytes are decoded and dropped as malformed; a duplicate packet as stale.
         a.send(20, b"garbage");
         a.send_packet(20, &cmd(1), None, &mut buf);
         assert_eq!(b.recv_packet(30, &mut rx), Some(None));
         assert_eq!(b.recv_packet(30, &mut rx), Some(None));
         assert_eq!(b.recv_packet(30, &mut rx), None);
-        assert_eq!((rx.drops.malformed, rx.drops.stale, rx.accepted), (1, 1, 1));
+        assert_eq!((rx.drops.malformed, rx.drops.stale, rx.accepted), (1, 1, 2));
         // Encoded bytes sent as bytes are checked with the key: untagged ones are refused.
-        let n = encode(&cmd(2), None, &mut buf);
+        let n = encode(&cmd(3), None, &mut buf);
         a.send(40, &buf[..n]);
         assert_eq!(b.recv_packet(50, &mut rx), Some(None));
         assert_eq!(rx.drops.unauthenticated, 1);
         // Through the byte interface a packet comes out encoded, without a key.
-        a.send_packet(60, &cmd(3), None, &mut buf);
+        a.send_packet(60, &cmd(4), None, &mut buf);
         let mut out = [0u8; 256];
         let n = b.recv(70, &mut out).unwrap();
-        assert_eq!(softsmart_wire::decode(&out[..n], None), Ok(cmd(3)));
+        assert_eq!(softsmart_wire::decode(&out[..n], None), Ok(cmd(4)));
         // A link that carried only packets allocated no datagram buffer; one that carried bytes holds one.
         let (mut c, d) = mem_pair();
         c.send_packet(0, &cmd(1), None, &mut buf);

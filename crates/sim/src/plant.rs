@@ -232,6 +232,24 @@ impl PlantParams {
         self.evaluate::<false>(s, inp)
     }
 
+    /// The contacts' total force (N) and bending torque τ_c (N·m) at a state: [`Self::evaluation`]'s `force` and
+    /// `contact_torque`, bit for bit, from the arm alone (no dynamics: the rig reads them at every report).
+    #[inline]
+    pub fn contact(&self, s: &State, inp: &Inputs) -> (f64, f64) {
+        if inp.obstacles.is_empty() {
+            return (0.0, 0.0);
+        }
+        let a = softsmart_model::Arm::new(self.model.geometry.length, s.theta, inp.bend.r_s(s.theta));
+        let (pos, jac) = crate::obstacle::tip_from_arm(&a);
+        let (mut force, mut tau) = (0.0, 0.0);
+        for o in inp.obstacles {
+            let c = o.contact_with_partials(inp.t, pos, jac, s.theta_dot);
+            force += c.force;
+            tau += c.torque;
+        }
+        (force, tau)
+    }
+
     /// θ̈, the contact force and the analytic partials ∂θ̈/∂θ, ∂θ̈/∂θ̇ at a state, from one evaluation of the arm.
     #[inline]
     pub fn evaluate_with_partials(&self, s: &State, inp: &Inputs) -> Evaluation {
@@ -535,6 +553,10 @@ mod tests {
                     e.a_omega
                 );
                 assert_eq!(e.acceleration, acc(theta, theta_dot));
+                // The contact alone is the evaluation's, bit for bit.
+                let ev = plant.evaluation(&y, &inp);
+                assert_eq!(plant.contact(&y, &inp), (ev.force, ev.contact_torque));
+                assert!(spec.is_none() || theta > rest - 0.1 || ev.force > 0.0, "θ {theta}: in contact");
             }
         }
     }

@@ -2,8 +2,9 @@
 //! executor, behind the rig's own protocol. The simulator runs it with the rig's controller and pressure nodes
 //! on a simulated clock over memory links; `softsmart rig virtual` runs it on CLOCK_MONOTONIC over UDP.
 //!
-//! It wakes when something happens: a capture frame (at `capture.rate`), a pose due out (a frame plus the capture
-//! latency), a pressure report (every `report_period`), a command arriving.
+//! It wakes when something is due out: a pose (a capture frame, taken at `capture.rate`, plus the capture
+//! latency) or a pressure report (every `report_period`). The frames exposed and the commands that arrived
+//! since its last wake are taken first, in time order, each at its own instant.
 //!
 //! The plant is integrated by ROS3 (SPEC §7; `PlantParams::ros3_step_evaluated`) in steps that end where its inputs change: a command taking effect
 //! (after the regulator's transport delay), an obstacle appearing or going, and never later than `max_step`
@@ -15,7 +16,7 @@
 
 use std::collections::VecDeque;
 
-use softsmart_nodes::{Link, Nanos, Node, Schedule, Sender, drain, nanos, secs};
+use softsmart_nodes::{Link, Nanos, Node, Schedule, Sender, drain, drain_at, nanos, secs};
 use softsmart_noise::Noise;
 use softsmart_wire::{DropCounts, Kind, Message, Receiver};
 
@@ -80,8 +81,6 @@ pub struct VirtualRig<C: Link, P: Link> {
     delay_ns: Nanos,
     latency_ns: Nanos,
     origin: Nanos,
-    /// The rig's time (its last wake).
-    t: Nanos,
     /// The integrated state and its time (≥ the rig's own at a wake's end, up to the input horizon).
     state: State,
     t_int: Nanos,
@@ -149,7 +148,6 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             delay_ns: nanos(plant.regulator.delay),
             latency_ns: nanos(capture.latency),
             origin,
-            t: origin,
             state: initial,
             t_int: origin,
             last: (origin, initial, initial.p),
@@ -225,8 +223,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             pressure_rate: None,
             hysteresis: self.hysteresis,
         };
-        let e = self.plant.evaluation(state, &inp);
-        (e.force, e.contact_torque)
+        self.plant.contact(state, &inp)
     }
 
     /// The first obstacle event after the integrated time.
@@ -361,13 +358,16 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
 }
 
 impl<C: Link, P: Link> Node for VirtualRig<C, P> {
+    /// The next pose due out (a frame taken, or the next frame's exposure plus the latency) or pressure report.
+    /// Neither a frame's exposure nor a command's arrival needs a wake of its own: frames exposed by a wake are
+    /// taken at its start, in the order of their exposures, and commands are stamped with their delivery time,
+    /// before anything is integrated (the plant is integrated only within wakes, never past the next command's
+    /// earliest effect). So a trial's values are those of a wake at every exposure and every arrival, with half
+    /// the wakes (`tests/virtual_rig.rs`).
     fn next_wake(&self) -> Nanos {
-        let mut t = self.frames.due().min(self.reports.due());
+        let mut t = self.reports.due().min(self.frames.due().saturating_add(self.latency_ns));
         if let Some(p) = self.poses_out.front() {
             t = t.min(p.due);
-        }
-        if let Some(d) = self.regulator_link.next_delivery() {
-            t = t.min(d.max(self.t));
         }
         t
     }
@@ -375,19 +375,22 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
     fn tick(&mut self, now: Nanos) {
         // The plant is integrated only as far as a value is needed (a pose out, a report), and then in steps
         // that end where its inputs change (`integrate_to`), so frames and reports never cut a step.
-        self.t = now;
         let reg = self.plant.regulator;
         let delay = self.delay_ns;
         let pending = &mut self.pending;
-        drain(&mut self.regulator_link, now, &mut self.rx, |p| {
+        // A command takes effect the regulator's delay after it arrived (a memory link tells when; a datagram
+        // link's arrival is when it is read).
+        drain_at(&mut self.regulator_link, now, &mut self.rx, |at, p| {
             if let Message::Command { p } = p.msg {
                 if pending.len() == PENDING {
                     pending.pop_front();
                 }
-                pending.push_back((now + delay, p.map(|x| x.clamp(reg.p_min, reg.p_max))));
+                pending.push_back((at + delay, p.map(|x| x.clamp(reg.p_min, reg.p_max))));
             }
         });
-        if self.frames.due() <= now {
+        // The frames exposed since the last wake, oldest first; the camera takes each whenever the rig runs.
+        while self.frames.due() <= now {
+            let exposed = self.frames.due();
             if !self.stall_capture {
                 let c = self.capture;
                 // The noise is drawn in the order of the frames, whenever their θ becomes known.
@@ -397,15 +400,15 @@ impl<C: Link, P: Link> Node for VirtualRig<C, P> {
                     self.poses_out.pop_front();
                 }
                 self.poses_out.push_back(Frame {
-                    due: now + self.latency_ns,
-                    exposed: now,
+                    due: exposed + self.latency_ns,
+                    exposed,
                     theta: None,
                     theta_noise,
                     psi,
                 });
                 self.resolve_frames();
             }
-            self.frames.advance(now);
+            self.frames.advance(exposed);
         }
         while self.poses_out.front().is_some_and(|p| p.due <= now) {
             let f = *self.poses_out.front().expect("non-empty");
