@@ -9,6 +9,7 @@ pub mod kinematics;
 pub mod offset;
 pub mod paper;
 mod params;
+pub mod segment_allocation;
 pub mod series;
 pub mod terms;
 
@@ -22,4 +23,5 @@ pub use evaluation::Evaluation;
 pub use kinematics::{Arm, BendState, Frame, bend_from_positions, tip_force_torque, tip_jacobian, top_position};
 pub use offset::{BendSide, OffsetModel, OffsetSign, Triangle};
 pub use params::{BoundKind, Geometry, Identified};
+pub use segment_allocation::{AllocationStatus, NullCriterion, SegmentAllocation, allocate_segment, pressure_force};
 pub use terms::Terms;
