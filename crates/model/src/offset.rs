@@ -43,6 +43,18 @@ impl Triangle {
         // rem_euclid can return exactly 2π/3 after rounding; cos is symmetric so the value is right anyway.
         a / (sector - PI / 3.0).cos()
     }
+
+    /// dr/dψ (m/rad) of [`Self::offset`]: a·sin s / cos² s, s = ((ψ − ψ0) mod 2π/3) − π/3. It jumps at the
+    /// triangle's vertices (s = ±π/3), where r has a corner; there it is the derivative from above.
+    pub fn offset_derivative(self, geometry: &Geometry, psi: f64) -> f64 {
+        let (a, psi0) = self.inradius_and_phase(geometry);
+        if a == 0.0 {
+            return 0.0;
+        }
+        let s = (psi - psi0).rem_euclid(TAU / 3.0) - PI / 3.0;
+        let c = s.cos();
+        a * s.sin() / (c * c)
+    }
 }
 
 /// Sign of the offset relative to the bending direction (SPEC §1).

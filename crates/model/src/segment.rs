@@ -1,0 +1,203 @@
+//! Kinematics of the segment bending in any direction (issue 13, item 1, begun): the augmented rigid arm of
+//! SPEC §1 in the coordinates q = (θx, θy) = θ·(cos ψ, sin ψ), θ = |q| ≥ 0 the bend and ψ the direction the tip
+//! moves in, which have no singularity at the straight pose (srl-ethz/3d-soft-trunk's `thetax` coordinates).
+//!
+//! The planar model is a special case: in the plane ψ its angle is θ₁ = −|q| (the authors' convention, θ₁ ≤ 0,
+//! SPEC §1), i.e. q = −θ₁·d(ψ), with its signed offset r_s = −κ·r(ψ) (κ = 1 for [`OffsetSign::Signed`]).
+//! With x = θ/2, d = q/θ and e = (−sin ψ, cos ψ):
+//! - l = (L/2)·sinc x + r_s·sin x (the planar l at θ₁ = −θ), and the top-plate centre
+//!   p_top = 2l·(sin x·d, cos x) = (l·sinc x·q, 2l·cos x): the PCC part (r_s = 0) is analytic in q through the
+//!   straight pose, every removable singularity being one of [`crate::series`]'s;
+//! - ∂p_top/∂q = ∂p_top/∂θ·dᵀ + (1/θ)·∂p_top/∂ψ·eᵀ, with ∂l/∂θ = (L/4)·sinc′ x + (r_s/2)·cos x and
+//!   ∂l/∂ψ = r_s′(ψ)·sin x, each 1/θ taken into a sinc.
+//!
+//! The offset is not analytic at the straight pose: the layer the segment hinges on sits r(ψ) from the centre on
+//! the side it bends to, so the height is L + r_s(ψ)·θ + O(θ²), a cone over q = 0, and r(ψ) has corners at the
+//! triangle's vertices. The Jacobian is bounded there but depends on the direction of approach; at q = 0 it is
+//! the limit along ψ = 0, as [`crate::bend_from_positions`] takes ψ = 0 for a straight arm.
+
+use crate::series::{dsinc, sinc};
+use crate::{Geometry, OffsetModel, OffsetSign};
+
+/// The bend θ = |q| (rad), its direction ψ ∈ (−π, π] (0 at q = 0) and the unit vectors d(ψ), e(ψ).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Polar {
+    /// θ = |q| (rad).
+    pub theta: f64,
+    /// ψ (rad).
+    pub psi: f64,
+    /// d(ψ) = (cos ψ, sin ψ).
+    pub d: [f64; 2],
+    /// e(ψ) = (−sin ψ, cos ψ).
+    pub e: [f64; 2],
+}
+
+impl Polar {
+    /// Of q = (θx, θy).
+    #[inline]
+    pub fn of(q: [f64; 2]) -> Self {
+        let theta = q[0].hypot(q[1]);
+        let psi = if theta > 0.0 { q[1].atan2(q[0]) } else { 0.0 };
+        let (s, c) = psi.sin_cos();
+        Self { theta, psi, d: [c, s], e: [-s, c] }
+    }
+}
+
+/// The segment's signed offset r_s(ψ) (m) and dr_s/dψ (m/rad): the planar model's at θ₁ = −|q| ≤ 0.
+#[inline]
+pub fn signed_offset(geometry: &Geometry, offset: &OffsetModel, psi: f64) -> (f64, f64) {
+    let kappa = match offset.sign {
+        OffsetSign::Signed => 1.0,
+        OffsetSign::Opposite => -1.0,
+    };
+    (-kappa * offset.triangle.offset(geometry, psi), -kappa * offset.triangle.offset_derivative(geometry, psi))
+}
+
+/// The top-plate centre (m) and the 3×2 tip Jacobian ∂p_top/∂q (m/rad, rows x, y, z) at q (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentKinematics {
+    /// q = (θx, θy) (rad).
+    pub q: [f64; 2],
+    /// Its polar form.
+    pub polar: Polar,
+    /// r_s(ψ) (m).
+    pub r_s: f64,
+    /// p_top (m).
+    pub top: [f64; 3],
+    /// ∂p_top/∂q (m/rad): `jacobian[row][column]`, rows x, y, z, columns θx, θy.
+    pub jacobian: [[f64; 2]; 3],
+}
+
+impl SegmentKinematics {
+    /// At q (rad).
+    pub fn new(geometry: &Geometry, offset: &OffsetModel, q: [f64; 2]) -> Self {
+        let polar = Polar::of(q);
+        let (r_s, r_s_prime) = signed_offset(geometry, offset, polar.psi);
+        let x = 0.5 * polar.theta;
+        let (sin_x, cos_x) = x.sin_cos();
+        let (sinc_x, dsinc_x) = (sinc(x), dsinc(x));
+        let length = geometry.length;
+        let l = 0.5 * length * sinc_x + r_s * sin_x;
+        let dl = 0.25 * length * dsinc_x + 0.5 * r_s * cos_x;
+        // p_top = (l·sinc x·q, 2l·cos x).
+        let top = [l * sinc_x * q[0], l * sinc_x * q[1], 2.0 * l * cos_x];
+        // Radial: ∂p/∂θ = ((2l′ sin x + l cos x)·d, 2l′ cos x − l sin x). Tangential: (1/θ)·∂p/∂ψ =
+        // (l·sinc x·e + r_s′·sin x·sinc x·d, r_s′·sinc x·cos x), from 2 sin x/θ = sinc x.
+        let radial_h = 2.0 * dl * sin_x + l * cos_x;
+        let radial_z = 2.0 * dl * cos_x - l * sin_x;
+        let (d, e) = (polar.d, polar.e);
+        let tangential_e = l * sinc_x;
+        let tangential_d = r_s_prime * sin_x * sinc_x;
+        let tangential_z = r_s_prime * sinc_x * cos_x;
+        let mut jacobian = [[0.0; 2]; 3];
+        for c in 0..2 {
+            for row in 0..2 {
+                jacobian[row][c] =
+                    radial_h * d[row] * d[c] + tangential_e * e[row] * e[c] + tangential_d * d[row] * e[c];
+            }
+            jacobian[2][c] = radial_z * d[c] + tangential_z * e[c];
+        }
+        Self { q, polar, r_s, top, jacobian }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::{tip_jacobian, top_position};
+    use crate::{BendSide, Triangle};
+
+    fn models() -> [OffsetModel; 3] {
+        let o = OffsetModel::default();
+        [o, OffsetModel { triangle: Triangle::Paper, ..o }, OffsetModel { triangle: Triangle::Pcc, ..o }]
+    }
+
+    /// In a fixed plane ψ the segment is the planar arm at θ₁ = −|q|: the same top-plate centre and, along
+    /// d(ψ), the planar tip Jacobian with its sign flipped (∂/∂|q| = −∂/∂θ₁), to 1e-12 relative.
+    #[test]
+    fn in_a_fixed_plane_it_is_the_planar_arm() {
+        let g = Geometry::default();
+        for o in models() {
+            for k in 0..72 {
+                let psi = (5.0 * k as f64 + 0.3).to_radians();
+                let psi_wrapped = if psi > core::f64::consts::PI { psi - core::f64::consts::TAU } else { psi };
+                for theta in [1e-9, 1e-4, 0.07, 0.4, 0.77, 1.5, 3.0] {
+                    let q = [theta * psi.cos(), theta * psi.sin()];
+                    let s = SegmentKinematics::new(&g, &o, q);
+                    assert!((s.polar.psi - psi_wrapped).abs() < 1e-12);
+                    // ψ back from atan2 differs from the given one by round-off, and so does r(ψ).
+                    let r_s = o.signed_offset(&g, psi, -theta);
+                    assert!((s.r_s - r_s).abs() <= 1e-15, "ψ {psi}: r_s {} vs {r_s}", s.r_s);
+                    let p = top_position(g.length, psi, -theta, s.r_s);
+                    let j = tip_jacobian(g.length, psi, -theta, s.r_s);
+                    let scale = g.length;
+                    for i in 0..3 {
+                        assert!((s.top[i] - p[i]).abs() <= 1e-12 * scale, "ψ {psi} θ {theta}: {:?} vs {p:?}", s.top);
+                        let along = s.jacobian[i][0] * psi.cos() + s.jacobian[i][1] * psi.sin();
+                        assert!(
+                            (along + j[i]).abs() <= 1e-12 * scale,
+                            "ψ {psi} θ {theta}: row {i} {along} vs {}",
+                            -j[i]
+                        );
+                    }
+                }
+            }
+        }
+        // BendSide does not matter: the segment's planar angle is never positive.
+        let _ = BendSide::Positive;
+    }
+
+    /// The Jacobian against central differences of the top-plate centre (step 1e-6 rad: truncation ≈ 1e-12 m,
+    /// round-off ≈ 1e-10 m/rad), tolerance 1e-8 m/rad, away from the straight pose and the triangle's vertices.
+    #[test]
+    fn the_jacobian_is_the_derivative_of_the_position() {
+        let g = Geometry::default();
+        for o in models() {
+            for (theta, psi_deg) in [(0.3, 10.0), (0.05, 75.0), (1.2, 200.0), (0.6, 304.0), (2.5, 160.0)] {
+                let psi = f64::to_radians(psi_deg);
+                let q = [theta * psi.cos(), theta * psi.sin()];
+                let s = SegmentKinematics::new(&g, &o, q);
+                let h = 1e-6;
+                for c in 0..2 {
+                    let (mut qp, mut qm) = (q, q);
+                    qp[c] += h;
+                    qm[c] -= h;
+                    let (pp, pm) = (SegmentKinematics::new(&g, &o, qp).top, SegmentKinematics::new(&g, &o, qm).top);
+                    for i in 0..3 {
+                        let fd = (pp[i] - pm[i]) / (2.0 * h);
+                        assert!(
+                            (s.jacobian[i][c] - fd).abs() < 1e-8,
+                            "θ {theta} ψ {psi_deg}°: J[{i}][{c}] {} vs {fd}",
+                            s.jacobian[i][c]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Straight: the PCC segment's Jacobian is isotropic, (L/2)·I sideways and nothing vertical, from every
+    /// direction; with an offset the vertical row is (r_s, r_s′) in the (d, e) frame of the approach (the cone).
+    #[test]
+    fn at_the_straight_pose() {
+        let g = Geometry::default();
+        let pcc = OffsetModel { triangle: Triangle::Pcc, ..OffsetModel::default() };
+        for k in 0..12 {
+            let psi = (30.0 * k as f64).to_radians();
+            let q = [1e-12 * psi.cos(), 1e-12 * psi.sin()];
+            let s = SegmentKinematics::new(&g, &pcc, q);
+            let want = [[0.5 * g.length, 0.0], [0.0, 0.5 * g.length], [0.0, 0.0]];
+            for (row, want_row) in s.jacobian.iter().zip(&want) {
+                for (got, w) in row.iter().zip(want_row) {
+                    assert!((got - w).abs() < 1e-13, "ψ {psi}: J = {:?}", s.jacobian);
+                }
+            }
+        }
+        let o = OffsetModel::default();
+        let s = SegmentKinematics::new(&g, &o, [0.0, 0.0]);
+        assert_eq!(s.top, [0.0, 0.0, g.length]);
+        let (r_s, r_s_prime) = signed_offset(&g, &o, 0.0);
+        assert!((s.jacobian[2][0] - r_s).abs() < 1e-15 && (s.jacobian[2][1] - r_s_prime).abs() < 1e-15);
+        assert!(r_s < 0.0, "the layer on the side the tip moves to lowers the plate");
+    }
+}
