@@ -15,6 +15,9 @@
 //! the side it bends to, so the height is L + r_s(ψ)·θ + O(θ²), a cone over q = 0, and r(ψ) has corners at the
 //! triangle's vertices. The Jacobian is bounded there but depends on the direction of approach; at q = 0 it is
 //! the limit along ψ = 0, as [`crate::bend_from_positions`] takes ψ = 0 for a straight arm.
+//!
+//! Built so far: the kinematics, M(q) and G(q). Not yet: C(q, q̇)·q̇ (through the offset's ψ-dependence it grows
+//! as 1/θ near the straight pose), the stiffness and damping terms, and the dynamics' evaluation.
 
 use crate::series::{dsinc, sinc};
 use crate::{Geometry, OffsetModel, OffsetSign};
@@ -99,13 +102,36 @@ impl SegmentKinematics {
         }
         Self { q, polar, r_s, top, jacobian }
     }
+
+    /// M(q) (kg·m²) for the lumped mass at the chord midpoint, p_m = p_top/2: m·(J_mᵀ·J_m + (r_s²/4)·I), J_m =
+    /// J/2. In the plane ψ, d·M·d is the planar M(θ₁) = m·(r_s²/4 + h² + l²/4) (SPEC §2). The r_s²/4 term, the
+    /// paper's, taken isotropic (m·r_s²/8·|q̇|² of kinetic energy): a choice, which the planar case cannot decide.
+    pub fn inertia(&self, geometry: &Geometry) -> [[f64; 2]; 2] {
+        let j = &self.jacobian;
+        let m = geometry.mass;
+        let mut out = [[0.0; 2]; 2];
+        for (a, row) in out.iter_mut().enumerate() {
+            for (b, v) in row.iter_mut().enumerate() {
+                let jtj: f64 = (0..3).map(|i| j[i][a] * j[i][b]).sum();
+                *v = m * (0.25 * jtj + if a == b { 0.25 * self.r_s * self.r_s } else { 0.0 });
+            }
+        }
+        out
+    }
+
+    /// G(q) = ∇U (N·m), U = m·g·z_m = m·g·p_top,z/2: m·g/2 times the Jacobian's vertical row. In the plane ψ,
+    /// d·G = −G(θ₁) (the planar angle runs the other way).
+    pub fn gravity_torque(&self, geometry: &Geometry) -> [f64; 2] {
+        let w = 0.5 * geometry.mass * geometry.gravity;
+        [w * self.jacobian[2][0], w * self.jacobian[2][1]]
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Triangle;
     use crate::kinematics::{tip_jacobian, top_position};
-    use crate::{BendSide, Triangle};
 
     fn models() -> [OffsetModel; 3] {
         let o = OffsetModel::default();
@@ -143,8 +169,38 @@ mod tests {
                 }
             }
         }
-        // BendSide does not matter: the segment's planar angle is never positive.
-        let _ = BendSide::Positive;
+    }
+
+    /// In a fixed plane, M(q) along d(ψ) is the planar inertia and G(q) along d(ψ) minus the planar gravity
+    /// torque, to 1e-12 relative; M is symmetric positive definite everywhere tried.
+    #[test]
+    fn in_a_fixed_plane_inertia_and_gravity_are_the_planar_ones() {
+        let g = Geometry::default();
+        for o in models() {
+            for k in 0..72 {
+                let psi = (5.0 * k as f64 + 0.3).to_radians();
+                for theta in [1e-9, 1e-4, 0.07, 0.4, 0.77, 1.5, 3.0] {
+                    let (c, s_) = (psi.cos(), psi.sin());
+                    let s = SegmentKinematics::new(&g, &o, [theta * c, theta * s_]);
+                    let m = s.inertia(&g);
+                    let along = c * (m[0][0] * c + m[0][1] * s_) + s_ * (m[1][0] * c + m[1][1] * s_);
+                    let planar = crate::dynamics::inertia(&g, -theta, s.r_s);
+                    assert!((along - planar).abs() <= 1e-12 * planar, "ψ {psi} θ {theta}: {along} vs {planar}");
+                    assert_eq!(m[0][1], m[1][0]);
+                    let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+                    assert!(m[0][0] > 0.0 && det > 0.0, "M = {m:?}");
+                    let gq = s.gravity_torque(&g);
+                    let g_along = c * gq[0] + s_ * gq[1];
+                    let g_planar = crate::dynamics::gravity_torque(&g, -theta, s.r_s);
+                    let scale = g.mass * g.gravity * g.length;
+                    assert!(
+                        (g_along + g_planar).abs() <= 1e-12 * scale,
+                        "ψ {psi} θ {theta}: {g_along} vs {}",
+                        -g_planar
+                    );
+                }
+            }
+        }
     }
 
     /// The Jacobian against central differences of the top-plate centre (step 1e-6 rad: truncation ≈ 1e-12 m,
