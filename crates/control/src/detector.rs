@@ -632,10 +632,12 @@ mod tests {
         assert!(!s.released(&held(-0.005), 0.01), "0.005 rad ahead: within twice the play");
         assert!(!s.released(&held(0.02), 0.01), "0.02 rad back");
         assert!(s.released(&held(-0.007), 0.01), "0.007 rad ahead");
-        // Before the observer has settled, no pose is taken: the arm coming to rest after the switch moves it.
-        let (mut s, theta) = after_moving(&d, 100, 0.2);
-        let moved = DetectorInput { theta: theta - 0.01, ..input(0.24, 0.0) };
-        assert!((0..29).all(|_| !s.released(&moved, 0.01)));
+        // The pose is the one the arm settled at, not the one it entered compliance at: coming to rest after the
+        // switch, it may move on by more than twice the play while the observer settles.
+        let (mut s, _) = after_moving(&d, 100, 0.2);
+        assert!((0..29).all(|_| !s.released(&held(0.0), 0.01)), "settling at θ");
+        assert!((0..50).all(|_| !s.released(&held(-0.01), 0.01)), "settled 0.01 rad further on");
+        assert!(s.released(&held(-0.017), 0.01), "0.007 rad ahead of where it settled");
     }
 
     #[test]
