@@ -111,11 +111,16 @@ impl OffsetModel {
                 BendSide::Positive => 1.0,
             }
         };
-        let kappa = match self.sign {
+        self.kappa() * side * self.triangle.offset(geometry, psi)
+    }
+
+    /// κ of r_s = κ·sign(θ)·r(ψ): 1 for [`OffsetSign::Signed`], −1 for [`OffsetSign::Opposite`].
+    #[inline]
+    pub fn kappa(&self) -> f64 {
+        match self.sign {
             OffsetSign::Signed => 1.0,
             OffsetSign::Opposite => -1.0,
-        };
-        kappa * side * self.triangle.offset(geometry, psi)
+        }
     }
 }
 

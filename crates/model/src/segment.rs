@@ -3,7 +3,7 @@
 //! moves in, which have no singularity at the straight pose (srl-ethz/3d-soft-trunk's `thetax` coordinates).
 //!
 //! The planar model is a special case: in the plane ψ its angle is θ₁ = −|q| (the authors' convention, θ₁ ≤ 0,
-//! SPEC §1), i.e. q = −θ₁·d(ψ), with its signed offset r_s = −κ·r(ψ) (κ = 1 for [`OffsetSign::Signed`]).
+//! SPEC §1), i.e. q = −θ₁·d(ψ), with its signed offset r_s = −κ·r(ψ) (κ = 1 for [`crate::OffsetSign::Signed`]).
 //! With x = θ/2, d = q/θ and e = (−sin ψ, cos ψ):
 //! - l = (L/2)·sinc x + r_s·sin x (the planar l at θ₁ = −θ), and the top-plate centre
 //!   p_top = 2l·(sin x·d, cos x) = (l·sinc x·q, 2l·cos x): the PCC part (r_s = 0) is analytic in q through the
@@ -20,7 +20,7 @@
 //! as 1/θ near the straight pose), the stiffness and damping terms, and the dynamics' evaluation.
 
 use crate::series::{dsinc, sinc};
-use crate::{Geometry, OffsetModel, OffsetSign};
+use crate::{Geometry, OffsetModel};
 
 /// The bend θ = |q| (rad), its direction ψ ∈ (−π, π] (0 at q = 0) and the unit vectors d(ψ), e(ψ).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,10 +49,7 @@ impl Polar {
 /// The segment's signed offset r_s(ψ) (m) and dr_s/dψ (m/rad): the planar model's at θ₁ = −|q| ≤ 0.
 #[inline]
 pub fn signed_offset(geometry: &Geometry, offset: &OffsetModel, psi: f64) -> (f64, f64) {
-    let kappa = match offset.sign {
-        OffsetSign::Signed => 1.0,
-        OffsetSign::Opposite => -1.0,
-    };
+    let kappa = offset.kappa();
     (-kappa * offset.triangle.offset(geometry, psi), -kappa * offset.triangle.offset_derivative(geometry, psi))
 }
 

@@ -240,14 +240,8 @@ impl PlantParams {
             return (0.0, 0.0);
         }
         let a = softsmart_model::Arm::new(self.model.geometry.length, s.theta, inp.bend.r_s(s.theta));
-        let (pos, jac) = crate::obstacle::tip_from_arm(&a);
-        let (mut force, mut tau) = (0.0, 0.0);
-        for o in inp.obstacles {
-            let c = o.contact_with_partials(inp.t, pos, jac, s.theta_dot);
-            force += c.force;
-            tau += c.torque;
-        }
-        (force, tau)
+        let c = contacts(&a, s.theta_dot, inp);
+        (c[0], c[1])
     }
 
     /// θ̈, the contact force and the analytic partials ∂θ̈/∂θ, ∂θ̈/∂θ̇ at a state, from one evaluation of the arm.
@@ -272,17 +266,7 @@ impl PlantParams {
         let (a, inertia, m_prime, gravity) = (terms.arm, terms.inertia, terms.inertia_derivative, terms.gravity_torque);
         let r = inp.bend.map;
         let u = r[0] * s.p[0] + r[1] * s.p[1] + r[2] * s.p[2];
-        let (mut force, mut tau, mut tau_theta, mut tau_omega) = (0.0, 0.0, 0.0, 0.0);
-        if !inp.obstacles.is_empty() {
-            let (pos, jac) = crate::obstacle::tip_from_arm(&a);
-            for o in inp.obstacles {
-                let c = o.contact_with_partials(inp.t, pos, jac, s.theta_dot);
-                force += c.force;
-                tau += c.torque;
-                tau_theta += c.torque_theta;
-                tau_omega += c.torque_omega;
-            }
-        }
+        let [force, tau, tau_theta, tau_omega] = contacts(&a, s.theta_dot, inp);
         // The model's terms beyond constant k and α (all zero: the paper's); the damping is the plant's own.
         let (gain, gain_rate) = m.terms.gain(m.identified.alpha, s.theta);
         let (spring, spring_rate) = m.terms.spring(m.identified.k, s.theta);
@@ -429,6 +413,24 @@ impl PlantParams {
     pub fn ros2_step(&self, y: &State, h: f64, inp: &Inputs) -> State {
         self.ros2_step_evaluated(y, h, inp).0
     }
+}
+
+/// The obstacles' total force (N), bending torque τ_c (N·m) and its partials ∂τ_c/∂θ, ∂τ_c/∂θ̇ at the arm `a`
+/// moving at θ̇ = `theta_dot`: what both [`PlantParams::evaluate`] and [`PlantParams::contact`] sum.
+#[inline]
+fn contacts(a: &softsmart_model::Arm, theta_dot: f64, inp: &Inputs) -> [f64; 4] {
+    let mut sum = [0.0; 4];
+    if !inp.obstacles.is_empty() {
+        let (pos, jac) = crate::obstacle::tip_from_arm(a);
+        for o in inp.obstacles {
+            let c = o.contact_with_partials(inp.t, pos, jac, theta_dot);
+            sum[0] += c.force;
+            sum[1] += c.torque;
+            sum[2] += c.torque_theta;
+            sum[3] += c.torque_omega;
+        }
+    }
+    sum
 }
 
 /// The right-hand side at one state, with the partials W needs.
