@@ -11,6 +11,7 @@ pub mod paper;
 mod params;
 pub mod segment;
 pub mod segment_allocation;
+pub mod segment_dynamics;
 pub mod series;
 pub mod terms;
 
@@ -26,4 +27,5 @@ pub use offset::{BendSide, OffsetModel, OffsetSign, Triangle};
 pub use params::{BoundKind, Geometry, Identified};
 pub use segment::{Polar, SegmentKinematics};
 pub use segment_allocation::{AllocationStatus, NullCriterion, SegmentAllocation, allocate_segment, pressure_force};
+pub use segment_dynamics::{SegmentDynamics, SegmentTerms};
 pub use terms::Terms;

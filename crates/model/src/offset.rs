@@ -57,6 +57,19 @@ impl Triangle {
     }
 }
 
+impl Triangle {
+    /// d²r/dψ² (m/rad²) of [`Self::offset`]: a·(1 + sin² s)/cos³ s, s as in [`Self::offset_derivative`].
+    pub fn offset_second_derivative(self, geometry: &Geometry, psi: f64) -> f64 {
+        let (a, psi0) = self.inradius_and_phase(geometry);
+        if a == 0.0 {
+            return 0.0;
+        }
+        let s = (psi - psi0).rem_euclid(TAU / 3.0) - PI / 3.0;
+        let (sn, c) = s.sin_cos();
+        a * (1.0 + sn * sn) / (c * c * c)
+    }
+}
+
 /// Sign of the offset relative to the bending direction (SPEC §1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]

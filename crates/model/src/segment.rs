@@ -16,8 +16,8 @@
 //! triangle's vertices. The Jacobian is bounded there but depends on the direction of approach; at q = 0 it is
 //! the limit along ψ = 0, as [`crate::bend_from_positions`] takes ψ = 0 for a straight arm.
 //!
-//! Built so far: the kinematics, M(q) and G(q). Not yet: C(q, q̇)·q̇ (through the offset's ψ-dependence it grows
-//! as 1/θ near the straight pose), the stiffness and damping terms, and the dynamics' evaluation.
+//! The dynamics built on these (C(q, q̇)·q̇, which through the offset's ψ-dependence grows as 1/θ near the straight
+//! pose, and the control form) are [`crate::segment_dynamics`]'s.
 
 use crate::series::{dsinc, sinc};
 use crate::{Geometry, OffsetModel};

@@ -99,9 +99,26 @@ pub fn d2sinc(x: f64) -> f64 {
     }
 }
 
+/// sinc'(x)/x = (x cos x − sin x)/x³, equal to −1/3 at x = 0: the same series as [`dsinc`] without its
+/// factor x (the segment's curvature terms, `crate::segment_dynamics`).
+#[inline]
+pub fn dsinc_over_x(x: f64) -> f64 {
+    if x.abs() < SERIES_RADIUS { horner(&DSINC, x * x) } else { dsinc(x) / x }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dsinc_over_x_is_continuous_at_the_switch_and_minus_a_third_at_zero() {
+        assert!((dsinc_over_x(0.0) + 1.0 / 3.0).abs() < 1e-16);
+        for x in [0.999_999_999f64, 1.0, -1.0] {
+            let closed = (x.cos() / x - x.sin() / (x * x)) / x;
+            assert!((closed - horner(&DSINC, x * x)).abs() < 1e-15, "at {x}");
+        }
+        assert!((dsinc_over_x(0.3) * 0.3 - dsinc(0.3)).abs() < 1e-17);
+    }
 
     #[test]
     fn series_and_closed_forms_agree_at_the_switch() {
