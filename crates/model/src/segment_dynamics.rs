@@ -65,7 +65,6 @@ impl SegmentTerms {
         let len = geometry.length;
         let (s, c) = theta.sin_cos();
         let [s2, s2p, s2pp] = versine_over_square(theta);
-        let c1p = s2 + theta * s2p;
         let c1pp = 2.0 * s2p + theta * s2pp;
         let rho_tt = len * c1pp + r_s * c;
         let z_tt = len * d2sinc(theta) - r_s * s;
