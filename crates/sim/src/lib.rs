@@ -9,6 +9,7 @@ pub mod plant;
 pub mod regulator_fit;
 pub mod runner;
 pub mod scenario;
+pub mod segment_plant;
 pub mod validation;
 pub mod virtual_rig;
 

@@ -1,0 +1,525 @@
+//! The 2-DOF plant (issue 13, item 4): the segment of `softsmart_model::segment_dynamics` with the plant's own
+//! speed-dependent damping, the three regulators and chambers, and obstacles anywhere in space (planes with any
+//! normal, spheres), integrated by ROS2 (Verwer et al. 1999: order 2 for any W, L-stable) with W from central
+//! differences of the acceleration in (q, q̇) and the exact ∂q̈/∂p.
+//!
+//! M(q)q̈ + C(q,q̇)q̇ + G(q) + k·q + d(|q̇|)·q̇ = α·A·p + Jᵀ·Σ f_c, ṗ_i = (c_i − p_i)/τ_i (τ_fill or τ_vent).
+//! A contact at the top-plate centre p_top pushes along the obstacle's normal n with the planar obstacles'
+//! Hunt–Crossley force k·δ^e·(1 + c·δ̇) ≥ 0 (`crate::obstacle`).
+
+use serde::{Deserialize, Serialize};
+use softsmart_model::segment_dynamics::mul2;
+use softsmart_model::{Model, SegmentKinematics, pressure_force};
+
+use crate::error::{SimError, check};
+use crate::plant::Regulator;
+
+/// The 2-DOF plant's true parameters (the planar plant's, without its fixed bending plane).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SegmentPlant {
+    /// Geometry, k, d, α and the offset convention of the real segment (SPEC §1–2); constant terms only.
+    pub model: Model,
+    /// Damping at high bending rates (N·m·s/rad), as the planar plant's.
+    pub fast_damping: f64,
+    /// Rate |q̇| at which the damping has fallen halfway from d to `fast_damping` (rad/s).
+    pub damping_knee: f64,
+    /// Regulators and chambers (all three alike).
+    pub regulator: Regulator,
+}
+
+impl Default for SegmentPlant {
+    fn default() -> Self {
+        let p = crate::PlantParams::default();
+        Self { model: p.model, fast_damping: p.fast_damping, damping_knee: p.damping_knee, regulator: p.regulator }
+    }
+}
+
+/// The 2-DOF state: q (rad), q̇ (rad/s), chamber pressures (MPa).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SegmentState {
+    /// q = (θx, θy) (rad).
+    pub q: [f64; 2],
+    /// q̇ (rad/s).
+    pub q_dot: [f64; 2],
+    /// p1, p2, p3 (MPa).
+    pub p: [f64; 3],
+}
+
+impl SegmentState {
+    fn to_array(self) -> [f64; 7] {
+        [self.q[0], self.q[1], self.q_dot[0], self.q_dot[1], self.p[0], self.p[1], self.p[2]]
+    }
+    fn from_array(y: [f64; 7]) -> Self {
+        Self { q: [y[0], y[1]], q_dot: [y[2], y[3]], p: [y[4], y[5], y[6]] }
+    }
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.to_array().iter().all(|v| v.is_finite())
+    }
+}
+
+/// An obstacle's shape.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SegmentShape {
+    /// A plane through the touching point, its normal pointing into free space.
+    Plane,
+    /// A sphere touching the tip at the touching point.
+    Sphere,
+}
+
+/// An obstacle as a scenario writes it: placed where the top plate touches it, the tip at bend `at`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentObstacleSpec {
+    /// Plane or sphere.
+    pub shape: SegmentShape,
+    /// q = (θx, θy) (rad) at which the top-plate centre touches the surface.
+    pub at: [f64; 2],
+    /// The surface's normal there, into free space (normalised on load); default: horizontal, from the touching
+    /// point back toward the base axis (a wall across the bending direction).
+    #[serde(default)]
+    pub normal: Option<[f64; 3]>,
+    /// Sphere radius (m).
+    #[serde(default)]
+    pub radius: Option<f64>,
+    /// Contact stiffness k (N/m^e).
+    pub stiffness: f64,
+    /// Exponent e of the penetration (1: plate, 1.5: Hertzian sphere).
+    #[serde(default = "one")]
+    pub exponent: f64,
+    /// Hunt–Crossley damping c (s/m).
+    #[serde(default)]
+    pub damping: f64,
+    /// Appears at (s).
+    #[serde(default)]
+    pub appear_at: f64,
+    /// Removed at (s); never if absent.
+    #[serde(default)]
+    pub remove_at: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// An obstacle placed in space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentObstacle {
+    /// As written.
+    pub spec: SegmentObstacleSpec,
+    /// A point of the plane, or the sphere's centre (m).
+    pub point: [f64; 3],
+    /// The plane's unit normal (m/m).
+    pub normal: [f64; 3],
+}
+
+/// One contact: the force's size (N), its generalised force Jᵀ·f (N·m).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SegmentContact {
+    /// |f| (N).
+    pub force: f64,
+    /// Jᵀ·f (N·m).
+    pub tau: [f64; 2],
+}
+
+impl SegmentObstacleSpec {
+    /// Checks the fields; `i` is the obstacle's index for the message.
+    pub fn validate(&self, i: usize) -> Result<(), SimError> {
+        let f = |name: &str| format!("obstacles[{i}].{name}");
+        for (c, v) in self.at.iter().enumerate() {
+            check(&f(&format!("at[{c}]")), *v, v.abs() < 2.5, "a bend component within (-2.5, 2.5) rad")?;
+        }
+        check(&f("at"), self.at[0].hypot(self.at[1]), self.at[0].hypot(self.at[1]) > 1e-3, "a bend |at| > 1e-3 rad")?;
+        match (self.shape, self.radius) {
+            (SegmentShape::Sphere, Some(r)) => check(&f("radius"), r, r > 0.0, "a radius > 0 m")?,
+            (SegmentShape::Sphere, None) => check(&f("radius"), f64::NAN, false, "a radius > 0 m for a sphere")?,
+            (SegmentShape::Plane, Some(r)) => check(&f("radius"), r, false, "no radius for a plane")?,
+            (SegmentShape::Plane, None) => {}
+        }
+        if let Some(n) = self.normal {
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            check(&f("normal"), len, len > 1e-9, "a nonzero normal vector")?;
+        }
+        check(&f("stiffness"), self.stiffness, self.stiffness > 0.0, "a stiffness > 0 N/m^e")?;
+        check(&f("exponent"), self.exponent, (1.0..=2.0).contains(&self.exponent), "an exponent in [1, 2]")?;
+        check(&f("damping"), self.damping, self.damping >= 0.0, "a damping >= 0 s/m")?;
+        check(&f("appear_at"), self.appear_at, self.appear_at >= 0.0, "a time >= 0 s")?;
+        if let Some(r) = self.remove_at {
+            check(&f("remove_at"), r, r > self.appear_at, "a time after appear_at (s)")?;
+        }
+        Ok(())
+    }
+}
+
+impl SegmentObstacle {
+    /// Places `spec` for the segment of `model`.
+    pub fn new(spec: SegmentObstacleSpec, model: &Model) -> Self {
+        let kin = SegmentKinematics::new(&model.geometry, &model.offset, spec.at);
+        let d = kin.polar.d;
+        let n = spec.normal.unwrap_or([-d[0], -d[1], 0.0]);
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        let normal = n.map(|v| v / len);
+        let point = match spec.shape {
+            SegmentShape::Plane => kin.top,
+            SegmentShape::Sphere => {
+                let r = spec.radius.unwrap_or(0.0);
+                core::array::from_fn(|i| kin.top[i] - r * normal[i])
+            }
+        };
+        Self { spec, point, normal }
+    }
+
+    /// Whether it is there at `t` (s).
+    #[inline]
+    pub fn present(&self, t: f64) -> bool {
+        t >= self.spec.appear_at && self.spec.remove_at.is_none_or(|r| t < r)
+    }
+
+    /// The contact with the top plate at `top` moving at `velocity` (m, m/s), its Jacobian `jacobian`.
+    pub fn contact(&self, t: f64, top: [f64; 3], velocity: [f64; 3], jacobian: &[[f64; 2]; 3]) -> SegmentContact {
+        if !self.present(t) {
+            return SegmentContact::default();
+        }
+        let rel: [f64; 3] = core::array::from_fn(|i| top[i] - self.point[i]);
+        let (n, delta) = match self.spec.shape {
+            SegmentShape::Plane => {
+                (self.normal, -(rel[0] * self.normal[0] + rel[1] * self.normal[1] + rel[2] * self.normal[2]))
+            }
+            SegmentShape::Sphere => {
+                let dist = (rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]).sqrt().max(1e-12);
+                (rel.map(|v| v / dist), self.spec.radius.unwrap_or(0.0) - dist)
+            }
+        };
+        if delta <= 0.0 {
+            return SegmentContact::default();
+        }
+        let delta_dot = -(velocity[0] * n[0] + velocity[1] * n[1] + velocity[2] * n[2]);
+        let force = self.spec.stiffness * delta.powf(self.spec.exponent) * (1.0 + self.spec.damping * delta_dot);
+        if force <= 0.0 {
+            return SegmentContact::default();
+        }
+        let tau = core::array::from_fn(|c| force * (0..3).map(|i| jacobian[i][c] * n[i]).sum::<f64>());
+        SegmentContact { force, tau }
+    }
+}
+
+/// The right-hand side's inputs besides the state.
+#[derive(Debug, Clone, Copy)]
+pub struct SegmentInputs<'a> {
+    /// Regulator set points (MPa), clamped.
+    pub command: [f64; 3],
+    /// The obstacles.
+    pub obstacles: &'a [SegmentObstacle],
+    /// Time (s), for obstacle presence (constant within a step).
+    pub t: f64,
+}
+
+/// q̈ and the contacts at one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentEvaluation {
+    /// q̈ (rad/s²).
+    pub acceleration: [f64; 2],
+    /// Σ |f_c| (N).
+    pub force: f64,
+    /// Σ Jᵀ·f_c (N·m).
+    pub contact_tau: [f64; 2],
+}
+
+impl SegmentPlant {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        self.model.validate().map_err(SimError::PlantModel)?;
+        if !self.model.terms.is_constant() {
+            return Err(SimError::Scenario {
+                file: String::new(),
+                message: "plant.model.terms: the 2-DOF segment models the paper's constant k, d and alpha only; \
+                          expected every term at 0"
+                    .into(),
+            });
+        }
+        let d = crate::PlantParams {
+            model: self.model,
+            fast_damping: self.fast_damping,
+            damping_knee: self.damping_knee,
+            regulator: self.regulator,
+            ..crate::PlantParams::default()
+        };
+        d.validate()
+    }
+
+    /// d(|q̇|) = d_fast + (d − d_fast)/(1 + (|q̇|/v_knee)²) (N·m·s/rad), the planar plant's at |θ̇| = |q̇|.
+    #[inline]
+    pub fn damping(&self, speed: f64) -> f64 {
+        let x = speed / self.damping_knee;
+        self.fast_damping + (self.model.identified.d - self.fast_damping) / (1.0 + x * x)
+    }
+
+    /// q̈ and the contacts at state `s`.
+    pub fn evaluate(&self, s: &SegmentState, inp: &SegmentInputs) -> SegmentEvaluation {
+        let speed = s.q_dot[0].hypot(s.q_dot[1]);
+        let dy = self.model.segment_dynamics_with(s.q, s.q_dot, self.damping(speed));
+        let (force, contact_tau) = self.contacts(&dy.terms.kinematics, s.q_dot, inp);
+        let a = self.model.identified.alpha;
+        let pf = pressure_force(s.p);
+        let extra = mul2(&dy.inertia_inverse, [a * pf[0] + contact_tau[0], a * pf[1] + contact_tau[1]]);
+        SegmentEvaluation { acceleration: [dy.f[0] + extra[0], dy.f[1] + extra[1]], force, contact_tau }
+    }
+
+    /// The contacts' total force (N) and generalised force (N·m) at state `s`.
+    pub fn contact(&self, s: &SegmentState, inp: &SegmentInputs) -> (f64, [f64; 2]) {
+        if inp.obstacles.is_empty() {
+            return (0.0, [0.0; 2]);
+        }
+        let kin = SegmentKinematics::new(&self.model.geometry, &self.model.offset, s.q);
+        self.contacts(&kin, s.q_dot, inp)
+    }
+
+    fn contacts(&self, kin: &SegmentKinematics, q_dot: [f64; 2], inp: &SegmentInputs) -> (f64, [f64; 2]) {
+        let (mut force, mut tau) = (0.0, [0.0; 2]);
+        if inp.obstacles.is_empty() {
+            return (force, tau);
+        }
+        let j = &kin.jacobian;
+        let v: [f64; 3] = core::array::from_fn(|i| j[i][0] * q_dot[0] + j[i][1] * q_dot[1]);
+        for o in inp.obstacles {
+            let c = o.contact(inp.t, kin.top, v, j);
+            force += c.force;
+            tau[0] += c.tau[0];
+            tau[1] += c.tau[1];
+        }
+        (force, tau)
+    }
+
+    #[inline]
+    fn tau_p(&self, c: f64, p: f64) -> f64 {
+        if c > p { self.regulator.tau_fill } else { self.regulator.tau_vent }
+    }
+
+    fn derivative(&self, y: &[f64; 7], inp: &SegmentInputs) -> [f64; 7] {
+        let s = SegmentState::from_array(*y);
+        let a = self.evaluate(&s, inp).acceleration;
+        let mut out = [y[2], y[3], a[0], a[1], 0.0, 0.0, 0.0];
+        for i in 0..3 {
+            out[4 + i] = (inp.command[i] - s.p[i]) / self.tau_p(inp.command[i], s.p[i]);
+        }
+        out
+    }
+
+    /// One ROS2 step of `h` (s): (I − γhW)k₁ = F(y); (I − γhW)k₂ = F(y + hk₁) − 2k₁; y⁺ = y + h(3k₁ + k₂)/2,
+    /// γ = 1 + 1/√2. W: ∂q̈/∂(q, q̇) by central differences (steps 1e-7 rad, 1e-6 rad/s), ∂q̈/∂p = α·M⁻¹·A exact,
+    /// the pressure rows −1/τ_i. The pressure rows are eliminated, then a 4×4 LU solve.
+    pub fn ros2_step(&self, s: &SegmentState, h: f64, inp: &SegmentInputs) -> SegmentState {
+        const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
+        let y = s.to_array();
+        let f0 = self.derivative(&y, inp);
+        let mut w4 = nalgebra::Matrix4::<f64>::zeros();
+        w4[(0, 2)] = 1.0;
+        w4[(1, 3)] = 1.0;
+        for (col, step) in [(0usize, 1e-7), (1, 1e-7), (2, 1e-6), (3, 1e-6)] {
+            let (mut yp, mut ym) = (y, y);
+            yp[col] += step;
+            ym[col] -= step;
+            let (ap, am) = (self.derivative(&yp, inp), self.derivative(&ym, inp));
+            w4[(2, col)] = (ap[2] - am[2]) / (2.0 * step);
+            w4[(3, col)] = (ap[3] - am[3]) / (2.0 * step);
+        }
+        let kin = SegmentKinematics::new(&self.model.geometry, &self.model.offset, s.q);
+        let minv = softsmart_model::segment_dynamics::inverse2(&kin.inertia(&self.model.geometry));
+        let alpha = self.model.identified.alpha;
+        let b: [[f64; 2]; 3] =
+            softsmart_model::segment_allocation::CHAMBER_DIRECTIONS.map(|a| mul2(&minv, [alpha * a[0], alpha * a[1]]));
+        let lam: [f64; 3] = core::array::from_fn(|i| -1.0 / self.tau_p(inp.command[i], s.p[i]));
+        let gh = GAMMA * h;
+        let lu = (nalgebra::Matrix4::<f64>::identity() - w4 * gh).lu();
+        let solve = |rhs: &[f64; 7]| -> [f64; 7] {
+            let mut x = [0.0; 7];
+            let mut r = nalgebra::Vector4::new(rhs[0], rhs[1], rhs[2], rhs[3]);
+            for i in 0..3 {
+                x[4 + i] = rhs[4 + i] / (1.0 - gh * lam[i]);
+                r[2] += gh * b[i][0] * x[4 + i];
+                r[3] += gh * b[i][1] * x[4 + i];
+            }
+            let sol = lu.solve(&r).unwrap_or(r);
+            x[..4].copy_from_slice(sol.as_slice());
+            x
+        };
+        let k1 = solve(&f0);
+        let y1: [f64; 7] = core::array::from_fn(|i| y[i] + h * k1[i]);
+        let f1 = self.derivative(&y1, inp);
+        let k2 = solve(&core::array::from_fn(|i| f1[i] - 2.0 * k1[i]));
+        SegmentState::from_array(core::array::from_fn(|i| y[i] + h * (1.5 * k1[i] + 0.5 * k2[i])))
+    }
+
+    /// The rest pose with every chamber at `p` (MPa) and no contact: the minimum of U + ½k|q|² − α(A·p)·q, found
+    /// by a scan of ψ in 1° steps with the radial balance bisected, then Newton's method on the gradient.
+    pub fn rest_pose(&self, p: [f64; 3]) -> [f64; 2] {
+        let m = &self.model;
+        let g = &m.geometry;
+        let force = pressure_force(p).map(|v| v * m.identified.alpha);
+        let grad = |q: [f64; 2]| -> [f64; 2] {
+            let kin = SegmentKinematics::new(g, &m.offset, q);
+            let gr = kin.gravity_torque(g);
+            [gr[0] + m.identified.k * q[0] - force[0], gr[1] + m.identified.k * q[1] - force[1]]
+        };
+        let energy = |q: [f64; 2]| m.segment_energy(q, [0.0; 2], p);
+        let mut best = ([0.0, 0.0], f64::INFINITY);
+        for k in 0..360 {
+            let psi = (k as f64).to_radians();
+            let d = [psi.cos(), psi.sin()];
+            let radial = |t: f64| {
+                let gr = grad([t * d[0], t * d[1]]);
+                gr[0] * d[0] + gr[1] * d[1]
+            };
+            let (mut lo, mut hi) = (1e-6, 2.5);
+            if radial(lo) > 0.0 || radial(hi) < 0.0 {
+                continue;
+            }
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if radial(mid) < 0.0 { lo = mid } else { hi = mid }
+            }
+            let q = [lo * d[0], lo * d[1]];
+            let e = energy(q);
+            if e < best.1 {
+                best = (q, e);
+            }
+        }
+        let mut q = best.0;
+        for _ in 0..20 {
+            let g0 = grad(q);
+            let h = 1e-7;
+            let hx = grad([q[0] + h, q[1]]);
+            let hy = grad([q[0], q[1] + h]);
+            let hess = [[(hx[0] - g0[0]) / h, (hy[0] - g0[0]) / h], [(hx[1] - g0[1]) / h, (hy[1] - g0[1]) / h]];
+            let det = hess[0][0] * hess[1][1] - hess[0][1] * hess[1][0];
+            if !(det.is_finite() && det > 0.0 && hess[0][0] > 0.0) {
+                break;
+            }
+            let step =
+                [(hess[1][1] * g0[0] - hess[0][1] * g0[1]) / det, (hess[0][0] * g0[1] - hess[1][0] * g0[0]) / det];
+            let next = [q[0] - step[0], q[1] - step[1]];
+            if energy(next) > energy(q) {
+                break;
+            }
+            q = next;
+            if step[0].hypot(step[1]) < 1e-13 {
+                break;
+            }
+        }
+        q
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn free(command: [f64; 3]) -> SegmentInputs<'static> {
+        SegmentInputs { command, obstacles: &[], t: 0.0 }
+    }
+
+    /// ROS2 is second order: halving the step divides the error at 0.5 s (against h = 1e-5 s) by 4 ± 20 % at steps
+    /// h·d/M ≤ 0.5 (coarser, the stiff velocity mode reduces the order, as for the planar plant), in a free
+    /// motion inside one sector of the triangle (across a vertex r′ jumps, and with it G: the order drops there),
+    /// toward a command along its edge normal (30°).
+    #[test]
+    fn ros2_converges_at_second_order() {
+        let plant = SegmentPlant::default();
+        let dir = 30f64.to_radians();
+        let v = [0.1 * dir.cos(), 0.1 * dir.sin()];
+        let limits = softsmart_model::PressureLimits::default();
+        let p = softsmart_model::allocate_segment(v, &limits, softsmart_model::NullCriterion::MinimumPressure);
+        let inp = free(p.unwrap().pressures);
+        let run = |h: f64| {
+            let mut s = SegmentState { q: [0.2, 0.05], q_dot: [0.0, 0.0], p: [0.006; 3] };
+            let n = (0.5 / h).round() as usize;
+            for _ in 0..n {
+                s = plant.ros2_step(&s, h, &inp);
+            }
+            s
+        };
+        let fine = run(1e-5);
+        let errs: Vec<f64> = [4e-4, 2e-4, 1e-4]
+            .iter()
+            .map(|&h| {
+                let s = run(h);
+                (s.q[0] - fine.q[0]).hypot(s.q[1] - fine.q[1])
+            })
+            .collect();
+        for w in errs.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!((3.2..=4.8).contains(&ratio), "errors {errs:?}");
+        }
+    }
+
+    /// The rest pose with all chambers alike is where the offset is largest, a vertex of the triangle, where r(ψ)
+    /// has a corner: there the radial forces balance (≤ 1e-9 N·m), the tangential gravity flips sign across it, and
+    /// the energy is a minimum against every direction (16 tried, 1e-4 rad away). The plant does not stay there:
+    /// across the vertex M's cross term m/4·(J_d·J_e) flips sign with r′, so the sliding motion along the corner
+    /// (Filippov's) has a radial acceleration the static balance does not show; it creeps inward, slowly.
+    #[test]
+    fn the_rest_pose_balances() {
+        let plant = SegmentPlant::default();
+        let q = plant.rest_pose([0.006; 3]);
+        let m = &plant.model;
+        let grad = |q: [f64; 2]| {
+            let kin = SegmentKinematics::new(&m.geometry, &m.offset, q);
+            let g = kin.gravity_torque(&m.geometry);
+            [g[0] + m.identified.k * q[0], g[1] + m.identified.k * q[1]]
+        };
+        let psi = q[1].atan2(q[0]);
+        let (d, e) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
+        let g0 = grad(q);
+        assert!((g0[0] * d[0] + g0[1] * d[1]).abs() < 1e-9, "{g0:?} at {q:?}");
+        let side = |s: f64| {
+            let gs = grad([q[0] + s * 1e-6 * e[0], q[1] + s * 1e-6 * e[1]]);
+            gs[0] * e[0] + gs[1] * e[1]
+        };
+        assert!(side(1.0) > 0.0 && side(-1.0) < 0.0, "tangential {} / {}", side(1.0), side(-1.0));
+        let deg = psi.to_degrees().rem_euclid(360.0);
+        let vertex = [90.0, 210.0, 330.0].iter().map(|v: &f64| (deg - v).abs()).fold(f64::INFINITY, f64::min);
+        assert!(vertex < 1e-6, "ψ {deg}°");
+        let e0 = m.segment_energy(q, [0.0; 2], [0.006; 3]);
+        for k in 0..16 {
+            let a = (22.5 * k as f64).to_radians();
+            let qq = [q[0] + 1e-4 * a.cos(), q[1] + 1e-4 * a.sin()];
+            assert!(m.segment_energy(qq, [0.0; 2], [0.006; 3]) > e0, "direction {k}");
+        }
+        let mut s = SegmentState { q, q_dot: [0.0; 2], p: [0.006; 3] };
+        for _ in 0..1000 {
+            s = plant.ros2_step(&s, 1e-3, &free([0.006; 3]));
+        }
+        let (theta, theta0) = (s.q[0].hypot(s.q[1]), q[0].hypot(q[1]));
+        assert!(theta < theta0 && theta > 0.5 * theta0, "θ {theta} from {theta0}");
+        assert!((s.q[1].atan2(s.q[0]) - psi).abs() < 1e-5, "it slides along the vertex: {:?}", s.q);
+    }
+
+    /// A plane's contact pushes along its normal and only inside it; a sphere's along the line from its centre.
+    #[test]
+    fn contacts_push_out_of_the_obstacle() {
+        let m = Model::default();
+        for shape in [SegmentShape::Plane, SegmentShape::Sphere] {
+            let spec = SegmentObstacleSpec {
+                shape,
+                at: [0.2, 0.1],
+                normal: None,
+                radius: (shape == SegmentShape::Sphere).then_some(0.01),
+                stiffness: 2000.0,
+                exponent: 1.0,
+                damping: 0.0,
+                appear_at: 0.0,
+                remove_at: None,
+            };
+            let o = SegmentObstacle::new(spec, &m);
+            let inside = SegmentKinematics::new(&m.geometry, &m.offset, [0.22, 0.11]);
+            let outside = SegmentKinematics::new(&m.geometry, &m.offset, [0.18, 0.09]);
+            let c = o.contact(1.0, inside.top, [0.0; 3], &inside.jacobian);
+            assert!(c.force > 0.0, "{shape:?}");
+            // Bent further than the touching pose, the generalised force points back toward the base.
+            assert!(c.tau[0] * 0.2 + c.tau[1] * 0.1 < 0.0, "{c:?}");
+            assert_eq!(o.contact(1.0, outside.top, [0.0; 3], &outside.jacobian), SegmentContact::default());
+        }
+    }
+}
