@@ -7,6 +7,7 @@ pub mod interface;
 pub mod law;
 pub mod ndob;
 pub mod reference;
+pub mod segment;
 pub mod settings;
 pub mod smart;
 pub mod smc;
@@ -19,6 +20,7 @@ pub use interface::{
 };
 pub use ndob::{Observer, SmcNdob};
 pub use reference::{Reference, ReferenceSpec};
+pub use segment::{SegmentController, SegmentReferenceSpec, SegmentTask};
 pub use settings::Settings;
 pub use smart::Smart;
 pub use smc::Smc;

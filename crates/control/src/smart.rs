@@ -264,7 +264,7 @@ impl Controller for Smart {
 /// The recovery ramp's next speed (rad/s) from its speed `v` and its distance `gap` = θ_d − θ_a: `rate`, or with
 /// `arrival` > 0 the lowest of `rate`, v sped up by rate/arrival over dt, and the speed from which that deceleration
 /// stops it at θ_d, √(2·(rate/arrival)·|gap|): it starts and arrives at rest instead of stepping θ̇_a by `rate`.
-fn ramp_speed(rate: f64, arrival: f64, gap: f64, v: f64, dt: f64) -> f64 {
+pub(crate) fn ramp_speed(rate: f64, arrival: f64, gap: f64, v: f64, dt: f64) -> f64 {
     if arrival > 0.0 {
         let a = rate / arrival;
         rate.min(v + a * dt).min((2.0 * a * gap.abs()).sqrt())

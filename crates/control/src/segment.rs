@@ -1,0 +1,696 @@
+//! SMC, SMC+NDOB and SMART for the segment bending in any direction (issue 13, item 3), in q = (θx, θy)
+//! (`softsmart_model::segment`). The planar controllers stay as they are: they are the paper's.
+//!
+//! - The law is eq. 10 with a vector sliding surface σ = ė + λe (e = q − q_a): the generalised force
+//!   τ = M̂·(−f̂ − λė + q̈_a − k_sf·σ − η·σ/max(|σ|, μ) − Δ̂) (the saturation radial, so the law has no preferred
+//!   direction), allocated to the three chambers by `softsmart_model::allocate_segment` (its null direction by
+//!   `null`). f̂ and M̂ are the nominal model's at the measured q and the estimated q̇, with the share c_d of the
+//!   damping cancelled as in the planar law.
+//! - The observer is eq. 9 per component: Δ̂ = z + k_w·σ, ż = −k_w·(λė − q̈_a + f̂ + M̂⁻¹·α·A·p_applied + Δ̂), so
+//!   d/dt Δ̂ = k_w·(Δ − Δ̂); τ̂ = M̂·Δ̂ is the estimated generalised disturbance (N·m).
+//! - SMART's detector is the planar `change` detector (`crate::detector`) made vectorial: the baseline b follows
+//!   τ̃ = τ̂ + (1 − c_d)·d·q̇ (the damping the law leaves to the observer) by the path of a 2-D play operator of
+//!   half-width [`crate::detector::CHANGE_PLAY`] over the memory angle Θ; the statistic is (τ̃ − b) against the
+//!   target's direction of motion û, armed while the arm is behind its target and 3/k_w after each start. At
+//!   detection the contact direction is (τ̃ − b)/|τ̃ − b|, the generalised force the contact puts on the arm, and
+//!   compliance latches the 2-D pose. It releases when (τ̃ − b) along that direction falls below half the
+//!   threshold or to half its largest value in compliance, or when the arm moves ahead of the held pose along û
+//!   by more than twice the play. Recovery ramps from the pose toward q_d at `recovery.rate`, closing on a
+//!   moving q_d as the planar ramp, and hands over to tracking on arrival.
+
+use serde::{Deserialize, Serialize};
+use softsmart_model::segment_dynamics::mul2;
+use softsmart_model::{AllocationStatus, NullCriterion, allocate_segment};
+
+use crate::detector::{CHANGE_PLAY, Detector};
+use crate::settings::Recovery;
+use crate::task::{Pose, ReferenceOrigin, TaskSettings};
+use crate::{ControlError, ControllerKind, Mode, Settings, VelocityEstimator};
+
+/// q_d and its derivatives at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SegmentRefSample {
+    /// q_d (rad).
+    pub q: [f64; 2],
+    /// q̇_d (rad/s).
+    pub q_dot: [f64; 2],
+    /// q̈_d (rad/s²).
+    pub q_ddot: [f64; 2],
+}
+
+/// The 2-DOF references, from the first pose q₀ (the arm at rest when the run starts).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind", deny_unknown_fields)]
+pub enum SegmentReferenceSpec {
+    /// From q₀ to θ·d(ψ₀) over `approach` s (minimum jerk), then ψ sweeps at 2π/`period` rad/s, its rate rising
+    /// from 0 over `ramp` s (minimum jerk).
+    Circle {
+        /// Bend θ of the circle (rad).
+        theta: f64,
+        /// Direction ψ₀ where the circle starts (rad).
+        psi0: f64,
+        /// Time for one turn (s); negative turns clockwise.
+        period: f64,
+        /// Duration of the approach (s).
+        approach: f64,
+        /// Duration of the sweep's speed-up (s).
+        ramp: f64,
+    },
+    /// Hold q₀ until `start`, then to `to` along a straight line over `duration` s (minimum jerk), then hold.
+    Reach {
+        /// Target pose (rad).
+        to: [f64; 2],
+        /// Start (s).
+        start: f64,
+        /// Duration (s).
+        duration: f64,
+    },
+}
+
+/// Minimum jerk s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ on [0, 1] and its first two derivatives (per unit τ).
+#[inline]
+fn minimum_jerk(tau: f64) -> [f64; 3] {
+    let t = tau.clamp(0.0, 1.0);
+    if tau <= 0.0 || tau >= 1.0 {
+        return [t, 0.0, 0.0];
+    }
+    let (t2, t3) = (t * t, t * t * t);
+    [t3 * (10.0 - 15.0 * t + 6.0 * t2), 30.0 * t2 * (1.0 - t) * (1.0 - t), 60.0 * t * (1.0 - t) * (1.0 - 2.0 * t)]
+}
+
+impl SegmentReferenceSpec {
+    /// Checks the fields.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        let bad = |field: &'static str, value: f64, expected: &'static str| {
+            Err(ControlError::InvalidSetting { field, value, expected })
+        };
+        match *self {
+            SegmentReferenceSpec::Circle { theta, psi0, period, approach, ramp } => {
+                if !(theta.is_finite() && theta > 0.0 && theta < 1.5) {
+                    return bad("reference.theta", theta, "a bend in (0, 1.5) rad");
+                }
+                if !psi0.is_finite() {
+                    return bad("reference.psi0", psi0, "a finite angle (rad)");
+                }
+                if !(period.is_finite() && period.abs() >= 1.0) {
+                    return bad("reference.period", period, "a period of at least 1 s (negative: clockwise)");
+                }
+                if !(approach.is_finite() && approach > 0.0) {
+                    return bad("reference.approach", approach, "a duration > 0 s");
+                }
+                if !(ramp.is_finite() && ramp > 0.0) {
+                    return bad("reference.ramp", ramp, "a duration > 0 s");
+                }
+            }
+            SegmentReferenceSpec::Reach { to, start, duration } => {
+                for v in to {
+                    if !(v.is_finite() && v.abs() < 1.5) {
+                        return bad("reference.to", v, "bend components within (-1.5, 1.5) rad");
+                    }
+                }
+                if !(start.is_finite() && start >= 0.0) {
+                    return bad("reference.start", start, "a time >= 0 s");
+                }
+                if !(duration.is_finite() && duration > 0.0) {
+                    return bad("reference.duration", duration, "a duration > 0 s");
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// q_d at `t` (s) from the first pose `origin`.
+    pub fn sample(&self, t: f64, origin: [f64; 2]) -> SegmentRefSample {
+        let line = |from: [f64; 2], to: [f64; 2], t: f64, start: f64, duration: f64| {
+            let [s, ds, dds] = minimum_jerk((t - start) / duration);
+            let d = [to[0] - from[0], to[1] - from[1]];
+            SegmentRefSample {
+                q: [from[0] + s * d[0], from[1] + s * d[1]],
+                q_dot: [ds * d[0] / duration, ds * d[1] / duration],
+                q_ddot: [dds * d[0] / (duration * duration), dds * d[1] / (duration * duration)],
+            }
+        };
+        match *self {
+            SegmentReferenceSpec::Reach { to, start, duration } => line(origin, to, t, start, duration),
+            SegmentReferenceSpec::Circle { theta, psi0, period, approach, ramp } => {
+                let first = [theta * psi0.cos(), theta * psi0.sin()];
+                if t < approach {
+                    return line(origin, first, t, 0.0, approach);
+                }
+                // ψ̇ = ω·s(τ), ψ = ψ₀ + ω·∫s: ∫₀^τ s = 2.5τ⁴ − 3τ⁵ + τ⁶ (times the ramp's duration).
+                let omega = core::f64::consts::TAU / period;
+                let u = t - approach;
+                let tau = (u / ramp).min(1.0);
+                let [s, ds, _] = minimum_jerk(tau);
+                let integral = ramp * tau.powi(4) * (2.5 - 3.0 * tau + tau * tau) + (u - ramp).max(0.0);
+                let (psi, psi_dot, psi_ddot) = (psi0 + omega * integral, omega * s, omega * ds / ramp);
+                let (sn, c) = psi.sin_cos();
+                SegmentRefSample {
+                    q: [theta * c, theta * sn],
+                    q_dot: [-theta * sn * psi_dot, theta * c * psi_dot],
+                    q_ddot: [
+                        -theta * (c * psi_dot * psi_dot + sn * psi_ddot),
+                        theta * (-sn * psi_dot * psi_dot + c * psi_ddot),
+                    ],
+                }
+            }
+        }
+    }
+}
+
+/// What the 2-DOF controller is given each tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentMeasurement {
+    /// Time (s).
+    pub t: f64,
+    /// q (rad).
+    pub q: [f64; 2],
+    /// Measured p1, p2, p3 (MPa).
+    pub pressures: [f64; 3],
+}
+
+/// Everything the 2-DOF controller computed this tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SegmentTelemetry {
+    /// Estimated q̇ (rad/s).
+    pub q_dot: [f64; 2],
+    /// σ (rad/s).
+    pub sigma: [f64; 2],
+    /// τ̂ = M̂·Δ̂ used by the law (N·m).
+    pub tau_hat: [f64; 2],
+    /// The tracked target q_a (rad).
+    pub q_a: [f64; 2],
+    /// Mode after this tick's transitions.
+    pub mode: Mode,
+    /// The detector's statistic (N·m; 0 outside tracking and for SMC, SMC+NDOB).
+    pub statistic: f64,
+    /// The contact direction estimated at the last detection (unit, generalised force on the arm).
+    pub contact_direction: Option<[f64; 2]>,
+    /// Whether the allocation saturated.
+    pub saturated: bool,
+}
+
+/// The 2-DOF detector's state (SMART).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct VectorChange {
+    /// The play operator's point (rad) and the baseline b (N·m), once started.
+    play: Option<[f64; 2]>,
+    baseline: [f64; 2],
+    /// Time since (re)start (s).
+    age: f64,
+}
+
+impl VectorChange {
+    /// Moves the play operator to `q`, the baseline toward `tau` by the path over `memory`; returns τ̃ − b.
+    fn follow(&mut self, q: [f64; 2], tau: [f64; 2], memory: f64, dt: f64) -> [f64; 2] {
+        self.age += dt;
+        let Some(p) = self.play.as_mut() else {
+            self.play = Some(q);
+            self.baseline = tau;
+            return [0.0; 2];
+        };
+        let gap = [q[0] - p[0], q[1] - p[1]];
+        let dist = gap[0].hypot(gap[1]);
+        if dist > CHANGE_PLAY {
+            let moved = dist - CHANGE_PLAY;
+            p[0] += gap[0] / dist * moved;
+            p[1] += gap[1] / dist * moved;
+            let share = (moved / memory).min(1.0);
+            for i in 0..2 {
+                self.baseline[i] += share * (tau[i] - self.baseline[i]);
+            }
+        }
+        [tau[0] - self.baseline[0], tau[1] - self.baseline[1]]
+    }
+}
+
+/// The 2-DOF controller: SMC, SMC+NDOB or SMART by `kind`.
+#[derive(Debug, Clone)]
+pub struct SegmentController {
+    kind: ControllerKind,
+    settings: Settings,
+    null: NullCriterion,
+    velocity: [VelocityEstimator; 2],
+    last_t: Option<f64>,
+    z: [f64; 2],
+    mode: Mode,
+    latched: [f64; 2],
+    held_direction: [f64; 2],
+    ramp: [f64; 2],
+    ramp_speed: f64,
+    ramp_reached: bool,
+    detector: VectorChange,
+    direction: Option<[f64; 2]>,
+    compliance_peak: f64,
+    mode_age: f64,
+    switches: u64,
+}
+
+/// A command and its telemetry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentOutput {
+    /// Chamber pressures to send (MPa).
+    pub pressures: [f64; 3],
+    /// What was computed.
+    pub telemetry: SegmentTelemetry,
+}
+
+fn norm(v: [f64; 2]) -> f64 {
+    v[0].hypot(v[1])
+}
+
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+/// The detector parameters of the settings (the `change` detector's).
+fn change_parameters(s: &Settings) -> Result<(f64, f64), ControlError> {
+    match s.switching.detector {
+        Detector::Change { memory_angle, threshold } => Ok((memory_angle, threshold)),
+        _ => Err(ControlError::InvalidSetting {
+            field: "switching.detector",
+            value: f64::NAN,
+            expected: "kind = \"change\": the 2-DOF SMART detects with the vector change detector",
+        }),
+    }
+}
+
+impl SegmentController {
+    /// Controller `kind` from validated settings, the chambers' null direction by `null`.
+    pub fn new(kind: ControllerKind, settings: &Settings, null: NullCriterion) -> Result<Self, ControlError> {
+        settings.validate()?;
+        if kind == ControllerKind::Smart {
+            change_parameters(settings)?;
+        }
+        if !settings.model.terms.is_constant() {
+            return Err(ControlError::InvalidSetting {
+                field: "model.terms",
+                value: f64::NAN,
+                expected: "the paper's constant k, d and alpha (every term 0) for the 2-DOF segment",
+            });
+        }
+        let v = VelocityEstimator::new(&settings.velocity);
+        Ok(Self {
+            kind,
+            settings: *settings,
+            null,
+            velocity: [v, v],
+            last_t: None,
+            z: [0.0; 2],
+            mode: Mode::Tracking,
+            latched: [0.0; 2],
+            held_direction: [0.0; 2],
+            ramp: [0.0; 2],
+            ramp_speed: 0.0,
+            ramp_reached: false,
+            detector: VectorChange::default(),
+            direction: None,
+            compliance_peak: 0.0,
+            mode_age: 0.0,
+            switches: 0,
+        })
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Mode changes so far.
+    pub fn switches(&self) -> u64 {
+        self.switches
+    }
+
+    fn target(&self, r: &SegmentRefSample) -> SegmentRefSample {
+        match self.mode {
+            Mode::Tracking => *r,
+            Mode::Compliance => SegmentRefSample { q: self.latched, ..SegmentRefSample::default() },
+            Mode::Recovery if self.ramp_reached => *r,
+            Mode::Recovery => {
+                let gap = [r.q[0] - self.ramp[0], r.q[1] - self.ramp[1]];
+                let g = norm(gap).max(1e-12);
+                let carried = self.carried(r);
+                let v = self.ramp_speed;
+                SegmentRefSample {
+                    q: self.ramp,
+                    q_dot: [carried[0] + v * gap[0] / g, carried[1] + v * gap[1] / g],
+                    q_ddot: [0.0; 2],
+                }
+            }
+        }
+    }
+
+    fn carried(&self, r: &SegmentRefSample) -> [f64; 2] {
+        match self.settings.switching.recovery {
+            Recovery::Ramp { arrival, .. } if arrival > 0.0 => r.q_dot,
+            _ => [0.0; 2],
+        }
+    }
+
+    fn advance_ramp(&mut self, r: &SegmentRefSample, dt: f64) {
+        if self.mode != Mode::Recovery || self.ramp_reached {
+            return;
+        }
+        let (rate, arrival) = match self.settings.switching.recovery {
+            Recovery::Ramp { rate, arrival } => (rate, arrival),
+            Recovery::Carrot { step } => (step / self.settings.period, 0.0),
+        };
+        let gap = [r.q[0] - self.ramp[0], r.q[1] - self.ramp[1]];
+        let g = norm(gap);
+        let v = crate::smart::ramp_speed(rate, arrival, g, self.ramp_speed, dt);
+        self.ramp_speed = v;
+        let carried = self.carried(r);
+        if g <= (v + norm(carried)) * dt {
+            self.ramp_reached = true;
+        } else {
+            for i in 0..2 {
+                self.ramp[i] += (carried[i] + v * gap[i] / g) * dt;
+            }
+        }
+    }
+
+    fn enter(&mut self, mode: Mode, q: [f64; 2]) {
+        match mode {
+            Mode::Compliance => {
+                self.latched = q;
+                self.compliance_peak = 0.0;
+            }
+            Mode::Recovery => {
+                self.ramp = q;
+                self.ramp_speed = 0.0;
+                self.ramp_reached = false;
+            }
+            Mode::Tracking => {}
+        }
+        if mode != Mode::Compliance {
+            self.detector = VectorChange::default();
+        }
+        self.mode_age = 0.0;
+        if mode != self.mode {
+            self.switches += 1;
+        }
+        self.mode = mode;
+    }
+
+    /// One control tick.
+    pub fn step(&mut self, m: &SegmentMeasurement, r: &SegmentRefSample) -> Result<SegmentOutput, ControlError> {
+        let s = self.settings;
+        let fields = [
+            ("t (s)", m.t),
+            ("theta_x (rad)", m.q[0]),
+            ("theta_y (rad)", m.q[1]),
+            ("p1 (MPa)", m.pressures[0]),
+            ("p2 (MPa)", m.pressures[1]),
+            ("p3 (MPa)", m.pressures[2]),
+        ];
+        for (field, value) in fields {
+            if !value.is_finite() {
+                return Err(ControlError::NonFiniteMeasurement { field, value });
+            }
+        }
+        let dt = match self.last_t {
+            None => s.period,
+            Some(prev) if m.t <= prev => return Err(ControlError::TimeNotIncreasing { t: m.t, previous: prev }),
+            Some(prev) => (m.t - prev).min(5.0 * s.period),
+        };
+        self.last_t = Some(m.t);
+        let q_dot = [self.velocity[0].update(m.t, m.q[0]), self.velocity[1].update(m.t, m.q[1])];
+        let d0 = s.model.identified.d;
+        let c_d = s.law.damping_compensation;
+        let dy = s.model.segment_dynamics_with(m.q, q_dot, c_d * d0);
+        let inertia = dy.terms.inertia;
+        let (lambda, k_w) = (s.law.lambda, s.observer.k_w);
+        let observed = self.kind != ControllerKind::Smc;
+        let law = |a: &SegmentRefSample, z: [f64; 2]| {
+            let e = [m.q[0] - a.q[0], m.q[1] - a.q[1]];
+            let e_dot = [q_dot[0] - a.q_dot[0], q_dot[1] - a.q_dot[1]];
+            let sigma = [e_dot[0] + lambda * e[0], e_dot[1] + lambda * e[1]];
+            let d_hat = if observed { [z[0] + k_w * sigma[0], z[1] + k_w * sigma[1]] } else { [0.0; 2] };
+            (e, e_dot, sigma, d_hat)
+        };
+
+        let mut statistic = 0.0;
+        if self.kind == ControllerKind::Smart {
+            let (memory, threshold) = change_parameters(&s)?;
+            self.advance_ramp(r, dt);
+            let a = self.target(r);
+            let (e, _, _, d_hat) = law(&a, self.z);
+            let tau_hat = mul2(&inertia, d_hat);
+            let tilde = [tau_hat[0] + (1.0 - c_d) * d0 * q_dot[0], tau_hat[1] + (1.0 - c_d) * d0 * q_dot[1]];
+            self.mode_age += dt;
+            let change = if self.mode == Mode::Compliance {
+                [tilde[0] - self.detector.baseline[0], tilde[1] - self.detector.baseline[1]]
+            } else {
+                self.detector.follow(m.q, tilde, memory, dt)
+            };
+            let speed = norm(a.q_dot);
+            let settled = self.detector.age >= 3.0 / k_w;
+            match self.mode {
+                Mode::Tracking | Mode::Recovery => {
+                    if speed >= 1e-3 && settled {
+                        let u = [a.q_dot[0] / speed, a.q_dot[1] / speed];
+                        statistic = -dot(change, u);
+                        let behind = -dot(e, u) > 0.0;
+                        if behind && statistic >= threshold {
+                            let c = norm(change).max(1e-12);
+                            self.direction = Some([change[0] / c, change[1] / c]);
+                            self.held_direction = u;
+                            self.enter(Mode::Compliance, m.q);
+                        }
+                    }
+                    if self.mode == Mode::Recovery && self.ramp_reached {
+                        self.enter(Mode::Tracking, m.q);
+                    }
+                }
+                Mode::Compliance => {
+                    // The baseline stays where detection left it while the arm is held; the contact's share along
+                    // its direction decides the release.
+                    let n = self.direction.unwrap_or([0.0; 2]);
+                    let c = dot(change, n);
+                    self.compliance_peak = self.compliance_peak.max(c);
+                    let ahead = dot([m.q[0] - self.latched[0], m.q[1] - self.latched[1]], self.held_direction);
+                    if self.mode_age >= 3.0 / k_w
+                        && (c < 0.5 * threshold || c < 0.5 * self.compliance_peak || ahead > 2.0 * CHANGE_PLAY)
+                    {
+                        self.enter(Mode::Recovery, m.q);
+                    }
+                }
+            }
+        }
+
+        let a = self.target(r);
+        let (_, e_dot, sigma, d_hat) = law(&a, self.z);
+        let sn = norm(sigma).max(s.law.mu);
+        let v: [f64; 2] = core::array::from_fn(|i| {
+            -dy.f[i] - lambda * e_dot[i] + a.q_ddot[i] - s.law.k_sf * sigma[i] - s.law.eta * sigma[i] / sn - d_hat[i]
+        });
+        let alpha = s.model.identified.alpha;
+        let tau = mul2(&inertia, v);
+        let alloc =
+            allocate_segment([tau[0] / alpha, tau[1] / alpha], &s.limits, self.null).map_err(ControlError::Model)?;
+        if observed {
+            let b = mul2(&dy.inertia_inverse, [alpha * alloc.achieved[0], alpha * alloc.achieved[1]]);
+            for i in 0..2 {
+                let z_dot = -k_w * (lambda * e_dot[i] - a.q_ddot[i] + dy.f[i] + b[i] + d_hat[i]);
+                self.z[i] += dt * z_dot;
+            }
+        }
+        Ok(SegmentOutput {
+            pressures: alloc.pressures,
+            telemetry: SegmentTelemetry {
+                q_dot,
+                sigma,
+                tau_hat: mul2(&inertia, d_hat),
+                q_a: a.q,
+                mode: self.mode,
+                statistic,
+                contact_direction: self.direction,
+                saturated: alloc.status == AllocationStatus::Saturated,
+            },
+        })
+    }
+}
+
+/// How a 2-DOF tick went (as [`crate::TaskStatus`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum SegmentStatus {
+    /// Controlled.
+    Ok,
+    /// No pose, or one older than the timeout: vented.
+    StalePose,
+    /// The controller refused the step: vented.
+    StepFailed(ControlError),
+}
+
+/// One 2-DOF tick's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentTaskOutput {
+    /// Pressures to send (MPa).
+    pub command: [f64; 3],
+    /// q_d as tracked.
+    pub reference: SegmentRefSample,
+    /// Time since the first tick (s).
+    pub t: f64,
+    /// The pose used, as q (rad).
+    pub q: Option<[f64; 2]>,
+    /// The telemetry, when the controller stepped.
+    pub telemetry: Option<SegmentTelemetry>,
+    /// How it went.
+    pub status: SegmentStatus,
+}
+
+/// The 2-DOF control task: the planar task's gates (`crate::task`) around [`SegmentController`]. A pose (θ, ψ)
+/// in the planar convention (θ ≤ 0 toward ψ, `softsmart_model::bend_from_positions`) is q = −θ·d(ψ).
+#[derive(Debug, Clone)]
+pub struct SegmentTask {
+    controller: SegmentController,
+    reference: Option<SegmentReferenceSpec>,
+    settings: TaskSettings,
+    origin: Option<[f64; 2]>,
+    start: Option<f64>,
+}
+
+/// q of a pose (θ, ψ) in the planar convention.
+#[inline]
+pub fn pose_to_q(theta: f64, psi: f64) -> [f64; 2] {
+    [-theta * psi.cos(), -theta * psi.sin()]
+}
+
+impl SegmentTask {
+    /// Controller `kind` with `settings`, tracking `reference` (none: hold the first pose).
+    pub fn new(
+        kind: ControllerKind,
+        settings: &Settings,
+        null: NullCriterion,
+        reference: Option<SegmentReferenceSpec>,
+        task: TaskSettings,
+    ) -> Result<Self, ControlError> {
+        if let Some(r) = &reference {
+            r.validate()?;
+        }
+        Ok(Self {
+            controller: SegmentController::new(kind, settings, null)?,
+            reference,
+            settings: task,
+            origin: None,
+            start: None,
+        })
+    }
+
+    /// The controller (its mode and switch count).
+    pub fn controller(&self) -> &SegmentController {
+        &self.controller
+    }
+
+    /// One tick at `now` (s) with the latest pose and measured pressures.
+    pub fn step(&mut self, now: f64, pose: Option<Pose>, pressures: [f64; 3]) -> SegmentTaskOutput {
+        let start = *self.start.get_or_insert(now);
+        let t = now - start;
+        let vent = [self.settings.p_vent; 3];
+        let fresh = pose.filter(|p| now - p.received <= self.settings.pose_timeout);
+        let sample = |origin: [f64; 2]| match &self.reference {
+            Some(r) => r.sample(t, origin),
+            None => SegmentRefSample { q: origin, ..SegmentRefSample::default() },
+        };
+        let Some(p) = fresh else {
+            let reference = sample(self.origin.unwrap_or([0.0; 2]));
+            return SegmentTaskOutput {
+                command: vent,
+                reference,
+                t,
+                q: None,
+                telemetry: None,
+                status: SegmentStatus::StalePose,
+            };
+        };
+        let q = pose_to_q(p.theta, p.psi);
+        let origin = *self.origin.get_or_insert(match self.settings.origin {
+            ReferenceOrigin::FirstPose => q,
+            ReferenceOrigin::Absolute => [0.0; 2],
+        });
+        let reference = sample(origin);
+        match self.controller.step(&SegmentMeasurement { t: now, q, pressures }, &reference) {
+            Ok(o) => SegmentTaskOutput {
+                command: o.pressures,
+                reference,
+                t,
+                q: Some(q),
+                telemetry: Some(o.telemetry),
+                status: SegmentStatus::Ok,
+            },
+            Err(e) => SegmentTaskOutput {
+                command: vent,
+                reference,
+                t,
+                q: Some(q),
+                telemetry: None,
+                status: SegmentStatus::StepFailed(e),
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The references' derivatives are those of their positions (central differences, step 1e-5 s; tolerance
+    /// 1e-6 of the scale), and they start at the first pose.
+    #[test]
+    fn reference_derivatives_are_consistent() {
+        let origin = [0.03, 0.05];
+        let refs = [
+            SegmentReferenceSpec::Circle { theta: 0.35, psi0: 0.5, period: 30.0, approach: 5.0, ramp: 3.0 },
+            SegmentReferenceSpec::Reach { to: [0.3, -0.2], start: 1.0, duration: 4.0 },
+        ];
+        for r in refs {
+            r.validate().unwrap();
+            assert_eq!(r.sample(0.0, origin).q, origin);
+            for t in [0.7, 2.0, 4.9, 5.5, 7.2, 9.0, 20.0] {
+                let h = 1e-5;
+                let (a, b, c) = (r.sample(t - h, origin), r.sample(t, origin), r.sample(t + h, origin));
+                for i in 0..2 {
+                    let v = (c.q[i] - a.q[i]) / (2.0 * h);
+                    let acc = (c.q_dot[i] - a.q_dot[i]) / (2.0 * h);
+                    assert!((v - b.q_dot[i]).abs() < 1e-6, "{r:?} t {t}: q̇ {} vs {v}", b.q_dot[i]);
+                    assert!((acc - b.q_ddot[i]).abs() < 1e-5, "{r:?} t {t}: q̈ {} vs {acc}", b.q_ddot[i]);
+                }
+            }
+        }
+        // The circle sweeps at 2π/period after its ramp, at its bend.
+        let c = refs[0].sample(12.0, origin);
+        assert!((norm(c.q) - 0.35).abs() < 1e-12);
+        assert!((norm(c.q_dot) - 0.35 * core::f64::consts::TAU / 30.0).abs() < 1e-12);
+    }
+
+    /// The controller has no preferred direction: rotating the measurement, the reference and the state by 120°
+    /// (one chamber to the next) rotates the generalised force it asks for, with the chambers' pressures permuted,
+    /// for the PCC model (whose offset does not break the symmetry); to 1e-9 MPa.
+    #[test]
+    fn the_law_is_symmetric_under_the_chambers_rotation() {
+        let mut s = Settings::default();
+        s.model.offset.triangle = softsmart_model::Triangle::Pcc;
+        let rot = |v: [f64; 2], k: i32| {
+            let a = (120.0 * k as f64).to_radians();
+            [a.cos() * v[0] - a.sin() * v[1], a.sin() * v[0] + a.cos() * v[1]]
+        };
+        let run = |k: i32| {
+            let mut c = SegmentController::new(ControllerKind::SmcNdob, &s, NullCriterion::MinimumPressure).unwrap();
+            let mut out = [0.0; 3];
+            for i in 0..20 {
+                let t = 0.01 * i as f64;
+                let q = rot([0.1 + 0.2 * t, 0.05], k);
+                let r =
+                    SegmentRefSample { q: rot([0.15 + 0.3 * t, 0.02], k), q_dot: rot([0.3, 0.0], k), q_ddot: [0.0; 2] };
+                out = c.step(&SegmentMeasurement { t, q, pressures: [0.05, 0.02, 0.03] }, &r).unwrap().pressures;
+            }
+            out
+        };
+        let (p0, p1) = (run(0), run(1));
+        // Rotating by +120° takes chamber 1's direction (−30°) to chamber 3's (90°), 3's to 2's (210°), 2's to 1's.
+        let permuted = [p0[1], p0[2], p0[0]];
+        for i in 0..3 {
+            assert!((p1[i] - permuted[i]).abs() < 1e-9, "{p1:?} vs {permuted:?}");
+        }
+    }
+}
