@@ -20,10 +20,10 @@
 
 use serde::{Deserialize, Serialize};
 use softsmart_model::segment_dynamics::mul2;
-use softsmart_model::{AllocationStatus, NullCriterion, allocate_segment};
+use softsmart_model::{AllocationStatus, NullCriterion, allocate_segment, pressure_force};
 
 use crate::detector::{CHANGE_PLAY, Detector};
-use crate::settings::Recovery;
+use crate::settings::{ObserverInput, Recovery};
 use crate::task::{Pose, ReferenceOrigin, TaskSettings};
 use crate::{ControlError, ControllerKind, Mode, Settings, VelocityEstimator};
 
@@ -190,23 +190,66 @@ pub struct SegmentTelemetry {
     pub saturated: bool,
 }
 
+/// An inner pressure loop on the measured chamber pressures (beyond the paper): with a first-order regulator of
+/// time constant τ, the command c = p + (τ/T)·(p_des − p) closes the pressure on p_des with the time constant T.
+/// Without it a chamber the force direction newly needs fills from p_min at the regulator's own pace (0.9 s on the
+/// authors' rig), which the planar controllers, driving one chamber, never meet. τ as `softsmart fit-regulator`
+/// finds it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PressureLoop {
+    /// The regulators' time constant while filling (s).
+    pub tau_fill: f64,
+    /// While venting (s).
+    pub tau_vent: f64,
+    /// The closed loop's time constant T (s).
+    pub closing_time: f64,
+}
+
+impl PressureLoop {
+    /// Checks the fields.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        for (field, value) in [
+            ("pressure_loop.tau_fill", self.tau_fill),
+            ("pressure_loop.tau_vent", self.tau_vent),
+            ("pressure_loop.closing_time", self.closing_time),
+        ] {
+            if !(value.is_finite() && value > 0.0 && value < 10.0) {
+                return Err(ControlError::InvalidSetting { field, value, expected: "a time constant in (0, 10) s" });
+            }
+        }
+        Ok(())
+    }
+
+    /// The command for the desired pressure `want` at the measured `p` (MPa), within [lo, hi].
+    #[inline]
+    pub fn command(&self, want: f64, p: f64, lo: f64, hi: f64) -> f64 {
+        let tau = if want > p { self.tau_fill } else { self.tau_vent };
+        (p + tau / self.closing_time * (want - p)).clamp(lo, hi)
+    }
+}
+
 /// The 2-DOF detector's state (SMART).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct VectorChange {
     /// The play operator's point (rad) and the baseline b (N·m), once started.
     play: Option<[f64; 2]>,
     baseline: [f64; 2],
-    /// Time since (re)start (s).
+    /// The target's velocity, followed as b is (rad/s).
+    velocity: [f64; 2],
+    /// Time since (re)start or the last transient (s).
     age: f64,
 }
 
 impl VectorChange {
-    /// Moves the play operator to `q`, the baseline toward `tau` by the path over `memory`; returns τ̃ − b.
-    fn follow(&mut self, q: [f64; 2], tau: [f64; 2], memory: f64, dt: f64) -> [f64; 2] {
+    /// Moves the play operator to `q`, the baseline toward `tau` (and the velocity baseline toward `v`) by the path
+    /// over `memory`; returns τ̃ − b.
+    fn follow(&mut self, q: [f64; 2], tau: [f64; 2], v: [f64; 2], memory: f64, dt: f64) -> [f64; 2] {
         self.age += dt;
         let Some(p) = self.play.as_mut() else {
             self.play = Some(q);
             self.baseline = tau;
+            self.velocity = v;
             return [0.0; 2];
         };
         let gap = [q[0] - p[0], q[1] - p[1]];
@@ -218,6 +261,7 @@ impl VectorChange {
             let share = (moved / memory).min(1.0);
             for i in 0..2 {
                 self.baseline[i] += share * (tau[i] - self.baseline[i]);
+                self.velocity[i] += share * (v[i] - self.velocity[i]);
             }
         }
         [tau[0] - self.baseline[0], tau[1] - self.baseline[1]]
@@ -230,6 +274,7 @@ pub struct SegmentController {
     kind: ControllerKind,
     settings: Settings,
     null: NullCriterion,
+    pressure_loop: Option<PressureLoop>,
     velocity: [VelocityEstimator; 2],
     last_t: Option<f64>,
     z: [f64; 2],
@@ -242,6 +287,7 @@ pub struct SegmentController {
     detector: VectorChange,
     direction: Option<[f64; 2]>,
     compliance_peak: f64,
+    damping_lag: [f64; 2],
     mode_age: f64,
     switches: u64,
 }
@@ -276,9 +322,18 @@ fn change_parameters(s: &Settings) -> Result<(f64, f64), ControlError> {
 }
 
 impl SegmentController {
-    /// Controller `kind` from validated settings, the chambers' null direction by `null`.
-    pub fn new(kind: ControllerKind, settings: &Settings, null: NullCriterion) -> Result<Self, ControlError> {
+    /// Controller `kind` from validated settings, the chambers' null direction by `null`, with an inner pressure
+    /// loop if `pressure_loop` is given.
+    pub fn new(
+        kind: ControllerKind,
+        settings: &Settings,
+        null: NullCriterion,
+        pressure_loop: Option<PressureLoop>,
+    ) -> Result<Self, ControlError> {
         settings.validate()?;
+        if let Some(l) = &pressure_loop {
+            l.validate()?;
+        }
         if kind == ControllerKind::Smart {
             change_parameters(settings)?;
         }
@@ -294,6 +349,7 @@ impl SegmentController {
             kind,
             settings: *settings,
             null,
+            pressure_loop,
             velocity: [v, v],
             last_t: None,
             z: [0.0; 2],
@@ -306,6 +362,7 @@ impl SegmentController {
             detector: VectorChange::default(),
             direction: None,
             compliance_peak: 0.0,
+            damping_lag: [0.0; 2],
             mode_age: 0.0,
             switches: 0,
         })
@@ -436,20 +493,34 @@ impl SegmentController {
             let a = self.target(r);
             let (e, _, _, d_hat) = law(&a, self.z);
             let tau_hat = mul2(&inertia, d_hat);
-            let tilde = [tau_hat[0] + (1.0 - c_d) * d0 * q_dot[0], tau_hat[1] + (1.0 - c_d) * d0 * q_dot[1]];
+            // The uncompensated damping through the observer's own first-order lag (k_w), as the planar `change`
+            // detector adds it (`crate::detector::uncompensated_damping`): the two terms change together while the
+            // arm speeds up or slows down, and the velocity estimate's noise is filtered.
+            for i in 0..2 {
+                self.damping_lag[i] += dt * k_w * ((1.0 - c_d) * d0 * q_dot[i] - self.damping_lag[i]);
+            }
+            let tilde = [tau_hat[0] + self.damping_lag[0], tau_hat[1] + self.damping_lag[1]];
             self.mode_age += dt;
             let change = if self.mode == Mode::Compliance {
                 [tilde[0] - self.detector.baseline[0], tilde[1] - self.detector.baseline[1]]
             } else {
-                self.detector.follow(m.q, tilde, memory, dt)
+                self.detector.follow(m.q, tilde, a.q_dot, memory, dt)
             };
             let speed = norm(a.q_dot);
+            // A transient faster than CHANGE_TRANSIENT_RATE relative to the target blinds the detector for 3/k_w,
+            // as in the planar one.
+            if norm([q_dot[0] - a.q_dot[0], q_dot[1] - a.q_dot[1]]) > crate::detector::CHANGE_TRANSIENT_RATE {
+                self.detector.age = 0.0;
+            }
             let settled = self.detector.age >= 3.0 / k_w;
+            // What the damping's bound explains: |Δd| times the change of the target's velocity since the baseline.
+            let explained = s.model.identified.d_bound
+                * norm([a.q_dot[0] - self.detector.velocity[0], a.q_dot[1] - self.detector.velocity[1]]);
             match self.mode {
                 Mode::Tracking | Mode::Recovery => {
                     if speed >= 1e-3 && settled {
                         let u = [a.q_dot[0] / speed, a.q_dot[1] / speed];
-                        statistic = -dot(change, u);
+                        statistic = -dot(change, u) - explained;
                         let behind = -dot(e, u) > 0.0;
                         if behind && statistic >= threshold {
                             let c = norm(change).max(1e-12);
@@ -481,22 +552,56 @@ impl SegmentController {
         let a = self.target(r);
         let (_, e_dot, sigma, d_hat) = law(&a, self.z);
         let sn = norm(sigma).max(s.law.mu);
+        let eta = if self.kind == ControllerKind::Smc && s.eta_bound.adaptive {
+            // Eq. 7 with |·| the Euclidean norm and M by its smallest eigenvalue (the bound on |M⁻¹·δτ|).
+            let id = &s.model.identified;
+            let am = id.alpha_relative_bound();
+            let c = match s.eta_bound.factor {
+                crate::settings::BoundFactor::Paper => 1.0 / (1.0 + am),
+                crate::settings::BoundFactor::Robust => 1.0 / (1.0 - am),
+            };
+            let (m00, m01, m11) = (inertia[0][0], inertia[0][1], inertia[1][1]);
+            let mean = 0.5 * (m00 + m11);
+            let m_min = mean - (0.25 * (m00 - m11) * (m00 - m11) + m01 * m01).sqrt();
+            let drift = [lambda * e_dot[0] - a.q_ddot[0] + dy.f[0], lambda * e_dot[1] - a.q_ddot[1] + dy.f[1]];
+            (am * norm(drift)
+                + id.k_bound * norm(m.q) / m_min
+                + id.d_bound * norm(q_dot) / m_min
+                + s.eta_bound.tau_m / m_min)
+                * c
+                + s.eta_bound.epsilon
+        } else {
+            s.law.eta
+        };
         let v: [f64; 2] = core::array::from_fn(|i| {
-            -dy.f[i] - lambda * e_dot[i] + a.q_ddot[i] - s.law.k_sf * sigma[i] - s.law.eta * sigma[i] / sn - d_hat[i]
+            -dy.f[i] - lambda * e_dot[i] + a.q_ddot[i] - s.law.k_sf * sigma[i] - eta * sigma[i] / sn - d_hat[i]
         });
         let alpha = s.model.identified.alpha;
         let tau = mul2(&inertia, v);
         let alloc =
             allocate_segment([tau[0] / alpha, tau[1] / alpha], &s.limits, self.null).map_err(ControlError::Model)?;
         if observed {
-            let b = mul2(&dy.inertia_inverse, [alpha * alloc.achieved[0], alpha * alloc.achieved[1]]);
+            // The input the observer is fed (`observer.input`): the clamped command, the unclamped one, or the
+            // measured pressures' force.
+            let input = match s.observer.input {
+                ObserverInput::Applied => alloc.achieved,
+                ObserverInput::Commanded => alloc.requested,
+                ObserverInput::Measured => pressure_force(m.pressures),
+            };
+            let b = mul2(&dy.inertia_inverse, [alpha * input[0], alpha * input[1]]);
             for i in 0..2 {
                 let z_dot = -k_w * (lambda * e_dot[i] - a.q_ddot[i] + dy.f[i] + b[i] + d_hat[i]);
                 self.z[i] += dt * z_dot;
             }
         }
+        let pressures = match &self.pressure_loop {
+            Some(l) => {
+                core::array::from_fn(|i| l.command(alloc.pressures[i], m.pressures[i], s.limits.p_min, s.limits.p_max))
+            }
+            None => alloc.pressures,
+        };
         Ok(SegmentOutput {
-            pressures: alloc.pressures,
+            pressures,
             telemetry: SegmentTelemetry {
                 q_dot,
                 sigma,
@@ -562,6 +667,7 @@ impl SegmentTask {
         kind: ControllerKind,
         settings: &Settings,
         null: NullCriterion,
+        pressure_loop: Option<PressureLoop>,
         reference: Option<SegmentReferenceSpec>,
         task: TaskSettings,
     ) -> Result<Self, ControlError> {
@@ -569,7 +675,7 @@ impl SegmentTask {
             r.validate()?;
         }
         Ok(Self {
-            controller: SegmentController::new(kind, settings, null)?,
+            controller: SegmentController::new(kind, settings, null, pressure_loop)?,
             reference,
             settings: task,
             origin: None,
@@ -675,7 +781,8 @@ mod tests {
             [a.cos() * v[0] - a.sin() * v[1], a.sin() * v[0] + a.cos() * v[1]]
         };
         let run = |k: i32| {
-            let mut c = SegmentController::new(ControllerKind::SmcNdob, &s, NullCriterion::MinimumPressure).unwrap();
+            let mut c =
+                SegmentController::new(ControllerKind::SmcNdob, &s, NullCriterion::MinimumPressure, None).unwrap();
             let mut out = [0.0; 3];
             for i in 0..20 {
                 let t = 0.01 * i as f64;

@@ -142,6 +142,7 @@ impl Model {
         self.geometry.validate()?;
         self.identified.validate()?;
         self.terms.validate()?;
+        self.offset.validate()?;
         if self.terms.k_h > 0.0 && self.identified.k <= 0.0 {
             // The set θ_s is found through k (the spring's rest angle): without a spring there is none.
             return Err(ModelError::InvalidParameter {

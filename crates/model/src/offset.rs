@@ -43,31 +43,6 @@ impl Triangle {
         // rem_euclid can return exactly 2π/3 after rounding; cos is symmetric so the value is right anyway.
         a / (sector - PI / 3.0).cos()
     }
-
-    /// dr/dψ (m/rad) of [`Self::offset`]: a·sin s / cos² s, s = ((ψ − ψ0) mod 2π/3) − π/3. It jumps at the
-    /// triangle's vertices (s = ±π/3), where r has a corner; there it is the derivative from above.
-    pub fn offset_derivative(self, geometry: &Geometry, psi: f64) -> f64 {
-        let (a, psi0) = self.inradius_and_phase(geometry);
-        if a == 0.0 {
-            return 0.0;
-        }
-        let s = (psi - psi0).rem_euclid(TAU / 3.0) - PI / 3.0;
-        let c = s.cos();
-        a * s.sin() / (c * c)
-    }
-}
-
-impl Triangle {
-    /// d²r/dψ² (m/rad²) of [`Self::offset`]: a·(1 + sin² s)/cos³ s, s as in [`Self::offset_derivative`].
-    pub fn offset_second_derivative(self, geometry: &Geometry, psi: f64) -> f64 {
-        let (a, psi0) = self.inradius_and_phase(geometry);
-        if a == 0.0 {
-            return 0.0;
-        }
-        let s = (psi - psi0).rem_euclid(TAU / 3.0) - PI / 3.0;
-        let (sn, c) = s.sin_cos();
-        a * (1.0 + sn * sn) / (c * c * c)
-    }
 }
 
 /// Sign of the offset relative to the bending direction (SPEC §1).
@@ -95,9 +70,14 @@ pub enum BendSide {
 }
 
 /// How the signed offset r_s is obtained from ψ and θ.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct OffsetModel {
+    /// Half-width δ (rad) over which each vertex of r(ψ) is rounded: within δ of a vertex, r is the parabola in ψ
+    /// that meets the triangle's r and r′ at ±δ (C¹). 0, the default, keeps the paper's sharp vertices. The
+    /// segment bending in any direction needs it: at a sharp vertex r′ jumps, so gravity's tangential force and M
+    /// jump there, a detent no controller can compensate within the capture's noise (`segment_plant` tests).
+    pub vertex_rounding: f64,
     /// Which triangle gives r(ψ).
     pub triangle: Triangle,
     /// Sign convention of r_s relative to sign(θ).
@@ -124,7 +104,49 @@ impl OffsetModel {
                 BendSide::Positive => 1.0,
             }
         };
-        self.kappa() * side * self.triangle.offset(geometry, psi)
+        self.kappa() * side * self.offset(geometry, psi)
+    }
+
+    /// r(ψ) (m) with the vertices rounded ([`Self::vertex_rounding`]); exactly [`Triangle::offset`] when δ = 0.
+    #[inline]
+    pub fn offset(&self, geometry: &Geometry, psi: f64) -> f64 {
+        if self.vertex_rounding == 0.0 { self.triangle.offset(geometry, psi) } else { self.radial(geometry, psi)[0] }
+    }
+
+    /// r(ψ), r′(ψ), r″(ψ) (m, m/rad, m/rad²) with the vertices rounded. Outside the rounding r = a/cos s,
+    /// r′ = a·sin s/cos² s, r″ = a·(1 + sin² s)/cos³ s (s = ((ψ − ψ0) mod 2π/3) − π/3, vertices at s = ±π/3); within δ of a
+    /// vertex, at v = ψ − ψ_vertex, r = c − g·v²/(2δ), c = r(δ) + g·δ/2, g = |r′(δ)|.
+    pub fn radial(&self, geometry: &Geometry, psi: f64) -> [f64; 3] {
+        let (a, psi0) = self.triangle.inradius_and_phase(geometry);
+        if a == 0.0 {
+            return [0.0; 3];
+        }
+        let s = (psi - psi0).rem_euclid(TAU / 3.0) - PI / 3.0;
+        let delta = self.vertex_rounding;
+        let edge = |s: f64| {
+            let (sn, c) = s.sin_cos();
+            [a / c, a * sn / (c * c), a * (1.0 + sn * sn) / (c * c * c)]
+        };
+        if delta > 0.0 && PI / 3.0 - s.abs() < delta {
+            let [rb, g, _] = edge(PI / 3.0 - delta);
+            let v = if s > 0.0 { s - PI / 3.0 } else { s + PI / 3.0 };
+            [rb + 0.5 * g * delta - 0.5 * g * v * v / delta, -g * v / delta, -g / delta]
+        } else {
+            edge(s)
+        }
+    }
+
+    /// Checks the rounding: δ ∈ [0, π/3) rad.
+    pub fn validate(&self) -> Result<(), crate::ModelError> {
+        let d = self.vertex_rounding;
+        if !(d.is_finite() && (0.0..PI / 3.0).contains(&d)) {
+            return Err(crate::ModelError::InvalidParameter {
+                field: "offset.vertex_rounding",
+                value: d,
+                expected: "a half-width in [0, pi/3) rad",
+            });
+        }
+        Ok(())
     }
 
     /// κ of r_s = κ·sign(θ)·r(ψ): 1 for [`OffsetSign::Signed`], −1 for [`OffsetSign::Opposite`].
@@ -140,6 +162,43 @@ impl OffsetModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Rounded vertices: r and r′ continuous at the rounding's edges (C¹, to 1e-12 m), r′ and r″ the derivatives of
+    /// r and r′ (central differences, step 1e-6 rad, tolerance 1e-7), the peak at the vertex lowered, and δ = 0
+    /// exactly the sharp triangle.
+    #[test]
+    fn rounded_vertices_are_smooth_and_sharp_ones_unchanged() {
+        let g = Geometry::default();
+        let sharp = OffsetModel::default();
+        let round = OffsetModel { vertex_rounding: 0.17, ..sharp };
+        for k in 0..720 {
+            let psi = 0.5f64.to_radians() * k as f64 + 1e-3;
+            assert_eq!(sharp.offset(&g, psi), Triangle::Authors.offset(&g, psi));
+            let [r, r1, r2] = round.radial(&g, psi);
+            assert_eq!(round.offset(&g, psi), r);
+            let h = 1e-6;
+            let (m, p) = (round.radial(&g, psi - h), round.radial(&g, psi + h));
+            assert!(((p[0] - m[0]) / (2.0 * h) - r1).abs() < 1e-7, "ψ {psi}: r′");
+            let near_edge = [90f64, 210.0, 330.0].iter().any(|v| {
+                let d = (psi.to_degrees() - v).rem_euclid(360.0);
+                (d.min(360.0 - d) - 0.17f64.to_degrees()).abs() < 1e-3
+            });
+            if !near_edge {
+                assert!(((p[1] - m[1]) / (2.0 * h) - r2).abs() < 1e-5, "ψ {psi}: r″");
+            }
+            assert!(r <= Triangle::Authors.offset(&g, psi) + 1e-15);
+        }
+        for v in [90f64, 210.0, 330.0] {
+            for side in [-1.0, 1.0] {
+                let edge = (v + side * 0.17f64.to_degrees()).to_radians();
+                let (a, b) = (round.radial(&g, edge - 1e-12), round.radial(&g, edge + 1e-12));
+                assert!((a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12, "at {v}° {side}: {a:?} {b:?}");
+            }
+            let at = round.radial(&g, v.to_radians());
+            assert!(at[1].abs() < 1e-12 && at[0] < Triangle::Authors.offset(&g, v.to_radians()));
+        }
+        assert!(OffsetModel { vertex_rounding: 1.2, ..sharp }.validate().is_err());
+    }
 
     #[test]
     fn spec_values_at_304_degrees() {

@@ -50,7 +50,8 @@ impl Polar {
 #[inline]
 pub fn signed_offset(geometry: &Geometry, offset: &OffsetModel, psi: f64) -> (f64, f64) {
     let kappa = offset.kappa();
-    (-kappa * offset.triangle.offset(geometry, psi), -kappa * offset.triangle.offset_derivative(geometry, psi))
+    let [r, r1, _] = offset.radial(geometry, psi);
+    (-kappa * r, -kappa * r1)
 }
 
 /// The top-plate centre (m) and the 3×2 tip Jacobian ∂p_top/∂q (m/rad, rows x, y, z) at q (rad).
@@ -130,9 +131,14 @@ mod tests {
     use crate::Triangle;
     use crate::kinematics::{tip_jacobian, top_position};
 
-    fn models() -> [OffsetModel; 3] {
+    fn models() -> [OffsetModel; 4] {
         let o = OffsetModel::default();
-        [o, OffsetModel { triangle: Triangle::Paper, ..o }, OffsetModel { triangle: Triangle::Pcc, ..o }]
+        [
+            o,
+            OffsetModel { triangle: Triangle::Paper, ..o },
+            OffsetModel { triangle: Triangle::Pcc, ..o },
+            OffsetModel { vertex_rounding: 0.17, ..o },
+        ]
     }
 
     /// In a fixed plane ψ the segment is the planar arm at θ₁ = −|q|: the same top-plate centre and, along

@@ -20,7 +20,7 @@
 //!
 //! Only the paper's constant k, d and α are modelled here (`Terms::is_constant`).
 
-use crate::segment::{SegmentKinematics, signed_offset};
+use crate::segment::SegmentKinematics;
 use crate::segment_allocation::pressure_force;
 use crate::series::{d2sinc, dsinc, dsinc_over_x, sinc};
 use crate::{Geometry, Model, OffsetModel};
@@ -59,8 +59,8 @@ impl SegmentTerms {
         let gravity = kinematics.gravity_torque(geometry);
         let polar = kinematics.polar;
         let psi = polar.psi;
-        let (r_s, r1) = signed_offset(geometry, offset, psi);
-        let r2 = -offset.kappa() * offset.triangle.offset_second_derivative(geometry, psi);
+        let [r, r1, r2] = offset.radial(geometry, psi).map(|v| -offset.kappa() * v);
+        let r_s = r;
         let theta = polar.theta;
         let len = geometry.length;
         let (s, c) = theta.sin_cos();
@@ -167,9 +167,14 @@ mod tests {
     use super::*;
     use crate::Triangle;
 
-    fn models() -> [OffsetModel; 3] {
+    fn models() -> [OffsetModel; 4] {
         let o = OffsetModel::default();
-        [o, OffsetModel { triangle: Triangle::Paper, ..o }, OffsetModel { triangle: Triangle::Pcc, ..o }]
+        [
+            o,
+            OffsetModel { triangle: Triangle::Paper, ..o },
+            OffsetModel { triangle: Triangle::Pcc, ..o },
+            OffsetModel { vertex_rounding: 0.17, ..o },
+        ]
     }
 
     /// In a fixed plane, moving along d(ψ), the d-component of C·q̇ is minus the planar ½M′(θ₁)θ̇₁² (θ₁ = −|q|,

@@ -10,6 +10,8 @@ pub mod regulator_fit;
 pub mod runner;
 pub mod scenario;
 pub mod segment_plant;
+pub mod segment_rig;
+pub mod segment_run;
 pub mod validation;
 pub mod virtual_rig;
 

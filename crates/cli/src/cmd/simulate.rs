@@ -29,6 +29,23 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if let Some(mut ls) = softsmart_sim::segment_run::load_if_segment(&a.scenario)? {
+        ls.scenario.settings = a.settings.as_deref().map_or(Ok(ls.scenario.settings), super::load_settings)?;
+        anyhow::ensure!(
+            a.trial < ls.scenario.trials,
+            "--trial {}: the scenario has {} trials",
+            a.trial,
+            ls.scenario.trials
+        );
+        let r = softsmart_sim::segment_run::run_segment_trial(&ls, a.trial)?;
+        let mut out = Staged::new(&a.out)?;
+        r.write_trace(&out.path("trace.csv"))?;
+        let json = serde_json::to_string_pretty(&r.metrics)?;
+        std::fs::write(out.path("metrics.json"), format!("{json}\n"))?;
+        out.commit()?;
+        println!("{json}");
+        return Ok(());
+    }
     let mut ls = LoadedScenario::load(&a.scenario)?;
     if let Some(p) = &a.settings {
         ls.scenario.settings = super::load_settings(p)?;

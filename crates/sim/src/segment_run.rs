@@ -1,0 +1,465 @@
+//! 2-DOF scenarios (issue 13, item 4): one TOML file per experiment with `dof = 2`, run as the planar ones are: the
+//! 2-DOF virtual rig ([`crate::segment_rig`]), the 2-DOF controller node and the rig's own pressure node on a
+//! simulated clock over memory links. Trace and metrics of one trial.
+//!
+//! Metrics (`metrics.json`):
+//! - `rmse_rad`, `max_error_rad`: |q − q_d| over the controlled ticks (the plant's true q);
+//! - `contact_start_s`: the first report with a contact force;
+//! - `detection_latency_s`: the first entry into compliance at or after the contact's start, less that start;
+//! - `false_detections`: entries into compliance with no contact force at that tick nor in the 0.5 s before;
+//! - `contact_direction_error_rad`: at that first detection, the angle between the estimated contact direction
+//!   and the true contact's generalised force Jᵀ·f (the last nonzero one, if the contact has just gone);
+//! - `peak_force_n`, `final_mode`, `switches`.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec, SegmentTask};
+use softsmart_control::{Mode, ReferenceOrigin, Settings, TaskSettings};
+use softsmart_model::{AllocationStatus, NullCriterion, SegmentKinematics, allocate_segment};
+use softsmart_nodes::{
+    Executor, Graph, MemLink, Node, PressureNode, Safety, SegmentControllerNode, SimClock, mem_pair, mem_pair_with,
+    nanos,
+};
+
+use crate::capture::CaptureParams;
+use crate::error::SimError;
+use crate::scenario::Drive;
+use crate::segment_plant::{SegmentObstacleSpec, SegmentPlant, SegmentState};
+use crate::segment_rig::SegmentRig;
+use crate::virtual_rig::VirtualBackend;
+
+/// A 2-DOF scenario as written in `scenarios/*.toml` (unknown fields rejected).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentScenario {
+    /// Degrees of freedom: 2 (what marks a 2-DOF scenario).
+    pub dof: u8,
+    /// Experiment name: `circle`, `wall-<direction>`, `grape-beside`, ….
+    pub experiment: String,
+    /// The controller (closed loop only).
+    pub controller: Drive,
+    /// Trials, each with its own noise seed (seed, seed + 1, …).
+    #[serde(default = "one_trial")]
+    pub trials: u32,
+    /// Seed of the first trial.
+    #[serde(default = "one_seed")]
+    pub seed: u64,
+    /// Duration (s).
+    pub duration: f64,
+    /// Initial pose q (rad), held statically by the chambers; the rest pose at p_min if absent.
+    #[serde(default)]
+    pub initial: Option<[f64; 2]>,
+    /// q_d, from the first pose.
+    pub reference: SegmentReferenceSpec,
+    /// How the chambers' common pressure is chosen.
+    #[serde(default)]
+    pub null: NullCriterion,
+    /// The controller's inner pressure loop, if any.
+    #[serde(default)]
+    pub pressure_loop: Option<PressureLoop>,
+    /// The controller's settings (its nominal model, gains, thresholds).
+    #[serde(default)]
+    pub settings: Settings,
+    /// The plant's true parameters.
+    #[serde(default)]
+    pub plant: SegmentPlant,
+    /// Motion capture and pressure sensing (`theta_noise` on each of θx, θy).
+    #[serde(default)]
+    pub capture: CaptureParams,
+    /// Obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<SegmentObstacleSpec>,
+}
+
+fn one_trial() -> u32 {
+    1
+}
+fn one_seed() -> u64 {
+    1
+}
+
+fn scenario_error(file: &str, message: String) -> SimError {
+    SimError::Scenario { file: file.into(), message }
+}
+
+impl SegmentScenario {
+    /// Checks every field; `file` labels the errors.
+    pub fn validate(&self, file: &str) -> Result<(), SimError> {
+        if self.dof != 2 {
+            return Err(scenario_error(file, format!("dof = {}: expected 2 (a planar scenario has no dof)", self.dof)));
+        }
+        if self.controller.controller().is_none() {
+            return Err(scenario_error(file, "controller = \"open-loop\": a 2-DOF scenario is closed loop".into()));
+        }
+        crate::error::check(
+            "duration",
+            self.duration,
+            self.duration > 0.0 && self.duration <= 3600.0,
+            "a duration in (0, 3600] s",
+        )
+        .map_err(|e| scenario_error(file, e.to_string()))?;
+        if !(1..=100).contains(&self.trials) {
+            return Err(scenario_error(file, format!("trials = {}: expected 1 to 100 trials", self.trials)));
+        }
+        if let Some(q) = self.initial {
+            for (i, v) in q.iter().enumerate() {
+                crate::error::check(
+                    &format!("initial[{i}]"),
+                    *v,
+                    v.abs() < 1.5,
+                    "a bend component within (-1.5, 1.5) rad",
+                )
+                .map_err(|e| scenario_error(file, e.to_string()))?;
+            }
+        }
+        self.reference.validate().map_err(|e| scenario_error(file, format!("reference: {e}")))?;
+        self.settings.validate().map_err(|e| scenario_error(file, format!("settings: {e}")))?;
+        let kind = self.controller.controller().expect("closed loop");
+        softsmart_control::SegmentController::new(kind, &self.settings, self.null, self.pressure_loop)
+            .map_err(|e| scenario_error(file, format!("settings: {e}")))?;
+        self.plant.validate().map_err(|e| scenario_error(file, e.to_string()))?;
+        self.capture.validate().map_err(|e| scenario_error(file, e.to_string()))?;
+        for (i, o) in self.obstacles.iter().enumerate() {
+            o.validate(i).map_err(|e| scenario_error(file, e.to_string()))?;
+        }
+        self.initial_state().map_err(|e| scenario_error(file, e.to_string()))?;
+        Ok(())
+    }
+
+    /// The plant's state at the start: at rest, every chamber at p_min, or at `initial`, held statically.
+    pub fn initial_state(&self) -> Result<SegmentState, SimError> {
+        let reg = self.plant.regulator;
+        let Some(q) = self.initial else {
+            return Ok(SegmentState { q: self.plant.rest_pose([reg.p_min; 3]), q_dot: [0.0; 2], p: [reg.p_min; 3] });
+        };
+        let m = &self.plant.model;
+        let kin = SegmentKinematics::new(&m.geometry, &m.offset, q);
+        let g = kin.gravity_torque(&m.geometry);
+        let need =
+            [(g[0] + m.identified.k * q[0]) / m.identified.alpha, (g[1] + m.identified.k * q[1]) / m.identified.alpha];
+        let limits = softsmart_model::PressureLimits { p_min: reg.p_min, p_max: reg.p_max, ..Default::default() };
+        let a = allocate_segment(need, &limits, self.null).map_err(SimError::PlantModel)?;
+        if a.status != AllocationStatus::Exact {
+            return Err(SimError::InvalidParameter {
+                field: "initial".into(),
+                value: q[0].hypot(q[1]),
+                expected: "a pose the chambers can hold within the regulator's range",
+            });
+        }
+        Ok(SegmentState { q, q_dot: [0.0; 2], p: a.pressures })
+    }
+}
+
+/// A loaded 2-DOF scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedSegmentScenario {
+    /// The scenario.
+    pub scenario: SegmentScenario,
+    /// Its file.
+    pub file: String,
+}
+
+/// Reads `path` and, if it is a 2-DOF scenario (`dof = 2` at its top), parses and validates it; `None` for a
+/// planar scenario. Errors name the file and, from the parser, the line and field.
+pub fn load_if_segment(path: &Path) -> Result<Option<LoadedSegmentScenario>, SimError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| scenario_error(&file, format!("cannot read: {e}")))?;
+    let value: toml::Table = match toml::from_str(&text) {
+        Ok(v) => v,
+        // Not TOML: the planar loader reports it.
+        Err(_) => return Ok(None),
+    };
+    if !value.contains_key("dof") {
+        return Ok(None);
+    }
+    let scenario: SegmentScenario = toml::from_str(&text).map_err(|e| scenario_error(&file, e.to_string()))?;
+    scenario.validate(&file)?;
+    Ok(Some(LoadedSegmentScenario { scenario, file }))
+}
+
+/// One row per controller tick once control has started: the controller's view beside the plant's truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SegmentRow {
+    /// Time since the first tick (s).
+    pub t: f64,
+    /// True θx, θy (rad).
+    pub theta_x: f64,
+    /// True θy (rad).
+    pub theta_y: f64,
+    /// Measured θx (rad).
+    pub theta_x_measured: f64,
+    /// Measured θy (rad).
+    pub theta_y_measured: f64,
+    /// θx_d (rad).
+    pub theta_x_d: f64,
+    /// θy_d (rad).
+    pub theta_y_d: f64,
+    /// Tracked target θx_a (rad).
+    pub theta_x_a: f64,
+    /// Tracked target θy_a (rad).
+    pub theta_y_a: f64,
+    /// Commanded p1 (MPa).
+    pub p1_cmd: f64,
+    /// Commanded p2 (MPa).
+    pub p2_cmd: f64,
+    /// Commanded p3 (MPa).
+    pub p3_cmd: f64,
+    /// True p1 (MPa).
+    pub p1: f64,
+    /// True p2 (MPa).
+    pub p2: f64,
+    /// True p3 (MPa).
+    pub p3: f64,
+    /// τ̂x (N·m).
+    pub tau_hat_x: f64,
+    /// τ̂y (N·m).
+    pub tau_hat_y: f64,
+    /// Mode code: 0 tracking, 1 compliance, 2 recovery.
+    pub mode: u8,
+    /// The detector's statistic (N·m).
+    pub statistic: f64,
+    /// Estimated contact direction x, y (unit; 0 before any detection).
+    pub direction_x: f64,
+    /// Estimated contact direction y.
+    pub direction_y: f64,
+    /// True contact force (N).
+    pub contact_force: f64,
+    /// True generalised contact force x (N·m).
+    pub contact_tau_x: f64,
+    /// True generalised contact force y (N·m).
+    pub contact_tau_y: f64,
+}
+
+/// What `metrics.json` holds for a 2-DOF trial (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SegmentMetrics {
+    /// RMS of |q − q_d| (rad).
+    pub rmse_rad: f64,
+    /// Largest |q − q_d| (rad).
+    pub max_error_rad: f64,
+    /// First contact (s).
+    pub contact_start_s: Option<f64>,
+    /// Detection latency (s).
+    pub detection_latency_s: Option<f64>,
+    /// Detections without contact.
+    pub false_detections: u32,
+    /// Angle between estimated and true contact direction at detection (rad).
+    pub contact_direction_error_rad: Option<f64>,
+    /// Largest contact force (N).
+    pub peak_force_n: f64,
+    /// Mode at the end.
+    pub final_mode: Mode,
+    /// Mode changes.
+    pub switches: u64,
+}
+
+/// A finished 2-DOF trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentTrial {
+    /// The trial.
+    pub trial: u32,
+    /// Its rows.
+    pub rows: Vec<SegmentRow>,
+    /// Its metrics.
+    pub metrics: SegmentMetrics,
+}
+
+/// The nodes of a 2-DOF trial, in the order they run at one instant: rig, controller, pressure node.
+pub struct SegmentGraph {
+    /// The virtual rig.
+    pub rig: SegmentRig<MemLink, MemLink>,
+    /// The controller node.
+    pub controller: SegmentControllerNode<MemLink, MemLink>,
+    /// The pressure node.
+    pub pressure: PressureNode<VirtualBackend<MemLink>, MemLink>,
+}
+
+impl Graph for SegmentGraph {
+    fn len(&self) -> usize {
+        3
+    }
+    fn node(&mut self, i: usize) -> &mut dyn Node {
+        match i {
+            0 => &mut self.rig,
+            1 => &mut self.controller,
+            _ => &mut self.pressure,
+        }
+    }
+    fn node_ref(&self, i: usize) -> &dyn Node {
+        match i {
+            0 => &self.rig,
+            1 => &self.controller,
+            _ => &self.pressure,
+        }
+    }
+}
+
+impl SegmentGraph {
+    /// The graph of trial `trial`.
+    pub fn build(ls: &LoadedSegmentScenario, trial: u32) -> Result<Self, SimError> {
+        let sc = &ls.scenario;
+        let period = nanos(sc.settings.period);
+        let initial = sc.initial_state()?;
+        let (rig_pose, ctl_pose) = mem_pair_with(0, 0);
+        let (ctl_press, press_ctl) = mem_pair();
+        let (press_rig, rig_press) = mem_pair();
+        let rig = SegmentRig::new(
+            sc.plant,
+            initial,
+            &sc.obstacles,
+            sc.capture,
+            period,
+            crate::runner::MAX_STEP.min(1e-3),
+            0,
+            sc.seed + trial as u64,
+            rig_pose,
+            rig_press,
+            None,
+        );
+        let limits = sc.settings.limits;
+        let kind = sc.controller.controller().expect("validated: closed loop");
+        let task = SegmentTask::new(
+            kind,
+            &sc.settings,
+            sc.null,
+            sc.pressure_loop,
+            Some(sc.reference),
+            TaskSettings { p_vent: limits.p_min, origin: ReferenceOrigin::FirstPose, ..TaskSettings::default() },
+        )
+        .map_err(|source| SimError::Controller { t: 0.0, source })?;
+        let controller = SegmentControllerNode::new(task, 0, period, limits.p_min, ctl_pose, ctl_press, None);
+        let safety = Safety { p_max: limits.p_max, p_vent: limits.p_min, ..Safety::default() };
+        let backend = VirtualBackend::new(press_rig, initial.p, None);
+        let pressure = PressureNode::new(backend, press_ctl, safety, 0, period, None);
+        Ok(Self { rig, controller, pressure })
+    }
+
+    /// The last tick's row, once control has started.
+    pub fn row(&self) -> Option<SegmentRow> {
+        let o = self.controller.last()?;
+        let tel = o.telemetry?;
+        let q = o.q?;
+        let truth = self.rig.truth();
+        let dir = tel.contact_direction.unwrap_or([0.0; 2]);
+        Some(SegmentRow {
+            t: o.t,
+            theta_x: truth.state.q[0],
+            theta_y: truth.state.q[1],
+            theta_x_measured: q[0],
+            theta_y_measured: q[1],
+            theta_x_d: o.reference.q[0],
+            theta_y_d: o.reference.q[1],
+            theta_x_a: tel.q_a[0],
+            theta_y_a: tel.q_a[1],
+            p1_cmd: o.command[0],
+            p2_cmd: o.command[1],
+            p3_cmd: o.command[2],
+            p1: truth.state.p[0],
+            p2: truth.state.p[1],
+            p3: truth.state.p[2],
+            tau_hat_x: tel.tau_hat[0],
+            tau_hat_y: tel.tau_hat[1],
+            mode: tel.mode.code(),
+            statistic: tel.statistic,
+            direction_x: dir[0],
+            direction_y: dir[1],
+            contact_force: truth.contact_force,
+            contact_tau_x: truth.contact_tau[0],
+            contact_tau_y: truth.contact_tau[1],
+        })
+    }
+}
+
+struct Recorder {
+    rows: Vec<SegmentRow>,
+}
+
+impl softsmart_nodes::Observer<SegmentGraph> for Recorder {
+    fn after_tick(&mut self, g: &SegmentGraph, node: usize, _now: softsmart_nodes::Nanos) {
+        if node == 1
+            && let Some(r) = g.row()
+        {
+            self.rows.push(r);
+        }
+    }
+}
+
+/// Runs trial `trial` of a 2-DOF scenario.
+pub fn run_segment_trial(ls: &LoadedSegmentScenario, trial: u32) -> Result<SegmentTrial, SimError> {
+    let sc = &ls.scenario;
+    let mut graph = SegmentGraph::build(ls, trial)?;
+    let mut ex = Executor::new(SimClock::new(0));
+    let mut rec = Recorder { rows: Vec::with_capacity((sc.duration / sc.settings.period) as usize + 1) };
+    let until = nanos(sc.duration) - nanos(sc.settings.period) / 2;
+    ex.run(&mut graph, until, &mut rec, &|| false);
+    if let Some(e) = graph.rig.error.take() {
+        return Err(e);
+    }
+    let ctl = graph.controller.task().controller();
+    let metrics = segment_metrics(&rec.rows, ctl.mode(), ctl.switches());
+    Ok(SegmentTrial { trial, rows: rec.rows, metrics })
+}
+
+fn angle_between(a: [f64; 2], b: [f64; 2]) -> Option<f64> {
+    let (na, nb) = (a[0].hypot(a[1]), b[0].hypot(b[1]));
+    if na == 0.0 || nb == 0.0 {
+        return None;
+    }
+    Some(((a[0] * b[0] + a[1] * b[1]) / (na * nb)).clamp(-1.0, 1.0).acos())
+}
+
+/// The metrics of a 2-DOF trace (module docs).
+pub fn segment_metrics(rows: &[SegmentRow], final_mode: Mode, switches: u64) -> SegmentMetrics {
+    let n = rows.len().max(1) as f64;
+    let err = |r: &SegmentRow| (r.theta_x - r.theta_x_d).hypot(r.theta_y - r.theta_y_d);
+    let rmse_rad = (rows.iter().map(|r| err(r).powi(2)).sum::<f64>() / n).sqrt();
+    let max_error_rad = rows.iter().map(err).fold(0.0, f64::max);
+    let contact_start = rows.iter().position(|r| r.contact_force > 0.0);
+    let contact_start_s = contact_start.map(|i| rows[i].t);
+    let (mut false_detections, mut detection) = (0u32, None);
+    let mut last_tau = [0.0; 2];
+    for (i, r) in rows.iter().enumerate() {
+        if r.contact_force > 0.0 {
+            last_tau = [r.contact_tau_x, r.contact_tau_y];
+        }
+        let entered = r.mode == Mode::Compliance.code() && (i == 0 || rows[i - 1].mode != Mode::Compliance.code());
+        if !entered {
+            continue;
+        }
+        let window = rows[..=i].iter().rev().take_while(|p| r.t - p.t <= 0.5);
+        let touched = window.clone().any(|p| p.contact_force > 0.0);
+        if !touched {
+            false_detections += 1;
+        } else if detection.is_none() {
+            let dir = angle_between([r.direction_x, r.direction_y], last_tau);
+            detection = Some((r.t, dir));
+        }
+    }
+    SegmentMetrics {
+        rmse_rad,
+        max_error_rad,
+        contact_start_s,
+        detection_latency_s: detection.zip(contact_start_s).map(|((t, _), c)| (t - c).max(0.0)),
+        false_detections,
+        contact_direction_error_rad: detection.and_then(|d| d.1),
+        peak_force_n: rows.iter().map(|r| r.contact_force).fold(0.0, f64::max),
+        final_mode,
+        switches,
+    }
+}
+
+impl SegmentTrial {
+    /// Writes the rows as CSV (a header of the field names), whole or not at all.
+    pub fn write_trace(&self, path: &Path) -> Result<(), SimError> {
+        let file = path.display().to_string();
+        let err = |e: String| scenario_error(&file, e);
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for r in &self.rows {
+            w.serialize(r).map_err(|e| err(e.to_string()))?;
+        }
+        let bytes = w.into_inner().map_err(|e| err(e.to_string()))?;
+        let text = String::from_utf8(bytes).map_err(|e| err(e.to_string()))?;
+        softsmart_data::output::write_atomic(path, &text).map_err(|e| err(e.to_string()))
+    }
+}
