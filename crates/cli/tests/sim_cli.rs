@@ -102,9 +102,15 @@ fn reproduce_writes_the_summary_and_the_figures() {
         "fig10-k_w.png",
         "fig11-eta.png",
         "fig12-lambda.png",
+        "segment.png",
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
+    // Beyond the paper: the 2-DOF scenarios, each with its metrics, and their section of the summary.
+    let seg = s["segment"].as_array().unwrap();
+    assert_eq!(seg.len(), 7);
+    assert!(seg.iter().all(|x| x["trials"][0]["rmse_rad"].is_number()), "{seg:?}");
+    assert!(md.contains("## Beyond the paper: the segment bending in any direction (2-DOF)"));
     let _ = std::fs::remove_dir_all(&out);
 }
 

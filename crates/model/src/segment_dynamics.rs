@@ -162,6 +162,84 @@ impl Model {
     }
 }
 
+/// Every quantity of the segment's model at one state, as `softsmart model --theta-x --theta-y` prints it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SegmentEvaluation {
+    /// q = (θx, θy) (rad).
+    pub q: [f64; 2],
+    /// q̇ (rad/s).
+    pub q_dot: [f64; 2],
+    /// θ = |q| (rad).
+    pub theta: f64,
+    /// ψ (rad).
+    pub psi: f64,
+    /// Signed offset r_s(ψ) (m).
+    pub r: f64,
+    /// Top-plate centre (m).
+    pub p_top: [f64; 3],
+    /// ∂p_top/∂q (m/rad), rows x, y, z.
+    #[serde(rename = "J_tip")]
+    pub j_tip: [[f64; 2]; 3],
+    /// M(q) (kg·m²).
+    #[serde(rename = "M")]
+    pub inertia: [[f64; 2]; 2],
+    /// C(q, q̇)·q̇ (N·m).
+    #[serde(rename = "C_qdot")]
+    pub coriolis: [f64; 2],
+    /// G(q) (N·m).
+    #[serde(rename = "G")]
+    pub gravity: [f64; 2],
+    /// f(q, q̇) (rad/s²).
+    pub f: [f64; 2],
+    /// B(q) = α·M⁻¹·A (rad/s² per MPa), rows θx, θy, columns chambers 1–3.
+    #[serde(rename = "B")]
+    pub b: [[f64; 3]; 2],
+}
+
+impl SegmentEvaluation {
+    /// Checks the state (finite; |q| < π) and the model, and evaluates.
+    pub fn new(model: &Model, q: [f64; 2], q_dot: [f64; 2]) -> Result<Self, crate::ModelError> {
+        for (quantity, value) in [
+            ("theta_x (rad)", q[0]),
+            ("theta_y (rad)", q[1]),
+            ("theta_x_dot (rad/s)", q_dot[0]),
+            ("theta_y_dot (rad/s)", q_dot[1]),
+        ] {
+            if !value.is_finite() {
+                return Err(crate::ModelError::NonFinite { quantity, value });
+            }
+        }
+        let theta = q[0].hypot(q[1]);
+        if theta >= core::f64::consts::PI {
+            return Err(crate::ModelError::InvalidParameter {
+                field: "theta",
+                value: theta,
+                expected: "|(theta_x, theta_y)| < pi rad",
+            });
+        }
+        model.validate()?;
+        let dy = model.segment_dynamics(q, q_dot);
+        let k = &dy.terms.kinematics;
+        let alpha = model.identified.alpha;
+        let cols = crate::segment_allocation::CHAMBER_DIRECTIONS
+            .map(|a| mul2(&dy.inertia_inverse, [alpha * a[0], alpha * a[1]]));
+        Ok(Self {
+            q,
+            q_dot,
+            theta,
+            psi: k.polar.psi,
+            r: k.r_s,
+            p_top: k.top,
+            j_tip: k.jacobian,
+            inertia: dy.terms.inertia,
+            coriolis: dy.terms.coriolis,
+            gravity: dy.terms.gravity,
+            f: dy.f,
+            b: [[cols[0][0], cols[1][0], cols[2][0]], [cols[0][1], cols[1][1], cols[2][1]]],
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -16,6 +16,7 @@ pub use window::{CrushWindow, crush_window};
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
+use softsmart_sim::segment_run::{LoadedSegmentScenario, SegmentTrial, load_if_segment, run_segment_trial};
 use softsmart_sim::{LoadedScenario, RunOptions, SimError, TrialResult, run_trial};
 
 /// The report crate's one error type.
@@ -53,6 +54,8 @@ pub struct Reproduction {
     pub authors: Result<AuthorsTable, String>,
     /// Wall time of the simulation (s).
     pub seconds: f64,
+    /// Beyond the paper: the 2-DOF scenarios (`dof = 2`) and their trials, in file order.
+    pub segment: Vec<(LoadedSegmentScenario, Vec<SegmentTrial>)>,
 }
 
 /// The scenario of (`experiment`, `controller`) among `scenarios`.
@@ -83,8 +86,21 @@ pub fn scenario_files(dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
 /// folder of the authors' logs (their table is reported beside ours when it is there); `tick` is called once
 /// per finished run.
 pub fn reproduce(dir: &Path, data: &Path, tick: &(dyn Fn() + Sync)) -> Result<Reproduction, ReportError> {
-    let scenarios: Vec<LoadedScenario> =
-        scenario_files(dir)?.iter().map(|f| LoadedScenario::load(f)).collect::<Result<_, _>>()?;
+    let (mut scenarios, mut segment) = (Vec::new(), Vec::new());
+    for f in scenario_files(dir)? {
+        match load_if_segment(&f)? {
+            Some(s) => segment.push(s),
+            None => scenarios.push(LoadedScenario::load(&f)?),
+        }
+    }
+    let segment = segment
+        .into_par_iter()
+        .map(|l| {
+            let trials = (0..l.scenario.trials).map(|t| run_segment_trial(&l, t)).collect::<Result<Vec<_>, _>>();
+            tick();
+            trials.map(|t| (l, t))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let jobs: Vec<(usize, u32)> =
         scenarios.iter().enumerate().flat_map(|(i, l)| (0..l.scenario.trials).map(move |t| (i, t))).collect();
     let started = std::time::Instant::now();
@@ -104,5 +120,5 @@ pub fn reproduce(dir: &Path, data: &Path, tick: &(dyn Fn() + Sync)) -> Result<Re
     trends.extend(window::trend(&scenarios, &window, &runs));
     let checks = checks(&runs);
     let authors = authors_table(data);
-    Ok(Reproduction { scenarios, results, runs, trends, checks, window, authors, seconds })
+    Ok(Reproduction { scenarios, results, runs, trends, checks, window, authors, seconds, segment })
 }

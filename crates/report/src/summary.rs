@@ -277,5 +277,36 @@ pub fn summary_md(r: &Reproduction) -> String {
         );
     }
     s.push_str("\nMetric definitions: the docs of `softsmart_data::metrics` (README, section Metrics).\n");
+    segment_section(&mut s, r);
     s
+}
+
+/// Beyond the paper: the 2-DOF experiments, one row per trial.
+fn segment_section(s: &mut String, r: &Reproduction) {
+    if r.segment.is_empty() {
+        return;
+    }
+    s.push_str("\n## Beyond the paper: the segment bending in any direction (2-DOF)\n\n");
+    s.push_str("| scenario | controller | trial | RMSE (°) | detection latency (s) | contact direction error (°) | peak force (N) | false detections | final mode |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    let opt = |v: Option<f64>, f: f64| v.map_or("–".to_string(), |v| format!("{:.2}", v * f));
+    for (l, trials) in &r.segment {
+        let name = l.file.rsplit('/').next().unwrap_or(&l.file);
+        for t in trials {
+            let m = &t.metrics;
+            let _ = writeln!(
+                s,
+                "| {name} | {} | {} | {:.2} | {} | {} | {:.2} | {} | {:?} |",
+                l.scenario.controller.name(),
+                t.trial,
+                m.rmse_rad.to_degrees(),
+                opt(m.detection_latency_s, 1.0),
+                opt(m.contact_direction_error_rad, 180.0 / core::f64::consts::PI),
+                m.peak_force_n,
+                m.false_detections,
+                m.final_mode
+            );
+        }
+    }
+    s.push_str("\nMetric definitions: the docs of `softsmart_sim::segment_run`. Figure: `segment.png` (the paths in the (θx, θy) plane).\n");
 }

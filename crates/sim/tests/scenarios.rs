@@ -33,7 +33,10 @@ fn every_scenario_file_loads_and_runs() {
     let mut n = 0;
     for e in std::fs::read_dir(dir()).unwrap() {
         let p = e.unwrap().path();
-        if p.extension().is_some_and(|x| x == "toml") {
+        // The 2-DOF scenarios (`dof = 2`) are `tests/segment.rs`'s.
+        if p.extension().is_some_and(|x| x == "toml")
+            && softsmart_sim::segment_run::load_if_segment(&p).unwrap().is_none()
+        {
             let ls = LoadedScenario::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
             let r = run_trial(&ls, 0, &RunOptions::default()).unwrap();
             assert!(r.trace.rows.len() as f64 >= ls.scenario.duration / ls.scenario.settings.period - 1.0);

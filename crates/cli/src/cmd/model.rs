@@ -15,8 +15,14 @@ pub enum TriangleArg {
 #[derive(clap::Args)]
 pub struct Args {
     /// Bending angle θ (rad), |θ| ≤ π.
-    #[arg(long, allow_hyphen_values = true)]
-    theta: f64,
+    #[arg(long, allow_hyphen_values = true, required_unless_present = "theta_x")]
+    theta: Option<f64>,
+    /// The segment bending in any direction: θx (rad), with --theta-y (q = θ·(cos ψ, sin ψ)).
+    #[arg(long, allow_hyphen_values = true, requires = "theta_y", conflicts_with_all = ["theta", "psi", "r"])]
+    theta_x: Option<f64>,
+    /// θy (rad).
+    #[arg(long, allow_hyphen_values = true, requires = "theta_x")]
+    theta_y: Option<f64>,
     /// Bending rate θ̇ (rad/s).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     theta_dot: f64,
@@ -42,7 +48,18 @@ fn finite(name: &str, v: f64, unit: &str) -> Result<f64> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let theta = finite("theta", a.theta, "rad")?;
+    if let (Some(x), Some(y)) = (a.theta_x, a.theta_y) {
+        let mut model = Model::default();
+        model.offset.triangle =
+            if matches!(a.triangle, Some(TriangleArg::Paper)) { Triangle::Paper } else { Triangle::Authors };
+        let e = softsmart_model::SegmentEvaluation::new(&model, [x, y], [0.0, 0.0])
+            .map_err(|e| anyhow::anyhow!("--theta-x/--theta-y: {e}"))?;
+        let v = serde_json::to_value(e)?;
+        let rows = v.as_object().into_iter().flatten().map(|(k, v)| format!("{k:<10} {v}"));
+        println!("{}", if a.json { v.to_string() } else { rows.collect::<Vec<_>>().join("\n") });
+        return Ok(());
+    }
+    let theta = finite("theta", a.theta.unwrap_or(f64::NAN), "rad")?;
     if theta.abs() > std::f64::consts::PI {
         bail!("--theta {theta} rad is out of range: expected |theta| <= pi");
     }

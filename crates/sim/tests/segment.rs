@@ -1,0 +1,111 @@
+//! The 2-DOF scenarios (issue 13): every `dof = 2` file loads and runs, and each meets its experiment's targets:
+//! circle tracking RMSE ≤ 1° with no detection; each wall detected, its contact direction within 10°, no false
+//! detection, back in tracking after the wall goes.
+
+use std::path::{Path, PathBuf};
+
+use softsmart_control::Mode;
+use softsmart_sim::segment_run::{LoadedSegmentScenario, SegmentTrial, load_if_segment, run_segment_trial};
+
+fn dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+}
+
+fn segment_files() -> Vec<(PathBuf, LoadedSegmentScenario)> {
+    let mut v: Vec<_> = std::fs::read_dir(dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .filter_map(|p| load_if_segment(&p).unwrap().map(|l| (p, l)))
+        .collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+fn run(p: &Path) -> SegmentTrial {
+    let l = load_if_segment(p).unwrap().unwrap();
+    run_segment_trial(&l, 0).unwrap()
+}
+
+#[test]
+fn every_2dof_scenario_meets_its_targets() {
+    let files = segment_files();
+    let names: Vec<String> = files.iter().map(|(p, _)| p.file_name().unwrap().to_string_lossy().into()).collect();
+    assert_eq!(files.len(), 7, "{names:?}");
+    let mut walls = 0;
+    for (p, l) in &files {
+        let t = run(p);
+        let m = t.metrics;
+        let name = p.file_name().unwrap().to_string_lossy();
+        assert!(t.rows.len() as f64 >= l.scenario.duration / l.scenario.settings.period - 1.0, "{name}");
+        // The grape beside the path is the exception, documented in README (2-DOF): the arm slides along it, the
+        // baseline absorbs the glancing contact, and its end shows as a change.
+        if l.scenario.experiment != "grape-beside" {
+            assert_eq!(m.false_detections, 0, "{name}: {m:?}");
+        }
+        assert_eq!(m.final_mode, Mode::Tracking, "{name}: {m:?}");
+        if l.scenario.experiment == "circle" {
+            assert!(m.rmse_rad <= 1f64.to_radians(), "{name}: {m:?}");
+            assert!(m.contact_start_s.is_none() && m.detection_latency_s.is_none(), "{name}: {m:?}");
+        } else {
+            let latency = m.detection_latency_s.unwrap_or_else(|| panic!("{name}: not detected: {m:?}"));
+            assert!(latency < 1.0, "{name}: {m:?}");
+            let e = m.contact_direction_error_rad.expect("a direction at detection");
+            // A wall's normal is fixed; the grape's turns as the plate slides around it (README, 2-DOF).
+            let bound = if l.scenario.experiment == "grape-beside" { 30f64 } else { 10.0 };
+            assert!(e <= bound.to_radians(), "{name}: {m:?}");
+            assert!(m.peak_force_n > 0.0 && m.peak_force_n < 1.5, "{name}: {m:?}");
+            walls += l.scenario.experiment.starts_with("wall-") as usize;
+        }
+    }
+    assert!(walls >= 3, "{names:?}");
+}
+
+/// The contact direction is the wall's: the estimate at detection points against the direction the arm was sent,
+/// within 10°, for each wall (an independent check of the metric's sign and frame).
+#[test]
+fn the_estimated_contact_direction_opposes_the_approach() {
+    for (p, l) in segment_files() {
+        if !l.scenario.experiment.starts_with("wall-") {
+            continue;
+        }
+        let t = run(&p);
+        let det = t.rows.iter().find(|r| r.mode == 1).expect("detected");
+        let to = match l.scenario.reference {
+            softsmart_control::SegmentReferenceSpec::Reach { to, .. } => to,
+            _ => unreachable!("walls are reached"),
+        };
+        let cos = -(det.direction_x * to[0] + det.direction_y * to[1]) / to[0].hypot(to[1]);
+        assert!(cos > 10f64.to_radians().cos(), "{}: cos {cos}", p.display());
+    }
+}
+
+/// Bad 2-DOF scenarios are refused with the file, the field and what was expected.
+#[test]
+fn bad_2dof_scenarios_are_refused() {
+    let text = std::fs::read_to_string(dir().join("circle-smart.toml")).unwrap();
+    let tmp = std::env::temp_dir().join(format!("softsmart-seg-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    for (i, (from, to, want)) in [
+        ("dof = 2", "dof = 2\nknob = 1", "unknown field `knob`"),
+        ("dof = 2", "dof = 3", "dof = 3"),
+        ("theta = 0.3490658503988659", "theta = -0.1", "reference.theta"),
+        ("closing_time = 0.05", "closing_time = 0.0", "pressure_loop.closing_time"),
+        (
+            "vertex_rounding = 0.17453292519943295\n\n# The observer",
+            "vertex_rounding = 2.0\n\n# The observer",
+            "vertex_rounding",
+        ),
+        ("controller = \"smart\"", "controller = \"open-loop\"", "closed loop"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        assert!(text.contains(from), "{from}");
+        let p = tmp.join(format!("bad-{i}.toml"));
+        std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
+        let e = load_if_segment(&p).unwrap_err().to_string();
+        assert!(e.contains(want) && e.contains(&format!("bad-{i}.toml")), "{e}");
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
