@@ -496,8 +496,8 @@ impl SegmentController {
             // The uncompensated damping through the observer's own first-order lag (k_w), as the planar `change`
             // detector adds it (`crate::detector::uncompensated_damping`): the two terms change together while the
             // arm speeds up or slows down, and the velocity estimate's noise is filtered.
-            for i in 0..2 {
-                self.damping_lag[i] += dt * k_w * ((1.0 - c_d) * d0 * q_dot[i] - self.damping_lag[i]);
+            for (lag, v) in self.damping_lag.iter_mut().zip(q_dot) {
+                *lag += dt * k_w * ((1.0 - c_d) * d0 * v - *lag);
             }
             let tilde = [tau_hat[0] + self.damping_lag[0], tau_hat[1] + self.damping_lag[1]];
             self.mode_age += dt;

@@ -287,6 +287,7 @@ pub fn simulate_theta_at(trial: &Trial, psi: f64, p: &Params, opts: &FitOptions)
     }
     let bend = Bend {
         map: [1.0, 0.0, 0.0],
+        direction: [psi.cos(), psi.sin()],
         r_s: [model.signed_offset(psi, -1.0), model.signed_offset(psi, 0.0), model.signed_offset(psi, 1.0)],
     };
     // The hysteresis class (`Terms::k_h`, `Terms::play`; the plant's `Hysteresis`): a stop element, the spring k_h

@@ -48,6 +48,23 @@ pub struct PlantParams {
     pub psi: f64,
     /// Regulators and chambers.
     pub regulator: Regulator,
+    /// Which model gives M, C·θ̇, G and the top plate: the planar arm's, or the 2-DOF segment's restricted to the
+    /// plane ψ (issue 13: the planar plant as the special case of the segment).
+    pub configuration: Configuration,
+}
+
+/// Where the plant's configuration-dependent terms come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Configuration {
+    /// The planar arm (SPEC §1–2), `softsmart_model::ArmTerms`.
+    #[default]
+    Planar,
+    /// The segment of `softsmart_model::segment_dynamics` at q = −θ·d(ψ), q̇ = −θ̇·d(ψ): M = d·M(q)·d,
+    /// C·θ̇ = −d·C(q, q̇)·q̇, G = −d·G(q), the top plate and its Jacobian along d. Equal to the planar terms to 1e-12
+    /// for θ ≤ 0, the bending side of the authors' rig (`softsmart_model` tests); the partials of the Rosenbrock W
+    /// stay the planar ones.
+    SegmentInPlane,
 }
 
 impl Default for PlantParams {
@@ -58,6 +75,7 @@ impl Default for PlantParams {
             damping_knee: 0.2,
             psi: 5.3,
             regulator: Regulator::default(),
+            configuration: Configuration::Planar,
         }
     }
 }
@@ -153,6 +171,8 @@ pub struct State {
 pub struct Bend {
     /// R(ψ).
     pub map: [f64; 3],
+    /// d(ψ) = (cos ψ, sin ψ).
+    pub direction: [f64; 2],
     /// r_s for θ < 0, θ = 0 and θ > 0 (m).
     pub r_s: [f64; 3],
 }
@@ -177,6 +197,7 @@ impl PlantParams {
         let m = &self.model;
         Bend {
             map: pressure_map(self.psi),
+            direction: [self.psi.cos(), self.psi.sin()],
             r_s: [m.signed_offset(self.psi, -1.0), m.signed_offset(self.psi, 0.0), m.signed_offset(self.psi, 1.0)],
         }
     }
@@ -239,9 +260,32 @@ impl PlantParams {
         if inp.obstacles.is_empty() {
             return (0.0, 0.0);
         }
-        let a = softsmart_model::Arm::new(self.model.geometry.length, s.theta, inp.bend.r_s(s.theta));
-        let c = contacts(&a, s.theta_dot, inp);
+        let c = match self.configuration {
+            Configuration::Planar => {
+                let a = softsmart_model::Arm::new(self.model.geometry.length, s.theta, inp.bend.r_s(s.theta));
+                contacts(&a, s.theta_dot, inp)
+            }
+            Configuration::SegmentInPlane => self.segment_in_plane(s, inp).3,
+        };
         (c[0], c[1])
+    }
+
+    /// M, C·θ̇ and G of the segment restricted to the plane, and its contacts ([`Configuration::SegmentInPlane`]).
+    fn segment_in_plane(&self, s: &State, inp: &Inputs) -> (f64, f64, f64, [f64; 4]) {
+        use softsmart_model::segment_dynamics::mul2;
+        let d = inp.bend.direction;
+        let q = [-s.theta * d[0], -s.theta * d[1]];
+        let q_dot = [-s.theta_dot * d[0], -s.theta_dot * d[1]];
+        let t = softsmart_model::SegmentTerms::new(&self.model.geometry, &self.model.offset, q, q_dot);
+        let dot = |v: [f64; 2]| v[0] * d[0] + v[1] * d[1];
+        let (top, j) = (t.kinematics.top, t.kinematics.jacobian);
+        let jd = [j[0][0] * d[0] + j[0][1] * d[1], j[1][0] * d[0] + j[1][1] * d[1], j[2][0] * d[0] + j[2][1] * d[1]];
+        // The planar tip is (ρ, z) = (−2l·sin(θ/2), 2l·cos(θ/2)) for θ ≤ 0 (`crate::obstacle::tip_from_arm`), and
+        // ∂/∂θ = −∂/∂|q| along d.
+        let pos = [top[0] * d[0] + top[1] * d[1], top[2]];
+        let jac = [-(jd[0] * d[0] + jd[1] * d[1]), -jd[2]];
+        let c = contacts_at(pos, jac, s.theta_dot, inp);
+        (dot(mul2(&t.inertia, d)), -dot(t.coriolis), -dot(t.gravity), c)
     }
 
     /// θ̈, the contact force and the analytic partials ∂θ̈/∂θ, ∂θ̈/∂θ̇ at a state, from one evaluation of the arm.
@@ -263,10 +307,19 @@ impl PlantParams {
         let r_s = inp.bend.r_s(s.theta);
         // One evaluation of the arm serves the inertia, M′, G, the tip position and the tip Jacobian (SPEC §1–2).
         let terms = softsmart_model::ArmTerms::new(g, s.theta, r_s);
-        let (a, inertia, m_prime, gravity) = (terms.arm, terms.inertia, terms.inertia_derivative, terms.gravity_torque);
+        let (a, mut inertia, m_prime, mut gravity) =
+            (terms.arm, terms.inertia, terms.inertia_derivative, terms.gravity_torque);
+        let mut coriolis = 0.5 * m_prime * s.theta_dot * s.theta_dot;
         let r = inp.bend.map;
         let u = r[0] * s.p[0] + r[1] * s.p[1] + r[2] * s.p[2];
-        let [force, tau, tau_theta, tau_omega] = contacts(&a, s.theta_dot, inp);
+        let [force, tau, tau_theta, tau_omega] = match self.configuration {
+            Configuration::Planar => contacts(&a, s.theta_dot, inp),
+            Configuration::SegmentInPlane => {
+                let (m, c, g, contact) = self.segment_in_plane(s, inp);
+                (inertia, coriolis, gravity) = (m, c, g);
+                contact
+            }
+        };
         // The model's terms beyond constant k and α (all zero: the paper's); the damping is the plant's own.
         let (gain, gain_rate) = m.terms.gain(m.identified.alpha, s.theta);
         let (spring, spring_rate) = m.terms.spring(m.identified.k, s.theta);
@@ -276,13 +329,7 @@ impl PlantParams {
         } else {
             (0.0, 0.0)
         };
-        let torque = gain * u
-            - 0.5 * m_prime * s.theta_dot * s.theta_dot
-            - gravity
-            - spring
-            - h_torque
-            - self.damping(s.theta_dot) * s.theta_dot
-            + tau;
+        let torque = gain * u - coriolis - gravity - spring - h_torque - self.damping(s.theta_dot) * s.theta_dot + tau;
         let acceleration = torque / inertia;
         let (mut a_theta, mut a_omega) = (0.0, 0.0);
         if PARTIALS {
@@ -419,9 +466,18 @@ impl PlantParams {
 /// moving at θ̇ = `theta_dot`: what both [`PlantParams::evaluate`] and [`PlantParams::contact`] sum.
 #[inline]
 fn contacts(a: &softsmart_model::Arm, theta_dot: f64, inp: &Inputs) -> [f64; 4] {
+    if inp.obstacles.is_empty() {
+        return [0.0; 4];
+    }
+    let (pos, jac) = crate::obstacle::tip_from_arm(a);
+    contacts_at(pos, jac, theta_dot, inp)
+}
+
+/// [`contacts`] of the tip at `pos` with the Jacobian `jac` (planar, m and m/rad).
+#[inline]
+fn contacts_at(pos: [f64; 2], jac: [f64; 2], theta_dot: f64, inp: &Inputs) -> [f64; 4] {
     let mut sum = [0.0; 4];
-    if !inp.obstacles.is_empty() {
-        let (pos, jac) = crate::obstacle::tip_from_arm(a);
+    {
         for o in inp.obstacles {
             let c = o.contact_with_partials(inp.t, pos, jac, theta_dot);
             sum[0] += c.force;

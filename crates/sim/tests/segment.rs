@@ -109,3 +109,41 @@ fn bad_2dof_scenarios_are_refused() {
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+/// The planar special case: every planar scenario run on the 2-DOF segment restricted to its plane
+/// (`Configuration::SegmentInPlane`) gives its metrics within 1e-6 (each number of metrics.json), against the
+/// planar arm's terms. The segment's terms equal the planar ones to 1e-12 (`softsmart_model` tests); through the
+/// closed loop the difference stays at round-off.
+#[test]
+fn the_planar_scenarios_run_on_the_segment_in_their_plane() {
+    use softsmart_sim::plant::Configuration;
+    use softsmart_sim::{LoadedScenario, RunOptions, run_trial};
+    let mut n = 0;
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir()).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    for p in files {
+        if p.extension().is_none_or(|x| x != "toml") || load_if_segment(&p).unwrap().is_some() {
+            continue;
+        }
+        let planar = LoadedScenario::load(&p).unwrap();
+        let mut segment = planar.clone();
+        segment.scenario.plant.configuration = Configuration::SegmentInPlane;
+        let (a, b) = (
+            run_trial(&planar, 0, &RunOptions::default()).unwrap(),
+            run_trial(&segment, 0, &RunOptions::default()).unwrap(),
+        );
+        let (ja, jb) = (serde_json::to_value(a.metrics).unwrap(), serde_json::to_value(b.metrics).unwrap());
+        let (oa, ob) = (ja.as_object().unwrap(), jb.as_object().unwrap());
+        for (k, va) in oa {
+            let vb = &ob[k];
+            match (va.as_f64(), vb.as_f64()) {
+                (Some(x), Some(y)) => assert!((x - y).abs() <= 1e-6, "{}: {k} {x} vs {y}", p.display()),
+                _ => assert_eq!(va, vb, "{}: {k}", p.display()),
+            }
+        }
+        let worst = a.trace.rows.iter().zip(&b.trace.rows).map(|(x, y)| (x.theta - y.theta).abs()).fold(0.0, f64::max);
+        assert!(worst <= 1e-6, "{}: θ differs by {worst} rad", p.display());
+        n += 1;
+    }
+    assert_eq!(n, 26, "planar scenarios");
+}
