@@ -133,6 +133,26 @@ fn reproduce_table() {
         checks.len()
     );
     expect_block("reproduce-table", &want);
+    // Beyond the paper: the 2-DOF scenarios, trial 0 of each.
+    let mut seg = String::from(
+        "| scenario | controller | RMSE (°) | detection latency (s) | contact direction error (°) | peak force (N) | false detections | final mode |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    let opt = |v: &Value, k: f64| v.as_f64().map_or("–".to_string(), |x| format!("{:.2}", x * k));
+    for x in s["segment"].as_array().unwrap() {
+        let m = &x["trials"][0];
+        let name = x["file"].as_str().unwrap().rsplit('/').next().unwrap().to_string();
+        seg += &format!(
+            "| {name} | {} | {:.2} | {} | {} | {:.2} | {} | {} |\n",
+            x["controller"].as_str().unwrap(),
+            f(&m["rmse_rad"]).to_degrees(),
+            opt(&m["detection_latency_s"], 1.0),
+            opt(&m["contact_direction_error_rad"], 180.0 / std::f64::consts::PI),
+            f(&m["peak_force_n"]),
+            m["false_detections"],
+            m["final_mode"].as_str().unwrap()
+        );
+    }
+    expect_block("segment", &seg);
 }
 
 /// The paper's table from the authors' logs (`softsmart metrics`).

@@ -147,3 +147,15 @@ fn the_planar_scenarios_run_on_the_segment_in_their_plane() {
     }
     assert_eq!(n, 26, "planar scenarios");
 }
+
+/// The inner pressure loop is what the circle needs: without it (each chamber filling from p_min at the
+/// regulator's 0.9 s) SMART's circle RMSE is above 2°, with it within the 1° target (README, 2-DOF).
+#[test]
+fn the_circle_needs_the_pressure_loop() {
+    let mut l = load_if_segment(&dir().join("circle-smart.toml")).unwrap().unwrap();
+    assert!(l.scenario.pressure_loop.is_some());
+    let with = run_segment_trial(&l, 0).unwrap().metrics.rmse_rad;
+    l.scenario.pressure_loop = None;
+    let without = run_segment_trial(&l, 0).unwrap().metrics.rmse_rad;
+    assert!(with <= 1f64.to_radians() && without > 2f64.to_radians(), "RMSE {with} rad with, {without} rad without");
+}

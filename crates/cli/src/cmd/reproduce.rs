@@ -53,7 +53,7 @@ pub fn run(a: Args) -> Result<()> {
         "runs": r.runs, "trends": r.trends, "checks": r.checks, "crush_window": r.window,
         "authors_logs": match &r.authors { Ok(t) => serde_json::to_value(t)?, Err(e) => serde_json::json!({ "error": e }) },
         "simulation_seconds": r.seconds,
-        "segment": r.segment.iter().map(|(l, t)| serde_json::json!({ "file": l.file, "trials": t.iter().map(|t| t.metrics).collect::<Vec<_>>() })).collect::<Vec<_>>(),
+        "segment": r.segment.iter().map(|(l, t)| serde_json::json!({ "file": l.file, "controller": l.scenario.controller.name(), "trials": t.iter().map(|t| t.metrics).collect::<Vec<_>>() })).collect::<Vec<_>>(),
     });
     std::fs::write(out.path("summary.json"), serde_json::to_string_pretty(&summary)?)?;
     std::fs::write(out.path("summary.md"), summary_md(&r))?;
