@@ -653,6 +653,10 @@ pub struct SegmentTask {
     settings: TaskSettings,
     origin: Option<[f64; 2]>,
     start: Option<f64>,
+    /// Ticks vented for a stale pose.
+    pub stale_ticks: u64,
+    /// Ticks vented for a failed step.
+    pub failed_ticks: u64,
 }
 
 /// q of a pose (θ, ψ) in the planar convention.
@@ -680,6 +684,8 @@ impl SegmentTask {
             settings: task,
             origin: None,
             start: None,
+            stale_ticks: 0,
+            failed_ticks: 0,
         })
     }
 
@@ -699,6 +705,7 @@ impl SegmentTask {
             None => SegmentRefSample { q: origin, ..SegmentRefSample::default() },
         };
         let Some(p) = fresh else {
+            self.stale_ticks += 1;
             let reference = sample(self.origin.unwrap_or([0.0; 2]));
             return SegmentTaskOutput {
                 command: vent,
@@ -724,14 +731,17 @@ impl SegmentTask {
                 telemetry: Some(o.telemetry),
                 status: SegmentStatus::Ok,
             },
-            Err(e) => SegmentTaskOutput {
-                command: vent,
-                reference,
-                t,
-                q: Some(q),
-                telemetry: None,
-                status: SegmentStatus::StepFailed(e),
-            },
+            Err(e) => {
+                self.failed_ticks += 1;
+                SegmentTaskOutput {
+                    command: vent,
+                    reference,
+                    t,
+                    q: Some(q),
+                    telemetry: None,
+                    status: SegmentStatus::StepFailed(e),
+                }
+            }
         }
     }
 }

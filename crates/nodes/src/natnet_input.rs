@@ -75,4 +75,31 @@ mod tests {
         assert!(!matches!(n.pose(b"not natnet"), Ok(Some(_))), "garbage never gives a pose");
         assert!(NatNetPoses::new(9, 9, 1, 2).is_err());
     }
+
+    /// The 2-DOF segment's pose from NatNet: the top plate of the segment at q, in the camera's Y-up frame, gives
+    /// (θ, ψ), which the 2-DOF task reads as q = −θ·d(ψ) (`softsmart_control::segment::pose_to_q`): q again, to
+    /// 1e-5 rad (NatNet carries positions as f32, 1e-8 m at 0.2 m), in every direction.
+    #[test]
+    fn natnet_gives_the_segment_its_two_angles() {
+        let server = SyntheticServer::new(Version::V4_1, 1_000_000);
+        let n = NatNetPoses::new(4, 1, 1, 2).unwrap();
+        let (g, o) = (softsmart_model::Geometry::default(), softsmart_model::OffsetModel::default());
+        let rot = [0.0, 0.0, 0.0, 1.0];
+        let base = [0.1f64, 0.02, -0.08];
+        for k in 0..12 {
+            let psi = (30.0 * k as f64 + 7.0).to_radians();
+            let q = [0.3 * psi.cos(), 0.3 * psi.sin()];
+            let top = softsmart_model::SegmentKinematics::new(&g, &o, q).top;
+            // Base frame (x, y, z up) to the camera's (x, y up, z): the inverse of `Frame::CameraYUp.to_base`.
+            let cam = [base[0] + top[0], base[1] + top[2], base[2] - top[1]];
+            let bodies = [
+                PlannedBody::tracked(1, base.map(|v| v as f32), rot),
+                PlannedBody::tracked(2, cam.map(|v| v as f32), rot),
+            ];
+            let wire = server.datagram(k, 0.1 * k as f64, &bodies).unwrap();
+            let (theta, psi_m) = n.pose(&wire).unwrap().expect("both bodies tracked");
+            let got = softsmart_control::segment::pose_to_q(theta, psi_m);
+            assert!((got[0] - q[0]).abs() < 1e-5 && (got[1] - q[1]).abs() < 1e-5, "{got:?} vs {q:?}");
+        }
+    }
 }

@@ -6,6 +6,7 @@ use softsmart_control::Pose;
 use softsmart_control::segment::{SegmentTask, SegmentTaskOutput};
 use softsmart_wire::{DropCounts, Kind, Message, Receiver, status};
 
+use crate::PoseInput;
 use crate::executor::Node;
 use crate::link::Link;
 use crate::time::{Nanos, Schedule, secs};
@@ -19,8 +20,11 @@ pub struct SegmentControllerNode<M: Link, P: Link> {
     pub mocap: M,
     /// Pressure node in and out.
     pub pressure: P,
-    poses: Receiver,
+    poses: PoseInput,
     reports: Receiver,
+    buf: Box<[u8]>,
+    /// NatNet datagrams that did not parse.
+    pub natnet_errors: u64,
     tx: Sender,
     pose: Option<Pose>,
     pressures: [f64; 3],
@@ -28,8 +32,10 @@ pub struct SegmentControllerNode<M: Link, P: Link> {
 }
 
 impl<M: Link, P: Link> SegmentControllerNode<M, P> {
-    /// Runs `task` every `period` from `start`, poses on `mocap`, reports and commands on `pressure`, packets
-    /// under `key`; the pressures read `p_vent` until the first report.
+    /// Runs `task` every `period` from `start`, poses from `poses` on `mocap` (our stream or NatNet, whose (θ, ψ)
+    /// the task reads as q), reports and commands on `pressure`, packets under `key`; the pressures read `p_vent`
+    /// until the first report.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         task: SegmentTask,
         start: Nanos,
@@ -37,6 +43,7 @@ impl<M: Link, P: Link> SegmentControllerNode<M, P> {
         p_vent: f64,
         mocap: M,
         pressure: P,
+        poses: PoseInput,
         key: Option<Vec<u8>>,
     ) -> Self {
         Self {
@@ -44,7 +51,9 @@ impl<M: Link, P: Link> SegmentControllerNode<M, P> {
             schedule: Schedule::new(start, period),
             mocap,
             pressure,
-            poses: Receiver::new(key.clone(), Kind::Pose),
+            poses,
+            buf: vec![0u8; 65_536].into_boxed_slice(),
+            natnet_errors: 0,
             reports: Receiver::new(key.clone(), Kind::Report),
             tx: Sender::new(key),
             pose: None,
@@ -65,7 +74,11 @@ impl<M: Link, P: Link> SegmentControllerNode<M, P> {
 
     /// Drops on both receivers.
     pub fn drops(&self) -> DropCounts {
-        self.poses.drops + self.reports.drops
+        let a = match &self.poses {
+            PoseInput::Wire(r) => r.drops,
+            PoseInput::NatNet(_) => DropCounts::default(),
+        };
+        a + self.reports.drops
     }
 
     /// Deadlines missed.
@@ -85,11 +98,22 @@ impl<M: Link, P: Link> Node for SegmentControllerNode<M, P> {
 
     fn tick(&mut self, now: Nanos) {
         let mut pose = self.pose;
-        drain(&mut self.mocap, now, &mut self.poses, |p| {
-            if let Message::Pose { theta, psi, .. } = p.msg {
-                pose = Some(Pose { received: secs(now), theta, psi });
+        match &mut self.poses {
+            PoseInput::Wire(rx) => drain(&mut self.mocap, now, rx, |p| {
+                if let Message::Pose { theta, psi, .. } = p.msg {
+                    pose = Some(Pose { received: secs(now), theta, psi });
+                }
+            }),
+            PoseInput::NatNet(n) => {
+                while let Some(len) = self.mocap.recv(now, &mut self.buf) {
+                    match n.pose(&self.buf[..len]) {
+                        Ok(Some((theta, psi))) => pose = Some(Pose { received: secs(now), theta, psi }),
+                        Ok(None) => {}
+                        Err(_) => self.natnet_errors += 1,
+                    }
+                }
             }
-        });
+        }
         self.pose = pose;
         let mut pr = self.pressures;
         drain(&mut self.pressure, now, &mut self.reports, |p| {

@@ -6,13 +6,15 @@ use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec, SegmentTask};
 use softsmart_control::{
     ControlTask, ControllerKind, ReferenceOrigin, ReferenceSpec, Settings, TaskSettings, reference::Reference,
 };
+use softsmart_model::NullCriterion;
 use softsmart_nodes::natnet_input::{NatNetError, NatNetPoses};
 use softsmart_nodes::{
     ControllerNode, Executor, Graph, MonotonicClock, Nanos, Observer, PoseInput, PressureBackend, PressureNode,
-    Quantiles, Safety, TimingReport, nanos,
+    Quantiles, Safety, SegmentControllerNode, TimingReport, nanos,
 };
 use softsmart_wire::{Kind, Receiver};
 
@@ -247,6 +249,20 @@ pub struct ControlSpec {
     pub reference: Option<ReferenceSpec>,
     /// Where θ_d is measured from.
     pub origin: ReferenceOrigin,
+    /// A 2-DOF scenario's (`dof = 2`) reference, null criterion and pressure loop (issue 13); `reference` is then
+    /// `None`.
+    pub segment: Option<SegmentSpec>,
+}
+
+/// What a 2-DOF scenario adds to the controller's kind and settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentSpec {
+    /// q_d.
+    pub reference: SegmentReferenceSpec,
+    /// The chambers' common pressure.
+    pub null: NullCriterion,
+    /// The inner pressure loop.
+    pub pressure_loop: Option<PressureLoop>,
 }
 
 impl ControlSpec {
@@ -264,6 +280,30 @@ impl ControlSpec {
             None => Settings::default(),
         };
         settings.validate()?;
+        if let Some(dof) = table.get("dof") {
+            if dof.as_integer() != Some(2) {
+                return Err(bad(format!("dof = {dof}: expected 2 (a planar scenario has no dof)")));
+            }
+            let get = |k: &str| table.get(k).cloned();
+            let reference: SegmentReferenceSpec = get("reference")
+                .ok_or_else(|| bad("a 2-DOF scenario needs a [reference]".into()))?
+                .try_into()
+                .map_err(|e| bad(format!("[reference]: {e}")))?;
+            reference.validate()?;
+            let null = match get("null") {
+                Some(v) => v.try_into().map_err(|e| bad(format!("null: {e}")))?,
+                None => NullCriterion::default(),
+            };
+            let pressure_loop = match get("pressure_loop") {
+                Some(v) => Some(v.try_into().map_err(|e| bad(format!("[pressure_loop]: {e}")))?),
+                None => None,
+            };
+            let segment = SegmentSpec { reference, null, pressure_loop };
+            // Checks the kind, the settings, the null criterion and the loop together.
+            SegmentTask::new(kind, &settings, null, pressure_loop, Some(reference), TaskSettings::default())?;
+            let origin = ReferenceOrigin::FirstPose;
+            return Ok(Self { kind, settings, reference: None, origin, segment: Some(segment) });
+        }
         let reference: Option<ReferenceSpec> = match table.get("reference") {
             Some(v) => Some(v.clone().try_into().map_err(|e| bad(format!("[reference]: {e}")))?),
             None => None,
@@ -277,7 +317,15 @@ impl ControlSpec {
             settings,
             reference,
             origin: if relative { ReferenceOrigin::FirstPose } else { ReferenceOrigin::Absolute },
+            segment: None,
         })
+    }
+
+    /// The 2-DOF control task, for a 2-DOF scenario.
+    pub fn segment_task(&self) -> Result<Option<SegmentTask>, RigError> {
+        let Some(g) = &self.segment else { return Ok(None) };
+        let t = TaskSettings { p_vent: self.settings.limits.p_min, origin: self.origin, ..TaskSettings::default() };
+        Ok(Some(SegmentTask::new(self.kind, &self.settings, g.null, g.pressure_loop, Some(g.reference), t)?))
     }
 
     /// The control task.
@@ -453,6 +501,25 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
     let last_cpu = std::thread::available_parallelism().map_or(1, |n| n.get()).saturating_sub(1);
     warnings.extend(pin_to_cpu(last_cpu));
     let start = start_time();
+    if let Some(task) = spec.segment_task()? {
+        // The 2-DOF controller node (issue 13); the tick log records the planar controller's ticks only.
+        if log.is_some() {
+            warnings.push("the tick log is not written for a 2-DOF scenario".into());
+        }
+        let p_vent = spec.settings.limits.p_min;
+        let mut node =
+            SegmentControllerNode::new(task, start, period(&spec.settings), p_vent, mocap, press, poses, key);
+        let ex = run_realtime(&mut node, start, c.seconds, 1_000_000, &mut ());
+        use softsmart_nodes::Link;
+        let t = ex.timing[0].report();
+        let dropped = node.drops().total() + node.mocap.foreign() + node.pressure.foreign();
+        let stats = NodeStats {
+            stalled_ticks: node.task().stale_ticks,
+            ..NodeStats::of("controller", &t, node.missed(), dropped, warnings)
+        };
+        stats.write(&c.stats)?;
+        return Ok(stats);
+    }
     let mut node = ControllerNode::new(spec.task()?, start, period(&spec.settings), mocap, press, poses, key);
     // The controller spins the last millisecond before each deadline on its own CPU; the other nodes only
     // sleep, so that no spinning process competes with it.
@@ -526,6 +593,8 @@ mod sim {
     use std::time::Duration;
 
     use softsmart_data::{MetricsSettings, compute_metrics, read_trace_csv};
+    use softsmart_sim::segment_rig::SegmentRig;
+    use softsmart_sim::segment_run::load_if_segment;
     use softsmart_sim::virtual_rig::{RigTiming, VirtualBackend, VirtualRig};
     use softsmart_sim::{LoadedScenario, RunOptions, run_graph};
 
@@ -533,13 +602,39 @@ mod sim {
 
     /// The pressure node's virtual backend: the virtual rig over UDP.
     pub fn virtual_backend(c: &RigConfig) -> Result<VirtualBackend<UdpLink>, RigError> {
-        let ls = LoadedScenario::load(&c.scenario)?;
-        let p = ls.scenario.plant.regulator.p_min;
+        let p = match load_if_segment(&c.scenario)? {
+            Some(l) => l.scenario.plant.regulator.p_min,
+            None => LoadedScenario::load(&c.scenario)?.scenario.plant.regulator.p_min,
+        };
         Ok(VirtualBackend::new(udp(Ports(c.base_port).pressure_rig(), "virtual rig")?, [p; 3], c.key()?))
     }
 
     /// `softsmart rig virtual`: the scenario's plant, regulators, obstacles and capture behind the protocol.
     pub fn run_virtual(c: &RigConfig) -> Result<NodeStats, RigError> {
+        if let Some(l) = load_if_segment(&c.scenario)? {
+            // The 2-DOF virtual rig (issue 13).
+            let sc = &l.scenario;
+            let ports = Ports(c.base_port);
+            let _ = pin_to_cpu(0);
+            let start = start_time();
+            let mut rig = SegmentRig::new(
+                sc.plant,
+                sc.initial_state()?,
+                &sc.obstacles,
+                sc.capture,
+                period(&sc.settings),
+                softsmart_sim::runner::MAX_STEP.min(1e-3),
+                start,
+                sc.seed,
+                udp(ports.rig_capture(), "capture")?,
+                udp(ports.rig_pressure(), "pressure")?,
+                c.key()?,
+            );
+            let ex = run_realtime(&mut rig, start, c.seconds + 1.0, 0, &mut ());
+            let stats = NodeStats::of("virtual", &ex.timing[0].report(), 0, rig.drops().total(), vec![]);
+            stats.write(&c.stats)?;
+            return Ok(stats);
+        }
         let ls = LoadedScenario::load(&c.scenario)?;
         let sc = &ls.scenario;
         let ports = Ports(c.base_port);

@@ -328,7 +328,8 @@ impl SegmentGraph {
             TaskSettings { p_vent: limits.p_min, origin: ReferenceOrigin::FirstPose, ..TaskSettings::default() },
         )
         .map_err(|source| SimError::Controller { t: 0.0, source })?;
-        let controller = SegmentControllerNode::new(task, 0, period, limits.p_min, ctl_pose, ctl_press, None);
+        let poses = softsmart_nodes::PoseInput::Wire(softsmart_wire::Receiver::new(None, softsmart_wire::Kind::Pose));
+        let controller = SegmentControllerNode::new(task, 0, period, limits.p_min, ctl_pose, ctl_press, poses, None);
         let safety = Safety { p_max: limits.p_max, p_vent: limits.p_min, ..Safety::default() };
         let backend = VirtualBackend::new(press_rig, initial.p, None);
         let pressure = PressureNode::new(backend, press_ctl, safety, 0, period, None);
