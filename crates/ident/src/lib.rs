@@ -5,6 +5,7 @@ mod error;
 pub mod fit;
 pub mod plant_fit;
 pub mod protocol;
+pub mod segment_fit;
 pub mod stats;
 pub mod trial;
 pub mod validate;

@@ -214,6 +214,9 @@ pub struct SegmentInputs<'a> {
     pub obstacles: &'a [SegmentObstacle],
     /// Time (s), for obstacle presence (constant within a step).
     pub t: f64,
+    /// Chamber pressures prescribed as ramps (MPa/s) instead of following the regulators: identification drives
+    /// the segment with measured pressures, linear between samples. `None`: the regulators of `command`.
+    pub pressure_rate: Option<[f64; 3]>,
 }
 
 /// q̈ and the contacts at one state.
@@ -302,7 +305,10 @@ impl SegmentPlant {
         let a = self.evaluate(&s, inp).acceleration;
         let mut out = [y[2], y[3], a[0], a[1], 0.0, 0.0, 0.0];
         for i in 0..3 {
-            out[4 + i] = (inp.command[i] - s.p[i]) / self.tau_p(inp.command[i], s.p[i]);
+            out[4 + i] = match inp.pressure_rate {
+                Some(r) => r[i],
+                None => (inp.command[i] - s.p[i]) / self.tau_p(inp.command[i], s.p[i]),
+            };
         }
         out
     }
@@ -330,7 +336,10 @@ impl SegmentPlant {
         let alpha = self.model.identified.alpha;
         let b: [[f64; 2]; 3] =
             softsmart_model::segment_allocation::CHAMBER_DIRECTIONS.map(|a| mul2(&minv, [alpha * a[0], alpha * a[1]]));
-        let lam: [f64; 3] = core::array::from_fn(|i| -1.0 / self.tau_p(inp.command[i], s.p[i]));
+        let lam: [f64; 3] = core::array::from_fn(|i| match inp.pressure_rate {
+            Some(_) => 0.0,
+            None => -1.0 / self.tau_p(inp.command[i], s.p[i]),
+        });
         let gh = GAMMA * h;
         let lu = (nalgebra::Matrix4::<f64>::identity() - w4 * gh).lu();
         let solve = |rhs: &[f64; 7]| -> [f64; 7] {
@@ -412,12 +421,64 @@ impl SegmentPlant {
     }
 }
 
+/// An open-loop excitation trial of all three chambers (issue 13, item 7): what a lab records to identify its
+/// segment, made by this plant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentExcitation {
+    /// Sample times (s), every 10 ms.
+    pub t: Vec<f64>,
+    /// Measured q (rad): the capture's noise on each component.
+    pub q: Vec<[f64; 2]>,
+    /// Measured chamber pressures (MPa): the monitors' noise.
+    pub p: Vec<[f64; 3]>,
+}
+
+impl SegmentPlant {
+    /// `duration` s of independent random steps on each chamber's regulator (held 0.6–1.8 s, levels uniform in
+    /// [p_min, `p_high`] MPa), from the rest pose at p_min, sampled every 10 ms with the capture's and monitors'
+    /// noise (`capture`), seeded by `seed`.
+    pub fn excitation(
+        &self,
+        duration: f64,
+        p_high: f64,
+        capture: &crate::capture::CaptureParams,
+        seed: u64,
+    ) -> SegmentExcitation {
+        let mut noise = softsmart_noise::Noise::new(seed);
+        let reg = self.regulator;
+        let p_high = p_high.clamp(reg.p_min, reg.p_max);
+        let mut command = [reg.p_min; 3];
+        let mut next_change = [0.0; 3];
+        let mut s = SegmentState { q: self.rest_pose([reg.p_min; 3]), q_dot: [0.0; 2], p: [reg.p_min; 3] };
+        let (dt, n) = (0.01, (duration / 0.01).round() as usize);
+        let mut out =
+            SegmentExcitation { t: Vec::with_capacity(n), q: Vec::with_capacity(n), p: Vec::with_capacity(n) };
+        for k in 0..n {
+            let t = k as f64 * dt;
+            for i in 0..3 {
+                if t >= next_change[i] {
+                    command[i] = noise.uniform(reg.p_min, p_high);
+                    next_change[i] = t + noise.uniform(0.6, 1.8);
+                }
+            }
+            out.t.push(t);
+            out.q.push([0, 1].map(|i| s.q[i] + capture.theta_noise * noise.normal()));
+            out.p.push([0, 1, 2].map(|i| s.p[i] + capture.pressure_noise * noise.normal()));
+            let inp = SegmentInputs { command, obstacles: &[], t, pressure_rate: None };
+            for _ in 0..10 {
+                s = self.ros2_step(&s, dt / 10.0, &inp);
+            }
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn free(command: [f64; 3]) -> SegmentInputs<'static> {
-        SegmentInputs { command, obstacles: &[], t: 0.0 }
+        SegmentInputs { command, obstacles: &[], t: 0.0, pressure_rate: None }
     }
 
     /// ROS2 is second order: halving the step divides the error at 0.5 s (against h = 1e-5 s) by 4 ± 20 % at steps

@@ -126,7 +126,7 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
     }
 
     fn inputs(&self, t: f64) -> SegmentInputs<'_> {
-        SegmentInputs { command: self.applied, obstacles: &self.obstacles, t }
+        SegmentInputs { command: self.applied, obstacles: &self.obstacles, t, pressure_rate: None }
     }
 
     fn truth_at(&self, t: f64) -> SegmentTruth {
