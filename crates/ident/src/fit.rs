@@ -32,6 +32,18 @@ pub enum ModelKind {
     Pcc,
 }
 
+impl std::str::FromStr for ModelKind {
+    type Err = String;
+    /// `extended` or `pcc`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "extended" => Ok(Self::Extended),
+            "pcc" => Ok(Self::Pcc),
+            other => Err(format!("{other:?}: expected extended or pcc")),
+        }
+    }
+}
+
 /// Which terms of eq. 4 a fit frees beside k, d, α (the model class).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]

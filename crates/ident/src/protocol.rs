@@ -26,6 +26,18 @@ pub enum Bounds {
     Authors,
 }
 
+impl std::str::FromStr for Bounds {
+    type Err = String;
+    /// `half-width` or `authors`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "half-width" => Ok(Self::HalfWidth95),
+            "authors" => Ok(Self::Authors),
+            other => Err(format!("{other:?}: expected half-width or authors")),
+        }
+    }
+}
+
 /// Settings of the protocol.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProtocolOptions {

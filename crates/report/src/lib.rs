@@ -58,6 +58,24 @@ pub struct Reproduction {
     pub segment: Vec<(LoadedSegmentScenario, Vec<SegmentTrial>)>,
 }
 
+impl Reproduction {
+    /// The 2-DOF scenarios for `summary.json`: `{file, controller, trials: [metrics]}` each.
+    pub fn segment_json(&self) -> serde_json::Value {
+        let one = |(l, t): &(LoadedSegmentScenario, Vec<SegmentTrial>)| {
+            let trials: Vec<_> = t.iter().map(|t| t.metrics).collect();
+            serde_json::json!({ "file": l.file, "controller": l.scenario.controller.name(), "trials": trials })
+        };
+        serde_json::Value::Array(self.segment.iter().map(one).collect())
+    }
+
+    /// Trial 0's path in the (θx, θy) plane (rad) of each 2-DOF scenario, labelled by its file name.
+    pub fn segment_paths(&self) -> Vec<(String, Vec<(f64, f64)>)> {
+        let name = |l: &LoadedSegmentScenario| l.file.rsplit('/').next().unwrap_or("").to_string();
+        let path = |t: &SegmentTrial| t.rows.iter().map(|x| (x.theta_x, x.theta_y)).collect();
+        self.segment.iter().filter_map(|(l, t)| t.first().map(|t| (name(l), path(t)))).collect()
+    }
+}
+
 /// The scenario of (`experiment`, `controller`) among `scenarios`.
 pub fn find_scenario<'a>(
     scenarios: &'a [LoadedScenario],

@@ -662,6 +662,31 @@ mod sim {
         Ok(stats)
     }
 
+    /// The demo's report as `softsmart rig demo` prints it: ticks, jitter, latency, drops and the run's metrics.
+    pub fn demo_text(out: &serde_json::Value, seconds: f64) -> String {
+        let q = |k: &str| serde_json::from_value::<Quantiles>(out[k].clone()).unwrap_or_default();
+        let (j, l) = (q("period_jitter_us"), q("latency_pose_to_command_us"));
+        format!(
+            "{} controller ticks in {seconds} s; period jitter p50 {:.1} us, p99 {:.0} us, p99.9 {:.0} us, max {:.0} us; \
+             overruns {}; missed deadlines {}\npose -> command latency p50 {:.0} us, p99 {:.0} us, p99.9 {:.0} us; \
+             dropped packets {}; stalled ticks {}\nmetrics: {}\ntick log: {}\n",
+            out["controller_ticks"],
+            j.p50,
+            j.p99,
+            j.p99_9,
+            j.max,
+            out["overruns"],
+            out["missed_deadlines"],
+            l.p50,
+            l.p99,
+            l.p99_9,
+            out["dropped_packets"],
+            out["stalled_ticks"],
+            out["metrics"],
+            out["log"].as_str().unwrap_or("-")
+        )
+    }
+
     /// The demo's report: the run's metrics and every node's timing, as `softsmart rig demo --json` prints it.
     pub fn demo_report(
         metrics: &softsmart_data::Metrics,

@@ -451,6 +451,18 @@ pub fn segment_metrics(rows: &[SegmentRow], final_mode: Mode, switches: u64) -> 
 }
 
 impl SegmentTrial {
+    /// Writes `trace.csv` and `metrics.json` into the folder `out`, whole or not at all (staged, then moved);
+    /// returns the metrics as pretty JSON.
+    pub fn write_outputs(&self, out: &Path) -> Result<String, SimError> {
+        let err = |e: String| scenario_error(&out.display().to_string(), e);
+        let mut staged = softsmart_data::output::Staged::new(out).map_err(|e| err(e.to_string()))?;
+        self.write_trace(&staged.path("trace.csv"))?;
+        let json = serde_json::to_string_pretty(&self.metrics).map_err(|e| err(e.to_string()))?;
+        std::fs::write(staged.path("metrics.json"), format!("{json}\n")).map_err(|e| err(e.to_string()))?;
+        staged.commit().map_err(|e| err(e.to_string()))?;
+        Ok(json)
+    }
+
     /// Writes the rows as CSV (a header of the field names), whole or not at all.
     pub fn write_trace(&self, path: &Path) -> Result<(), SimError> {
         let file = path.display().to_string();

@@ -3,24 +3,9 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use clap::ValueEnum;
 use softsmart_ident::{Bounds, ModelClass, ModelKind, ProtocolOptions, Trial, identify, simulate_theta};
 
 use super::Staged;
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum ModelArg {
-    Extended,
-    Pcc,
-}
-
-#[derive(Clone, Copy, ValueEnum, PartialEq)]
-pub enum BoundsArg {
-    /// 95 % confidence half-width of the per-trial values (Student t).
-    HalfWidth,
-    /// The authors' Δ = mean − 1.96·σ/√n over the 2N half-trial fits.
-    Authors,
-}
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -30,12 +15,13 @@ pub struct Args {
     /// Model file to write (TOML of softsmart_model::Model).
     #[arg(long)]
     out: PathBuf,
-    /// Model structure.
-    #[arg(long, value_enum, default_value = "extended")]
-    model: ModelArg,
-    /// Which bounds the model file holds.
-    #[arg(long, value_enum, default_value = "half-width")]
-    bounds: BoundsArg,
+    /// Model structure: extended (the offset r(ψ)) or pcc (r = 0).
+    #[arg(long, default_value = "extended")]
+    model: ModelKind,
+    /// Which bounds the model file holds: half-width (95 % confidence half-width of the per-trial values, Student
+    /// t) or authors (Δ = mean − 1.96·σ/√n over the 2N half-trial fits).
+    #[arg(long, default_value = "half-width")]
+    bounds: Bounds,
     /// Model class (constant, cubic-stiffness, angle-gain, speed-damping, hysteresis; default: the best generaliser).
     #[arg(long, default_value_t = softsmart_ident::protocol::DEFAULT_CLASS)]
     class: ModelClass,
@@ -58,15 +44,7 @@ pub fn run(a: Args) -> Result<()> {
     let started = std::time::Instant::now();
     let logs: Vec<_> = a.trials.iter().map(|p| super::read_log(p, a.skip_malformed)).collect::<Result<_>>()?;
     let trials: Vec<Trial> = logs.iter().map(Trial::from_log).collect::<Result<_, _>>()?;
-    let kind = match a.model {
-        ModelArg::Extended => ModelKind::Extended,
-        ModelArg::Pcc => ModelKind::Pcc,
-    };
-    let bounds = match a.bounds {
-        BoundsArg::HalfWidth => Bounds::HalfWidth95,
-        BoundsArg::Authors => Bounds::Authors,
-    };
-    let options = ProtocolOptions { model: kind, bounds, leave_one_out: a.leave_one_out, class: a.class };
+    let options = ProtocolOptions { model: a.model, bounds: a.bounds, leave_one_out: a.leave_one_out, class: a.class };
     let id = identify(&trials, &options)?;
     let (rep, opts) = (id.report(), id.fit_options);
     let elapsed = started.elapsed().as_secs_f64();

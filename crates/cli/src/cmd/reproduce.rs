@@ -53,7 +53,7 @@ pub fn run(a: Args) -> Result<()> {
         "runs": r.runs, "trends": r.trends, "checks": r.checks, "crush_window": r.window,
         "authors_logs": match &r.authors { Ok(t) => serde_json::to_value(t)?, Err(e) => serde_json::json!({ "error": e }) },
         "simulation_seconds": r.seconds,
-        "segment": r.segment.iter().map(|(l, t)| serde_json::json!({ "file": l.file, "controller": l.scenario.controller.name(), "trials": t.iter().map(|t| t.metrics).collect::<Vec<_>>() })).collect::<Vec<_>>(),
+        "segment": r.segment_json(),
     });
     std::fs::write(out.path("summary.json"), serde_json::to_string_pretty(&summary)?)?;
     std::fs::write(out.path("summary.md"), summary_md(&r))?;
@@ -74,21 +74,9 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 fn figures(out: &mut Staged, r: &Reproduction) -> Result<()> {
-    let name =
-        |l: &softsmart_sim::segment_run::LoadedSegmentScenario| l.file.rsplit('/').next().unwrap_or("").to_string();
-    let paths: Vec<_> = r
-        .segment
-        .iter()
-        .filter_map(|(l, t)| t.first().map(|t| (name(l), t.rows.iter().map(|x| (x.theta_x, x.theta_y)).collect())))
-        .collect();
+    let (paths, axes) = (r.segment_paths(), ("θx (rad)", "θy (rad)"));
     if !paths.is_empty() {
-        crate::plots::xy(
-            &out.path("segment.png"),
-            "2-DOF: the paths in the (θx, θy) plane",
-            ("θx (rad)", "θy (rad)"),
-            &paths,
-            false,
-        )?;
+        crate::plots::xy(&out.path("segment.png"), "2-DOF: the paths in the (θx, θy) plane", axes, &paths, false)?;
     }
     let find = |exp: &str, ctl: &str| {
         r.results.iter().find(|(i, t)| {

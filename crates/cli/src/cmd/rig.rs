@@ -5,7 +5,6 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Subcommand;
-use softsmart_nodes::Quantiles;
 use softsmart_rig::runtime::{self, RigConfig};
 
 #[derive(Subcommand)]
@@ -122,18 +121,7 @@ fn demo(a: DemoArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    let q = |k: &str| serde_json::from_value::<Quantiles>(out[k].clone()).unwrap_or_default();
-    let (j, l) = (q("period_jitter_us"), q("latency_pose_to_command_us"));
-    println!(
-        "{} controller ticks in {} s; period jitter p50 {:.1} us, p99 {:.0} us, p99.9 {:.0} us, max {:.0} us; overruns {}; missed deadlines {}",
-        out["controller_ticks"], a.seconds, j.p50, j.p99, j.p99_9, j.max, out["overruns"], out["missed_deadlines"]
-    );
-    println!(
-        "pose -> command latency p50 {:.0} us, p99 {:.0} us, p99.9 {:.0} us; dropped packets {}; stalled ticks {}",
-        l.p50, l.p99, l.p99_9, out["dropped_packets"], out["stalled_ticks"]
-    );
-    println!("metrics: {}", out["metrics"]);
-    println!("tick log: {}", out["log"].as_str().unwrap_or("-"));
+    print!("{}", runtime::demo_text(&out, a.seconds));
     Ok(())
 }
 

@@ -37,13 +37,7 @@ pub fn run(a: Args) -> Result<()> {
             a.trial,
             ls.scenario.trials
         );
-        let r = softsmart_sim::segment_run::run_segment_trial(&ls, a.trial)?;
-        let mut out = Staged::new(&a.out)?;
-        r.write_trace(&out.path("trace.csv"))?;
-        let json = serde_json::to_string_pretty(&r.metrics)?;
-        std::fs::write(out.path("metrics.json"), format!("{json}\n"))?;
-        out.commit()?;
-        println!("{json}");
+        println!("{}", softsmart_sim::segment_run::run_segment_trial(&ls, a.trial)?.write_outputs(&a.out)?);
         return Ok(());
     }
     let mut ls = LoadedScenario::load(&a.scenario)?;
