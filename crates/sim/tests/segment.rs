@@ -159,3 +159,24 @@ fn the_circle_needs_the_pressure_loop() {
     let without = run_segment_trial(&l, 0).unwrap().metrics.rmse_rad;
     assert!(with <= 1f64.to_radians() && without > 2f64.to_radians(), "RMSE {with} rad with, {without} rad without");
 }
+
+/// Over seeds: five trials (noise seeds) of the circle and of each wall: no false detection, every wall detected
+/// within 1 s with its direction within 10°, and back in tracking.
+#[test]
+fn the_2dof_targets_hold_over_seeds() {
+    for (p, mut l) in segment_files() {
+        if l.scenario.experiment == "grape-beside" || l.scenario.controller != softsmart_sim::Drive::Smart {
+            continue;
+        }
+        l.scenario.trials = 5;
+        for trial in 0..5 {
+            let m = run_segment_trial(&l, trial).unwrap().metrics;
+            let name = format!("{} trial {trial}", p.file_name().unwrap().to_string_lossy());
+            assert_eq!((m.false_detections, m.final_mode), (0, Mode::Tracking), "{name}: {m:?}");
+            if l.scenario.experiment.starts_with("wall-") {
+                assert!(m.detection_latency_s.is_some_and(|x| x < 1.0), "{name}: {m:?}");
+                assert!(m.contact_direction_error_rad.is_some_and(|e| e < 10f64.to_radians()), "{name}: {m:?}");
+            }
+        }
+    }
+}
