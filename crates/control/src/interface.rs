@@ -197,14 +197,18 @@ impl Controller for AnyController {
 }
 
 pub(crate) fn check_measurement(m: &Measurement) -> Result<(), ControlError> {
-    let fields = [
+    check_finite([
         ("t (s)", m.t),
         ("theta (rad)", m.theta),
         ("psi (rad)", m.psi),
         ("p1 (MPa)", m.pressures[0]),
         ("p2 (MPa)", m.pressures[1]),
         ("p3 (MPa)", m.pressures[2]),
-    ];
+    ])
+}
+
+/// The first non-finite (field, value) as a [`ControlError::NonFiniteMeasurement`].
+pub(crate) fn check_finite<const N: usize>(fields: [(&'static str, f64); N]) -> Result<(), ControlError> {
     for (field, value) in fields {
         if !value.is_finite() {
             return Err(ControlError::NonFiniteMeasurement { field, value });

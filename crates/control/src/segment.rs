@@ -452,19 +452,14 @@ impl SegmentController {
     /// One control tick.
     pub fn step(&mut self, m: &SegmentMeasurement, r: &SegmentRefSample) -> Result<SegmentOutput, ControlError> {
         let s = self.settings;
-        let fields = [
+        crate::interface::check_finite([
             ("t (s)", m.t),
             ("theta_x (rad)", m.q[0]),
             ("theta_y (rad)", m.q[1]),
             ("p1 (MPa)", m.pressures[0]),
             ("p2 (MPa)", m.pressures[1]),
             ("p3 (MPa)", m.pressures[2]),
-        ];
-        for (field, value) in fields {
-            if !value.is_finite() {
-                return Err(ControlError::NonFiniteMeasurement { field, value });
-            }
-        }
+        ])?;
         let dt = match self.last_t {
             None => s.period,
             Some(prev) if m.t <= prev => return Err(ControlError::TimeNotIncreasing { t: m.t, previous: prev }),

@@ -126,12 +126,14 @@ impl SegmentKinematics {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::Triangle;
     use crate::kinematics::{tip_jacobian, top_position};
 
-    fn models() -> [OffsetModel; 4] {
+    /// The offsets the segment's tests run on: the authors' triangle, the paper's, none (PCC), and the authors'
+    /// with its vertices rounded over ±0.17 rad.
+    pub(crate) fn models() -> [OffsetModel; 4] {
         let o = OffsetModel::default();
         [
             o,

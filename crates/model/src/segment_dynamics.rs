@@ -244,16 +244,7 @@ impl SegmentEvaluation {
 mod tests {
     use super::*;
     use crate::Triangle;
-
-    fn models() -> [OffsetModel; 4] {
-        let o = OffsetModel::default();
-        [
-            o,
-            OffsetModel { triangle: Triangle::Paper, ..o },
-            OffsetModel { triangle: Triangle::Pcc, ..o },
-            OffsetModel { vertex_rounding: 0.17, ..o },
-        ]
-    }
+    use crate::segment::tests::models;
 
     /// In a fixed plane, moving along d(ψ), the d-component of C·q̇ is minus the planar ½M′(θ₁)θ̇₁² (θ₁ = −|q|,
     /// θ̇₁ = −ω), to 1e-12 of m·L²·ω²; for the PCC segment nothing pushes out of the plane.

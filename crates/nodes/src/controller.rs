@@ -49,16 +49,10 @@ pub struct ControllerNode<M: Link, P: Link> {
     pub mocap: M,
     /// Pressure node in and out.
     pub pressure: P,
-    poses: PoseInput,
-    reports: Receiver,
+    inputs: TickInputs,
     tx: Sender,
-    pose: Option<(Pose, Nanos)>,
-    pressures: [f64; 3],
-    buf: Box<[u8]>,
     /// Pose (sender time) → command sent.
     pub latencies: Durations,
-    /// NatNet datagrams that did not parse.
-    pub natnet_errors: u64,
     last: Option<(TickRecord, TaskOutput)>,
     started: bool,
 }
@@ -81,14 +75,9 @@ impl<M: Link, P: Link> ControllerNode<M, P> {
             schedule: Schedule::new(start, period),
             mocap,
             pressure,
-            poses,
-            reports: Receiver::new(key.clone(), Kind::Report),
+            inputs: TickInputs::new(poses, key.clone(), p_vent),
             tx: Sender::new(key),
-            pose: None,
-            pressures: [p_vent; 3],
-            buf: vec![0u8; 65_536].into_boxed_slice(),
             latencies: Durations::new(),
-            natnet_errors: 0,
             last: None,
             started: false,
         }
@@ -116,11 +105,45 @@ impl<M: Link, P: Link> ControllerNode<M, P> {
 
     /// θ of the pose the node holds (rad), as decoded.
     pub fn pose_theta(&self) -> Option<f64> {
-        self.pose.map(|p| p.0.theta)
+        self.inputs.pose.map(|p| p.0.theta)
     }
 
     /// Drops on both receivers.
     pub fn drops(&self) -> DropCounts {
+        self.inputs.drops()
+    }
+
+    /// NatNet datagrams that did not parse.
+    pub fn natnet_errors(&self) -> u64 {
+        self.inputs.natnet_errors
+    }
+}
+
+/// What both controller nodes (this one and [`crate::SegmentControllerNode`]) read each tick: the latest pose, with
+/// its sender time, and the latest valid pressure report.
+pub(crate) struct TickInputs {
+    poses: PoseInput,
+    reports: Receiver,
+    buf: Box<[u8]>,
+    pub(crate) natnet_errors: u64,
+    pub(crate) pose: Option<(Pose, Nanos)>,
+    pub(crate) pressures: [f64; 3],
+}
+
+impl TickInputs {
+    /// Poses from `poses`, reports under `key`; the pressures read `p_vent` until the first report.
+    pub(crate) fn new(poses: PoseInput, key: Option<Vec<u8>>, p_vent: f64) -> Self {
+        Self {
+            poses,
+            reports: Receiver::new(key, Kind::Report),
+            buf: vec![0u8; 65_536].into_boxed_slice(),
+            natnet_errors: 0,
+            pose: None,
+            pressures: [p_vent; 3],
+        }
+    }
+
+    pub(crate) fn drops(&self) -> DropCounts {
         let a = match &self.poses {
             PoseInput::Wire(r) => r.drops,
             PoseInput::NatNet(_) => DropCounts::default(),
@@ -128,16 +151,17 @@ impl<M: Link, P: Link> ControllerNode<M, P> {
         a + self.reports.drops
     }
 
-    fn read_inputs(&mut self, now: Nanos) {
+    /// Everything delivered by `now` on `mocap` and `pressure`.
+    pub(crate) fn read(&mut self, mocap: &mut dyn Link, pressure: &mut dyn Link, now: Nanos) {
         let mut pose = self.pose;
         match &mut self.poses {
-            PoseInput::Wire(rx) => drain(&mut self.mocap, now, rx, |p| {
+            PoseInput::Wire(rx) => drain(mocap, now, rx, |p| {
                 if let Message::Pose { theta, psi, .. } = p.msg {
                     pose = Some((Pose { received: secs(now), theta, psi }, p.t_ns));
                 }
             }),
             PoseInput::NatNet(n) => {
-                while let Some(len) = self.mocap.recv(now, &mut self.buf) {
+                while let Some(len) = mocap.recv(now, &mut self.buf) {
                     match n.pose(&self.buf[..len]) {
                         // NatNet carries no time stamp on our clock: latency is counted from reception.
                         Ok(Some((theta, psi))) => pose = Some((Pose { received: secs(now), theta, psi }, now)),
@@ -149,7 +173,7 @@ impl<M: Link, P: Link> ControllerNode<M, P> {
         }
         self.pose = pose;
         let mut pr = self.pressures;
-        drain(&mut self.pressure, now, &mut self.reports, |p| {
+        drain(pressure, now, &mut self.reports, |p| {
             if let Message::Report { p, status } = p.msg
                 && status & status::VENT_BAD_READING == 0
             {
@@ -170,16 +194,17 @@ impl<M: Link, P: Link> Node for ControllerNode<M, P> {
     }
 
     fn tick(&mut self, now: Nanos) {
-        self.read_inputs(now);
-        self.started |= self.pose.is_some();
-        let out = self.task.step(secs(now), self.pose.map(|p| p.0), self.pressures, None);
+        self.inputs.read(&mut self.mocap, &mut self.pressure, now);
+        self.started |= self.inputs.pose.is_some();
+        let (pose, pressures) = (self.inputs.pose, self.inputs.pressures);
+        let out = self.task.step(secs(now), pose.map(|p| p.0), pressures, None);
         self.tx.send(&mut self.pressure, now, Message::Command { p: out.command });
-        if let (TaskStatus::Ok, Some((_, sent))) = (&out.status, self.pose) {
+        if let (TaskStatus::Ok, Some((_, sent))) = (&out.status, pose) {
             self.latencies.record(now.saturating_sub(sent));
         }
         let (ta, tau, mode) =
             out.telemetry.map_or((out.reference.theta, 0.0, 0), |t| (t.theta_a, t.tau_hat, t.mode.code()));
-        let theta = self.pose.map_or(f64::NAN, |p| p.0.theta);
+        let theta = pose.map_or(f64::NAN, |p| p.0.theta);
         let rec = TickRecord {
             trace: TraceRow {
                 t: out.t,
@@ -188,15 +213,15 @@ impl<M: Link, P: Link> Node for ControllerNode<M, P> {
                 theta_d: out.reference.theta,
                 theta_a: ta,
                 p1_cmd: out.command[0],
-                p1: self.pressures[0],
+                p1: pressures[0],
                 tau_hat: tau,
                 mode,
                 contact_force: None,
             },
-            psi: self.pose.map_or(f64::NAN, |p| p.0.psi),
-            pressures: self.pressures,
+            psi: pose.map_or(f64::NAN, |p| p.0.psi),
+            pressures,
             command: out.command,
-            pose_age: self.pose.map_or(f64::INFINITY, |p| secs(now) - p.0.received),
+            pose_age: pose.map_or(f64::INFINITY, |p| secs(now) - p.0.received),
             telemetry: out.telemetry,
             status: match out.status {
                 TaskStatus::Ok => 0,

@@ -2,15 +2,15 @@
 //! task's step (`softsmart_control::segment`), the three pressures out. The same wire protocol as the planar
 //! node: a pose carries (θ, ψ), which the task reads as q = −θ·d(ψ).
 
-use softsmart_control::Pose;
 use softsmart_control::segment::{SegmentTask, SegmentTaskOutput};
-use softsmart_wire::{DropCounts, Kind, Message, Receiver, status};
+use softsmart_wire::{DropCounts, Message};
 
 use crate::PoseInput;
+use crate::Sender;
+use crate::controller::TickInputs;
 use crate::executor::Node;
 use crate::link::Link;
 use crate::time::{Nanos, Schedule, secs};
-use crate::{Sender, drain};
 
 /// The 2-DOF controller node.
 pub struct SegmentControllerNode<M: Link, P: Link> {
@@ -20,14 +20,8 @@ pub struct SegmentControllerNode<M: Link, P: Link> {
     pub mocap: M,
     /// Pressure node in and out.
     pub pressure: P,
-    poses: PoseInput,
-    reports: Receiver,
-    buf: Box<[u8]>,
-    /// NatNet datagrams that did not parse.
-    pub natnet_errors: u64,
+    inputs: TickInputs,
     tx: Sender,
-    pose: Option<Pose>,
-    pressures: [f64; 3],
     last: Option<SegmentTaskOutput>,
 }
 
@@ -51,20 +45,15 @@ impl<M: Link, P: Link> SegmentControllerNode<M, P> {
             schedule: Schedule::new(start, period),
             mocap,
             pressure,
-            poses,
-            buf: vec![0u8; 65_536].into_boxed_slice(),
-            natnet_errors: 0,
-            reports: Receiver::new(key.clone(), Kind::Report),
+            inputs: TickInputs::new(poses, key.clone(), p_vent),
             tx: Sender::new(key),
-            pose: None,
-            pressures: [p_vent; 3],
             last: None,
         }
     }
 
     /// The last tick's output, once a pose has arrived.
     pub fn last(&self) -> Option<&SegmentTaskOutput> {
-        self.last.as_ref().filter(|_| self.pose.is_some())
+        self.last.as_ref().filter(|_| self.inputs.pose.is_some())
     }
 
     /// The task.
@@ -74,11 +63,12 @@ impl<M: Link, P: Link> SegmentControllerNode<M, P> {
 
     /// Drops on both receivers.
     pub fn drops(&self) -> DropCounts {
-        let a = match &self.poses {
-            PoseInput::Wire(r) => r.drops,
-            PoseInput::NatNet(_) => DropCounts::default(),
-        };
-        a + self.reports.drops
+        self.inputs.drops()
+    }
+
+    /// NatNet datagrams that did not parse.
+    pub fn natnet_errors(&self) -> u64 {
+        self.inputs.natnet_errors
     }
 
     /// Deadlines missed.
@@ -97,34 +87,8 @@ impl<M: Link, P: Link> Node for SegmentControllerNode<M, P> {
     }
 
     fn tick(&mut self, now: Nanos) {
-        let mut pose = self.pose;
-        match &mut self.poses {
-            PoseInput::Wire(rx) => drain(&mut self.mocap, now, rx, |p| {
-                if let Message::Pose { theta, psi, .. } = p.msg {
-                    pose = Some(Pose { received: secs(now), theta, psi });
-                }
-            }),
-            PoseInput::NatNet(n) => {
-                while let Some(len) = self.mocap.recv(now, &mut self.buf) {
-                    match n.pose(&self.buf[..len]) {
-                        Ok(Some((theta, psi))) => pose = Some(Pose { received: secs(now), theta, psi }),
-                        Ok(None) => {}
-                        Err(_) => self.natnet_errors += 1,
-                    }
-                }
-            }
-        }
-        self.pose = pose;
-        let mut pr = self.pressures;
-        drain(&mut self.pressure, now, &mut self.reports, |p| {
-            if let Message::Report { p, status } = p.msg
-                && status & status::VENT_BAD_READING == 0
-            {
-                pr = p;
-            }
-        });
-        self.pressures = pr;
-        let out = self.task.step(secs(now), self.pose, self.pressures);
+        self.inputs.read(&mut self.mocap, &mut self.pressure, now);
+        let out = self.task.step(secs(now), self.inputs.pose.map(|p| p.0), self.inputs.pressures);
         self.tx.send(&mut self.pressure, now, Message::Command { p: out.command });
         self.last = Some(out);
         self.schedule.advance(now);

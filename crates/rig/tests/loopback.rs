@@ -230,5 +230,5 @@ fn natnet_frames_drive_the_controller() {
         commands += 1;
     }
     assert_eq!(commands, 50);
-    assert!(node.natnet_errors <= 50, "garbage datagrams give no pose: {}", node.natnet_errors);
+    assert!(node.natnet_errors() <= 50, "garbage datagrams give no pose: {}", node.natnet_errors());
 }
