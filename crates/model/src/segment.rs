@@ -237,6 +237,43 @@ pub(crate) mod tests {
         }
     }
 
+    /// Analytic through the straight pose: the PCC segment's top plate and Jacobian at θ ∈ [1e-9, 1e-3] against
+    /// their Taylor series with exact rational coefficients, ρ = L(θ/2 − θ³/24 + θ⁵/720 − θ⁷/40320),
+    /// z = L(1 − θ²/6 + θ⁴/120 − θ⁶/5040), ρ/θ, ∂ρ/∂θ, ∂z/∂θ likewise: a reference exact to far below one ulp there
+    /// (the first neglected term is below 1e-22 relative at θ = 1e-3), to 1e-12 relative per entry, the horizontal
+    /// block of J normwise (M and G are algebraic in these).
+    #[test]
+    fn analytic_through_the_straight_pose_against_the_series() {
+        let g = Geometry::default();
+        let pcc = OffsetModel { triangle: Triangle::Pcc, ..OffsetModel::default() };
+        let l = g.length;
+        for theta in [1e-9, 1e-7, 1e-6, 1e-5, 1e-4, 3e-4, 1e-3] {
+            let t2 = theta * theta;
+            let rho = l * theta * (0.5 - t2 / 24.0 + t2 * t2 / 720.0 - t2 * t2 * t2 / 40320.0);
+            let rho_over = l * (0.5 - t2 / 24.0 + t2 * t2 / 720.0 - t2 * t2 * t2 / 40320.0);
+            let rho_t = l * (0.5 - t2 / 8.0 + t2 * t2 / 144.0 - t2 * t2 * t2 / 5760.0);
+            let z = l * (1.0 - t2 / 6.0 + t2 * t2 / 120.0 - t2 * t2 * t2 / 5040.0);
+            let z_t = l * theta * (-1.0 / 3.0 + t2 / 30.0 - t2 * t2 / 840.0 + t2 * t2 * t2 / 45360.0);
+            for k in 0..8 {
+                let psi = (45.0 * k as f64 + 10.0).to_radians();
+                let (d, e) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
+                let s = SegmentKinematics::new(&g, &pcc, [theta * d[0], theta * d[1]]);
+                let close = |got: f64, want: f64| (got - want).abs() <= 1e-12 * want.abs();
+                for i in 0..2 {
+                    assert!(close(s.top[i], rho * d[i]), "θ {theta}: top {:?}", s.top);
+                    for c in 0..2 {
+                        // The horizontal block, normwise (its off-diagonal entries are differences of O(L) terms).
+                        let want = rho_t * d[i] * d[c] + rho_over * e[i] * e[c];
+                        let err = (s.jacobian[i][c] - want).abs();
+                        assert!(err <= 1e-12 * rho_over, "θ {theta} J[{i}][{c}] {} vs {want}", s.jacobian[i][c]);
+                    }
+                    assert!(close(s.jacobian[2][i], z_t * d[i]), "θ {theta} J[2][{i}]");
+                }
+                assert!(close(s.top[2], z), "θ {theta}: z {} vs {z}", s.top[2]);
+            }
+        }
+    }
+
     /// Straight: the PCC segment's Jacobian is isotropic, (L/2)·I sideways and nothing vertical, from every
     /// direction; with an offset the vertical row is (r_s, r_s′) in the (d, e) frame of the approach (the cone).
     #[test]
