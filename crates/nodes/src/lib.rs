@@ -13,7 +13,7 @@ pub use controller::{ControllerNode, PoseInput, TickRecord};
 pub use executor::{Executor, Graph, Node, NodeTiming, Observer, One, TimingReport};
 pub use link::{Faults, FaultyLink, Link, MemLink, mem_pair, mem_pair_with};
 pub use pressure::{PressureBackend, PressureNode, Safety};
-pub use segment_controller::SegmentControllerNode;
+pub use segment_controller::{SegmentControllerNode, SegmentTickRecord};
 pub use time::{Clock, Durations, MonotonicClock, Nanos, Quantiles, Schedule, SimClock, nanos, secs};
 
 use softsmart_wire::{LEN_AUTH, Message, Packet, Receiver};

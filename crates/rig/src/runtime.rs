@@ -468,6 +468,19 @@ fn period(s: &Settings) -> Nanos {
     nanos(s.period)
 }
 
+/// The 2-DOF controller's tick log, in memory: at most its capacity (the run's ticks) rows.
+struct SegmentLog(Vec<softsmart_nodes::SegmentTickRecord>);
+
+impl<M: softsmart_nodes::Link, P: softsmart_nodes::Link> Observer<SegmentControllerNode<M, P>> for SegmentLog {
+    fn after_tick(&mut self, g: &SegmentControllerNode<M, P>, _node: usize, _now: Nanos) {
+        if let Some(r) = g.record()
+            && self.0.len() < self.0.capacity()
+        {
+            self.0.push(r);
+        }
+    }
+}
+
 /// `softsmart rig controller`: the control task at its period; poses from our stream or NatNet; the tick log
 /// (CSV and MCAP) as the executor's observer.
 pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
@@ -490,7 +503,10 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
         }
     };
     let press = udp(ports.controller_pressure(), "pressure")?;
+    let segment = spec.segment_task()?;
     let mut log = match &c.log {
+        // The 2-DOF controller keeps its own log (below).
+        Some(_) if segment.is_some() => None,
         Some(p) => {
             Some(TickLog::create(p, c.mcap.as_deref()).map_err(io(format!("{}: cannot create the log", p.display())))?)
         }
@@ -501,15 +517,24 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
     let last_cpu = std::thread::available_parallelism().map_or(1, |n| n.get()).saturating_sub(1);
     warnings.extend(pin_to_cpu(last_cpu));
     let start = start_time();
-    if let Some(task) = spec.segment_task()? {
-        // The 2-DOF controller node (issue 13); the tick log records the planar controller's ticks only.
-        if log.is_some() {
-            warnings.push("the tick log is not written for a 2-DOF scenario".into());
-        }
+    if let Some(task) = segment {
+        // The 2-DOF controller node (issue 13). Its tick log is kept in memory, sized for the run up front (no
+        // allocation while it runs), and written as CSV at the end, whole (`log`; no MCAP).
         let p_vent = spec.settings.limits.p_min;
         let mut node =
             SegmentControllerNode::new(task, start, period(&spec.settings), p_vent, mocap, press, poses, key);
-        let ex = run_realtime(&mut node, start, c.seconds, 1_000_000, &mut ());
+        let capacity = if c.log.is_some() { (c.seconds / spec.settings.period) as usize + 2 } else { 0 };
+        let mut rows = SegmentLog(Vec::with_capacity(capacity));
+        let ex = run_realtime(&mut node, start, c.seconds, 1_000_000, &mut rows);
+        if let Some(path) = &c.log {
+            let bad = |e: String| RigError::Config { file: path.display().to_string(), message: e };
+            let mut w = csv::Writer::from_writer(Vec::new());
+            for r in &rows.0 {
+                w.serialize(r).map_err(|e| bad(e.to_string()))?;
+            }
+            let bytes = w.into_inner().map_err(|e| bad(e.to_string()))?;
+            softsmart_data::output::write_atomic(path, &String::from_utf8_lossy(&bytes))?;
+        }
         use softsmart_nodes::Link;
         let t = ex.timing[0].report();
         let dropped = node.drops().total() + node.mocap.foreign() + node.pressure.foreign();

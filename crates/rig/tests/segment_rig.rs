@@ -29,7 +29,8 @@ fn the_2dof_segment_runs_on_the_rig_processes() {
         runtime::run_pressure(&p, backend, p.seconds + 0.5).unwrap().0
     });
     std::thread::sleep(std::time::Duration::from_millis(100));
-    let controller = runtime::run_controller(&cfg(2.0)).unwrap();
+    let log = std::env::temp_dir().join(format!("softsmart-segment-rig-{}.csv", std::process::id()));
+    let controller = runtime::run_controller(&RigConfig { log: Some(log.clone()), ..cfg(2.0) }).unwrap();
     let (rig, press) = (rig.join().unwrap(), press.join().unwrap());
     // 100 Hz for 2 s; poses arrive from the first frames on (a few ticks may run before the first).
     assert!(controller.ticks >= 180, "{controller:?}");
@@ -39,4 +40,15 @@ fn the_2dof_segment_runs_on_the_rig_processes() {
     // few before the first command.
     assert!(press.ticks >= 230 && press.vent_ticks <= 50, "{press:?}");
     assert!(rig.ticks > 0 && rig.dropped_packets == 0, "{rig:?}");
+    // The controller's tick log: one row per controlled tick, the measured pose near the reference at rest.
+    let mut r = csv::Reader::from_path(&log).unwrap();
+    let rows: Vec<softsmart_nodes::SegmentTickRecord> = r.deserialize().map(|x| x.unwrap()).collect();
+    assert!(rows.len() >= 180 && rows.len() <= 202, "{} rows", rows.len());
+    let controlled: Vec<_> = rows.iter().filter(|x| x.status == 0).collect();
+    assert!(controlled.len() >= 180, "{} controlled", controlled.len());
+    for x in &controlled {
+        let e = (x.theta_x - x.theta_x_d).hypot(x.theta_y - x.theta_y_d);
+        assert!(e < 0.05 && x.mode == 0, "{x:?}");
+    }
+    let _ = std::fs::remove_file(&log);
 }
