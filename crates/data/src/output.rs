@@ -71,3 +71,14 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), DataError> {
     std::fs::write(&tmp, text).map_err(io(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io(path))
 }
+
+/// Writes `rows` as CSV (a header of the field names) to `path` through [`write_atomic`]: whole or not at all.
+pub fn write_csv_rows<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<(), DataError> {
+    let bad = |message: String| DataError::Io { file: path.display().to_string(), message };
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).map_err(|e| bad(e.to_string()))?;
+    }
+    let bytes = w.into_inner().map_err(|e| bad(e.to_string()))?;
+    write_atomic(path, &String::from_utf8(bytes).map_err(|e| bad(e.to_string()))?)
+}

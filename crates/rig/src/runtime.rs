@@ -527,13 +527,7 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
         let mut rows = SegmentLog(Vec::with_capacity(capacity));
         let ex = run_realtime(&mut node, start, c.seconds, 1_000_000, &mut rows);
         if let Some(path) = &c.log {
-            let bad = |e: String| RigError::Config { file: path.display().to_string(), message: e };
-            let mut w = csv::Writer::from_writer(Vec::new());
-            for r in &rows.0 {
-                w.serialize(r).map_err(|e| bad(e.to_string()))?;
-            }
-            let bytes = w.into_inner().map_err(|e| bad(e.to_string()))?;
-            softsmart_data::output::write_atomic(path, &String::from_utf8_lossy(&bytes))?;
+            softsmart_data::output::write_csv_rows(path, &rows.0)?;
         }
         use softsmart_nodes::Link;
         let t = ex.timing[0].report();
@@ -648,17 +642,14 @@ mod sim {
                 &sc.obstacles,
                 sc.capture,
                 period(&sc.settings),
-                softsmart_sim::runner::MAX_STEP.min(1e-3),
+                softsmart_sim::segment_rig::MAX_STEP,
                 start,
                 sc.seed,
                 udp(ports.rig_capture(), "capture")?,
                 udp(ports.rig_pressure(), "pressure")?,
                 c.key()?,
             );
-            let ex = run_realtime(&mut rig, start, c.seconds + 1.0, 0, &mut ());
-            let stats = NodeStats::of("virtual", &ex.timing[0].report(), 0, rig.drops().total(), vec![]);
-            stats.write(&c.stats)?;
-            return Ok(stats);
+            return run_rig_node(c, &mut rig, start, |r| r.drops().total());
         }
         let ls = LoadedScenario::load(&c.scenario)?;
         let sc = &ls.scenario;
@@ -680,9 +671,19 @@ mod sim {
             udp(ports.rig_pressure(), "pressure")?,
             c.key()?,
         );
-        // A second longer than the controller, so that it sees the controller stop.
-        let ex = run_realtime(&mut rig, start, c.seconds + 1.0, 0, &mut ());
-        let stats = NodeStats::of("virtual", &ex.timing[0].report(), 0, rig.drops().total(), vec![]);
+        run_rig_node(c, &mut rig, start, |r| r.drops().total())
+    }
+
+    /// Runs a virtual rig node (planar or 2-DOF) from `start` a second longer than the controller, so that it sees
+    /// the controller stop, and writes its statistics.
+    fn run_rig_node<G: Graph>(
+        c: &RigConfig,
+        rig: &mut G,
+        start: Nanos,
+        drops: impl Fn(&G) -> u64,
+    ) -> Result<NodeStats, RigError> {
+        let ex = run_realtime(rig, start, c.seconds + 1.0, 0, &mut ());
+        let stats = NodeStats::of("virtual", &ex.timing[0].report(), 0, drops(rig), vec![]);
         stats.write(&c.stats)?;
         Ok(stats)
     }

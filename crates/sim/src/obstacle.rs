@@ -109,25 +109,43 @@ pub fn tip_from_arm(a: &Arm) -> ([f64; 2], [f64; 2]) {
     (p, j)
 }
 
+/// A sphere's radius is given and > 0 m; a plane has none. `f` names the field.
+pub(crate) fn check_radius(f: &dyn Fn(&str) -> String, sphere: bool, radius: Option<f64>) -> Result<(), SimError> {
+    match (sphere, radius) {
+        (true, Some(r)) => check(&f("radius"), r, r > 0.0, "a radius > 0 m"),
+        (true, None) => check(&f("radius"), f64::NAN, false, "a radius > 0 m for a sphere"),
+        (false, Some(r)) => check(&f("radius"), r, false, "no radius for a plane"),
+        (false, None) => Ok(()),
+    }
+}
+
+/// The contact law's fields and the obstacle's times, as the planar and the 2-DOF obstacles share them.
+pub(crate) fn check_contact_law(
+    f: &dyn Fn(&str) -> String,
+    stiffness: f64,
+    exponent: f64,
+    damping: f64,
+    appear_at: f64,
+    remove_at: Option<f64>,
+) -> Result<(), SimError> {
+    check(&f("stiffness"), stiffness, stiffness > 0.0, "a stiffness > 0 N/m^e")?;
+    check(&f("exponent"), exponent, (1.0..=2.0).contains(&exponent), "an exponent in [1, 2]")?;
+    check(&f("damping"), damping, damping >= 0.0, "a damping >= 0 s/m")?;
+    check(&f("appear_at"), appear_at, appear_at >= 0.0, "a time >= 0 s")?;
+    if let Some(r) = remove_at {
+        check(&f("remove_at"), r, r > appear_at, "a time after appear_at (s)")?;
+    }
+    Ok(())
+}
+
 impl ObstacleSpec {
     /// Checks the fields; `i` is the obstacle's index for the message.
     pub fn validate(&self, i: usize) -> Result<(), SimError> {
         let f = |name: &str| format!("obstacles[{i}].{name}");
         let angle = self.contact_angle;
-        match (self.shape, self.radius) {
-            (Shape::Sphere, Some(r)) => check(&f("radius"), r, r > 0.0, "a radius > 0 m")?,
-            (Shape::Sphere, None) => check(&f("radius"), f64::NAN, false, "a radius > 0 m for a sphere")?,
-            (Shape::Plane, Some(r)) => check(&f("radius"), r, false, "no radius for a plane")?,
-            (Shape::Plane, None) => {}
-        }
+        check_radius(&f, self.shape == Shape::Sphere, self.radius)?;
         check(&f("contact_angle"), angle, angle.abs() < 3.0, "an angle within (-3, 3) rad")?;
-        check(&f("stiffness"), self.stiffness, self.stiffness > 0.0, "a stiffness > 0 N/m^e")?;
-        check(&f("exponent"), self.exponent, (1.0..=2.0).contains(&self.exponent), "an exponent in [1, 2]")?;
-        check(&f("damping"), self.damping, self.damping >= 0.0, "a damping >= 0 s/m")?;
-        check(&f("appear_at"), self.appear_at, self.appear_at >= 0.0, "a time >= 0 s")?;
-        if let Some(r) = self.remove_at {
-            check(&f("remove_at"), r, r > self.appear_at, "a time after appear_at (s)")?;
-        }
+        check_contact_law(&f, self.stiffness, self.exponent, self.damping, self.appear_at, self.remove_at)?;
         if let Some(a) = self.final_contact_angle {
             check(&f("final_contact_angle"), a, a.abs() < 3.0, "an angle within (-3, 3) rad")?;
             if self.remove_at.is_none() {

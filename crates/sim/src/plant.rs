@@ -96,11 +96,10 @@ impl PlantParams {
         Ok(())
     }
 
-    /// Damping d(θ̇) = d_fast + (d − d_fast)/(1 + (θ̇/v_knee)²) (N·m·s/rad).
+    /// Damping d(θ̇) (N·m·s/rad), [`speed_damping`] of this plant.
     #[inline]
     pub fn damping(&self, theta_dot: f64) -> f64 {
-        let x = theta_dot / self.damping_knee;
-        self.fast_damping + (self.model.identified.d - self.fast_damping) / (1.0 + x * x)
+        speed_damping(self.model.identified.d, self.fast_damping, self.damping_knee, theta_dot)
     }
 
     /// The hysteresis's state that makes `theta` a rest under the input `u` (MPa, through R(ψ) already) with the
@@ -218,6 +217,14 @@ pub struct Inputs<'a> {
     pub pressure_rate: Option<[f64; 3]>,
     /// The hysteresis's state, held over a step (used when the model's `terms.k_h` > 0).
     pub hysteresis: Hysteresis,
+}
+
+/// d(v) = d_fast + (d − d_fast)/(1 + (v/v_knee)²) (N·m·s/rad): the identified d at slow rates, `fast` at high ones,
+/// halfway at the knee (SPEC §8). Shared by the planar plant and the 2-DOF segment (v = |q̇|).
+#[inline]
+pub fn speed_damping(d: f64, fast: f64, knee: f64, v: f64) -> f64 {
+    let x = v / knee;
+    fast + (d - fast) / (1.0 + x * x)
 }
 
 /// The state of the hysteresis class (`softsmart_model::Terms::k_h`, `play`): the stop element's slider z and the

@@ -132,24 +132,19 @@ impl SegmentObstacleSpec {
             check(&f(&format!("at[{c}]")), *v, v.abs() < 2.5, "a bend component within (-2.5, 2.5) rad")?;
         }
         check(&f("at"), self.at[0].hypot(self.at[1]), self.at[0].hypot(self.at[1]) > 1e-3, "a bend |at| > 1e-3 rad")?;
-        match (self.shape, self.radius) {
-            (SegmentShape::Sphere, Some(r)) => check(&f("radius"), r, r > 0.0, "a radius > 0 m")?,
-            (SegmentShape::Sphere, None) => check(&f("radius"), f64::NAN, false, "a radius > 0 m for a sphere")?,
-            (SegmentShape::Plane, Some(r)) => check(&f("radius"), r, false, "no radius for a plane")?,
-            (SegmentShape::Plane, None) => {}
-        }
+        crate::obstacle::check_radius(&f, self.shape == SegmentShape::Sphere, self.radius)?;
         if let Some(n) = self.normal {
             let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
             check(&f("normal"), len, len > 1e-9, "a nonzero normal vector")?;
         }
-        check(&f("stiffness"), self.stiffness, self.stiffness > 0.0, "a stiffness > 0 N/m^e")?;
-        check(&f("exponent"), self.exponent, (1.0..=2.0).contains(&self.exponent), "an exponent in [1, 2]")?;
-        check(&f("damping"), self.damping, self.damping >= 0.0, "a damping >= 0 s/m")?;
-        check(&f("appear_at"), self.appear_at, self.appear_at >= 0.0, "a time >= 0 s")?;
-        if let Some(r) = self.remove_at {
-            check(&f("remove_at"), r, r > self.appear_at, "a time after appear_at (s)")?;
-        }
-        Ok(())
+        crate::obstacle::check_contact_law(
+            &f,
+            self.stiffness,
+            self.exponent,
+            self.damping,
+            self.appear_at,
+            self.remove_at,
+        )
     }
 }
 
@@ -252,11 +247,10 @@ impl SegmentPlant {
         d.validate()
     }
 
-    /// d(|q̇|) = d_fast + (d − d_fast)/(1 + (|q̇|/v_knee)²) (N·m·s/rad), the planar plant's at |θ̇| = |q̇|.
+    /// d(|q̇|) (N·m·s/rad), the planar plant's speed-dependent damping at |θ̇| = |q̇|.
     #[inline]
     pub fn damping(&self, speed: f64) -> f64 {
-        let x = speed / self.damping_knee;
-        self.fast_damping + (self.model.identified.d - self.fast_damping) / (1.0 + x * x)
+        crate::plant::speed_damping(self.model.identified.d, self.fast_damping, self.damping_knee, speed)
     }
 
     /// q̈ and the contacts at state `s`.
@@ -361,16 +355,21 @@ impl SegmentPlant {
         SegmentState::from_array(core::array::from_fn(|i| y[i] + h * (1.5 * k1[i] + 0.5 * k2[i])))
     }
 
+    /// G(q) + k·q (N·m): the generalised force the chambers must supply to hold q at rest (∇ of U + ½k|q|²).
+    pub fn holding_torque(&self, q: [f64; 2]) -> [f64; 2] {
+        let m = &self.model;
+        let g = SegmentKinematics::new(&m.geometry, &m.offset, q).gravity_torque(&m.geometry);
+        [g[0] + m.identified.k * q[0], g[1] + m.identified.k * q[1]]
+    }
+
     /// The rest pose with every chamber at `p` (MPa) and no contact: the minimum of U + ½k|q|² − α(A·p)·q, found
     /// by a scan of ψ in 1° steps with the radial balance bisected, then Newton's method on the gradient.
     pub fn rest_pose(&self, p: [f64; 3]) -> [f64; 2] {
         let m = &self.model;
-        let g = &m.geometry;
         let force = pressure_force(p).map(|v| v * m.identified.alpha);
         let grad = |q: [f64; 2]| -> [f64; 2] {
-            let kin = SegmentKinematics::new(g, &m.offset, q);
-            let gr = kin.gravity_torque(g);
-            [gr[0] + m.identified.k * q[0] - force[0], gr[1] + m.identified.k * q[1] - force[1]]
+            let h = self.holding_torque(q);
+            [h[0] - force[0], h[1] - force[1]]
         };
         let energy = |q: [f64; 2]| m.segment_energy(q, [0.0; 2], p);
         let mut best = ([0.0, 0.0], f64::INFINITY);
@@ -525,11 +524,7 @@ mod tests {
         let plant = SegmentPlant::default();
         let q = plant.rest_pose([0.006; 3]);
         let m = &plant.model;
-        let grad = |q: [f64; 2]| {
-            let kin = SegmentKinematics::new(&m.geometry, &m.offset, q);
-            let g = kin.gravity_torque(&m.geometry);
-            [g[0] + m.identified.k * q[0], g[1] + m.identified.k * q[1]]
-        };
+        let grad = |q: [f64; 2]| plant.holding_torque(q);
         let psi = q[1].atan2(q[0]);
         let (d, e) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
         let g0 = grad(q);

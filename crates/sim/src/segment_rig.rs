@@ -18,6 +18,11 @@ use crate::capture::CaptureParams;
 use crate::error::SimError;
 use crate::segment_plant::{SegmentInputs, SegmentObstacle, SegmentObstacleSpec, SegmentPlant, SegmentState};
 
+/// The 2-DOF rig's largest integration step (s), a tenth of the planar ROS3's: ROS2 with a central-difference W
+/// is L-stable at any step but shows its second order only below h·d/M ≈ 0.5 (`segment_plant` tests), and the
+/// segment has no error control.
+pub const MAX_STEP: f64 = 1e-3;
+
 /// The plant's truth at the last pressure report.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SegmentTruth {

@@ -16,7 +16,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec, SegmentTask};
 use softsmart_control::{Mode, ReferenceOrigin, Settings, TaskSettings};
-use softsmart_model::{AllocationStatus, NullCriterion, SegmentKinematics, allocate_segment};
+use softsmart_model::{AllocationStatus, NullCriterion, allocate_segment};
 use softsmart_nodes::{
     Executor, Graph, MemLink, Node, PressureNode, Safety, SegmentControllerNode, SimClock, mem_pair, mem_pair_with,
     nanos,
@@ -134,10 +134,8 @@ impl SegmentScenario {
             return Ok(SegmentState { q: self.plant.rest_pose([reg.p_min; 3]), q_dot: [0.0; 2], p: [reg.p_min; 3] });
         };
         let m = &self.plant.model;
-        let kin = SegmentKinematics::new(&m.geometry, &m.offset, q);
-        let g = kin.gravity_torque(&m.geometry);
-        let need =
-            [(g[0] + m.identified.k * q[0]) / m.identified.alpha, (g[1] + m.identified.k * q[1]) / m.identified.alpha];
+        let h = self.plant.holding_torque(q);
+        let need = [h[0] / m.identified.alpha, h[1] / m.identified.alpha];
         let limits = softsmart_model::PressureLimits { p_min: reg.p_min, p_max: reg.p_max, ..Default::default() };
         let a = allocate_segment(need, &limits, self.null).map_err(SimError::PlantModel)?;
         if a.status != AllocationStatus::Exact {
@@ -310,7 +308,7 @@ impl SegmentGraph {
             &sc.obstacles,
             sc.capture,
             period,
-            crate::runner::MAX_STEP.min(1e-3),
+            crate::segment_rig::MAX_STEP,
             0,
             sc.seed + trial as u64,
             rig_pose,
@@ -465,14 +463,7 @@ impl SegmentTrial {
 
     /// Writes the rows as CSV (a header of the field names), whole or not at all.
     pub fn write_trace(&self, path: &Path) -> Result<(), SimError> {
-        let file = path.display().to_string();
-        let err = |e: String| scenario_error(&file, e);
-        let mut w = csv::Writer::from_writer(Vec::new());
-        for r in &self.rows {
-            w.serialize(r).map_err(|e| err(e.to_string()))?;
-        }
-        let bytes = w.into_inner().map_err(|e| err(e.to_string()))?;
-        let text = String::from_utf8(bytes).map_err(|e| err(e.to_string()))?;
-        softsmart_data::output::write_atomic(path, &text).map_err(|e| err(e.to_string()))
+        softsmart_data::output::write_csv_rows(path, &self.rows)
+            .map_err(|e| scenario_error(&path.display().to_string(), e.to_string()))
     }
 }
