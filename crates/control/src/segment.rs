@@ -12,10 +12,11 @@
 //!   τ̃ = τ̂ + (1 − c_d)·d·q̇ (the damping the law leaves to the observer) by the path of a 2-D play operator of
 //!   half-width [`crate::detector::CHANGE_PLAY`] over the memory angle Θ; the statistic is (τ̃ − b) against the
 //!   target's direction of motion û, armed while the arm is behind its target and 3/k_w after each start. At
-//!   detection the contact direction is (τ̃ − b)/|τ̃ − b|, the generalised force the contact puts on the arm, and
-//!   compliance latches the 2-D pose. It releases when (τ̃ − b) along that direction falls below half the
-//!   threshold or to half its largest value in compliance, or when the arm moves ahead of the held pose along û
-//!   by more than twice the play. Recovery ramps from the pose toward q_d at `recovery.rate`, closing on a
+//!   detection the contact direction n is that of the rise of τ̃ − b since the statistic last stood below half
+//!   the threshold (its average there over [`ONSET_AVERAGE`]), the generalised force the contact puts on the arm,
+//!   and compliance latches the 2-D pose. Once the observer has settled on it (3/k_w), it releases when
+//!   (τ̃ − b)·n falls below half the threshold or to half its largest value since, or when the arm moves ahead of
+//!   the pose it settled at along û by more than twice the play, as the planar release does. Recovery ramps from the pose toward q_d at `recovery.rate`, closing on a
 //!   moving q_d as the planar ramp, and hands over to tracking on arrival.
 
 use serde::{Deserialize, Serialize};
@@ -229,6 +230,11 @@ impl PressureLoop {
     }
 }
 
+/// The time constant over which τ̃ − b before a contact is averaged (s): five observer time constants at the
+/// default k_w, long beside the capture noise's tick-to-tick scatter, short beside the 30-s circle over which the
+/// baseline's lag turns.
+const ONSET_AVERAGE: f64 = 0.5;
+
 /// The 2-DOF detector's state (SMART).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct VectorChange {
@@ -287,6 +293,10 @@ pub struct SegmentController {
     detector: VectorChange,
     direction: Option<[f64; 2]>,
     compliance_peak: f64,
+    /// The pose once the observer settled on the latch (3/k_w into compliance).
+    held_at: Option<[f64; 2]>,
+    /// τ̃ − b when the statistic last stood below half the threshold (N·m).
+    onset_change: [f64; 2],
     damping_lag: [f64; 2],
     mode_age: f64,
     switches: u64,
@@ -362,6 +372,8 @@ impl SegmentController {
             detector: VectorChange::default(),
             direction: None,
             compliance_peak: 0.0,
+            held_at: None,
+            onset_change: [0.0; 2],
             damping_lag: [0.0; 2],
             mode_age: 0.0,
             switches: 0,
@@ -431,6 +443,7 @@ impl SegmentController {
             Mode::Compliance => {
                 self.latched = q;
                 self.compliance_peak = 0.0;
+                self.held_at = None;
             }
             Mode::Recovery => {
                 self.ramp = q;
@@ -513,15 +526,28 @@ impl SegmentController {
                 * norm([a.q_dot[0] - self.detector.velocity[0], a.q_dot[1] - self.detector.velocity[1]]);
             match self.mode {
                 Mode::Tracking | Mode::Recovery => {
+                    let mut below = true;
                     if speed >= 1e-3 && settled {
                         let u = [a.q_dot[0] / speed, a.q_dot[1] / speed];
                         statistic = -dot(change, u) - explained;
+                        below = statistic < 0.5 * threshold;
                         let behind = -dot(e, u) > 0.0;
                         if behind && statistic >= threshold {
-                            let c = norm(change).max(1e-12);
-                            self.direction = Some([change[0] / c, change[1] / c]);
+                            // The contact direction from the change since the statistic last stood below half the
+                            // threshold: the baseline's lag behind a τ̃ that turns with the path (the model error
+                            // along a circle) is in both and cancels; a contact of fixed direction is not.
+                            let rise = [change[0] - self.onset_change[0], change[1] - self.onset_change[1]];
+                            let from = if norm(rise) > 1e-12 { rise } else { change };
+                            let c = norm(from).max(1e-12);
+                            self.direction = Some([from[0] / c, from[1] / c]);
                             self.held_direction = u;
                             self.enter(Mode::Compliance, m.q);
+                        }
+                    }
+                    if below {
+                        let share = (dt / ONSET_AVERAGE).min(1.0);
+                        for i in 0..2 {
+                            self.onset_change[i] += share * (change[i] - self.onset_change[i]);
                         }
                     }
                     if self.mode == Mode::Recovery && self.ramp_reached {
@@ -533,12 +559,15 @@ impl SegmentController {
                     // its direction decides the release.
                     let n = self.direction.unwrap_or([0.0; 2]);
                     let c = dot(change, n);
-                    self.compliance_peak = self.compliance_peak.max(c);
-                    let ahead = dot([m.q[0] - self.latched[0], m.q[1] - self.latched[1]], self.held_direction);
-                    if self.mode_age >= 3.0 / k_w
-                        && (c < 0.5 * threshold || c < 0.5 * self.compliance_peak || ahead > 2.0 * CHANGE_PLAY)
-                    {
-                        self.enter(Mode::Recovery, m.q);
+                    // As the planar release (`crate::detector`): the peak and the held pose count once the observer
+                    // has settled on the latch (3/k_w); the arm's stopping overshoot past the latch is no release.
+                    if self.mode_age >= 3.0 / k_w {
+                        self.compliance_peak = self.compliance_peak.max(c);
+                        let held = *self.held_at.get_or_insert(m.q);
+                        let ahead = dot([m.q[0] - held[0], m.q[1] - held[1]], self.held_direction);
+                        if c < 0.5 * threshold || c < 0.5 * self.compliance_peak || ahead > 2.0 * CHANGE_PLAY {
+                            self.enter(Mode::Recovery, m.q);
+                        }
                     }
                 }
             }

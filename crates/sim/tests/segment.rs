@@ -38,11 +38,7 @@ fn every_2dof_scenario_meets_its_targets() {
         let m = t.metrics;
         let name = p.file_name().unwrap().to_string_lossy();
         assert!(t.rows.len() as f64 >= l.scenario.duration / l.scenario.settings.period - 1.0, "{name}");
-        // The grape beside the path is the exception, documented in README (2-DOF): the arm slides along it, the
-        // baseline absorbs the glancing contact, and its end shows as a change.
-        if l.scenario.experiment != "grape-beside" {
-            assert_eq!(m.false_detections, 0, "{name}: {m:?}");
-        }
+        assert_eq!(m.false_detections, 0, "{name}: {m:?}");
         assert_eq!(m.final_mode, Mode::Tracking, "{name}: {m:?}");
         if l.scenario.experiment == "circle" {
             assert!(m.rmse_rad <= 1f64.to_radians(), "{name}: {m:?}");
@@ -51,14 +47,40 @@ fn every_2dof_scenario_meets_its_targets() {
             let latency = m.detection_latency_s.unwrap_or_else(|| panic!("{name}: not detected: {m:?}"));
             assert!(latency < 1.0, "{name}: {m:?}");
             let e = m.contact_direction_error_rad.expect("a direction at detection");
-            // A wall's normal is fixed; the grape's turns as the plate slides around it (README, 2-DOF).
-            let bound = if l.scenario.experiment == "grape-beside" { 30f64 } else { 10.0 };
+            let bound = direction_bound_deg(&l.scenario.experiment);
             assert!(e <= bound.to_radians(), "{name}: {m:?}");
             assert!(m.peak_force_n > 0.0 && m.peak_force_n < 1.5, "{name}: {m:?}");
             walls += l.scenario.experiment.starts_with("wall-") as usize;
         }
     }
     assert!(walls >= 3, "{names:?}");
+}
+
+/// The bound on the contact-direction error at detection (°): issue 13's 10° for a wall; for the grape, whose
+/// contact the observer sees through the arm's deceleration along its path, 17°, a guard above the 14.4° largest
+/// error over 20 seeds (README, 2-DOF), not the issue's target.
+fn direction_bound_deg(experiment: &str) -> f64 {
+    if experiment == "grape-beside" { 17.0 } else { 10.0 }
+}
+
+/// SMART holds a grape beside the path from detection until it is taken away, and lets go within 0.5 s of that:
+/// the arm's overshoot past the latched pose as it stops is not a release (the held pose counts once the observer
+/// has settled, as in the planar detector). The grape is pressed with less than 0.6 N meanwhile.
+#[test]
+fn smart_holds_the_grape_until_it_is_taken_away() {
+    let p = dir().join("grape-beside-smart.toml");
+    let l = load_if_segment(&p).unwrap().unwrap();
+    let removed = l.scenario.obstacles[0].remove_at.expect("the grape is taken away");
+    let t = run(&p);
+    let detected = t.rows.iter().position(|r| r.mode == 1).expect("detected");
+    let released = detected + t.rows[detected..].iter().position(|r| r.mode != 1).expect("released");
+    let (t_det, t_rel) = (t.rows[detected].t, t.rows[released].t);
+    assert!(
+        t_rel >= removed && t_rel < removed + 0.5,
+        "held from {t_det} s to {t_rel} s, grape removed at {removed} s"
+    );
+    let peak = t.rows[detected..released].iter().map(|r| r.contact_force).fold(0.0, f64::max);
+    assert!(peak < 0.6, "peak force while held {peak} N");
 }
 
 /// The contact direction is the wall's: the estimate at detection points against the direction the arm was sent,
@@ -160,12 +182,12 @@ fn the_circle_needs_the_pressure_loop() {
     assert!(with <= 1f64.to_radians() && without > 2f64.to_radians(), "RMSE {with} rad with, {without} rad without");
 }
 
-/// Over seeds: five trials (noise seeds) of the circle and of each wall: no false detection, every wall detected
-/// within 1 s with its direction within 10°, and back in tracking.
+/// Over seeds: five trials (noise seeds) of the circle, each wall and the grape: no false detection, every contact
+/// detected within 1 s with its direction within the bound and under 1.5 N, and back in tracking.
 #[test]
 fn the_2dof_targets_hold_over_seeds() {
     for (p, mut l) in segment_files() {
-        if l.scenario.experiment == "grape-beside" || l.scenario.controller != softsmart_sim::Drive::Smart {
+        if l.scenario.controller != softsmart_sim::Drive::Smart {
             continue;
         }
         l.scenario.trials = 5;
@@ -173,9 +195,11 @@ fn the_2dof_targets_hold_over_seeds() {
             let m = run_segment_trial(&l, trial).unwrap().metrics;
             let name = format!("{} trial {trial}", p.file_name().unwrap().to_string_lossy());
             assert_eq!((m.false_detections, m.final_mode), (0, Mode::Tracking), "{name}: {m:?}");
-            if l.scenario.experiment.starts_with("wall-") {
+            if l.scenario.experiment != "circle" {
                 assert!(m.detection_latency_s.is_some_and(|x| x < 1.0), "{name}: {m:?}");
-                assert!(m.contact_direction_error_rad.is_some_and(|e| e < 10f64.to_radians()), "{name}: {m:?}");
+                let bound = direction_bound_deg(&l.scenario.experiment).to_radians();
+                assert!(m.contact_direction_error_rad.is_some_and(|e| e < bound), "{name}: {m:?}");
+                assert!(m.peak_force_n < 1.5, "{name}: {m:?}");
             }
         }
     }
