@@ -546,8 +546,8 @@ impl SegmentController {
                     }
                     if below {
                         let share = (dt / ONSET_AVERAGE).min(1.0);
-                        for i in 0..2 {
-                            self.onset_change[i] += share * (change[i] - self.onset_change[i]);
+                        for (o, c) in self.onset_change.iter_mut().zip(change) {
+                            *o += share * (c - *o);
                         }
                     }
                     if self.mode == Mode::Recovery && self.ramp_reached {
