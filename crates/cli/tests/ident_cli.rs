@@ -293,3 +293,77 @@ fn skip_malformed_works_everywhere_and_is_counted() {
     assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains(":41"));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// 2-DOF logs made by the simulator's segment (random steps on all three chambers, noise on), written as CSV.
+fn segment_logs(dir: &Path, truth: &softsmart_sim::segment_plant::SegmentPlant, n: u64) -> Vec<PathBuf> {
+    let capture = softsmart_sim::capture::CaptureParams::default();
+    (0..n)
+        .map(|s| {
+            let e = truth.excitation(8.0, 0.2, &capture, 40 + s);
+            let mut text = String::from("t,theta_x,theta_y,p1,p2,p3\n");
+            for ((t, q), p) in e.t.iter().zip(&e.q).zip(&e.p) {
+                text.push_str(&format!("{t},{},{},{},{},{}\n", q[0], q[1], p[0], p[1], p[2]));
+            }
+            let f = dir.join(format!("segment_{s}.csv"));
+            std::fs::write(&f, text).unwrap();
+            f
+        })
+        .collect()
+}
+
+/// Everywhere: `identify --dof 2` recovers a segment 20–45 % off the nominal from three of its logs (to 3 %), writes
+/// a model file whose bounds are the per-trial spread, and `simulate --model` runs a 2-DOF scenario on it. Bad
+/// input (one log, a log without a column) is refused, naming the file and the field, and writes nothing.
+#[test]
+fn identify_dof_2_recovers_the_segment_from_its_logs() {
+    let d = tmp("segment");
+    let mut model = Model::default();
+    model.offset.vertex_rounding = 10f64.to_radians();
+    (model.identified.k, model.identified.d, model.identified.alpha) = (0.62, 0.55, 1.55);
+    let truth = softsmart_sim::segment_plant::SegmentPlant {
+        model,
+        fast_damping: 0.55,
+        ..softsmart_sim::segment_plant::SegmentPlant::default()
+    };
+    let files = segment_logs(&d, &truth, 3);
+    let out = d.join("model.toml");
+    let st = bin().args(["identify", "--dof", "2", "--json", "--out"]).arg(&out).args(&files).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    let m: Model = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    for (got, want, name) in
+        [(m.identified.k, 0.62, "k"), (m.identified.d, 0.55, "d"), (m.identified.alpha, 1.55, "alpha")]
+    {
+        assert!((got / want - 1.0).abs() < 0.03, "{name}: {got} against {want}");
+        assert_eq!(j["pooled"][name].as_f64().unwrap(), got, "{name}: the JSON and the model file agree");
+    }
+    // The bounds are the per-trial half-widths: positive, and small beside the values for trials of one plant.
+    let b = m.identified;
+    assert!([b.k_bound / b.k, b.d_bound / b.d, b.alpha_bound / b.alpha].iter().all(|&r| r > 0.0 && r < 0.1), "{b:?}");
+    assert_eq!(j["per_trial"].as_array().unwrap().len(), 3);
+    let sim = d.join("sim");
+    // The circle on the identified plant (its k, d, α; the scenario's speed-dependent damping kept), controlled
+    // on the model file: tracked within the 1° target, with no false detection.
+    let circle = d.join("circle.toml");
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/circle-smart.toml"));
+    let plant = "\n[plant.model.identified]\nk = 0.62\nd = 0.55\nalpha = 1.55\n";
+    std::fs::write(&circle, text.unwrap() + plant).unwrap();
+    let st =
+        bin().arg("simulate").arg(circle).arg("--model").arg(&out).args(["--no-plots", "--out"]).arg(&sim).output();
+    let st = st.unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let metrics: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert!(metrics["rmse_rad"].as_f64().unwrap() < 1f64.to_radians(), "{metrics}");
+    assert_eq!(metrics["false_detections"], 0, "{metrics}");
+
+    // Bad input: one log (no spread for the bounds), and a log without theta_y.
+    let bad = d.join("bad.csv");
+    std::fs::write(&bad, "t,theta_x,p1,p2,p3\n0,0,0,0,0\n").unwrap();
+    for (args, want) in [(vec![files[0].clone()], "at least two"), (vec![files[0].clone(), bad.clone()], "(theta_y)")] {
+        let o = d.join("refused.toml");
+        let st = bin().args(["identify", "--dof", "2", "--out"]).arg(&o).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(!st.status.success() && err.contains(want), "{err}");
+        assert!(!o.exists(), "nothing written on bad input");
+    }
+}

@@ -5,6 +5,7 @@ pub mod authors;
 mod error;
 pub mod metrics;
 pub mod output;
+pub mod segment_log;
 pub mod shared;
 pub mod synthetic;
 pub mod trace;
@@ -12,6 +13,7 @@ pub mod trace;
 pub use authors::{AuthorsLog, AuthorsRow, ClosedLoopColumns, LogKind, ReadOptions, SkippedLine, read_authors_log};
 pub use error::DataError;
 pub use metrics::{Metrics, MetricsSettings, compute as compute_metrics};
+pub use segment_log::{SegmentLog, read_segment_log};
 pub use trace::{Trace, TraceRow, read_any_trace, read_trace_csv, read_trace_mcap, write_trace_csv};
 
 /// One psi in MPa.

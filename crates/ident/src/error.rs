@@ -21,6 +21,9 @@ pub enum IdentError {
     /// A closed-loop log could not be simulated.
     #[error("{0}")]
     Simulation(String),
+    /// A log could not be read.
+    #[error(transparent)]
+    Data(#[from] softsmart_data::DataError),
     /// A k-fold split that cannot be made.
     #[error("--k-fold {folds}: expected at least 2 folds and no more than the closed-loop logs given ({logs})")]
     Folds {

@@ -6,6 +6,7 @@ pub mod fit;
 pub mod plant_fit;
 pub mod protocol;
 pub mod segment_fit;
+pub mod segment_protocol;
 pub mod stats;
 pub mod trial;
 pub mod validate;

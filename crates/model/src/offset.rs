@@ -20,6 +20,19 @@ pub enum Triangle {
     Pcc,
 }
 
+impl core::str::FromStr for Triangle {
+    type Err = String;
+    /// `authors`, `paper` or `pcc`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "authors" => Ok(Self::Authors),
+            "paper" => Ok(Self::Paper),
+            "pcc" => Ok(Self::Pcc),
+            other => Err(format!("{other:?}: expected authors, paper or pcc")),
+        }
+    }
+}
+
 impl Triangle {
     /// Inradius a (m) and phase ψ0 (rad) of r(ψ) = a / cos(((ψ − ψ0) mod 2π/3) − π/3).
     pub fn inradius_and_phase(self, geometry: &Geometry) -> (f64, f64) {

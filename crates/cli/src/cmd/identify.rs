@@ -9,9 +9,13 @@ use super::Staged;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Excitation trials (the authors' open-loop format, SPEC §9).
+    /// Excitation trials (the authors' open-loop format, SPEC §9), or with --dof 2 the segment's 2-DOF logs (CSV
+    /// naming t, theta_x, theta_y, p1, p2, p3: the rig's `--log`, or a 2-DOF `trace.csv`).
     #[arg(required = true)]
     trials: Vec<PathBuf>,
+    /// 1: the planar arm (the paper's); 2: the segment bending in any direction (k, d, α of the 2-DOF model).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    dof: u8,
     /// Model file to write (TOML of softsmart_model::Model).
     #[arg(long)]
     out: PathBuf,
@@ -42,6 +46,12 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     let started = std::time::Instant::now();
+    if a.dof == 2 {
+        let id = softsmart_ident::segment_protocol::identify_segment_files(&a.trials, a.model)?;
+        softsmart_data::output::write_atomic(&a.out, &id.model_file_text(started.elapsed().as_secs_f64()))?;
+        println!("{}", if a.json { serde_json::to_string_pretty(&id)? } else { id.text_report() });
+        return Ok(());
+    }
     let logs: Vec<_> = a.trials.iter().map(|p| super::read_log(p, a.skip_malformed)).collect::<Result<_>>()?;
     let trials: Vec<Trial> = logs.iter().map(Trial::from_log).collect::<Result<_, _>>()?;
     let options = ProtocolOptions { model: a.model, bounds: a.bounds, leave_one_out: a.leave_one_out, class: a.class };

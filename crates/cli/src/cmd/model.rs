@@ -1,16 +1,7 @@
 //! `softsmart model`: r, l, h, M, C·θ̇, G, p_top and J_tip at one state.
 
 use anyhow::{Context, Result, bail};
-use clap::ValueEnum;
 use softsmart_model::{Evaluation, Model, Triangle};
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum TriangleArg {
-    /// The paper's eq. 1 (inradius l_tri/(2√3), ψ0 = −π).
-    Paper,
-    /// The authors' code (circumradius √3/6·l_tri + w); the default.
-    Authors,
-}
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -32,9 +23,10 @@ pub struct Args {
     /// The signed offset r_s itself (m), instead of r(ψ) from a triangle.
     #[arg(long, allow_hyphen_values = true, conflicts_with = "triangle")]
     r: Option<f64>,
-    /// Compute r(ψ) from this triangle and apply sign(θ) (sign(0) = −1, the rig's bending side).
-    #[arg(long, value_enum)]
-    triangle: Option<TriangleArg>,
+    /// Compute r(ψ) from this triangle and apply sign(θ) (sign(0) = −1, the rig's bending side): authors (the
+    /// authors' code, circumradius √3/6·l_tri + w; the default), paper (eq. 1, inradius l_tri/(2√3)) or pcc (r = 0).
+    #[arg(long)]
+    triangle: Option<Triangle>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -50,8 +42,7 @@ fn finite(name: &str, v: f64, unit: &str) -> Result<f64> {
 pub fn run(a: Args) -> Result<()> {
     if let (Some(x), Some(y)) = (a.theta_x, a.theta_y) {
         let mut model = Model::default();
-        model.offset.triangle =
-            if matches!(a.triangle, Some(TriangleArg::Paper)) { Triangle::Paper } else { Triangle::Authors };
+        model.offset.triangle = a.triangle.unwrap_or_default();
         let e = softsmart_model::SegmentEvaluation::new(&model, [x, y], [0.0, 0.0])
             .map_err(|e| anyhow::anyhow!("--theta-x/--theta-y: {e}"))?;
         let v = serde_json::to_value(e)?;
@@ -68,10 +59,7 @@ pub fn run(a: Args) -> Result<()> {
     let r_s = match a.r {
         Some(r) => finite("r", r, "m")?,
         None => {
-            model.offset.triangle = match a.triangle.unwrap_or(TriangleArg::Authors) {
-                TriangleArg::Paper => Triangle::Paper,
-                TriangleArg::Authors => Triangle::Authors,
-            };
+            model.offset.triangle = a.triangle.unwrap_or_default();
             model.signed_offset(psi, theta)
         }
     };

@@ -29,8 +29,14 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    // The scenario's settings, replaced by --settings, their nominal model by --model (planar and 2-DOF alike).
+    let settings = |s| -> Result<softsmart_control::Settings> {
+        let mut s = a.settings.as_deref().map_or(Ok(s), super::load_settings)?;
+        s.model = a.model.as_deref().map_or(Ok(s.model), super::validate::load_model)?;
+        Ok(s)
+    };
     if let Some(mut ls) = softsmart_sim::segment_run::load_if_segment(&a.scenario)? {
-        ls.scenario.settings = a.settings.as_deref().map_or(Ok(ls.scenario.settings), super::load_settings)?;
+        ls.scenario.settings = settings(ls.scenario.settings)?;
         anyhow::ensure!(
             a.trial < ls.scenario.trials,
             "--trial {}: the scenario has {} trials",
@@ -41,12 +47,7 @@ pub fn run(a: Args) -> Result<()> {
         return Ok(());
     }
     let mut ls = LoadedScenario::load(&a.scenario)?;
-    if let Some(p) = &a.settings {
-        ls.scenario.settings = super::load_settings(p)?;
-    }
-    if let Some(p) = &a.model {
-        ls.scenario.settings.model = super::validate::load_model(p)?;
-    }
+    ls.scenario.settings = settings(ls.scenario.settings)?;
     if a.trial >= ls.scenario.trials {
         anyhow::bail!(
             "--trial {}: the scenario has {} trials (0 to {})",

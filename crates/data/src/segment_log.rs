@@ -1,0 +1,144 @@
+//! 2-DOF logs (issue 13): the measured q = (θx, θy) and the three chamber pressures of a segment bending in any
+//! direction, from any CSV file with a header that names them. Our two 2-DOF files qualify: the rig
+//! controller's tick log (`softsmart rig controller --log`: `theta_x`, `theta_y` measured) and the simulator's
+//! trace (`softsmart simulate`: `theta_x_measured`, `theta_y_measured`, where `theta_x` is the plant's truth).
+//! Other columns are ignored.
+
+use std::path::Path;
+
+use crate::DataError;
+
+/// A 2-DOF log: times, measured q and measured pressures.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SegmentLog {
+    /// Sample times (s), increasing.
+    pub t: Vec<f64>,
+    /// Measured q = (θx, θy) (rad).
+    pub q: Vec<[f64; 2]>,
+    /// Measured p1, p2, p3 (MPa).
+    pub p: Vec<[f64; 3]>,
+}
+
+/// The columns read, each by the first of its names the header holds.
+const COLUMNS: [(&str, &[&str]); 6] = [
+    ("t", &["t"]),
+    ("theta_x", &["theta_x_measured", "theta_x"]),
+    ("theta_y", &["theta_y_measured", "theta_y"]),
+    ("p1", &["p1"]),
+    ("p2", &["p2"]),
+    ("p3", &["p3"]),
+];
+
+/// What [`read_segment_log`] needs.
+pub const SEGMENT_LOG_LAYOUT: &str =
+    "a CSV header naming t, theta_x (or theta_x_measured), theta_y (or theta_y_measured), p1, p2 and p3";
+
+/// Reads a 2-DOF log. Errors name the file, the line, the column and the value: a missing column, a value that
+/// is not a finite number, time that does not increase, a pressure below zero, or fewer than two rows.
+pub fn read_segment_log(path: &Path) -> Result<SegmentLog, DataError> {
+    let file = path.display().to_string();
+    let io = |e: &dyn std::fmt::Display| DataError::Io { file: file.clone(), message: e.to_string() };
+    let mut rdr = csv::Reader::from_path(path).map_err(|e| io(&e))?;
+    let header = rdr.headers().map_err(|e| io(&e))?.clone();
+    let mut at = [0usize; 6];
+    for (slot, (field, names)) in at.iter_mut().zip(COLUMNS) {
+        *slot = names.iter().find_map(|n| header.iter().position(|h| h.trim() == *n)).ok_or_else(|| {
+            DataError::Malformed {
+                file: file.clone(),
+                line: 1,
+                column: 0,
+                field,
+                value: header.iter().collect::<Vec<_>>().join(","),
+                expected: SEGMENT_LOG_LAYOUT,
+            }
+        })?;
+    }
+    let mut log = SegmentLog::default();
+    for (i, rec) in rdr.records().enumerate() {
+        let line = i + 2;
+        let rec = rec.map_err(|e| DataError::Malformed {
+            file: file.clone(),
+            line,
+            column: 0,
+            field: "row",
+            value: e.to_string(),
+            expected: "as many fields as the header",
+        })?;
+        let mut v = [0.0; 6];
+        for (k, (&c, (field, _))) in at.iter().zip(COLUMNS).enumerate() {
+            let text = rec.get(c).unwrap_or("");
+            let bad = |expected| DataError::Malformed {
+                file: file.clone(),
+                line,
+                column: c,
+                field,
+                value: text.to_string(),
+                expected,
+            };
+            v[k] = text.trim().parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| bad("a finite number"))?;
+            if k == 0 && log.t.last().is_some_and(|&p| v[0] <= p) {
+                return Err(bad("a time after the previous row's (s)"));
+            }
+            if k >= 3 && v[k] < 0.0 {
+                return Err(bad("a pressure of at least 0 MPa"));
+            }
+        }
+        log.t.push(v[0]);
+        log.q.push([v[1], v[2]]);
+        log.p.push([v[3], v[4], v[5]]);
+    }
+    if log.t.len() < 2 {
+        return Err(DataError::Empty { file, expected: "at least two rows of a 2-DOF log after its header" });
+    }
+    Ok(log)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(name: &str, text: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("softsmart-segment-log-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    /// The simulator's trace reads its measured columns, not the truth; the tick log reads `theta_x`.
+    #[test]
+    fn reads_the_measured_columns_of_either_file() {
+        let sim = write(
+            "sim.csv",
+            "t,theta_x,theta_y,theta_x_measured,theta_y_measured,p1,p2,p3\n0,1,2,1.5,2.5,0.1,0.2,0.3\n0.01,1,2,1.6,2.6,0.1,0.2,0.3\n",
+        );
+        let l = read_segment_log(&sim).unwrap();
+        assert_eq!((l.q[0], l.q[1], l.p[1]), ([1.5, 2.5], [1.6, 2.6], [0.1, 0.2, 0.3]));
+        let tick = write(
+            "tick.csv",
+            "t,theta_x,theta_y,p1_cmd,p1,p2,p3,mode\n0,1,2,9,0.1,0.2,0.3,0\n0.01,1.1,2.1,9,0.1,0.2,0.4,0\n",
+        );
+        let l = read_segment_log(&tick).unwrap();
+        assert_eq!((l.t, l.q[1], l.p[1]), (vec![0.0, 0.01], [1.1, 2.1], [0.1, 0.2, 0.4]));
+    }
+
+    /// Each bad input names the file, the line, the field and the value.
+    #[test]
+    fn bad_logs_are_refused_with_the_place() {
+        let cases = [
+            ("nocol.csv", "t,theta_x,p1,p2,p3\n0,1,0,0,0\n", ":1: field 0 (theta_y)"),
+            (
+                "nan.csv",
+                "t,theta_x,theta_y,p1,p2,p3\n0,1,2,0,0,0\n0.1,NaN,2,0,0,0\n",
+                ":3: field 1 (theta_x) = \"NaN\"",
+            ),
+            ("time.csv", "t,theta_x,theta_y,p1,p2,p3\n0,1,2,0,0,0\n0,1,2,0,0,0\n", ":3: field 0 (t) = \"0\""),
+            ("neg.csv", "t,theta_x,theta_y,p1,p2,p3\n0,1,2,0,-0.1,0\n", ":2: field 4 (p2) = \"-0.1\""),
+            ("short.csv", "t,theta_x,theta_y,p1,p2,p3\n0,1,2,0,0,0\n", "at least two rows"),
+        ];
+        for (name, text, want) in cases {
+            let e = read_segment_log(&write(name, text)).unwrap_err().to_string();
+            assert!(e.contains(name) && e.contains(want), "{name}: {e}");
+        }
+    }
+}
