@@ -468,19 +468,6 @@ fn period(s: &Settings) -> Nanos {
     nanos(s.period)
 }
 
-/// The 2-DOF controller's tick log, in memory: at most its capacity (the run's ticks) rows.
-struct SegmentLog(Vec<softsmart_nodes::SegmentTickRecord>);
-
-impl<M: softsmart_nodes::Link, P: softsmart_nodes::Link> Observer<SegmentControllerNode<M, P>> for SegmentLog {
-    fn after_tick(&mut self, g: &SegmentControllerNode<M, P>, _node: usize, _now: Nanos) {
-        if let Some(r) = g.record()
-            && self.0.len() < self.0.capacity()
-        {
-            self.0.push(r);
-        }
-    }
-}
-
 /// `softsmart rig controller`: the control task at its period; poses from our stream or NatNet; the tick log
 /// (CSV and MCAP) as the executor's observer.
 pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
@@ -505,7 +492,7 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
     let press = udp(ports.controller_pressure(), "pressure")?;
     let segment = spec.segment_task()?;
     let mut log = match &c.log {
-        // The 2-DOF controller keeps its own log (below).
+        // The 2-DOF controller's log is of its own records (below).
         Some(_) if segment.is_some() => None,
         Some(p) => {
             Some(TickLog::create(p, c.mcap.as_deref()).map_err(io(format!("{}: cannot create the log", p.display())))?)
@@ -518,22 +505,30 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
     warnings.extend(pin_to_cpu(last_cpu));
     let start = start_time();
     if let Some(task) = segment {
-        // The 2-DOF controller node (issue 13). Its tick log is kept in memory, sized for the run up front (no
-        // allocation while it runs), and written as CSV at the end, whole (`log`; no MCAP).
+        // The 2-DOF controller node (issue 13), its tick log written as the planar one is (CSV and MCAP, a
+        // writer thread of its own; `crate::ticklog`).
         let p_vent = spec.settings.limits.p_min;
         let mut node =
             SegmentControllerNode::new(task, start, period(&spec.settings), p_vent, mocap, press, poses, key);
-        let capacity = if c.log.is_some() { (c.seconds / spec.settings.period) as usize + 2 } else { 0 };
-        let mut rows = SegmentLog(Vec::with_capacity(capacity));
-        let ex = run_realtime(&mut node, start, c.seconds, 1_000_000, &mut rows);
-        if let Some(path) = &c.log {
-            softsmart_data::output::write_csv_rows(path, &rows.0)?;
-        }
+        let create = |p: &std::path::PathBuf| {
+            TickLog::<softsmart_nodes::SegmentTickRecord>::create(p, c.mcap.as_deref())
+                .map_err(io(format!("{}: cannot create the log", p.display())))
+        };
+        let mut log = c.log.as_ref().map(create).transpose()?;
+        let ex = match log.as_mut() {
+            Some(l) => run_realtime(&mut node, start, c.seconds, 1_000_000, l),
+            None => run_realtime(&mut node, start, c.seconds, 1_000_000, &mut ()),
+        };
+        let log_dropped = log.as_mut().map_or(0, |l| {
+            l.close();
+            l.dropped()
+        });
         use softsmart_nodes::Link;
         let t = ex.timing[0].report();
         let dropped = node.drops().total() + node.mocap.foreign() + node.pressure.foreign();
         let stats = NodeStats {
             stalled_ticks: node.task().stale_ticks,
+            log_dropped,
             ..NodeStats::of("controller", &t, node.missed(), dropped, warnings)
         };
         stats.write(&c.stats)?;

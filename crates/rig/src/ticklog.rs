@@ -11,23 +11,93 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
 
-use softsmart_nodes::{ControllerNode, Link, Nanos, Observer, TickRecord};
+use softsmart_nodes::{ControllerNode, Link, Nanos, Observer, SegmentControllerNode, SegmentTickRecord, TickRecord};
 
 /// Ticks the hand-over holds.
 pub const CAPACITY: usize = 4096;
 
-/// The tick log.
-pub struct TickLog {
-    tx: Option<mpsc::SyncSender<TickRecord>>,
+/// What a tick log holds: one record per tick, its CSV line and its MCAP message.
+pub trait LogRecord: serde::Serialize + Send + 'static {
+    /// The CSV header line, with its newline.
+    const HEADER: &'static [u8];
+    /// The MCAP channel's topic, and its schema's name and JSON schema.
+    const TOPIC: &'static str;
+    /// See [`Self::TOPIC`].
+    const SCHEMA_NAME: &'static str;
+    /// See [`Self::TOPIC`].
+    const SCHEMA: &'static [u8];
+    /// Appends the record's CSV line, with its newline, to `line`.
+    fn csv_line(&self, line: &mut String);
+    /// The tick's time (s).
+    fn time(&self) -> f64;
+}
+
+impl LogRecord for TickRecord {
+    const HEADER: &'static [u8] = b"t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force\n";
+    const TOPIC: &'static str = "/softsmart/tick";
+    const SCHEMA_NAME: &'static str = "softsmart.TraceRow";
+    const SCHEMA: &'static [u8] = br#"{"type":"object","title":"softsmart controller tick","properties":{"trace":{"type":"object"},"psi":{"type":"number"},"pressures":{"type":"array"},"command":{"type":"array"},"pose_age":{"type":"number"},"telemetry":{"type":["object","null"]},"status":{"type":"integer"}}}"#;
+    fn csv_line(&self, line: &mut String) {
+        use std::fmt::Write as _;
+        let r = self.trace;
+        let _ = writeln!(
+            line,
+            "{:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{},",
+            r.t, r.theta, r.theta_measured, r.theta_d, r.theta_a, r.p1_cmd, r.p1, r.tau_hat, r.mode
+        );
+    }
+    fn time(&self) -> f64 {
+        self.trace.t
+    }
+}
+
+impl LogRecord for SegmentTickRecord {
+    const HEADER: &'static [u8] = b"t,theta_x,theta_y,theta_x_d,theta_y_d,theta_x_a,theta_y_a,p1_cmd,p2_cmd,p3_cmd,p1,p2,p3,tau_hat_x,tau_hat_y,mode,statistic,direction_x,direction_y,status\n";
+    const TOPIC: &'static str = "/softsmart/segment_tick";
+    const SCHEMA_NAME: &'static str = "softsmart.SegmentTickRecord";
+    const SCHEMA: &'static [u8] = br#"{"type":"object","title":"softsmart 2-DOF controller tick","properties":{"t":{"type":"number"},"theta_x":{"type":"number"},"theta_y":{"type":"number"},"mode":{"type":"integer"},"status":{"type":"integer"}}}"#;
+    fn csv_line(&self, line: &mut String) {
+        use std::fmt::Write as _;
+        let r = self;
+        let v = [
+            r.t,
+            r.theta_x,
+            r.theta_y,
+            r.theta_x_d,
+            r.theta_y_d,
+            r.theta_x_a,
+            r.theta_y_a,
+            r.p1_cmd,
+            r.p2_cmd,
+            r.p3_cmd,
+            r.p1,
+            r.p2,
+            r.p3,
+            r.tau_hat_x,
+            r.tau_hat_y,
+        ];
+        for x in v {
+            let _ = write!(line, "{x},");
+        }
+        let _ = writeln!(line, "{},{},{},{},{}", r.mode, r.statistic, r.direction_x, r.direction_y, r.status);
+    }
+    fn time(&self) -> f64 {
+        self.t
+    }
+}
+
+/// The tick log of records `R` ([`TickRecord`] for the planar controller, [`SegmentTickRecord`] for the 2-DOF).
+pub struct TickLog<R: LogRecord = TickRecord> {
+    tx: Option<mpsc::SyncSender<R>>,
     writer: Option<std::thread::JoinHandle<()>>,
     dropped: Arc<AtomicU64>,
 }
 
-impl TickLog {
+impl<R: LogRecord> TickLog<R> {
     /// Creates the CSV log at `path` and, with `mcap`, an MCAP log beside it.
     pub fn create(path: &std::path::Path, mcap: Option<&std::path::Path>) -> std::io::Result<Self> {
         let mut f = std::fs::File::create(path)?;
-        f.write_all(b"t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force\n")?;
+        f.write_all(R::HEADER)?;
         let mut m = match mcap {
             Some(p) => {
                 let file = std::fs::File::create(p)?;
@@ -36,32 +106,25 @@ impl TickLog {
                     .compression(None)
                     .create(file)
                     .map_err(|e| std::io::Error::other(e.to_string()))?;
-                let schema = br#"{"type":"object","title":"softsmart controller tick","properties":{"trace":{"type":"object"},"psi":{"type":"number"},"pressures":{"type":"array"},"command":{"type":"array"},"pose_age":{"type":"number"},"telemetry":{"type":["object","null"]},"status":{"type":"integer"}}}"#;
                 let sid = w
-                    .add_schema("softsmart.TraceRow", "jsonschema", schema)
+                    .add_schema(R::SCHEMA_NAME, "jsonschema", R::SCHEMA)
                     .map_err(|e| std::io::Error::other(e.to_string()))?;
                 let cid = w
-                    .add_channel(sid, "/softsmart/tick", "json", &std::collections::BTreeMap::new())
+                    .add_channel(sid, R::TOPIC, "json", &std::collections::BTreeMap::new())
                     .map_err(|e| std::io::Error::other(e.to_string()))?;
                 Some((w, cid))
             }
             None => None,
         };
-        let (tx, rx) = mpsc::sync_channel::<TickRecord>(CAPACITY);
+        let (tx, rx) = mpsc::sync_channel::<R>(CAPACITY);
         let writer = std::thread::spawn(move || {
             let mut line = String::with_capacity(256);
             for (seq, rec) in rx.into_iter().enumerate() {
-                let r = rec.trace;
                 line.clear();
-                use std::fmt::Write as _;
-                let _ = writeln!(
-                    line,
-                    "{:.6},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{:.9},{},",
-                    r.t, r.theta, r.theta_measured, r.theta_d, r.theta_a, r.p1_cmd, r.p1, r.tau_hat, r.mode
-                );
+                rec.csv_line(&mut line);
                 let _ = f.write_all(line.as_bytes());
                 if let Some((w, cid)) = m.as_mut() {
-                    let ns = (r.t.max(0.0) * 1e9) as u64;
+                    let ns = (rec.time().max(0.0) * 1e9) as u64;
                     let header = mcap::records::MessageHeader {
                         channel_id: *cid,
                         sequence: seq as u32,
@@ -79,7 +142,7 @@ impl TickLog {
     }
 
     /// Hands one tick to the writer; drops and counts it if the writer is [`CAPACITY`] ticks behind.
-    pub fn log(&self, rec: TickRecord) {
+    pub fn log(&self, rec: R) {
         if let Some(tx) = &self.tx
             && tx.try_send(rec).is_err()
         {
@@ -101,9 +164,17 @@ impl TickLog {
     }
 }
 
-impl Drop for TickLog {
+impl<R: LogRecord> Drop for TickLog<R> {
     fn drop(&mut self) {
         self.close();
+    }
+}
+
+impl<M: Link, P: Link> Observer<SegmentControllerNode<M, P>> for TickLog<SegmentTickRecord> {
+    fn after_tick(&mut self, node: &SegmentControllerNode<M, P>, _: usize, _: Nanos) {
+        if let Some(r) = node.record() {
+            self.log(r);
+        }
     }
 }
 
@@ -115,5 +186,48 @@ impl<M: Link, P: Link> Observer<ControllerNode<M, P>> for TickLog {
         {
             self.log(*rec);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The 2-DOF CSV line is what the `csv` crate writes for the record under the header (field names, order and
+    /// values read back equal), so every CSV reader of `SegmentTickRecord` reads the streamed log.
+    #[test]
+    fn the_2dof_csv_line_matches_the_record() {
+        let r = SegmentTickRecord {
+            t: 1.25,
+            theta_x: -0.1,
+            theta_y: 0.2,
+            theta_x_d: 0.3,
+            theta_y_d: -0.4,
+            theta_x_a: 0.5,
+            theta_y_a: 0.6,
+            p1_cmd: 0.07,
+            p2_cmd: 0.08,
+            p3_cmd: 0.09,
+            p1: 0.1,
+            p2: 0.11,
+            p3: 0.12,
+            tau_hat_x: 1e-3,
+            tau_hat_y: -2e-3,
+            mode: 2,
+            statistic: 0.0125,
+            direction_x: 0.6,
+            direction_y: -0.8,
+            status: 1,
+        };
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(r).unwrap();
+        let want = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        let header = want.lines().next().unwrap();
+        assert_eq!(std::str::from_utf8(SegmentTickRecord::HEADER).unwrap().trim_end(), header);
+        let mut line = String::new();
+        r.csv_line(&mut line);
+        let text = format!("{header}\n{line}");
+        let back: SegmentTickRecord = csv::Reader::from_reader(text.as_bytes()).deserialize().next().unwrap().unwrap();
+        assert_eq!(back, r);
     }
 }

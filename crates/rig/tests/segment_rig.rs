@@ -30,7 +30,9 @@ fn the_2dof_segment_runs_on_the_rig_processes() {
     });
     std::thread::sleep(std::time::Duration::from_millis(100));
     let log = std::env::temp_dir().join(format!("softsmart-segment-rig-{}.csv", std::process::id()));
-    let controller = runtime::run_controller(&RigConfig { log: Some(log.clone()), ..cfg(2.0) }).unwrap();
+    let mcap = log.with_extension("mcap");
+    let controller =
+        runtime::run_controller(&RigConfig { log: Some(log.clone()), mcap: Some(mcap.clone()), ..cfg(2.0) }).unwrap();
     let (rig, press) = (rig.join().unwrap(), press.join().unwrap());
     // 100 Hz for 2 s; poses arrive from the first frames on (a few ticks may run before the first).
     assert!(controller.ticks >= 180, "{controller:?}");
@@ -50,5 +52,18 @@ fn the_2dof_segment_runs_on_the_rig_processes() {
         let e = (x.theta_x - x.theta_x_d).hypot(x.theta_y - x.theta_y_d);
         assert!(e < 0.05 && x.mode == 0, "{x:?}");
     }
+    // The MCAP log holds the same ticks, one JSON message each on /softsmart/segment_tick.
+    let bytes = std::fs::read(&mcap).unwrap();
+    let messages: Vec<softsmart_nodes::SegmentTickRecord> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            assert_eq!(m.channel.topic, "/softsmart/segment_tick");
+            serde_json::from_slice(&m.data).unwrap()
+        })
+        .collect();
+    assert_eq!(messages.len(), rows.len());
+    assert!(messages.iter().zip(&rows).all(|(a, b)| a.t == b.t && a.mode == b.mode && a.status == b.status));
     let _ = std::fs::remove_file(&log);
+    let _ = std::fs::remove_file(&mcap);
 }
