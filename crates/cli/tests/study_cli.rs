@@ -166,3 +166,26 @@ fn tune_writes_settings_that_load() {
     s.validate().unwrap();
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `study detection --dof 2` writes the 2-DOF study's study.json (its counts those of its records) and prints its
+/// line; a --dof other than 1 or 2 and a shard out of range are refused, writing nothing.
+#[test]
+fn the_2dof_study_writes_its_figures() {
+    let d = tmp("dof2");
+    let out = d.join("s").display().to_string();
+    let o = study(&["detection", "--dof", "2", "--trials", "4", "--seed", "5", "--out", &out]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("2-DOF study, 4 trials"));
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("s/study.json")).unwrap()).unwrap();
+    let records = j["records"].as_array().unwrap();
+    assert_eq!((j["dof"].as_u64(), records.len()), (Some(2), 4));
+    let walls = records.iter().filter(|r| r["draw"]["free"] == false).count() as u64;
+    assert_eq!(j["contact_trials"].as_u64(), Some(walls));
+    for (args, want) in [(vec!["--dof", "3"], "--dof"), (vec!["--dof", "2", "--shard", "3/2"], "--shard 3/2")] {
+        let bad = d.join("bad").display().to_string();
+        let o = study(&[&["detection", "--trials", "4", "--out", &bad][..], &args].concat());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{err}");
+        assert!(!d.join("bad").exists());
+    }
+}

@@ -248,27 +248,25 @@ struct VectorChange {
 }
 
 impl VectorChange {
-    /// Moves the play operator to `q`, the baseline toward `tau` (and the velocity baseline toward `v`) by the path
-    /// over `memory`; returns τ̃ − b.
-    fn follow(&mut self, q: [f64; 2], tau: [f64; 2], v: [f64; 2], memory: f64, dt: f64) -> [f64; 2] {
-        self.age += dt;
+    /// Moves the play operator to `q`, the baselines toward `tau` and `v` by the path over `memory`, or sets them
+    /// there with `hold`; returns τ̃ − b.
+    fn follow(&mut self, q: [f64; 2], tau: [f64; 2], v: [f64; 2], memory: f64, hold: bool) -> [f64; 2] {
         let Some(p) = self.play.as_mut() else {
-            self.play = Some(q);
-            self.baseline = tau;
-            self.velocity = v;
+            (self.play, self.baseline, self.velocity) = (Some(q), tau, v);
             return [0.0; 2];
         };
         let gap = [q[0] - p[0], q[1] - p[1]];
         let dist = gap[0].hypot(gap[1]);
+        let mut share: f64 = if hold { 1.0 } else { 0.0 };
         if dist > CHANGE_PLAY {
             let moved = dist - CHANGE_PLAY;
             p[0] += gap[0] / dist * moved;
             p[1] += gap[1] / dist * moved;
-            let share = (moved / memory).min(1.0);
-            for i in 0..2 {
-                self.baseline[i] += share * (tau[i] - self.baseline[i]);
-                self.velocity[i] += share * (v[i] - self.velocity[i]);
-            }
+            share = share.max((moved / memory).min(1.0));
+        }
+        for i in 0..2 {
+            self.baseline[i] += share * (tau[i] - self.baseline[i]);
+            self.velocity[i] += share * (v[i] - self.velocity[i]);
         }
         [tau[0] - self.baseline[0], tau[1] - self.baseline[1]]
     }
@@ -509,18 +507,23 @@ impl SegmentController {
             }
             let tilde = [tau_hat[0] + self.damping_lag[0], tau_hat[1] + self.damping_lag[1]];
             self.mode_age += dt;
-            let change = if self.mode == Mode::Compliance {
-                [tilde[0] - self.detector.baseline[0], tilde[1] - self.detector.baseline[1]]
-            } else {
-                self.detector.follow(m.q, tilde, a.q_dot, memory, dt)
-            };
             let speed = norm(a.q_dot);
-            // A transient faster than CHANGE_TRANSIENT_RATE relative to the target blinds the detector for 3/k_w,
-            // as in the planar one.
+            let u = if speed >= 1e-3 { [a.q_dot[0] / speed, a.q_dot[1] / speed] } else { [0.0; 2] };
+            // As in the planar detector: a transient faster than CHANGE_TRANSIENT_RATE relative to the target
+            // blinds the detector for 3/k_w, and b follows τ̃ there, as it does while the arm is ahead of its target
+            // by more than the play (nothing resists it; the change it shows as the target catches up is the
+            // transient's): the model error's share of a fast motion (Δd·q̇) is no change to detect.
+            self.detector.age += dt;
             if norm([q_dot[0] - a.q_dot[0], q_dot[1] - a.q_dot[1]]) > crate::detector::CHANGE_TRANSIENT_RATE {
                 self.detector.age = 0.0;
             }
             let settled = self.detector.age >= 3.0 / k_w;
+            let ahead = dot(e, u) > CHANGE_PLAY;
+            let change = if self.mode == Mode::Compliance {
+                [tilde[0] - self.detector.baseline[0], tilde[1] - self.detector.baseline[1]]
+            } else {
+                self.detector.follow(m.q, tilde, a.q_dot, memory, !settled || ahead)
+            };
             // What the damping's bound explains: |Δd| times the change of the target's velocity since the baseline.
             let explained = s.model.identified.d_bound
                 * norm([a.q_dot[0] - self.detector.velocity[0], a.q_dot[1] - self.detector.velocity[1]]);
@@ -528,7 +531,6 @@ impl SegmentController {
                 Mode::Tracking | Mode::Recovery => {
                     let mut below = true;
                     if speed >= 1e-3 && settled {
-                        let u = [a.q_dot[0] / speed, a.q_dot[1] / speed];
                         statistic = -dot(change, u) - explained;
                         below = statistic < 0.5 * threshold;
                         let behind = -dot(e, u) > 0.0;

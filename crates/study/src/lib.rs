@@ -12,6 +12,7 @@ use softsmart_sim::obstacle::{ObstacleSpec, Shape};
 use softsmart_sim::runner::{Driver, Links};
 use softsmart_sim::{Drive, LoadedScenario, PlantParams, RunOptions, Scenario, SimGraph};
 
+pub mod segment;
 pub mod tune;
 
 /// The study crate's one error type.
@@ -45,6 +46,14 @@ pub enum StudyError {
     /// The simulator.
     #[error(transparent)]
     Sim(#[from] softsmart_sim::SimError),
+    /// An output could not be written.
+    #[error("{file}: cannot write: {message}")]
+    Io {
+        /// The file or folder.
+        file: String,
+        /// The operating system's message.
+        message: String,
+    },
 }
 
 /// A shard: trials i with i mod N = I − 1 (1-based I).

@@ -83,11 +83,7 @@ fn warn(node: &str, w: &[String]) {
 pub fn run(cmd: RigCommand) -> Result<()> {
     match cmd {
         RigCommand::Demo(a) => demo(a),
-        RigCommand::Controller(a) => {
-            let s = runtime::run_controller(&config(&a)?)?;
-            warn("controller", &s.warnings);
-            Ok(())
-        }
+        RigCommand::Controller(a) => Ok(warn("controller", &runtime::run_controller(&config(&a)?)?.warnings)),
         RigCommand::Pressure(a) if a.backend == "hardware" => pressure_hardware(&a),
         RigCommand::Pressure(a) if a.backend != "virtual" => {
             bail!("--backend {}: expected `virtual` or `hardware`", a.backend)
@@ -99,10 +95,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             warn("pressure node", &s.warnings);
             Ok(())
         }
-        RigCommand::Virtual(a) => {
-            runtime::run_virtual(&config(&a)?)?;
-            Ok(())
-        }
+        RigCommand::Virtual(a) => Ok(runtime::run_virtual(&config(&a)?).map(drop)?),
     }
 }
 

@@ -35,27 +35,19 @@ pub fn run(a: Args) -> Result<()> {
         s.model = a.model.as_deref().map_or(Ok(s.model), super::validate::load_model)?;
         Ok(s)
     };
+    let trial = |n: u32| -> Result<()> {
+        anyhow::ensure!(a.trial < n, "--trial {}: the scenario has {n} trials (0 to {})", a.trial, n.saturating_sub(1));
+        Ok(())
+    };
     if let Some(mut ls) = softsmart_sim::segment_run::load_if_segment(&a.scenario)? {
         ls.scenario.settings = settings(ls.scenario.settings)?;
-        anyhow::ensure!(
-            a.trial < ls.scenario.trials,
-            "--trial {}: the scenario has {} trials",
-            a.trial,
-            ls.scenario.trials
-        );
+        trial(ls.scenario.trials)?;
         println!("{}", softsmart_sim::segment_run::run_segment_trial(&ls, a.trial)?.write_outputs(&a.out)?);
         return Ok(());
     }
     let mut ls = LoadedScenario::load(&a.scenario)?;
     ls.scenario.settings = settings(ls.scenario.settings)?;
-    if a.trial >= ls.scenario.trials {
-        anyhow::bail!(
-            "--trial {}: the scenario has {} trials (0 to {})",
-            a.trial,
-            ls.scenario.trials,
-            ls.scenario.trials - 1
-        );
-    }
+    trial(ls.scenario.trials)?;
     let r = run_trial(&ls, a.trial, &RunOptions::default())
         .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?;
     let mut out = Staged::new(&a.out)?;

@@ -35,6 +35,9 @@ pub struct DetectionArgs {
     model: Option<PathBuf>,
     #[arg(long)]
     out: PathBuf,
+    /// 1: the planar study; 2: the segment's, walls in any direction and circles (softsmart_study::segment).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    dof: u8,
 }
 
 #[derive(clap::Args)]
@@ -79,6 +82,18 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
             bar.set_style(
                 ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}").expect("valid template"),
             );
+            if a.dof == 2 {
+                let spec = softsmart_study::segment::SegmentStudySpec::new(
+                    a.trials,
+                    a.seed,
+                    Some(spec.settings),
+                    Some(spec.model),
+                );
+                let study = softsmart_study::segment::run_segment_study(&spec, shard, &|| bar.inc(1))?;
+                bar.finish_and_clear();
+                study.write(&a.out)?;
+                return Ok(println!("{}", study.summary_line()));
+            }
             let records = run(&spec, shard, &|| bar.inc(1))?;
             bar.finish_and_clear();
             let study = aggregate(&spec, &format!("{}/{}", shard.index, shard.count), &records);

@@ -1,0 +1,308 @@
+//! The 2-DOF detection study (`softsmart study detection --dof 2`, issue 13's "as good as the 1-DOF defaults"):
+//! SMART on the segment bending in any direction, over the uncertainty the planar study draws (`crate`): plant
+//! k, d and α within the model file's bounds, the regulators' time constants and delay over the fitted range, the
+//! capture noise. A share of the trials is free motion (the circle of `scenarios/circle-smart.toml`, θ = 20°,
+//! from a random ψ0), the rest a wall in a random direction (a plane across it, hit on the reach of
+//! `scenarios/wall-east-smart.toml` from 3° to 20°, at a random share of the way, with a stiffness of 200 N/m to
+//! 2·10⁴ N/m, taken away 2–8 s after the reach ends). The controller is the 2-DOF scenarios' (its nominal model
+//! the paper's, the vertices rounded over ±10°, the observer fed the measured pressures, the inner pressure loop
+//! with the nominal regulator time constants). Trial i's draws come from (seed, i) alone, so shards give the
+//! same trials.
+
+use rayon::prelude::*;
+use serde::Serialize;
+use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec};
+use softsmart_control::{Mode, Settings};
+use softsmart_model::{Model, NullCriterion};
+use softsmart_noise::Noise;
+use softsmart_sim::capture::CaptureParams;
+use softsmart_sim::segment_plant::{SegmentObstacleSpec, SegmentPlant, SegmentShape};
+use softsmart_sim::segment_run::{LoadedSegmentScenario, SegmentMetrics, SegmentScenario, run_segment_trial};
+use softsmart_sim::{Drive, Regulator};
+
+use crate::{Shard, Spread, StudyError, spread, trial_seed};
+
+/// The 2-DOF scenarios' vertex rounding (rad): ±10°.
+const VERTEX_ROUNDING: f64 = 0.174_532_925_199_432_95;
+/// The circle's and the reach's bend (rad): 20°.
+const BEND: f64 = 0.349_065_850_398_865_9;
+/// The reach's start bend (rad): 3°.
+const START_BEND: f64 = 0.052_359_877_559_829_89;
+
+/// What the 2-DOF study varies.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SegmentStudySpec {
+    /// Trials in the whole study.
+    pub trials: u32,
+    /// Base seed.
+    pub seed: u64,
+    /// SMART's settings (the model offset's rounding is set to the scenarios').
+    pub settings: Settings,
+    /// k, d, α are drawn uniformly within nominal ± bound of this model.
+    pub model: Model,
+    /// Share of free-motion trials.
+    pub free_share: f64,
+}
+
+impl SegmentStudySpec {
+    /// The study of `trials` trials from `seed`, as the planar study (`crate::StudySpec::new`): the settings
+    /// default to `crate::default_settings`, the model to `crate::identified_sysid`, the controller's nominal
+    /// model is the model's (its vertices rounded as the scenarios'), and 30 % of the trials are free motion.
+    pub fn new(trials: u32, seed: u64, settings: Option<Settings>, model: Option<Model>) -> Self {
+        let model = model.unwrap_or_else(crate::identified_sysid);
+        let mut settings = Settings { model, ..settings.unwrap_or_else(crate::default_settings) };
+        settings.model.offset.vertex_rounding = VERTEX_ROUNDING;
+        Self { trials, seed, settings, model, free_share: 0.3 }
+    }
+}
+
+/// One trial's draws.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SegmentDraw {
+    /// Free motion (the circle) or a wall.
+    pub free: bool,
+    /// Plant stiffness (N·m/rad).
+    pub k: f64,
+    /// Plant damping (N·m·s/rad).
+    pub d: f64,
+    /// Plant pressure gain (N·m/MPa).
+    pub alpha: f64,
+    /// Regulator fill and vent time constants and delay (s).
+    pub regulator: [f64; 3],
+    /// Capture noise on θx and θy (rad).
+    pub theta_noise: f64,
+    /// The circle's start ψ0, or the wall's direction (rad).
+    pub direction: f64,
+    /// Where the wall stands, as a share of the reach from 3° to 20°.
+    pub obstacle_at: f64,
+    /// The wall's stiffness (N/m).
+    pub stiffness: f64,
+    /// Seconds after the reach ends that the wall is taken away.
+    pub removed_after: f64,
+}
+
+/// One trial: its draws and its metrics.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SegmentRecord {
+    /// Trial index.
+    pub trial: u32,
+    /// Its draws.
+    pub draw: SegmentDraw,
+    /// Its metrics.
+    pub metrics: SegmentMetrics,
+    /// Duration (s).
+    pub duration_s: f64,
+}
+
+/// The 2-DOF study's figures (`study.json`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SegmentStudy {
+    /// Degrees of freedom: 2.
+    pub dof: u8,
+    /// Trials in the whole study, its seed and this shard.
+    pub trials: u32,
+    /// See `trials`.
+    pub seed: u64,
+    /// See `trials`.
+    pub shard: String,
+    /// Wall trials run, and those detected.
+    pub contact_trials: u32,
+    /// See `contact_trials`.
+    pub detected: u32,
+    /// Detection latency over the detected walls (s).
+    pub latency_s: Spread,
+    /// Contact-direction error at detection (°).
+    pub direction_error_deg: Spread,
+    /// Peak contact force over the wall trials (N).
+    pub peak_force_n: Spread,
+    /// Free-motion trials run, and the false detections in all trials (a detection with no contact).
+    pub free_trials: u32,
+    /// See `free_trials`.
+    pub false_detections: u32,
+    /// Trials with at least one false detection.
+    pub trials_with_false_detection: u32,
+    /// False detections per hour of the trials run.
+    pub false_detections_per_hour: f64,
+    /// Trials that end in tracking.
+    pub back_in_tracking: u32,
+    /// Every trial.
+    pub records: Vec<SegmentRecord>,
+}
+
+impl SegmentStudySpec {
+    /// The draws of trial `i`.
+    pub fn draw(&self, i: u32) -> SegmentDraw {
+        let mut n = Noise::new(trial_seed(self.seed, i));
+        let id = &self.model.identified;
+        let around = |n: &mut Noise, v: f64, b: f64| n.uniform(v - b, v + b);
+        SegmentDraw {
+            free: n.uniform(0.0, 1.0) < self.free_share,
+            k: around(&mut n, id.k, id.k_bound),
+            d: around(&mut n, id.d, id.d_bound),
+            alpha: around(&mut n, id.alpha, id.alpha_bound),
+            regulator: [n.uniform(0.45, 0.95), n.uniform(0.40, 0.90), n.uniform(0.0, 0.03)],
+            theta_noise: n.uniform(0.5e-4, 3e-4),
+            direction: n.uniform(0.0, std::f64::consts::TAU),
+            obstacle_at: n.uniform(0.3, 0.8),
+            stiffness: (n.uniform(200f64.ln(), 2e4f64.ln())).exp(),
+            removed_after: n.uniform(2.0, 8.0),
+        }
+    }
+
+    /// The scenario of trial `i`.
+    pub fn scenario(&self, i: u32) -> LoadedSegmentScenario {
+        let d = self.draw(i);
+        let mut plant = SegmentPlant::default();
+        plant.model.offset.vertex_rounding = VERTEX_ROUNDING;
+        (plant.model.identified.k, plant.model.identified.d, plant.model.identified.alpha) = (d.k, d.d, d.alpha);
+        plant.regulator =
+            Regulator { tau_fill: d.regulator[0], tau_vent: d.regulator[1], delay: d.regulator[2], ..plant.regulator };
+        let (c, s) = (d.direction.cos(), d.direction.sin());
+        let (reference, initial, obstacles, duration) = if d.free {
+            let circle =
+                SegmentReferenceSpec::Circle { theta: BEND, psi0: d.direction, period: 30.0, approach: 5.0, ramp: 3.0 };
+            (circle, None, vec![], 45.0)
+        } else {
+            let (start, reach) = (1.0, 15.0);
+            let at = START_BEND + d.obstacle_at * (BEND - START_BEND);
+            let remove_at = start + reach + d.removed_after;
+            let wall = SegmentObstacleSpec {
+                shape: SegmentShape::Plane,
+                at: [at * c, at * s],
+                normal: None,
+                radius: None,
+                stiffness: d.stiffness,
+                exponent: 1.0,
+                damping: 5.0,
+                appear_at: 0.0,
+                remove_at: Some(remove_at),
+            };
+            let to = SegmentReferenceSpec::Reach { to: [BEND * c, BEND * s], start, duration: reach };
+            (to, Some([START_BEND * c, START_BEND * s]), vec![wall], remove_at + 15.0)
+        };
+        let scenario = SegmentScenario {
+            dof: 2,
+            experiment: if d.free { "circle".into() } else { "wall".into() },
+            controller: Drive::Smart,
+            trials: 1,
+            seed: trial_seed(self.seed, i),
+            duration,
+            initial,
+            reference,
+            null: NullCriterion::default(),
+            pressure_loop: Some(PressureLoop { tau_fill: 0.9, tau_vent: 0.4, closing_time: 0.05 }),
+            settings: self.settings,
+            plant,
+            capture: CaptureParams { theta_noise: d.theta_noise, ..CaptureParams::default() },
+            obstacles,
+        };
+        LoadedSegmentScenario { scenario, file: format!("2-DOF study trial {i}") }
+    }
+
+    /// Checks what the study draws from.
+    pub fn validate(&self) -> Result<(), StudyError> {
+        let id = &self.model.identified;
+        if !(id.k_bound > 0.0 || id.d_bound > 0.0 || id.alpha_bound > 0.0) {
+            return Err(StudyError::Setting {
+                field: "identified.k_bound/d_bound/alpha_bound",
+                value: format!("{} {} {}", id.k_bound, id.d_bound, id.alpha_bound),
+                expected: "a model file with bounds (as `softsmart identify` writes)",
+            });
+        }
+        if id.k - id.k_bound <= 0.0 || id.alpha - id.alpha_bound <= 0.0 || id.d - id.d_bound < 0.0 {
+            return Err(StudyError::Setting {
+                field: "identified",
+                value: format!(
+                    "k {} ± {}, d {} ± {}, alpha {} ± {}",
+                    id.k, id.k_bound, id.d, id.d_bound, id.alpha, id.alpha_bound
+                ),
+                expected: "bounds that keep k and alpha above 0 and d at least 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Runs the shard's trials on all cores; `progress` is called after each.
+pub fn run_segment_study(
+    spec: &SegmentStudySpec,
+    shard: Shard,
+    progress: &(dyn Fn() + Sync),
+) -> Result<SegmentStudy, StudyError> {
+    spec.validate()?;
+    let ids: Vec<u32> = (0..spec.trials).filter(|&i| shard.has(i)).collect();
+    let records = ids
+        .par_iter()
+        .map(|&i| {
+            let l = spec.scenario(i);
+            let t = run_segment_trial(&l, 0)?;
+            progress();
+            Ok(SegmentRecord { trial: i, draw: spec.draw(i), metrics: t.metrics, duration_s: l.scenario.duration })
+        })
+        .collect::<Result<Vec<_>, StudyError>>()?;
+    Ok(aggregate(spec, &format!("{}/{}", shard.index, shard.count), records))
+}
+
+/// The figures of `records`.
+pub fn aggregate(spec: &SegmentStudySpec, shard: &str, records: Vec<SegmentRecord>) -> SegmentStudy {
+    let walls: Vec<&SegmentRecord> = records.iter().filter(|r| !r.draw.free).collect();
+    let detected: Vec<&SegmentMetrics> =
+        walls.iter().map(|r| &r.metrics).filter(|m| m.detection_latency_s.is_some()).collect();
+    let false_detections: u32 = records.iter().map(|r| r.metrics.false_detections).sum();
+    let hours = records.iter().map(|r| r.duration_s).sum::<f64>() / 3600.0;
+    SegmentStudy {
+        dof: 2,
+        trials: spec.trials,
+        seed: spec.seed,
+        shard: shard.into(),
+        contact_trials: walls.len() as u32,
+        detected: detected.len() as u32,
+        latency_s: spread(detected.iter().filter_map(|m| m.detection_latency_s).collect()),
+        direction_error_deg: spread(
+            detected.iter().filter_map(|m| m.contact_direction_error_rad).map(f64::to_degrees).collect(),
+        ),
+        peak_force_n: spread(walls.iter().map(|r| r.metrics.peak_force_n).collect()),
+        free_trials: (records.len() - walls.len()) as u32,
+        false_detections,
+        trials_with_false_detection: records.iter().filter(|r| r.metrics.false_detections > 0).count() as u32,
+        false_detections_per_hour: if hours > 0.0 { f64::from(false_detections) / hours } else { 0.0 },
+        back_in_tracking: records.iter().filter(|r| r.metrics.final_mode == Mode::Tracking).count() as u32,
+        records,
+    }
+}
+
+impl SegmentStudy {
+    /// One line: its figures.
+    pub fn summary_line(&self) -> String {
+        let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
+        format!(
+            "2-DOF study, {} trials (shard {}): {}/{} walls detected, latency p50 {} p90 {} max {} s, direction error p50 {} p90 {} max {} deg, peak force p50 {} max {} N; {} false detections in {} trials ({:.2}/h, {} free trials); {} of {} back in tracking",
+            self.records.len(),
+            self.shard,
+            self.detected,
+            self.contact_trials,
+            o(self.latency_s.p50),
+            o(self.latency_s.p90),
+            o(self.latency_s.max),
+            o(self.direction_error_deg.p50),
+            o(self.direction_error_deg.p90),
+            o(self.direction_error_deg.max),
+            o(self.peak_force_n.p50),
+            o(self.peak_force_n.max),
+            self.false_detections,
+            self.trials_with_false_detection,
+            self.false_detections_per_hour,
+            self.free_trials,
+            self.back_in_tracking,
+            self.records.len(),
+        )
+    }
+
+    /// Writes `DIR/study.json`, all or nothing (`softsmart_data::output::write_atomic`).
+    pub fn write(&self, dir: &std::path::Path) -> Result<(), StudyError> {
+        let io = |e: &dyn std::fmt::Display| StudyError::Io { file: dir.display().to_string(), message: e.to_string() };
+        std::fs::create_dir_all(dir).map_err(|e| io(&e))?;
+        let text = serde_json::to_string_pretty(self).map_err(|e| io(&e))?;
+        softsmart_data::output::write_atomic(&dir.join("study.json"), &text).map_err(|e| io(&e))
+    }
+}
