@@ -74,16 +74,17 @@ fn config(a: &NodeArgs) -> Result<RigConfig> {
     })
 }
 
-fn warn(node: &str, w: &[String]) {
+fn warn(node: &str, w: &[String]) -> Result<()> {
     for x in w {
         eprintln!("warning: {node}: {x}");
     }
+    Ok(())
 }
 
 pub fn run(cmd: RigCommand) -> Result<()> {
     match cmd {
         RigCommand::Demo(a) => demo(a),
-        RigCommand::Controller(a) => Ok(warn("controller", &runtime::run_controller(&config(&a)?)?.warnings)),
+        RigCommand::Controller(a) => warn("controller", &runtime::run_controller(&config(&a)?)?.warnings),
         RigCommand::Pressure(a) if a.backend == "hardware" => pressure_hardware(&a),
         RigCommand::Pressure(a) if a.backend != "virtual" => {
             bail!("--backend {}: expected `virtual` or `hardware`", a.backend)
@@ -92,8 +93,7 @@ pub fn run(cmd: RigCommand) -> Result<()> {
             let c = config(&a)?;
             // Half a second longer than the controller, so that it sees the controller stop.
             let (s, _) = runtime::run_pressure(&c, runtime::virtual_backend(&c)?, c.seconds + 0.5)?;
-            warn("pressure node", &s.warnings);
-            Ok(())
+            warn("pressure node", &s.warnings)
         }
         RigCommand::Virtual(a) => Ok(runtime::run_virtual(&config(&a)?).map(drop)?),
     }
@@ -134,7 +134,7 @@ fn pressure_hardware(a: &NodeArgs) -> Result<()> {
         [0u8, 1, 2].map(|i| ChamberCalibration { mux_channel: i, adc_channel: i, ..ChamberCalibration::default() });
     let backend = HardwareBackend::new(bus, softsmart_rig::hw::LinuxDelay {}, chambers)?;
     let (s, node) = runtime::run_pressure(&c, backend, c.seconds)?;
-    warn("pressure node", &s.warnings);
+    warn("pressure node", &s.warnings)?;
     if let Some(e) = &node.backend.last_error {
         eprintln!("warning: pressure node: last hardware error: {e}");
     }

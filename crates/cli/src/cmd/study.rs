@@ -92,7 +92,8 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
                 let study = softsmart_study::segment::run_segment_study(&spec, shard, &|| bar.inc(1))?;
                 bar.finish_and_clear();
                 study.write(&a.out)?;
-                return Ok(println!("{}", study.summary_line()));
+                println!("{}", study.summary_line());
+                return Ok(());
             }
             let records = run(&spec, shard, &|| bar.inc(1))?;
             bar.finish_and_clear();
