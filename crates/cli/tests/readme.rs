@@ -705,3 +705,22 @@ fn study_held_out_seeds() {
     }
     expect_block("study-held-out", &want);
 }
+
+/// The 2-DOF detection study's line in README (`study detection --dof 2 --trials 100 --seed 1`; 100 trials so
+/// the suite stays short: the 2-DOF trial is slower than the planar one), and its counts against its records.
+#[test]
+fn segment_study_figures() {
+    let out = std::env::temp_dir().join(format!("softsmart-readme-segment-study-{}", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .current_dir(root())
+        .args(["study", "detection", "--dof", "2", "--trials", "100", "--seed", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let walls = s["records"].as_array().unwrap().iter().filter(|r| r["draw"]["free"] == false).count();
+    assert_eq!(s["contact_trials"].as_u64(), Some(walls as u64));
+    expect_block("segment-study", &format!("{}\n", String::from_utf8_lossy(&o.stdout).trim_end()));
+    let _ = std::fs::remove_dir_all(&out);
+}

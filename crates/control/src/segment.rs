@@ -230,6 +230,10 @@ impl PressureLoop {
     }
 }
 
+/// The bend below which the detector's baseline does not turn with the bending direction (rad): 2°, where
+/// the direction is still well defined beside the capture's noise (3·10⁻⁴ rad at most, 1 % of it).
+const MIN_TURN_BEND: f64 = 0.034_906_585_039_886_59;
+
 /// The time constant over which τ̃ − b before a contact is averaged (s): five observer time constants at the
 /// default k_w, long beside the capture noise's tick-to-tick scatter, short beside the 30-s circle over which the
 /// baseline's lag turns.
@@ -243,16 +247,29 @@ struct VectorChange {
     baseline: [f64; 2],
     /// The target's velocity, followed as b is (rad/s).
     velocity: [f64; 2],
+    /// The chambers' generalised force α·A·p as the observer was fed it, followed as b is (N·m).
+    input: [f64; 2],
     /// Time since (re)start or the last transient (s).
     age: f64,
 }
 
 impl VectorChange {
     /// Moves the play operator to `q`, the baselines toward `tau` and `v` by the path over `memory`, or sets them
-    /// there with `hold`; returns τ̃ − b.
-    fn follow(&mut self, q: [f64; 2], tau: [f64; 2], v: [f64; 2], memory: f64, hold: bool) -> [f64; 2] {
+    /// there with `hold`; returns τ̃ − b. The baselines turn with the play point's bending direction (beyond
+    /// [`MIN_TURN_BEND`]): the chambers are alike under rotation, so a model error in k, d or α (a generalised
+    /// force along the bend, or along the motion) turns with the direction the segment bends in, and a baseline
+    /// left in the fixed axes lags it by the memory angle along a circle.
+    fn follow(
+        &mut self,
+        q: [f64; 2],
+        tau: [f64; 2],
+        v: [f64; 2],
+        input: [f64; 2],
+        memory: f64,
+        hold: bool,
+    ) -> [f64; 2] {
         let Some(p) = self.play.as_mut() else {
-            (self.play, self.baseline, self.velocity) = (Some(q), tau, v);
+            (self.play, self.baseline, self.velocity, self.input) = (Some(q), tau, v, input);
             return [0.0; 2];
         };
         let gap = [q[0] - p[0], q[1] - p[1]];
@@ -260,13 +277,24 @@ impl VectorChange {
         let mut share: f64 = if hold { 1.0 } else { 0.0 };
         if dist > CHANGE_PLAY {
             let moved = dist - CHANGE_PLAY;
+            let before = *p;
             p[0] += gap[0] / dist * moved;
             p[1] += gap[1] / dist * moved;
             share = share.max((moved / memory).min(1.0));
+            if norm(before) > MIN_TURN_BEND && norm(*p) > MIN_TURN_BEND {
+                // The turn from `before` to p: (cos, sin) of the angle between them.
+                let (c, s) = (dot(before, *p), before[0] * p[1] - before[1] * p[0]);
+                let r = c.hypot(s);
+                let (c, s) = (c / r, s / r);
+                let turn = |x: [f64; 2]| [c * x[0] - s * x[1], s * x[0] + c * x[1]];
+                (self.baseline, self.velocity, self.input) =
+                    (turn(self.baseline), turn(self.velocity), turn(self.input));
+            }
         }
         for i in 0..2 {
             self.baseline[i] += share * (tau[i] - self.baseline[i]);
             self.velocity[i] += share * (v[i] - self.velocity[i]);
+            self.input[i] += share * (input[i] - self.input[i]);
         }
         [tau[0] - self.baseline[0], tau[1] - self.baseline[1]]
     }
@@ -295,6 +323,8 @@ pub struct SegmentController {
     held_at: Option<[f64; 2]>,
     /// τ̃ − b when the statistic last stood below half the threshold (N·m).
     onset_change: [f64; 2],
+    /// α·A·p as the observer was last fed it (N·m).
+    input_prev: [f64; 2],
     damping_lag: [f64; 2],
     mode_age: f64,
     switches: u64,
@@ -372,6 +402,7 @@ impl SegmentController {
             compliance_peak: 0.0,
             held_at: None,
             onset_change: [0.0; 2],
+            input_prev: [0.0; 2],
             damping_lag: [0.0; 2],
             mode_age: 0.0,
             switches: 0,
@@ -522,11 +553,17 @@ impl SegmentController {
             let change = if self.mode == Mode::Compliance {
                 [tilde[0] - self.detector.baseline[0], tilde[1] - self.detector.baseline[1]]
             } else {
-                self.detector.follow(m.q, tilde, a.q_dot, memory, !settled || ahead)
+                self.detector.follow(m.q, tilde, a.q_dot, self.input_prev, memory, !settled || ahead)
             };
             // What the damping's bound explains: |Δd| times the change of the target's velocity since the baseline.
             let explained = s.model.identified.d_bound
-                * norm([a.q_dot[0] - self.detector.velocity[0], a.q_dot[1] - self.detector.velocity[1]]);
+                * norm([a.q_dot[0] - self.detector.velocity[0], a.q_dot[1] - self.detector.velocity[1]])
+                + s.model.identified.alpha_relative_bound().min(1.0)
+                    * dot(
+                        u,
+                        [self.input_prev[0] - self.detector.input[0], self.input_prev[1] - self.detector.input[1]],
+                    )
+                    .max(0.0);
             match self.mode {
                 Mode::Tracking | Mode::Recovery => {
                     let mut below = true;
@@ -614,7 +651,8 @@ impl SegmentController {
                 ObserverInput::Commanded => alloc.requested,
                 ObserverInput::Measured => pressure_force(m.pressures),
             };
-            let b = mul2(&dy.inertia_inverse, [alpha * input[0], alpha * input[1]]);
+            self.input_prev = [alpha * input[0], alpha * input[1]];
+            let b = mul2(&dy.inertia_inverse, self.input_prev);
             for i in 0..2 {
                 let z_dot = -k_w * (lambda * e_dot[i] - a.q_ddot[i] + dy.f[i] + b[i] + d_hat[i]);
                 self.z[i] += dt * z_dot;
@@ -774,6 +812,26 @@ impl SegmentTask {
 
 #[cfg(test)]
 mod tests {
+    /// Along a circle, a model error of fixed size along the bend (as a stiffness or gain error gives) turns with
+    /// the bending direction: the baseline, turning with it, leaves no change (below 1e-5 N·m once the start has
+    /// decayed, by 1 % a step here, over 1000 steps), while one left in the fixed axes would lag it by the memory
+    /// angle (0.1 rad here: 0.01 N·m, most of the default threshold).
+    #[test]
+    fn the_baseline_turns_with_the_bending_direction() {
+        let mut v = VectorChange::default();
+        let (bend, memory) = (0.35, 0.035);
+        let mut worst: f64 = 0.0;
+        for i in 0..2000 {
+            let psi = 0.001 * f64::from(i);
+            let (c, s) = (psi.cos(), psi.sin());
+            let change = v.follow([bend * c, bend * s], [0.1 * c, 0.1 * s], [-s, c], [0.0; 2], memory, false);
+            if i > 1000 {
+                worst = worst.max(norm(change));
+            }
+        }
+        assert!(worst < 1e-5, "largest change {worst} N·m");
+    }
+
     use super::*;
 
     /// The references' derivatives are those of their positions (central differences, step 1e-5 s; tolerance
