@@ -463,6 +463,27 @@ pub fn run_realtime<G: Graph, O: Observer<G>>(
     ex
 }
 
+/// Runs the controller `graph` in real time (spinning its last millisecond) with its tick log, if any, as the
+/// observer; closes the log, and returns the executor and the ticks the log dropped.
+fn run_logged<G: Graph, R: crate::ticklog::LogRecord>(
+    graph: &mut G,
+    start: Nanos,
+    seconds: f64,
+    log: Option<&mut TickLog<R>>,
+) -> (Executor<MonotonicClock>, u64)
+where
+    TickLog<R>: Observer<G>,
+{
+    match log {
+        Some(l) => {
+            let ex = run_realtime(graph, start, seconds, 1_000_000, l);
+            l.close();
+            (ex, l.dropped())
+        }
+        None => (run_realtime(graph, start, seconds, 1_000_000, &mut ()), 0),
+    }
+}
+
 /// The control period of a scenario's settings (ns).
 fn period(s: &Settings) -> Nanos {
     nanos(s.period)
@@ -515,14 +536,7 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
                 .map_err(io(format!("{}: cannot create the log", p.display())))
         };
         let mut log = c.log.as_ref().map(create).transpose()?;
-        let ex = match log.as_mut() {
-            Some(l) => run_realtime(&mut node, start, c.seconds, 1_000_000, l),
-            None => run_realtime(&mut node, start, c.seconds, 1_000_000, &mut ()),
-        };
-        let log_dropped = log.as_mut().map_or(0, |l| {
-            l.close();
-            l.dropped()
-        });
+        let (ex, log_dropped) = run_logged(&mut node, start, c.seconds, log.as_mut());
         use softsmart_nodes::Link;
         let t = ex.timing[0].report();
         let dropped = node.drops().total() + node.mocap.foreign() + node.pressure.foreign();
@@ -537,14 +551,7 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
     let mut node = ControllerNode::new(spec.task()?, start, period(&spec.settings), mocap, press, poses, key);
     // The controller spins the last millisecond before each deadline on its own CPU; the other nodes only
     // sleep, so that no spinning process competes with it.
-    let ex = match log.as_mut() {
-        Some(l) => run_realtime(&mut node, start, c.seconds, 1_000_000, l),
-        None => run_realtime(&mut node, start, c.seconds, 1_000_000, &mut ()),
-    };
-    let log_dropped = log.as_mut().map_or(0, |l| {
-        l.close();
-        l.dropped()
-    });
+    let (ex, log_dropped) = run_logged(&mut node, start, c.seconds, log.as_mut());
     let t = ex.timing[0].report();
     if node.task().stale_ticks > 0 {
         warnings.push(format!(
