@@ -101,7 +101,7 @@ fn bad_shards_and_models_are_refused() {
 }
 
 /// deploy/slurm-study.sh end to end under a stand-in `sbatch` that runs each array task and then the merge as
-/// Slurm would (SLURM_ARRAY_TASK_ID set): the merged study equals the unsharded run.
+/// Slurm would (SLURM_ARRAY_TASK_ID set): the merged study equals the unsharded run, planar and 2-DOF.
 #[test]
 fn the_slurm_script_shards_and_merges() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
@@ -145,6 +145,21 @@ echo 4242
         v
     };
     assert_eq!(read(out.join("merged")), read(d.join("all")));
+    // The 2-DOF study through the same script (SOFTSMART_STUDY_ARGS).
+    let out2 = d.join("out2");
+    let st = Command::new("sh")
+        .arg(root.join("deploy/slurm-study.sh"))
+        .args(["6", "2", "5"])
+        .arg(&out2)
+        .env("PATH", &path)
+        .env("SOFTSMART_STUDY_ARGS", "--dof 2")
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}{}", String::from_utf8_lossy(&st.stdout), String::from_utf8_lossy(&st.stderr));
+    let all2 = d.join("all2").display().to_string();
+    assert!(study(&["detection", "--dof", "2", "--trials", "6", "--seed", "5", "--out", &all2]).status.success());
+    assert_eq!(read(out2.join("merged")), read(d.join("all2")));
+    assert_eq!(read(d.join("all2"))["dof"], 2);
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -184,6 +199,33 @@ fn the_2dof_study_writes_its_figures() {
     for (args, want) in [(vec!["--dof", "3"], "--dof"), (vec!["--dof", "2", "--shard", "3/2"], "--shard 3/2")] {
         let bad = d.join("bad").display().to_string();
         let o = study(&[&["detection", "--trials", "4", "--out", &bad][..], &args].concat());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{err}");
+        assert!(!d.join("bad").exists());
+    }
+}
+
+/// `study merge` on 2-DOF shards gives exactly the unsharded run's study.json; shards of another seed, or a
+/// missing shard, are refused with the folder and the reason, writing nothing.
+#[test]
+fn the_2dof_shards_merge_into_the_unsharded_study() {
+    let d = tmp("dof2-merge");
+    let p = |s: &str| d.join(s).display().to_string();
+    let ok = |o: std::process::Output| assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = |seed: &str, shard: &str, out: &str| {
+        study(&["detection", "--dof", "2", "--trials", "6", "--seed", seed, "--shard", shard, "--out", &p(out)])
+    };
+    ok(run("4", "1/1", "all"));
+    ok(run("4", "1/2", "s1"));
+    ok(run("4", "2/2", "s2"));
+    ok(run("5", "2/2", "other"));
+    ok(study(&["merge", &p("s1"), &p("s2"), "--out", &p("merged")]));
+    let read = |n: &str| std::fs::read_to_string(d.join(n).join("study.json")).unwrap();
+    assert_eq!(read("merged"), read("all"), "merged shards equal the unsharded run byte for byte");
+    for (dirs, want) in [(vec![p("s1"), p("other")], "another study"), (vec![p("s1")], "in no shard given")] {
+        let o = study(
+            &[&["merge"][..], &dirs.iter().map(String::as_str).collect::<Vec<_>>(), &["--out", &p("bad")]].concat(),
+        );
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success() && err.contains(want), "{err}");
         assert!(!d.join("bad").exists());

@@ -11,13 +11,16 @@
 //! - SMART's detector is the planar `change` detector (`crate::detector`) made vectorial: the baseline b follows
 //!   τ̃ = τ̂ + (1 − c_d)·d·q̇ (the damping the law leaves to the observer) by the path of a 2-D play operator of
 //!   half-width [`crate::detector::CHANGE_PLAY`] over the memory angle Θ; the statistic is (τ̃ − b) against the
-//!   target's direction of motion û, armed while the arm is behind its target and 3/k_w after each start. At
-//!   detection the contact direction n is that of the rise of τ̃ − b since the statistic last stood below half
-//!   the threshold (its average there over [`ONSET_AVERAGE`]), the generalised force the contact puts on the arm,
-//!   and compliance latches the 2-D pose. Once the observer has settled on it (3/k_w), it releases when
-//!   (τ̃ − b)·n falls below half the threshold or to half its largest value since, or when the arm moves ahead of
-//!   the pose it settled at along û by more than twice the play, as the planar release does. Recovery ramps from the pose toward q_d at `recovery.rate`, closing on a
-//!   moving q_d as the planar ramp, and hands over to tracking on arrival.
+//!   target's direction of motion û, less what |Δd| explains of the change of the target's velocity and the
+//!   share α_m of the input's growth along û, armed while the arm is behind its target and 3/k_w after each
+//!   start. As in the planar detector, b follows τ̃ for 3/k_w after a transient and while the arm is ahead of its
+//!   target; it also turns with the bending direction. At detection the contact direction n is that of the rise
+//!   of τ̃ − b since the statistic last stood below half the threshold (its average there over
+//!   [`ONSET_AVERAGE`]), the generalised force the contact puts on the arm, and compliance latches the 2-D pose.
+//!   Once the observer has settled on it (3/k_w), it releases when (τ̃ − b)·n falls below half the threshold or
+//!   to half its largest value since, or when the arm moves ahead of the pose it settled at along û by more than
+//!   twice the play, as the planar release does. Recovery ramps from the pose toward q_d at `recovery.rate`,
+//!   closing on a moving q_d as the planar ramp, and hands over to tracking on arrival.
 
 use serde::{Deserialize, Serialize};
 use softsmart_model::segment_dynamics::mul2;

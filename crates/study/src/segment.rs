@@ -9,8 +9,10 @@
 //! with the nominal regulator time constants). Trial i's draws come from (seed, i) alone, so shards give the
 //! same trials.
 
+use std::path::{Path, PathBuf};
+
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec};
 use softsmart_control::{Mode, Settings};
 use softsmart_model::{Model, NullCriterion};
@@ -30,7 +32,7 @@ const BEND: f64 = 0.349_065_850_398_865_9;
 const START_BEND: f64 = 0.052_359_877_559_829_89;
 
 /// What the 2-DOF study varies.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SegmentStudySpec {
     /// Trials in the whole study.
     pub trials: u32,
@@ -57,7 +59,7 @@ impl SegmentStudySpec {
 }
 
 /// One trial's draws.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SegmentDraw {
     /// Free motion (the circle) or a wall.
     pub free: bool,
@@ -82,7 +84,7 @@ pub struct SegmentDraw {
 }
 
 /// One trial: its draws and its metrics.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SegmentRecord {
     /// Trial index.
     pub trial: u32,
@@ -95,7 +97,7 @@ pub struct SegmentRecord {
 }
 
 /// The 2-DOF study's figures (`study.json`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SegmentStudy {
     /// Degrees of freedom: 2.
     pub dof: u8,
@@ -125,6 +127,8 @@ pub struct SegmentStudy {
     pub false_detections_per_hour: f64,
     /// Trials that end in tracking.
     pub back_in_tracking: u32,
+    /// What the study drew from (a merge takes only shards of one spec).
+    pub spec: SegmentStudySpec,
     /// Every trial.
     pub records: Vec<SegmentRecord>,
 }
@@ -267,6 +271,7 @@ pub fn aggregate(spec: &SegmentStudySpec, shard: &str, records: Vec<SegmentRecor
         trials_with_false_detection: records.iter().filter(|r| r.metrics.false_detections > 0).count() as u32,
         false_detections_per_hour: if hours > 0.0 { f64::from(false_detections) / hours } else { 0.0 },
         back_in_tracking: records.iter().filter(|r| r.metrics.final_mode == Mode::Tracking).count() as u32,
+        spec: spec.clone(),
         records,
     }
 }
@@ -298,11 +303,57 @@ impl SegmentStudy {
         )
     }
 
-    /// Writes `DIR/study.json`, all or nothing (`softsmart_data::output::write_atomic`).
-    pub fn write(&self, dir: &std::path::Path) -> Result<(), StudyError> {
+    /// Writes `DIR/study.json`, all or nothing (`softsmart_data::output::write_atomic`); returns
+    /// [`Self::summary_line`].
+    pub fn write(&self, dir: &Path) -> Result<String, StudyError> {
         let io = |e: &dyn std::fmt::Display| StudyError::Io { file: dir.display().to_string(), message: e.to_string() };
         std::fs::create_dir_all(dir).map_err(|e| io(&e))?;
         let text = serde_json::to_string_pretty(self).map_err(|e| io(&e))?;
-        softsmart_data::output::write_atomic(&dir.join("study.json"), &text).map_err(|e| io(&e))
+        softsmart_data::output::write_atomic(&dir.join("study.json"), &text).map_err(|e| io(&e))?;
+        Ok(self.summary_line())
     }
+}
+
+/// Whether `DIR/study.json` is a 2-DOF study's (`"dof": 2`).
+pub fn is_segment_study(dir: &Path) -> bool {
+    let text = std::fs::read_to_string(dir.join("study.json")).unwrap_or_default();
+    serde_json::from_str::<serde_json::Value>(&text).is_ok_and(|v| v["dof"] == 2)
+}
+
+/// Merges the 2-DOF shards in `dirs` (each `DIR/study.json`) into the study of the unsharded run: one spec, every
+/// trial exactly once.
+pub fn merge_segment(dirs: &[PathBuf]) -> Result<SegmentStudy, StudyError> {
+    let mut first: Option<(String, String, SegmentStudySpec)> = None;
+    let mut records: Vec<SegmentRecord> = Vec::new();
+    for d in dirs {
+        let file = d.join("study.json").display().to_string();
+        let bad = |message: String| StudyError::Merge { file: file.clone(), message };
+        let text = std::fs::read_to_string(d.join("study.json")).map_err(|e| bad(format!("cannot read: {e}")))?;
+        let s: SegmentStudy = serde_json::from_str(&text).map_err(|e| bad(format!("not a 2-DOF study: {e}")))?;
+        let key = serde_json::to_string(&s.spec).map_err(|e| bad(e.to_string()))?;
+        match &first {
+            None => first = Some((file.clone(), key, s.spec.clone())),
+            Some((f0, k0, s0)) if *k0 != key => {
+                let (a, b) = (s.spec.seed, s0.seed);
+                return Err(bad(format!(
+                    "another study than {f0} (seed {a} vs {b}, or other settings, model or trials)"
+                )));
+            }
+            Some(_) => {}
+        }
+        records.extend(s.records);
+    }
+    let (file0, _, spec) = first.ok_or(StudyError::Merge { file: "-".into(), message: "no shards given".into() })?;
+    let mut seen = vec![false; spec.trials as usize];
+    for r in &records {
+        let i = r.trial as usize;
+        if i >= seen.len() || std::mem::replace(&mut seen[i], true) {
+            return Err(StudyError::Merge { file: file0, message: format!("trial {i} twice or out of range") });
+        }
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        return Err(StudyError::Merge { file: file0, message: format!("trial {missing} is in no shard given") });
+    }
+    records.sort_by_key(|r| r.trial);
+    Ok(aggregate(&spec, "1/1", records))
 }

@@ -1,6 +1,6 @@
 //! `softsmart model`: r, l, h, M, C·θ̇, G, p_top and J_tip at one state.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use softsmart_model::{Evaluation, Model, Triangle};
 
 #[derive(clap::Args)]
@@ -33,9 +33,7 @@ pub struct Args {
 }
 
 fn finite(name: &str, v: f64, unit: &str) -> Result<f64> {
-    if !v.is_finite() {
-        bail!("--{name} must be a finite number of {unit}, got {v}");
-    }
+    anyhow::ensure!(v.is_finite(), "--{name} must be a finite number of {unit}, got {v}");
     Ok(v)
 }
 
@@ -51,9 +49,7 @@ pub fn run(a: Args) -> Result<()> {
         return Ok(());
     }
     let theta = finite("theta", a.theta.unwrap_or(f64::NAN), "rad")?;
-    if theta.abs() > std::f64::consts::PI {
-        bail!("--theta {theta} rad is out of range: expected |theta| <= pi");
-    }
+    anyhow::ensure!(theta.abs() <= std::f64::consts::PI, "--theta {theta} rad is out of range: expected |theta| <= pi");
     let (theta_dot, psi) = (finite("theta-dot", a.theta_dot, "rad/s")?, finite("psi", a.psi, "rad")?);
     let mut model = Model::default();
     let r_s = match a.r {

@@ -91,14 +91,17 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
                 );
                 let study = softsmart_study::segment::run_segment_study(&spec, shard, &|| bar.inc(1))?;
                 bar.finish_and_clear();
-                study.write(&a.out)?;
-                println!("{}", study.summary_line());
+                println!("{}", study.write(&a.out)?);
                 return Ok(());
             }
             let records = run(&spec, shard, &|| bar.inc(1))?;
             bar.finish_and_clear();
             let study = aggregate(&spec, &format!("{}/{}", shard.index, shard.count), &records);
             write(&a.out, &study, Some(&ShardFile { spec, shard, records }))
+        }
+        StudyCommand::Merge(a) if softsmart_study::segment::is_segment_study(&a.dirs[0]) => {
+            println!("{}", softsmart_study::segment::merge_segment(&a.dirs)?.write(&a.out)?);
+            Ok(())
         }
         StudyCommand::Merge(a) => {
             let shards = a.dirs.iter().map(|d| softsmart_study::read_shard(d)).collect::<Result<Vec<_>, _>>()?;
