@@ -26,9 +26,11 @@ spec:
             - { name: TRIALS, value: "10000" }
             - { name: SHARDS, value: "50" }
             - { name: SEED, value: "1" }
+            # "--dof 2" for the 2-DOF study (the merge Job reads which study its shards are).
+            - { name: STUDY_ARGS, value: "" }
           command: ["sh", "-c"]
           args:
-            - softsmart study detection --trials "$TRIALS" --seed "$SEED" --shard "$((JOB_COMPLETION_INDEX + 1))/$SHARDS" --out "/study/shard-$((JOB_COMPLETION_INDEX + 1))"
+            - softsmart study detection $STUDY_ARGS --trials "$TRIALS" --seed "$SEED" --shard "$((JOB_COMPLETION_INDEX + 1))/$SHARDS" --out "/study/shard-$((JOB_COMPLETION_INDEX + 1))"
           volumeMounts: [{ name: study, mountPath: /study }]
       volumes:
         - name: study
