@@ -22,7 +22,7 @@ use softsmart_sim::segment_plant::{SegmentObstacleSpec, SegmentPlant, SegmentSha
 use softsmart_sim::segment_run::{LoadedSegmentScenario, SegmentMetrics, SegmentScenario, run_segment_trial};
 use softsmart_sim::{Drive, Regulator};
 
-use crate::{Shard, Spread, StudyError, spread, trial_seed};
+use crate::{Shard, Spread, StudyError, StudySpec, spread, trial_seed};
 
 /// The 2-DOF scenarios' vertex rounding (rad): ±10°.
 const VERTEX_ROUNDING: f64 = 0.174_532_925_199_432_95;
@@ -31,31 +31,14 @@ const BEND: f64 = 0.349_065_850_398_865_9;
 /// The reach's start bend (rad): 3°.
 const START_BEND: f64 = 0.052_359_877_559_829_89;
 
-/// What the 2-DOF study varies.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SegmentStudySpec {
-    /// Trials in the whole study.
-    pub trials: u32,
-    /// Base seed.
-    pub seed: u64,
-    /// SMART's settings (the model offset's rounding is set to the scenarios').
-    pub settings: Settings,
-    /// k, d, α are drawn uniformly within nominal ± bound of this model.
-    pub model: Model,
-    /// Share of free-motion trials.
-    pub free_share: f64,
-}
-
-impl SegmentStudySpec {
-    /// The study of `trials` trials from `seed`, as the planar study (`crate::StudySpec::new`): the settings
-    /// default to `crate::default_settings`, the model to `crate::identified_sysid`, the controller's nominal
-    /// model is the model's (its vertices rounded as the scenarios'), and 30 % of the trials are free motion.
-    pub fn new(trials: u32, seed: u64, settings: Option<Settings>, model: Option<Model>) -> Self {
-        let model = model.unwrap_or_else(crate::identified_sysid);
-        let mut settings = Settings { model, ..settings.unwrap_or_else(crate::default_settings) };
-        settings.model.offset.vertex_rounding = VERTEX_ROUNDING;
-        Self { trials, seed, settings, model, free_share: 0.3 }
-    }
+/// The 2-DOF study of `trials` trials from `seed`: the planar study's spec (`StudySpec::new`: the settings
+/// default to `crate::default_settings`, the model to `crate::identified_sysid`, the controller's nominal model
+/// is the model's, 30 % of the trials are free motion), with the nominal model's vertices rounded as the 2-DOF
+/// scenarios'.
+pub fn segment_spec(trials: u32, seed: u64, settings: Option<Settings>, model: Option<Model>) -> StudySpec {
+    let mut spec = StudySpec::new(trials, seed, settings, model);
+    spec.settings.model.offset.vertex_rounding = VERTEX_ROUNDING;
+    spec
 }
 
 /// One trial's draws.
@@ -128,108 +111,83 @@ pub struct SegmentStudy {
     /// Trials that end in tracking.
     pub back_in_tracking: u32,
     /// What the study drew from (a merge takes only shards of one spec).
-    pub spec: SegmentStudySpec,
+    pub spec: StudySpec,
     /// Every trial.
     pub records: Vec<SegmentRecord>,
 }
 
-impl SegmentStudySpec {
-    /// The draws of trial `i`.
-    pub fn draw(&self, i: u32) -> SegmentDraw {
-        let mut n = Noise::new(trial_seed(self.seed, i));
-        let id = &self.model.identified;
-        let around = |n: &mut Noise, v: f64, b: f64| n.uniform(v - b, v + b);
-        SegmentDraw {
-            free: n.uniform(0.0, 1.0) < self.free_share,
-            k: around(&mut n, id.k, id.k_bound),
-            d: around(&mut n, id.d, id.d_bound),
-            alpha: around(&mut n, id.alpha, id.alpha_bound),
-            regulator: [n.uniform(0.45, 0.95), n.uniform(0.40, 0.90), n.uniform(0.0, 0.03)],
-            theta_noise: n.uniform(0.5e-4, 3e-4),
-            direction: n.uniform(0.0, std::f64::consts::TAU),
-            obstacle_at: n.uniform(0.3, 0.8),
-            stiffness: (n.uniform(200f64.ln(), 2e4f64.ln())).exp(),
-            removed_after: n.uniform(2.0, 8.0),
-        }
+/// The draws of trial `i` of `spec`.
+pub fn draw(spec: &StudySpec, i: u32) -> SegmentDraw {
+    let mut n = Noise::new(trial_seed(spec.seed, i));
+    let id = &spec.model.identified;
+    let around = |n: &mut Noise, v: f64, b: f64| n.uniform(v - b, v + b);
+    SegmentDraw {
+        free: n.uniform(0.0, 1.0) < spec.free_share,
+        k: around(&mut n, id.k, id.k_bound),
+        d: around(&mut n, id.d, id.d_bound),
+        alpha: around(&mut n, id.alpha, id.alpha_bound),
+        regulator: [n.uniform(0.45, 0.95), n.uniform(0.40, 0.90), n.uniform(0.0, 0.03)],
+        theta_noise: n.uniform(0.5e-4, 3e-4),
+        direction: n.uniform(0.0, std::f64::consts::TAU),
+        obstacle_at: n.uniform(0.3, 0.8),
+        stiffness: (n.uniform(200f64.ln(), 2e4f64.ln())).exp(),
+        removed_after: n.uniform(2.0, 8.0),
     }
+}
 
-    /// The scenario of trial `i`.
-    pub fn scenario(&self, i: u32) -> LoadedSegmentScenario {
-        let d = self.draw(i);
-        let mut plant = SegmentPlant::default();
-        plant.model.offset.vertex_rounding = VERTEX_ROUNDING;
-        (plant.model.identified.k, plant.model.identified.d, plant.model.identified.alpha) = (d.k, d.d, d.alpha);
-        plant.regulator =
-            Regulator { tau_fill: d.regulator[0], tau_vent: d.regulator[1], delay: d.regulator[2], ..plant.regulator };
-        let (c, s) = (d.direction.cos(), d.direction.sin());
-        let (reference, initial, obstacles, duration) = if d.free {
-            let circle =
-                SegmentReferenceSpec::Circle { theta: BEND, psi0: d.direction, period: 30.0, approach: 5.0, ramp: 3.0 };
-            (circle, None, vec![], 45.0)
-        } else {
-            let (start, reach) = (1.0, 15.0);
-            let at = START_BEND + d.obstacle_at * (BEND - START_BEND);
-            let remove_at = start + reach + d.removed_after;
-            let wall = SegmentObstacleSpec {
-                shape: SegmentShape::Plane,
-                at: [at * c, at * s],
-                normal: None,
-                radius: None,
-                stiffness: d.stiffness,
-                exponent: 1.0,
-                damping: 5.0,
-                appear_at: 0.0,
-                remove_at: Some(remove_at),
-            };
-            let to = SegmentReferenceSpec::Reach { to: [BEND * c, BEND * s], start, duration: reach };
-            (to, Some([START_BEND * c, START_BEND * s]), vec![wall], remove_at + 15.0)
+/// The scenario of trial `i` of `spec`.
+pub fn scenario(spec: &StudySpec, i: u32) -> LoadedSegmentScenario {
+    let d = draw(spec, i);
+    let mut plant = SegmentPlant::default();
+    plant.model.offset.vertex_rounding = VERTEX_ROUNDING;
+    (plant.model.identified.k, plant.model.identified.d, plant.model.identified.alpha) = (d.k, d.d, d.alpha);
+    plant.regulator =
+        Regulator { tau_fill: d.regulator[0], tau_vent: d.regulator[1], delay: d.regulator[2], ..plant.regulator };
+    let (c, s) = (d.direction.cos(), d.direction.sin());
+    let (reference, initial, obstacles, duration) = if d.free {
+        let circle =
+            SegmentReferenceSpec::Circle { theta: BEND, psi0: d.direction, period: 30.0, approach: 5.0, ramp: 3.0 };
+        (circle, None, vec![], 45.0)
+    } else {
+        let (start, reach) = (1.0, 15.0);
+        let at = START_BEND + d.obstacle_at * (BEND - START_BEND);
+        let remove_at = start + reach + d.removed_after;
+        let wall = SegmentObstacleSpec {
+            shape: SegmentShape::Plane,
+            at: [at * c, at * s],
+            normal: None,
+            radius: None,
+            stiffness: d.stiffness,
+            exponent: 1.0,
+            damping: 5.0,
+            appear_at: 0.0,
+            remove_at: Some(remove_at),
         };
-        let scenario = SegmentScenario {
-            dof: 2,
-            experiment: if d.free { "circle".into() } else { "wall".into() },
-            controller: Drive::Smart,
-            trials: 1,
-            seed: trial_seed(self.seed, i),
-            duration,
-            initial,
-            reference,
-            null: NullCriterion::default(),
-            pressure_loop: Some(PressureLoop { tau_fill: 0.9, tau_vent: 0.4, closing_time: 0.05 }),
-            settings: self.settings,
-            plant,
-            capture: CaptureParams { theta_noise: d.theta_noise, ..CaptureParams::default() },
-            obstacles,
-        };
-        LoadedSegmentScenario { scenario, file: format!("2-DOF study trial {i}") }
-    }
-
-    /// Checks what the study draws from.
-    pub fn validate(&self) -> Result<(), StudyError> {
-        let id = &self.model.identified;
-        if !(id.k_bound > 0.0 || id.d_bound > 0.0 || id.alpha_bound > 0.0) {
-            return Err(StudyError::Setting {
-                field: "identified.k_bound/d_bound/alpha_bound",
-                value: format!("{} {} {}", id.k_bound, id.d_bound, id.alpha_bound),
-                expected: "a model file with bounds (as `softsmart identify` writes)",
-            });
-        }
-        if id.k - id.k_bound <= 0.0 || id.alpha - id.alpha_bound <= 0.0 || id.d - id.d_bound < 0.0 {
-            return Err(StudyError::Setting {
-                field: "identified",
-                value: format!(
-                    "k {} ± {}, d {} ± {}, alpha {} ± {}",
-                    id.k, id.k_bound, id.d, id.d_bound, id.alpha, id.alpha_bound
-                ),
-                expected: "bounds that keep k and alpha above 0 and d at least 0",
-            });
-        }
-        Ok(())
-    }
+        let to = SegmentReferenceSpec::Reach { to: [BEND * c, BEND * s], start, duration: reach };
+        (to, Some([START_BEND * c, START_BEND * s]), vec![wall], remove_at + 15.0)
+    };
+    let scenario = SegmentScenario {
+        dof: 2,
+        experiment: if d.free { "circle".into() } else { "wall".into() },
+        controller: Drive::Smart,
+        trials: 1,
+        seed: trial_seed(spec.seed, i),
+        duration,
+        initial,
+        reference,
+        null: NullCriterion::default(),
+        pressure_loop: Some(PressureLoop { tau_fill: 0.9, tau_vent: 0.4, closing_time: 0.05 }),
+        settings: spec.settings,
+        plant,
+        capture: CaptureParams { theta_noise: d.theta_noise, ..CaptureParams::default() },
+        obstacles,
+    };
+    LoadedSegmentScenario { scenario, file: format!("2-DOF study trial {i}") }
 }
 
 /// Runs the shard's trials on all cores; `progress` is called after each.
 pub fn run_segment_study(
-    spec: &SegmentStudySpec,
+    spec: &StudySpec,
     shard: Shard,
     progress: &(dyn Fn() + Sync),
 ) -> Result<SegmentStudy, StudyError> {
@@ -238,17 +196,17 @@ pub fn run_segment_study(
     let records = ids
         .par_iter()
         .map(|&i| {
-            let l = spec.scenario(i);
+            let l = scenario(spec, i);
             let t = run_segment_trial(&l, 0)?;
             progress();
-            Ok(SegmentRecord { trial: i, draw: spec.draw(i), metrics: t.metrics, duration_s: l.scenario.duration })
+            Ok(SegmentRecord { trial: i, draw: draw(spec, i), metrics: t.metrics, duration_s: l.scenario.duration })
         })
         .collect::<Result<Vec<_>, StudyError>>()?;
     Ok(aggregate(spec, &format!("{}/{}", shard.index, shard.count), records))
 }
 
 /// The figures of `records`.
-pub fn aggregate(spec: &SegmentStudySpec, shard: &str, records: Vec<SegmentRecord>) -> SegmentStudy {
+pub fn aggregate(spec: &StudySpec, shard: &str, records: Vec<SegmentRecord>) -> SegmentStudy {
     let walls: Vec<&SegmentRecord> = records.iter().filter(|r| !r.draw.free).collect();
     let detected: Vec<&SegmentMetrics> =
         walls.iter().map(|r| &r.metrics).filter(|m| m.detection_latency_s.is_some()).collect();
@@ -323,14 +281,14 @@ pub fn is_segment_study(dir: &Path) -> bool {
 /// Merges the 2-DOF shards in `dirs` (each `DIR/study.json`) into the study of the unsharded run: one spec, every
 /// trial exactly once.
 pub fn merge_segment(dirs: &[PathBuf]) -> Result<SegmentStudy, StudyError> {
-    let mut first: Option<(String, String, SegmentStudySpec)> = None;
+    let mut first: Option<(String, String, StudySpec)> = None;
     let mut records: Vec<SegmentRecord> = Vec::new();
     for d in dirs {
         let file = d.join("study.json").display().to_string();
         let bad = |message: String| StudyError::Merge { file: file.clone(), message };
         let text = std::fs::read_to_string(d.join("study.json")).map_err(|e| bad(format!("cannot read: {e}")))?;
         let s: SegmentStudy = serde_json::from_str(&text).map_err(|e| bad(format!("not a 2-DOF study: {e}")))?;
-        let key = serde_json::to_string(&s.spec).map_err(|e| bad(e.to_string()))?;
+        let key = crate::spec_hash(&s.spec);
         match &first {
             None => first = Some((file.clone(), key, s.spec.clone())),
             Some((f0, k0, s0)) if *k0 != key => {

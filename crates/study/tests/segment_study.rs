@@ -3,11 +3,11 @@
 
 use softsmart_model::Model;
 use softsmart_study::Shard;
-use softsmart_study::segment::{SegmentStudySpec, aggregate, run_segment_study};
+use softsmart_study::segment::{aggregate, run_segment_study, segment_spec};
 
 #[test]
 fn two_shards_give_the_trials_of_one_run_and_the_figures_count_them() {
-    let spec = SegmentStudySpec::new(8, 3, None, None);
+    let spec = segment_spec(8, 3, None, None);
     let whole = run_segment_study(&spec, Shard::ALL, &|| {}).unwrap();
     let mut parts: Vec<_> = [Shard { index: 1, count: 2 }, Shard { index: 2, count: 2 }]
         .iter()
@@ -37,6 +37,6 @@ fn two_shards_give_the_trials_of_one_run_and_the_figures_count_them() {
 fn a_model_without_bounds_is_refused() {
     let mut m = Model::default();
     (m.identified.k_bound, m.identified.d_bound, m.identified.alpha_bound) = (0.0, 0.0, 0.0);
-    let e = run_segment_study(&SegmentStudySpec::new(2, 1, None, Some(m)), Shard::ALL, &|| {}).unwrap_err();
-    assert!(e.to_string().contains("a model file with bounds"), "{e}");
+    let e = run_segment_study(&segment_spec(2, 1, None, Some(m)), Shard::ALL, &|| {}).unwrap_err();
+    assert!(e.to_string().contains("model.k_bound = 0: expected a bound > 0 and below the nominal value"), "{e}");
 }

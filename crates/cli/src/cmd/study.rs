@@ -83,12 +83,8 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
                 ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}").expect("valid template"),
             );
             if a.dof == 2 {
-                let spec = softsmart_study::segment::SegmentStudySpec::new(
-                    a.trials,
-                    a.seed,
-                    Some(spec.settings),
-                    Some(spec.model),
-                );
+                let spec =
+                    softsmart_study::segment::segment_spec(a.trials, a.seed, Some(spec.settings), Some(spec.model));
                 let study = softsmart_study::segment::run_segment_study(&spec, shard, &|| bar.inc(1))?;
                 bar.finish_and_clear();
                 println!("{}", study.write(&a.out)?);
