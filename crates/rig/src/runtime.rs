@@ -463,6 +463,14 @@ pub fn run_realtime<G: Graph, O: Observer<G>>(
     ex
 }
 
+/// The controller's tick log of records `R` at `--log` (and `--mcap`), if asked for.
+fn create_log<R: crate::ticklog::LogRecord>(c: &RigConfig) -> Result<Option<TickLog<R>>, RigError> {
+    let create = |p: &PathBuf| {
+        TickLog::<R>::create(p, c.mcap.as_deref()).map_err(io(format!("{}: cannot create the log", p.display())))
+    };
+    c.log.as_ref().map(create).transpose()
+}
+
 /// Runs the controller `graph` in real time (spinning its last millisecond) with its tick log, if any, as the
 /// observer; closes the log, and returns the executor and the ticks the log dropped.
 fn run_logged<G: Graph, R: crate::ticklog::LogRecord>(
@@ -512,13 +520,11 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
     };
     let press = udp(ports.controller_pressure(), "pressure")?;
     let segment = spec.segment_task()?;
-    let mut log = match &c.log {
-        // The 2-DOF controller's log is of its own records (below).
-        Some(_) if segment.is_some() => None,
-        Some(p) => {
-            Some(TickLog::create(p, c.mcap.as_deref()).map_err(io(format!("{}: cannot create the log", p.display())))?)
-        }
-        None => None,
+    // The tick log's writer thread is spawned before the real-time setup below, which a thread spawned after it
+    // would inherit (the priority and the controller's CPU); its records are the planar or the 2-DOF node's.
+    let (mut log, mut segment_log) = match segment {
+        Some(_) => (None, create_log::<softsmart_nodes::SegmentTickRecord>(c)?),
+        None => (create_log::<softsmart_nodes::TickRecord>(c)?, None),
     };
     let mut warnings = try_realtime(50);
     // The controller gets the last CPU to itself; the pressure node and the virtual rig take the first.
@@ -531,12 +537,7 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
         let p_vent = spec.settings.limits.p_min;
         let mut node =
             SegmentControllerNode::new(task, start, period(&spec.settings), p_vent, mocap, press, poses, key);
-        let create = |p: &std::path::PathBuf| {
-            TickLog::<softsmart_nodes::SegmentTickRecord>::create(p, c.mcap.as_deref())
-                .map_err(io(format!("{}: cannot create the log", p.display())))
-        };
-        let mut log = c.log.as_ref().map(create).transpose()?;
-        let (ex, log_dropped) = run_logged(&mut node, start, c.seconds, log.as_mut());
+        let (ex, log_dropped) = run_logged(&mut node, start, c.seconds, segment_log.as_mut());
         use softsmart_nodes::Link;
         let t = ex.timing[0].report();
         let dropped = node.drops().total() + node.mocap.foreign() + node.pressure.foreign();
