@@ -721,6 +721,12 @@ fn segment_study_figures() {
     let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
     let walls = s["records"].as_array().unwrap().iter().filter(|r| r["draw"]["free"] == false).count();
     assert_eq!(s["contact_trials"].as_u64(), Some(walls as u64));
+    // README says the 2-DOF detector does not yet match the planar defaults' record of no false detection.
+    assert!(
+        s["false_detections"].as_u64().unwrap() > 0 && readme().contains("does not yet\nmatch the planar defaults"),
+        "README's sentence on the 2-DOF false detections no longer holds: {}",
+        s["false_detections"]
+    );
     expect_block("segment-study", &format!("{}\n", String::from_utf8_lossy(&o.stdout).trim_end()));
     let _ = std::fs::remove_dir_all(&out);
 }
