@@ -723,7 +723,12 @@ fn segment_study_figures() {
     assert_eq!(s["contact_trials"].as_u64(), Some(walls as u64));
     // README says the 2-DOF detector does not yet match the planar defaults' record of no false detection.
     assert!(
-        s["false_detections"].as_u64().unwrap() > 0 && readme().contains("does not yet\nmatch the planar defaults"),
+        s["false_detections"].as_u64().unwrap() > 0
+            && readme()
+                .split_whitespace()
+                .collect::<Vec<_>>()
+                .join(" ")
+                .contains("does not yet match the planar defaults"),
         "README's sentence on the 2-DOF false detections no longer holds: {}",
         s["false_detections"]
     );

@@ -196,8 +196,8 @@ pub struct SegmentTelemetry {
 
 /// An inner pressure loop on the measured chamber pressures (beyond the paper): with a first-order regulator of
 /// time constant τ, the command c = p + (τ/T)·(p_des − p) closes the pressure on p_des with the time constant T.
-/// Without it a chamber the force direction newly needs fills from p_min at the regulator's own pace (0.9 s on the
-/// authors' rig), which the planar controllers, driving one chamber, never meet. τ as `softsmart fit-regulator`
+/// Without it each chamber's pressure follows the force direction's turn at the regulator's own pace (0.9 s to fill on
+/// the authors' rig), which the planar controllers, driving one chamber, never meet. τ as `softsmart fit-regulator`
 /// finds it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

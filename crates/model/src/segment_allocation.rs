@@ -35,8 +35,15 @@ pub fn pressure_force(p: [f64; 3]) -> [f64; 2] {
 pub enum NullCriterion {
     /// The lowest pressures that realise the force: the least-inflated chamber at p_min (the least air, and the
     /// planar controllers' choice of p_min for the chambers they do not drive).
-    #[default]
     MinimumPressure,
+    /// The mean pressure at the middle of [p_min, p_max] where the limits allow, the nearest mean they allow
+    /// otherwise: a pre-inflation fixed by the limits alone, with a small force's chambers about equally far from
+    /// either clamp. Along a circle each chamber's pressure is then a sinusoid about the middle, and no chamber
+    /// vents to its floor as the bending direction passes it (where minimum pressure hands it over, at the
+    /// regulator's own venting pace). The default: on the 2-DOF detection study it makes fewer false detections
+    /// and presses walls less than minimum pressure (README, 2-DOF).
+    #[default]
+    MidRange,
     /// The mean pressure at `level` (MPa) where the limits allow, the nearest mean they allow otherwise: a
     /// pre-inflation that stiffens the segment and keeps every chamber off its floor.
     PreInflation {
@@ -107,6 +114,7 @@ pub fn allocate_segment(
     let (t_lo, t_hi) = (lo - min, (hi - max).max(lo - min));
     let t = match null {
         NullCriterion::MinimumPressure => t_lo,
+        NullCriterion::MidRange => (0.5 * (lo + hi)).clamp(t_lo, t_hi),
         // Σ p*ᵢ = 0, so the mean pressure is t itself.
         NullCriterion::PreInflation { level } => level.clamp(t_lo, t_hi),
     };
@@ -182,6 +190,17 @@ mod tests {
             assert!((mean - 0.12).abs() < 1e-15 && b.status == AllocationStatus::Exact, "{b:?}");
             assert!((b.achieved[0] - v[0]).abs() < 1e-15 && (b.achieved[1] - v[1]).abs() < 1e-15);
         }
+        // Mid-range: the mean at the middle of the limits.
+        for v in [[0.0, 0.0], [0.1, -0.05], [-0.05, 0.08]] {
+            let m = allocate_segment(v, &l, NullCriterion::MidRange).unwrap();
+            let mean = m.pressures.iter().sum::<f64>() / 3.0;
+            assert!((mean - 0.5 * (l.p_min + l.p_max)).abs() < 1e-15 && m.status == AllocationStatus::Exact, "{m:?}");
+            assert!((m.achieved[0] - v[0]).abs() < 1e-15 && (m.achieved[1] - v[1]).abs() < 1e-15);
+        }
+        // A force too large for a mean at mid-range (spread 0.23 MPa): the highest mean the limits allow, the
+        // fullest chamber at p_max.
+        let m = allocate_segment([0.0, 0.23], &l, NullCriterion::MidRange).unwrap();
+        assert!((m.pressures[2] - l.p_max).abs() < 1e-15 && m.status == AllocationStatus::Exact, "{m:?}");
         // A pre-inflation the force does not leave room for: the nearest mean the limits allow.
         // Here a mean of p_min is below what the force allows: the lowest mean it allows is the minimum-pressure one.
         let c = allocate_segment([0.0, 0.23], &l, NullCriterion::PreInflation { level: 0.006 }).unwrap();
@@ -232,6 +251,13 @@ mod tests {
             match a.status {
                 AllocationStatus::Exact => proptest::prop_assert!(ours < 1e-12),
                 AllocationStatus::Saturated => proptest::prop_assert!(best > 1e-9),
+            }
+            // The other criteria move along the null direction only: the same force, within the limits.
+            for null in [NullCriterion::MidRange, NullCriterion::PreInflation { level: 0.1 }] {
+                let b = allocate_segment([vx, vy], &l, null).unwrap();
+                proptest::prop_assert!(b.pressures.iter().all(|&p| (l.p_min..=l.p_max).contains(&p)));
+                proptest::prop_assert!(dist(b.achieved) <= ours + 1e-12, "{null:?}: {b:?} against {a:?}");
+                proptest::prop_assert_eq!(b.status, a.status);
             }
         }
     }

@@ -57,10 +57,11 @@ fn every_2dof_scenario_meets_its_targets() {
 }
 
 /// The bound on the contact-direction error at detection (°): issue 13's 10° for a wall; for the grape, whose
-/// contact the observer sees through the arm's deceleration along its path, 17°, a guard above the 14.4° largest
-/// error over 20 seeds (README, 2-DOF), not the issue's target.
+/// contact the observer sees through the arm's deceleration along its path, 12°, a guard above the 11.7° largest
+/// error of the five seeds tested here (over 20 seeds: median 10.4°, largest 17.1°; README, 2-DOF), not the
+/// issue's target.
 fn direction_bound_deg(experiment: &str) -> f64 {
-    if experiment == "grape-beside" { 17.0 } else { 10.0 }
+    if experiment == "grape-beside" { 12.0 } else { 10.0 }
 }
 
 /// SMART holds a grape beside the path from detection until it is taken away, and lets go within 0.5 s of that:
