@@ -11,8 +11,9 @@
 //! - SMART's detector is the planar `change` detector (`crate::detector`) made vectorial: the baseline b follows
 //!   τ̃ = τ̂ + (1 − c_d)·d·q̇ (the damping the law leaves to the observer) by the path of a 2-D play operator of
 //!   half-width [`crate::detector::CHANGE_PLAY`] over the memory angle Θ; the statistic is (τ̃ − b) against the
-//!   target's direction of motion û, less what |Δd| explains of the change of the target's velocity and the
-//!   share α_m of the input's growth along û, armed while the arm is behind its target and 3/k_w after each
+//!   target's direction of motion û, less what |Δd| explains of the change of the target's velocity and of the
+//!   arm's slowing back from a speed in excess of its target's (after catching up with it), and the share α_m of
+//!   the input's growth along û, armed while the arm is behind its target and 3/k_w after each
 //!   start. As in the planar detector, b follows τ̃ for 3/k_w after a transient and while the arm is ahead of its
 //!   target; it also turns with the bending direction. At detection the contact direction n is that of the rise
 //!   of τ̃ − b since the statistic last stood below half the threshold (its average there over
@@ -250,6 +251,8 @@ struct VectorChange {
     baseline: [f64; 2],
     /// The target's velocity, followed as b is (rad/s).
     velocity: [f64; 2],
+    /// The arm's velocity through the observer's lag, followed as b is (rad/s).
+    arm: [f64; 2],
     /// The chambers' generalised force α·A·p as the observer was fed it, followed as b is (N·m).
     input: [f64; 2],
     /// Time since (re)start or the last transient (s).
@@ -257,8 +260,8 @@ struct VectorChange {
 }
 
 impl VectorChange {
-    /// Moves the play operator to `q`, the baselines toward `tau` and `v` by the path over `memory`, or sets them
-    /// there with `hold`; returns τ̃ − b. The baselines turn with the play point's bending direction (beyond
+    /// Moves the play operator to `q`, the baselines toward `tau`, the target's and the arm's velocities `v` and
+    /// the input by the path over `memory`, or sets them there with `hold`; returns τ̃ − b. The baselines turn with the play point's bending direction (beyond
     /// [`MIN_TURN_BEND`]): the chambers are alike under rotation, so a model error in k, d or α (a generalised
     /// force along the bend, or along the motion) turns with the direction the segment bends in, and a baseline
     /// left in the fixed axes lags it by the memory angle along a circle.
@@ -266,13 +269,13 @@ impl VectorChange {
         &mut self,
         q: [f64; 2],
         tau: [f64; 2],
-        v: [f64; 2],
+        [v, arm]: [[f64; 2]; 2],
         input: [f64; 2],
         memory: f64,
         hold: bool,
     ) -> [f64; 2] {
         let Some(p) = self.play.as_mut() else {
-            (self.play, self.baseline, self.velocity, self.input) = (Some(q), tau, v, input);
+            (self.play, self.baseline, self.velocity, self.arm, self.input) = (Some(q), tau, v, arm, input);
             return [0.0; 2];
         };
         let gap = [q[0] - p[0], q[1] - p[1]];
@@ -290,17 +293,25 @@ impl VectorChange {
                 let r = c.hypot(s);
                 let (c, s) = (c / r, s / r);
                 let turn = |x: [f64; 2]| [c * x[0] - s * x[1], s * x[0] + c * x[1]];
-                (self.baseline, self.velocity, self.input) =
-                    (turn(self.baseline), turn(self.velocity), turn(self.input));
+                (self.baseline, self.velocity, self.arm, self.input) =
+                    (turn(self.baseline), turn(self.velocity), turn(self.arm), turn(self.input));
             }
         }
         for i in 0..2 {
             self.baseline[i] += share * (tau[i] - self.baseline[i]);
             self.velocity[i] += share * (v[i] - self.velocity[i]);
+            self.arm[i] += share * (arm[i] - self.arm[i]);
             self.input[i] += share * (input[i] - self.input[i]);
         }
         [tau[0] - self.baseline[0], tau[1] - self.baseline[1]]
     }
+}
+
+/// How much the arm's speed along `u` in excess of its target's fell from `then` to `now` (each [arm, target]
+/// velocity, rad/s), counting the fall down to no excess and not below it (rad/s).
+fn excess_slowing(u: [f64; 2], then: [[f64; 2]; 2], now: [[f64; 2]; 2]) -> f64 {
+    let excess = |[arm, target]: [[f64; 2]; 2]| dot(u, arm) - dot(u, target);
+    (excess(then) - excess(now).max(0.0)).max(0.0)
 }
 
 /// The 2-DOF controller: SMC, SMC+NDOB or SMART by `kind`.
@@ -329,6 +340,8 @@ pub struct SegmentController {
     /// α·A·p as the observer was last fed it (N·m).
     input_prev: [f64; 2],
     damping_lag: [f64; 2],
+    /// q̇ through the observer's own first-order lag (k_w) (rad/s).
+    arm_lag: [f64; 2],
     mode_age: f64,
     switches: u64,
 }
@@ -407,6 +420,7 @@ impl SegmentController {
             onset_change: [0.0; 2],
             input_prev: [0.0; 2],
             damping_lag: [0.0; 2],
+            arm_lag: [0.0; 2],
             mode_age: 0.0,
             switches: 0,
         })
@@ -536,8 +550,9 @@ impl SegmentController {
             // The uncompensated damping through the observer's own first-order lag (k_w), as the planar `change`
             // detector adds it (`crate::detector::uncompensated_damping`): the two terms change together while the
             // arm speeds up or slows down, and the velocity estimate's noise is filtered.
-            for (lag, v) in self.damping_lag.iter_mut().zip(q_dot) {
+            for ((lag, arm), v) in self.damping_lag.iter_mut().zip(&mut self.arm_lag).zip(q_dot) {
                 *lag += dt * k_w * ((1.0 - c_d) * d0 * v - *lag);
+                *arm += dt * k_w * (v - *arm);
             }
             let tilde = [tau_hat[0] + self.damping_lag[0], tau_hat[1] + self.damping_lag[1]];
             self.mode_age += dt;
@@ -556,11 +571,15 @@ impl SegmentController {
             let change = if self.mode == Mode::Compliance {
                 [tilde[0] - self.detector.baseline[0], tilde[1] - self.detector.baseline[1]]
             } else {
-                self.detector.follow(m.q, tilde, a.q_dot, self.input_prev, memory, !settled || ahead)
+                self.detector.follow(m.q, tilde, [a.q_dot, self.arm_lag], self.input_prev, memory, !settled || ahead)
             };
-            // What the damping's bound explains: |Δd| times the change of the target's velocity since the baseline.
+            // What the damping's bound explains: |Δd| times the change of the target's velocity since the baseline,
+            // and times the fall since then of the arm's speed in excess of its target's, down to none (an arm that
+            // falls behind its target's speed is what a contact makes): an arm that caught up with a target it
+            // lagged slows back to the target's speed.
+            let slowing = excess_slowing(u, [self.detector.arm, self.detector.velocity], [self.arm_lag, a.q_dot]);
             let explained = s.model.identified.d_bound
-                * norm([a.q_dot[0] - self.detector.velocity[0], a.q_dot[1] - self.detector.velocity[1]])
+                * (norm([a.q_dot[0] - self.detector.velocity[0], a.q_dot[1] - self.detector.velocity[1]]) + slowing)
                 + s.model.identified.alpha_relative_bound().min(1.0)
                     * dot(
                         u,
@@ -827,7 +846,8 @@ mod tests {
         for i in 0..2000 {
             let psi = 0.001 * f64::from(i);
             let (c, s) = (psi.cos(), psi.sin());
-            let change = v.follow([bend * c, bend * s], [0.1 * c, 0.1 * s], [-s, c], [0.0; 2], memory, false);
+            let change =
+                v.follow([bend * c, bend * s], [0.1 * c, 0.1 * s], [[-s, c], [-s, c]], [0.0; 2], memory, false);
             if i > 1000 {
                 worst = worst.max(norm(change));
             }
@@ -836,6 +856,25 @@ mod tests {
     }
 
     use super::*;
+
+    /// The damping's discount counts an arm slowing back to its target's speed after catching up, and not an arm
+    /// falling behind its target's speed, as one stopped by a contact does.
+    #[test]
+    fn only_the_excess_speed_is_discounted() {
+        let u = [0.6, 0.8];
+        let along = |x: f64| [0.6 * x, 0.8 * x];
+        // Caught up at 0.14 rad/s with a target at 0.09: slowing to 0.12 discounts 0.02, to 0.09 or below 0.05.
+        let then = [along(0.14), along(0.09)];
+        assert!((excess_slowing(u, then, [along(0.12), along(0.09)]) - 0.02).abs() < 1e-15);
+        assert!((excess_slowing(u, then, [along(0.09), along(0.09)]) - 0.05).abs() < 1e-15);
+        assert!((excess_slowing(u, then, [along(0.0), along(0.09)]) - 0.05).abs() < 1e-15);
+        // Tracking at the target's speed, then stopped (a wall), or the target slowing with the arm: nothing.
+        let tracking = [along(0.09), along(0.09)];
+        assert_eq!(excess_slowing(u, tracking, [along(0.0), along(0.09)]), 0.0);
+        assert_eq!(excess_slowing(u, tracking, [along(0.03), along(0.03)]), 0.0);
+        // Motion across u does not count.
+        assert_eq!(excess_slowing(u, [[0.8, -0.6], [0.0; 2]], [[0.0; 2], [0.0; 2]]), 0.0);
+    }
 
     /// The references' derivatives are those of their positions (central differences, step 1e-5 s; tolerance
     /// 1e-6 of the scale), and they start at the first pose.
