@@ -146,3 +146,50 @@ fn validate_sim_reports_every_log() {
     assert!((a - b).abs() <= 0.05, "{a} vs {b}");
     assert!(logs[0]["detection_sim_s"].is_null() && logs[1]["detection_sim_s"].is_number());
 }
+
+/// `softsmart metrics` on a 2-DOF trace gives the simulator's `metrics.json` (the same code, on the same truth),
+/// and with the contact given as an interval and a direction, a detection within it and the direction's error.
+#[test]
+fn metrics_reads_a_2dof_trace_as_the_simulator_scores_it() {
+    let out = tmp("metrics-2dof");
+    let s = bin()
+        .args(["simulate", "--no-plots", "--out"])
+        .arg(&out)
+        .arg(root().join("scenarios/wall-east-smart.toml"))
+        .output()
+        .unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let sim: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
+    let trace = out.join("trace.csv");
+    let m = bin().args(["metrics", "--json"]).arg(&trace).output().unwrap();
+    assert!(m.status.success(), "{}", String::from_utf8_lossy(&m.stderr));
+    let got: serde_json::Value = serde_json::from_slice(&m.stdout).unwrap();
+    let got = &got["logs"][0];
+    assert_eq!(got["dof"], 2);
+    for k in [
+        "rmse_rad",
+        "max_error_rad",
+        "contact_start_s",
+        "detection_latency_s",
+        "false_detections",
+        "contact_direction_error_rad",
+        "final_mode",
+        "switches",
+    ] {
+        assert_eq!(got["metrics"][k], sim[k], "{k}");
+    }
+    // The wall's normal points along −x: given as 180°, from 1 s before the contact the trace found.
+    let start = sim["contact_start_s"].as_f64().unwrap();
+    let given = format!("{}:{}", start - 1.0, start + 10.0);
+    let m = bin().args(["metrics", "--json", "--contact", &given, "--contact-direction", "180"]).arg(&trace).output();
+    let got: serde_json::Value = serde_json::from_slice(&m.unwrap().stdout).unwrap();
+    let g = &got["logs"][0]["metrics"];
+    assert!(
+        (g["detection_latency_s"].as_f64().unwrap() - sim["detection_latency_s"].as_f64().unwrap() - 1.0).abs() < 1e-9
+    );
+    assert!(g["contact_direction_error_rad"].as_f64().unwrap() < 1f64.to_radians(), "{g}");
+    // A direction without an interval, or beside a planar log, is refused, and nothing is printed.
+    let bad = bin().args(["metrics", "--contact-direction", "180"]).arg(&trace).output().unwrap();
+    assert!(!bad.status.success() && bad.stdout.is_empty());
+    let _ = std::fs::remove_dir_all(&out);
+}

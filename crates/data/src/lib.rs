@@ -6,6 +6,7 @@ mod error;
 pub mod metrics;
 pub mod output;
 pub mod segment_log;
+pub mod segment_metrics;
 pub mod shared;
 pub mod synthetic;
 pub mod trace;
@@ -14,6 +15,9 @@ pub use authors::{AuthorsLog, AuthorsRow, ClosedLoopColumns, LogKind, ReadOption
 pub use error::DataError;
 pub use metrics::{Metrics, MetricsSettings, compute as compute_metrics};
 pub use segment_log::{SegmentLog, read_segment_log};
+pub use segment_metrics::{
+    SegmentContact, SegmentRunMetrics, SegmentSample, is_segment_run, read_segment_run, segment_run_metrics,
+};
 pub use trace::{Trace, TraceRow, read_any_trace, read_trace_csv, read_trace_mcap, write_trace_csv};
 
 /// One psi in MPa.

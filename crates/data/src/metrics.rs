@@ -290,9 +290,12 @@ pub fn tail(s: &str, n: usize) -> String {
 }
 
 /// The metrics of several logs as a text table, then their means by folder (an experiment's trials) beside
-/// the paper's table where the paper reports the experiment.
+/// the paper's table where the paper reports the experiment; nothing for no logs.
 pub fn text_table(logs: &[(String, Metrics)]) -> String {
     use std::fmt::Write;
+    if logs.is_empty() {
+        return String::new();
+    }
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
     let mut s = format!(
         "{:<46} {:>7} {:>8} {:>8} {:>9} {:>6} {:>6}\n",

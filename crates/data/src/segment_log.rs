@@ -33,27 +33,44 @@ const COLUMNS: [(&str, &[&str]); 6] = [
 pub const SEGMENT_LOG_LAYOUT: &str =
     "a CSV header naming t, theta_x (or theta_x_measured), theta_y (or theta_y_measured), p1, p2 and p3";
 
-/// Reads a 2-DOF log. Errors name the file, the line, the column and the value: a missing column, a value that
-/// is not a finite number, time that does not increase, a pressure below zero, or fewer than two rows.
-pub fn read_segment_log(path: &Path) -> Result<SegmentLog, DataError> {
+/// A column of a CSV file with a header: its field name, the names it may have (the first the header holds is
+/// read), and whether a file must have it.
+pub(crate) struct Column {
+    pub field: &'static str,
+    pub names: &'static [&'static str],
+    pub required: bool,
+}
+
+/// Reads `columns` of the CSV file at `path`: per column its values (None for an optional column the header lacks),
+/// each a finite number, the first column (time) increasing, and `check(k, v)` passed for column k (it returns what
+/// was expected of a value it refuses). Errors name the file, the line, the column and the value; `layout` says what
+/// the header must name; fewer than two rows are refused.
+pub(crate) fn read_columns(
+    path: &Path,
+    columns: &[Column],
+    layout: &'static str,
+    check: &dyn Fn(usize, f64) -> Option<&'static str>,
+) -> Result<Vec<Option<Vec<f64>>>, DataError> {
     let file = path.display().to_string();
     let io = |e: &dyn std::fmt::Display| DataError::Io { file: file.clone(), message: e.to_string() };
     let mut rdr = csv::Reader::from_path(path).map_err(|e| io(&e))?;
     let header = rdr.headers().map_err(|e| io(&e))?.clone();
-    let mut at = [0usize; 6];
-    for (slot, (field, names)) in at.iter_mut().zip(COLUMNS) {
-        *slot = names.iter().find_map(|n| header.iter().position(|h| h.trim() == *n)).ok_or_else(|| {
-            DataError::Malformed {
-                file: file.clone(),
+    let mut at = Vec::with_capacity(columns.len());
+    for c in columns {
+        let found = c.names.iter().find_map(|n| header.iter().position(|h| h.trim() == *n));
+        if found.is_none() && c.required {
+            return Err(DataError::Malformed {
+                file,
                 line: 1,
                 column: 0,
-                field,
+                field: c.field,
                 value: header.iter().collect::<Vec<_>>().join(","),
-                expected: SEGMENT_LOG_LAYOUT,
-            }
-        })?;
+                expected: layout,
+            });
+        }
+        at.push(found);
     }
-    let mut log = SegmentLog::default();
+    let mut out: Vec<Option<Vec<f64>>> = at.iter().map(|a| a.map(|_| Vec::new())).collect();
     for (i, rec) in rdr.records().enumerate() {
         let line = i + 2;
         let rec = rec.map_err(|e| DataError::Malformed {
@@ -64,33 +81,47 @@ pub fn read_segment_log(path: &Path) -> Result<SegmentLog, DataError> {
             value: e.to_string(),
             expected: "as many fields as the header",
         })?;
-        let mut v = [0.0; 6];
-        for (k, (&c, (field, _))) in at.iter().zip(COLUMNS).enumerate() {
-            let text = rec.get(c).unwrap_or("");
+        for (k, (a, c)) in at.iter().zip(columns).enumerate() {
+            let Some(col) = *a else { continue };
+            let text = rec.get(col).unwrap_or("");
             let bad = |expected| DataError::Malformed {
                 file: file.clone(),
                 line,
-                column: c,
-                field,
+                column: col,
+                field: c.field,
                 value: text.to_string(),
                 expected,
             };
-            v[k] = text.trim().parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| bad("a finite number"))?;
-            if k == 0 && log.t.last().is_some_and(|&p| v[0] <= p) {
+            let v = text.trim().parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| bad("a finite number"))?;
+            let values = out[k].as_mut().expect("a column found");
+            if k == 0 && values.last().is_some_and(|&p| v <= p) {
                 return Err(bad("a time after the previous row's (s)"));
             }
-            if k >= 3 && v[k] < 0.0 {
-                return Err(bad("a pressure of at least 0 MPa"));
+            if let Some(expected) = check(k, v) {
+                return Err(bad(expected));
             }
+            values.push(v);
         }
-        log.t.push(v[0]);
-        log.q.push([v[1], v[2]]);
-        log.p.push([v[3], v[4], v[5]]);
     }
-    if log.t.len() < 2 {
-        return Err(DataError::Empty { file, expected: "at least two rows of a 2-DOF log after its header" });
+    if out[0].as_ref().is_none_or(|t| t.len() < 2) {
+        return Err(DataError::Empty { file, expected: "at least two rows after the header" });
     }
-    Ok(log)
+    Ok(out)
+}
+
+/// Reads a 2-DOF log. Errors name the file, the line, the column and the value: a missing column, a value that
+/// is not a finite number, time that does not increase, a pressure below zero, or fewer than two rows.
+pub fn read_segment_log(path: &Path) -> Result<SegmentLog, DataError> {
+    let columns = COLUMNS.map(|(field, names)| Column { field, names, required: true });
+    let check = |k: usize, v: f64| (k >= 3 && v < 0.0).then_some("a pressure of at least 0 MPa");
+    let v = read_columns(path, &columns, SEGMENT_LOG_LAYOUT, &check)?;
+    let col = |k: usize| v[k].as_deref().expect("required");
+    let (t, x, y, p1, p2, p3) = (col(0), col(1), col(2), col(3), col(4), col(5));
+    Ok(SegmentLog {
+        t: t.to_vec(),
+        q: x.iter().zip(y).map(|(&a, &b)| [a, b]).collect(),
+        p: (0..t.len()).map(|i| [p1[i], p2[i], p3[i]]).collect(),
+    })
 }
 
 #[cfg(test)]

@@ -13,7 +13,7 @@ use crate::link::Link;
 use crate::time::{Nanos, Schedule, secs};
 
 /// One 2-DOF controller tick as the rig's tick log writes it: what the controller saw, computed and sent.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct SegmentTickRecord {
     /// Time since the first tick (s).
     pub t: f64,

@@ -230,4 +230,36 @@ mod tests {
         let back: SegmentTickRecord = csv::Reader::from_reader(text.as_bytes()).deserialize().next().unwrap().unwrap();
         assert_eq!(back, r);
     }
+
+    /// `softsmart metrics` reads the 2-DOF tick log as streamed: measured q against q_d, the modes, the vented
+    /// ticks (status ≠ 0) left out; with the contact given, a detection 0.2 s into it and its direction's error.
+    #[test]
+    fn the_2dof_log_reads_as_a_run() {
+        let mut text = String::from_utf8(SegmentTickRecord::HEADER.to_vec()).unwrap();
+        for k in 0..200u32 {
+            let t = 0.01 * f64::from(k);
+            let mode = if (120..150).contains(&k) { 1 } else { 0 };
+            let r = SegmentTickRecord {
+                t,
+                theta_x: 0.1 + if k == 50 { 1.0 } else { 0.001 },
+                theta_x_d: 0.1,
+                mode,
+                direction_x: if k >= 120 { 1.0 } else { 0.0 },
+                status: if k == 50 { 1 } else { 0 },
+                ..SegmentTickRecord::default()
+            };
+            r.csv_line(&mut text);
+        }
+        let p = std::env::temp_dir().join(format!("softsmart-ticklog-run-{}.csv", std::process::id()));
+        std::fs::write(&p, text).unwrap();
+        assert!(softsmart_data::is_segment_run(&p));
+        let contact = softsmart_data::SegmentContact { interval: (1.0, 1.6), direction: Some(0.5) };
+        let rows = softsmart_data::read_segment_run(&p, Some(contact)).unwrap();
+        assert_eq!(rows.len(), 199, "the vented tick is left out");
+        let m = softsmart_data::segment_run_metrics(&rows);
+        assert!((m.rmse_rad - 0.001).abs() < 1e-12 && (m.max_error_rad - 0.001).abs() < 1e-12, "{m:?}");
+        assert!((m.detection_latency_s.unwrap() - 0.2).abs() < 1e-9 && m.false_detections == 0, "{m:?}");
+        assert!((m.contact_direction_error_rad.unwrap() - 0.5).abs() < 1e-12, "{m:?}");
+        assert_eq!((m.switches, m.final_mode.as_str()), (2, "tracking"));
+    }
 }

@@ -400,48 +400,29 @@ pub fn run_segment_trial(ls: &LoadedSegmentScenario, trial: u32) -> Result<Segme
     Ok(SegmentTrial { trial, rows: rec.rows, metrics })
 }
 
-fn angle_between(a: [f64; 2], b: [f64; 2]) -> Option<f64> {
-    let (na, nb) = (a[0].hypot(a[1]), b[0].hypot(b[1]));
-    if na == 0.0 || nb == 0.0 {
-        return None;
-    }
-    Some(((a[0] * b[0] + a[1] * b[1]) / (na * nb)).clamp(-1.0, 1.0).acos())
-}
-
-/// The metrics of a 2-DOF trace (module docs).
+/// The metrics of a 2-DOF trace (module docs): `softsmart_data::segment_metrics`'s on the plant's true q and the
+/// contact's truth, with the peak force, and the final mode and switches as the controller counts them.
 pub fn segment_metrics(rows: &[SegmentRow], final_mode: Mode, switches: u64) -> SegmentMetrics {
-    let n = rows.len().max(1) as f64;
-    let err = |r: &SegmentRow| (r.theta_x - r.theta_x_d).hypot(r.theta_y - r.theta_y_d);
-    let rmse_rad = (rows.iter().map(|r| err(r).powi(2)).sum::<f64>() / n).sqrt();
-    let max_error_rad = rows.iter().map(err).fold(0.0, f64::max);
-    let contact_start = rows.iter().position(|r| r.contact_force > 0.0);
-    let contact_start_s = contact_start.map(|i| rows[i].t);
-    let (mut false_detections, mut detection) = (0u32, None);
-    let mut last_tau = [0.0; 2];
-    for (i, r) in rows.iter().enumerate() {
-        if r.contact_force > 0.0 {
-            last_tau = [r.contact_tau_x, r.contact_tau_y];
-        }
-        let entered = r.mode == Mode::Compliance.code() && (i == 0 || rows[i - 1].mode != Mode::Compliance.code());
-        if !entered {
-            continue;
-        }
-        let window = rows[..=i].iter().rev().take_while(|p| r.t - p.t <= 0.5);
-        let touched = window.clone().any(|p| p.contact_force > 0.0);
-        if !touched {
-            false_detections += 1;
-        } else if detection.is_none() {
-            let dir = angle_between([r.direction_x, r.direction_y], last_tau);
-            detection = Some((r.t, dir));
-        }
-    }
+    let samples: Vec<softsmart_data::SegmentSample> = rows
+        .iter()
+        .map(|r| softsmart_data::SegmentSample {
+            t: r.t,
+            q: [r.theta_x, r.theta_y],
+            q_d: [r.theta_x_d, r.theta_y_d],
+            mode: r.mode,
+            direction: [r.direction_x, r.direction_y],
+            touching: r.contact_force > 0.0,
+            contact_tau: (r.contact_force > 0.0).then_some([r.contact_tau_x, r.contact_tau_y]),
+        })
+        .collect();
+    let m = softsmart_data::segment_run_metrics(&samples);
     SegmentMetrics {
-        rmse_rad,
-        max_error_rad,
-        contact_start_s,
-        detection_latency_s: detection.zip(contact_start_s).map(|((t, _), c)| (t - c).max(0.0)),
-        false_detections,
-        contact_direction_error_rad: detection.and_then(|d| d.1),
+        rmse_rad: m.rmse_rad,
+        max_error_rad: m.max_error_rad,
+        contact_start_s: m.contact_start_s,
+        detection_latency_s: m.detection_latency_s,
+        false_detections: m.false_detections,
+        contact_direction_error_rad: m.contact_direction_error_rad,
         peak_force_n: rows.iter().map(|r| r.contact_force).fold(0.0, f64::max),
         final_mode,
         switches,

@@ -22,6 +22,9 @@ pub struct Args {
     /// The contact interval T0:T1 (s), instead of the rules that find it (README, Metrics).
     #[arg(long)]
     contact: Option<String>,
+    /// 2-DOF logs: the direction of the contact's generalised force in the (θx, θy) plane (degrees), with --contact.
+    #[arg(long, requires = "contact")]
+    contact_direction: Option<f64>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -31,7 +34,8 @@ pub fn run(a: Args) -> Result<()> {
     let contact = a.contact.as_deref().map(MetricsSettings::parse_contact).transpose()?;
     let ms = MetricsSettings { p_max: a.p_max_psi * MPA_PER_PSI, contact, ..MetricsSettings::default() };
     let (mut out, mut skips): (Vec<(String, Metrics)>, Vec<usize>) = (Vec::new(), Vec::new());
-    for p in &a.logs {
+    let segment = softsmart_data::segment_metrics::segment_runs_metrics(&a.logs, contact, a.contact_direction)?;
+    for p in a.logs.iter().filter(|p| !softsmart_data::is_segment_run(p)) {
         let (trace, skipped) = softsmart_data::read_any_trace(p, a.skip_malformed)?;
         for s in &skipped {
             eprintln!("warning: skipped {}", s.error);
@@ -44,6 +48,7 @@ pub fn run(a: Args) -> Result<()> {
             .iter()
             .zip(&skips)
             .map(|((f, m), n)| serde_json::json!({ "file": f, "metrics": m, "skipped_rows": n }))
+            .chain(segment.iter().map(|(f, m)| serde_json::json!({ "file": f, "dof": 2, "metrics": m })))
             .collect();
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "logs": logs }))?);
         return Ok(());
@@ -51,6 +56,7 @@ pub fn run(a: Args) -> Result<()> {
     // The mean NCAP of every log given, for the summary line (statrs).
     let ncap: Vec<f64> = out.iter().filter_map(|(_, m)| m.ncap).collect();
     print!("{}", softsmart_data::metrics::text_table(&out));
+    print!("{}", softsmart_data::segment_metrics::segment_text_table(&segment));
     if !ncap.is_empty() {
         let mean = statrs::statistics::Statistics::mean(ncap.iter());
         println!("\nmean NCAP over the {} logs with a contact: {mean:.4}", ncap.len());
