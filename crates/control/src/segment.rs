@@ -261,10 +261,10 @@ struct VectorChange {
 
 impl VectorChange {
     /// Moves the play operator to `q`, the baselines toward `tau`, the target's and the arm's velocities `v` and
-    /// the input by the path over `memory`, or sets them there with `hold`; returns τ̃ − b. The baselines turn with the play point's bending direction (beyond
-    /// [`MIN_TURN_BEND`]): the chambers are alike under rotation, so a model error in k, d or α (a generalised
-    /// force along the bend, or along the motion) turns with the direction the segment bends in, and a baseline
-    /// left in the fixed axes lags it by the memory angle along a circle.
+    /// the input by the path over `memory`, or sets them there with `hold`; returns τ̃ − b. The baselines turn with
+    /// the play point's bending direction (beyond [`MIN_TURN_BEND`]): the chambers are alike under rotation, so a
+    /// model error in k, d or α (a generalised force along the bend, or along the motion) turns with the direction
+    /// the segment bends in, and a baseline left in the fixed axes lags it by the memory angle along a circle.
     fn follow(
         &mut self,
         q: [f64; 2],

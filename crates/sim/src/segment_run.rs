@@ -2,7 +2,8 @@
 //! 2-DOF virtual rig ([`crate::segment_rig`]), the 2-DOF controller node and the rig's own pressure node on a
 //! simulated clock over memory links. Trace and metrics of one trial.
 //!
-//! Metrics (`metrics.json`):
+//! Metrics (`metrics.json`; all but the peak force by `softsmart_data::segment_metrics`, which `softsmart metrics`
+//! runs on 2-DOF logs):
 //! - `rmse_rad`, `max_error_rad`: |q − q_d| over the controlled ticks (the plant's true q);
 //! - `contact_start_s`: the first report with a contact force;
 //! - `detection_latency_s`: the first entry into compliance at or after the contact's start, less that start;
