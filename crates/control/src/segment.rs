@@ -339,7 +339,6 @@ pub struct SegmentController {
     onset_change: [f64; 2],
     /// α·A·p as the observer was last fed it (N·m).
     input_prev: [f64; 2],
-    damping_lag: [f64; 2],
     /// q̇ through the observer's own first-order lag (k_w) (rad/s).
     arm_lag: [f64; 2],
     mode_age: f64,
@@ -419,7 +418,6 @@ impl SegmentController {
             held_at: None,
             onset_change: [0.0; 2],
             input_prev: [0.0; 2],
-            damping_lag: [0.0; 2],
             arm_lag: [0.0; 2],
             mode_age: 0.0,
             switches: 0,
@@ -547,14 +545,14 @@ impl SegmentController {
             let a = self.target(r);
             let (e, _, _, d_hat) = law(&a, self.z);
             let tau_hat = mul2(&inertia, d_hat);
-            // The uncompensated damping through the observer's own first-order lag (k_w), as the planar `change`
-            // detector adds it (`crate::detector::uncompensated_damping`): the two terms change together while the
-            // arm speeds up or slows down, and the velocity estimate's noise is filtered.
-            for ((lag, arm), v) in self.damping_lag.iter_mut().zip(&mut self.arm_lag).zip(q_dot) {
-                *lag += dt * k_w * ((1.0 - c_d) * d0 * v - *lag);
+            // The uncompensated damping at q̇ through the observer's own first-order lag (k_w), as the planar
+            // `change` detector adds it (`crate::detector::uncompensated_damping`): the two terms change together
+            // while the arm speeds up or slows down, and the velocity estimate's noise is filtered.
+            for (arm, v) in self.arm_lag.iter_mut().zip(q_dot) {
                 *arm += dt * k_w * (v - *arm);
             }
-            let tilde = [tau_hat[0] + self.damping_lag[0], tau_hat[1] + self.damping_lag[1]];
+            let uncompensated = (1.0 - c_d) * d0;
+            let tilde = [tau_hat[0] + uncompensated * self.arm_lag[0], tau_hat[1] + uncompensated * self.arm_lag[1]];
             self.mode_age += dt;
             let speed = norm(a.q_dot);
             let u = if speed >= 1e-3 { [a.q_dot[0] / speed, a.q_dot[1] / speed] } else { [0.0; 2] };
