@@ -17,6 +17,7 @@ pub use metrics::{Metrics, MetricsSettings, compute as compute_metrics};
 pub use segment_log::{SegmentLog, read_segment_log};
 pub use segment_metrics::{
     SegmentContact, SegmentRunMetrics, SegmentSample, is_segment_run, read_segment_run, segment_run_metrics,
+    segment_runs_metrics,
 };
 pub use trace::{Trace, TraceRow, read_any_trace, read_trace_csv, read_trace_mcap, write_trace_csv};
 

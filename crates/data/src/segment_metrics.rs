@@ -190,14 +190,19 @@ pub fn read_segment_run(path: &Path, contact: Option<SegmentContact>) -> Result<
     Ok(rows)
 }
 
-/// The metrics of the 2-DOF runs among `paths` (the planar ones are left out), the contact the `interval`
-/// [start, end] (s) with its direction `direction_deg` (degrees in the (θx, θy) plane) if given, else the trace's.
-/// A direction that is not finite, given without an interval, or with a planar file among `paths`, is refused.
+/// Each 2-DOF run's file and its metrics.
+pub type ScoredRuns = Vec<(String, SegmentRunMetrics)>;
+
+/// The 2-DOF runs in `paths` sorted from the rest: the runs' metrics, the contact the `interval` [start, end] (s)
+/// with its direction `direction_deg` (degrees in the (θx, θy) plane) if given, else the trace's; and the other
+/// (planar) files, in their order. A direction that is not finite, given without an interval, or with a planar
+/// file among `paths`, is refused.
 pub fn segment_runs_metrics(
     paths: &[std::path::PathBuf],
     interval: Option<(f64, f64)>,
     direction_deg: Option<f64>,
-) -> Result<Vec<(String, SegmentRunMetrics)>, DataError> {
+) -> Result<(ScoredRuns, Vec<std::path::PathBuf>), DataError> {
+    let (runs, planar): (Vec<_>, Vec<_>) = paths.iter().cloned().partition(|p| is_segment_run(p));
     if let Some(d) = direction_deg {
         let bad = |expected| DataError::Option { option: "--contact-direction", value: d.to_string(), expected };
         if !d.is_finite() {
@@ -206,14 +211,15 @@ pub fn segment_runs_metrics(
         if interval.is_none() {
             return Err(bad("a contact interval beside it (--contact T0:T1)"));
         }
-        if let Some(p) = paths.iter().find(|p| !is_segment_run(p)) {
+        if let Some(p) = planar.first() {
             let (option, value) = ("--contact-direction", format!("{d} with the planar log {}", p.display()));
             return Err(DataError::Option { option, value, expected: "2-DOF logs only" });
         }
     }
     let contact = interval.map(|interval| SegmentContact { interval, direction: direction_deg.map(f64::to_radians) });
-    let runs = paths.iter().filter(|p| is_segment_run(p));
-    runs.map(|p| Ok((p.display().to_string(), segment_run_metrics(&read_segment_run(p, contact)?)))).collect()
+    let metrics =
+        runs.iter().map(|p| Ok((p.display().to_string(), segment_run_metrics(&read_segment_run(p, contact)?))));
+    Ok((metrics.collect::<Result<_, DataError>>()?, planar))
 }
 
 /// The metrics of 2-DOF runs as a text table, one line per file (angles in degrees).

@@ -34,8 +34,8 @@ pub fn run(a: Args) -> Result<()> {
     let contact = a.contact.as_deref().map(MetricsSettings::parse_contact).transpose()?;
     let ms = MetricsSettings { p_max: a.p_max_psi * MPA_PER_PSI, contact, ..MetricsSettings::default() };
     let (mut out, mut skips): (Vec<(String, Metrics)>, Vec<usize>) = (Vec::new(), Vec::new());
-    let segment = softsmart_data::segment_metrics::segment_runs_metrics(&a.logs, contact, a.contact_direction)?;
-    for p in a.logs.iter().filter(|p| !softsmart_data::is_segment_run(p)) {
+    let (segment, planar) = softsmart_data::segment_runs_metrics(&a.logs, contact, a.contact_direction)?;
+    for p in &planar {
         let (trace, skipped) = softsmart_data::read_any_trace(p, a.skip_malformed)?;
         for s in &skipped {
             eprintln!("warning: skipped {}", s.error);
