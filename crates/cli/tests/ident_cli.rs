@@ -294,49 +294,73 @@ fn skip_malformed_works_everywhere_and_is_counted() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// 2-DOF logs made by the simulator's segment (random steps on all three chambers, noise on), written as CSV.
-fn segment_logs(dir: &Path, truth: &softsmart_sim::segment_plant::SegmentPlant, n: u64) -> Vec<PathBuf> {
-    let capture = softsmart_sim::capture::CaptureParams::default();
-    (0..n)
-        .map(|s| {
-            let e = truth.excitation(8.0, 0.2, &capture, 40 + s);
-            let mut text = String::from("t,theta_x,theta_y,p1,p2,p3\n");
-            for ((t, q), p) in e.t.iter().zip(&e.q).zip(&e.p) {
-                text.push_str(&format!("{t},{},{},{},{},{}\n", q[0], q[1], p[0], p[1], p[2]));
-            }
-            let f = dir.join(format!("segment_{s}.csv"));
-            std::fs::write(&f, text).unwrap();
-            f
+/// The identification protocol of the segment end to end: `softsmart simulate` runs every trial of the excitation
+/// scenario (`scenarios/excitation-segment.toml`, the open-loop multisines the rig's controller runs) through the
+/// rig's own nodes, and the traces are the logs `identify --dof 2` reads. Returns them and the simulated plant.
+fn excitation_traces(dir: &Path) -> (Vec<PathBuf>, softsmart_sim::segment_plant::SegmentPlant) {
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/excitation-segment.toml");
+    let l = softsmart_sim::segment_run::load_if_segment(&scenario).unwrap().expect("a 2-DOF scenario");
+    assert_eq!(l.scenario.controller, softsmart_sim::Drive::OpenLoop);
+    let files = (0..l.scenario.trials)
+        .map(|i| {
+            let out = dir.join(format!("excitation_{i}"));
+            let mut cmd = bin();
+            cmd.arg("simulate").arg(&scenario).args(["--no-plots", "--trial", &i.to_string(), "--out"]).arg(&out);
+            let st = cmd.output().unwrap();
+            assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+            out.join("trace.csv")
         })
-        .collect()
+        .collect();
+    (files, l.scenario.plant)
 }
 
-/// Everywhere: `identify --dof 2` recovers a segment 20–45 % off the nominal from three of its logs (to 3 %), writes
-/// a model file whose bounds are the per-trial spread, and `simulate --model` runs a 2-DOF scenario on it. Bad
-/// input (one log, a log without a column) is refused, naming the file and the field, and writes nothing.
+/// Everywhere: `identify --dof 2` recovers a segment 20–40 % off the nominal from the three traces of the
+/// excitation scenario (to 3 %; the capture's 8-ms latency, which delays the measured pose against the pressures,
+/// biases d up by 1.5 %), writes a model file whose bounds are the per-trial spread, and `simulate --model` runs a
+/// 2-DOF scenario on it. Bad input (one log, a log without a column) is refused, naming the file and the field, and
+/// writes nothing.
 #[test]
 fn identify_dof_2_recovers_the_segment_from_its_logs() {
     let d = tmp("segment");
-    let mut model = Model::default();
-    model.offset.vertex_rounding = 10f64.to_radians();
-    (model.identified.k, model.identified.d, model.identified.alpha) = (0.62, 0.55, 1.55);
-    let truth = softsmart_sim::segment_plant::SegmentPlant {
-        model,
-        fast_damping: 0.55,
-        ..softsmart_sim::segment_plant::SegmentPlant::default()
-    };
-    let files = segment_logs(&d, &truth, 3);
+    let (files, truth) = excitation_traces(&d);
+    let want = truth.model.identified;
+    // The scenario's plant holds the model class (a constant damping) and differs from the fit's start.
+    assert_eq!(truth.fast_damping, want.d);
+    let start = Model::default().identified;
+    for (a, b) in [(want.k, start.k), (want.d, start.d), (want.alpha, start.alpha)] {
+        assert!((a / b - 1.0).abs() > 0.2, "{a} against the start's {b}");
+    }
     let out = d.join("model.toml");
     let st = bin().args(["identify", "--dof", "2", "--json", "--out"]).arg(&out).args(&files).output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
     let m: Model = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     for (got, want, name) in
-        [(m.identified.k, 0.62, "k"), (m.identified.d, 0.55, "d"), (m.identified.alpha, 1.55, "alpha")]
+        [(m.identified.k, want.k, "k"), (m.identified.d, want.d, "d"), (m.identified.alpha, want.alpha, "alpha")]
     {
         assert!((got / want - 1.0).abs() < 0.03, "{name}: {got} against {want}");
         assert_eq!(j["pooled"][name].as_f64().unwrap(), got, "{name}: the JSON and the model file agree");
     }
+    // README quotes this fit.
+    let fits: Vec<String> = j["pooled"]["fit_percent"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            format!("fit {:.1} % (θx) and {:.1} % (θy) on each trial", f[0].as_f64().unwrap(), f[1].as_f64().unwrap())
+        })
+        .collect();
+    assert!(fits.iter().all(|f| *f == fits[0]), "{fits:?}");
+    let quoted = format!(
+        "this finds k {:.4}, d {:.4}, α {:.4}, {}: d\n  comes out {:.1} % high",
+        m.identified.k,
+        m.identified.d,
+        m.identified.alpha,
+        fits[0],
+        100.0 * (m.identified.d / want.d - 1.0)
+    );
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")).unwrap();
+    assert!(readme.contains(&quoted), "README should read: {quoted}");
     // The bounds are the per-trial half-widths: positive, and small beside the values for trials of one plant.
     let b = m.identified;
     assert!([b.k_bound / b.k, b.d_bound / b.d, b.alpha_bound / b.alpha].iter().all(|&r| r > 0.0 && r < 0.1), "{b:?}");
@@ -346,8 +370,8 @@ fn identify_dof_2_recovers_the_segment_from_its_logs() {
     // on the model file: tracked within the 1° target, with no false detection.
     let circle = d.join("circle.toml");
     let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/circle-smart.toml"));
-    let plant = "\n[plant.model.identified]\nk = 0.62\nd = 0.55\nalpha = 1.55\n";
-    std::fs::write(&circle, text.unwrap() + plant).unwrap();
+    let plant = format!("\n[plant.model.identified]\nk = {}\nd = {}\nalpha = {}\n", want.k, want.d, want.alpha);
+    std::fs::write(&circle, text.unwrap() + &plant).unwrap();
     let st =
         bin().arg("simulate").arg(circle).arg("--model").arg(&out).args(["--no-plots", "--out"]).arg(&sim).output();
     let st = st.unwrap();

@@ -111,6 +111,9 @@ fn reproduce_writes_the_summary_and_the_figures() {
     assert_eq!(seg.len(), 7);
     assert!(seg.iter().all(|x| x["trials"][0]["rmse_rad"].is_number()), "{seg:?}");
     assert!(md.contains("## Beyond the paper: the segment bending in any direction (2-DOF)"));
+    // The open-loop excitation is named, not run as a control experiment.
+    assert!(md.contains("`excitation-segment.toml` is the identification excitation (open loop)"), "{md}");
+    assert!(seg.iter().all(|x| !x["file"].as_str().unwrap().ends_with("excitation-segment.toml")), "{seg:?}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -3,6 +3,7 @@
 
 pub mod detector;
 mod error;
+pub mod excitation;
 pub mod interface;
 pub mod law;
 pub mod ndob;

@@ -28,6 +28,7 @@ use softsmart_model::segment_dynamics::mul2;
 use softsmart_model::{AllocationStatus, NullCriterion, allocate_segment, pressure_force};
 
 use crate::detector::{CHANGE_PLAY, Detector};
+use crate::excitation::{Multisine, MultisineSignal};
 use crate::settings::{ObserverInput, Recovery};
 use crate::task::{Pose, ReferenceOrigin, TaskSettings};
 use crate::{ControlError, ControllerKind, Mode, Settings, VelocityEstimator};
@@ -728,11 +729,23 @@ pub struct SegmentTaskOutput {
     pub status: SegmentStatus,
 }
 
-/// The 2-DOF control task: the planar task's gates (`crate::task`) around [`SegmentController`]. A pose (θ, ψ)
-/// in the planar convention (θ ≤ 0 toward ψ, `softsmart_model::bend_from_positions`) is q = −θ·d(ψ).
+/// What drives the chambers of a [`SegmentTask`]. The closed-loop variant is the larger by far; a task holds one
+/// drive and nothing stores many, so it is kept inline rather than boxed (no allocation, no indirection per step).
+#[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)]
+enum SegmentDrive {
+    /// A controller closing the loop on the pose.
+    Closed(SegmentController),
+    /// The identification excitation, open loop (`crate::excitation`).
+    Excitation(MultisineSignal),
+}
+
+/// The 2-DOF control task: the planar task's gates (`crate::task`) around [`SegmentController`], or around the
+/// open-loop identification excitation ([`MultisineSignal`]). A pose (θ, ψ) in the planar convention (θ ≤ 0
+/// toward ψ, `softsmart_model::bend_from_positions`) is q = −θ·d(ψ).
 #[derive(Debug, Clone)]
 pub struct SegmentTask {
-    controller: SegmentController,
+    drive: SegmentDrive,
     reference: Option<SegmentReferenceSpec>,
     settings: TaskSettings,
     origin: Option<[f64; 2]>,
@@ -763,7 +776,7 @@ impl SegmentTask {
             r.validate()?;
         }
         Ok(Self {
-            controller: SegmentController::new(kind, settings, null, pressure_loop)?,
+            drive: SegmentDrive::Closed(SegmentController::new(kind, settings, null, pressure_loop)?),
             reference,
             settings: task,
             origin: None,
@@ -773,9 +786,35 @@ impl SegmentTask {
         })
     }
 
-    /// The controller (its mode and switch count).
-    pub fn controller(&self) -> &SegmentController {
-        &self.controller
+    /// The identification excitation `x` of the three chambers, open loop, at the control period `period` (s):
+    /// its commands from the first tick, then the vent pressure once it has ended. The task's gates stay: with no
+    /// fresh pose the chambers are vented (the log would have no pose to fit), and q_d is the first pose.
+    pub fn excitation(x: Multisine, period: f64, task: TaskSettings) -> Result<Self, ControlError> {
+        Ok(Self {
+            drive: SegmentDrive::Excitation(MultisineSignal::new(x, period)?),
+            reference: None,
+            settings: task,
+            origin: None,
+            start: None,
+            stale_ticks: 0,
+            failed_ticks: 0,
+        })
+    }
+
+    /// The controller (its mode and switch count); `None` for the excitation.
+    pub fn controller(&self) -> Option<&SegmentController> {
+        match &self.drive {
+            SegmentDrive::Closed(c) => Some(c),
+            SegmentDrive::Excitation(_) => None,
+        }
+    }
+
+    /// The excitation, for an open-loop task.
+    pub fn excitation_signal(&self) -> Option<&MultisineSignal> {
+        match &self.drive {
+            SegmentDrive::Closed(_) => None,
+            SegmentDrive::Excitation(x) => Some(x),
+        }
     }
 
     /// One tick at `now` (s) with the latest pose and measured pressures.
@@ -806,7 +845,21 @@ impl SegmentTask {
             ReferenceOrigin::Absolute => [0.0; 2],
         });
         let reference = sample(origin);
-        match self.controller.step(&SegmentMeasurement { t: now, q, pressures }, &reference) {
+        let controller = match &mut self.drive {
+            SegmentDrive::Closed(c) => c,
+            SegmentDrive::Excitation(x) => {
+                let command = x.pressures(t).unwrap_or(vent);
+                return SegmentTaskOutput {
+                    command,
+                    reference,
+                    t,
+                    q: Some(q),
+                    telemetry: None,
+                    status: SegmentStatus::Ok,
+                };
+            }
+        };
+        match controller.step(&SegmentMeasurement { t: now, q, pressures }, &reference) {
             Ok(o) => SegmentTaskOutput {
                 command: o.pressures,
                 reference,
@@ -933,5 +986,30 @@ mod tests {
         for i in 0..3 {
             assert!((p1[i] - permuted[i]).abs() < 1e-9, "{p1:?} vs {permuted:?}");
         }
+    }
+
+    /// The excitation task sends the signal's commands at the time since its first tick, whatever the pose, vents
+    /// without a fresh pose, and vents once the signal has ended; it has no controller.
+    #[test]
+    fn the_excitation_task_commands_the_signal_then_vents() {
+        let x = Multisine::default();
+        let signal = MultisineSignal::new(x, 0.01).unwrap();
+        let settings = TaskSettings { p_vent: 0.006, ..TaskSettings::default() };
+        let mut task = SegmentTask::excitation(x, 0.01, settings).unwrap();
+        assert!(task.controller().is_none());
+        let pose = |t: f64, theta: f64| Some(Pose { received: t, theta, psi: 0.3 });
+        let t0 = 100.0;
+        for (i, theta) in [(0, -0.01), (700, -0.2), (2000, 0.1)] {
+            let now = t0 + 0.01 * f64::from(i);
+            let o = task.step(now, pose(now, theta), [0.1; 3]);
+            assert_eq!(o.status, SegmentStatus::Ok);
+            assert_eq!(o.command, signal.pressures(now - t0).unwrap());
+            assert_eq!(o.q, Some(pose_to_q(theta, 0.3)));
+        }
+        let stale = task.step(t0 + 30.0, pose(t0 + 29.0, -0.1), [0.1; 3]);
+        assert_eq!((stale.status, stale.command), (SegmentStatus::StalePose, [0.006; 3]));
+        let ended = task.step(t0 + x.end(), pose(t0 + x.end(), -0.1), [0.1; 3]);
+        assert_eq!((ended.status, ended.command), (SegmentStatus::Ok, [0.006; 3]));
+        assert!(SegmentTask::excitation(Multisine { harmonics: 0, ..x }, 0.01, settings).is_err());
     }
 }

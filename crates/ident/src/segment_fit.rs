@@ -5,9 +5,12 @@
 //!
 //! Output error, as the planar fit (`crate::fit`): each trial is simulated from its first measured pose at rest,
 //! driven by its measured pressures (linear between samples) through the plant's own stepper (ROS2, ten steps a
-//! sample) with a constant damping d, and Levenberg–Marquardt (`levenberg-marquardt`) minimises the squared error
-//! of both angles over every trial, in the coordinates (ln k, ln d, ln α) so every parameter stays positive. The
-//! Jacobian is by forward differences (relative step 1e-6).
+//! sample with W taken once a sample, `SegmentPlant::ros2_steps`) with a constant damping d, and
+//! Levenberg–Marquardt (`levenberg-marquardt`) minimises the squared error of both angles over every trial, in the
+//! coordinates (ln k, ln d, ln α) so every parameter stays positive. The Jacobian is by forward differences
+//! (relative step 1e-6); the trials and the Jacobian's columns are simulated in parallel. Three 64-s logs
+//! (`scenarios/excitation-segment.toml`) took 89 s on 2 cores with W taken at every step and in sequence, 16 s so
+//! (k, d and α equal to 5 digits).
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
@@ -65,9 +68,7 @@ pub fn simulate_segment(trial: &SegmentTrial, model: &Model) -> Vec<[f64; 2]> {
         let rate = core::array::from_fn(|c| (trial.p[i][c] - trial.p[i - 1][c]) / h);
         let inp = SegmentInputs { command: trial.p[i], obstacles: &[], t: trial.t[i - 1], pressure_rate: Some(rate) };
         s.p = trial.p[i - 1];
-        for _ in 0..10 {
-            s = plant.ros2_step(&s, h / 10.0, &inp);
-        }
+        s = plant.ros2_steps(&s, h / 10.0, 10, &inp);
         out.push(if s.is_finite() { s.q } else { [f64::NAN; 2] });
     }
     out
@@ -86,12 +87,16 @@ impl Problem<'_> {
         m
     }
 
+    /// The residuals at `x`: the trials simulated in parallel (each is independent; the result is the same as in
+    /// sequence, bit for bit).
     fn residuals_at(&self, x: &DVector<f64>) -> Option<DVector<f64>> {
+        use rayon::prelude::*;
         let m = self.model(x);
-        let mut r = Vec::new();
-        for tr in self.trials {
-            for (sim, meas) in simulate_segment(tr, &m).iter().zip(&tr.q) {
-                r.extend([sim[0] - meas[0], sim[1] - meas[1]]);
+        let sims: Vec<Vec<[f64; 2]>> = self.trials.par_iter().map(|tr| simulate_segment(tr, &m)).collect();
+        let mut r = Vec::with_capacity(2 * self.trials.iter().map(|t| t.q.len()).sum::<usize>());
+        for (sim, tr) in sims.iter().zip(self.trials) {
+            for (s, meas) in sim.iter().zip(&tr.q) {
+                r.extend([s[0] - meas[0], s[1] - meas[1]]);
             }
         }
         r.iter().all(|v| v.is_finite()).then(|| DVector::from_vec(r))
@@ -116,15 +121,24 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
         self.residuals_at(&self.x)
     }
 
+    /// Forward differences: the residuals at x and at x + h·e_c for the three parameters, computed in parallel.
     fn jacobian(&self) -> Option<DMatrix<f64>> {
-        let base = self.residuals_at(&self.x)?;
+        use rayon::prelude::*;
+        let h = 1e-6;
+        let at: Vec<Option<DVector<f64>>> = (0..4)
+            .into_par_iter()
+            .map(|c| {
+                let mut xp = self.x.clone();
+                if c < 3 {
+                    xp[c] += h;
+                }
+                self.residuals_at(&xp)
+            })
+            .collect();
+        let base = at[3].as_ref()?;
         let mut j = DMatrix::<f64>::zeros(base.len(), 3);
         for c in 0..3 {
-            let h = 1e-6;
-            let mut xp = self.x.clone();
-            xp[c] += h;
-            let rp = self.residuals_at(&xp)?;
-            for (i, (a, b)) in rp.iter().zip(&base).enumerate() {
+            for (i, (a, b)) in at[c].as_ref()?.iter().zip(base).enumerate() {
                 j[(i, c)] = (a - b) / h;
             }
         }

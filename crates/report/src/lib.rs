@@ -54,8 +54,11 @@ pub struct Reproduction {
     pub authors: Result<AuthorsTable, String>,
     /// Wall time of the simulation (s).
     pub seconds: f64,
-    /// Beyond the paper: the 2-DOF scenarios (`dof = 2`) and their trials, in file order.
+    /// Beyond the paper: the 2-DOF scenarios (`dof = 2`) and their trials, in file order, closed loop.
     pub segment: Vec<(LoadedSegmentScenario, Vec<SegmentTrial>)>,
+    /// The 2-DOF open-loop scenarios (the identification excitation), not run: they are no control experiment;
+    /// `softsmart identify --dof 2` fits their traces.
+    pub segment_excitations: Vec<String>,
 }
 
 impl Reproduction {
@@ -104,9 +107,10 @@ pub fn scenario_files(dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
 /// folder of the authors' logs (their table is reported beside ours when it is there); `tick` is called once
 /// per finished run.
 pub fn reproduce(dir: &Path, data: &Path, tick: &(dyn Fn() + Sync)) -> Result<Reproduction, ReportError> {
-    let (mut scenarios, mut segment) = (Vec::new(), Vec::new());
+    let (mut scenarios, mut segment, mut segment_excitations) = (Vec::new(), Vec::new(), Vec::new());
     for f in scenario_files(dir)? {
         match load_if_segment(&f)? {
+            Some(s) if s.scenario.controller == softsmart_sim::Drive::OpenLoop => segment_excitations.push(s.file),
             Some(s) => segment.push(s),
             None => scenarios.push(LoadedScenario::load(&f)?),
         }
@@ -138,5 +142,16 @@ pub fn reproduce(dir: &Path, data: &Path, tick: &(dyn Fn() + Sync)) -> Result<Re
     trends.extend(window::trend(&scenarios, &window, &runs));
     let checks = checks(&runs);
     let authors = authors_table(data);
-    Ok(Reproduction { scenarios, results, runs, trends, checks, window, authors, seconds, segment })
+    Ok(Reproduction {
+        scenarios,
+        results,
+        runs,
+        trends,
+        checks,
+        window,
+        authors,
+        seconds,
+        segment,
+        segment_excitations,
+    })
 }

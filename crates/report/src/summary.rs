@@ -309,4 +309,11 @@ fn segment_section(s: &mut String, r: &Reproduction) {
         }
     }
     s.push_str("\nMetric definitions: the docs of `softsmart_sim::segment_run`. Figure: `segment.png` (the paths in the (θx, θy) plane).\n");
+    for f in &r.segment_excitations {
+        let name = f.rsplit('/').next().unwrap_or(f);
+        let _ = writeln!(
+            s,
+            "\n`{name}` is the identification excitation (open loop), not a control experiment, so it is not run here: `softsmart identify --dof 2` fits its traces (README, 2-DOF)."
+        );
+    }
 }

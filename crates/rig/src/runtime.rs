@@ -6,6 +6,7 @@ use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use softsmart_control::excitation::Multisine;
 use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec, SegmentTask};
 use softsmart_control::{
     ControlTask, ControllerKind, ReferenceOrigin, ReferenceSpec, Settings, TaskSettings, reference::Reference,
@@ -241,8 +242,8 @@ pub fn default_scenario() -> PathBuf {
 /// from. Read without the simulator (the rest of the file is the plant's).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControlSpec {
-    /// The controller.
-    pub kind: ControllerKind,
+    /// The controller; `None` for a 2-DOF scenario's open-loop excitation (`controller = "open-loop"`).
+    pub kind: Option<ControllerKind>,
     /// Its settings.
     pub settings: Settings,
     /// θ_d.
@@ -257,8 +258,10 @@ pub struct ControlSpec {
 /// What a 2-DOF scenario adds to the controller's kind and settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SegmentSpec {
-    /// q_d.
-    pub reference: SegmentReferenceSpec,
+    /// q_d (closed loop).
+    pub reference: Option<SegmentReferenceSpec>,
+    /// The identification excitation (open loop: `controller = "open-loop"`, an `[excitation]` table).
+    pub excitation: Option<Multisine>,
     /// The chambers' common pressure.
     pub null: NullCriterion,
     /// The inner pressure loop.
@@ -273,8 +276,13 @@ impl ControlSpec {
         let bad = |message: String| RigError::Config { file: file.clone(), message };
         let table: toml::Table = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
         let name = table.get("controller").and_then(|v| v.as_str()).unwrap_or("(none)");
-        let kind = ControllerKind::from_name(name)
-            .map_err(|e| bad(format!("controller = {e} (the rig runs a controller)")))?;
+        let open_loop = name == "open-loop" && table.contains_key("dof");
+        let kind = match open_loop {
+            true => None,
+            false => Some(ControllerKind::from_name(name).map_err(|e| {
+                bad(format!("controller = {e} (the rig runs a controller, or a 2-DOF scenario's open-loop excitation)"))
+            })?),
+        };
         let settings: Settings = match table.get("settings") {
             Some(v) => v.clone().try_into().map_err(|e| bad(format!("[settings]: {e}")))?,
             None => Settings::default(),
@@ -285,11 +293,25 @@ impl ControlSpec {
                 return Err(bad(format!("dof = {dof}: expected 2 (a planar scenario has no dof)")));
             }
             let get = |k: &str| table.get(k).cloned();
-            let reference: SegmentReferenceSpec = get("reference")
-                .ok_or_else(|| bad("a 2-DOF scenario needs a [reference]".into()))?
-                .try_into()
-                .map_err(|e| bad(format!("[reference]: {e}")))?;
-            reference.validate()?;
+            let reference: Option<SegmentReferenceSpec> = match (get("reference"), open_loop) {
+                (Some(_), true) => return Err(bad("[reference]: an open-loop excitation tracks no reference".into())),
+                (None, false) => return Err(bad("a closed-loop 2-DOF scenario needs a [reference]".into())),
+                (r, _) => r.map(|v| v.try_into().map_err(|e| bad(format!("[reference]: {e}")))).transpose()?,
+            };
+            let excitation: Option<Multisine> = match (get("excitation"), open_loop) {
+                (Some(_), false) => return Err(bad("[excitation]: only controller = \"open-loop\" runs one".into())),
+                (None, true) => return Err(bad("controller = \"open-loop\" needs an [excitation] table".into())),
+                (x, _) => x.map(|v| v.try_into().map_err(|e| bad(format!("[excitation]: {e}")))).transpose()?,
+            };
+            if let Some(x) = &excitation {
+                let l = &settings.limits;
+                if x.p_low < l.p_min || x.p_high > l.p_max {
+                    return Err(bad(format!(
+                        "[excitation]: p_low = {}, p_high = {} MPa: expected within settings.limits [{}, {}] MPa",
+                        x.p_low, x.p_high, l.p_min, l.p_max
+                    )));
+                }
+            }
             let null = match get("null") {
                 Some(v) => v.try_into().map_err(|e| bad(format!("null: {e}")))?,
                 None => NullCriterion::default(),
@@ -298,11 +320,16 @@ impl ControlSpec {
                 Some(v) => Some(v.try_into().map_err(|e| bad(format!("[pressure_loop]: {e}")))?),
                 None => None,
             };
-            let segment = SegmentSpec { reference, null, pressure_loop };
-            // Checks the kind, the settings, the null criterion and the loop together.
-            SegmentTask::new(kind, &settings, null, pressure_loop, Some(reference), TaskSettings::default())?;
-            let origin = ReferenceOrigin::FirstPose;
-            return Ok(Self { kind, settings, reference: None, origin, segment: Some(segment) });
+            let spec = Self {
+                kind,
+                settings,
+                reference: None,
+                origin: ReferenceOrigin::FirstPose,
+                segment: Some(SegmentSpec { reference, excitation, null, pressure_loop }),
+            };
+            // Checks the kind, the settings, the reference, the excitation, the null criterion and the loop together.
+            spec.segment_task()?;
+            return Ok(spec);
         }
         let reference: Option<ReferenceSpec> = match table.get("reference") {
             Some(v) => Some(v.clone().try_into().map_err(|e| bad(format!("[reference]: {e}")))?),
@@ -325,14 +352,21 @@ impl ControlSpec {
     pub fn segment_task(&self) -> Result<Option<SegmentTask>, RigError> {
         let Some(g) = &self.segment else { return Ok(None) };
         let t = TaskSettings { p_vent: self.settings.limits.p_min, origin: self.origin, ..TaskSettings::default() };
-        Ok(Some(SegmentTask::new(self.kind, &self.settings, g.null, g.pressure_loop, Some(g.reference), t)?))
+        Ok(Some(match self.kind {
+            Some(kind) => SegmentTask::new(kind, &self.settings, g.null, g.pressure_loop, g.reference, t)?,
+            None => SegmentTask::excitation(g.excitation.unwrap_or_default(), self.settings.period, t)?,
+        }))
     }
 
     /// The control task.
     pub fn task(&self) -> Result<ControlTask, RigError> {
         let reference = self.reference.clone().map(Reference::new).transpose()?;
         let t = TaskSettings { p_vent: self.settings.limits.p_min, origin: self.origin, ..TaskSettings::default() };
-        Ok(ControlTask::new(self.kind, &self.settings, reference, t)?)
+        let kind = self.kind.ok_or_else(|| RigError::Config {
+            file: "(scenario)".into(),
+            message: "controller = \"open-loop\" is a 2-DOF excitation: it has no planar control task".into(),
+        })?;
+        Ok(ControlTask::new(kind, &self.settings, reference, t)?)
     }
 }
 

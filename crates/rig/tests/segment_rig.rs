@@ -6,8 +6,13 @@ use std::path::PathBuf;
 
 use softsmart_rig::runtime::{self, Ports, RigConfig};
 
+/// The tests of this file run one at a time: `Ports::free` finds ports free when it looks, and two runs looking
+/// at once would find the same ones.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn the_2dof_segment_runs_on_the_rig_processes() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let scenario = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/circle-smart.toml");
     let ports = Ports::free().unwrap();
     let cfg = |seconds: f64| RigConfig {
@@ -66,4 +71,61 @@ fn the_2dof_segment_runs_on_the_rig_processes() {
     assert!(messages.iter().zip(&rows).all(|(a, b)| a.t == b.t && a.mode == b.mode && a.status == b.status));
     let _ = std::fs::remove_file(&log);
     let _ = std::fs::remove_file(&mcap);
+}
+
+/// The identification excitation on the rig's processes (`scenarios/excitation-segment.toml`, open loop) for 3 s:
+/// the controller runs the excitation task (no controller), every controlled tick sends the signal's commands at
+/// the tick's time, the measured pressures fill toward the middle pressure during the rest, and the tick log is a
+/// 2-DOF log that `identify --dof 2` reads.
+#[test]
+fn the_excitation_runs_on_the_rig_processes() {
+    use softsmart_control::excitation::MultisineSignal;
+    let scenario = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/excitation-segment.toml");
+    let spec = runtime::ControlSpec::from_scenario(&scenario).unwrap();
+    let x = spec.segment.as_ref().and_then(|s| s.excitation).expect("an excitation");
+    assert!(spec.kind.is_none() && spec.segment.as_ref().is_some_and(|s| s.reference.is_none()), "{spec:?}");
+    let signal = MultisineSignal::new(x, spec.settings.period).unwrap();
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let ports = Ports::free().unwrap();
+    let cfg = |seconds: f64| RigConfig {
+        scenario: scenario.clone(),
+        base_port: ports.0,
+        seconds,
+        key_hex: None,
+        log: None,
+        mcap: None,
+        stats: None,
+        natnet: None,
+    };
+    let (v, p) = (cfg(3.0), cfg(3.0));
+    let rig = std::thread::spawn(move || runtime::run_virtual(&v).unwrap());
+    let press = std::thread::spawn(move || {
+        let backend = runtime::virtual_backend(&p).unwrap();
+        runtime::run_pressure(&p, backend, p.seconds + 0.5).unwrap().0
+    });
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    let log = std::env::temp_dir().join(format!("softsmart-excitation-rig-{}.csv", std::process::id()));
+    let controller = runtime::run_controller(&RigConfig { log: Some(log.clone()), ..cfg(3.0) }).unwrap();
+    let (_, press) = (rig.join().unwrap(), press.join().unwrap());
+    assert!(controller.ticks >= 280 && controller.stalled_ticks <= 10, "{controller:?}");
+    assert!(press.ticks >= 330, "{press:?}");
+    let mut r = csv::Reader::from_path(&log).unwrap();
+    let rows: Vec<softsmart_nodes::SegmentTickRecord> = r.deserialize().map(|x| x.unwrap()).collect();
+    let controlled: Vec<_> = rows.iter().filter(|x| x.status == 0).collect();
+    assert!(controlled.len() >= 270, "{} controlled", controlled.len());
+    for t in &controlled {
+        let want = signal.pressures(t.t).expect("within the excitation");
+        assert_eq!([t.p1_cmd, t.p2_cmd, t.p3_cmd], want, "t = {}", t.t);
+        assert_eq!(t.mode, 0);
+    }
+    // The regulators (fill τ 0.9 s) take the chambers from p_min toward the middle pressure during the 2-s rest.
+    let mid = 0.5 * (x.p_low + x.p_high);
+    let at_rest_end = controlled.iter().rev().find(|t| t.t < x.rest).unwrap();
+    assert!(
+        [at_rest_end.p1, at_rest_end.p2, at_rest_end.p3].iter().all(|p| (0.7 * mid..=mid).contains(p)),
+        "{at_rest_end:?}"
+    );
+    let l = softsmart_data::read_segment_log(&log).unwrap();
+    assert_eq!(l.t.len(), rows.len());
+    let _ = std::fs::remove_file(&log);
 }

@@ -311,9 +311,16 @@ impl SegmentPlant {
     /// γ = 1 + 1/√2. W: ∂q̈/∂(q, q̇) by central differences (steps 1e-7 rad, 1e-6 rad/s), ∂q̈/∂p = α·M⁻¹·A exact,
     /// the pressure rows −1/τ_i. The pressure rows are eliminated, then a 4×4 LU solve.
     pub fn ros2_step(&self, s: &SegmentState, h: f64, inp: &SegmentInputs) -> SegmentState {
+        self.ros2_steps(s, h, 1, inp)
+    }
+
+    /// `n` ROS2 steps of `h` (s) with W taken once, at `s` ([`Self::ros2_step`]'s W). ROS2 is a W-method, of
+    /// order 2 whatever W is; over a short span (identification takes ten 1-ms steps a 10-ms sample) the frozen W
+    /// costs two evaluations a step instead of ten, within a few µrad of W at every step
+    /// (`tests::ros2_with_a_frozen_w_keeps_the_order`).
+    pub fn ros2_steps(&self, s: &SegmentState, h: f64, n: usize, inp: &SegmentInputs) -> SegmentState {
         const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
         let y = s.to_array();
-        let f0 = self.derivative(&y, inp);
         let mut w4 = nalgebra::Matrix4::<f64>::zeros();
         w4[(0, 2)] = 1.0;
         w4[(1, 3)] = 1.0;
@@ -348,11 +355,15 @@ impl SegmentPlant {
             x[..4].copy_from_slice(sol.as_slice());
             x
         };
-        let k1 = solve(&f0);
-        let y1: [f64; 7] = core::array::from_fn(|i| y[i] + h * k1[i]);
-        let f1 = self.derivative(&y1, inp);
-        let k2 = solve(&core::array::from_fn(|i| f1[i] - 2.0 * k1[i]));
-        SegmentState::from_array(core::array::from_fn(|i| y[i] + h * (1.5 * k1[i] + 0.5 * k2[i])))
+        let mut y = y;
+        for _ in 0..n {
+            let k1 = solve(&self.derivative(&y, inp));
+            let y1: [f64; 7] = core::array::from_fn(|i| y[i] + h * k1[i]);
+            let f1 = self.derivative(&y1, inp);
+            let k2 = solve(&core::array::from_fn(|i| f1[i] - 2.0 * k1[i]));
+            y = core::array::from_fn(|i| y[i] + h * (1.5 * k1[i] + 0.5 * k2[i]));
+        }
+        SegmentState::from_array(y)
     }
 
     /// G(q) + k·q (N·m): the generalised force the chambers must supply to hold q at rest (∇ of U + ½k|q|²).
@@ -512,6 +523,42 @@ mod tests {
             let ratio = w[0] / w[1];
             assert!((3.2..=4.8).contains(&ratio), "errors {errs:?}");
         }
+    }
+
+    /// With W taken once a 10-ms sample (`ros2_steps`, as identification takes it), ROS2 converges as with W taken
+    /// at every step, on the motion above over 0.5 s against h = 1e-5 s (W at every step), steps 1 ms to 62.5 µs.
+    #[test]
+    fn ros2_with_a_frozen_w_keeps_the_order() {
+        let plant = SegmentPlant::default();
+        let dir = 30f64.to_radians();
+        let v = [0.1 * dir.cos(), 0.1 * dir.sin()];
+        let limits = softsmart_model::PressureLimits::default();
+        let p = softsmart_model::allocate_segment(v, &limits, softsmart_model::NullCriterion::MinimumPressure);
+        let inp = free(p.unwrap().pressures);
+        let start = SegmentState { q: [0.2, 0.05], q_dot: [0.0, 0.0], p: [0.006; 3] };
+        let run = |h: f64, frozen: bool| {
+            let (mut s, per) = (start, (1e-2 / h).round() as usize);
+            for _ in 0..50 {
+                s = if frozen {
+                    plant.ros2_steps(&s, h, per, &inp)
+                } else {
+                    (0..per).fold(s, |s, _| plant.ros2_step(&s, h, &inp))
+                };
+            }
+            s
+        };
+        let fine = run(1e-5, false);
+        let err = |s: SegmentState| (s.q[0] - fine.q[0]).hypot(s.q[1] - fine.q[1]);
+        let steps = [1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5];
+        let frozen: Vec<f64> = steps.iter().map(|&h| err(run(h, true))).collect();
+        let each: Vec<f64> = steps.iter().map(|&h| err(run(h, false))).collect();
+        // At the fit's step, 15 times below the capture's noise (1.5e-4 rad), and at most 2.5 times the error of W
+        // taken at every step (3.7e-6 against 1.9e-6 rad when written).
+        assert!(frozen[0] < 1e-5 && frozen[0] < 2.5 * each[0], "frozen {frozen:?}, W at every step {each:?}");
+        // The order rises toward 2 as h·d/M falls (ratios 2.4, 2.7, 3.1, 3.4 when written; 2.9 to 3.7 with W at
+        // every step): each halving divides the error by more than the last, and by at least 3.2 at the finest.
+        let ratios: Vec<f64> = frozen.windows(2).map(|w| w[0] / w[1]).collect();
+        assert!(ratios.windows(2).all(|r| r[1] > r[0]) && ratios[3] >= 3.2, "frozen {frozen:?}, ratios {ratios:?}");
     }
 
     /// The rest pose with all chambers alike is where the offset is largest, a vertex of the triangle, where r(ψ)

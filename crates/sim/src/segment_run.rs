@@ -15,7 +15,8 @@
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec, SegmentTask};
+use softsmart_control::excitation::Multisine;
+use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec, SegmentStatus, SegmentTask, SegmentTelemetry};
 use softsmart_control::{Mode, ReferenceOrigin, Settings, TaskSettings};
 use softsmart_model::{AllocationStatus, NullCriterion, allocate_segment};
 use softsmart_nodes::{
@@ -38,7 +39,7 @@ pub struct SegmentScenario {
     pub dof: u8,
     /// Experiment name: `circle`, `wall-<direction>`, `grape-beside`, ….
     pub experiment: String,
-    /// The controller (closed loop only).
+    /// The controller, or `open-loop` for the identification excitation (`[excitation]`).
     pub controller: Drive,
     /// Trials, each with its own noise seed (seed, seed + 1, …).
     #[serde(default = "one_trial")]
@@ -51,8 +52,13 @@ pub struct SegmentScenario {
     /// Initial pose q (rad), held statically by the chambers; the rest pose at p_min if absent.
     #[serde(default)]
     pub initial: Option<[f64; 2]>,
-    /// q_d, from the first pose.
-    pub reference: SegmentReferenceSpec,
+    /// q_d, from the first pose (closed loop; an excitation has none).
+    #[serde(default)]
+    pub reference: Option<SegmentReferenceSpec>,
+    /// The identification excitation of the three chambers (`controller = "open-loop"` only; its defaults if the
+    /// table is empty).
+    #[serde(default)]
+    pub excitation: Option<Multisine>,
     /// How the chambers' common pressure is chosen.
     #[serde(default)]
     pub null: NullCriterion,
@@ -90,8 +96,20 @@ impl SegmentScenario {
         if self.dof != 2 {
             return Err(scenario_error(file, format!("dof = {}: expected 2 (a planar scenario has no dof)", self.dof)));
         }
-        if self.controller.controller().is_none() {
-            return Err(scenario_error(file, "controller = \"open-loop\": a 2-DOF scenario is closed loop".into()));
+        match (self.controller.controller(), &self.reference, &self.excitation) {
+            (Some(_), Some(_), None) | (None, None, Some(_)) => {}
+            (Some(_), _, Some(_)) => {
+                return Err(scenario_error(file, "[excitation]: only controller = \"open-loop\" runs one".into()));
+            }
+            (Some(_), None, None) => {
+                return Err(scenario_error(file, "a closed-loop scenario needs a [reference]".into()));
+            }
+            (None, Some(_), _) => {
+                return Err(scenario_error(file, "[reference]: an open-loop excitation tracks no reference".into()));
+            }
+            (None, None, None) => {
+                return Err(scenario_error(file, "controller = \"open-loop\" needs an [excitation] table".into()));
+            }
         }
         crate::error::check(
             "duration",
@@ -114,11 +132,20 @@ impl SegmentScenario {
                 .map_err(|e| scenario_error(file, e.to_string()))?;
             }
         }
-        self.reference.validate().map_err(|e| scenario_error(file, format!("reference: {e}")))?;
         self.settings.validate().map_err(|e| scenario_error(file, format!("settings: {e}")))?;
-        let kind = self.controller.controller().expect("closed loop");
-        softsmart_control::SegmentController::new(kind, &self.settings, self.null, self.pressure_loop)
-            .map_err(|e| scenario_error(file, format!("settings: {e}")))?;
+        self.task().map_err(|e| scenario_error(file, e.to_string()))?;
+        if let Some(x) = &self.excitation {
+            let l = &self.settings.limits;
+            if x.p_low < l.p_min || x.p_high > l.p_max {
+                return Err(scenario_error(
+                    file,
+                    format!(
+                        "excitation: p_low = {}, p_high = {} MPa: expected within settings.limits [{}, {}] MPa",
+                        x.p_low, x.p_high, l.p_min, l.p_max
+                    ),
+                ));
+            }
+        }
         self.plant.validate().map_err(|e| scenario_error(file, e.to_string()))?;
         self.capture.validate().map_err(|e| scenario_error(file, e.to_string()))?;
         for (i, o) in self.obstacles.iter().enumerate() {
@@ -126,6 +153,19 @@ impl SegmentScenario {
         }
         self.initial_state().map_err(|e| scenario_error(file, e.to_string()))?;
         Ok(())
+    }
+
+    /// The controller node's task: the controller tracking the reference, or the excitation. Errors name the
+    /// reference's or the settings' field.
+    pub fn task(&self) -> Result<SegmentTask, softsmart_control::ControlError> {
+        let limits = self.settings.limits;
+        let task = TaskSettings { p_vent: limits.p_min, origin: ReferenceOrigin::FirstPose, ..TaskSettings::default() };
+        match (self.controller.controller(), self.excitation) {
+            (Some(kind), _) => {
+                SegmentTask::new(kind, &self.settings, self.null, self.pressure_loop, self.reference, task)
+            }
+            (None, x) => SegmentTask::excitation(x.unwrap_or_default(), self.settings.period, task),
+        }
     }
 
     /// The plant's state at the start: at rest, every chamber at p_min, or at `initial`, held statically.
@@ -317,16 +357,7 @@ impl SegmentGraph {
             None,
         );
         let limits = sc.settings.limits;
-        let kind = sc.controller.controller().expect("validated: closed loop");
-        let task = SegmentTask::new(
-            kind,
-            &sc.settings,
-            sc.null,
-            sc.pressure_loop,
-            Some(sc.reference),
-            TaskSettings { p_vent: limits.p_min, origin: ReferenceOrigin::FirstPose, ..TaskSettings::default() },
-        )
-        .map_err(|source| SimError::Controller { t: 0.0, source })?;
+        let task = sc.task().map_err(|source| SimError::Controller { t: 0.0, source })?;
         let poses = softsmart_nodes::PoseInput::Wire(softsmart_wire::Receiver::new(None, softsmart_wire::Kind::Pose));
         let controller = SegmentControllerNode::new(task, 0, period, limits.p_min, ctl_pose, ctl_press, poses, None);
         let safety = Safety { p_max: limits.p_max, p_vent: limits.p_min, ..Safety::default() };
@@ -335,10 +366,15 @@ impl SegmentGraph {
         Ok(Self { rig, controller, pressure })
     }
 
-    /// The last tick's row, once control has started.
+    /// The last tick's row, once control has started (an excitation's ticks, with no telemetry, as tracking ones
+    /// with τ̂ = 0).
     pub fn row(&self) -> Option<SegmentRow> {
         let o = self.controller.last()?;
-        let tel = o.telemetry?;
+        let tel = match (o.telemetry, &o.status) {
+            (Some(t), _) => t,
+            (None, SegmentStatus::Ok) => SegmentTelemetry::default(),
+            (None, _) => return None,
+        };
         let q = o.q?;
         let truth = self.rig.truth();
         let dir = tel.contact_direction.unwrap_or([0.0; 2]);
@@ -396,8 +432,9 @@ pub fn run_segment_trial(ls: &LoadedSegmentScenario, trial: u32) -> Result<Segme
     if let Some(e) = graph.rig.error.take() {
         return Err(e);
     }
-    let ctl = graph.controller.task().controller();
-    let metrics = segment_metrics(&rec.rows, ctl.mode(), ctl.switches());
+    let (mode, switches) =
+        graph.controller.task().controller().map_or((Mode::Tracking, 0), |c| (c.mode(), c.switches()));
+    let metrics = segment_metrics(&rec.rows, mode, switches);
     Ok(SegmentTrial { trial, rows: rec.rows, metrics })
 }
 

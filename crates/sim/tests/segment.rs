@@ -31,9 +31,12 @@ fn run(p: &Path) -> SegmentTrial {
 fn every_2dof_scenario_meets_its_targets() {
     let files = segment_files();
     let names: Vec<String> = files.iter().map(|(p, _)| p.file_name().unwrap().to_string_lossy().into()).collect();
-    assert_eq!(files.len(), 7, "{names:?}");
+    assert_eq!(files.len(), 8, "{names:?}");
     let mut walls = 0;
     for (p, l) in &files {
+        if l.scenario.controller == softsmart_sim::Drive::OpenLoop {
+            continue; // the identification excitation: `the_excitation_scenario_drives_every_direction`
+        }
         let t = run(p);
         let m = t.metrics;
         let name = p.file_name().unwrap().to_string_lossy();
@@ -95,7 +98,7 @@ fn the_estimated_contact_direction_opposes_the_approach() {
         let t = run(&p);
         let det = t.rows.iter().find(|r| r.mode == 1).expect("detected");
         let to = match l.scenario.reference {
-            softsmart_control::SegmentReferenceSpec::Reach { to, .. } => to,
+            Some(softsmart_control::SegmentReferenceSpec::Reach { to, .. }) => to,
             _ => unreachable!("walls are reached"),
         };
         let cos = -(det.direction_x * to[0] + det.direction_y * to[1]) / to[0].hypot(to[1]);
@@ -119,7 +122,7 @@ fn bad_2dof_scenarios_are_refused() {
             "vertex_rounding = 2.0\n\n# The observer",
             "vertex_rounding",
         ),
-        ("controller = \"smart\"", "controller = \"open-loop\"", "closed loop"),
+        ("controller = \"smart\"", "controller = \"open-loop\"", "tracks no reference"),
     ]
     .into_iter()
     .enumerate()
@@ -204,4 +207,88 @@ fn the_2dof_targets_hold_over_seeds() {
             }
         }
     }
+}
+
+/// The identification excitation (`scenarios/excitation-segment.toml`, open loop): the controller node sends the
+/// signal's commands at each tick's time (to 1e-15 MPa; after the end, the vent pressure), which stay within
+/// [p_low, p_high] (the chambers' spectra and their orthogonality: `softsmart_control::excitation` tests); their
+/// force A·p points into every 30°
+/// sector with at least 0.05 MPa; and the segment bends both ways about both axes, by more than 0.1 rad each way.
+/// It does not bend into every direction, as README says: it rests 0.1 rad toward chamber 3, the vertex at +y where
+/// gravity holds it, and the corner of the pressures that pushes it to −y, chambers 1 and 2 high and 3 low at once,
+/// is the multisines' rarest; on this trial q never bends more than 0.05 rad into 240°–300°.
+#[test]
+fn the_excitation_scenario_drives_every_direction() {
+    use softsmart_control::excitation::MultisineSignal;
+    let l = load_if_segment(&dir().join("excitation-segment.toml")).unwrap().unwrap();
+    let x = l.scenario.excitation.expect("an [excitation] table");
+    let signal = MultisineSignal::new(x, l.scenario.settings.period).unwrap();
+    let t = run_segment_trial(&l, 0).unwrap();
+    assert!(t.rows.len() as f64 >= l.scenario.duration / l.scenario.settings.period - 1.0);
+    let vent = l.scenario.settings.limits.p_min;
+    let mut force = [0.0f64; 12];
+    let (mut lo, mut hi, mut into_minus_y) = ([0.0f64; 2], [0.0f64; 2], 0.0f64);
+    for r in &t.rows {
+        let cmd = [r.p1_cmd, r.p2_cmd, r.p3_cmd];
+        match signal.pressures(r.t) {
+            Some(want) => {
+                assert!(cmd.iter().zip(&want).all(|(a, b)| (a - b).abs() < 1e-15), "t = {}: {cmd:?} {want:?}", r.t);
+                assert!(cmd.iter().all(|p| (x.p_low..=x.p_high).contains(p)), "t = {}: {cmd:?}", r.t);
+            }
+            None => assert_eq!(cmd, [vent; 3], "t = {}", r.t),
+        }
+        assert_eq!(r.mode, 0);
+        let f = softsmart_model::pressure_force(cmd);
+        let sector = ((f[1].atan2(f[0]).rem_euclid(std::f64::consts::TAU) / 30f64.to_radians()) as usize).min(11);
+        force[sector] = force[sector].max(f[0].hypot(f[1]));
+        let angle = r.theta_y.atan2(r.theta_x).rem_euclid(std::f64::consts::TAU).to_degrees();
+        if (240.0..300.0).contains(&angle) {
+            into_minus_y = into_minus_y.max(r.theta_x.hypot(r.theta_y));
+        }
+        for (c, q) in [r.theta_x, r.theta_y].into_iter().enumerate() {
+            (lo[c], hi[c]) = (lo[c].min(q), hi[c].max(q));
+        }
+    }
+    assert!(force.iter().all(|&f| f > 0.05), "largest |A·p| per 30° sector (MPa): {force:?}");
+    assert!(lo.iter().all(|&q| q < -0.1) && hi.iter().all(|&q| q > 0.1), "q from {lo:?} to {hi:?} rad");
+    assert!(into_minus_y <= 0.05, "bent {into_minus_y} rad into 240°–300° (README says at most 0.05)");
+}
+
+/// Bad excitation scenarios are refused with the file and what was expected: open loop without an `[excitation]`,
+/// with a `[reference]`, an `[excitation]` under a controller, a field out of range, a pressure beyond the
+/// controller's limits, an unknown field.
+#[test]
+fn bad_excitation_scenarios_are_refused() {
+    let text = std::fs::read_to_string(dir().join("excitation-segment.toml")).unwrap();
+    let tmp = std::env::temp_dir().join(format!("softsmart-exc-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    for (i, (from, to, want)) in [
+        ("[excitation]", "[not_excitation]", "unknown field `not_excitation`"),
+        ("period = 30.0", "period = 30.0\nknob = 1", "unknown field `knob`"),
+        (
+            "[excitation]",
+            "[reference]\nkind = \"reach\"\nto = [0.1, 0.0]\nstart = 1.0\nduration = 5.0\n\n[excitation]",
+            "tracks no reference",
+        ),
+        ("controller = \"open-loop\"", "controller = \"smart\"", "only controller = \"open-loop\""),
+        ("harmonics = 6 ", "harmonics = 0 ", "excitation.harmonics"),
+        ("p_high = 0.18", "p_high = 0.3", "settings.limits"),
+        ("fade = 3.0", "fade = 40.0", "excitation.fade"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        assert!(text.contains(from), "{from}");
+        let f = tmp.join(format!("bad{i}.toml"));
+        std::fs::write(&f, text.replacen(from, to, 1)).unwrap();
+        let e = load_if_segment(&f).expect_err(want).to_string();
+        assert!(e.contains(want) && e.contains(&f.display().to_string()), "{want}: {e}");
+    }
+    let f = tmp.join("missing.toml");
+    let cut = text.find("[excitation]").unwrap();
+    let end = text.find("[plant]").unwrap();
+    std::fs::write(&f, format!("{}{}", &text[..cut], &text[end..])).unwrap();
+    let e = load_if_segment(&f).expect_err("no [excitation]").to_string();
+    assert!(e.contains("needs an [excitation] table"), "{e}");
+    let _ = std::fs::remove_dir_all(&tmp);
 }
