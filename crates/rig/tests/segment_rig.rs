@@ -1,8 +1,9 @@
 //! The 2-DOF segment on the rig's processes (issue 13, item 5): the virtual rig in 2-DOF, the pressure node
 //! driving all three chambers, and the 2-DOF controller node, each on CLOCK_MONOTONIC over loopback UDP in its own
-//! thread, as `softsmart rig virtual|pressure|controller` run them, for 2 s of the circle scenario.
+//! thread, as `softsmart rig virtual|pressure|controller` run them: 2 s of the circle scenario, and 3 s of the
+//! identification excitation.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use softsmart_rig::runtime::{self, Ports, RigConfig};
 
@@ -10,13 +11,19 @@ use softsmart_rig::runtime::{self, Ports, RigConfig};
 /// at once would find the same ones.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-#[test]
-fn the_2dof_segment_runs_on_the_rig_processes() {
+/// Runs `scenario` on the three processes (virtual rig, pressure node, controller) over loopback UDP for
+/// `seconds`, the pressure node 0.5 s longer, the controller writing its CSV tick log to `log` (and MCAP to `mcap`).
+/// One run at a time (`ONE_AT_A_TIME`). Returns the three nodes' statistics: controller, pressure node, rig.
+fn run_processes(
+    scenario: &Path,
+    seconds: f64,
+    log: &Path,
+    mcap: Option<&Path>,
+) -> (runtime::NodeStats, runtime::NodeStats, runtime::NodeStats) {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let scenario = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/circle-smart.toml");
     let ports = Ports::free().unwrap();
-    let cfg = |seconds: f64| RigConfig {
-        scenario: scenario.clone(),
+    let cfg = RigConfig {
+        scenario: scenario.to_path_buf(),
         base_port: ports.0,
         seconds,
         key_hex: None,
@@ -25,20 +32,26 @@ fn the_2dof_segment_runs_on_the_rig_processes() {
         stats: None,
         natnet: None,
     };
-    let spec = runtime::ControlSpec::from_scenario(&scenario).unwrap();
-    assert!(spec.segment.is_some() && spec.reference.is_none(), "a 2-DOF scenario");
-    let (v, p) = (cfg(2.0), cfg(2.0));
+    let (v, p) = (cfg.clone(), cfg.clone());
     let rig = std::thread::spawn(move || runtime::run_virtual(&v).unwrap());
     let press = std::thread::spawn(move || {
         let backend = runtime::virtual_backend(&p).unwrap();
         runtime::run_pressure(&p, backend, p.seconds + 0.5).unwrap().0
     });
     std::thread::sleep(std::time::Duration::from_millis(100));
+    let c = RigConfig { log: Some(log.to_path_buf()), mcap: mcap.map(Path::to_path_buf), ..cfg };
+    let controller = runtime::run_controller(&c).unwrap();
+    (controller, press.join().unwrap(), rig.join().unwrap())
+}
+
+#[test]
+fn the_2dof_segment_runs_on_the_rig_processes() {
+    let scenario = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/circle-smart.toml");
+    let spec = runtime::ControlSpec::from_scenario(&scenario).unwrap();
+    assert!(spec.segment.is_some() && spec.reference.is_none(), "a 2-DOF scenario");
     let log = std::env::temp_dir().join(format!("softsmart-segment-rig-{}.csv", std::process::id()));
     let mcap = log.with_extension("mcap");
-    let controller =
-        runtime::run_controller(&RigConfig { log: Some(log.clone()), mcap: Some(mcap.clone()), ..cfg(2.0) }).unwrap();
-    let (rig, press) = (rig.join().unwrap(), press.join().unwrap());
+    let (controller, press, rig) = run_processes(&scenario, 2.0, &log, Some(&mcap));
     // 100 Hz for 2 s; poses arrive from the first frames on (a few ticks may run before the first).
     assert!(controller.ticks >= 180, "{controller:?}");
     assert!(controller.stalled_ticks <= 10, "{controller:?}");
@@ -85,28 +98,8 @@ fn the_excitation_runs_on_the_rig_processes() {
     let x = spec.segment.as_ref().and_then(|s| s.excitation).expect("an excitation");
     assert!(spec.kind.is_none() && spec.segment.as_ref().is_some_and(|s| s.reference.is_none()), "{spec:?}");
     let signal = MultisineSignal::new(x, spec.settings.period).unwrap();
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let ports = Ports::free().unwrap();
-    let cfg = |seconds: f64| RigConfig {
-        scenario: scenario.clone(),
-        base_port: ports.0,
-        seconds,
-        key_hex: None,
-        log: None,
-        mcap: None,
-        stats: None,
-        natnet: None,
-    };
-    let (v, p) = (cfg(3.0), cfg(3.0));
-    let rig = std::thread::spawn(move || runtime::run_virtual(&v).unwrap());
-    let press = std::thread::spawn(move || {
-        let backend = runtime::virtual_backend(&p).unwrap();
-        runtime::run_pressure(&p, backend, p.seconds + 0.5).unwrap().0
-    });
-    std::thread::sleep(std::time::Duration::from_millis(100));
     let log = std::env::temp_dir().join(format!("softsmart-excitation-rig-{}.csv", std::process::id()));
-    let controller = runtime::run_controller(&RigConfig { log: Some(log.clone()), ..cfg(3.0) }).unwrap();
-    let (_, press) = (rig.join().unwrap(), press.join().unwrap());
+    let (controller, press, _) = run_processes(&scenario, 3.0, &log, None);
     assert!(controller.ticks >= 280 && controller.stalled_ticks <= 10, "{controller:?}");
     assert!(press.ticks >= 330, "{press:?}");
     let mut r = csv::Reader::from_path(&log).unwrap();

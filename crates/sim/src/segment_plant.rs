@@ -491,20 +491,26 @@ mod tests {
         SegmentInputs { command, obstacles: &[], t: 0.0, pressure_rate: None }
     }
 
+    /// The convergence tests' motion: the default plant from q = (0.2, 0.05) at rest, chambers at 0.006 MPa, toward
+    /// the command of a 0.1-MPa force along the edge normal at 30°.
+    fn edge_motion() -> (SegmentPlant, SegmentInputs<'static>, SegmentState) {
+        let dir = 30f64.to_radians();
+        let v = [0.1 * dir.cos(), 0.1 * dir.sin()];
+        let limits = softsmart_model::PressureLimits::default();
+        let p = softsmart_model::allocate_segment(v, &limits, softsmart_model::NullCriterion::MinimumPressure);
+        let start = SegmentState { q: [0.2, 0.05], q_dot: [0.0, 0.0], p: [0.006; 3] };
+        (SegmentPlant::default(), free(p.unwrap().pressures), start)
+    }
+
     /// ROS2 is second order: halving the step divides the error at 0.5 s (against h = 1e-5 s) by 4 ± 20 % at steps
     /// h·d/M ≤ 0.5 (coarser, the stiff velocity mode reduces the order, as for the planar plant), in a free
     /// motion inside one sector of the triangle (across a vertex r′ jumps, and with it G: the order drops there),
     /// toward a command along its edge normal (30°).
     #[test]
     fn ros2_converges_at_second_order() {
-        let plant = SegmentPlant::default();
-        let dir = 30f64.to_radians();
-        let v = [0.1 * dir.cos(), 0.1 * dir.sin()];
-        let limits = softsmart_model::PressureLimits::default();
-        let p = softsmart_model::allocate_segment(v, &limits, softsmart_model::NullCriterion::MinimumPressure);
-        let inp = free(p.unwrap().pressures);
+        let (plant, inp, start) = edge_motion();
         let run = |h: f64| {
-            let mut s = SegmentState { q: [0.2, 0.05], q_dot: [0.0, 0.0], p: [0.006; 3] };
+            let mut s = start;
             let n = (0.5 / h).round() as usize;
             for _ in 0..n {
                 s = plant.ros2_step(&s, h, &inp);
@@ -529,13 +535,7 @@ mod tests {
     /// at every step, on the motion above over 0.5 s against h = 1e-5 s (W at every step), steps 1 ms to 62.5 µs.
     #[test]
     fn ros2_with_a_frozen_w_keeps_the_order() {
-        let plant = SegmentPlant::default();
-        let dir = 30f64.to_radians();
-        let v = [0.1 * dir.cos(), 0.1 * dir.sin()];
-        let limits = softsmart_model::PressureLimits::default();
-        let p = softsmart_model::allocate_segment(v, &limits, softsmart_model::NullCriterion::MinimumPressure);
-        let inp = free(p.unwrap().pressures);
-        let start = SegmentState { q: [0.2, 0.05], q_dot: [0.0, 0.0], p: [0.006; 3] };
+        let (plant, inp, start) = edge_motion();
         let run = |h: f64, frozen: bool| {
             let (mut s, per) = (start, (1e-2 / h).round() as usize);
             for _ in 0..50 {

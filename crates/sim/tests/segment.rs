@@ -106,34 +106,40 @@ fn the_estimated_contact_direction_opposes_the_approach() {
     }
 }
 
-/// Bad 2-DOF scenarios are refused with the file, the field and what was expected.
-#[test]
-fn bad_2dof_scenarios_are_refused() {
-    let text = std::fs::read_to_string(dir().join("circle-smart.toml")).unwrap();
-    let tmp = std::env::temp_dir().join(format!("softsmart-seg-{}", std::process::id()));
+/// Each case (from, to, want) edits the scenario `name` (its first `from` replaced by `to`, in a file of its own)
+/// and expects `load_if_segment` to refuse it with an error naming that file and holding `want`.
+fn assert_refused(name: &str, cases: &[(&str, &str, &str)]) {
+    let text = std::fs::read_to_string(dir().join(name)).unwrap();
+    let tmp = std::env::temp_dir().join(format!("softsmart-bad-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).unwrap();
-    for (i, (from, to, want)) in [
-        ("dof = 2", "dof = 2\nknob = 1", "unknown field `knob`"),
-        ("dof = 2", "dof = 3", "dof = 3"),
-        ("theta = 0.3490658503988659", "theta = -0.1", "reference.theta"),
-        ("closing_time = 0.05", "closing_time = 0.0", "pressure_loop.closing_time"),
-        (
-            "vertex_rounding = 0.17453292519943295\n\n# The observer",
-            "vertex_rounding = 2.0\n\n# The observer",
-            "vertex_rounding",
-        ),
-        ("controller = \"smart\"", "controller = \"open-loop\"", "tracks no reference"),
-    ]
-    .into_iter()
-    .enumerate()
-    {
+    for (i, (from, to, want)) in cases.iter().enumerate() {
         assert!(text.contains(from), "{from}");
         let p = tmp.join(format!("bad-{i}.toml"));
         std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
-        let e = load_if_segment(&p).unwrap_err().to_string();
-        assert!(e.contains(want) && e.contains(&format!("bad-{i}.toml")), "{e}");
+        let e = load_if_segment(&p).expect_err(want).to_string();
+        assert!(e.contains(want) && e.contains(&p.display().to_string()), "{want}: {e}");
     }
     let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// Bad 2-DOF scenarios are refused with the file, the field and what was expected.
+#[test]
+fn bad_2dof_scenarios_are_refused() {
+    assert_refused(
+        "circle-smart.toml",
+        &[
+            ("dof = 2", "dof = 2\nknob = 1", "unknown field `knob`"),
+            ("dof = 2", "dof = 3", "dof = 3"),
+            ("theta = 0.3490658503988659", "theta = -0.1", "reference.theta"),
+            ("closing_time = 0.05", "closing_time = 0.0", "pressure_loop.closing_time"),
+            (
+                "vertex_rounding = 0.17453292519943295\n\n# The observer",
+                "vertex_rounding = 2.0\n\n# The observer",
+                "vertex_rounding",
+            ),
+            ("controller = \"smart\"", "controller = \"open-loop\"", "tracks no reference"),
+        ],
+    );
 }
 
 /// The planar special case: every planar scenario run on the 2-DOF segment restricted to its plane
@@ -259,36 +265,30 @@ fn the_excitation_scenario_drives_every_direction() {
 /// controller's limits, an unknown field.
 #[test]
 fn bad_excitation_scenarios_are_refused() {
+    assert_refused(
+        "excitation-segment.toml",
+        &[
+            ("[excitation]", "[not_excitation]", "unknown field `not_excitation`"),
+            ("period = 30.0", "period = 30.0\nknob = 1", "unknown field `knob`"),
+            (
+                "[excitation]",
+                "[reference]\nkind = \"reach\"\nto = [0.1, 0.0]\nstart = 1.0\nduration = 5.0\n\n[excitation]",
+                "tracks no reference",
+            ),
+            ("controller = \"open-loop\"", "controller = \"smart\"", "only controller = \"open-loop\""),
+            ("harmonics = 6 ", "harmonics = 0 ", "excitation.harmonics"),
+            ("p_high = 0.18", "p_high = 0.3", "settings.limits"),
+            ("fade = 3.0", "fade = 40.0", "excitation.fade"),
+            // The table removed, its fields left at the top level.
+            ("[excitation]\n", "", "unknown field"),
+        ],
+    );
+    // The table removed with its fields.
     let text = std::fs::read_to_string(dir().join("excitation-segment.toml")).unwrap();
-    let tmp = std::env::temp_dir().join(format!("softsmart-exc-{}", std::process::id()));
-    std::fs::create_dir_all(&tmp).unwrap();
-    for (i, (from, to, want)) in [
-        ("[excitation]", "[not_excitation]", "unknown field `not_excitation`"),
-        ("period = 30.0", "period = 30.0\nknob = 1", "unknown field `knob`"),
-        (
-            "[excitation]",
-            "[reference]\nkind = \"reach\"\nto = [0.1, 0.0]\nstart = 1.0\nduration = 5.0\n\n[excitation]",
-            "tracks no reference",
-        ),
-        ("controller = \"open-loop\"", "controller = \"smart\"", "only controller = \"open-loop\""),
-        ("harmonics = 6 ", "harmonics = 0 ", "excitation.harmonics"),
-        ("p_high = 0.18", "p_high = 0.3", "settings.limits"),
-        ("fade = 3.0", "fade = 40.0", "excitation.fade"),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        assert!(text.contains(from), "{from}");
-        let f = tmp.join(format!("bad{i}.toml"));
-        std::fs::write(&f, text.replacen(from, to, 1)).unwrap();
-        let e = load_if_segment(&f).expect_err(want).to_string();
-        assert!(e.contains(want) && e.contains(&f.display().to_string()), "{want}: {e}");
-    }
-    let f = tmp.join("missing.toml");
-    let cut = text.find("[excitation]").unwrap();
-    let end = text.find("[plant]").unwrap();
+    let (cut, end) = (text.find("[excitation]").unwrap(), text.find("[plant]").unwrap());
+    let f = std::env::temp_dir().join(format!("softsmart-no-excitation-{}.toml", std::process::id()));
     std::fs::write(&f, format!("{}{}", &text[..cut], &text[end..])).unwrap();
     let e = load_if_segment(&f).expect_err("no [excitation]").to_string();
     assert!(e.contains("needs an [excitation] table"), "{e}");
-    let _ = std::fs::remove_dir_all(&tmp);
+    let _ = std::fs::remove_file(&f);
 }
