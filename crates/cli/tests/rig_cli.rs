@@ -90,13 +90,14 @@ fn kill_9_of_the_controller_loses_no_logged_tick_and_the_pressure_node_vents() {
 }
 
 /// The simulator is the rig's own nodes: `rig demo --simulated-clock` (the three nodes in one process on a
-/// simulated clock, under the rig's key) gives `simulate`'s metrics for the same scenario and trial, key by key.
+/// simulated clock, under the rig's key) gives `simulate`'s metrics for the same scenario and trial, key by key,
+/// planar and 2-DOF alike.
 #[test]
 fn the_rig_on_a_simulated_clock_equals_simulate() {
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let out = std::env::temp_dir().join(format!("softsmart-sim-eq-{}", std::process::id()));
     let bin = env!("CARGO_BIN_EXE_softsmart");
-    for sc in ["scenarios/stiff-smart.toml", "scenarios/grape-smc.toml"] {
+    for sc in ["scenarios/stiff-smart.toml", "scenarios/grape-smc.toml", "scenarios/wall-east-smart.toml"] {
         let st = Command::new(bin)
             .current_dir(&root)
             .args(["simulate", sc, "--trial", "0", "--no-plots", "--out"])
@@ -114,8 +115,33 @@ fn the_rig_on_a_simulated_clock_equals_simulate() {
         assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
         let rig: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
         assert_eq!(rig["metrics"], sim, "{sc}");
-        assert!(rig["metrics"]["peak_contact_force_n"].as_f64().is_some_and(|f| f > 0.5), "{sc}: {rig}");
+        // Each had its contact (the planar stiff plate and grape, the 2-DOF wall).
+        let peak = |m: &serde_json::Value| m["peak_contact_force_n"].as_f64().or(m["peak_force_n"].as_f64());
+        assert!(peak(&rig["metrics"]).is_some_and(|f| f > 0.5), "{sc}: {rig}");
         assert_eq!(rig["dropped_packets"], 0);
+        // The controller measured its pose → command latency on every controlled tick.
+        assert!(rig["latency_pose_to_command_us"]["count"].as_u64().is_some_and(|n| n > 2000), "{sc}: {rig}");
     }
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// `rig demo` runs a 2-DOF scenario's three processes on loopback (the 2-DOF controller, the pressure node on
+/// three chambers, the 2-DOF virtual rig) and scores its tick log as `softsmart metrics` does a 2-DOF log: no
+/// contact truth on a rig, so the contact metrics are empty; the circle's start, held near its first pose.
+#[test]
+fn rig_demo_runs_a_2dof_scenario() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let st = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .current_dir(&root)
+        .args(["rig", "demo", "--scenario", "scenarios/circle-smart.toml", "--seconds", "3", "--json"])
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert!(j["controller_ticks"].as_u64().unwrap() >= 290, "{j}");
+    let m = &j["metrics"];
+    assert!(m["rmse_rad"].as_f64().is_some_and(|e| e < 0.05), "{j}");
+    assert!(m["contact_start_s"].is_null() && m["detection_latency_s"].is_null(), "{j}");
+    assert_eq!((m["false_detections"].as_u64(), m["final_mode"].as_str()), (Some(0), Some("tracking")), "{j}");
+    assert!(j["latency_pose_to_command_us"]["count"].as_u64().is_some_and(|n| n > 250), "{j}");
 }

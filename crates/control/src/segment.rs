@@ -809,6 +809,11 @@ impl SegmentTask {
         }
     }
 
+    /// The task's gates.
+    pub fn settings(&self) -> &TaskSettings {
+        &self.settings
+    }
+
     /// The excitation, for an open-loop task.
     pub fn excitation_signal(&self) -> Option<&MultisineSignal> {
         match &self.drive {

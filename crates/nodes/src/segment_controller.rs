@@ -10,7 +10,7 @@ use crate::Sender;
 use crate::controller::TickInputs;
 use crate::executor::Node;
 use crate::link::Link;
-use crate::time::{Nanos, Schedule, secs};
+use crate::time::{Durations, Nanos, Schedule, secs};
 
 /// One 2-DOF controller tick as the rig's tick log writes it: what the controller saw, computed and sent.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
@@ -68,6 +68,8 @@ pub struct SegmentControllerNode<M: Link, P: Link> {
     inputs: TickInputs,
     tx: Sender,
     last: Option<SegmentTaskOutput>,
+    /// Pose sent → command sent (ns), per controlled tick, as the planar node's.
+    pub latencies: Durations,
 }
 
 impl<M: Link, P: Link> SegmentControllerNode<M, P> {
@@ -93,6 +95,7 @@ impl<M: Link, P: Link> SegmentControllerNode<M, P> {
             inputs: TickInputs::new(poses, key.clone(), p_vent),
             tx: Sender::new(key),
             last: None,
+            latencies: Durations::new(),
         }
     }
 
@@ -170,6 +173,9 @@ impl<M: Link, P: Link> Node for SegmentControllerNode<M, P> {
         self.inputs.read(&mut self.mocap, &mut self.pressure, now);
         let out = self.task.step(secs(now), self.inputs.pose.map(|p| p.0), self.inputs.pressures);
         self.tx.send(&mut self.pressure, now, Message::Command { p: out.command });
+        if let (SegmentStatus::Ok, Some((_, sent))) = (&out.status, self.inputs.pose) {
+            self.latencies.record(now.saturating_sub(sent));
+        }
         self.last = Some(out);
         self.schedule.advance(now);
     }

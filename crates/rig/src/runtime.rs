@@ -575,7 +575,19 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
         use softsmart_nodes::Link;
         let t = ex.timing[0].report();
         let dropped = node.drops().total() + node.mocap.foreign() + node.pressure.foreign();
+        if node.task().stale_ticks > 0 {
+            warnings.push(format!(
+                "the capture was stale (older than {} s) for {} of {} ticks: vent pressure held then",
+                node.task().settings().pose_timeout,
+                node.task().stale_ticks,
+                t.ticks
+            ));
+        }
+        if log_dropped > 0 {
+            warnings.push(format!("the tick log fell behind and dropped {log_dropped} ticks"));
+        }
         let stats = NodeStats {
+            latency_us: node.latencies.quantiles(),
             stalled_ticks: node.task().stale_ticks,
             log_dropped,
             ..NodeStats::of("controller", &t, node.missed(), dropped, warnings)
@@ -649,8 +661,9 @@ mod sim {
     use std::time::Duration;
 
     use softsmart_data::{MetricsSettings, compute_metrics, read_trace_csv};
+    use softsmart_data::{read_segment_run, segment_run_metrics};
     use softsmart_sim::segment_rig::SegmentRig;
-    use softsmart_sim::segment_run::load_if_segment;
+    use softsmart_sim::segment_run::{load_if_segment, run_segment_graph};
     use softsmart_sim::virtual_rig::{RigTiming, VirtualBackend, VirtualRig};
     use softsmart_sim::{LoadedScenario, RunOptions, run_graph};
 
@@ -752,7 +765,7 @@ mod sim {
 
     /// The demo's report: the run's metrics and every node's timing, as `softsmart rig demo --json` prints it.
     pub fn demo_report(
-        metrics: &softsmart_data::Metrics,
+        metrics: &impl Serialize,
         c: &NodeStats,
         p: &NodeStats,
         v: &NodeStats,
@@ -781,7 +794,10 @@ mod sim {
     /// `softsmart rig demo`: starts the three processes (`exe rig virtual|pressure|controller …`) on loopback,
     /// waits for them to stop (killing any that hangs), and reports the run from the tick log and the stats.
     pub fn demo(exe: &Path, scenario: &Path, seconds: f64) -> Result<serde_json::Value, RigError> {
-        LoadedScenario::load(scenario)?;
+        let segment = load_if_segment(scenario)?.is_some();
+        if !segment {
+            LoadedScenario::load(scenario)?;
+        }
         let dir = std::env::temp_dir().join(format!("softsmart-rig-{}", std::process::id()));
         std::fs::create_dir_all(&dir).map_err(io(format!("{}: cannot create", dir.display())))?;
         let base = Ports::free()?;
@@ -837,7 +853,13 @@ mod sim {
                 .map_err(|e| RigError::Config { file: p.display().to_string(), message: e.to_string() })
         };
         let (c, p, v) = (read("controller")?, read("pressure")?, read("virtual")?);
-        let metrics = compute_metrics(&read_trace_csv(&log)?, &MetricsSettings::default());
+        // The run's metrics from the tick log: a 2-DOF one by `softsmart_data::segment_metrics` (no contact truth
+        // on a rig: the contact metrics are empty), a planar one by `compute_metrics`.
+        let metrics = match segment {
+            true => serde_json::to_value(segment_run_metrics(&read_segment_run(&log, None)?)),
+            false => serde_json::to_value(compute_metrics(&read_trace_csv(&log)?, &MetricsSettings::default())),
+        }
+        .map_err(|e| RigError::Config { file: log.display().to_string(), message: e.to_string() })?;
         Ok(demo_report(&metrics, &c, &p, &v, &warnings, &log, Some(&mcap)))
     }
 
@@ -845,8 +867,22 @@ mod sim {
     /// sleeping), over memory links, packets under the rig's key; the report of [`demo`], the metrics from
     /// the run's trace (the plant's truth beside what the controller saw, as `softsmart simulate` gives them).
     pub fn demo_simulated(scenario: &Path, seconds: f64, log: &Path) -> Result<serde_json::Value, RigError> {
-        let ls = LoadedScenario::load(scenario)?;
         let key = Some(b"softsmart-simulated-demo-key".to_vec());
+        if let Some(l) = load_if_segment(scenario)? {
+            // The 2-DOF graph (`softsmart_sim::segment_run`): its metrics are `simulate`'s metrics.json.
+            let run = run_segment_graph(&l, 0, Some(seconds.min(l.scenario.duration)), key)?;
+            run.trial.write_trace(log)?;
+            let g = &run.graph;
+            let drops = (g.controller.drops() + g.pressure.drops() + g.rig.drops()).total();
+            let stat = |node: &str, i: usize, dropped: u64| NodeStats::of(node, &run.timing[i], 0, dropped, vec![]);
+            let (mut c, mut p, v) = (stat("controller", 1, drops), stat("pressure", 2, 0), stat("virtual", 0, 0));
+            c.latency_us = g.controller.latencies.quantiles();
+            c.stalled_ticks = g.controller.task().stale_ticks;
+            c.missed_deadlines = g.controller.missed();
+            p.vent_ticks = g.pressure.vent_ticks;
+            return Ok(demo_report(&run.trial.metrics, &c, &p, &v, &[], log, None));
+        }
+        let ls = LoadedScenario::load(scenario)?;
         let run = run_graph(&ls, 0, &RunOptions::default(), Some(seconds.min(ls.scenario.duration)), key)?;
         softsmart_data::write_trace_csv(log, &run.result.trace)?;
         let g = &run.graph;

@@ -335,8 +335,13 @@ impl Graph for SegmentGraph {
 }
 
 impl SegmentGraph {
-    /// The graph of trial `trial`.
+    /// The graph of trial `trial`, packets unsigned.
     pub fn build(ls: &LoadedSegmentScenario, trial: u32) -> Result<Self, SimError> {
+        Self::build_keyed(ls, trial, None)
+    }
+
+    /// The graph of trial `trial`, packets under `key` (the rig demo on a simulated clock uses the rig's).
+    pub fn build_keyed(ls: &LoadedSegmentScenario, trial: u32, key: Option<Vec<u8>>) -> Result<Self, SimError> {
         let sc = &ls.scenario;
         let period = nanos(sc.settings.period);
         let initial = sc.initial_state()?;
@@ -354,15 +359,17 @@ impl SegmentGraph {
             sc.seed + trial as u64,
             rig_pose,
             rig_press,
-            None,
+            key.clone(),
         );
         let limits = sc.settings.limits;
         let task = sc.task().map_err(|source| SimError::Controller { t: 0.0, source })?;
-        let poses = softsmart_nodes::PoseInput::Wire(softsmart_wire::Receiver::new(None, softsmart_wire::Kind::Pose));
-        let controller = SegmentControllerNode::new(task, 0, period, limits.p_min, ctl_pose, ctl_press, poses, None);
+        let poses =
+            softsmart_nodes::PoseInput::Wire(softsmart_wire::Receiver::new(key.clone(), softsmart_wire::Kind::Pose));
+        let controller =
+            SegmentControllerNode::new(task, 0, period, limits.p_min, ctl_pose, ctl_press, poses, key.clone());
         let safety = Safety { p_max: limits.p_max, p_vent: limits.p_min, ..Safety::default() };
-        let backend = VirtualBackend::new(press_rig, initial.p, None);
-        let pressure = PressureNode::new(backend, press_ctl, safety, 0, period, None);
+        let backend = VirtualBackend::new(press_rig, initial.p, key.clone());
+        let pressure = PressureNode::new(backend, press_ctl, safety, 0, period, key);
         Ok(Self { rig, controller, pressure })
     }
 
@@ -423,11 +430,33 @@ impl softsmart_nodes::Observer<SegmentGraph> for Recorder {
 
 /// Runs trial `trial` of a 2-DOF scenario.
 pub fn run_segment_trial(ls: &LoadedSegmentScenario, trial: u32) -> Result<SegmentTrial, SimError> {
+    Ok(run_segment_graph(ls, trial, None, None)?.trial)
+}
+
+/// A finished 2-DOF run: the trial, the graph (its counters) and the executor's timing per node (rig, controller,
+/// pressure node).
+pub struct SegmentGraphRun {
+    /// The trial.
+    pub trial: SegmentTrial,
+    /// The graph after the run.
+    pub graph: SegmentGraph,
+    /// Per node, its timing.
+    pub timing: Vec<softsmart_nodes::TimingReport>,
+}
+
+/// Runs trial `trial` of a 2-DOF scenario for `seconds` (the scenario's duration if `None`), packets under `key`.
+pub fn run_segment_graph(
+    ls: &LoadedSegmentScenario,
+    trial: u32,
+    seconds: Option<f64>,
+    key: Option<Vec<u8>>,
+) -> Result<SegmentGraphRun, SimError> {
     let sc = &ls.scenario;
-    let mut graph = SegmentGraph::build(ls, trial)?;
+    let duration = seconds.unwrap_or(sc.duration);
+    let mut graph = SegmentGraph::build_keyed(ls, trial, key)?;
     let mut ex = Executor::new(SimClock::new(0));
-    let mut rec = Recorder { rows: Vec::with_capacity((sc.duration / sc.settings.period) as usize + 1) };
-    let until = nanos(sc.duration) - nanos(sc.settings.period) / 2;
+    let mut rec = Recorder { rows: Vec::with_capacity((duration / sc.settings.period) as usize + 1) };
+    let until = nanos(duration) - nanos(sc.settings.period) / 2;
     ex.run(&mut graph, until, &mut rec, &|| false);
     if let Some(e) = graph.rig.error.take() {
         return Err(e);
@@ -435,7 +464,8 @@ pub fn run_segment_trial(ls: &LoadedSegmentScenario, trial: u32) -> Result<Segme
     let (mode, switches) =
         graph.controller.task().controller().map_or((Mode::Tracking, 0), |c| (c.mode(), c.switches()));
     let metrics = segment_metrics(&rec.rows, mode, switches);
-    Ok(SegmentTrial { trial, rows: rec.rows, metrics })
+    let timing = ex.timing.iter().map(|t| t.report()).collect();
+    Ok(SegmentGraphRun { trial: SegmentTrial { trial, rows: rec.rows, metrics }, graph, timing })
 }
 
 /// The metrics of a 2-DOF trace (module docs): `softsmart_data::segment_metrics`'s on the plant's true q and the
