@@ -294,6 +294,12 @@ fn skip_malformed_works_everywhere_and_is_counted() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// README with its words separated by single spaces (so a quoted figure may wrap).
+fn readme_words() -> String {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")).unwrap();
+    text.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
 /// The identification protocol of the segment end to end: `softsmart simulate` runs every trial of the excitation
 /// scenario (`scenarios/excitation-segment.toml`, the open-loop multisines the rig's controller runs) through the
 /// rig's own nodes, and the traces are the logs `identify --dof 2` reads. Returns them and the simulated plant.
@@ -352,15 +358,14 @@ fn identify_dof_2_recovers_the_segment_from_its_logs() {
         .collect();
     assert!(fits.iter().all(|f| *f == fits[0]), "{fits:?}");
     let quoted = format!(
-        "this finds k {:.4}, d {:.4}, α {:.4}, {}: d\n  comes out {:.1} % high",
+        "this finds k {:.4}, d {:.4}, α {:.4}, {}: d comes out {:.1} % high",
         m.identified.k,
         m.identified.d,
         m.identified.alpha,
         fits[0],
         100.0 * (m.identified.d / want.d - 1.0)
     );
-    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")).unwrap();
-    assert!(readme.contains(&quoted), "README should read: {quoted}");
+    assert!(readme_words().contains(&quoted), "README should read: {quoted}");
     // The bounds are the per-trial half-widths: positive, and small beside the values for trials of one plant.
     let b = m.identified;
     assert!([b.k_bound / b.k, b.d_bound / b.d, b.alpha_bound / b.alpha].iter().all(|&r| r > 0.0 && r < 0.1), "{b:?}");
@@ -379,6 +384,24 @@ fn identify_dof_2_recovers_the_segment_from_its_logs() {
     let metrics: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
     assert!(metrics["rmse_rad"].as_f64().unwrap() < 1f64.to_radians(), "{metrics}");
     assert_eq!(metrics["false_detections"], 0, "{metrics}");
+    // `validate` on that circle, a closed-loop log the fit never saw, on a plant whose damping falls with speed:
+    // the identified model predicts both angles above 90 % (95.5 %, 96.8 % when written); the paper's k, d, α on
+    // the same geometry, the fit's start, below 70 % (61 %, 66 %).
+    let paper = d.join("paper.toml");
+    std::fs::write(&paper, toml::to_string(&Model { identified: Model::default().identified, ..m }).unwrap()).unwrap();
+    let fits = |model: &Path| -> [f64; 2] {
+        let st = bin().arg("validate").arg(model).arg(sim.join("trace.csv")).arg("--json").output().unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+        [0, 1].map(|c| v["logs"][0]["fit_percent"][c].as_f64().unwrap())
+    };
+    let (ours, theirs) = (fits(&out), fits(&paper));
+    assert!(ours.iter().all(|&f| f > 90.0) && theirs.iter().all(|&f| f < 70.0), "{ours:?} against {theirs:?}");
+    let quoted = format!(
+        "with fits of {:.1} % (θx) and {:.1} % (θy), where the paper's k, d, α on the same geometry give {:.0} % and {:.0} %",
+        ours[0], ours[1], theirs[0], theirs[1]
+    );
+    assert!(readme_words().contains(&quoted), "README should read: {quoted}");
 
     // Bad input: one log (no spread for the bounds), and a log without theta_y.
     let bad = d.join("bad.csv");
@@ -390,4 +413,7 @@ fn identify_dof_2_recovers_the_segment_from_its_logs() {
         assert!(!st.status.success() && err.contains(want), "{err}");
         assert!(!o.exists(), "nothing written on bad input");
     }
+    let st = bin().arg("validate").arg(&out).arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("(theta_y)") && err.contains("bad.csv"), "{err}");
 }

@@ -16,4 +16,4 @@ pub use fit::{Fit, FitOptions, FitStatus, ModelClass, ModelKind, Params, fit_tri
 pub use protocol::{Bounds, Identification, ProtocolOptions, identify};
 pub use stats::{Summary, summarise};
 pub use trial::Trial;
-pub use validate::{Validation, validate_trial};
+pub use validate::{Validation, validate_trial, validation_text};

@@ -102,6 +102,54 @@ pub fn identify_segment_files(
     identify_segment(&trials, &start_model(kind))
 }
 
+/// How a 2-DOF model predicts a log (`softsmart validate MODEL.toml LOG.csv` with a 2-DOF log): the log simulated
+/// from its first pose at rest, driven by its measured pressures, as the fit does (`segment_fit::simulate_segment`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SegmentValidation {
+    /// The log.
+    pub file: String,
+    /// NRMSE fit % of θx and θy.
+    pub fit_percent: [f64; 2],
+    /// RMS of |q − q_sim| (rad).
+    pub rmse_rad: f64,
+}
+
+/// Validates `model` (its k, d, α, geometry and offset) on the 2-DOF logs at `paths`.
+pub fn validate_segment_files(
+    model: &Model,
+    paths: &[std::path::PathBuf],
+) -> Result<Vec<SegmentValidation>, IdentError> {
+    paths
+        .iter()
+        .map(|p| {
+            let file = p.display().to_string();
+            let trial = SegmentTrial::from_log(&file, softsmart_data::read_segment_log(p)?);
+            if trial.t.len() < MIN_SAMPLES {
+                let message = format!("{} samples: expected at least {MIN_SAMPLES}", trial.t.len());
+                return Err(IdentError::Trial { file, message });
+            }
+            let sim = crate::segment_fit::simulate_segment(&trial, model);
+            let se: f64 = sim.iter().zip(&trial.q).map(|(a, b)| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sum();
+            let fit = [0, 1].map(|c| {
+                let (meas, s): (Vec<f64>, Vec<f64>) = trial.q.iter().zip(&sim).map(|(a, b)| (a[c], b[c])).unzip();
+                crate::fit::fit_percent(&meas, &s)
+            });
+            Ok(SegmentValidation { file, fit_percent: fit, rmse_rad: (se / sim.len() as f64).sqrt() })
+        })
+        .collect()
+}
+
+/// The validations as `softsmart validate` prints them.
+pub fn segment_validation_text(v: &[SegmentValidation]) -> String {
+    use std::fmt::Write;
+    let mut s = format!("{:<44} {:>9} {:>9} {:>10}\n", "2-DOF log", "fit x %", "fit y %", "RMSE rad");
+    for x in v {
+        let name = softsmart_data::metrics::tail(&x.file, 44);
+        let _ = writeln!(s, "{name:<44} {:>9.1} {:>9.1} {:>10.4}", x.fit_percent[0], x.fit_percent[1], x.rmse_rad);
+    }
+    s
+}
+
 impl SegmentIdentification {
     /// The report as text: the pooled fit, then k, d, α and fit % per trial, and the spread.
     pub fn text_report(&self) -> String {

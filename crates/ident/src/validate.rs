@@ -22,6 +22,18 @@ pub struct Validation {
     pub fk_error_pcc: f64,
 }
 
+/// The validations as `softsmart validate` prints them.
+pub fn validation_text(v: &[Validation]) -> String {
+    use std::fmt::Write;
+    let mut s = format!("{:<44} {:>8} {:>10} {:>12} {:>10}\n", "trial", "fit %", "RMSE rad", "FK ext. %", "FK PCC %");
+    for v in v {
+        let name = softsmart_data::metrics::tail(&v.file, 44);
+        let (ext, pcc) = (100.0 * v.fk_error_extended, 100.0 * v.fk_error_pcc);
+        let _ = writeln!(s, "{name:<44} {:>8.1} {:>10.4} {ext:>12.2} {pcc:>10.2}", v.fit_percent, v.rmse_rad);
+    }
+    s
+}
+
 /// Validates `p` on `trial`.
 pub fn validate_trial(trial: &Trial, p: &Params, opts: &FitOptions) -> (Validation, Vec<f64>) {
     let sim = simulate_theta(trial, p, opts);

@@ -10,7 +10,7 @@ use softsmart_model::Model;
 pub struct Args {
     /// Model file (TOML, as written by `identify`).
     model: PathBuf,
-    /// Trials to validate on.
+    /// Trials to validate on: the authors' format, or 2-DOF logs (a CSV header naming theta_x, as `identify --dof 2`).
     #[arg(required = true)]
     trials: Vec<PathBuf>,
     /// Print one JSON object.
@@ -27,6 +27,15 @@ pub fn load_model(p: &std::path::Path) -> Result<Model> {
 
 pub fn run(a: Args) -> Result<()> {
     let m = load_model(&a.model)?;
+    if softsmart_data::is_segment_run(&a.trials[0]) {
+        let v = softsmart_ident::segment_protocol::validate_segment_files(&m, &a.trials)?;
+        let json = || serde_json::to_string_pretty(&serde_json::json!({ "logs": v }));
+        print!(
+            "{}",
+            if a.json { json()? + "\n" } else { softsmart_ident::segment_protocol::segment_validation_text(&v) }
+        );
+        return Ok(());
+    }
     let opts = FitOptions::for_model(&m);
     let p = Params::of_model(&m);
     let (mut out, mut skipped) = (Vec::new(), Vec::new());
@@ -38,17 +47,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "trials": out, "skipped_rows": skipped }))?);
     } else {
-        println!("{:<44} {:>8} {:>10} {:>12} {:>10}", "trial", "fit %", "RMSE rad", "FK ext. %", "FK PCC %");
-        for v in &out {
-            let name = softsmart_data::metrics::tail(&v.file, 44);
-            println!(
-                "{name:<44} {:>8.1} {:>10.4} {:>12.2} {:>10.2}",
-                v.fit_percent,
-                v.rmse_rad,
-                100.0 * v.fk_error_extended,
-                100.0 * v.fk_error_pcc
-            );
-        }
+        print!("{}", softsmart_ident::validation_text(&out));
     }
     Ok(())
 }
