@@ -92,6 +92,25 @@ impl Multisine {
         3.0 * f64::from(self.harmonics) / self.period
     }
 
+    /// Checks that [`Self::p_low`, `p_high`] lies within the controller's pressure limits.
+    pub fn check_limits(&self, limits: &softsmart_model::PressureLimits) -> Result<(), ControlError> {
+        if self.p_low < limits.p_min {
+            return Err(ControlError::InvalidSetting {
+                field: "excitation.p_low",
+                value: self.p_low,
+                expected: "a pressure at or above settings.limits.p_min (MPa)",
+            });
+        }
+        if self.p_high > limits.p_max {
+            return Err(ControlError::InvalidSetting {
+                field: "excitation.p_high",
+                value: self.p_high,
+                expected: "a pressure at or below settings.limits.p_max (MPa)",
+            });
+        }
+        Ok(())
+    }
+
     /// The excited time, `periods`·`period` (s).
     pub fn excited(&self) -> f64 {
         f64::from(self.periods) * self.period

@@ -786,12 +786,15 @@ impl SegmentTask {
         })
     }
 
-    /// The identification excitation `x` of the three chambers, open loop, at the control period `period` (s):
-    /// its commands from the first tick, then the vent pressure once it has ended. The task's gates stay: with no
-    /// fresh pose the chambers are vented (the log would have no pose to fit), and q_d is the first pose.
-    pub fn excitation(x: Multisine, period: f64, task: TaskSettings) -> Result<Self, ControlError> {
+    /// The identification excitation `x` of the three chambers, open loop, at the control period of `settings`
+    /// and within its pressure limits: its commands from the first tick, then the vent pressure once it has ended.
+    /// The task's gates stay: with no fresh pose the chambers are vented (the log would have no pose to fit), and
+    /// q_d is the first pose.
+    pub fn excitation(x: Multisine, settings: &Settings, task: TaskSettings) -> Result<Self, ControlError> {
+        settings.validate()?;
+        x.check_limits(&settings.limits)?;
         Ok(Self {
-            drive: SegmentDrive::Excitation(MultisineSignal::new(x, period)?),
+            drive: SegmentDrive::Excitation(MultisineSignal::new(x, settings.period)?),
             reference: None,
             settings: task,
             origin: None,
@@ -812,14 +815,6 @@ impl SegmentTask {
     /// The task's gates.
     pub fn settings(&self) -> &TaskSettings {
         &self.settings
-    }
-
-    /// The excitation, for an open-loop task.
-    pub fn excitation_signal(&self) -> Option<&MultisineSignal> {
-        match &self.drive {
-            SegmentDrive::Closed(_) => None,
-            SegmentDrive::Excitation(x) => Some(x),
-        }
     }
 
     /// One tick at `now` (s) with the latest pose and measured pressures.
@@ -1000,7 +995,7 @@ mod tests {
         let x = Multisine::default();
         let signal = MultisineSignal::new(x, 0.01).unwrap();
         let settings = TaskSettings { p_vent: 0.006, ..TaskSettings::default() };
-        let mut task = SegmentTask::excitation(x, 0.01, settings).unwrap();
+        let mut task = SegmentTask::excitation(x, &Settings::default(), settings).unwrap();
         assert!(task.controller().is_none());
         let pose = |t: f64, theta: f64| Some(Pose { received: t, theta, psi: 0.3 });
         let t0 = 100.0;
@@ -1015,6 +1010,13 @@ mod tests {
         assert_eq!((stale.status, stale.command), (SegmentStatus::StalePose, [0.006; 3]));
         let ended = task.step(t0 + x.end(), pose(t0 + x.end(), -0.1), [0.1; 3]);
         assert_eq!((ended.status, ended.command), (SegmentStatus::Ok, [0.006; 3]));
-        assert!(SegmentTask::excitation(Multisine { harmonics: 0, ..x }, 0.01, settings).is_err());
+        let refused = |x: Multisine| match SegmentTask::excitation(x, &Settings::default(), settings) {
+            Err(ControlError::InvalidSetting { field, .. }) => field,
+            other => panic!("expected an invalid setting, got {other:?}"),
+        };
+        assert_eq!(refused(Multisine { harmonics: 0, ..x }), "excitation.harmonics");
+        // Beyond the controller's limits (0.006–0.275 MPa by default).
+        assert_eq!(refused(Multisine { p_low: 0.001, ..x }), "excitation.p_low");
+        assert_eq!(refused(Multisine { p_high: 0.3, ..x }), "excitation.p_high");
     }
 }

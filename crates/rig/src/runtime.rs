@@ -303,15 +303,6 @@ impl ControlSpec {
                 (None, true) => return Err(bad("controller = \"open-loop\" needs an [excitation] table".into())),
                 (x, _) => x.map(|v| v.try_into().map_err(|e| bad(format!("[excitation]: {e}")))).transpose()?,
             };
-            if let Some(x) = &excitation {
-                let l = &settings.limits;
-                if x.p_low < l.p_min || x.p_high > l.p_max {
-                    return Err(bad(format!(
-                        "[excitation]: p_low = {}, p_high = {} MPa: expected within settings.limits [{}, {}] MPa",
-                        x.p_low, x.p_high, l.p_min, l.p_max
-                    )));
-                }
-            }
             let null = match get("null") {
                 Some(v) => v.try_into().map_err(|e| bad(format!("null: {e}")))?,
                 None => NullCriterion::default(),
@@ -354,7 +345,7 @@ impl ControlSpec {
         let t = TaskSettings { p_vent: self.settings.limits.p_min, origin: self.origin, ..TaskSettings::default() };
         Ok(Some(match self.kind {
             Some(kind) => SegmentTask::new(kind, &self.settings, g.null, g.pressure_loop, g.reference, t)?,
-            None => SegmentTask::excitation(g.excitation.unwrap_or_default(), self.settings.period, t)?,
+            None => SegmentTask::excitation(g.excitation.unwrap_or_default(), &self.settings, t)?,
         }))
     }
 

@@ -134,18 +134,6 @@ impl SegmentScenario {
         }
         self.settings.validate().map_err(|e| scenario_error(file, format!("settings: {e}")))?;
         self.task().map_err(|e| scenario_error(file, e.to_string()))?;
-        if let Some(x) = &self.excitation {
-            let l = &self.settings.limits;
-            if x.p_low < l.p_min || x.p_high > l.p_max {
-                return Err(scenario_error(
-                    file,
-                    format!(
-                        "excitation: p_low = {}, p_high = {} MPa: expected within settings.limits [{}, {}] MPa",
-                        x.p_low, x.p_high, l.p_min, l.p_max
-                    ),
-                ));
-            }
-        }
         self.plant.validate().map_err(|e| scenario_error(file, e.to_string()))?;
         self.capture.validate().map_err(|e| scenario_error(file, e.to_string()))?;
         for (i, o) in self.obstacles.iter().enumerate() {
@@ -164,7 +152,7 @@ impl SegmentScenario {
             (Some(kind), _) => {
                 SegmentTask::new(kind, &self.settings, self.null, self.pressure_loop, self.reference, task)
             }
-            (None, x) => SegmentTask::excitation(x.unwrap_or_default(), self.settings.period, task),
+            (None, x) => SegmentTask::excitation(x.unwrap_or_default(), &self.settings, task),
         }
     }
 

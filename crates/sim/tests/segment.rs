@@ -277,7 +277,7 @@ fn bad_excitation_scenarios_are_refused() {
             ),
             ("controller = \"open-loop\"", "controller = \"smart\"", "only controller = \"open-loop\""),
             ("harmonics = 6 ", "harmonics = 0 ", "excitation.harmonics"),
-            ("p_high = 0.18", "p_high = 0.3", "settings.limits"),
+            ("p_high = 0.18", "p_high = 0.3", "settings.limits.p_max"),
             ("fade = 3.0", "fade = 40.0", "excitation.fade"),
             // The table removed, its fields left at the top level.
             ("[excitation]\n", "", "unknown field"),
