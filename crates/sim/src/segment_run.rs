@@ -192,11 +192,9 @@ pub struct LoadedSegmentScenario {
 pub fn load_if_segment(path: &Path) -> Result<Option<LoadedSegmentScenario>, SimError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| scenario_error(&file, format!("cannot read: {e}")))?;
-    let value: toml::Table = match toml::from_str(&text) {
-        Ok(v) => v,
-        // Not TOML: the planar loader reports it.
-        Err(_) => return Ok(None),
-    };
+    // Not TOML (a syntax error, an integer beyond 64 bits): reported here, with its line, since the planar
+    // loader would report a 2-DOF file's first field instead (`dof`, unknown to it).
+    let value: toml::Table = toml::from_str(&text).map_err(|e| scenario_error(&file, e.to_string()))?;
     if !value.contains_key("dof") {
         return Ok(None);
     }

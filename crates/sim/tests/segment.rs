@@ -130,6 +130,8 @@ fn bad_2dof_scenarios_are_refused() {
         &[
             ("dof = 2", "dof = 2\nknob = 1", "unknown field `knob`"),
             ("dof = 2", "dof = 3", "dof = 3"),
+            // Beyond TOML's 64-bit integers: the parser's error, not the planar loader's `dof`.
+            ("dof = 2", "dof = 2\nseed = 18446744073709551615", "line 5"),
             ("theta = 0.3490658503988659", "theta = -0.1", "reference.theta"),
             ("closing_time = 0.05", "closing_time = 0.0", "pressure_loop.closing_time"),
             (
