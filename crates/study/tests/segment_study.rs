@@ -40,3 +40,35 @@ fn a_model_without_bounds_is_refused() {
     let e = run_segment_study(&segment_spec(2, 1, None, Some(m)), Shard::ALL, &|| {}).unwrap_err();
     assert!(e.to_string().contains("model.k_bound = 0: expected a bound > 0 and below the nominal value"), "{e}");
 }
+
+/// What a false detection of the 2-DOF default looks like (README, the 2-DOF study): trial 979 of the 1000-trial
+/// study of seed 1, a free circle on a plant with α 41 % and d 46 % below the controller's nominal (the study's
+/// model, the nine shared trials' spread). Before the vertex of the triangle at +y the arm runs ahead of its target
+/// (gravity pulls it into the vertex's rounding); past it, gravity pulls it back and the weak actuator cannot pull
+/// it through as the model expects: the arm falls more than 1° behind its target along the path, and the observer's
+/// estimate points back along the path, as a contact's would. The detection comes within 10° of the vertex, its
+/// direction within 20° of the path's reverse. This test fails once the detector tells the two apart; README then
+/// changes with it.
+#[test]
+fn a_weak_actuator_held_back_past_a_vertex_is_detected_as_a_contact() {
+    use softsmart_study::segment::scenario;
+    let spec = segment_spec(1000, 1, None, None);
+    let l = scenario(&spec, 979);
+    let nominal = l.scenario.settings.model.identified;
+    let plant = l.scenario.plant.model.identified;
+    assert!(plant.alpha / nominal.alpha < 0.6 && plant.d / nominal.d < 0.55, "{plant:?} against {nominal:?}");
+    let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
+    assert_eq!(t.metrics.false_detections, 1, "{:?}", t.metrics);
+    let i = t.rows.iter().position(|r| r.mode == 1).expect("a detection");
+    let r = &t.rows[i];
+    let angle = |y: f64, x: f64| y.atan2(x).to_degrees();
+    let (psi, psi_d) = (angle(r.theta_y, r.theta_x), angle(r.theta_y_d, r.theta_x_d));
+    assert!((psi - 90.0).abs() < 10.0, "detected at ψ = {psi}°");
+    assert!(psi_d - psi > 1.0, "the arm {:.2}° behind its target", psi_d - psi);
+    // The path runs counterclockwise: its direction at ψ_d is ψ_d + 90°, its reverse ψ_d − 90°.
+    let reverse = (angle(r.direction_y, r.direction_x) - (psi_d - 90.0) + 540.0) % 360.0 - 180.0;
+    assert!(reverse.abs() < 20.0, "direction {reverse}° from the path's reverse");
+    // Half a second before, past the vertex's rounding on the other side, the arm ran ahead of its target.
+    let before = &t.rows[i - 50];
+    assert!(angle(before.theta_y_d, before.theta_x_d) < angle(before.theta_y, before.theta_x), "{before:?}");
+}
