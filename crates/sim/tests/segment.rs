@@ -35,7 +35,7 @@ fn every_2dof_scenario_meets_its_targets() {
     let mut walls = 0;
     for (p, l) in &files {
         if l.scenario.controller == softsmart_sim::Drive::OpenLoop {
-            continue; // the identification excitation: `the_excitation_scenario_drives_every_direction`
+            continue; // the identification excitation: `the_excitation_scenario_pushes_in_every_direction`
         }
         let t = run(p);
         let m = t.metrics;
@@ -226,7 +226,7 @@ fn the_2dof_targets_hold_over_seeds() {
 /// gravity holds it, and the corner of the pressures that pushes it to −y, chambers 1 and 2 high and 3 low at once,
 /// is the multisines' rarest; on this trial q never bends more than 0.05 rad into 240°–300°.
 #[test]
-fn the_excitation_scenario_drives_every_direction() {
+fn the_excitation_scenario_pushes_in_every_direction() {
     use softsmart_control::excitation::MultisineSignal;
     let l = load_if_segment(&dir().join("excitation-segment.toml")).unwrap().unwrap();
     let x = l.scenario.excitation.expect("an [excitation] table");
