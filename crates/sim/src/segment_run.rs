@@ -1,6 +1,8 @@
 //! 2-DOF scenarios (issue 13, item 4): one TOML file per experiment with `dof = 2`, run as the planar ones are: the
 //! 2-DOF virtual rig ([`crate::segment_rig`]), the 2-DOF controller node and the rig's own pressure node on a
-//! simulated clock over memory links. Trace and metrics of one trial.
+//! simulated clock over memory links. Trace and metrics of one trial. With `controller = "open-loop"` and an
+//! `[excitation]` table the controller node runs the identification excitation (`softsmart_control::excitation`)
+//! instead of a controller: its rows carry no telemetry (τ̂ 0, tracking), and q_d is the first pose.
 //!
 //! Metrics (`metrics.json`; all but the peak force by `softsmart_data::segment_metrics`, which `softsmart metrics`
 //! runs on 2-DOF logs):
