@@ -17,7 +17,7 @@
 //!   start. As in the planar detector, b follows τ̃ for 3/k_w after a transient and while the arm is ahead of its
 //!   target; it also turns with the bending direction. At detection the contact direction n is that of the rise
 //!   of τ̃ − b since the statistic last stood below half the threshold (its average there over
-//!   [`ONSET_AVERAGE`]), the generalised force the contact puts on the arm, and compliance latches the 2-D pose.
+//!   `ONSET_AVERAGE`), the generalised force the contact puts on the arm, and compliance latches the 2-D pose.
 //!   Once the observer has settled on it (3/k_w), it releases when (τ̃ − b)·n falls below half the threshold or
 //!   to half its largest value since, or when the arm moves ahead of the pose it settled at along û by more than
 //!   twice the play, as the planar release does. Recovery ramps from the pose toward q_d at `recovery.rate`,
