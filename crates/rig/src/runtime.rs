@@ -566,17 +566,8 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
         use softsmart_nodes::Link;
         let t = ex.timing[0].report();
         let dropped = node.drops().total() + node.mocap.foreign() + node.pressure.foreign();
-        if node.task().stale_ticks > 0 {
-            warnings.push(format!(
-                "the capture was stale (older than {} s) for {} of {} ticks: vent pressure held then",
-                node.task().settings().pose_timeout,
-                node.task().stale_ticks,
-                t.ticks
-            ));
-        }
-        if log_dropped > 0 {
-            warnings.push(format!("the tick log fell behind and dropped {log_dropped} ticks"));
-        }
+        let (stale, timeout) = (node.task().stale_ticks, node.task().settings().pose_timeout);
+        warnings.extend(controller_warnings(stale, timeout, t.ticks, log_dropped));
         let stats = NodeStats {
             latency_us: node.latencies.quantiles(),
             stalled_ticks: node.task().stale_ticks,
@@ -591,17 +582,12 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
     // sleep, so that no spinning process competes with it.
     let (ex, log_dropped) = run_logged(&mut node, start, c.seconds, log.as_mut());
     let t = ex.timing[0].report();
-    if node.task().stale_ticks > 0 {
-        warnings.push(format!(
-            "the capture was stale (older than {} s) for {} of {} ticks: vent pressure held then",
-            node.task().settings().pose_timeout,
-            node.task().stale_ticks,
-            t.ticks
-        ));
-    }
-    if log_dropped > 0 {
-        warnings.push(format!("the tick log fell behind and dropped {log_dropped} ticks"));
-    }
+    warnings.extend(controller_warnings(
+        node.task().stale_ticks,
+        node.task().settings().pose_timeout,
+        t.ticks,
+        log_dropped,
+    ));
     use softsmart_nodes::Link;
     let stats = NodeStats {
         latency_us: node.latencies.quantiles(),
@@ -617,6 +603,21 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
     };
     stats.write(&c.stats)?;
     Ok(stats)
+}
+
+/// The controller's warnings at exit, planar and 2-DOF alike: `stale` of `ticks` ticks vented for a capture older
+/// than `pose_timeout` (s), and ticks the tick log dropped.
+fn controller_warnings(stale: u64, pose_timeout: f64, ticks: u64, log_dropped: u64) -> Vec<String> {
+    let mut w = Vec::new();
+    if stale > 0 {
+        w.push(format!(
+            "the capture was stale (older than {pose_timeout} s) for {stale} of {ticks} ticks: vent pressure held then"
+        ));
+    }
+    if log_dropped > 0 {
+        w.push(format!("the tick log fell behind and dropped {log_dropped} ticks"));
+    }
+    w
 }
 
 /// `softsmart rig pressure`: the pressure node on `backend` for `seconds` (its safety limits from the scenario's
