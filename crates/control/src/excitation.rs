@@ -47,6 +47,19 @@ impl Default for Multisine {
     }
 }
 
+/// Which tables a 2-DOF scenario's drive needs: a closed loop (`open_loop` false) a `[reference]` and no
+/// `[excitation]`, the open-loop excitation the other way round. The error says what is wrong, for the scenario's
+/// readers (the simulator's and the rig's) to prefix with the file.
+pub fn check_drive_tables(open_loop: bool, reference: bool, excitation: bool) -> Result<(), &'static str> {
+    match (open_loop, reference, excitation) {
+        (false, true, false) | (true, false, true) => Ok(()),
+        (false, _, true) => Err("[excitation]: only controller = \"open-loop\" runs one"),
+        (false, false, false) => Err("a closed-loop scenario needs a [reference]"),
+        (true, true, _) => Err("[reference]: an open-loop excitation tracks no reference"),
+        (true, false, false) => Err("controller = \"open-loop\" needs an [excitation] table"),
+    }
+}
+
 /// Largest harmonics per chamber.
 pub const MAX_HARMONICS: u32 = 64;
 
@@ -299,6 +312,21 @@ mod tests {
         assert!(x.pressures(s.end() - 1e-9).is_some());
         assert_eq!(x.pressures(s.end()), None);
         assert!((s.end() - 62.0).abs() < 1e-12);
+    }
+
+    /// A closed loop takes a reference and no excitation, the open loop the other way round; each other case says
+    /// which table is wrong.
+    #[test]
+    fn the_drive_takes_its_own_table() {
+        assert_eq!(check_drive_tables(false, true, false), Ok(()));
+        assert_eq!(check_drive_tables(true, false, true), Ok(()));
+        let err = |o, r, x| check_drive_tables(o, r, x).unwrap_err();
+        assert!(
+            err(false, true, true).starts_with("[excitation]") && err(false, false, true).starts_with("[excitation]")
+        );
+        assert!(err(false, false, false).contains("needs a [reference]"));
+        assert!(err(true, true, true).starts_with("[reference]") && err(true, true, false).starts_with("[reference]"));
+        assert!(err(true, false, false).contains("needs an [excitation] table"));
     }
 
     #[test]

@@ -6,7 +6,7 @@ use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use softsmart_control::excitation::Multisine;
+use softsmart_control::excitation::{Multisine, check_drive_tables};
 use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec, SegmentTask};
 use softsmart_control::{
     ControlTask, ControllerKind, ReferenceOrigin, ReferenceSpec, Settings, TaskSettings, reference::Reference,
@@ -293,16 +293,12 @@ impl ControlSpec {
                 return Err(bad(format!("dof = {dof}: expected 2 (a planar scenario has no dof)")));
             }
             let get = |k: &str| table.get(k).cloned();
-            let reference: Option<SegmentReferenceSpec> = match (get("reference"), open_loop) {
-                (Some(_), true) => return Err(bad("[reference]: an open-loop excitation tracks no reference".into())),
-                (None, false) => return Err(bad("a closed-loop 2-DOF scenario needs a [reference]".into())),
-                (r, _) => r.map(|v| v.try_into().map_err(|e| bad(format!("[reference]: {e}")))).transpose()?,
-            };
-            let excitation: Option<Multisine> = match (get("excitation"), open_loop) {
-                (Some(_), false) => return Err(bad("[excitation]: only controller = \"open-loop\" runs one".into())),
-                (None, true) => return Err(bad("controller = \"open-loop\" needs an [excitation] table".into())),
-                (x, _) => x.map(|v| v.try_into().map_err(|e| bad(format!("[excitation]: {e}")))).transpose()?,
-            };
+            let (reference, excitation) = (get("reference"), get("excitation"));
+            check_drive_tables(open_loop, reference.is_some(), excitation.is_some()).map_err(|m| bad(m.into()))?;
+            let reference: Option<SegmentReferenceSpec> =
+                reference.map(|v| v.try_into().map_err(|e| bad(format!("[reference]: {e}")))).transpose()?;
+            let excitation: Option<Multisine> =
+                excitation.map(|v| v.try_into().map_err(|e| bad(format!("[excitation]: {e}")))).transpose()?;
             let null = match get("null") {
                 Some(v) => v.try_into().map_err(|e| bad(format!("null: {e}")))?,
                 None => NullCriterion::default(),

@@ -98,21 +98,13 @@ impl SegmentScenario {
         if self.dof != 2 {
             return Err(scenario_error(file, format!("dof = {}: expected 2 (a planar scenario has no dof)", self.dof)));
         }
-        match (self.controller.controller(), &self.reference, &self.excitation) {
-            (Some(_), Some(_), None) | (None, None, Some(_)) => {}
-            (Some(_), _, Some(_)) => {
-                return Err(scenario_error(file, "[excitation]: only controller = \"open-loop\" runs one".into()));
-            }
-            (Some(_), None, None) => {
-                return Err(scenario_error(file, "a closed-loop scenario needs a [reference]".into()));
-            }
-            (None, Some(_), _) => {
-                return Err(scenario_error(file, "[reference]: an open-loop excitation tracks no reference".into()));
-            }
-            (None, None, None) => {
-                return Err(scenario_error(file, "controller = \"open-loop\" needs an [excitation] table".into()));
-            }
-        }
+        let open_loop = self.controller.controller().is_none();
+        softsmart_control::excitation::check_drive_tables(
+            open_loop,
+            self.reference.is_some(),
+            self.excitation.is_some(),
+        )
+        .map_err(|m| scenario_error(file, m.into()))?;
         crate::error::check(
             "duration",
             self.duration,
