@@ -721,13 +721,18 @@ fn segment_study_figures() {
     let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
     let walls = s["records"].as_array().unwrap().iter().filter(|r| r["draw"]["free"] == false).count();
     assert_eq!(s["contact_trials"].as_u64(), Some(walls as u64));
-    // README says the 2-DOF detector does not yet match the planar defaults' record of every contact detected with
-    // no false detection, and names the one wall the study misses.
+    // README says the 2-DOF detector now matches the planar defaults' record of no false detection and every
+    // release back in tracking, but not of every contact detected, and names the one wall the study misses.
     let missed = s["contact_trials"].as_u64().unwrap() - s["detected"].as_u64().unwrap();
     let text = readme().split_whitespace().collect::<Vec<_>>().join(" ");
     assert!(
-        (s["false_detections"].as_u64().unwrap() > 0 || missed > 0)
-            && text.contains("does not yet match the planar defaults' record of every contact detected"),
+        s["false_detections"].as_u64() == Some(0)
+            && s["back_in_tracking"] == s["trials"]
+            && missed > 0
+            && text.contains(
+                "now matches the planar defaults' record of no false detection and every release back in tracking, \
+                 but not of every contact detected"
+            ),
         "README's sentence on the 2-DOF detector no longer holds: {} false detections, {missed} walls missed",
         s["false_detections"]
     );

@@ -256,8 +256,24 @@ struct VectorChange {
     arm: [f64; 2],
     /// The chambers' generalised force α·A·p as the observer was fed it, followed as b is (N·m).
     input: [f64; 2],
+    /// The known generalised force through the observer's lag ([`known_force`]), followed as b is (N·m).
+    known: [f64; 2],
     /// Time since (re)start or the last transient (s).
     age: f64,
+    /// The largest |q̇ − q̇_d| of the transient the detector is settling from (rad/s; 0 when settled).
+    transient_peak: f64,
+}
+
+/// How long the 2-DOF detector waits after a transient of peak speed `peak` (|q̇ − q̇_d|, rad/s) before it counts
+/// again (s): 3/k_w, as the planar detector, for a transient at [`crate::detector::CHANGE_TRANSIENT_RATE`], and
+/// ln(peak / rate)/k_w longer for a faster one. The observer follows a disturbance through a first-order lag
+/// (k_w), and τ̃ the arm's velocity through the same lag, so a transient at speed v leaves |Δd|·v·e^(−k_w·t) of
+/// the damping error in τ̃ − b after t: the wait ends when that residual is what the slowest transient leaves after
+/// 3/k_w, whatever |Δd| and the threshold. A snap through the straight pose (1–2 rad/s: the offset's cone,
+/// `softsmart_model::segment`) waits 0.5–0.6 s at the default k_w.
+fn settling_time(peak: f64, k_w: f64) -> f64 {
+    let k_w = k_w.max(1e-9);
+    (3.0 + (peak / crate::detector::CHANGE_TRANSIENT_RATE).max(1.0).ln()) / k_w
 }
 
 impl VectorChange {
@@ -271,12 +287,13 @@ impl VectorChange {
         q: [f64; 2],
         tau: [f64; 2],
         [v, arm]: [[f64; 2]; 2],
-        input: [f64; 2],
+        [input, known]: [[f64; 2]; 2],
         memory: f64,
         hold: bool,
     ) -> [f64; 2] {
         let Some(p) = self.play.as_mut() else {
-            (self.play, self.baseline, self.velocity, self.arm, self.input) = (Some(q), tau, v, arm, input);
+            (self.play, self.baseline, self.velocity, self.arm, self.input, self.known) =
+                (Some(q), tau, v, arm, input, known);
             return [0.0; 2];
         };
         let gap = [q[0] - p[0], q[1] - p[1]];
@@ -294,8 +311,8 @@ impl VectorChange {
                 let r = c.hypot(s);
                 let (c, s) = (c / r, s / r);
                 let turn = |x: [f64; 2]| [c * x[0] - s * x[1], s * x[0] + c * x[1]];
-                (self.baseline, self.velocity, self.arm, self.input) =
-                    (turn(self.baseline), turn(self.velocity), turn(self.arm), turn(self.input));
+                (self.baseline, self.velocity, self.arm, self.input, self.known) =
+                    (turn(self.baseline), turn(self.velocity), turn(self.arm), turn(self.input), turn(self.known));
             }
         }
         for i in 0..2 {
@@ -303,6 +320,7 @@ impl VectorChange {
             self.velocity[i] += share * (v[i] - self.velocity[i]);
             self.arm[i] += share * (arm[i] - self.arm[i]);
             self.input[i] += share * (input[i] - self.input[i]);
+            self.known[i] += share * (known[i] - self.known[i]);
         }
         [tau[0] - self.baseline[0], tau[1] - self.baseline[1]]
     }
@@ -313,6 +331,46 @@ impl VectorChange {
 fn excess_slowing(u: [f64; 2], then: [[f64; 2]; 2], now: [[f64; 2]; 2]) -> f64 {
     let excess = |[arm, target]: [[f64; 2]; 2]| dot(u, arm) - dot(u, target);
     (excess(then) - excess(now).max(0.0)).max(0.0)
+}
+
+/// The known generalised force on the arm (N·m): α·A·p as the observer was fed it, less the model's C(q, q̇)·q̇,
+/// G(q) and k·q (eq. 4 in q, `softsmart_model::segment_dynamics`), all but the damping and the disturbance.
+fn known_force(input: [f64; 2], terms: &softsmart_model::SegmentTerms, k: f64, q: [f64; 2]) -> [f64; 2] {
+    core::array::from_fn(|i| input[i] - terms.coriolis[i] - terms.gravity[i] - k * q[i])
+}
+
+/// The share of a fall in the known force along the motion that the damping's bound explains as a change of τ̃.
+/// The segment's inertia is small beside its damping (M/d ≈ 3 ms), so the arm moves at v ≈ K/d_p under a known
+/// force K, and τ̃ holds (d − d_p)·v: a fall ΔK slows the arm by ΔK/d_p and changes τ̃ by (d − d_p)·ΔK/d_p,
+/// at most d_bound/(d − d_bound) times ΔK over the plants within the bound (capped at 1: d_p ≥ d/2). Only a fall
+/// counts: a contact slows the arm while the controller pushes harder, and the known force rises.
+fn known_share(id: &softsmart_model::Identified) -> f64 {
+    (id.d_bound / (id.d - id.d_bound).max(1e-12)).min(1.0)
+}
+
+/// The arm's speed across its bend below which [`tangential_damping_change`] reads no damping error (rad/s): a
+/// quarter of the 2-DOF circle's 0.073 rad/s, ten times the lagged velocity estimate's noise.
+const MIN_TANGENTIAL_SPEED: f64 = 0.02;
+
+/// What the damping error makes of the arm's velocity change `slowed` (rad/s) across its bend, at q (N·m): the
+/// contact direction's correction. Across the bend (along e(ψ), ⊥ q) the stiffness's and gravity's errors vanish
+/// (both act along q but near the vertices), so the baseline's τ̃ there is the damping error (d − d_p)·v of the
+/// arm's lagged speed v across the bend (with the α error of the input that drives it, also ∝ v); its ratio,
+/// within ±`d_bound`, times the change of that speed is the part of τ̃'s rise that a slowing arm shows whatever
+/// stops it. Along the bend (a reach) the stiffness's error would confound the ratio, and nothing is read.
+fn tangential_damping_change(q: [f64; 2], [baseline, arm]: [[f64; 2]; 2], slowed: [f64; 2], d_bound: f64) -> [f64; 2] {
+    let bend = norm(q);
+    if bend <= MIN_TURN_BEND {
+        return [0.0; 2];
+    }
+    let across = [-q[1] / bend, q[0] / bend];
+    let v = dot(arm, across);
+    if v.abs() < MIN_TANGENTIAL_SPEED {
+        return [0.0; 2];
+    }
+    let error = (dot(baseline, across) / v).clamp(-d_bound, d_bound);
+    let part = error * dot(slowed, across);
+    [part * across[0], part * across[1]]
 }
 
 /// The 2-DOF controller: SMC, SMC+NDOB or SMART by `kind`.
@@ -338,10 +396,16 @@ pub struct SegmentController {
     held_at: Option<[f64; 2]>,
     /// τ̃ − b when the statistic last stood below half the threshold (N·m).
     onset_change: [f64; 2],
+    /// The arm's velocity through the observer's lag, averaged as `onset_change` is (rad/s).
+    onset_arm: [f64; 2],
+    /// The rise of τ̃ − b summed over the ticks since the statistic passed half the threshold (N·m).
+    rise_sum: [f64; 2],
     /// α·A·p as the observer was last fed it (N·m).
     input_prev: [f64; 2],
     /// q̇ through the observer's own first-order lag (k_w) (rad/s).
     arm_lag: [f64; 2],
+    /// The known generalised force ([`known_force`]) through the same lag (N·m).
+    known_lag: [f64; 2],
     mode_age: f64,
     switches: u64,
 }
@@ -418,8 +482,11 @@ impl SegmentController {
             compliance_peak: 0.0,
             held_at: None,
             onset_change: [0.0; 2],
+            onset_arm: [0.0; 2],
+            rise_sum: [0.0; 2],
             input_prev: [0.0; 2],
             arm_lag: [0.0; 2],
+            known_lag: [0.0; 2],
             mode_age: 0.0,
             switches: 0,
         })
@@ -484,6 +551,7 @@ impl SegmentController {
     }
 
     fn enter(&mut self, mode: Mode, q: [f64; 2]) {
+        self.rise_sum = [0.0; 2];
         match mode {
             Mode::Compliance => {
                 self.latched = q;
@@ -552,25 +620,42 @@ impl SegmentController {
             for (arm, v) in self.arm_lag.iter_mut().zip(q_dot) {
                 *arm += dt * k_w * (v - *arm);
             }
+            let known = known_force(self.input_prev, &dy.terms, s.model.identified.k, m.q);
+            for (lag, f) in self.known_lag.iter_mut().zip(known) {
+                *lag += dt * k_w * (f - *lag);
+            }
             let uncompensated = (1.0 - c_d) * d0;
             let tilde = [tau_hat[0] + uncompensated * self.arm_lag[0], tau_hat[1] + uncompensated * self.arm_lag[1]];
             self.mode_age += dt;
             let speed = norm(a.q_dot);
             let u = if speed >= 1e-3 { [a.q_dot[0] / speed, a.q_dot[1] / speed] } else { [0.0; 2] };
             // As in the planar detector: a transient faster than CHANGE_TRANSIENT_RATE relative to the target
-            // blinds the detector for 3/k_w, and b follows τ̃ there, as it does while the arm is ahead of its target
+            // blinds the detector for 3/k_w or longer (`settling_time`), and b follows τ̃ there, as it does while the arm is ahead of its target
             // by more than the play (nothing resists it; the change it shows as the target catches up is the
             // transient's): the model error's share of a fast motion (Δd·q̇) is no change to detect.
             self.detector.age += dt;
-            if norm([q_dot[0] - a.q_dot[0], q_dot[1] - a.q_dot[1]]) > crate::detector::CHANGE_TRANSIENT_RATE {
+            let rate = norm([q_dot[0] - a.q_dot[0], q_dot[1] - a.q_dot[1]]);
+            if rate > crate::detector::CHANGE_TRANSIENT_RATE {
                 self.detector.age = 0.0;
+                self.detector.transient_peak = self.detector.transient_peak.max(rate);
             }
-            let settled = self.detector.age >= 3.0 / k_w;
+            let wait = settling_time(self.detector.transient_peak, k_w);
+            let settled = self.detector.age >= wait;
+            if settled {
+                self.detector.transient_peak = 0.0;
+            }
             let ahead = dot(e, u) > CHANGE_PLAY;
             let change = if self.mode == Mode::Compliance {
                 [tilde[0] - self.detector.baseline[0], tilde[1] - self.detector.baseline[1]]
             } else {
-                self.detector.follow(m.q, tilde, [a.q_dot, self.arm_lag], self.input_prev, memory, !settled || ahead)
+                self.detector.follow(
+                    m.q,
+                    tilde,
+                    [a.q_dot, self.arm_lag],
+                    [self.input_prev, self.known_lag],
+                    memory,
+                    !settled || ahead,
+                )
             };
             // What the damping's bound explains: |Δd| times the change of the target's velocity since the baseline,
             // and times the fall since then of the arm's speed in excess of its target's, down to none (an arm that
@@ -584,6 +669,12 @@ impl SegmentController {
                         u,
                         [self.input_prev[0] - self.detector.input[0], self.input_prev[1] - self.detector.input[1]],
                     )
+                    .max(0.0)
+                + known_share(&s.model.identified)
+                    * (-dot(
+                        u,
+                        [self.known_lag[0] - self.detector.known[0], self.known_lag[1] - self.detector.known[1]],
+                    ))
                     .max(0.0);
             match self.mode {
                 Mode::Tracking | Mode::Recovery => {
@@ -591,13 +682,28 @@ impl SegmentController {
                     if speed >= 1e-3 && settled {
                         statistic = -dot(change, u) - explained;
                         below = statistic < 0.5 * threshold;
+                        if !below {
+                            // The rise of τ̃ − b since the statistic last stood below half the threshold (its average
+                            // there): the baseline's lag behind a τ̃ that turns with the path (the model error along
+                            // a circle) is in both and cancels; a contact of fixed direction is not. Less what the
+                            // damping error makes of the arm's slowing across its bend, whatever slows it.
+                            let slowed = [self.arm_lag[0] - self.onset_arm[0], self.arm_lag[1] - self.onset_arm[1]];
+                            let damping = tangential_damping_change(
+                                m.q,
+                                [self.detector.baseline, self.detector.arm],
+                                slowed,
+                                s.model.identified.d_bound,
+                            );
+                            for (i, r) in self.rise_sum.iter_mut().enumerate() {
+                                *r += change[i] - self.onset_change[i] - damping[i];
+                            }
+                        }
                         let behind = -dot(e, u) > 0.0;
                         if behind && statistic >= threshold {
-                            // The contact direction from the change since the statistic last stood below half the
-                            // threshold: the baseline's lag behind a τ̃ that turns with the path (the model error
-                            // along a circle) is in both and cancels; a contact of fixed direction is not.
-                            let rise = [change[0] - self.onset_change[0], change[1] - self.onset_change[1]];
-                            let from = if norm(rise) > 1e-12 { rise } else { change };
+                            // The contact direction: that of the rise summed over the ticks since the statistic
+                            // passed half the threshold, each weighted by its size, so the capture noise's scatter
+                            // of a single tick's rise (a few degrees at the threshold) averages out.
+                            let from = if norm(self.rise_sum) > 1e-12 { self.rise_sum } else { change };
                             let c = norm(from).max(1e-12);
                             self.direction = Some([from[0] / c, from[1] / c]);
                             self.held_direction = u;
@@ -605,9 +711,13 @@ impl SegmentController {
                         }
                     }
                     if below {
+                        self.rise_sum = [0.0; 2];
                         let share = (dt / ONSET_AVERAGE).min(1.0);
                         for (o, c) in self.onset_change.iter_mut().zip(change) {
                             *o += share * (c - *o);
+                        }
+                        for (o, v) in self.onset_arm.iter_mut().zip(self.arm_lag) {
+                            *o += share * (v - *o);
                         }
                     }
                     if self.mode == Mode::Recovery && self.ramp_reached {
@@ -898,7 +1008,7 @@ mod tests {
             let psi = 0.001 * f64::from(i);
             let (c, s) = (psi.cos(), psi.sin());
             let change =
-                v.follow([bend * c, bend * s], [0.1 * c, 0.1 * s], [[-s, c], [-s, c]], [0.0; 2], memory, false);
+                v.follow([bend * c, bend * s], [0.1 * c, 0.1 * s], [[-s, c], [-s, c]], [[0.0; 2]; 2], memory, false);
             if i > 1000 {
                 worst = worst.max(norm(change));
             }
@@ -925,6 +1035,49 @@ mod tests {
         assert_eq!(excess_slowing(u, tracking, [along(0.03), along(0.03)]), 0.0);
         // Motion across u does not count.
         assert_eq!(excess_slowing(u, [[0.8, -0.6], [0.0; 2]], [[0.0; 2], [0.0; 2]]), 0.0);
+    }
+
+    /// The wait after a transient ends when the residual |Δd|·v·e^(−k_w·t) it leaves in τ̃ is what the slowest
+    /// transient ([`crate::detector::CHANGE_TRANSIENT_RATE`]) leaves after 3/k_w (to 1e-12 relative), whatever the
+    /// peak: the planar detector's 3/k_w at that rate, longer for a faster one (and never shorter).
+    #[test]
+    fn a_faster_transient_waits_until_its_residual_is_the_slowest_ones() {
+        let rate = crate::detector::CHANGE_TRANSIENT_RATE;
+        for k_w in [5.0, 10.0, 40.0] {
+            assert!((settling_time(rate, k_w) - 3.0 / k_w).abs() < 1e-12);
+            assert_eq!(settling_time(0.0, k_w), settling_time(rate, k_w));
+            for peak in [0.2, 1.0, 2.5, 10.0] {
+                let t = settling_time(peak, k_w);
+                let (residual, slowest) = (peak * (-k_w * t).exp(), rate * (-3.0f64).exp());
+                assert!((residual / slowest - 1.0).abs() < 1e-12, "peak {peak} rad/s at k_w {k_w}: {t} s");
+            }
+        }
+        // A snap at 2 rad/s waits 0.56 s at the default k_w.
+        assert!((settling_time(2.0, 10.0) - 0.559).abs() < 1e-3);
+    }
+
+    /// The known force's discount: an arm moving at v = K/d_p (inertia neglected) holds (d − d_p)·v in τ̃, so a fall
+    /// ΔK changes τ̃ by (d − d_p)·ΔK/d_p; over the plants within the bound that is largest at d_p = d − d_bound and
+    /// equals the share there (to 1e-12), and the share is capped at 1 once d_bound ≥ d/2. Neglecting inertia holds:
+    /// the segment's largest M(q) over d is below 5 ms at the default model, bent 20° toward any chamber.
+    #[test]
+    fn the_known_force_share_bounds_the_damping_error_it_explains() {
+        let id = softsmart_model::Identified { d: 1.14, d_bound: 0.54, ..Default::default() };
+        let share = known_share(&id);
+        let explained = |d_p: f64| (id.d - d_p) / d_p;
+        let worst = (0..=100)
+            .map(|i| id.d - id.d_bound + 2.0 * id.d_bound * f64::from(i) / 100.0)
+            .map(explained)
+            .fold(f64::MIN, f64::max);
+        assert!((worst - share).abs() < 1e-12 && (share - 0.54 / 0.60).abs() < 1e-12, "{worst} {share}");
+        assert_eq!(known_share(&softsmart_model::Identified { d: 1.0, d_bound: 0.7, ..id }), 1.0);
+        let model = softsmart_model::Model::default();
+        for psi in [90f64, 210.0, 330.0, 30.0] {
+            let q = [0.35 * psi.to_radians().cos(), 0.35 * psi.to_radians().sin()];
+            let m = model.segment_dynamics(q, [0.0; 2]).terms.inertia;
+            let largest = 0.5 * (m[0][0] + m[1][1]) + (0.25 * (m[0][0] - m[1][1]).powi(2) + m[0][1] * m[0][1]).sqrt();
+            assert!(largest / model.identified.d < 5e-3, "M/d = {} s at ψ = {psi}°", largest / model.identified.d);
+        }
     }
 
     /// The references' derivatives are those of their positions (central differences, step 1e-5 s; tolerance

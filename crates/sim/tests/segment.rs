@@ -60,11 +60,11 @@ fn every_2dof_scenario_meets_its_targets() {
 }
 
 /// The bound on the contact-direction error at detection (°): issue 13's 10° for a wall; for the grape, whose
-/// contact the observer sees through the arm's deceleration along its path, 12°, a guard above the 11.7° largest
-/// error of the five seeds tested here (over 20 seeds: median 10.4°, largest 17.1°; README, 2-DOF), not the
-/// issue's target.
+/// contact the observer sees through the arm's deceleration along its path, 14°, a guard above the 13.6° largest
+/// error of the five seeds tested here (over 20 seeds: median 6.3°, largest 13.6°, 3 of 20 above 10°; README,
+/// 2-DOF), not the issue's target. The median is checked in `the_grape_direction_meets_the_target_in_the_median`.
 fn direction_bound_deg(experiment: &str) -> f64 {
-    if experiment == "grape-beside" { 12.0 } else { 10.0 }
+    if experiment == "grape-beside" { 14.0 } else { 10.0 }
 }
 
 /// SMART holds a grape beside the path from detection until it is taken away, and lets go within 0.5 s of that:
@@ -215,6 +215,20 @@ fn the_2dof_targets_hold_over_seeds() {
             }
         }
     }
+}
+
+/// The grape beside the path over eleven noise seeds: the median contact-direction error at detection is within
+/// issue 13's 10° (6.3° over 20 seeds, README, 2-DOF; 10.4° before the direction was taken from the rise summed
+/// over the ticks past half the threshold, less the damping error's share of the arm's slowing across its bend).
+#[test]
+fn the_grape_direction_meets_the_target_in_the_median() {
+    let (_, mut l) = segment_files().into_iter().find(|(_, l)| l.scenario.experiment == "grape-beside").unwrap();
+    l.scenario.trials = 11;
+    let mut errors: Vec<f64> = (0..11)
+        .map(|trial| run_segment_trial(&l, trial).unwrap().metrics.contact_direction_error_rad.unwrap().to_degrees())
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    assert!(errors[5] <= 10.0, "median {}°: {errors:?}", errors[5]);
 }
 
 /// The identification excitation (`scenarios/excitation-segment.toml`, open loop): the controller node sends the

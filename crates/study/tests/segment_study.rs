@@ -41,16 +41,17 @@ fn a_model_without_bounds_is_refused() {
     assert!(e.to_string().contains("model.k_bound = 0: expected a bound > 0 and below the nominal value"), "{e}");
 }
 
-/// What a false detection of the 2-DOF default looks like (README, the 2-DOF study): trial 979 of the 1000-trial
+/// A weak actuator held back past a vertex is no contact (README, the 2-DOF study): trial 979 of the 1000-trial
 /// study of seed 1, a free circle on a plant with α 41 % and d 46 % below the controller's nominal (the study's
-/// model, the nine shared trials' spread). Before the vertex of the triangle at +y the arm runs ahead of its target
-/// (gravity pulls it into the vertex's rounding); past it, gravity pulls it back and the weak actuator cannot pull
-/// it through as the model expects: the arm falls more than 1° behind its target along the path, and the observer's
-/// estimate points back along the path, as a contact's would. The detection comes within 10° of the vertex, its
-/// direction within 20° of the path's reverse. This test fails once the detector tells the two apart; README then
-/// changes with it.
+/// model, the nine shared trials' spread). Past the vertex of the triangle at +y gravity pulls the arm back and
+/// the weak actuator cannot pull it through as the model expects: the arm falls more than 3° behind its target
+/// along the path, and with a plant less damped than the model the observer's estimate points back along the path
+/// by (d − d_p)·Δv, as a contact's would. The known force along the path fell meanwhile (gravity's tangential
+/// part past the vertex, the chambers' lagging pressures), and the detector's damping discount counts that fall
+/// (`known_share` in `softsmart_control::segment`): before it, this trial was detected as a contact at ψ = 86°
+/// and the arm stayed latched in compliance to the end.
 #[test]
-fn a_weak_actuator_held_back_past_a_vertex_is_detected_as_a_contact() {
+fn a_weak_actuator_held_back_past_a_vertex_is_no_contact() {
     use softsmart_study::segment::scenario;
     let spec = segment_spec(1000, 1, None, None);
     let l = scenario(&spec, 979);
@@ -58,17 +59,38 @@ fn a_weak_actuator_held_back_past_a_vertex_is_detected_as_a_contact() {
     let plant = l.scenario.plant.model.identified;
     assert!(plant.alpha / nominal.alpha < 0.6 && plant.d / nominal.d < 0.55, "{plant:?} against {nominal:?}");
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
-    assert_eq!(t.metrics.false_detections, 1, "{:?}", t.metrics);
-    let i = t.rows.iter().position(|r| r.mode == 1).expect("a detection");
-    let r = &t.rows[i];
     let angle = |y: f64, x: f64| y.atan2(x).to_degrees();
-    let (psi, psi_d) = (angle(r.theta_y, r.theta_x), angle(r.theta_y_d, r.theta_x_d));
-    assert!((psi - 90.0).abs() < 10.0, "detected at ψ = {psi}°");
-    assert!(psi_d - psi > 1.0, "the arm {:.2}° behind its target", psi_d - psi);
-    // The path runs counterclockwise: its direction at ψ_d is ψ_d + 90°, its reverse ψ_d − 90°.
-    let reverse = (angle(r.direction_y, r.direction_x) - (psi_d - 90.0) + 540.0) % 360.0 - 180.0;
-    assert!(reverse.abs() < 20.0, "direction {reverse}° from the path's reverse");
-    // Half a second before, past the vertex's rounding on the other side, the arm ran ahead of its target.
-    let before = &t.rows[i - 50];
-    assert!(angle(before.theta_y_d, before.theta_x_d) < angle(before.theta_y, before.theta_x), "{before:?}");
+    let (lag, psi) = t
+        .rows
+        .iter()
+        .filter(|r| r.t > 15.0 && r.t < 25.0)
+        .map(|r| (angle(r.theta_y_d, r.theta_x_d) - angle(r.theta_y, r.theta_x), angle(r.theta_y, r.theta_x)))
+        .fold((f64::MIN, 0.0), |a, b| if b.0 > a.0 { b } else { a });
+    assert!(lag > 3.0 && (psi - 90.0).abs() < 10.0, "the arm at most {lag:.2}° behind, at ψ = {psi:.1}°");
+    assert_eq!((t.metrics.false_detections, t.metrics.switches), (0, 0), "{:?}", t.metrics);
+    assert_eq!(t.metrics.final_mode, softsmart_control::Mode::Tracking);
+}
+
+/// A snap through the straight pose is no contact: trial 412 of the same study, a free circle from ψ0 = 266° on a
+/// plant with d 41 % above the nominal. The approach from the rest pose (toward +y) passes within 0.02 rad of the
+/// straight pose, the cone of the offset's gravity (`softsmart_model::segment`) flips there faster than the
+/// chambers' pressures can follow, and the arm snaps across at more than 1 rad/s. Such a transient leaves
+/// (d − d_p)·v·e^(−k_w·t) of the damping error in τ̃, so the detector waits longer after a faster one
+/// (`settling_time`): with the 3/k_w of the planar detector it fired 0.3 s after the second snap.
+#[test]
+fn a_snap_through_the_straight_pose_is_no_contact() {
+    use softsmart_study::segment::scenario;
+    let spec = segment_spec(1000, 1, None, None);
+    let l = scenario(&spec, 412);
+    let nominal = l.scenario.settings.model.identified;
+    assert!(l.scenario.plant.model.identified.d / nominal.d > 1.35, "{:?}", l.scenario.plant.model.identified);
+    let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
+    let approach: Vec<_> = t.rows.iter().filter(|r| r.t < 5.0).collect();
+    let nearest = approach.iter().map(|r| r.theta_x.hypot(r.theta_y)).fold(f64::MAX, f64::min);
+    let fastest = approach
+        .windows(2)
+        .map(|w| (w[1].theta_x - w[0].theta_x).hypot(w[1].theta_y - w[0].theta_y) / (w[1].t - w[0].t))
+        .fold(0.0, f64::max);
+    assert!(nearest < 0.02 && fastest > 1.0, "nearest {nearest} rad, fastest {fastest} rad/s");
+    assert_eq!((t.metrics.false_detections, t.metrics.switches), (0, 0), "{:?}", t.metrics);
 }
