@@ -94,3 +94,27 @@ fn a_snap_through_the_straight_pose_is_no_contact() {
     assert!(nearest < 0.02 && fastest > 1.0, "nearest {nearest} rad, fastest {fastest} rad/s");
     assert_eq!((t.metrics.false_detections, t.metrics.switches), (0, 0), "{:?}", t.metrics);
 }
+
+/// What false detection the default still makes (README, the 2-DOF study): trial 716 of the 1000-trial study of
+/// seed 2, a free circle from ψ0 = 287° whose approach passes within 0.02 rad of the straight pose. The arm snaps
+/// across, falls 0.05 rad behind its target, catches up and slows back to its speed; past the wait the snap asked
+/// for, as the arm slows, the statistic passes the threshold by 1 %. The detection comes on the approach, and the
+/// arm is back in tracking by the end. This test fails once the detector tells the two apart; README then changes
+/// with it.
+#[test]
+fn a_catch_up_after_a_snap_is_still_detected_as_a_contact() {
+    use softsmart_study::segment::scenario;
+    let spec = segment_spec(1000, 2, None, None);
+    let l = scenario(&spec, 716);
+    let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
+    let nearest = t.rows.iter().filter(|r| r.t < 5.0).map(|r| r.theta_x.hypot(r.theta_y)).fold(f64::MAX, f64::min);
+    assert!(nearest < 0.02, "nearest {nearest} rad");
+    assert_eq!(t.metrics.false_detections, 1, "{:?}", t.metrics);
+    let r = t.rows.iter().find(|r| r.mode == 1).expect("a detection");
+    let threshold = match l.scenario.settings.switching.detector {
+        softsmart_control::detector::Detector::Change { threshold, .. } => threshold,
+        _ => unreachable!("the 2-DOF SMART detects with `change`"),
+    };
+    assert!(r.t < 5.0 && r.statistic / threshold < 1.02, "at {} s, {} of the threshold", r.t, r.statistic / threshold);
+    assert_eq!(t.metrics.final_mode, softsmart_control::Mode::Tracking);
+}
