@@ -12,12 +12,15 @@
 //!   τ̃ = τ̂ + (1 − c_d)·d·q̇ (the damping the law leaves to the observer) by the path of a 2-D play operator of
 //!   half-width [`crate::detector::CHANGE_PLAY`] over the memory angle Θ; the statistic is (τ̃ − b) against the
 //!   target's direction of motion û, less what |Δd| explains of the change of the target's velocity and of the
-//!   arm's slowing back from a speed in excess of its target's (after catching up with it), and the share α_m of
-//!   the input's growth along û, armed while the arm is behind its target and 3/k_w after each
-//!   start. As in the planar detector, b follows τ̃ for 3/k_w after a transient and while the arm is ahead of its
-//!   target; it also turns with the bending direction. At detection the contact direction n is that of the rise
-//!   of τ̃ − b since the statistic last stood below half the threshold (its average there over
-//!   `ONSET_AVERAGE`), the generalised force the contact puts on the arm, and compliance latches the 2-D pose.
+//!   arm's slowing back from a speed in excess of its target's (after catching up with it), and of a fall of the
+//!   known force along û (`known_share`), and the share α_m of the input's growth along û, armed while the arm
+//!   is behind its target and 3/k_w after each start. As in the planar detector, b follows τ̃ after a transient
+//!   (for 3/k_w, longer after a faster one: `settling_time`) and while the arm is ahead of its target; it also
+//!   turns with the bending direction. At detection the contact direction n is that of the rise of τ̃ − b since
+//!   the statistic last stood below half the threshold (its average there over `ONSET_AVERAGE`), summed over the
+//!   ticks since it passed half the threshold, less the damping error's share of the arm's slowing across its
+//!   bend (`tangential_damping_change`): the generalised force the contact puts on the arm. Compliance latches
+//!   the 2-D pose.
 //!   Once the observer has settled on it (3/k_w), it releases when (τ̃ − b)·n falls below half the threshold or
 //!   to half its largest value since, or when the arm moves ahead of the pose it settled at along û by more than
 //!   twice the play, as the planar release does. Recovery ramps from the pose toward q_d at `recovery.rate`,
@@ -630,9 +633,10 @@ impl SegmentController {
             let speed = norm(a.q_dot);
             let u = if speed >= 1e-3 { [a.q_dot[0] / speed, a.q_dot[1] / speed] } else { [0.0; 2] };
             // As in the planar detector: a transient faster than CHANGE_TRANSIENT_RATE relative to the target
-            // blinds the detector for 3/k_w or longer (`settling_time`), and b follows τ̃ there, as it does while the arm is ahead of its target
-            // by more than the play (nothing resists it; the change it shows as the target catches up is the
-            // transient's): the model error's share of a fast motion (Δd·q̇) is no change to detect.
+            // blinds the detector for 3/k_w, or longer after a faster one (`settling_time`), and b follows τ̃ there,
+            // as it does while the arm is ahead of its target by more than the play (nothing resists it; the change
+            // it shows as the target catches up is the transient's): the model error's share of a fast motion
+            // (Δd·q̇) is no change to detect.
             self.detector.age += dt;
             let rate = norm([q_dot[0] - a.q_dot[0], q_dot[1] - a.q_dot[1]]);
             if rate > crate::detector::CHANGE_TRANSIENT_RATE {
