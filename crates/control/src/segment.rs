@@ -299,7 +299,7 @@ impl VectorChange {
                 (Some(q), tau, v, arm, input, known);
             return [0.0; 2];
         };
-        let gap = [q[0] - p[0], q[1] - p[1]];
+        let gap = sub(q, *p);
         let dist = gap[0].hypot(gap[1]);
         let mut share: f64 = if hold { 1.0 } else { 0.0 };
         if dist > CHANGE_PLAY {
@@ -325,7 +325,7 @@ impl VectorChange {
             self.input[i] += share * (input[i] - self.input[i]);
             self.known[i] += share * (known[i] - self.known[i]);
         }
-        [tau[0] - self.baseline[0], tau[1] - self.baseline[1]]
+        sub(tau, self.baseline)
     }
 }
 
@@ -430,6 +430,11 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[0] + a[1] * b[1]
 }
 
+/// a − b.
+fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
 /// The detector parameters of the settings (the `change` detector's).
 fn change_parameters(s: &Settings) -> Result<(f64, f64), ControlError> {
     match s.switching.detector {
@@ -511,7 +516,7 @@ impl SegmentController {
             Mode::Compliance => SegmentRefSample { q: self.latched, ..SegmentRefSample::default() },
             Mode::Recovery if self.ramp_reached => *r,
             Mode::Recovery => {
-                let gap = [r.q[0] - self.ramp[0], r.q[1] - self.ramp[1]];
+                let gap = sub(r.q, self.ramp);
                 let g = norm(gap).max(1e-12);
                 let carried = self.carried(r);
                 let v = self.ramp_speed;
@@ -539,7 +544,7 @@ impl SegmentController {
             Recovery::Ramp { rate, arrival } => (rate, arrival),
             Recovery::Carrot { step } => (step / self.settings.period, 0.0),
         };
-        let gap = [r.q[0] - self.ramp[0], r.q[1] - self.ramp[1]];
+        let gap = sub(r.q, self.ramp);
         let g = norm(gap);
         let v = crate::smart::ramp_speed(rate, arrival, g, self.ramp_speed, dt);
         self.ramp_speed = v;
@@ -603,8 +608,8 @@ impl SegmentController {
         let (lambda, k_w) = (s.law.lambda, s.observer.k_w);
         let observed = self.kind != ControllerKind::Smc;
         let law = |a: &SegmentRefSample, z: [f64; 2]| {
-            let e = [m.q[0] - a.q[0], m.q[1] - a.q[1]];
-            let e_dot = [q_dot[0] - a.q_dot[0], q_dot[1] - a.q_dot[1]];
+            let e = sub(m.q, a.q);
+            let e_dot = sub(q_dot, a.q_dot);
             let sigma = [e_dot[0] + lambda * e[0], e_dot[1] + lambda * e[1]];
             let d_hat = if observed { [z[0] + k_w * sigma[0], z[1] + k_w * sigma[1]] } else { [0.0; 2] };
             (e, e_dot, sigma, d_hat)
@@ -638,7 +643,7 @@ impl SegmentController {
             // it shows as the target catches up is the transient's): the model error's share of a fast motion
             // (Δd·q̇) is no change to detect.
             self.detector.age += dt;
-            let rate = norm([q_dot[0] - a.q_dot[0], q_dot[1] - a.q_dot[1]]);
+            let rate = norm(sub(q_dot, a.q_dot));
             if rate > crate::detector::CHANGE_TRANSIENT_RATE {
                 self.detector.age = 0.0;
                 self.detector.transient_peak = self.detector.transient_peak.max(rate);
@@ -650,7 +655,7 @@ impl SegmentController {
             }
             let ahead = dot(e, u) > CHANGE_PLAY;
             let change = if self.mode == Mode::Compliance {
-                [tilde[0] - self.detector.baseline[0], tilde[1] - self.detector.baseline[1]]
+                sub(tilde, self.detector.baseline)
             } else {
                 self.detector.follow(
                     m.q,
@@ -666,20 +671,10 @@ impl SegmentController {
             // falls behind its target's speed is what a contact makes): an arm that caught up with a target it
             // lagged slows back to the target's speed.
             let slowing = excess_slowing(u, [self.detector.arm, self.detector.velocity], [self.arm_lag, a.q_dot]);
-            let explained = s.model.identified.d_bound
-                * (norm([a.q_dot[0] - self.detector.velocity[0], a.q_dot[1] - self.detector.velocity[1]]) + slowing)
+            let explained = s.model.identified.d_bound * (norm(sub(a.q_dot, self.detector.velocity)) + slowing)
                 + s.model.identified.alpha_relative_bound().min(1.0)
-                    * dot(
-                        u,
-                        [self.input_prev[0] - self.detector.input[0], self.input_prev[1] - self.detector.input[1]],
-                    )
-                    .max(0.0)
-                + known_share(&s.model.identified)
-                    * (-dot(
-                        u,
-                        [self.known_lag[0] - self.detector.known[0], self.known_lag[1] - self.detector.known[1]],
-                    ))
-                    .max(0.0);
+                    * dot(u, sub(self.input_prev, self.detector.input)).max(0.0)
+                + known_share(&s.model.identified) * (-dot(u, sub(self.known_lag, self.detector.known))).max(0.0);
             match self.mode {
                 Mode::Tracking | Mode::Recovery => {
                     let mut below = true;
@@ -691,7 +686,7 @@ impl SegmentController {
                             // there): the baseline's lag behind a τ̃ that turns with the path (the model error along
                             // a circle) is in both and cancels; a contact of fixed direction is not. Less what the
                             // damping error makes of the arm's slowing across its bend, whatever slows it.
-                            let slowed = [self.arm_lag[0] - self.onset_arm[0], self.arm_lag[1] - self.onset_arm[1]];
+                            let slowed = sub(self.arm_lag, self.onset_arm);
                             let damping = tangential_damping_change(
                                 m.q,
                                 [self.detector.baseline, self.detector.arm],
@@ -738,7 +733,7 @@ impl SegmentController {
                     if self.mode_age >= 3.0 / k_w {
                         self.compliance_peak = self.compliance_peak.max(c);
                         let held = *self.held_at.get_or_insert(m.q);
-                        let ahead = dot([m.q[0] - held[0], m.q[1] - held[1]], self.held_direction);
+                        let ahead = dot(sub(m.q, held), self.held_direction);
                         if c < 0.5 * threshold || c < 0.5 * self.compliance_peak || ahead > 2.0 * CHANGE_PLAY {
                             self.enter(Mode::Recovery, m.q);
                         }
