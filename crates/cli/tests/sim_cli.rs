@@ -191,14 +191,9 @@ fn metrics_reads_a_2dof_trace_as_the_simulator_scores_it() {
         (g["detection_latency_s"].as_f64().unwrap() - sim["detection_latency_s"].as_f64().unwrap() - 1.0).abs() < 1e-9
     );
     // Its error is the angle between the trace's direction at detection and −x (to 1e-12 rad), within 2°.
-    let text = std::fs::read_to_string(&trace).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (mode, dx, dy) = (col("mode"), col("direction_x"), col("direction_y"));
-    let row: Vec<f64> =
-        lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect::<Vec<f64>>()).find(|r| r[mode] == 1.0).unwrap();
-    let want = (-row[dx] / row[dx].hypot(row[dy])).acos();
+    let rows = softsmart_data::read_segment_run(&trace, None).unwrap();
+    let [dx, dy] = rows.iter().find(|r| r.mode == 1).expect("a detection").direction;
+    let want = (-dx / dx.hypot(dy)).acos();
     let error = g["contact_direction_error_rad"].as_f64().unwrap();
     assert!((error - want).abs() < 1e-12 && error < 2f64.to_radians(), "{g}: want {want} rad");
     // A direction without an interval, or beside a planar log, is refused, and nothing is printed.
