@@ -27,5 +27,5 @@ pub use offset::{BendSide, OffsetModel, OffsetSign, Triangle};
 pub use params::{BoundKind, Geometry, Identified};
 pub use segment::{Polar, SegmentKinematics};
 pub use segment_allocation::{AllocationStatus, NullCriterion, SegmentAllocation, allocate_segment, pressure_force};
-pub use segment_dynamics::{SegmentDynamics, SegmentEvaluation, SegmentTerms};
+pub use segment_dynamics::{SegmentDynamics, SegmentEvaluation, SegmentPose, SegmentTerms};
 pub use terms::Terms;

@@ -63,6 +63,10 @@ pub struct SegmentKinematics {
     pub polar: Polar,
     /// r_s(ψ) (m).
     pub r_s: f64,
+    /// dr_s/dψ (m/rad) and d²r_s/dψ² (m/rad²).
+    pub r_s_psi: [f64; 2],
+    /// sinc(θ/2) and sinc′(θ/2).
+    pub half_sinc: [f64; 2],
     /// p_top (m).
     pub top: [f64; 3],
     /// ∂p_top/∂q (m/rad): `jacobian[row][column]`, rows x, y, z, columns θx, θy.
@@ -73,7 +77,8 @@ impl SegmentKinematics {
     /// At q (rad).
     pub fn new(geometry: &Geometry, offset: &OffsetModel, q: [f64; 2]) -> Self {
         let polar = Polar::of(q);
-        let (r_s, r_s_prime) = signed_offset(geometry, offset, polar.psi);
+        // `signed_offset`'s, with the second derivative the dynamics read.
+        let [r_s, r_s_prime, r_s_second] = offset.radial(geometry, polar.psi).map(|v| -offset.kappa() * v);
         let x = 0.5 * polar.theta;
         let (sin_x, cos_x) = x.sin_cos();
         let (sinc_x, dsinc_x) = (sinc(x), dsinc(x));
@@ -98,7 +103,7 @@ impl SegmentKinematics {
             }
             jacobian[2][c] = radial_z * d[c] + tangential_z * e[c];
         }
-        Self { q, polar, r_s, top, jacobian }
+        Self { q, polar, r_s, r_s_psi: [r_s_prime, r_s_second], half_sinc: [sinc_x, dsinc_x], top, jacobian }
     }
 
     /// M(q) (kg·m²) for the lumped mass at the chord midpoint, p_m = p_top/2: m·(J_mᵀ·J_m + (r_s²/4)·I), J_m =

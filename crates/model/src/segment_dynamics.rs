@@ -28,11 +28,10 @@ use crate::{Geometry, Model, OffsetModel};
 /// The bend below which the offset's 1/θ terms are evaluated at this bend instead (rad).
 pub const MIN_BEND: f64 = 1e-6;
 
-/// (1 − cos θ)/θ² = ½·sinc²(θ/2) and its first two derivatives.
+/// (1 − cos θ)/θ² = ½·sinc²(θ/2) and its first two derivatives, from sinc(θ/2) and sinc′(θ/2).
 #[inline]
-fn versine_over_square(theta: f64) -> [f64; 3] {
-    let x = 0.5 * theta;
-    let (s, ds, dds) = (sinc(x), dsinc(x), d2sinc(x));
+fn versine_over_square(theta: f64, [s, ds]: [f64; 2]) -> [f64; 3] {
+    let dds = d2sinc(0.5 * theta);
     [0.5 * s * s, 0.5 * s * ds, 0.25 * (ds * ds + s * dds)]
 }
 
@@ -51,20 +50,38 @@ pub struct SegmentTerms {
     pub tip_bias: [f64; 3],
 }
 
-impl SegmentTerms {
-    /// At (q, q̇) (rad, rad/s).
-    pub fn new(geometry: &Geometry, offset: &OffsetModel, q: [f64; 2], q_dot: [f64; 2]) -> Self {
+/// The part of [`SegmentTerms`] that depends on q alone: the kinematics, M, G, and the coefficients of the tip's
+/// acceleration bias and of the Coriolis term, which q̇ then only multiplies. An integrator's Jacobian by
+/// differences in q̇ evaluates four states at one q: they share this.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentPose {
+    /// The kinematics at q.
+    pub kinematics: SegmentKinematics,
+    /// M(q) (kg·m²).
+    pub inertia: [[f64; 2]; 2],
+    /// G(q) (N·m).
+    pub gravity: [f64; 2],
+    /// The tip acceleration's coefficients of ω_d², ω_d·ω_e and ω_e² in the (d, e, z) frame (m/rad²): ρ_θθ, z_θθ,
+    /// X_d, X_e, X_z, Y_d, Y_e, Y_z of the module's formulas.
+    bias: [f64; 8],
+    /// m·r_s·r_s′/(2θ) (kg·m²/rad), the isotropic part's coefficient (θ at least [`MIN_BEND`]).
+    iso: f64,
+    /// The point mass m (kg).
+    mass: f64,
+}
+
+impl SegmentPose {
+    /// At q (rad).
+    pub fn new(geometry: &Geometry, offset: &OffsetModel, q: [f64; 2]) -> Self {
         let kinematics = SegmentKinematics::new(geometry, offset, q);
         let inertia = kinematics.inertia(geometry);
         let gravity = kinematics.gravity_torque(geometry);
         let polar = kinematics.polar;
-        let psi = polar.psi;
-        let [r, r1, r2] = offset.radial(geometry, psi).map(|v| -offset.kappa() * v);
-        let r_s = r;
+        let (r_s, [r1, r2]) = (kinematics.r_s, kinematics.r_s_psi);
         let theta = polar.theta;
         let len = geometry.length;
         let (s, c) = theta.sin_cos();
-        let [s2, s2p, s2pp] = versine_over_square(theta);
+        let [s2, s2p, s2pp] = versine_over_square(theta, kinematics.half_sinc);
         let c1pp = 2.0 * s2p + theta * s2pp;
         let rho_tt = len * c1pp + r_s * c;
         let z_tt = len * d2sinc(theta) - r_s * s;
@@ -76,22 +93,39 @@ impl SegmentTerms {
         let y_d = r2 * s2 + x_e;
         let y_e = 2.0 * r1 * s2;
         let y_z = len * dsinc_over_x(theta) + (r2 * sinc_t + r_s * c) / theta.max(MIN_BEND);
-        let (d, e) = (polar.d, polar.e);
+        let m = geometry.mass;
+        let mu_prime = 0.5 * m * r_s * r1;
+        let iso = mu_prime / theta.max(MIN_BEND);
+        Self { kinematics, inertia, gravity, bias: [rho_tt, z_tt, x_d, x_e, x_z, y_d, y_e, y_z], iso, mass: m }
+    }
+
+    /// The terms at this q and `q_dot` (rad/s).
+    #[inline]
+    pub fn terms(&self, q_dot: [f64; 2]) -> SegmentTerms {
+        let [rho_tt, z_tt, x_d, x_e, x_z, y_d, y_e, y_z] = self.bias;
+        let (d, e) = (self.kinematics.polar.d, self.kinematics.polar.e);
         let (w_d, w_e) = (d[0] * q_dot[0] + d[1] * q_dot[1], e[0] * q_dot[0] + e[1] * q_dot[1]);
         let a_d = rho_tt * w_d * w_d + 2.0 * x_d * w_d * w_e + y_d * w_e * w_e;
         let a_e = 2.0 * x_e * w_d * w_e + y_e * w_e * w_e;
         let a_z = z_tt * w_d * w_d + 2.0 * x_z * w_d * w_e + y_z * w_e * w_e;
         let tip_bias = [a_d * d[0] + a_e * e[0], a_d * d[1] + a_e * e[1], a_z];
-        let j = &kinematics.jacobian;
-        let m = geometry.mass;
-        let mu_prime = 0.5 * m * r_s * r1;
+        let j = &self.kinematics.jacobian;
+        let m = self.mass;
         let speed2 = q_dot[0] * q_dot[0] + q_dot[1] * q_dot[1];
-        let iso = mu_prime / theta.max(MIN_BEND);
+        let iso = self.iso;
         let coriolis = core::array::from_fn(|col| {
             let point: f64 = (0..3).map(|i| j[i][col] * tip_bias[i]).sum();
             0.25 * m * point + iso * (w_e * q_dot[col] - 0.5 * speed2 * e[col])
         });
-        Self { kinematics, inertia, coriolis, gravity, tip_bias }
+        SegmentTerms { kinematics: self.kinematics, inertia: self.inertia, coriolis, gravity: self.gravity, tip_bias }
+    }
+}
+
+impl SegmentTerms {
+    /// At (q, q̇) (rad, rad/s).
+    #[inline]
+    pub fn new(geometry: &Geometry, offset: &OffsetModel, q: [f64; 2], q_dot: [f64; 2]) -> Self {
+        SegmentPose::new(geometry, offset, q).terms(q_dot)
     }
 }
 
@@ -124,7 +158,19 @@ impl Model {
     /// the plant passes its speed-dependent one).
     #[inline]
     pub fn segment_dynamics_with(&self, q: [f64; 2], q_dot: [f64; 2], damping: f64) -> SegmentDynamics {
-        let terms = SegmentTerms::new(&self.geometry, &self.offset, q, q_dot);
+        self.segment_dynamics_at(&SegmentPose::new(&self.geometry, &self.offset, q), q, q_dot, damping)
+    }
+
+    /// [`Self::segment_dynamics_with`] with the q-only part `pose` already evaluated at `q`.
+    #[inline]
+    pub fn segment_dynamics_at(
+        &self,
+        pose: &SegmentPose,
+        q: [f64; 2],
+        q_dot: [f64; 2],
+        damping: f64,
+    ) -> SegmentDynamics {
+        let terms = pose.terms(q_dot);
         let inertia_inverse = inverse2(&terms.inertia);
         let k = self.identified.k;
         let rest: [f64; 2] =

@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 use softsmart_model::segment_dynamics::mul2;
-use softsmart_model::{Model, SegmentKinematics, pressure_force};
+use softsmart_model::{Model, SegmentKinematics, SegmentPose, pressure_force};
 
 use crate::error::{SimError, check};
 use crate::plant::Regulator;
@@ -255,8 +255,20 @@ impl SegmentPlant {
 
     /// q̈ and the contacts at state `s`.
     pub fn evaluate(&self, s: &SegmentState, inp: &SegmentInputs) -> SegmentEvaluation {
+        self.evaluate_at(&self.pose(s.q), s, inp)
+    }
+
+    /// The q-only part of the model at q.
+    #[inline]
+    fn pose(&self, q: [f64; 2]) -> SegmentPose {
+        SegmentPose::new(&self.model.geometry, &self.model.offset, q)
+    }
+
+    /// [`Self::evaluate`] with the q-only part `pose` evaluated at `s.q`.
+    #[inline]
+    fn evaluate_at(&self, pose: &SegmentPose, s: &SegmentState, inp: &SegmentInputs) -> SegmentEvaluation {
         let speed = s.q_dot[0].hypot(s.q_dot[1]);
-        let dy = self.model.segment_dynamics_with(s.q, s.q_dot, self.damping(speed));
+        let dy = self.model.segment_dynamics_at(pose, s.q, s.q_dot, self.damping(speed));
         let (force, contact_tau) = self.contacts(&dy.terms.kinematics, s.q_dot, inp);
         let a = self.model.identified.alpha;
         let pf = pressure_force(s.p);
@@ -295,8 +307,13 @@ impl SegmentPlant {
     }
 
     fn derivative(&self, y: &[f64; 7], inp: &SegmentInputs) -> [f64; 7] {
+        self.derivative_at(&self.pose([y[0], y[1]]), y, inp)
+    }
+
+    /// [`Self::derivative`] with the q-only part `pose` evaluated at y's q.
+    fn derivative_at(&self, pose: &SegmentPose, y: &[f64; 7], inp: &SegmentInputs) -> [f64; 7] {
         let s = SegmentState::from_array(*y);
-        let a = self.evaluate(&s, inp).acceleration;
+        let a = self.evaluate_at(pose, &s, inp).acceleration;
         let mut out = [y[2], y[3], a[0], a[1], 0.0, 0.0, 0.0];
         for i in 0..3 {
             out[4 + i] = match inp.pressure_rate {
@@ -321,6 +338,8 @@ impl SegmentPlant {
     pub fn ros2_steps(&self, s: &SegmentState, h: f64, n: usize, inp: &SegmentInputs) -> SegmentState {
         const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
         let y = s.to_array();
+        // The columns in q̇ and the first stage evaluate at s's q: they share its q-only part.
+        let at_s = self.pose(s.q);
         let mut w4 = nalgebra::Matrix4::<f64>::zeros();
         w4[(0, 2)] = 1.0;
         w4[(1, 3)] = 1.0;
@@ -328,12 +347,15 @@ impl SegmentPlant {
             let (mut yp, mut ym) = (y, y);
             yp[col] += step;
             ym[col] -= step;
-            let (ap, am) = (self.derivative(&yp, inp), self.derivative(&ym, inp));
+            let (ap, am) = if col < 2 {
+                (self.derivative(&yp, inp), self.derivative(&ym, inp))
+            } else {
+                (self.derivative_at(&at_s, &yp, inp), self.derivative_at(&at_s, &ym, inp))
+            };
             w4[(2, col)] = (ap[2] - am[2]) / (2.0 * step);
             w4[(3, col)] = (ap[3] - am[3]) / (2.0 * step);
         }
-        let kin = SegmentKinematics::new(&self.model.geometry, &self.model.offset, s.q);
-        let minv = softsmart_model::segment_dynamics::inverse2(&kin.inertia(&self.model.geometry));
+        let minv = softsmart_model::segment_dynamics::inverse2(&at_s.inertia);
         let alpha = self.model.identified.alpha;
         let b: [[f64; 2]; 3] =
             softsmart_model::segment_allocation::CHAMBER_DIRECTIONS.map(|a| mul2(&minv, [alpha * a[0], alpha * a[1]]));
@@ -356,8 +378,9 @@ impl SegmentPlant {
             x
         };
         let mut y = y;
-        for _ in 0..n {
-            let k1 = solve(&self.derivative(&y, inp));
+        for i in 0..n {
+            let f0 = if i == 0 { self.derivative_at(&at_s, &y, inp) } else { self.derivative(&y, inp) };
+            let k1 = solve(&f0);
             let y1: [f64; 7] = core::array::from_fn(|i| y[i] + h * k1[i]);
             let f1 = self.derivative(&y1, inp);
             let k2 = solve(&core::array::from_fn(|i| f1[i] - 2.0 * k1[i]));
@@ -528,6 +551,43 @@ mod tests {
         for w in errs.windows(2) {
             let ratio = w[0] / w[1];
             assert!((3.2..=4.8).contains(&ratio), "errors {errs:?}");
+        }
+    }
+
+    /// The W's columns in q̇ and the first stage share the q-only part of the model evaluated at the step's start
+    /// (`SegmentPose`): at q̇ perturbed, or any q̇, the derivative is the fresh evaluation's bit for bit, in free
+    /// motion and pressed into a wall (the contact's damping reads q̇).
+    #[test]
+    fn a_shared_pose_gives_the_fresh_derivative() {
+        let (plant, free_inputs, start) = edge_motion();
+        let wall = [SegmentObstacle::new(
+            SegmentObstacleSpec {
+                shape: SegmentShape::Plane,
+                at: [0.19, 0.05],
+                normal: None,
+                radius: None,
+                stiffness: 2000.0,
+                exponent: 1.0,
+                damping: 5.0,
+                appear_at: 0.0,
+                remove_at: None,
+            },
+            &plant.model,
+        )];
+        let pressed = SegmentInputs { obstacles: &wall, ..free_inputs };
+        assert!(plant.contact(&start, &pressed).0 > 1.0, "the start is pressed into the wall");
+        for inp in [free_inputs, pressed] {
+            for q_dot in [[0.0, 0.0], [0.1, -0.03], [-2.0, 1.5]] {
+                let y = SegmentState { q_dot, ..start }.to_array();
+                let pose = plant.pose(start.q);
+                for col in 2..4 {
+                    for step in [-1e-6, 1e-6] {
+                        let mut yp = y;
+                        yp[col] += step;
+                        assert_eq!(plant.derivative_at(&pose, &yp, &inp), plant.derivative(&yp, &inp));
+                    }
+                }
+            }
         }
     }
 
