@@ -1,8 +1,10 @@
-//! One 60-s closed-loop trial (SMART, stiff obstacle), and sweep throughput on all cores (rayon).
+//! One 60-s closed-loop trial (SMART, stiff obstacle), one 45-s 2-DOF circle (SMART), and sweep throughput on all
+//! cores (rayon).
 use std::path::PathBuf;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rayon::prelude::*;
+use softsmart_sim::segment_run::{load_if_segment, run_segment_trial};
 use softsmart_sim::{LoadedScenario, RunOptions, run_trial};
 
 fn load(name: &str) -> LoadedScenario {
@@ -20,6 +22,14 @@ fn bench(c: &mut Criterion) {
     g.bench_function("stiff_smart_single_thread", |b| b.iter(|| run_trial(&stiff, 0, &opts).unwrap()));
     let free = load("free-smc.toml");
     g.bench_function("free_smc_single_thread", |b| b.iter(|| run_trial(&free, 0, &opts).unwrap()));
+    g.finish();
+
+    // The 2-DOF segment (issue 13): the circle of scenarios/circle-smart.toml as written (45 s, 4500 ticks).
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/circle-smart.toml");
+    let circle = load_if_segment(&p).unwrap().expect("a 2-DOF scenario");
+    let mut g = c.benchmark_group("segment_trial_45s");
+    g.sample_size(10);
+    g.bench_function("circle_smart_single_thread", |b| b.iter(|| run_segment_trial(&circle, 0).unwrap()));
     g.finish();
 
     let sweep: Vec<LoadedScenario> = [
