@@ -72,6 +72,78 @@ fn identify_and_validate_on_logs_of_the_simulators_plant() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Everywhere: planar identification from the rig's own tick logs. Each trial of the multisine scenario
+/// (`scenarios/excitation-multisine.toml`, the open-loop excitation `softsmart rig controller` runs) runs on the
+/// rig's nodes on a simulated clock, and the controller node's ticks are written by the rig's tick log
+/// (`softsmart_rig::ticklog`, as `--mcap` writes it; waiting for its writer, as a simulated clock can); `identify`
+/// reads the MCAP logs, ψ and the three measured pressures beside θ, and recovers the arm, 20–40 % off the
+/// nominal, to 1.5 % on k, d, α (0.4, 0.8 and 0.6 % when written). The CSV tick log (no ψ, no p2, p3) is no identification log, and is refused.
+#[test]
+fn identify_recovers_the_arm_from_the_rigs_tick_logs() {
+    use softsmart_nodes::{Executor, SimClock, TickRecord, nanos};
+    use softsmart_rig::ticklog::TickLog;
+    use softsmart_sim::runner::Driver;
+    let d = tmp("rig-logs");
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/excitation-multisine.toml");
+    let ls = softsmart_sim::LoadedScenario::load(&scenario).unwrap();
+    let (want, start) = (ls.scenario.plant.model.identified, Model::default().identified);
+    assert_eq!(ls.scenario.plant.fast_damping, want.d, "a constant damping: the fitted class holds the plant");
+    for (a, b) in [(want.k, start.k), (want.d, start.d), (want.alpha, start.alpha)] {
+        assert!((a / b - 1.0).abs() > 0.2, "{a} against the start's {b}");
+    }
+    let logs: Vec<(PathBuf, PathBuf)> = (0..ls.scenario.trials)
+        .map(|i| {
+            let opts = softsmart_sim::RunOptions::default();
+            let mut g = softsmart_sim::SimGraph::build(&ls, i, &opts, None).unwrap();
+            let (csv, mcap) = (d.join(format!("trial_{i}.csv")), d.join(format!("trial_{i}.mcap")));
+            let mut log = TickLog::<TickRecord>::create(&csv, Some(&mcap)).unwrap().waiting();
+            let mut observe = |g: &softsmart_sim::SimGraph, node: usize, now| {
+                if let (1, Driver::Closed(c)) = (node, &g.driver) {
+                    softsmart_nodes::Observer::after_tick(&mut log, &**c, node, now);
+                }
+            };
+            Executor::new(SimClock::new(0)).run(&mut g, nanos(ls.scenario.duration), &mut observe, &|| false);
+            assert_eq!(log.dropped(), 0);
+            log.close();
+            (csv, mcap)
+        })
+        .collect();
+    let out = d.join("model.toml");
+    let mcaps: Vec<&PathBuf> = logs.iter().map(|l| &l.1).collect();
+    let st = bin().args(["identify", "--class", "constant", "--json", "--out"]).arg(&out).args(&mcaps).output();
+    let st = st.unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let m: Model = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let got = m.identified;
+    for (g, w, name) in [(got.k, want.k, "k"), (got.d, want.d, "d"), (got.alpha, want.alpha, "alpha")] {
+        assert!((g / w - 1.0).abs() < 0.015, "{name}: {g} against {w}");
+    }
+    let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(j["report"]["per_trial"].as_array().unwrap().len(), 3);
+    // README quotes this fit.
+    let fits: Vec<String> = j["report"]["pooled"]["fit_percent"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| format!("{:.1}", f.as_f64().unwrap()))
+        .collect();
+    assert!(fits.iter().all(|f| *f == fits[0]), "{fits:?}");
+    let quoted = format!(
+        "give k {:.4}, d {:.4}, α {:.4} (fit {} % on each trial; `crates/cli/tests/ident_cli.rs`",
+        got.k, got.d, got.alpha, fits[0]
+    );
+    assert!(readme_words().contains(&quoted), "README should read: {quoted}");
+    // The CSV log of the same run has no ψ and no p2, p3: refused, naming the file, with nothing written.
+    let bad = d.join("bad.toml");
+    let st = bin().args(["identify", "--out"]).arg(&bad).arg(&logs[0].0).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(
+        !st.status.success() && err.contains("trial_0.csv: a trace or CSV tick log holds no ψ") && !bad.exists(),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn identify_writes_a_model_that_validate_and_the_controllers_read() {
     let Some(data) = authors_data_or_skip("identify_writes_a_model_that_validate_and_the_controllers_read") else {

@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::excitation::{Multisine, MultisineSignal};
 use crate::{
     AnyController, Command, ControlError, Controller, ControllerKind, Measurement, RefSample, Reference, Settings,
     Telemetry,
@@ -87,10 +88,22 @@ pub struct TaskOutput {
     pub status: TaskStatus,
 }
 
+/// What drives chamber 1. The closed-loop variant is the larger by far; a task holds one drive and nothing stores
+/// many, so it is kept inline rather than boxed, as the 2-DOF task's (`crate::segment`).
+#[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)]
+enum Drive {
+    /// A controller closing the loop on the pose.
+    Closed(AnyController),
+    /// The identification excitation, open loop: chamber 1 of the multisine (`crate::excitation`), chambers 2
+    /// and 3 at `p_min` (MPa), as the paper's controller holds them.
+    Excitation { signal: MultisineSignal, p_min: f64 },
+}
+
 /// The control task.
 #[derive(Debug, Clone)]
 pub struct ControlTask {
-    controller: AnyController,
+    drive: Drive,
     reference: Option<Reference>,
     settings: TaskSettings,
     offset: Option<f64>,
@@ -109,6 +122,46 @@ impl ControlTask {
         reference: Option<Reference>,
         task: TaskSettings,
     ) -> Result<Self, ControlError> {
+        Self::check_task(&task)?;
+        Ok(Self {
+            drive: Drive::Closed(AnyController::new(kind, settings)?),
+            reference,
+            settings: task,
+            offset: None,
+            start: None,
+            stale_ticks: 0,
+            failed_ticks: 0,
+        })
+    }
+
+    /// The identification excitation `x` on chamber 1, open loop, at the control period of `settings` and within
+    /// its pressure limits (chambers 2 and 3 at `limits.p_min`): its commands from the first tick, then the vent
+    /// pressure once it has ended. The task's gates stay, as for the 2-DOF excitation (`crate::SegmentTask`): with
+    /// no fresh pose the chambers are vented (the log would have no pose to fit), and θ_d is the first pose.
+    pub fn excitation(x: Multisine, settings: &Settings, task: TaskSettings) -> Result<Self, ControlError> {
+        Self::check_task(&task)?;
+        settings.validate()?;
+        x.check_limits(&settings.limits)?;
+        Ok(Self {
+            drive: Drive::Excitation {
+                signal: MultisineSignal::new(x, settings.period)?,
+                p_min: settings.limits.p_min,
+            },
+            reference: None,
+            settings: TaskSettings { origin: ReferenceOrigin::FirstPose, ..task },
+            offset: None,
+            start: None,
+            stale_ticks: 0,
+            failed_ticks: 0,
+        })
+    }
+
+    /// Whether this task runs the open-loop excitation.
+    pub fn is_excitation(&self) -> bool {
+        matches!(self.drive, Drive::Excitation { .. })
+    }
+
+    fn check_task(task: &TaskSettings) -> Result<(), ControlError> {
         if !(task.pose_timeout.is_finite() && task.pose_timeout > 0.0) {
             return Err(ControlError::InvalidSetting {
                 field: "task.pose_timeout",
@@ -123,15 +176,7 @@ impl ControlTask {
                 expected: "a pressure >= 0 MPa",
             });
         }
-        Ok(Self {
-            controller: AnyController::new(kind, settings)?,
-            reference,
-            settings: task,
-            offset: None,
-            start: None,
-            stale_ticks: 0,
-            failed_ticks: 0,
-        })
+        Ok(())
     }
 
     /// The gates.
@@ -185,8 +230,24 @@ impl ControlTask {
             ReferenceOrigin::FirstPose => p.theta,
         });
         let r = sample(offset, &self.reference);
+        let vent = self.vent();
+        let controller = match &mut self.drive {
+            Drive::Closed(c) => c,
+            Drive::Excitation { signal, p_min } => {
+                let command = signal.pressures(t).map_or(vent, |x| [x[0], *p_min, *p_min]);
+                return TaskOutput {
+                    command,
+                    reference: r,
+                    t,
+                    pose: Some(p),
+                    telemetry: None,
+                    controller_command: None,
+                    status: TaskStatus::Ok,
+                };
+            }
+        };
         let m = Measurement { t: now, theta: p.theta, psi: p.psi, pressures };
-        match self.controller.step(&m, &r) {
+        match controller.step(&m, &r) {
             Ok(o) => TaskOutput {
                 command: o.command.pressures,
                 reference: r,
@@ -216,6 +277,7 @@ impl ControlTask {
 mod tests {
     use super::*;
     use crate::ReferenceSpec;
+    use crate::excitation::{Multisine, MultisineSignal};
 
     fn task(origin: ReferenceOrigin) -> ControlTask {
         let r = Reference::new(ReferenceSpec::Ramp { theta0: 0.0, rate: -0.01, start: 0.0 }).unwrap();
@@ -242,6 +304,35 @@ mod tests {
         // A given reference overrides the task's own.
         let given = RefSample { theta: -0.3, theta_dot: 0.0, theta_ddot: 0.0 };
         assert_eq!(b.step(10.01, p(10.01), [0.006; 3], Some(given)).reference, given);
+    }
+
+    /// The planar excitation commands chamber 1 of the multisine from the first tick, chambers 2 and 3 at p_min,
+    /// vents once it has ended and with no fresh pose, and refuses pressures outside the limits.
+    #[test]
+    fn the_excitation_task_commands_chamber_one_then_vents() {
+        let s = Settings::default();
+        let x = Multisine { period: 10.0, harmonics: 3, periods: 1, rest: 1.0, fade: 1.0, ..Multisine::default() };
+        let signal = MultisineSignal::new(x, s.period).unwrap();
+        let mut task = ControlTask::excitation(x, &s, TaskSettings::default()).unwrap();
+        assert!(task.is_excitation());
+        let pose = |t: f64| Some(Pose { received: t, theta: -0.1, psi: 5.3 });
+        let mut varied = 0.0f64;
+        for i in 0..1200 {
+            let now = 100.0 + 0.01 * f64::from(i);
+            let o = task.step(now, pose(now), [0.006; 3], None);
+            assert_eq!(o.status, TaskStatus::Ok);
+            let want = signal.pressures(o.t).map_or([s.limits.p_min; 3], |p| [p[0], s.limits.p_min, s.limits.p_min]);
+            assert_eq!(o.command, want, "t = {}", o.t);
+            assert!(o.telemetry.is_none() && o.reference.theta == -0.1);
+            varied = varied.max((o.command[0] - 0.1).abs());
+        }
+        assert!(varied > 0.05, "chamber 1 swept the range: {varied}");
+        assert_eq!(task.step(112.5, pose(100.0), [0.006; 3], None).command, [0.006; 3], "a stale pose vents");
+        let high = Multisine { p_high: 1.0, ..x };
+        assert!(matches!(
+            ControlTask::excitation(high, &s, TaskSettings::default()),
+            Err(ControlError::InvalidSetting { field: "excitation.p_high", .. })
+        ));
     }
 
     #[test]

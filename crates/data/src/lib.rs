@@ -19,7 +19,9 @@ pub use segment_metrics::{
     SegmentContact, SegmentRunMetrics, SegmentSample, is_segment_run, read_segment_run, segment_run_metrics,
     segment_runs_metrics,
 };
-pub use trace::{Trace, TraceRow, read_any_trace, read_trace_csv, read_trace_mcap, write_trace_csv};
+pub use trace::{
+    RigTick, Trace, TraceRow, read_any_trace, read_rig_ticks, read_trace_csv, read_trace_mcap, write_trace_csv,
+};
 
 /// One psi in MPa.
 pub const MPA_PER_PSI: f64 = 0.006_894_757_293_168;

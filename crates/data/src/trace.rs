@@ -125,10 +125,26 @@ pub fn read_trace_csv(path: &std::path::Path) -> Result<Trace, crate::DataError>
     Ok(Trace { rows, crushed_at: None, crushable })
 }
 
-/// Reads a tick log in MCAP (`softsmart rig controller --mcap`): the `trace` member of the JSON messages on
-/// `/softsmart/tick` (each also carries the measurement, the command and the controller's telemetry). An
-/// unfinished file (the process was killed) is read up to its last complete record.
-pub fn read_trace_mcap(path: &std::path::Path) -> Result<Trace, crate::DataError> {
+/// One controller tick of a planar rig's tick log, as its MCAP holds it (`softsmart rig controller --mcap`): the
+/// measurement and the command beside the trace row. What planar identification reads from a robot's log.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+pub struct RigTick {
+    /// The trace row, as the controller saw it (θ measured).
+    pub trace: TraceRow,
+    /// Measured ψ (rad).
+    pub psi: f64,
+    /// Measured p1, p2, p3 (MPa).
+    pub pressures: [f64; 3],
+    /// Commanded p1, p2, p3 (MPa).
+    pub command: [f64; 3],
+    /// 0 controlled (or excited), 1 stale pose (vented), 2 failed step (vented).
+    #[serde(default)]
+    pub status: u8,
+}
+
+/// Reads the ticks of a planar tick log in MCAP (`softsmart rig controller --mcap`): the JSON messages on
+/// `/softsmart/tick`. An unfinished file (the process was killed) is read up to its last complete record.
+pub fn read_rig_ticks(path: &std::path::Path) -> Result<Vec<RigTick>, crate::DataError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| crate::DataError::Io { file: file.clone(), message: e.to_string() })?;
     let bad = |line: usize, value: String| crate::DataError::Malformed {
@@ -141,28 +157,29 @@ pub fn read_trace_mcap(path: &std::path::Path) -> Result<Trace, crate::DataError
     };
     let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
         .map_err(|e| bad(0, e.to_string()))?;
-    let mut rows: Vec<TraceRow> = Vec::new();
+    let mut ticks: Vec<RigTick> = Vec::new();
     for (i, m) in stream.enumerate() {
         let m = match m {
             Ok(m) => m,
             // A file cut by a kill ends in a partial record: keep what came before it.
-            Err(_) if !rows.is_empty() => break,
+            Err(_) if !ticks.is_empty() => break,
             Err(e) => return Err(bad(i + 1, e.to_string())),
         };
         if m.channel.topic != "/softsmart/tick" {
             continue;
         }
-        // The message is a controller tick record; its `trace` member is the trace row.
-        #[derive(serde::Deserialize)]
-        struct Tick {
-            trace: TraceRow,
-        }
-        let r: Tick = serde_json::from_slice(&m.data).map_err(|e| bad(i + 1, e.to_string()))?;
-        rows.push(r.trace);
+        ticks.push(serde_json::from_slice(&m.data).map_err(|e| bad(i + 1, e.to_string()))?);
     }
-    if rows.is_empty() {
+    if ticks.is_empty() {
         return Err(crate::DataError::Empty { file, expected: "trace rows on /softsmart/tick" });
     }
+    Ok(ticks)
+}
+
+/// Reads a tick log in MCAP (`softsmart rig controller --mcap`): the `trace` member of each tick
+/// ([`read_rig_ticks`]; each also carries the measurement, the command and the controller's telemetry).
+pub fn read_trace_mcap(path: &std::path::Path) -> Result<Trace, crate::DataError> {
+    let rows = read_rig_ticks(path)?.into_iter().map(|t| t.trace).collect();
     Ok(Trace { rows, crushed_at: None, crushable: false })
 }
 

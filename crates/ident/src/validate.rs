@@ -16,7 +16,8 @@ pub struct Validation {
     pub fit_percent: f64,
     /// RMSE of the simulated θ (rad).
     pub rmse_rad: f64,
-    /// Mean ‖p_FK(θ, ψ) − p_measured‖ / mean ‖p_measured‖ with the extended model.
+    /// Mean ‖p_FK(θ, ψ) − p_measured‖ / mean ‖p_measured‖ with the extended model; NaN where the log has no top
+    /// positions (a rig's tick log).
     pub fk_error_extended: f64,
     /// The same with PCC (r = 0).
     pub fk_error_pcc: f64,
@@ -29,7 +30,8 @@ pub fn validation_text(v: &[Validation]) -> String {
     for v in v {
         let name = softsmart_data::metrics::tail(&v.file, 44);
         let (ext, pcc) = (100.0 * v.fk_error_extended, 100.0 * v.fk_error_pcc);
-        let _ = writeln!(s, "{name:<44} {:>8.1} {:>10.4} {ext:>12.2} {pcc:>10.2}", v.fit_percent, v.rmse_rad);
+        let fk = |x: f64| if x.is_nan() { "-".to_string() } else { format!("{x:.2}") };
+        let _ = writeln!(s, "{name:<44} {:>8.1} {:>10.4} {:>12} {:>10}", v.fit_percent, v.rmse_rad, fk(ext), fk(pcc));
     }
     s
 }
@@ -40,7 +42,12 @@ pub fn validate_trial(trial: &Trial, p: &Params, opts: &FitOptions) -> (Validati
     let n = trial.t.len() as f64;
     let rmse = (sim.iter().zip(&trial.theta).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / n).sqrt();
     let offset = OffsetModel { triangle: opts.triangle, sign: opts.sign, ..OffsetModel::default() };
+    // The forward kinematics against the measured top plate, where the log has it (NaN: a rig's tick log has θ
+    // and ψ only).
     let fk = |tri: Triangle| {
+        if trial.top.is_empty() {
+            return f64::NAN;
+        }
         let o = OffsetModel { triangle: tri, ..offset };
         let (mut err, mut norm) = (0.0, 0.0);
         for i in 0..trial.t.len() {

@@ -242,7 +242,7 @@ pub fn default_scenario() -> PathBuf {
 /// from. Read without the simulator (the rest of the file is the plant's).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControlSpec {
-    /// The controller; `None` for a 2-DOF scenario's open-loop excitation (`controller = "open-loop"`).
+    /// The controller; `None` for the open-loop excitation (`controller = "open-loop"` with an `[excitation]`).
     pub kind: Option<ControllerKind>,
     /// Its settings.
     pub settings: Settings,
@@ -253,6 +253,8 @@ pub struct ControlSpec {
     /// A 2-DOF scenario's (`dof = 2`) reference, null criterion and pressure loop (issue 13); `reference` is then
     /// `None`.
     pub segment: Option<SegmentSpec>,
+    /// A planar scenario's identification excitation (open loop: chamber 1 of the multisine).
+    pub excitation: Option<Multisine>,
 }
 
 /// What a 2-DOF scenario adds to the controller's kind and settings.
@@ -276,11 +278,14 @@ impl ControlSpec {
         let bad = |message: String| RigError::Config { file: file.clone(), message };
         let table: toml::Table = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
         let name = table.get("controller").and_then(|v| v.as_str()).unwrap_or("(none)");
-        let open_loop = name == "open-loop" && table.contains_key("dof");
+        let open_loop = name == "open-loop" && (table.contains_key("dof") || table.contains_key("excitation"));
         let kind = match open_loop {
             true => None,
             false => Some(ControllerKind::from_name(name).map_err(|e| {
-                bad(format!("controller = {e} (the rig runs a controller, or a 2-DOF scenario's open-loop excitation)"))
+                bad(format!(
+                    "controller = {e} (the rig runs a controller, or an open-loop [excitation]; a [pressure_command] \
+                     is the simulator's)"
+                ))
             })?),
         };
         let settings: Settings = match table.get("settings") {
@@ -313,6 +318,7 @@ impl ControlSpec {
                 reference: None,
                 origin: ReferenceOrigin::FirstPose,
                 segment: Some(SegmentSpec { reference, excitation, null, pressure_loop }),
+                excitation: None,
             };
             // Checks the kind, the settings, the reference, the excitation, the null criterion and the loop together.
             spec.segment_task()?;
@@ -326,13 +332,23 @@ impl ControlSpec {
             Reference::new(r.clone())?;
         }
         let relative = table.get("reference_relative_to_rest").and_then(|v| v.as_bool()).unwrap_or(false);
-        Ok(Self {
+        let excitation: Option<Multisine> = match table.get("excitation") {
+            Some(v) => Some(v.clone().try_into().map_err(|e| bad(format!("[excitation]: {e}")))?),
+            None => None,
+        };
+        if open_loop || excitation.is_some() {
+            check_drive_tables(open_loop, reference.is_some(), excitation.is_some()).map_err(|m| bad(m.into()))?;
+        }
+        let spec = Self {
             kind,
             settings,
             reference,
             origin: if relative { ReferenceOrigin::FirstPose } else { ReferenceOrigin::Absolute },
             segment: None,
-        })
+            excitation,
+        };
+        spec.task()?;
+        Ok(spec)
     }
 
     /// The 2-DOF control task, for a 2-DOF scenario.
@@ -349,11 +365,16 @@ impl ControlSpec {
     pub fn task(&self) -> Result<ControlTask, RigError> {
         let reference = self.reference.clone().map(Reference::new).transpose()?;
         let t = TaskSettings { p_vent: self.settings.limits.p_min, origin: self.origin, ..TaskSettings::default() };
-        let kind = self.kind.ok_or_else(|| RigError::Config {
-            file: "(scenario)".into(),
-            message: "controller = \"open-loop\" is a 2-DOF excitation: it has no planar control task".into(),
-        })?;
-        Ok(ControlTask::new(kind, &self.settings, reference, t)?)
+        Ok(match (self.kind, self.excitation) {
+            (Some(kind), _) => ControlTask::new(kind, &self.settings, reference, t)?,
+            (None, Some(x)) => ControlTask::excitation(x, &self.settings, t)?,
+            (None, None) => {
+                return Err(RigError::Config {
+                    file: "(scenario)".into(),
+                    message: "controller = \"open-loop\" is a 2-DOF excitation: it has no planar control task".into(),
+                });
+            }
+        })
     }
 }
 

@@ -91,6 +91,8 @@ pub struct TickLog<R: LogRecord = TickRecord> {
     tx: Option<mpsc::SyncSender<R>>,
     writer: Option<std::thread::JoinHandle<()>>,
     dropped: Arc<AtomicU64>,
+    /// Wait for the writer instead of dropping ([`Self::waiting`]).
+    wait: bool,
 }
 
 impl<R: LogRecord> TickLog<R> {
@@ -138,14 +140,23 @@ impl<R: LogRecord> TickLog<R> {
                 let _ = w.finish();
             }
         });
-        Ok(Self { tx: Some(tx), writer: Some(writer), dropped: Arc::new(AtomicU64::new(0)) })
+        Ok(Self { tx: Some(tx), writer: Some(writer), dropped: Arc::new(AtomicU64::new(0)), wait: false })
     }
 
-    /// Hands one tick to the writer; drops and counts it if the writer is [`CAPACITY`] ticks behind.
+    /// This log, handing each tick over by waiting for the writer when it is [`CAPACITY`] ticks behind instead of
+    /// dropping the tick: for the controller node on a simulated clock, which runs a minute's ticks in a fraction
+    /// of a second, and has no deadline to keep.
+    pub fn waiting(mut self) -> Self {
+        self.wait = true;
+        self
+    }
+
+    /// Hands one tick to the writer; drops and counts it if the writer is [`CAPACITY`] ticks behind (unless
+    /// [`Self::waiting`]).
     pub fn log(&self, rec: R) {
-        if let Some(tx) = &self.tx
-            && tx.try_send(rec).is_err()
-        {
+        let Some(tx) = &self.tx else { return };
+        let sent = if self.wait { tx.send(rec).is_ok() } else { tx.try_send(rec).is_ok() };
+        if !sent {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }

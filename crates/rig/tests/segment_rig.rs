@@ -1,7 +1,7 @@
 //! The 2-DOF segment on the rig's processes (issue 13, item 5): the virtual rig in 2-DOF, the pressure node
 //! driving all three chambers, and the 2-DOF controller node, each on CLOCK_MONOTONIC over loopback UDP in its own
 //! thread, as `softsmart rig virtual|pressure|controller` run them: 2 s of the circle scenario, and 3 s of the
-//! identification excitation.
+//! identification excitation; and 3 s of the planar arm's identification excitation on the same processes.
 
 use std::path::{Path, PathBuf};
 
@@ -121,4 +121,51 @@ fn the_excitation_runs_on_the_rig_processes() {
     let l = softsmart_data::read_segment_log(&log).unwrap();
     assert_eq!(l.t.len(), rows.len());
     let _ = std::fs::remove_file(&log);
+}
+
+/// The planar identification excitation on the rig's processes (`scenarios/excitation-multisine.toml`, open loop)
+/// for 3 s: the controller runs the planar excitation task, every controlled tick commands chamber 1 of the signal
+/// at the tick's time and chambers 2 and 3 at p_min, and the MCAP tick log holds what identification reads beside
+/// θ: the measured ψ (the plant's bending plane, within the capture's noise) and the three measured pressures,
+/// chamber 1 filling toward the middle pressure during the rest.
+#[test]
+fn the_planar_excitation_runs_on_the_rig_processes() {
+    use softsmart_control::excitation::MultisineSignal;
+    let scenario = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/excitation-multisine.toml");
+    let spec = runtime::ControlSpec::from_scenario(&scenario).unwrap();
+    let x = spec.excitation.expect("an excitation");
+    assert!(spec.kind.is_none() && spec.segment.is_none() && spec.task().unwrap().is_excitation(), "{spec:?}");
+    let signal = MultisineSignal::new(x, spec.settings.period).unwrap();
+    let log = std::env::temp_dir().join(format!("softsmart-planar-excitation-rig-{}.csv", std::process::id()));
+    let mcap = log.with_extension("mcap");
+    let (controller, press, _) = run_processes(&scenario, 3.0, &log, Some(&mcap));
+    assert!(controller.ticks >= 280 && controller.stalled_ticks <= 10, "{controller:?}");
+    assert!(press.ticks >= 330, "{press:?}");
+    let ticks = softsmart_data::read_rig_ticks(&mcap).unwrap();
+    let controlled: Vec<_> = ticks.iter().filter(|k| k.status == 0).collect();
+    assert!(controlled.len() >= 270, "{} controlled", controlled.len());
+    let p_min = spec.settings.limits.p_min;
+    for k in &controlled {
+        let want = signal.pressures(k.trace.t).expect("within the excitation");
+        assert_eq!(k.command, [want[0], p_min, p_min], "t = {}", k.trace.t);
+        assert_eq!(k.trace.p1_cmd, want[0]);
+        assert!((k.psi - 5.3).abs() < 0.01, "ψ {}", k.psi);
+    }
+    let mid = 0.5 * (x.p_low + x.p_high);
+    let at_rest_end = controlled.iter().rev().find(|k| k.trace.t < x.rest).unwrap();
+    let p = at_rest_end.pressures;
+    assert!((0.7 * mid..=mid).contains(&p[0]) && p[1] < 0.01 && p[2] < 0.01, "{p:?}");
+    let _ = std::fs::remove_file(&log);
+    let _ = std::fs::remove_file(&mcap);
+    // The simulator's eq.-20 command file is no rig drive, and an [excitation] runs only open loop: each refused,
+    // naming the file and saying why.
+    let dir = scenario.parent().unwrap();
+    let e = runtime::ControlSpec::from_scenario(&dir.join("excitation.toml")).unwrap_err().to_string();
+    assert!(e.contains("excitation.toml") && e.contains("[pressure_command] is the simulator's"), "{e}");
+    let text = std::fs::read_to_string(&scenario).unwrap().replace("\"open-loop\"", "\"smart\"");
+    let closed = std::env::temp_dir().join(format!("softsmart-closed-excitation-{}.toml", std::process::id()));
+    std::fs::write(&closed, text).unwrap();
+    let e = runtime::ControlSpec::from_scenario(&closed).unwrap_err().to_string();
+    assert!(e.contains("[excitation]: only controller = \"open-loop\" runs one"), "{e}");
+    let _ = std::fs::remove_file(&closed);
 }

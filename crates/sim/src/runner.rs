@@ -249,6 +249,18 @@ impl<L: Link> SimGraph<L> {
                 let poses = PoseInput::Wire(Receiver::new(key.clone(), Kind::Pose));
                 Driver::Closed(Box::new(ControllerNode::new(task, 0, period, ctl_pose, ctl_press, poses, key.clone())))
             }
+            None if sc.excitation.is_some() => {
+                let x = sc.excitation.expect("checked");
+                let t = TaskSettings {
+                    p_vent: limits.p_min,
+                    origin: ReferenceOrigin::FirstPose,
+                    ..TaskSettings::default()
+                };
+                let task = ControlTask::excitation(x, &sc.settings, t)
+                    .map_err(|source| SimError::Controller { t: 0.0, source })?;
+                let poses = PoseInput::Wire(Receiver::new(key.clone(), Kind::Pose));
+                Driver::Closed(Box::new(ControllerNode::new(task, 0, period, ctl_pose, ctl_press, poses, key.clone())))
+            }
             None => Driver::Open(Box::new(OpenLoopNode {
                 schedule: Schedule::new(0, period),
                 command: sc.pressure_command.clone().unwrap_or(PressureCommand::Ramp {

@@ -92,6 +92,11 @@ pub struct Scenario {
     /// Open-loop pressure command (with `controller = "open-loop"`).
     #[serde(default)]
     pub pressure_command: Option<PressureCommand>,
+    /// The identification excitation (with `controller = "open-loop"`, instead of a `[pressure_command]`): chamber 1
+    /// of the multisine, run by the rig's own control task (`softsmart_control::ControlTask::excitation`), so
+    /// `softsmart rig controller` runs the same file on a robot.
+    #[serde(default)]
+    pub excitation: Option<softsmart_control::excitation::Multisine>,
     /// The controller's settings (its nominal model, gains, thresholds).
     #[serde(default)]
     pub settings: Settings,
@@ -161,11 +166,26 @@ impl Scenario {
         for (i, o) in self.obstacles.iter().enumerate() {
             o.validate(i)?;
         }
+        let scenario_error = |message: String| SimError::Scenario { file: String::new(), message };
+        if let Some(x) = &self.excitation {
+            if self.controller != Drive::OpenLoop {
+                return Err(scenario_error("[excitation]: only controller = \"open-loop\" runs one".into()));
+            }
+            if self.pressure_command.is_some() {
+                return Err(scenario_error(
+                    "[excitation] and [pressure_command]: an open-loop scenario runs one of them".into(),
+                ));
+            }
+            x.validate(self.settings.period)
+                .and_then(|()| x.check_limits(&self.settings.limits))
+                .map_err(|e| scenario_error(e.to_string()))?;
+            return Ok(());
+        }
         match (self.controller, &self.reference, &self.pressure_command) {
             (Drive::OpenLoop, _, None) => {
                 return Err(SimError::Scenario {
                     file: String::new(),
-                    message: "controller = \"open-loop\" needs a [pressure_command]".into(),
+                    message: "controller = \"open-loop\" needs a [pressure_command] or an [excitation]".into(),
                 });
             }
             (Drive::OpenLoop, _, Some(PressureCommand::Ramp { from, to, duration })) => {

@@ -179,6 +179,7 @@ pub fn scenario_for_log(
         reference_relative_to_rest: false,
         initial_theta: Some(trace.rows[0].theta.min(0.0)),
         pressure_command: None,
+        excitation: None,
         settings: *settings,
         plant: PlantParams { psi, ..*plant },
         capture: CaptureParams::default(),

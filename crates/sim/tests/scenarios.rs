@@ -43,8 +43,9 @@ fn every_scenario_file_loads_and_runs() {
             n += 1;
         }
     }
-    // 3 experiments × 3 controllers, 4 studies × 3 values, the paper's-observer η study, ramp, excitation.
-    assert_eq!(n, 9 + 12 + 3 + 2, "scenario files");
+    // 3 experiments × 3 controllers, 4 studies × 3 values, the paper's-observer η study, ramp, and the two
+    // excitations (the eq.-20 file, the multisine the rig runs).
+    assert_eq!(n, 9 + 12 + 3 + 3, "scenario files");
     for exp in ["free", "stiff", "grape"] {
         for c in ["smc", "smc-ndob", "smart"] {
             let ls = load(&format!("{exp}-{c}.toml"));
@@ -171,4 +172,32 @@ fn default_regulator_lies_within_what_the_logs_fit() {
         (fl..=fh).contains(&d.tau_fill) && (vl..=vh).contains(&d.tau_vent),
         "default {d:?}: fill {fills:?} vent {vents:?}"
     );
+}
+
+/// The planar identification excitation (`excitation-multisine.toml`) runs on the rig's own control task
+/// (`ControlTask::excitation`), as `softsmart rig controller` runs the file: each tick's chamber-1 command is the
+/// signal's at the task's time, the vent pressure once it has ended. A scenario with an `[excitation]` and a
+/// closed-loop controller, or with a `[pressure_command]` beside it, is refused, saying so.
+#[test]
+fn the_planar_excitation_runs_on_the_control_task() {
+    use softsmart_control::excitation::MultisineSignal;
+    let ls = load("excitation-multisine.toml");
+    let x = ls.scenario.excitation.expect("an excitation");
+    let signal = MultisineSignal::new(x, ls.scenario.settings.period).unwrap();
+    let r = run_trial(&ls, 0, &RunOptions::default()).unwrap();
+    let vent = ls.scenario.settings.limits.p_min;
+    // A row's time is the task's (from its first tick, which had no pose yet and is not in the trace).
+    for row in &r.trace.rows {
+        let want = signal.pressures(row.t).map_or(vent, |p| p[0]);
+        assert!((row.p1_cmd - want).abs() < 1e-12, "t = {}: {} against {want}", row.t, row.p1_cmd);
+    }
+    let text = std::fs::read_to_string(dir().join("excitation-multisine.toml")).unwrap();
+    for (edit, says) in [
+        (text.replace("controller = \"open-loop\"", "controller = \"smart\""), "only controller = \"open-loop\""),
+        (text.clone() + "\n[pressure_command]\nkind = \"ramp\"\nfrom = 0.0\nto = 0.1\nduration = 1.0\n", "one of them"),
+    ] {
+        let s = softsmart_sim::Scenario::from_toml("x.toml", &edit).unwrap();
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains(says), "{e}");
+    }
 }

@@ -179,7 +179,7 @@ fn the_planar_scenarios_run_on_the_segment_in_their_plane() {
         assert!(worst <= 1e-6, "{}: θ differs by {worst} rad", p.display());
         n += 1;
     }
-    assert_eq!(n, 26, "planar scenarios");
+    assert_eq!(n, 27, "planar scenarios");
 }
 
 /// The inner pressure loop is what the circle needs: without it (each chamber filling from p_min at the

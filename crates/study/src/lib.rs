@@ -287,6 +287,7 @@ impl StudySpec {
             reference_relative_to_rest: true,
             initial_theta: None,
             pressure_command: None,
+            excitation: None,
             settings: self.settings,
             plant,
             capture,

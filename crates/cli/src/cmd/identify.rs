@@ -9,8 +9,8 @@ use super::Staged;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Excitation trials (the authors' open-loop format, SPEC §9), or with --dof 2 the segment's 2-DOF logs (CSV
-    /// naming t, theta_x, theta_y, p1, p2, p3: the rig's `--log`, or a 2-DOF `trace.csv`).
+    /// Excitation trials (the authors' open-loop format, SPEC §9, or the rig's `--mcap` log of an [excitation]), or
+    /// with --dof 2 the segment's logs (CSV naming t, theta_x, theta_y, p1, p2, p3: the rig's `--log`, a trace.csv).
     #[arg(required = true)]
     trials: Vec<PathBuf>,
     /// 1: the planar arm (the paper's); 2: the segment bending in any direction (k, d, α of the 2-DOF model).
@@ -52,8 +52,9 @@ pub fn run(a: Args) -> Result<()> {
         println!("{}", if a.json { serde_json::to_string_pretty(&id)? } else { id.text_report() });
         return Ok(());
     }
-    let logs: Vec<_> = a.trials.iter().map(|p| super::read_log(p, a.skip_malformed)).collect::<Result<_>>()?;
-    let trials: Vec<Trial> = logs.iter().map(Trial::from_log).collect::<Result<_, _>>()?;
+    let read: Vec<_> = a.trials.iter().map(|p| Trial::read(p, a.skip_malformed)).collect::<Result<_, _>>()?;
+    read.iter().flat_map(|r| &r.1).for_each(|s| eprintln!("warning: skipped {}", s.error));
+    let trials: Vec<Trial> = read.iter().map(|r| r.0.clone()).collect();
     let options = ProtocolOptions { model: a.model, bounds: a.bounds, leave_one_out: a.leave_one_out, class: a.class };
     let id = identify(&trials, &options)?;
     let (rep, opts) = (id.report(), id.fit_options);
@@ -84,7 +85,7 @@ pub fn run(a: Args) -> Result<()> {
         let mut v = serde_json::to_value(&id)?;
         v["seconds"] = serde_json::json!(elapsed);
         v["model_file"] = serde_json::json!(a.out);
-        v["skipped_rows"] = logs.iter().map(|l| l.skipped.len()).collect();
+        v["skipped_rows"] = read.iter().map(|r| r.1.len()).collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
