@@ -74,8 +74,8 @@ fn reproduce_writes_the_summary_and_the_figures() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let runs = s["runs"].as_array().unwrap();
-    // 26 scenarios of 3 trials, and the crush window: 5 stiffnesses × SMC and SMART.
-    assert_eq!(runs.len(), 26 * 3 + 2 * softsmart_report::window::STIFFNESS_FACTORS.len());
+    // 27 scenarios of 3 trials, and the crush window: 5 stiffnesses × SMC and SMART.
+    assert_eq!(runs.len(), 27 * 3 + 2 * softsmart_report::window::STIFFNESS_FACTORS.len());
     for r in runs {
         assert!(
             r["scenario"].is_string()

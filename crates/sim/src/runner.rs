@@ -234,8 +234,8 @@ impl<L: Link> SimGraph<L> {
             key.clone(),
         );
         let limits = sc.settings.limits;
-        let driver = match sc.controller.controller() {
-            Some(kind) => {
+        let driver = match (sc.controller.controller(), sc.excitation) {
+            (Some(kind), _) => {
                 let reference = sc.reference.clone().map(|r| Reference::new(r).expect("validated at load"));
                 let origin =
                     if sc.reference_relative_to_rest { ReferenceOrigin::FirstPose } else { ReferenceOrigin::Absolute };
@@ -249,8 +249,8 @@ impl<L: Link> SimGraph<L> {
                 let poses = PoseInput::Wire(Receiver::new(key.clone(), Kind::Pose));
                 Driver::Closed(Box::new(ControllerNode::new(task, 0, period, ctl_pose, ctl_press, poses, key.clone())))
             }
-            None if sc.excitation.is_some() => {
-                let x = sc.excitation.expect("checked");
+            // The identification excitation: the rig's own control task, open loop.
+            (None, Some(x)) => {
                 let t = TaskSettings {
                     p_vent: limits.p_min,
                     origin: ReferenceOrigin::FirstPose,
@@ -261,7 +261,7 @@ impl<L: Link> SimGraph<L> {
                 let poses = PoseInput::Wire(Receiver::new(key.clone(), Kind::Pose));
                 Driver::Closed(Box::new(ControllerNode::new(task, 0, period, ctl_pose, ctl_press, poses, key.clone())))
             }
-            None => Driver::Open(Box::new(OpenLoopNode {
+            (None, None) => Driver::Open(Box::new(OpenLoopNode {
                 schedule: Schedule::new(0, period),
                 command: sc.pressure_command.clone().unwrap_or(PressureCommand::Ramp {
                     from: reg.p_min,
