@@ -277,7 +277,6 @@ impl ControlTask {
 mod tests {
     use super::*;
     use crate::ReferenceSpec;
-    use crate::excitation::{Multisine, MultisineSignal};
 
     fn task(origin: ReferenceOrigin) -> ControlTask {
         let r = Reference::new(ReferenceSpec::Ramp { theta0: 0.0, rate: -0.01, start: 0.0 }).unwrap();

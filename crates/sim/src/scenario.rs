@@ -168,9 +168,13 @@ impl Scenario {
         }
         let scenario_error = |message: String| SimError::Scenario { file: String::new(), message };
         if let Some(x) = &self.excitation {
-            if self.controller != Drive::OpenLoop {
-                return Err(scenario_error("[excitation]: only controller = \"open-loop\" runs one".into()));
-            }
+            // As the rig reads the file (`softsmart_rig::runtime::ControlSpec`).
+            softsmart_control::excitation::check_drive_tables(
+                self.controller == Drive::OpenLoop,
+                self.reference.is_some(),
+                true,
+            )
+            .map_err(|m| scenario_error(m.into()))?;
             if self.pressure_command.is_some() {
                 return Err(scenario_error(
                     "[excitation] and [pressure_command]: an open-loop scenario runs one of them".into(),

@@ -177,7 +177,7 @@ fn default_regulator_lies_within_what_the_logs_fit() {
 /// The planar identification excitation (`excitation-multisine.toml`) runs on the rig's own control task
 /// (`ControlTask::excitation`), as `softsmart rig controller` runs the file: each tick's chamber-1 command is the
 /// signal's at the task's time, the vent pressure once it has ended. A scenario with an `[excitation]` and a
-/// closed-loop controller, or with a `[pressure_command]` beside it, is refused, saying so.
+/// closed-loop controller, or with a `[pressure_command]` or a `[reference]` beside it, is refused, saying so.
 #[test]
 fn the_planar_excitation_runs_on_the_control_task() {
     use softsmart_control::excitation::MultisineSignal;
@@ -195,6 +195,7 @@ fn the_planar_excitation_runs_on_the_control_task() {
     for (edit, says) in [
         (text.replace("controller = \"open-loop\"", "controller = \"smart\""), "only controller = \"open-loop\""),
         (text.clone() + "\n[pressure_command]\nkind = \"ramp\"\nfrom = 0.0\nto = 0.1\nduration = 1.0\n", "one of them"),
+        (text.clone() + "\n[reference]\nkind = \"ramp\"\ntheta0 = 0.0\nrate = 0.0\n", "tracks no reference"),
     ] {
         let s = softsmart_sim::Scenario::from_toml("x.toml", &edit).unwrap();
         let e = s.validate().unwrap_err().to_string();
