@@ -318,13 +318,11 @@ impl VectorChange {
                     (turn(self.baseline), turn(self.velocity), turn(self.arm), turn(self.input), turn(self.known));
             }
         }
-        for i in 0..2 {
-            self.baseline[i] += share * (tau[i] - self.baseline[i]);
-            self.velocity[i] += share * (v[i] - self.velocity[i]);
-            self.arm[i] += share * (arm[i] - self.arm[i]);
-            self.input[i] += share * (input[i] - self.input[i]);
-            self.known[i] += share * (known[i] - self.known[i]);
-        }
+        toward(&mut self.baseline, tau, share);
+        toward(&mut self.velocity, v, share);
+        toward(&mut self.arm, arm, share);
+        toward(&mut self.input, input, share);
+        toward(&mut self.known, known, share);
         sub(tau, self.baseline)
     }
 }
@@ -433,6 +431,14 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// a − b.
 fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     [a[0] - b[0], a[1] - b[1]]
+}
+
+/// Moves `x` toward `to` by `share` of the gap: one step of a first-order lag, or of an average.
+#[inline]
+fn toward(x: &mut [f64; 2], to: [f64; 2], share: f64) {
+    for (x, to) in x.iter_mut().zip(to) {
+        *x += share * (to - *x);
+    }
 }
 
 /// The detector parameters of the settings (the `change` detector's).
@@ -625,13 +631,9 @@ impl SegmentController {
             // The uncompensated damping at q̇ through the observer's own first-order lag (k_w), as the planar
             // `change` detector adds it (`crate::detector::uncompensated_damping`): the two terms change together
             // while the arm speeds up or slows down, and the velocity estimate's noise is filtered.
-            for (arm, v) in self.arm_lag.iter_mut().zip(q_dot) {
-                *arm += dt * k_w * (v - *arm);
-            }
+            toward(&mut self.arm_lag, q_dot, dt * k_w);
             let known = known_force(self.input_prev, &dy.terms, s.model.identified.k, m.q);
-            for (lag, f) in self.known_lag.iter_mut().zip(known) {
-                *lag += dt * k_w * (f - *lag);
-            }
+            toward(&mut self.known_lag, known, dt * k_w);
             let uncompensated = (1.0 - c_d) * d0;
             let tilde = [tau_hat[0] + uncompensated * self.arm_lag[0], tau_hat[1] + uncompensated * self.arm_lag[1]];
             self.mode_age += dt;
@@ -712,12 +714,8 @@ impl SegmentController {
                     if below {
                         self.rise_sum = [0.0; 2];
                         let share = (dt / ONSET_AVERAGE).min(1.0);
-                        for (o, c) in self.onset_change.iter_mut().zip(change) {
-                            *o += share * (c - *o);
-                        }
-                        for (o, v) in self.onset_arm.iter_mut().zip(self.arm_lag) {
-                            *o += share * (v - *o);
-                        }
+                        toward(&mut self.onset_change, change, share);
+                        toward(&mut self.onset_arm, self.arm_lag, share);
                     }
                     if self.mode == Mode::Recovery && self.ramp_reached {
                         self.enter(Mode::Tracking, m.q);

@@ -49,9 +49,15 @@ impl Polar {
 /// The segment's signed offset r_s(ψ) (m) and dr_s/dψ (m/rad): the planar model's at θ₁ = −|q| ≤ 0.
 #[inline]
 pub fn signed_offset(geometry: &Geometry, offset: &OffsetModel, psi: f64) -> (f64, f64) {
+    let [r, r1, _] = signed_radial(geometry, offset, psi);
+    (r, r1)
+}
+
+/// r_s(ψ), dr_s/dψ and d²r_s/dψ² (m, m/rad, m/rad²): [`signed_offset`] with the second derivative the dynamics read.
+#[inline]
+pub fn signed_radial(geometry: &Geometry, offset: &OffsetModel, psi: f64) -> [f64; 3] {
     let kappa = offset.kappa();
-    let [r, r1, _] = offset.radial(geometry, psi);
-    (-kappa * r, -kappa * r1)
+    offset.radial(geometry, psi).map(|v| -kappa * v)
 }
 
 /// The top-plate centre (m) and the 3×2 tip Jacobian ∂p_top/∂q (m/rad, rows x, y, z) at q (rad).
@@ -77,8 +83,7 @@ impl SegmentKinematics {
     /// At q (rad).
     pub fn new(geometry: &Geometry, offset: &OffsetModel, q: [f64; 2]) -> Self {
         let polar = Polar::of(q);
-        // `signed_offset`'s, with the second derivative the dynamics read.
-        let [r_s, r_s_prime, r_s_second] = offset.radial(geometry, polar.psi).map(|v| -offset.kappa() * v);
+        let [r_s, r_s_prime, r_s_second] = signed_radial(geometry, offset, polar.psi);
         let x = 0.5 * polar.theta;
         let (sin_x, cos_x) = x.sin_cos();
         let (sinc_x, dsinc_x) = (sinc(x), dsinc(x));

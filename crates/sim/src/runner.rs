@@ -234,34 +234,23 @@ impl<L: Link> SimGraph<L> {
             key.clone(),
         );
         let limits = sc.settings.limits;
-        let driver = match (sc.controller.controller(), sc.excitation) {
+        // The rig's own control task: a controller, or the identification excitation open loop.
+        let origin = if sc.reference_relative_to_rest { ReferenceOrigin::FirstPose } else { ReferenceOrigin::Absolute };
+        let gates = TaskSettings { p_vent: limits.p_min, origin, ..TaskSettings::default() };
+        let task = match (sc.controller.controller(), sc.excitation) {
             (Some(kind), _) => {
                 let reference = sc.reference.clone().map(|r| Reference::new(r).expect("validated at load"));
-                let origin =
-                    if sc.reference_relative_to_rest { ReferenceOrigin::FirstPose } else { ReferenceOrigin::Absolute };
-                let task = ControlTask::new(
-                    kind,
-                    &sc.settings,
-                    reference,
-                    TaskSettings { p_vent: limits.p_min, origin, ..TaskSettings::default() },
-                )
-                .map_err(|source| SimError::Controller { t: 0.0, source })?;
+                Some(ControlTask::new(kind, &sc.settings, reference, gates))
+            }
+            (None, Some(x)) => Some(ControlTask::excitation(x, &sc.settings, gates)),
+            (None, None) => None,
+        };
+        let driver = match task.transpose().map_err(|source| SimError::Controller { t: 0.0, source })? {
+            Some(task) => {
                 let poses = PoseInput::Wire(Receiver::new(key.clone(), Kind::Pose));
                 Driver::Closed(Box::new(ControllerNode::new(task, 0, period, ctl_pose, ctl_press, poses, key.clone())))
             }
-            // The identification excitation: the rig's own control task, open loop.
-            (None, Some(x)) => {
-                let t = TaskSettings {
-                    p_vent: limits.p_min,
-                    origin: ReferenceOrigin::FirstPose,
-                    ..TaskSettings::default()
-                };
-                let task = ControlTask::excitation(x, &sc.settings, t)
-                    .map_err(|source| SimError::Controller { t: 0.0, source })?;
-                let poses = PoseInput::Wire(Receiver::new(key.clone(), Kind::Pose));
-                Driver::Closed(Box::new(ControllerNode::new(task, 0, period, ctl_pose, ctl_press, poses, key.clone())))
-            }
-            (None, None) => Driver::Open(Box::new(OpenLoopNode {
+            None => Driver::Open(Box::new(OpenLoopNode {
                 schedule: Schedule::new(0, period),
                 command: sc.pressure_command.clone().unwrap_or(PressureCommand::Ramp {
                     from: reg.p_min,

@@ -187,10 +187,9 @@ impl Scenario {
         }
         match (self.controller, &self.reference, &self.pressure_command) {
             (Drive::OpenLoop, _, None) => {
-                return Err(SimError::Scenario {
-                    file: String::new(),
-                    message: "controller = \"open-loop\" needs a [pressure_command] or an [excitation]".into(),
-                });
+                return Err(scenario_error(
+                    "controller = \"open-loop\" needs a [pressure_command] or an [excitation]".into(),
+                ));
             }
             (Drive::OpenLoop, _, Some(PressureCommand::Ramp { from, to, duration })) => {
                 check("pressure_command.from", *from, *from >= 0.0, "a pressure >= 0 MPa")?;
@@ -199,14 +198,10 @@ impl Scenario {
             }
             (Drive::OpenLoop, _, Some(PressureCommand::File { .. })) => {}
             (_, None, _) => {
-                return Err(SimError::Scenario {
-                    file: String::new(),
-                    message: "a closed-loop scenario needs a [reference]".into(),
-                });
+                return Err(scenario_error("a closed-loop scenario needs a [reference]".into()));
             }
             (_, Some(r), _) => {
-                Reference::new(r.clone())
-                    .map_err(|e| SimError::Scenario { file: String::new(), message: format!("reference: {e}") })?;
+                Reference::new(r.clone()).map_err(|e| scenario_error(format!("reference: {e}")))?;
             }
         }
         Ok(())

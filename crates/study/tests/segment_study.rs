@@ -71,6 +71,11 @@ fn a_weak_actuator_held_back_past_a_vertex_is_no_contact() {
     assert_eq!(t.metrics.final_mode, softsmart_control::Mode::Tracking);
 }
 
+/// The trial's smallest bend |q| during the circle's 5-s approach (rad).
+fn nearest_to_straight(t: &softsmart_sim::segment_run::SegmentTrial) -> f64 {
+    t.rows.iter().filter(|r| r.t < 5.0).map(|r| r.theta_x.hypot(r.theta_y)).fold(f64::MAX, f64::min)
+}
+
 /// A snap through the straight pose is no contact: trial 412 of the same study, a free circle from ψ0 = 266° on a
 /// plant with d 41 % above the nominal. The approach from the rest pose (toward +y) passes within 0.02 rad of the
 /// straight pose, the cone of the offset's gravity (`softsmart_model::segment`) flips there faster than the
@@ -86,7 +91,7 @@ fn a_snap_through_the_straight_pose_is_no_contact() {
     assert!(l.scenario.plant.model.identified.d / nominal.d > 1.35, "{:?}", l.scenario.plant.model.identified);
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
     let approach: Vec<_> = t.rows.iter().filter(|r| r.t < 5.0).collect();
-    let nearest = approach.iter().map(|r| r.theta_x.hypot(r.theta_y)).fold(f64::MAX, f64::min);
+    let nearest = nearest_to_straight(&t);
     let fastest = approach
         .windows(2)
         .map(|w| (w[1].theta_x - w[0].theta_x).hypot(w[1].theta_y - w[0].theta_y) / (w[1].t - w[0].t))
@@ -107,14 +112,15 @@ fn a_catch_up_after_a_snap_is_still_detected_as_a_contact() {
     let spec = segment_spec(1000, 2, None, None);
     let l = scenario(&spec, 716);
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
-    let nearest = t.rows.iter().filter(|r| r.t < 5.0).map(|r| r.theta_x.hypot(r.theta_y)).fold(f64::MAX, f64::min);
+    let nearest = nearest_to_straight(&t);
     assert!(nearest < 0.02, "nearest {nearest} rad");
     assert_eq!(t.metrics.false_detections, 1, "{:?}", t.metrics);
     let r = t.rows.iter().find(|r| r.mode == 1).expect("a detection");
-    let threshold = match l.scenario.settings.switching.detector {
-        softsmart_control::detector::Detector::Change { threshold, .. } => threshold,
-        _ => unreachable!("the 2-DOF SMART detects with `change`"),
-    };
+    let switching = &l.scenario.settings.switching;
+    let threshold = softsmart_control::detector::DetectorState::threshold(
+        &switching.detector,
+        switching.tracking_to_compliance_tau,
+    );
     assert!(r.t < 5.0 && r.statistic / threshold < 1.02, "at {} s, {} of the threshold", r.t, r.statistic / threshold);
     assert_eq!(t.metrics.final_mode, softsmart_control::Mode::Tracking);
 }
