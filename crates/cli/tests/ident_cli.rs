@@ -77,7 +77,8 @@ fn identify_and_validate_on_logs_of_the_simulators_plant() {
 /// rig's nodes on a simulated clock, and the controller node's ticks are written by the rig's tick log
 /// (`softsmart_rig::ticklog`, as `--mcap` writes it; waiting for its writer, as a simulated clock can); `identify`
 /// reads the MCAP logs, ψ and the three measured pressures beside θ, and recovers the arm, 20–40 % off the
-/// nominal, to 1.5 % on k, d, α (0.4, 0.8 and 0.6 % when written). The CSV tick log (no ψ, no p2, p3) is no identification log, and is refused.
+/// nominal, to 1.5 % on k, d, α (0.4, 0.8 and 0.6 % when written); `validate` reads them too, and a model from
+/// two of them predicts the third. The CSV tick log (no ψ, no p2, p3) is no identification log, and is refused.
 #[test]
 fn identify_recovers_the_arm_from_the_rigs_tick_logs() {
     use softsmart_nodes::{Executor, SimClock, TickRecord, nanos};
@@ -133,6 +134,18 @@ fn identify_recovers_the_arm_from_the_rigs_tick_logs() {
         got.k, got.d, got.alpha, fits[0]
     );
     assert!(readme_words().contains(&quoted), "README should read: {quoted}");
+    // `validate` reads the same logs: a model identified from the first two predicts the third, held out.
+    let two = d.join("two.toml");
+    let st = bin().args(["identify", "--class", "constant", "--out"]).arg(&two).args(&mcaps[..2]).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let st = bin().args(["validate", "--json"]).arg(&two).arg(mcaps[2]).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    let held_out = &v["trials"][0];
+    assert!(held_out["file"].as_str().unwrap().ends_with("trial_2.mcap"), "{v}");
+    // The same plant, a multisine of its own: the fit is that of the three fitted together (99.5 %) within 0.5.
+    assert!(held_out["fit_percent"].as_f64().unwrap() > 99.0, "{v}");
+    assert!(held_out["fk_error_extended"].is_null(), "no top plate in a tick log: {v}");
     // The CSV log of the same run has no ψ and no p2, p3: refused, naming the file, with nothing written.
     let bad = d.join("bad.toml");
     let st = bin().args(["identify", "--out"]).arg(&bad).arg(&logs[0].0).output().unwrap();

@@ -719,38 +719,27 @@ fn segment_study_figures() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
-    let walls = s["records"].as_array().unwrap().iter().filter(|r| r["draw"]["free"] == false).count();
+    let walls = s["records"].as_array().unwrap().iter().filter(|r| r["draw"]["kind"] == "wall").count();
     assert_eq!(s["contact_trials"].as_u64(), Some(walls as u64));
-    // README says the 2-DOF detector now matches the planar defaults' record of no false detection and every
-    // release back in tracking, but not of every contact detected, and names the one wall the study misses.
+    // README says that on these 100 trials the 2-DOF detector matches the planar defaults' record: every wall
+    // detected, no false detection (free reaches among the free trials), every trial back in tracking.
     let missed = s["contact_trials"].as_u64().unwrap() - s["detected"].as_u64().unwrap();
+    let reaches = s["records"].as_array().unwrap().iter().filter(|r| r["draw"]["kind"] == "reach").count();
+    assert_eq!(s["free_reach_trials"].as_u64(), Some(reaches as u64));
     let text = readme().split_whitespace().collect::<Vec<_>>().join(" ");
     assert!(
         s["false_detections"].as_u64() == Some(0)
             && s["back_in_tracking"] == s["trials"]
-            && missed > 0
+            && missed == 0
+            && reaches > 0
             && text.contains(
-                "now matches the planar defaults' record of no false detection and every release back in tracking, \
-                 but not of every contact detected"
+                "So on the 100 trials of the line above the 2-DOF detector matches the planar defaults' record of \
+                 every contact detected, no false detection and every release back in tracking."
             ),
-        "README's sentence on the 2-DOF detector no longer holds: {} false detections, {missed} walls missed",
+        "README's sentence on the 2-DOF detector no longer holds: {} false detections, {missed} walls missed, \
+         {reaches} free reaches",
         s["false_detections"]
     );
-    let missed_walls: Vec<&Value> = s["records"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|r| r["draw"]["free"] == false && r["metrics"]["detection_latency_s"].is_null())
-        .collect();
-    assert_eq!(missed_walls.len(), 1, "README names one missed wall");
-    let (w, nominal) = (missed_walls[0], s["spec"]["model"]["identified"]["alpha"].as_f64().unwrap());
-    let said = format!(
-        "one wall of {:.0} N/m with α {:.0} % above the nominal, pressed with {:.2} N",
-        w["draw"]["stiffness"].as_f64().unwrap(),
-        100.0 * (w["draw"]["alpha"].as_f64().unwrap() / nominal - 1.0),
-        w["metrics"]["peak_force_n"].as_f64().unwrap()
-    );
-    assert!(text.contains(&said), "README should say: {said}");
     expect_block("segment-study", &format!("{}\n", String::from_utf8_lossy(&o.stdout).trim_end()));
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -194,7 +194,7 @@ fn the_2dof_study_writes_its_figures() {
     let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("s/study.json")).unwrap()).unwrap();
     let records = j["records"].as_array().unwrap();
     assert_eq!((j["dof"].as_u64(), records.len()), (Some(2), 4));
-    let walls = records.iter().filter(|r| r["draw"]["free"] == false).count() as u64;
+    let walls = records.iter().filter(|r| r["draw"]["kind"] == "wall").count() as u64;
     assert_eq!(j["contact_trials"].as_u64(), Some(walls));
     for (args, want) in [(vec!["--dof", "3"], "--dof"), (vec!["--dof", "2", "--shard", "3/2"], "--shard 3/2")] {
         let bad = d.join("bad").display().to_string();

@@ -11,7 +11,8 @@
 //! - SMART's detector is the planar `change` detector (`crate::detector`) made vectorial: the baseline b follows
 //!   τ̃ = τ̂ + (1 − c_d)·d·q̇ (the damping the law leaves to the observer) by the path of a 2-D play operator of
 //!   half-width [`crate::detector::CHANGE_PLAY`] over the memory angle Θ; the statistic is (τ̃ − b) against the
-//!   target's direction of motion û, less what |Δd| explains of the change of the target's velocity and of the
+//!   target's direction of motion û (its last one while the target holds, as the planar detector reads θ_d's),
+//!   less what |Δd| explains of the change of the target's velocity and of the
 //!   arm's slowing back from a speed in excess of its target's (after catching up with it), and of a fall of the
 //!   known force along û (`known_share`), and the share α_m of the input's growth along û, armed while the arm
 //!   is behind its target and 3/k_w after each start. As in the planar detector, b follows τ̃ after a transient
@@ -265,6 +266,9 @@ struct VectorChange {
     age: f64,
     /// The largest |q̇ − q̇_d| of the transient the detector is settling from (rad/s; 0 when settled).
     transient_peak: f64,
+    /// The target's last direction of motion (unit; 0 before it first moves since the (re)start): while the
+    /// target holds, the statistic is read against it, as the planar detector reads θ_d's last direction.
+    motion: [f64; 2],
 }
 
 /// How long the 2-DOF detector waits after a transient of peak speed `peak` (|q̇ − q̇_d|, rad/s) before it counts
@@ -638,7 +642,13 @@ impl SegmentController {
             let tilde = [tau_hat[0] + uncompensated * self.arm_lag[0], tau_hat[1] + uncompensated * self.arm_lag[1]];
             self.mode_age += dt;
             let speed = norm(a.q_dot);
-            let u = if speed >= 1e-3 { [a.q_dot[0] / speed, a.q_dot[1] / speed] } else { [0.0; 2] };
+            if speed >= 1e-3 {
+                self.detector.motion = [a.q_dot[0] / speed, a.q_dot[1] / speed];
+            }
+            // The target's direction of motion, or its last one while it holds: an arm pressed into a soft wall
+            // as its target stops stays behind it, and the contact's force goes on building against that direction
+            // (the planar detector stays armed through a hold the same way).
+            let u = self.detector.motion;
             // As in the planar detector: a transient faster than CHANGE_TRANSIENT_RATE relative to the target
             // blinds the detector for 3/k_w, or longer after a faster one (`settling_time`), and b follows τ̃ there,
             // as it does while the arm is ahead of its target by more than the play (nothing resists it; the change
@@ -680,7 +690,7 @@ impl SegmentController {
             match self.mode {
                 Mode::Tracking | Mode::Recovery => {
                     let mut below = true;
-                    if speed >= 1e-3 && settled {
+                    if norm(u) > 0.0 && settled {
                         statistic = -dot(change, u) - explained;
                         below = statistic < 0.5 * threshold;
                         if !below {

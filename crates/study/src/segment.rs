@@ -1,10 +1,11 @@
 //! The 2-DOF detection study (`softsmart study detection --dof 2`, issue 13's "as good as the 1-DOF defaults"):
 //! SMART on the segment bending in any direction, over the uncertainty the planar study draws (`crate`): plant
 //! k, d and α within the model file's bounds, the regulators' time constants and delay over the fitted range, the
-//! capture noise. A share of the trials is free motion (the circle of `scenarios/circle-smart.toml`, θ = 20°,
-//! from a random ψ0), the rest a wall in a random direction (a plane across it, hit on the reach of
-//! `scenarios/wall-east-smart.toml` from 3° to 20°, at a random share of the way, with a stiffness of 200 N/m to
-//! 2·10⁴ N/m, taken away 2–8 s after the reach ends). The controller is the 2-DOF scenarios' (its nominal model
+//! capture noise. A share of the trials is free motion: the circle of `scenarios/circle-smart.toml` (θ = 20°,
+//! from a random ψ0), or the wall trials' reach and hold with no wall ([`FREE_REACH_SHARE`]). The rest is a wall
+//! in a random direction (a plane across it, hit on the reach of `scenarios/wall-east-smart.toml` from 3° to 20°,
+//! at a random share of the way, with a stiffness of 200 N/m to 2·10⁴ N/m, taken away 2–8 s after the reach
+//! ends). The controller is the 2-DOF scenarios' (its nominal model
 //! the paper's, the vertices rounded over ±10°, the observer fed the measured pressures, the inner pressure loop
 //! with the nominal regulator time constants). Trial i's draws come from (seed, i) alone, so shards give the
 //! same trials.
@@ -30,6 +31,21 @@ const VERTEX_ROUNDING: f64 = 0.174_532_925_199_432_95;
 const BEND: f64 = 0.349_065_850_398_865_9;
 /// The reach's start bend (rad): 3°.
 const START_BEND: f64 = 0.052_359_877_559_829_89;
+/// The share of the trials that are not circles which reach and hold with no wall (a tenth of the study, beside
+/// the circles' 30 %): the false detections of a target that stops, which a circle never does.
+pub const FREE_REACH_SHARE: f64 = 1.0 / 7.0;
+
+/// What a trial does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SegmentTrialKind {
+    /// The circle, free.
+    Circle,
+    /// The reach and hold, free.
+    Reach,
+    /// The reach into a wall.
+    Wall,
+}
 
 /// The 2-DOF study of `trials` trials from `seed`: the planar study's spec (`StudySpec::new`: the settings
 /// default to `crate::default_settings`, the model to `crate::identified_sysid`, the controller's nominal model
@@ -44,8 +60,8 @@ pub fn segment_spec(trials: u32, seed: u64, settings: Option<Settings>, model: O
 /// One trial's draws.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SegmentDraw {
-    /// Free motion (the circle) or a wall.
-    pub free: bool,
+    /// The circle, a free reach or a wall.
+    pub kind: SegmentTrialKind,
     /// Plant stiffness (N·m/rad).
     pub k: f64,
     /// Plant damping (N·m·s/rad).
@@ -62,8 +78,15 @@ pub struct SegmentDraw {
     pub obstacle_at: f64,
     /// The wall's stiffness (N/m).
     pub stiffness: f64,
-    /// Seconds after the reach ends that the wall is taken away.
+    /// Seconds after the reach ends that the wall is taken away (the free reach's hold is as long).
     pub removed_after: f64,
+}
+
+impl SegmentDraw {
+    /// Free motion: no wall.
+    pub fn free(&self) -> bool {
+        self.kind != SegmentTrialKind::Wall
+    }
 }
 
 /// One trial: its draws and its metrics.
@@ -100,8 +123,11 @@ pub struct SegmentStudy {
     pub direction_error_deg: Spread,
     /// Peak contact force over the wall trials (N).
     pub peak_force_n: Spread,
-    /// Free-motion trials run, and the false detections in all trials (a detection with no contact).
+    /// Free-motion trials run (circles and free reaches), and the false detections in all trials (a detection with
+    /// no contact).
     pub free_trials: u32,
+    /// The free reaches among `free_trials`.
+    pub free_reach_trials: u32,
     /// See `free_trials`.
     pub false_detections: u32,
     /// Trials with at least one false detection.
@@ -121,8 +147,9 @@ pub fn draw(spec: &StudySpec, i: u32) -> SegmentDraw {
     let mut n = Noise::new(trial_seed(spec.seed, i));
     let id = &spec.model.identified;
     let around = |n: &mut Noise, v: f64, b: f64| n.uniform(v - b, v + b);
-    SegmentDraw {
-        free: n.uniform(0.0, 1.0) < spec.free_share,
+    let circle = n.uniform(0.0, 1.0) < spec.free_share;
+    let mut d = SegmentDraw {
+        kind: if circle { SegmentTrialKind::Circle } else { SegmentTrialKind::Wall },
         k: around(&mut n, id.k, id.k_bound),
         d: around(&mut n, id.d, id.d_bound),
         alpha: around(&mut n, id.alpha, id.alpha_bound),
@@ -132,7 +159,12 @@ pub fn draw(spec: &StudySpec, i: u32) -> SegmentDraw {
         obstacle_at: n.uniform(0.3, 0.8),
         stiffness: (n.uniform(200f64.ln(), 2e4f64.ln())).exp(),
         removed_after: n.uniform(2.0, 8.0),
+    };
+    // Drawn last, so that every other draw of the trial is what it was before free reaches were drawn.
+    if !circle && n.uniform(0.0, 1.0) < FREE_REACH_SHARE {
+        d.kind = SegmentTrialKind::Reach;
     }
+    d
 }
 
 /// The scenario of trial `i` of `spec`.
@@ -144,7 +176,7 @@ pub fn scenario(spec: &StudySpec, i: u32) -> LoadedSegmentScenario {
     plant.regulator =
         Regulator { tau_fill: d.regulator[0], tau_vent: d.regulator[1], delay: d.regulator[2], ..plant.regulator };
     let (c, s) = (d.direction.cos(), d.direction.sin());
-    let (reference, initial, obstacles, duration) = if d.free {
+    let (reference, initial, obstacles, duration) = if d.kind == SegmentTrialKind::Circle {
         let circle =
             SegmentReferenceSpec::Circle { theta: BEND, psi0: d.direction, period: 30.0, approach: 5.0, ramp: 3.0 };
         (circle, None, vec![], 45.0)
@@ -164,11 +196,16 @@ pub fn scenario(spec: &StudySpec, i: u32) -> LoadedSegmentScenario {
             remove_at: Some(remove_at),
         };
         let to = SegmentReferenceSpec::Reach { to: [BEND * c, BEND * s], start, duration: reach };
-        (to, Some([START_BEND * c, START_BEND * s]), vec![wall], remove_at + 15.0)
+        let obstacles = if d.kind == SegmentTrialKind::Wall { vec![wall] } else { vec![] };
+        (to, Some([START_BEND * c, START_BEND * s]), obstacles, remove_at + 15.0)
     };
     let scenario = SegmentScenario {
         dof: 2,
-        experiment: if d.free { "circle".into() } else { "wall".into() },
+        experiment: match d.kind {
+            SegmentTrialKind::Circle => "circle".into(),
+            SegmentTrialKind::Reach => "reach".into(),
+            SegmentTrialKind::Wall => "wall".into(),
+        },
         controller: Drive::Smart,
         trials: 1,
         seed: trial_seed(spec.seed, i),
@@ -208,7 +245,7 @@ pub fn run_segment_study(
 
 /// The figures of `records`.
 pub fn aggregate(spec: &StudySpec, shard: &str, records: Vec<SegmentRecord>) -> SegmentStudy {
-    let walls: Vec<&SegmentRecord> = records.iter().filter(|r| !r.draw.free).collect();
+    let walls: Vec<&SegmentRecord> = records.iter().filter(|r| !r.draw.free()).collect();
     let detected: Vec<&SegmentMetrics> =
         walls.iter().map(|r| &r.metrics).filter(|m| m.detection_latency_s.is_some()).collect();
     let false_detections: u32 = records.iter().map(|r| r.metrics.false_detections).sum();
@@ -226,6 +263,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: Vec<SegmentRecord>) -> 
         ),
         peak_force_n: spread(walls.iter().map(|r| r.metrics.peak_force_n).collect()),
         free_trials: (records.len() - walls.len()) as u32,
+        free_reach_trials: records.iter().filter(|r| r.draw.kind == SegmentTrialKind::Reach).count() as u32,
         false_detections,
         trials_with_false_detection: records.iter().filter(|r| r.metrics.false_detections > 0).count() as u32,
         false_detections_per_hour: if hours > 0.0 { f64::from(false_detections) / hours } else { 0.0 },
@@ -240,7 +278,7 @@ impl SegmentStudy {
     pub fn summary_line(&self) -> String {
         let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
         format!(
-            "2-DOF study, {} trials (shard {}): {}/{} walls detected, latency p50 {} p90 {} max {} s, direction error p50 {} p90 {} max {} deg, peak force p50 {} max {} N; {} false detections in {} trials ({:.2}/h, {} free trials); {} of {} back in tracking",
+            "2-DOF study, {} trials (shard {}): {}/{} walls detected, latency p50 {} p90 {} max {} s, direction error p50 {} p90 {} max {} deg, peak force p50 {} max {} N; {} false detections in {} trials ({:.2}/h, {} free trials, {} of them reaches); {} of {} back in tracking",
             self.records.len(),
             self.shard,
             self.detected,
@@ -257,6 +295,7 @@ impl SegmentStudy {
             self.trials_with_false_detection,
             self.false_detections_per_hour,
             self.free_trials,
+            self.free_reach_trials,
             self.back_in_tracking,
             self.records.len(),
         )

@@ -21,7 +21,7 @@ fn two_shards_give_the_trials_of_one_run_and_the_figures_count_them() {
     assert_eq!(serde_json::to_value(&merged).unwrap()["false_detections"], serde_json::json!(whole.false_detections));
 
     // The figures are the records', counted here independently.
-    let walls: Vec<_> = all.iter().filter(|r| !r.draw.free).collect();
+    let walls: Vec<_> = all.iter().filter(|r| !r.draw.free()).collect();
     assert!(!walls.is_empty() && walls.len() < all.len(), "both kinds of trial among 8: {}", walls.len());
     assert_eq!(whole.contact_trials as usize, walls.len());
     assert_eq!(whole.detected as usize, walls.iter().filter(|r| r.metrics.detection_latency_s.is_some()).count());
@@ -30,7 +30,7 @@ fn two_shards_give_the_trials_of_one_run_and_the_figures_count_them() {
     assert!((whole.false_detections_per_hour - f64::from(whole.false_detections) / hours).abs() < 1e-9);
     // Each wall trial's contact is one: a plane across the reach, so every wall is touched and has a contact start.
     assert!(walls.iter().all(|r| r.metrics.contact_start_s.is_some()), "{walls:?}");
-    assert!(all.iter().filter(|r| r.draw.free).all(|r| r.metrics.contact_start_s.is_none()));
+    assert!(all.iter().filter(|r| r.draw.free()).all(|r| r.metrics.contact_start_s.is_none()));
 }
 
 #[test]
@@ -123,4 +123,88 @@ fn a_catch_up_after_a_snap_is_still_detected_as_a_contact() {
     );
     assert!(r.t < 5.0 && r.statistic / threshold < 1.02, "at {} s, {} of the threshold", r.t, r.statistic / threshold);
     assert_eq!(t.metrics.final_mode, softsmart_control::Mode::Tracking);
+}
+
+/// The study's trial kinds: circles at `free_share`, free reaches at [`FREE_REACH_SHARE`] of the rest, walls
+/// otherwise; a free reach is its wall trial's reach and hold without the wall, every other draw the same.
+#[test]
+fn a_tenth_of_the_trials_reach_and_hold_with_no_wall() {
+    use softsmart_study::segment::{FREE_REACH_SHARE, SegmentTrialKind, draw, scenario};
+    let spec = segment_spec(3000, 5, None, None);
+    let kinds: Vec<SegmentTrialKind> = (0..spec.trials).map(|i| draw(&spec, i).kind).collect();
+    let share = |k: SegmentTrialKind| kinds.iter().filter(|&&x| x == k).count() as f64 / kinds.len() as f64;
+    // Binomial standard errors over 3000 draws are under 0.009; the bounds are four of them.
+    let reach = (1.0 - spec.free_share) * FREE_REACH_SHARE;
+    assert!((share(SegmentTrialKind::Circle) - spec.free_share).abs() < 0.035, "{}", share(SegmentTrialKind::Circle));
+    assert!(
+        (share(SegmentTrialKind::Reach) - reach).abs() < 0.025,
+        "{} against {reach}",
+        share(SegmentTrialKind::Reach)
+    );
+    let i = kinds.iter().position(|&k| k == SegmentTrialKind::Reach).unwrap() as u32;
+    let free = scenario(&spec, i);
+    assert!(free.scenario.obstacles.is_empty() && draw(&spec, i).free());
+    assert!(matches!(free.scenario.reference, Some(softsmart_control::segment::SegmentReferenceSpec::Reach { .. })));
+    let w = kinds.iter().position(|&k| k == SegmentTrialKind::Wall).unwrap() as u32;
+    assert_eq!(scenario(&spec, w).scenario.obstacles.len(), 1);
+    assert!(!draw(&spec, w).free());
+}
+
+/// A soft wall pressed as the target stops is detected at the hold: trial 44 of the 1000-trial study of seed 1, a
+/// wall of 216 N/m reached by a plant with α 31 % above the controller's nominal. While the target moves the
+/// wall's force builds over more of the reach than the memory angle, and the strong actuator's excess hides part of
+/// it, so the statistic stays below the threshold; the reach ends with the arm pressed into the wall. The detector
+/// stays armed against the target's last direction of motion through the hold, as the planar detector does, and
+/// detects the contact there: before, it read nothing once the target stopped and the wall was never detected.
+#[test]
+fn a_soft_wall_pressed_as_the_target_stops_is_detected_at_the_hold() {
+    use softsmart_study::segment::{SegmentTrialKind, draw, scenario};
+    let spec = segment_spec(1000, 1, None, None);
+    let d = draw(&spec, 44);
+    let nominal = spec.model.identified.alpha;
+    assert!(d.kind == SegmentTrialKind::Wall && d.stiffness < 250.0 && d.alpha / nominal > 1.25, "{d:?}");
+    let l = scenario(&spec, 44);
+    let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
+    let at = t.rows.iter().position(|r| r.mode == 1).expect("a detection");
+    let (before, detected) = (&t.rows[at - 1], &t.rows[at]);
+    // The target's speed at detection: below the 10⁻³ rad/s at which the detector takes it as stopped (the
+    // reach of `segment::scenario` ends at 16 s, its minimum-jerk profile flat before).
+    let speed =
+        (detected.theta_x_d - before.theta_x_d).hypot(detected.theta_y_d - before.theta_y_d) / (detected.t - before.t);
+    assert!(speed < 1e-3 && detected.t > 15.0, "detected at {} s, the target at {speed} rad/s", detected.t);
+    let m = &t.metrics;
+    assert!(m.detection_latency_s.is_some() && m.false_detections == 0, "{m:?}");
+    assert!(m.contact_direction_error_rad.unwrap() < 10f64.to_radians(), "{m:?}");
+    assert_eq!(m.final_mode, softsmart_control::Mode::Tracking);
+}
+
+/// What wall the default still misses (README, the 2-DOF study): trial 302 of the 1000-trial study of seed 1, a
+/// wall of 206 N/m pressed by a plant with α 40 % above the controller's nominal. While the target moves the
+/// statistic peaks at 0.67 times the threshold; once the target holds, the arm is at its target and the wall's
+/// force no longer grows, so the hold has nothing to detect. This test fails once the detector finds the wall;
+/// README then changes with it.
+#[test]
+fn a_soft_wall_pressed_through_by_a_strong_actuator_is_still_missed() {
+    use softsmart_study::segment::{SegmentTrialKind, draw, scenario};
+    let spec = segment_spec(1000, 1, None, None);
+    let d = draw(&spec, 302);
+    let nominal = spec.model.identified.alpha;
+    assert!(d.kind == SegmentTrialKind::Wall, "{d:?}");
+    assert_eq!((d.stiffness.round(), (100.0 * (d.alpha / nominal - 1.0)).round()), (206.0, 40.0), "{d:?}");
+    let l = scenario(&spec, 302);
+    let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
+    assert!(t.metrics.detection_latency_s.is_none() && t.metrics.switches == 0, "{:?}", t.metrics);
+    let switching = &l.scenario.settings.switching;
+    let threshold = softsmart_control::detector::DetectorState::threshold(
+        &switching.detector,
+        switching.tracking_to_compliance_tau,
+    );
+    let peak = t.rows.iter().max_by(|a, b| a.statistic.total_cmp(&b.statistic)).unwrap();
+    assert!((peak.statistic / threshold - 0.67).abs() < 0.005 && peak.t < 16.0, "{} at {} s", peak.statistic, peak.t);
+    // The hold (the reach ends at 16 s, the wall goes 4.4 s later): the force stays within 0.02 N.
+    let hold: Vec<_> = t.rows.iter().filter(|r| r.t >= 16.0 && r.t < 20.0).collect();
+    let (lo, hi) =
+        hold.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| (lo.min(r.contact_force), hi.max(r.contact_force)));
+    assert!(hi - lo < 0.02 && lo > 2.4, "the force over the hold: {lo}–{hi} N");
+    assert!(hold.iter().all(|r| r.statistic < 0.65 * threshold));
 }

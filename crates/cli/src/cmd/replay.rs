@@ -38,7 +38,7 @@ pub fn run(a: Args) -> Result<()> {
         None => Settings::default(),
     };
     if let Some(p) = &a.model {
-        settings.model = super::validate::load_model(p)?;
+        settings.model = softsmart_sim::scenario::load_model(p)?;
     }
     let log = super::read_log(&a.log, a.skip_malformed)?;
     let ticks_per_row = if a.one_tick_per_row { TicksPerRow::One } else { TicksPerRow::Auto };

@@ -74,7 +74,7 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
         StudyCommand::Detection(a) => {
             let shard = Shard::parse(&a.shard)?;
             let settings = a.settings.as_deref().map(load_settings).transpose()?;
-            let model = a.model.as_deref().map(super::validate::load_model).transpose()?;
+            let model = a.model.as_deref().map(softsmart_sim::scenario::load_model).transpose()?;
             let spec = StudySpec::new(a.trials, a.seed, settings, model);
             spec.validate()
                 .with_context(|| a.model.as_ref().map_or("the study".into(), |p| p.display().to_string()))?;

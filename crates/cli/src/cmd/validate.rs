@@ -4,13 +4,13 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use softsmart_ident::{FitOptions, Params, Trial, validate_trial};
-use softsmart_model::Model;
 
 #[derive(clap::Args)]
 pub struct Args {
     /// Model file (TOML, as written by `identify`).
     model: PathBuf,
-    /// Trials to validate on: the authors' format, or 2-DOF logs (a CSV header naming theta_x, as `identify --dof 2`).
+    /// Trials to validate on: the authors' format, the rig's MCAP tick logs (as `identify`), or 2-DOF logs (a CSV
+    /// header naming theta_x, as `identify --dof 2`).
     #[arg(required = true)]
     trials: Vec<PathBuf>,
     /// Print one JSON object.
@@ -21,12 +21,8 @@ pub struct Args {
     skip_malformed: bool,
 }
 
-pub fn load_model(p: &std::path::Path) -> Result<Model> {
-    Ok(softsmart_sim::scenario::load_model(p)?)
-}
-
 pub fn run(a: Args) -> Result<()> {
-    let m = load_model(&a.model)?;
+    let m = softsmart_sim::scenario::load_model(&a.model)?;
     if softsmart_data::is_segment_run(&a.trials[0]) {
         let v = softsmart_ident::segment_protocol::validate_segment_files(&m, &a.trials)?;
         let json = || serde_json::to_string_pretty(&serde_json::json!({ "logs": v }));
@@ -40,9 +36,10 @@ pub fn run(a: Args) -> Result<()> {
     let p = Params::of_model(&m);
     let (mut out, mut skipped) = (Vec::new(), Vec::new());
     for t in &a.trials {
-        let log = super::read_log(t, a.skip_malformed)?;
-        out.push(validate_trial(&Trial::from_log(&log)?, &p, &opts).0);
-        skipped.push(log.skipped.len());
+        let (trial, skip) = Trial::read(t, a.skip_malformed)?;
+        skip.iter().for_each(|s| eprintln!("warning: skipped {}", s.error));
+        out.push(validate_trial(&trial, &p, &opts).0);
+        skipped.push(skip.len());
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "trials": out, "skipped_rows": skipped }))?);
