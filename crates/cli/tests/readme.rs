@@ -741,5 +741,11 @@ fn segment_study_figures() {
         s["false_detections"]
     );
     expect_block("segment-study", &format!("{}\n", String::from_utf8_lossy(&o.stdout).trim_end()));
+    for f in ["latency", "direction-error", "peak-force"] {
+        let (made, shown) = (out.join(format!("{f}.png")), format!("docs/figures/segment-study-{f}.png"));
+        let same = std::fs::read(&made).unwrap() == std::fs::read(root().join(&shown)).unwrap();
+        assert!(same, "{shown} is not what the study draws: copy {f}.png from the study's folder");
+        assert!(readme().contains(&shown), "README should show {shown}");
+    }
     let _ = std::fs::remove_dir_all(&out);
 }

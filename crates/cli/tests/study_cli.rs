@@ -61,6 +61,10 @@ fn shards_merge_into_the_unsharded_study() {
     for f in ["roc.png", "latency.png", "peak-force.png", "trials.json"] {
         assert!(d.join("all").join(f).exists(), "{f}");
     }
+    // The merged study draws the same figures from its shards' trials (no trials.json: that is a shard's).
+    for f in ["roc.png", "latency.png", "peak-force.png"] {
+        assert!(d.join("merged").join(f).exists(), "{f}");
+    }
     // Shards of another seed do not merge; a shard missing is said.
     ok(study(&["detection", "--trials", "30", "--seed", "4", "--shard", "3/3", "--out", &p("other")]));
     let e = study(&["merge", &p("s1"), &p("s2"), &p("other"), "--out", &p("bad")]);
@@ -222,6 +226,12 @@ fn the_2dof_shards_merge_into_the_unsharded_study() {
     ok(study(&["merge", &p("s1"), &p("s2"), "--out", &p("merged")]));
     let read = |n: &str| std::fs::read_to_string(d.join(n).join("study.json")).unwrap();
     assert_eq!(read("merged"), read("all"), "merged shards equal the unsharded run byte for byte");
+    // The figures of the walls: drawn by the run and by the merge alike.
+    for f in ["latency.png", "direction-error.png", "peak-force.png"] {
+        let (a, m) = (d.join("all").join(f), d.join("merged").join(f));
+        assert!(a.exists() && m.exists(), "{f}");
+        assert_eq!(std::fs::read(a).unwrap(), std::fs::read(m).unwrap(), "{f}: the same trials, the same figure");
+    }
     for (dirs, want) in [(vec![p("s1"), p("other")], "another study"), (vec![p("s1")], "in no shard given")] {
         let o = study(
             &[&["merge"][..], &dirs.iter().map(String::as_str).collect::<Vec<_>>(), &["--out", &p("bad")]].concat(),

@@ -835,6 +835,22 @@ pub fn identified_sysid() -> Model {
     toml::from_str(IDENTIFIED_SYSID_TOML).expect("settings/identified-sysid.toml is a model file")
 }
 
+/// Curves of (false detections per hour, p90 latency in s), one per detector, by name.
+pub type Roc = Vec<(String, Vec<(f64, f64)>)>;
+
+/// A histogram a study draws: its file, title, x axis and values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Histogram {
+    /// File name in the study's folder.
+    pub file: &'static str,
+    /// Title.
+    pub title: &'static str,
+    /// The x axis, with its unit.
+    pub axis: &'static str,
+    /// One value per trial counted.
+    pub values: Vec<f64>,
+}
+
 /// At the default operating point: the latencies of the detected contacts (s) and the peak forces (N).
 pub fn latency_and_force(study: &Study, records: &[TrialRecord]) -> (Vec<f64>, Vec<f64>) {
     let Some(k) = study.detectors.iter().position(|d| d.name == study.default.detector) else {
@@ -850,6 +866,25 @@ pub fn latency_and_force(study: &Study, records: &[TrialRecord]) -> (Vec<f64>, V
         contact.clone().filter_map(|r| r.fired[k][j].filter(|&x| x >= 0.0)).collect(),
         contact.map(|r| r.peak_force_n[k][j]).collect(),
     )
+}
+
+/// The planar study's histograms at the default point ([`latency_and_force`]).
+pub fn histograms(study: &Study, records: &[TrialRecord]) -> Vec<Histogram> {
+    let (latency, force) = latency_and_force(study, records);
+    vec![
+        Histogram {
+            file: "latency.png",
+            title: "detection latency at the default point",
+            axis: "latency (s)",
+            values: latency,
+        },
+        Histogram {
+            file: "peak-force.png",
+            title: "peak contact force at the default point",
+            axis: "force (N)",
+            values: force,
+        },
+    ]
 }
 
 /// SMART as the scenarios run it: our defaults with the observer fed the measured chamber pressure (on this rig
@@ -902,7 +937,7 @@ pub fn read_shard(dir: &std::path::Path) -> Result<(String, ShardFile), StudyErr
 
 impl Study {
     /// Per detector, its (false detections per hour, p90 latency) points: the ROC-style curve.
-    pub fn roc(&self) -> Vec<(String, Vec<(f64, f64)>)> {
+    pub fn roc(&self) -> Roc {
         let pts = |d: &DetectorPoints| {
             d.operating_points.iter().filter_map(|p| Some((p.false_detections_per_hour, p.latency_s.p90?))).collect()
         };

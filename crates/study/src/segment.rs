@@ -23,7 +23,7 @@ use softsmart_sim::segment_plant::{SegmentObstacleSpec, SegmentPlant, SegmentSha
 use softsmart_sim::segment_run::{LoadedSegmentScenario, SegmentMetrics, SegmentScenario, run_segment_trial};
 use softsmart_sim::{Drive, Regulator};
 
-use crate::{Shard, Spread, StudyError, StudySpec, spread, trial_seed};
+use crate::{Histogram, Shard, Spread, StudyError, StudySpec, spread, trial_seed};
 
 /// The 2-DOF scenarios' vertex rounding (rad): ±10°.
 const VERTEX_ROUNDING: f64 = 0.174_532_925_199_432_95;
@@ -301,14 +301,26 @@ impl SegmentStudy {
         )
     }
 
-    /// Writes `DIR/study.json`, all or nothing (`softsmart_data::output::write_atomic`); returns
-    /// [`Self::summary_line`].
-    pub fn write(&self, dir: &Path) -> Result<String, StudyError> {
-        let io = |e: &dyn std::fmt::Display| StudyError::Io { file: dir.display().to_string(), message: e.to_string() };
-        std::fs::create_dir_all(dir).map_err(|e| io(&e))?;
-        let text = serde_json::to_string_pretty(self).map_err(|e| io(&e))?;
-        softsmart_data::output::write_atomic(&dir.join("study.json"), &text).map_err(|e| io(&e))?;
-        Ok(self.summary_line())
+    /// Its histograms over the wall trials: the latency and the contact-direction error of the detected walls,
+    /// and the peak force of every wall.
+    pub fn histograms(&self) -> Vec<Histogram> {
+        let walls = || self.records.iter().filter(|r| !r.draw.free()).map(|r| &r.metrics);
+        let h = |file, title, axis, values| Histogram { file, title, axis, values };
+        vec![
+            h(
+                "latency.png",
+                "2-DOF detection latency",
+                "latency (s)",
+                walls().filter_map(|m| m.detection_latency_s).collect(),
+            ),
+            h(
+                "direction-error.png",
+                "2-DOF contact-direction error at detection",
+                "error (deg)",
+                walls().filter_map(|m| m.contact_direction_error_rad).map(f64::to_degrees).collect(),
+            ),
+            h("peak-force.png", "2-DOF peak contact force", "force (N)", walls().map(|m| m.peak_force_n).collect()),
+        ]
     }
 }
 

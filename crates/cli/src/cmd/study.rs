@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Subcommand;
 use indicatif::{ProgressBar, ProgressStyle};
-use softsmart_study::{Shard, ShardFile, Study, StudySpec, aggregate, merge, run};
+use softsmart_study::{Histogram, Roc, Shard, ShardFile, StudySpec, aggregate, histograms, merge, run};
 
 use super::{Staged, load_settings};
 
@@ -48,24 +48,18 @@ pub struct MergeArgs {
     out: PathBuf,
 }
 
-/// Writes study.json, the shard's trials.json and the figures, all or nothing.
-fn write(out: &Path, study: &Study, shard: Option<&ShardFile>) -> Result<()> {
+/// Writes `files` (name, text), the ROC plot (curves of p90 latency against false detections per hour) and the
+/// histograms, all or nothing; prints `summary`.
+fn write(out: &Path, files: &[(&str, String)], roc: Option<Roc>, hist: &[Histogram], summary: String) -> Result<()> {
     let mut o = Staged::new(out)?;
-    std::fs::write(o.path("study.json"), serde_json::to_string_pretty(study)?)?;
-    let axes = ("false detections per hour", "p90 latency (s)");
-    crate::plots::xy(&o.path("roc.png"), "p90 detection latency against false detections", axes, &study.roc(), true)?;
-    if let Some(s) = shard {
-        std::fs::write(o.path("trials.json"), serde_json::to_string(s)?)?;
-        let (lat, force) = softsmart_study::latency_and_force(study, &s.records);
-        for (f, t, x, v) in [
-            ("latency.png", "detection latency", "latency (s)", lat),
-            ("peak-force.png", "peak contact force", "force (N)", force),
-        ] {
-            crate::plots::histogram(&o.path(f), &format!("{t} at the default point"), x, &v)?;
-        }
+    files.iter().try_for_each(|(f, text)| std::fs::write(o.path(f), text))?;
+    if let Some(roc) = roc {
+        let axes = ("false detections per hour", "p90 latency (s)");
+        crate::plots::xy(&o.path("roc.png"), "p90 detection latency against false detections", axes, &roc, true)?;
     }
+    hist.iter().try_for_each(|h| crate::plots::histogram(&o.path(h.file), h.title, h.axis, &h.values))?;
     o.commit()?;
-    println!("{}", study.summary_line());
+    println!("{summary}");
     Ok(())
 }
 
@@ -87,22 +81,28 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
                     softsmart_study::segment::segment_spec(a.trials, a.seed, Some(spec.settings), Some(spec.model));
                 let study = softsmart_study::segment::run_segment_study(&spec, shard, &|| bar.inc(1))?;
                 bar.finish_and_clear();
-                println!("{}", study.write(&a.out)?);
-                return Ok(());
+                let json = [("study.json", serde_json::to_string_pretty(&study)?)];
+                return write(&a.out, &json, None, &study.histograms(), study.summary_line());
             }
             let records = run(&spec, shard, &|| bar.inc(1))?;
             bar.finish_and_clear();
             let study = aggregate(&spec, &format!("{}/{}", shard.index, shard.count), &records);
-            write(&a.out, &study, Some(&ShardFile { spec, shard, records }))
+            let hist = histograms(&study, &records);
+            let trials = serde_json::to_string(&ShardFile { spec, shard, records })?;
+            let files = [("study.json", serde_json::to_string_pretty(&study)?), ("trials.json", trials)];
+            write(&a.out, &files, Some(study.roc()), &hist, study.summary_line())
         }
         StudyCommand::Merge(a) if softsmart_study::segment::is_segment_study(&a.dirs[0]) => {
-            println!("{}", softsmart_study::segment::merge_segment(&a.dirs)?.write(&a.out)?);
-            Ok(())
+            let study = softsmart_study::segment::merge_segment(&a.dirs)?;
+            let json = [("study.json", serde_json::to_string_pretty(&study)?)];
+            write(&a.out, &json, None, &study.histograms(), study.summary_line())
         }
         StudyCommand::Merge(a) => {
             let shards = a.dirs.iter().map(|d| softsmart_study::read_shard(d)).collect::<Result<Vec<_>, _>>()?;
             let (spec, records) = merge(&shards)?;
-            write(&a.out, &aggregate(&spec, "1/1", &records), None)
+            let study = aggregate(&spec, "1/1", &records);
+            let json = [("study.json", serde_json::to_string_pretty(&study)?)];
+            write(&a.out, &json, Some(study.roc()), &histograms(&study, &records), study.summary_line())
         }
     }
 }
