@@ -117,7 +117,7 @@ fn the_rig_on_a_simulated_clock_equals_simulate() {
         assert_eq!(rig["metrics"], sim, "{sc}");
         // Each had its contact (the planar stiff plate and grape, the 2-DOF wall).
         let peak = |m: &serde_json::Value| m["peak_contact_force_n"].as_f64().or(m["peak_force_n"].as_f64());
-        assert!(peak(&rig["metrics"]).is_some_and(|f| f > 0.5), "{sc}: {rig}");
+        assert!(peak(&rig["metrics"]).is_some_and(|f| f > 0.2), "{sc}: {rig}");
         assert_eq!(rig["dropped_packets"], 0);
         // The controller measured its pose → command latency on every controlled tick.
         assert!(rig["latency_pose_to_command_us"]["count"].as_u64().is_some_and(|n| n > 2000), "{sc}: {rig}");

@@ -14,7 +14,8 @@
 //!   target's direction of motion û (its last one while the target holds, as the planar detector reads θ_d's),
 //!   less what |Δd| explains of the change of the target's velocity and of the
 //!   arm's slowing back from a speed in excess of its target's (after catching up with it), and of a fall of the
-//!   known force along û (`known_share`), and the share α_m of the input's growth along û, armed while the arm
+//!   known force along û (`known_share`), and the share α_m of the input's growth along û (less where the
+//!   baseline's history bounds the actuator's error below it: `VectorChange::alpha_share`), armed while the arm
 //!   is behind its target and 3/k_w after each start. As in the planar detector, b follows τ̃ after a transient
 //!   (for 3/k_w, longer after a faster one: `settling_time`) and while the arm is ahead of its target; it also
 //!   turns with the bending direction. At detection the contact direction n is that of the rise of τ̃ − b since
@@ -269,7 +270,18 @@ struct VectorChange {
     /// The target's last direction of motion (unit; 0 before it first moves since the (re)start): while the
     /// target holds, the statistic is read against it, as the planar detector reads θ_d's last direction.
     motion: [f64; 2],
+    /// Over the path, with a memory of [`RATIO_MEMORY`] memory angles: the baseline's rise against the motion
+    /// (N·m), its input's growth along it (N·m), and the change of the arm's speed along it (rad/s, summed in
+    /// magnitude). With the damping error's share bounded by d times the last, they bound the share of the input's
+    /// growth that τ̃ has shown in free motion ([`VectorChange::alpha_share`]).
+    ratio: [f64; 3],
+    /// Whether the statistic stood at half the threshold or above at the last tick: the motion then may be a
+    /// contact's onset, and the sums of [`VectorChange::alpha_share`] are free motion's only, so they wait.
+    suspect: bool,
 }
+
+/// The memory of [`VectorChange::alpha_share`]'s sums, in memory angles.
+const RATIO_MEMORY: f64 = 3.0;
 
 /// How long the 2-DOF detector waits after a transient of peak speed `peak` (|q̇ − q̇_d|, rad/s) before it counts
 /// again (s): 3/k_w, as the planar detector, for a transient at [`crate::detector::CHANGE_TRANSIENT_RATE`], and
@@ -284,6 +296,20 @@ fn settling_time(peak: f64, k_w: f64) -> f64 {
 }
 
 impl VectorChange {
+    /// The share of the input's growth along the motion that a model error in α may hide in τ̃: α_m (eq. 7), or
+    /// less where the baseline's own history bounds it, once the input has grown by more than `threshold` over the
+    /// ratio's memory: (rise + d·|Δv|)/growth, the largest share the baseline's rise allows after the damping
+    /// error's, kept within [0, α_m]. A strong actuator shows a negative share (its excess force pushes the arm
+    /// along the motion), and its excess then hides no contact. The damping error is bounded by d, not d_bound:
+    /// a plant's damping is never negative, and one whose damping falls with speed (as the simulator's does, after
+    /// the authors' closed-loop logs) leaves the ±d_bound of the identified constant d at speed, so that a
+    /// less-damped plant speeding up (τ̃ along the motion, as a strong actuator's) would read as one.
+    fn alpha_share(&self, id: &softsmart_model::Identified, threshold: f64) -> f64 {
+        let alpha_m = id.alpha_relative_bound().min(1.0);
+        let [rise, growth, speed] = self.ratio;
+        if growth > threshold { ((rise + id.d * speed) / growth).clamp(0.0, alpha_m) } else { alpha_m }
+    }
+
     /// Moves the play operator to `q`, the baselines toward `tau`, the target's and the arm's velocities `v` and
     /// the input by the path over `memory`, or sets them there with `hold`; returns τ̃ − b. The baselines turn with
     /// the play point's bending direction (beyond [`MIN_TURN_BEND`]): the chambers are alike under rotation, so a
@@ -312,6 +338,16 @@ impl VectorChange {
             p[0] += gap[0] / dist * moved;
             p[1] += gap[1] / dist * moved;
             share = share.max((moved / memory).min(1.0));
+            if !hold && !self.suspect {
+                let u = self.motion;
+                let keep = 1.0 - (moved / (RATIO_MEMORY * memory)).min(1.0);
+                let [rise, growth, speed] = self.ratio;
+                self.ratio = [
+                    rise * keep - dot(u, sub(tau, self.baseline)) * share,
+                    growth * keep + dot(u, sub(input, self.input)) * share,
+                    speed * keep + dot(u, sub(arm, self.arm)).abs() * share,
+                ];
+            }
             if norm(before) > MIN_TURN_BEND && norm(*p) > MIN_TURN_BEND {
                 // The turn from `before` to p: (cos, sin) of the angle between them.
                 let (c, s) = (dot(before, *p), before[0] * p[1] - before[1] * p[0]);
@@ -684,7 +720,7 @@ impl SegmentController {
             // lagged slows back to the target's speed.
             let slowing = excess_slowing(u, [self.detector.arm, self.detector.velocity], [self.arm_lag, a.q_dot]);
             let explained = s.model.identified.d_bound * (norm(sub(a.q_dot, self.detector.velocity)) + slowing)
-                + s.model.identified.alpha_relative_bound().min(1.0)
+                + self.detector.alpha_share(&s.model.identified, threshold)
                     * dot(u, sub(self.input_prev, self.detector.input)).max(0.0)
                 + known_share(&s.model.identified) * (-dot(u, sub(self.known_lag, self.detector.known))).max(0.0);
             match self.mode {
@@ -721,6 +757,7 @@ impl SegmentController {
                             self.enter(Mode::Compliance, m.q);
                         }
                     }
+                    self.detector.suspect = !below;
                     if below {
                         self.rise_sum = [0.0; 2];
                         let share = (dt / ONSET_AVERAGE).min(1.0);
@@ -1002,6 +1039,24 @@ impl SegmentTask {
 
 #[cfg(test)]
 mod tests {
+    /// The α share from the baseline's history: α_m until the input has grown by the threshold; a strong
+    /// actuator's history (τ̃ along the motion as the input grows, more than the damping error explains) gives 0;
+    /// a weak one's, or a history the damping error explains, α_m; in between, the ratio less the damping's part.
+    #[test]
+    fn the_alpha_share_is_bounded_by_the_baselines_history() {
+        let id = softsmart_model::Model::default().identified;
+        let alpha_m = id.alpha_relative_bound();
+        let share = |ratio: [f64; 3]| super::VectorChange { ratio, ..Default::default() }.alpha_share(&id, 0.015);
+        assert_eq!(share([-0.02, 0.01, 0.0]), alpha_m, "too little growth to read");
+        assert_eq!(share([-0.02, 0.04, 0.0]), 0.0, "a strong actuator");
+        assert_eq!(share([0.04, 0.04, 0.0]), alpha_m, "a weak one, past the bound");
+        assert_eq!(share([-0.02, 0.04, 0.02 / id.d]), 0.0, "the damping error explains the rise: (−0.02 + 0.02)/0.04");
+        let part = share([-0.02, 0.04, 0.03 / id.d]);
+        assert!((part - 0.25).abs() < 1e-12, "(−0.02 + 0.03)/0.04: {part}");
+        let mid = share([0.004, 0.04, 0.0]);
+        assert!((mid - 0.1).abs() < 1e-12 && mid < alpha_m, "{mid}");
+    }
+
     /// Along a circle, a model error of fixed size along the bend (as a stiffness or gain error gives) turns with
     /// the bending direction: the baseline, turning with it, leaves no change (below 1e-5 N·m once the start has
     /// decayed, by 1 % a step here, over 1000 steps), while one left in the fixed axes would lag it by the memory
@@ -1014,6 +1069,7 @@ mod tests {
         for i in 0..2000 {
             let psi = 0.001 * f64::from(i);
             let (c, s) = (psi.cos(), psi.sin());
+            v.motion = [-s, c];
             let change =
                 v.follow([bend * c, bend * s], [0.1 * c, 0.1 * s], [[-s, c], [-s, c]], [[0.0; 2]; 2], memory, false);
             if i > 1000 {

@@ -150,32 +150,45 @@ fn a_tenth_of_the_trials_reach_and_hold_with_no_wall() {
     assert!(!draw(&spec, w).free());
 }
 
-/// A soft wall pressed as the target stops is detected at the hold: trial 44 of the 1000-trial study of seed 1, a
-/// wall of 216 N/m reached by a plant with α 31 % above the controller's nominal. While the target moves the
-/// wall's force builds over more of the reach than the memory angle, and the strong actuator's excess hides part of
-/// it, so the statistic stays below the threshold; the reach ends with the arm pressed into the wall. The detector
-/// stays armed against the target's last direction of motion through the hold, as the planar detector does, and
-/// detects the contact there: before, it read nothing once the target stopped and the wall was never detected.
+/// A soft wall is detected while the target moves: trial 44 of the 1000-trial study of seed 1 (a wall of 216 N/m, a
+/// plant with α 31 % above the controller's nominal), 1.6 s after the contact began. Before the α share was read
+/// from the baseline's history (`softsmart_control::segment`) it was detected at the hold, 5.1 s after; before the
+/// detector read holds, never.
 #[test]
-fn a_soft_wall_pressed_as_the_target_stops_is_detected_at_the_hold() {
+fn a_soft_wall_pressed_by_a_strong_actuator_is_detected_in_the_reach() {
     use softsmart_study::segment::{SegmentTrialKind, draw, scenario};
     let spec = segment_spec(1000, 1, None, None);
     let d = draw(&spec, 44);
     let nominal = spec.model.identified.alpha;
     assert!(d.kind == SegmentTrialKind::Wall && d.stiffness < 250.0 && d.alpha / nominal > 1.25, "{d:?}");
-    let l = scenario(&spec, 44);
-    let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
-    let at = t.rows.iter().position(|r| r.mode == 1).expect("a detection");
-    let (before, detected) = (&t.rows[at - 1], &t.rows[at]);
-    // The target's speed at detection: below the 10⁻³ rad/s at which the detector takes it as stopped (the
-    // reach of `segment::scenario` ends at 16 s, its minimum-jerk profile flat before).
-    let speed =
-        (detected.theta_x_d - before.theta_x_d).hypot(detected.theta_y_d - before.theta_y_d) / (detected.t - before.t);
-    assert!(speed < 1e-3 && detected.t > 15.0, "detected at {} s, the target at {speed} rad/s", detected.t);
+    let t = softsmart_sim::segment_run::run_segment_trial(&scenario(&spec, 44), 0).unwrap();
     let m = &t.metrics;
-    assert!(m.detection_latency_s.is_some() && m.false_detections == 0, "{m:?}");
-    assert!(m.contact_direction_error_rad.unwrap() < 10f64.to_radians(), "{m:?}");
+    let (start, latency) = (m.contact_start_s.unwrap(), m.detection_latency_s.expect("detected"));
+    // The reach of `segment::scenario` ends at 16 s.
+    assert!(start + latency < 16.0 && latency < 2.0, "detected {latency} s after {start} s");
+    assert!(m.contact_direction_error_rad.unwrap() < 10f64.to_radians() && m.false_detections == 0, "{m:?}");
     assert_eq!(m.final_mode, softsmart_control::Mode::Tracking);
+}
+
+/// The detector stays armed through a hold, against the target's last direction of motion, as the planar detector
+/// does (it read nothing at a hold before): on the first free reach of the same study the statistic is read while
+/// the target holds after the reach (16 s on), and stays below the threshold.
+#[test]
+fn the_hold_after_a_free_reach_is_watched() {
+    use softsmart_study::segment::{SegmentTrialKind, draw, scenario};
+    let spec = segment_spec(1000, 1, None, None);
+    let i = (0..spec.trials).find(|&i| draw(&spec, i).kind == SegmentTrialKind::Reach).unwrap();
+    let l = scenario(&spec, i);
+    let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
+    let switching = &l.scenario.settings.switching;
+    let threshold = softsmart_control::detector::DetectorState::threshold(
+        &switching.detector,
+        switching.tracking_to_compliance_tau,
+    );
+    let held: Vec<f64> = t.rows.iter().filter(|r| r.t > 16.5).map(|r| r.statistic).collect();
+    let read = held.iter().filter(|&&x| x != 0.0).count();
+    assert!(read > held.len() / 2, "trial {i}: the statistic read on {read} of {} held rows", held.len());
+    assert!(held.iter().all(|&x| x < threshold) && t.metrics.false_detections == 0, "trial {i}: {:?}", t.metrics);
 }
 
 /// What wall the default still misses (README, the 2-DOF study): trial 302 of the 1000-trial study of seed 1, a
