@@ -5,6 +5,11 @@ use softsmart_model::pressure_map;
 
 use crate::IdentError;
 
+/// u = R(ψ)·p (MPa) for the map `m` = R(ψ) (`softsmart_model::pressure_map`) and the chamber pressures `p`.
+fn mapped(m: [f64; 3], p: [f64; 3]) -> f64 {
+    m[0] * p[0] + m[1] * p[1] + m[2] * p[2]
+}
+
 /// One excitation trial, in SI units and the base frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trial {
@@ -45,8 +50,8 @@ impl Trial {
             tr.t.push(r.t);
             tr.theta.push(r.theta_pose);
             tr.psi.push(r.psi);
-            tr.u.push(m[0] * r.p_meas[0] + m[1] * r.p_meas[1] + m[2] * r.p_meas[2]);
-            tr.u_cmd.push(m[0] * r.p_cmd[0] + m[1] * r.p_cmd[1] + m[2] * r.p_cmd[2]);
+            tr.u.push(mapped(m, r.p_meas));
+            tr.u_cmd.push(mapped(m, r.p_cmd));
             tr.top.push([r.top[0] - r.base[0], r.top[1] - r.base[1], r.top[2] - r.base[2]]);
         }
         Ok(tr)
@@ -59,12 +64,11 @@ impl Trial {
         let mut tr = Trial::empty(file);
         for k in ticks.iter().filter(|k| k.status == 0) {
             let m = pressure_map(k.psi);
-            let [p, c] = [k.pressures, k.command];
             tr.t.push(k.trace.t);
             tr.theta.push(k.trace.theta_measured);
             tr.psi.push(k.psi);
-            tr.u.push(m[0] * p[0] + m[1] * p[1] + m[2] * p[2]);
-            tr.u_cmd.push(m[0] * c[0] + m[1] * c[1] + m[2] * c[2]);
+            tr.u.push(mapped(m, k.pressures));
+            tr.u_cmd.push(mapped(m, k.command));
         }
         if tr.t.len() < 50 {
             return Err(IdentError::Trial {

@@ -158,18 +158,13 @@ impl Model {
     /// the plant passes its speed-dependent one).
     #[inline]
     pub fn segment_dynamics_with(&self, q: [f64; 2], q_dot: [f64; 2], damping: f64) -> SegmentDynamics {
-        self.segment_dynamics_at(&SegmentPose::new(&self.geometry, &self.offset, q), q, q_dot, damping)
+        self.segment_dynamics_at(&SegmentPose::new(&self.geometry, &self.offset, q), q_dot, damping)
     }
 
-    /// [`Self::segment_dynamics_with`] with the q-only part `pose` already evaluated at `q`.
+    /// [`Self::segment_dynamics_with`] at the q of `pose`, its q-only part already evaluated.
     #[inline]
-    pub fn segment_dynamics_at(
-        &self,
-        pose: &SegmentPose,
-        q: [f64; 2],
-        q_dot: [f64; 2],
-        damping: f64,
-    ) -> SegmentDynamics {
+    pub fn segment_dynamics_at(&self, pose: &SegmentPose, q_dot: [f64; 2], damping: f64) -> SegmentDynamics {
+        let q = pose.kinematics.q;
         let terms = pose.terms(q_dot);
         let inertia_inverse = inverse2(&terms.inertia);
         let k = self.identified.k;

@@ -268,7 +268,7 @@ impl SegmentPlant {
     #[inline]
     fn evaluate_at(&self, pose: &SegmentPose, s: &SegmentState, inp: &SegmentInputs) -> SegmentEvaluation {
         let speed = s.q_dot[0].hypot(s.q_dot[1]);
-        let dy = self.model.segment_dynamics_at(pose, s.q, s.q_dot, self.damping(speed));
+        let dy = self.model.segment_dynamics_at(pose, s.q_dot, self.damping(speed));
         let (force, contact_tau) = self.contacts(&dy.terms.kinematics, s.q_dot, inp);
         let a = self.model.identified.alpha;
         let pf = pressure_force(s.p);

@@ -71,6 +71,12 @@ fn a_weak_actuator_held_back_past_a_vertex_is_no_contact() {
     assert_eq!(t.metrics.final_mode, softsmart_control::Mode::Tracking);
 }
 
+/// The detector's threshold (N·m) in the trial's settings.
+fn threshold(l: &softsmart_sim::segment_run::LoadedSegmentScenario) -> f64 {
+    let switching = &l.scenario.settings.switching;
+    softsmart_control::detector::DetectorState::threshold(&switching.detector, switching.tracking_to_compliance_tau)
+}
+
 /// The trial's smallest bend |q| during the circle's 5-s approach (rad).
 fn nearest_to_straight(t: &softsmart_sim::segment_run::SegmentTrial) -> f64 {
     t.rows.iter().filter(|r| r.t < 5.0).map(|r| r.theta_x.hypot(r.theta_y)).fold(f64::MAX, f64::min)
@@ -116,11 +122,7 @@ fn a_catch_up_after_a_snap_is_still_detected_as_a_contact() {
     assert!(nearest < 0.02, "nearest {nearest} rad");
     assert_eq!(t.metrics.false_detections, 1, "{:?}", t.metrics);
     let r = t.rows.iter().find(|r| r.mode == 1).expect("a detection");
-    let switching = &l.scenario.settings.switching;
-    let threshold = softsmart_control::detector::DetectorState::threshold(
-        &switching.detector,
-        switching.tracking_to_compliance_tau,
-    );
+    let threshold = threshold(&l);
     assert!(r.t < 5.0 && r.statistic / threshold < 1.02, "at {} s, {} of the threshold", r.t, r.statistic / threshold);
     assert_eq!(t.metrics.final_mode, softsmart_control::Mode::Tracking);
 }
@@ -180,11 +182,7 @@ fn the_hold_after_a_free_reach_is_watched() {
     let i = (0..spec.trials).find(|&i| draw(&spec, i).kind == SegmentTrialKind::Reach).unwrap();
     let l = scenario(&spec, i);
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
-    let switching = &l.scenario.settings.switching;
-    let threshold = softsmart_control::detector::DetectorState::threshold(
-        &switching.detector,
-        switching.tracking_to_compliance_tau,
-    );
+    let threshold = threshold(&l);
     let held: Vec<f64> = t.rows.iter().filter(|r| r.t > 16.5).map(|r| r.statistic).collect();
     let read = held.iter().filter(|&&x| x != 0.0).count();
     assert!(read > held.len() / 2, "trial {i}: the statistic read on {read} of {} held rows", held.len());
@@ -207,11 +205,7 @@ fn a_soft_wall_pressed_through_by_a_strong_actuator_is_still_missed() {
     let l = scenario(&spec, 302);
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
     assert!(t.metrics.detection_latency_s.is_none() && t.metrics.switches == 0, "{:?}", t.metrics);
-    let switching = &l.scenario.settings.switching;
-    let threshold = softsmart_control::detector::DetectorState::threshold(
-        &switching.detector,
-        switching.tracking_to_compliance_tau,
-    );
+    let threshold = threshold(&l);
     let peak = t.rows.iter().max_by(|a, b| a.statistic.total_cmp(&b.statistic)).unwrap();
     assert!((peak.statistic / threshold - 0.67).abs() < 0.005 && peak.t < 16.0, "{} at {} s", peak.statistic, peak.t);
     // The hold (the reach ends at 16 s, the wall goes 4.4 s later): the force stays within 0.02 N.
