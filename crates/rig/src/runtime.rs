@@ -672,7 +672,7 @@ mod sim {
     use softsmart_data::{MetricsSettings, compute_metrics, read_trace_csv};
     use softsmart_data::{read_segment_run, segment_run_metrics};
     use softsmart_sim::segment_rig::SegmentRig;
-    use softsmart_sim::segment_run::{load_if_segment, run_segment_graph};
+    use softsmart_sim::segment_run::{SegmentRunOptions, load_if_segment, run_segment_graph};
     use softsmart_sim::virtual_rig::{RigTiming, VirtualBackend, VirtualRig};
     use softsmart_sim::{LoadedScenario, RunOptions, run_graph};
 
@@ -879,7 +879,8 @@ mod sim {
         let key = Some(b"softsmart-simulated-demo-key".to_vec());
         if let Some(l) = load_if_segment(scenario)? {
             // The 2-DOF graph (`softsmart_sim::segment_run`): its metrics are `simulate`'s metrics.json.
-            let run = run_segment_graph(&l, 0, Some(seconds.min(l.scenario.duration)), key)?;
+            let opts = SegmentRunOptions { seconds: Some(seconds.min(l.scenario.duration)), key, ..Default::default() };
+            let run = run_segment_graph(&l, 0, &opts)?;
             run.trial.write_trace(log)?;
             let g = &run.graph;
             let drops = (g.controller.drops() + g.pressure.drops() + g.rig.drops()).total();

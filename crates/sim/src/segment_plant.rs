@@ -225,6 +225,49 @@ pub struct SegmentEvaluation {
     pub contact_tau: [f64; 2],
 }
 
+/// The Jacobian W of the right-hand side in (q, q̇, p) ([`SegmentPlant::jacobian`]).
+#[derive(Debug, Clone, Copy)]
+struct SegmentJacobian {
+    /// The (q, q̇) block: [0, I; ∂q̈/∂q, ∂q̈/∂q̇].
+    w4: nalgebra::Matrix4<f64>,
+    /// ∂q̈/∂p_i = α·M⁻¹·a_i (rad/s² per MPa).
+    b: [[f64; 2]; 3],
+    /// ∂ṗ_i/∂p_i (1/s).
+    lam: [f64; 3],
+}
+
+/// I − γh·W factored for the stages' solves.
+struct Factored {
+    gh: f64,
+    lu: nalgebra::LU<f64, nalgebra::U4, nalgebra::U4>,
+    b: [[f64; 2]; 3],
+    lam: [f64; 3],
+}
+
+impl SegmentJacobian {
+    fn factor(&self, gh: f64) -> Factored {
+        let lu = (nalgebra::Matrix4::<f64>::identity() - self.w4 * gh).lu();
+        Factored { gh, lu, b: self.b, lam: self.lam }
+    }
+}
+
+impl Factored {
+    /// Solves (I − γh·W)·x = rhs: the diagonal pressure rows eliminated, then the 4×4 (q, q̇) block by LU.
+    fn solve(&self, rhs: &[f64; 7]) -> [f64; 7] {
+        let gh = self.gh;
+        let mut x = [0.0; 7];
+        let mut r = nalgebra::Vector4::new(rhs[0], rhs[1], rhs[2], rhs[3]);
+        for i in 0..3 {
+            x[4 + i] = rhs[4 + i] / (1.0 - gh * self.lam[i]);
+            r[2] += gh * self.b[i][0] * x[4 + i];
+            r[3] += gh * self.b[i][1] * x[4 + i];
+        }
+        let sol = self.lu.solve(&r).unwrap_or(r);
+        x[..4].copy_from_slice(sol.as_slice());
+        x
+    }
+}
+
 impl SegmentPlant {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), SimError> {
@@ -324,19 +367,10 @@ impl SegmentPlant {
         out
     }
 
-    /// One ROS2 step of `h` (s): (I − γhW)k₁ = F(y); (I − γhW)k₂ = F(y + hk₁) − 2k₁; y⁺ = y + h(3k₁ + k₂)/2,
-    /// γ = 1 + 1/√2. W: ∂q̈/∂(q, q̇) by central differences (steps 1e-7 rad, 1e-6 rad/s), ∂q̈/∂p = α·M⁻¹·A exact,
-    /// the pressure rows −1/τ_i. The pressure rows are eliminated, then a 4×4 LU solve.
-    pub fn ros2_step(&self, s: &SegmentState, h: f64, inp: &SegmentInputs) -> SegmentState {
-        self.ros2_steps(s, h, 1, inp)
-    }
-
-    /// `n` ROS2 steps of `h` (s) with W taken once, at `s` ([`Self::ros2_step`]'s W). ROS2 is a W-method, of
-    /// order 2 whatever W is; over a short span (identification takes ten 1-ms steps a 10-ms sample) the frozen W
-    /// costs two evaluations a step instead of ten, within a few µrad of W at every step
-    /// (`tests::ros2_with_a_frozen_w_keeps_the_order`).
-    pub fn ros2_steps(&self, s: &SegmentState, h: f64, n: usize, inp: &SegmentInputs) -> SegmentState {
-        const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
+    /// W at `s`, with the q-only part of the model there: ∂q̈/∂(q, q̇) by central differences (steps 1e-7 rad,
+    /// 1e-6 rad/s; truncation and round-off near 1e-9 relative, exact for the steppers' orders), ∂q̈/∂p = α·M⁻¹·A
+    /// exact, the pressure rows −1/τ_i (0 for prescribed pressure ramps).
+    fn jacobian(&self, s: &SegmentState, inp: &SegmentInputs) -> (SegmentPose, SegmentJacobian) {
         let y = s.to_array();
         // The columns in q̇ and the first stage evaluate at s's q: they share its q-only part.
         let at_s = self.pose(s.q);
@@ -357,36 +391,68 @@ impl SegmentPlant {
         }
         let minv = softsmart_model::segment_dynamics::inverse2(&at_s.inertia);
         let alpha = self.model.identified.alpha;
-        let b: [[f64; 2]; 3] =
+        let b =
             softsmart_model::segment_allocation::CHAMBER_DIRECTIONS.map(|a| mul2(&minv, [alpha * a[0], alpha * a[1]]));
-        let lam: [f64; 3] = core::array::from_fn(|i| match inp.pressure_rate {
+        let lam = core::array::from_fn(|i| match inp.pressure_rate {
             Some(_) => 0.0,
             None => -1.0 / self.tau_p(inp.command[i], s.p[i]),
         });
-        let gh = GAMMA * h;
-        let lu = (nalgebra::Matrix4::<f64>::identity() - w4 * gh).lu();
-        let solve = |rhs: &[f64; 7]| -> [f64; 7] {
-            let mut x = [0.0; 7];
-            let mut r = nalgebra::Vector4::new(rhs[0], rhs[1], rhs[2], rhs[3]);
-            for i in 0..3 {
-                x[4 + i] = rhs[4 + i] / (1.0 - gh * lam[i]);
-                r[2] += gh * b[i][0] * x[4 + i];
-                r[3] += gh * b[i][1] * x[4 + i];
-            }
-            let sol = lu.solve(&r).unwrap_or(r);
-            x[..4].copy_from_slice(sol.as_slice());
-            x
-        };
-        let mut y = y;
+        (at_s, SegmentJacobian { w4, b, lam })
+    }
+
+    /// One ROS2 step of `h` (s): (I − γhW)k₁ = F(y); (I − γhW)k₂ = F(y + hk₁) − 2k₁; y⁺ = y + h(3k₁ + k₂)/2,
+    /// γ = 1 + 1/√2, W as [`Self::jacobian`]. The pressure rows are eliminated, then a 4×4 LU solve.
+    pub fn ros2_step(&self, s: &SegmentState, h: f64, inp: &SegmentInputs) -> SegmentState {
+        self.ros2_steps(s, h, 1, inp)
+    }
+
+    /// `n` ROS2 steps of `h` (s) with W taken once, at `s` ([`Self::ros2_step`]'s W). ROS2 is a W-method, of
+    /// order 2 whatever W is; over a short span (identification takes ten 1-ms steps a 10-ms sample) the frozen W
+    /// costs two evaluations a step instead of ten, within a few µrad of W at every step
+    /// (`tests::ros2_with_a_frozen_w_keeps_the_order`).
+    pub fn ros2_steps(&self, s: &SegmentState, h: f64, n: usize, inp: &SegmentInputs) -> SegmentState {
+        const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
+        let (at_s, w) = self.jacobian(s, inp);
+        let g = w.factor(GAMMA * h);
+        let mut y = s.to_array();
         for i in 0..n {
             let f0 = if i == 0 { self.derivative_at(&at_s, &y, inp) } else { self.derivative(&y, inp) };
-            let k1 = solve(&f0);
+            let k1 = g.solve(&f0);
             let y1: [f64; 7] = core::array::from_fn(|i| y[i] + h * k1[i]);
             let f1 = self.derivative(&y1, inp);
-            let k2 = solve(&core::array::from_fn(|i| f1[i] - 2.0 * k1[i]));
+            let k2 = g.solve(&core::array::from_fn(|i| f1[i] - 2.0 * k1[i]));
             y = core::array::from_fn(|i| y[i] + h * (1.5 * k1[i] + 0.5 * k2[i]));
         }
         SegmentState::from_array(y)
+    }
+
+    /// One ROS3 step of `h` (s), the 2-DOF rig's stepper, as the planar plant's (SPEC §7,
+    /// `PlantParams::ros3_step_estimated`: Sandu et al. 1997, order 3, L-stable, two right-hand sides a step) with
+    /// W of [`Self::jacobian`]; with the embedded second-order solution's difference as the local error estimate,
+    /// its Euclidean norms in q (rad) and q̇ (rad/s).
+    // The coefficients as published (32 digits); f64 rounds them.
+    #[allow(clippy::excessive_precision)]
+    pub fn ros3_step_estimated(&self, s: &SegmentState, h: f64, inp: &SegmentInputs) -> (SegmentState, [f64; 2]) {
+        const E: [f64; 3] =
+            [0.5, -2.907_955_871_680_546_982_171_823_620_801_7, 0.223_540_698_978_115_696_273_609_092_761_99];
+        const GAMMA: f64 = 0.435_866_521_508_458_999_416_019_451_193_56;
+        const C21: f64 = -1.015_617_108_387_770_209_197_560_011_554_5;
+        const C31: f64 = 4.075_995_645_253_769_982_480_583_535_806_7;
+        const C32: f64 = 9.207_679_429_833_079_124_215_681_847_400_3;
+        const M: [f64; 3] =
+            [1.0, 6.169_794_704_382_824_559_255_361_568_973_0, -0.427_722_565_432_185_733_262_383_738_065_14];
+        let (at_s, w) = self.jacobian(s, inp);
+        let gh = GAMMA * h;
+        let g = w.factor(gh);
+        let y = s.to_array();
+        let f0 = self.derivative_at(&at_s, &y, inp);
+        let k1 = g.solve(&f0.map(|v| gh * v));
+        let f2 = self.derivative(&core::array::from_fn(|i| y[i] + k1[i]), inp);
+        let k2 = g.solve(&core::array::from_fn(|i| gh * (f2[i] + C21 * k1[i] / h)));
+        let k3 = g.solve(&core::array::from_fn(|i| gh * (f2[i] + (C31 * k1[i] + C32 * k2[i]) / h)));
+        let next = core::array::from_fn(|i| y[i] + M[0] * k1[i] + M[1] * k2[i] + M[2] * k3[i]);
+        let err: [f64; 4] = core::array::from_fn(|i| E[0] * k1[i] + E[1] * k2[i] + E[2] * k3[i]);
+        (SegmentState::from_array(next), [err[0].hypot(err[1]), err[2].hypot(err[3])])
     }
 
     /// G(q) + k·q (N·m): the generalised force the chambers must supply to hold q at rest (∇ of U + ½k|q|²).
@@ -552,6 +618,36 @@ mod tests {
             let ratio = w[0] / w[1];
             assert!((3.2..=4.8).contains(&ratio), "errors {errs:?}");
         }
+    }
+
+    /// ROS3 is third order: on the motion above over 0.5 s against ROS3 at h = 1e-5 s (within 5e-10 rad of ROS2 at
+    /// that step), halving the step from 1.25 ms to 156 µs divides the error by 8 within [5, 11] (6.0, 7.2, 7.6
+    /// when written). Above, the stiff velocity mode (h·d/M ≥ 1) lowers the order, as for the planar plant, but
+    /// 10-ms steps (the rig's longest) stay within 1e-5 rad, a fifteenth of the capture's noise (5.5e-6 when
+    /// written). The embedded estimate (the error of the embedded second-order solution) bounds the error of a step
+    /// from above, within a factor of 30 (7.9 when written): conservative, as step-size control needs.
+    #[test]
+    fn ros3_converges_at_third_order() {
+        let (plant, inp, start) = edge_motion();
+        let run = |h: f64| {
+            let mut s = start;
+            for _ in 0..(0.5 / h).round() as usize {
+                s = plant.ros3_step_estimated(&s, h, &inp).0;
+            }
+            s
+        };
+        let fine = run(1e-5);
+        let err = |s: SegmentState| (s.q[0] - fine.q[0]).hypot(s.q[1] - fine.q[1]);
+        assert!(err(run(1e-2)) < 1e-5, "10-ms steps: {}", err(run(1e-2)));
+        let errs: Vec<f64> = [1.25e-3, 6.25e-4, 3.125e-4, 1.5625e-4].iter().map(|&h| err(run(h))).collect();
+        let ratios: Vec<f64> = errs.windows(2).map(|w| w[0] / w[1]).collect();
+        assert!(ratios.iter().all(|r| (5.0..=11.0).contains(r)), "errors {errs:?}, ratios {ratios:?}");
+        // One step of 5 ms from 0.1 s into the motion: the estimate against the error of that step.
+        let mid = (0..10).fold(start, |s, _| plant.ros3_step_estimated(&s, 1e-2, &inp).0);
+        let (one, est) = plant.ros3_step_estimated(&mid, 5e-3, &inp);
+        let exact = (0..500).fold(mid, |s, _| plant.ros3_step_estimated(&s, 1e-5, &inp).0);
+        let err = (one.q[0] - exact.q[0]).hypot(one.q[1] - exact.q[1]);
+        assert!(est[0] >= err && est[0] < 30.0 * err, "estimate {est:?}, error {err}");
     }
 
     /// The W's columns in q̇ and the first stage share the q-only part of the model evaluated at the step's start

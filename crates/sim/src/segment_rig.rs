@@ -1,10 +1,14 @@
 //! The 2-DOF virtual rig (issue 13, items 4–5): the segment plant, its three regulators, obstacles anywhere and
-//! the motion capture, as one node behind the rig's own protocol, as the planar [`crate::virtual_rig`].
+//! the motion capture, as one node behind the rig's own protocol, as the planar [`crate::virtual_rig`], whose
+//! integration it shares.
 //!
-//! It wakes at every frame exposure, every pose due out and every pressure report. The plant is integrated up to
-//! the wake's instant by ROS2 ([`SegmentPlant::ros2_step`]) in steps of at most `max_step` that end where an input
-//! changes (a command taking effect after the regulator's delay, an obstacle appearing or going), and never past
-//! the wake: a command not yet received takes effect no sooner than now + delay. A frame measures q with
+//! It wakes when a pose or a pressure report is due out; the frames exposed and the commands arrived since its
+//! last wake are taken at its start, each at its own instant. The plant is integrated by ROS3
+//! ([`SegmentPlant::ros3_step_estimated`]) in steps that end where an input changes (a command taking effect after
+//! the regulator's delay, an obstacle appearing or going), at most `max_step` long, halved while the local error
+//! estimate is above the planar rig's tolerances (on |q| and |q̇|). It may run ahead of the rig's time up to the
+//! soonest a command not yet received could act (now + delay); the state at a frame or a report inside a step is
+//! the step's cubic Hermite interpolant, so frames and reports never cut a step. A frame measures q with
 //! independent Gaussian noise of `capture.theta_noise` on each component and is sent as the pose (θ, ψ) of the
 //! planar convention, θ = −|q| (what `softsmart_model::bend_from_positions` gives for the top plate there).
 
@@ -17,11 +21,20 @@ use softsmart_wire::{DropCounts, Kind, Message, Receiver};
 use crate::capture::CaptureParams;
 use crate::error::SimError;
 use crate::segment_plant::{SegmentInputs, SegmentObstacle, SegmentObstacleSpec, SegmentPlant, SegmentState};
+use crate::virtual_rig::{MIN_STEP, TOL_THETA, TOL_THETA_DOT};
 
-/// The 2-DOF rig's largest integration step (s), a tenth of the planar ROS3's: ROS2 with a central-difference W
-/// is L-stable at any step but shows its second order only below h·d/M ≈ 0.5 (`segment_plant` tests), and the
-/// segment has no error control.
-pub const MAX_STEP: f64 = 1e-3;
+/// The 2-DOF rig's largest integration step (s), the planar rig's ([`crate::runner::MAX_STEP`]): with the default
+/// timing, one step per control period in smooth motion.
+pub const MAX_STEP: f64 = crate::runner::MAX_STEP;
+
+/// A capture frame: exposed at `exposed`, its q known once the integration has passed that instant.
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    due: Nanos,
+    exposed: Nanos,
+    q: Option<[f64; 2]>,
+    noise: [f64; 2],
+}
 
 /// The plant's truth at the last pressure report.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -43,13 +56,18 @@ pub struct SegmentRig<C: Link, P: Link> {
     max_step: Nanos,
     delay: Nanos,
     latency: Nanos,
+    /// The integrated state and its time (≥ the rig's own at a wake's end, up to the input horizon).
     state: SegmentState,
     t_int: Nanos,
+    /// The last step: its start, start state and command, to interpolate within [start, `t_int`].
+    last: (Nanos, SegmentState, [f64; 3]),
+    /// The next step's length (ns), from the error control.
+    h_hint: Nanos,
     applied: [f64; 3],
     pending: VecDeque<(Nanos, [f64; 3])>,
     events: Vec<Nanos>,
     frames: Schedule,
-    poses_out: VecDeque<(Nanos, f64, f64, f64)>,
+    poses_out: VecDeque<Frame>,
     reports: Schedule,
     /// The controller's capture link.
     pub pose_link: C,
@@ -90,16 +108,19 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             .map(|t| origin + nanos(t))
             .collect();
         events.sort_unstable();
+        let max_step = nanos(max_step).max(1);
         let mut r = Self {
             obstacles: obstacles.iter().map(|o| SegmentObstacle::new(*o, &plant.model)).collect(),
             plant,
             capture,
             origin,
-            max_step: nanos(max_step).max(1),
+            max_step,
             delay: nanos(plant.regulator.delay),
             latency: nanos(capture.latency),
             state: initial,
             t_int: origin,
+            last: (origin, initial, initial.p),
+            h_hint: max_step,
             applied: initial.p,
             pending: VecDeque::new(),
             events,
@@ -116,7 +137,7 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             peak_force: 0.0,
             error: None,
         };
-        r.truth = r.truth_at(0.0);
+        r.truth = r.truth_of(initial, 0.0);
         r
     }
 
@@ -134,45 +155,108 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
         SegmentInputs { command: self.applied, obstacles: &self.obstacles, t, pressure_rate: None }
     }
 
-    fn truth_at(&self, t: f64) -> SegmentTruth {
-        let (contact_force, contact_tau) = self.plant.contact(&self.state, &self.inputs(t));
-        SegmentTruth { state: self.state, contact_force, contact_tau }
+    fn truth_of(&self, state: SegmentState, t: f64) -> SegmentTruth {
+        let (contact_force, contact_tau) = self.plant.contact(&state, &self.inputs(t));
+        SegmentTruth { state, contact_force, contact_tau }
     }
 
-    /// Integrates to `to`, applying commands as they take effect, each step ending at the next input change.
-    fn integrate_to(&mut self, to: Nanos) {
-        while self.t_int < to && self.error.is_none() {
+    /// The state at `at` ∈ [last step's start, `t_int`]: the step's cubic Hermite interpolant (q with q̇, p with
+    /// ṗ, as the planar rig's `sample`).
+    fn sample(&self, at: Nanos) -> SegmentState {
+        let (t0, y0, command) = self.last;
+        if at >= self.t_int || self.t_int == t0 {
+            return self.state;
+        }
+        debug_assert!(at >= t0, "sample at {at} before the last step's start {t0}");
+        let y1 = &self.state;
+        let h = secs(self.t_int - t0);
+        let s = (secs(at.max(t0) - t0) / h).clamp(0.0, 1.0);
+        let (s2, s3) = (s * s, s * s * s);
+        let (h00, h10, h01, h11) = (2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2);
+        let (d00, d10, d01, d11) =
+            (6.0 * s2 - 6.0 * s, 3.0 * s2 - 4.0 * s + 1.0, -6.0 * s2 + 6.0 * s, 3.0 * s2 - 2.0 * s);
+        let reg = &self.plant.regulator;
+        let rate = |c: f64, p: f64| (c - p) / if c > p { reg.tau_fill } else { reg.tau_vent };
+        SegmentState {
+            q: core::array::from_fn(|i| h00 * y0.q[i] + h10 * h * y0.q_dot[i] + h01 * y1.q[i] + h11 * h * y1.q_dot[i]),
+            q_dot: core::array::from_fn(|i| {
+                (d00 * y0.q[i] + d01 * y1.q[i]) / h + d10 * y0.q_dot[i] + d11 * y1.q_dot[i]
+            }),
+            p: core::array::from_fn(|i| {
+                let (p0, p1) = (y0.p[i], y1.p[i]);
+                h00 * p0 + h10 * h * rate(command[i], p0) + h01 * p1 + h11 * h * rate(command[i], p1)
+            }),
+        }
+    }
+
+    /// Integrates until `t_int` ≥ `at` (≤ `now`), applying commands as they take effect. Each step ends at the
+    /// input horizon: the next command taking effect, the next obstacle event, now + delay (the soonest a command
+    /// not yet received can act), and at most `max_step` after its start.
+    fn integrate_to(&mut self, at: Nanos, now: Nanos) {
+        loop {
             while self.pending.front().is_some_and(|c| c.0 <= self.t_int) {
                 self.applied = self.pending.pop_front().expect("non-empty").1;
             }
-            let mut end = to.min(self.t_int + self.max_step);
-            if let Some(c) = self.pending.front() {
-                end = end.min(c.0);
-            }
-            if let Some(&e) = self.events.iter().find(|&&e| e > self.t_int) {
-                end = end.min(e);
-            }
-            let (t0, t1) = (secs(self.t_int - self.origin), secs(end - self.origin));
-            let next = self.plant.ros2_step(&self.state, t1 - t0, &self.inputs(0.5 * (t0 + t1)));
-            if !next.is_finite() {
-                let theta = self.state.q[0].hypot(self.state.q[1]);
-                self.error = Some(SimError::Diverged { t: t1, theta, theta_dot: f64::NAN });
+            if self.t_int >= at || self.error.is_some() {
                 return;
             }
-            self.state = next;
-            self.t_int = end;
+            let mut target = (now + self.delay).min(self.t_int + self.max_step);
+            if let Some(c) = self.pending.front() {
+                target = target.min(c.0);
+            }
+            if let Some(&e) = self.events.iter().find(|&&e| e > self.t_int) {
+                target = target.min(e);
+            }
+            let target = target.max(self.t_int + 1);
+            let to = (self.t_int + self.h_hint.max(MIN_STEP)).min(target);
+            if self.step(to) {
+                self.resolve_frames();
+            }
         }
-        while self.pending.front().is_some_and(|c| c.0 <= self.t_int) {
-            self.applied = self.pending.pop_front().expect("non-empty").1;
+    }
+
+    /// One ROS3 step from `t_int` to `to` with the inputs constant; false (and nothing changed but the step hint)
+    /// when its local error is above the planar rig's tolerance and the step can still be halved.
+    fn step(&mut self, to: Nanos) -> bool {
+        let (t0, t1) = (secs(self.t_int - self.origin), secs(to - self.origin));
+        let (next, err) = self.plant.ros3_step_estimated(&self.state, t1 - t0, &self.inputs(0.5 * (t0 + t1)));
+        let norm = (err[0] / TOL_THETA).max(err[1] / TOL_THETA_DOT);
+        let span = to - self.t_int;
+        if norm > 1.0 && span > MIN_STEP {
+            self.h_hint = span / 2;
+            return false;
+        }
+        self.h_hint = if norm < 0.1 { (span * 2).max(self.h_hint).min(self.max_step) } else { span };
+        if !next.is_finite() {
+            let theta = self.state.q[0].hypot(self.state.q[1]);
+            self.error = Some(SimError::Diverged { t: t1, theta, theta_dot: f64::NAN });
+            return true;
+        }
+        self.last = (self.t_int, self.state, self.applied);
+        self.state = next;
+        self.t_int = to;
+        true
+    }
+
+    /// Gives the frames exposed within the last step their q.
+    fn resolve_frames(&mut self) {
+        for i in 0..self.poses_out.len() {
+            let f = self.poses_out[i];
+            if f.q.is_none() && f.exposed <= self.t_int {
+                let q = self.sample(f.exposed).q;
+                self.poses_out[i].q = Some([q[0] + f.noise[0], q[1] + f.noise[1]]);
+            }
         }
     }
 }
 
 impl<C: Link, P: Link> Node for SegmentRig<C, P> {
+    /// The next pose due out (a frame taken, or the next frame's exposure plus the latency) or pressure report,
+    /// as the planar rig's.
     fn next_wake(&self) -> Nanos {
-        let mut t = self.reports.due().min(self.frames.due());
+        let mut t = self.reports.due().min(self.frames.due().saturating_add(self.latency));
         if let Some(p) = self.poses_out.front() {
-            t = t.min(p.0);
+            t = t.min(p.due);
         }
         t
     }
@@ -186,24 +270,33 @@ impl<C: Link, P: Link> Node for SegmentRig<C, P> {
                 pending.push_back((at + delay, p.map(|x| x.clamp(reg.p_min, reg.p_max))));
             }
         });
-        self.integrate_to(now);
-        if self.frames.due() <= now {
-            let noise = self.capture.theta_noise;
-            let q = [self.state.q[0] + noise * self.noise.normal(), self.state.q[1] + noise * self.noise.normal()];
+        // The frames exposed since the last wake, oldest first, their noise drawn in that order.
+        while self.frames.due() <= now {
+            let exposed = self.frames.due();
+            let noise = [0, 1].map(|_| self.capture.theta_noise * self.noise.normal());
+            self.poses_out.push_back(Frame { due: exposed + self.latency, exposed, q: None, noise });
+            self.resolve_frames();
+            self.frames.advance(exposed);
+        }
+        while self.poses_out.front().is_some_and(|p| p.due <= now) {
+            let f = *self.poses_out.front().expect("non-empty");
+            if f.q.is_none() {
+                self.integrate_to(f.exposed, now);
+                self.resolve_frames();
+            }
+            let f = self.poses_out.pop_front().expect("non-empty");
+            let q = f.q.unwrap_or([f64::NAN; 2]);
             let theta = q[0].hypot(q[1]);
             let psi = if theta > 0.0 { q[1].atan2(q[0]) } else { 0.0 };
-            self.poses_out.push_back((now + self.latency, -theta, psi, secs(now - self.origin)));
-            self.frames.advance(now);
-        }
-        while self.poses_out.front().is_some_and(|p| p.0 <= now) {
-            let (_, theta, psi, frame_time) = self.poses_out.pop_front().expect("non-empty");
-            self.pose_tx.send(&mut self.pose_link, now, Message::Pose { theta, psi, frame_time });
+            let frame_time = secs(f.exposed - self.origin);
+            self.pose_tx.send(&mut self.pose_link, now, Message::Pose { theta: -theta, psi, frame_time });
         }
         if self.reports.due() <= now {
-            self.truth = self.truth_at(secs(now - self.origin));
+            self.integrate_to(now, now);
+            self.truth = self.truth_of(self.sample(now), secs(now - self.origin));
             self.peak_force = self.peak_force.max(self.truth.contact_force);
             let n = self.capture.pressure_noise;
-            let meas = [0, 1, 2].map(|i| self.state.p[i] + n * self.noise.normal());
+            let meas = [0, 1, 2].map(|i| self.truth.state.p[i] + n * self.noise.normal());
             self.report_tx.send(&mut self.regulator_link, now, Message::Report { p: meas, status: 0 });
             self.reports.advance(now);
         }

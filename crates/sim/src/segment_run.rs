@@ -315,13 +315,19 @@ impl Graph for SegmentGraph {
 }
 
 impl SegmentGraph {
-    /// The graph of trial `trial`, packets unsigned.
+    /// The graph of trial `trial`, packets unsigned, the default step.
     pub fn build(ls: &LoadedSegmentScenario, trial: u32) -> Result<Self, SimError> {
-        Self::build_keyed(ls, trial, None)
+        Self::build_with(ls, trial, None, crate::segment_rig::MAX_STEP)
     }
 
-    /// The graph of trial `trial`, packets under `key` (the rig demo on a simulated clock uses the rig's).
-    pub fn build_keyed(ls: &LoadedSegmentScenario, trial: u32, key: Option<Vec<u8>>) -> Result<Self, SimError> {
+    /// The graph of trial `trial`, packets under `key` (the rig demo on a simulated clock uses the rig's),
+    /// integration steps of at most `max_step` (s).
+    pub fn build_with(
+        ls: &LoadedSegmentScenario,
+        trial: u32,
+        key: Option<Vec<u8>>,
+        max_step: f64,
+    ) -> Result<Self, SimError> {
         let sc = &ls.scenario;
         let period = nanos(sc.settings.period);
         let initial = sc.initial_state()?;
@@ -334,7 +340,7 @@ impl SegmentGraph {
             &sc.obstacles,
             sc.capture,
             period,
-            crate::segment_rig::MAX_STEP,
+            max_step,
             0,
             sc.seed + trial as u64,
             rig_pose,
@@ -410,7 +416,24 @@ impl softsmart_nodes::Observer<SegmentGraph> for Recorder {
 
 /// Runs trial `trial` of a 2-DOF scenario.
 pub fn run_segment_trial(ls: &LoadedSegmentScenario, trial: u32) -> Result<SegmentTrial, SimError> {
-    Ok(run_segment_graph(ls, trial, None, None)?.trial)
+    Ok(run_segment_graph(ls, trial, &SegmentRunOptions::default())?.trial)
+}
+
+/// How a 2-DOF trial runs besides its scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentRunOptions {
+    /// How long (s); the scenario's duration if `None`.
+    pub seconds: Option<f64>,
+    /// The packets' key (unsigned if `None`).
+    pub key: Option<Vec<u8>>,
+    /// Largest integration step (s).
+    pub max_step: f64,
+}
+
+impl Default for SegmentRunOptions {
+    fn default() -> Self {
+        Self { seconds: None, key: None, max_step: crate::segment_rig::MAX_STEP }
+    }
 }
 
 /// A finished 2-DOF run: the trial, the graph (its counters) and the executor's timing per node (rig, controller,
@@ -424,16 +447,15 @@ pub struct SegmentGraphRun {
     pub timing: Vec<softsmart_nodes::TimingReport>,
 }
 
-/// Runs trial `trial` of a 2-DOF scenario for `seconds` (the scenario's duration if `None`), packets under `key`.
+/// Runs trial `trial` of a 2-DOF scenario as `opts` say.
 pub fn run_segment_graph(
     ls: &LoadedSegmentScenario,
     trial: u32,
-    seconds: Option<f64>,
-    key: Option<Vec<u8>>,
+    opts: &SegmentRunOptions,
 ) -> Result<SegmentGraphRun, SimError> {
     let sc = &ls.scenario;
-    let duration = seconds.unwrap_or(sc.duration);
-    let mut graph = SegmentGraph::build_keyed(ls, trial, key)?;
+    let duration = opts.seconds.unwrap_or(sc.duration);
+    let mut graph = SegmentGraph::build_with(ls, trial, opts.key.clone(), opts.max_step)?;
     let mut ex = Executor::new(SimClock::new(0));
     let mut rec = Recorder { rows: Vec::with_capacity((duration / sc.settings.period) as usize + 1) };
     let until = nanos(duration) - nanos(sc.settings.period) / 2;

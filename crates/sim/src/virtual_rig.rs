@@ -54,10 +54,10 @@ pub struct Truth {
 const PENDING: usize = 32;
 
 /// Local error tolerances of a ROS3 step: θ (rad) and θ̇ (rad/s). A step above them is halved.
-const TOL_THETA: f64 = 1e-7;
-const TOL_THETA_DOT: f64 = 1e-4;
+pub(crate) const TOL_THETA: f64 = 1e-7;
+pub(crate) const TOL_THETA_DOT: f64 = 1e-4;
 /// The shortest step the error control halves to (ns).
-const MIN_STEP: Nanos = 10_000;
+pub(crate) const MIN_STEP: Nanos = 10_000;
 
 /// A capture frame: taken at `exposed`, its θ known once the integration has passed that instant.
 #[derive(Debug, Clone, Copy)]

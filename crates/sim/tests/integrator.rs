@@ -166,3 +166,47 @@ fn a_pressure_step_acts_after_the_transport_delay_as_the_first_order_lag() {
     assert!(coarse <= 2e-9, "largest error {coarse:e} MPa");
     assert!(fine * 100.0 <= coarse, "{coarse:e} → {fine:e} MPa");
 }
+
+fn segment(name: &str) -> softsmart_sim::segment_run::LoadedSegmentScenario {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(name);
+    let mut l = softsmart_sim::segment_run::load_if_segment(&p).unwrap().unwrap();
+    l.scenario.capture.theta_noise = 0.0;
+    l.scenario.capture.pressure_noise = 0.0;
+    l
+}
+
+fn segment_qs(l: &softsmart_sim::segment_run::LoadedSegmentScenario, max_step: f64) -> Vec<[f64; 2]> {
+    use softsmart_sim::segment_run::{SegmentRunOptions, run_segment_graph};
+    let opts = SegmentRunOptions { max_step, ..SegmentRunOptions::default() };
+    run_segment_graph(l, 0, &opts).unwrap().trial.rows.iter().map(|r| [r.theta_x, r.theta_y]).collect()
+}
+
+fn segment_worst(l: &softsmart_sim::segment_run::LoadedSegmentScenario, max_step: f64) -> f64 {
+    let (a, b) = (segment_qs(l, max_step), segment_qs(l, 1e-4));
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(&b).map(|(x, y)| (x[0] - y[0]).hypot(x[1] - y[1])).fold(0.0, f64::max)
+}
+
+/// The 2-DOF rig's default step (ROS3 up to 10 ms with the planar rig's error control, frames and reports on the
+/// steps' Hermite interpolants) against steps of at most 0.1 ms, noise off, at every tick: SMART on the whole
+/// circle (45 s) within 5e-6 rad and the open-loop excitation of all three chambers (64 s) within 1e-5 rad, 15
+/// times below the capture's noise (2.8e-6 and 6.4e-6 rad when written), and the wall's contact until SMART's
+/// detection within 1e-6 rad (3.8e-7). The planar rig keeps 1e-7. On the circle the rows and the frames the
+/// controller reads are the steps' interpolants (steps cut at every frame and report: 2e-7 rad, at about twice
+/// the steps). The excitation's error grows where it swings fast across a vertex of the chambers' triangle,
+/// where r′ and with it G has a corner that no step meets (a tenth of the tolerance: 2.2e-6 rad, at 1.45 times
+/// the cost), and decays after.
+#[test]
+fn the_2dof_default_step_stays_within_microradians_of_the_fine_reference() {
+    let max = softsmart_sim::segment_rig::MAX_STEP;
+    for (name, bound) in [("circle-smart.toml", 5e-6), ("excitation-segment.toml", 1e-5)] {
+        let d = segment_worst(&segment(name), max);
+        eprintln!("{name}: {d:e} rad");
+        assert!(d <= bound, "{name}: {d:e} rad");
+    }
+    let mut wall = segment("wall-east-smart.toml");
+    wall.scenario.duration = 9.2;
+    let d = segment_worst(&wall, max);
+    eprintln!("wall-east-smart to 9.2 s: {d:e} rad");
+    assert!(d <= 1e-6, "wall-east-smart: {d:e} rad");
+}
