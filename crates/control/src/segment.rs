@@ -275,8 +275,11 @@ struct VectorChange {
     /// magnitude). With the damping error's share bounded by d times the last, they bound the share of the input's
     /// growth that τ̃ has shown in free motion ([`VectorChange::alpha_share`]).
     ratio: [f64; 3],
-    /// Whether the statistic stood at half the threshold or above at the last tick: the motion then may be a
-    /// contact's onset, and the sums of [`VectorChange::alpha_share`] are free motion's only, so they wait.
+    /// Whether the change, less every discount but the α share's, stood at half the threshold or above at the
+    /// last tick: the motion then may be a contact's onset, and the sums of [`VectorChange::alpha_share`] are free
+    /// motion's only, so they wait. (With the α share's own discount in, a contact building slowly lowered the
+    /// statistic through the share it raised, and the sums went on reading it: a soft wall pressed by a strong
+    /// actuator was missed.)
     suspect: bool,
 }
 
@@ -719,10 +722,11 @@ impl SegmentController {
             // falls behind its target's speed is what a contact makes): an arm that caught up with a target it
             // lagged slows back to the target's speed.
             let slowing = excess_slowing(u, [self.detector.arm, self.detector.velocity], [self.arm_lag, a.q_dot]);
-            let explained = s.model.identified.d_bound * (norm(sub(a.q_dot, self.detector.velocity)) + slowing)
-                + self.detector.alpha_share(&s.model.identified, threshold)
-                    * dot(u, sub(self.input_prev, self.detector.input)).max(0.0)
+            let but_alpha = s.model.identified.d_bound * (norm(sub(a.q_dot, self.detector.velocity)) + slowing)
                 + known_share(&s.model.identified) * (-dot(u, sub(self.known_lag, self.detector.known))).max(0.0);
+            let explained = but_alpha
+                + self.detector.alpha_share(&s.model.identified, threshold)
+                    * dot(u, sub(self.input_prev, self.detector.input)).max(0.0);
             match self.mode {
                 Mode::Tracking | Mode::Recovery => {
                     let mut below = true;
@@ -757,7 +761,11 @@ impl SegmentController {
                             self.enter(Mode::Compliance, m.q);
                         }
                     }
-                    self.detector.suspect = !below;
+                    // The α share's sums wait while the change, less all but the α share's discount, stands at
+                    // half the threshold: the share read during a contact's onset would be the contact's (the
+                    // baseline's rise against the motion as the controller pushes harder reads as a weak
+                    // actuator) and would discount the contact itself.
+                    self.detector.suspect = norm(u) > 0.0 && settled && -dot(change, u) - but_alpha >= 0.5 * threshold;
                     if below {
                         self.rise_sum = [0.0; 2];
                         let share = (dt / ONSET_AVERAGE).min(1.0);

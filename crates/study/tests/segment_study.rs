@@ -189,29 +189,42 @@ fn the_hold_after_a_free_reach_is_watched() {
     assert!(held.iter().all(|&x| x < threshold) && t.metrics.false_detections == 0, "trial {i}: {:?}", t.metrics);
 }
 
-/// What wall the default still misses (README, the 2-DOF study): trial 302 of the 1000-trial study of seed 1, a
-/// wall of 206 N/m pressed by a plant with α 40 % above the controller's nominal. While the target moves the
-/// statistic peaks at 0.67 times the threshold; once the target holds, the arm is at its target and the wall's
-/// force no longer grows, so the hold has nothing to detect. This test fails once the detector finds the wall;
-/// README then changes with it.
+/// A soft wall pressed by a strong actuator (README, the 2-DOF study): trial 302 of seed 1, 206 N/m, α 40 % above
+/// the controller's nominal. Its force builds slowly, and while the α share's sums read the baseline's history
+/// during the onset (they waited only once the statistic, the share's discount included, stood at half the
+/// threshold), the baseline's rise as the controller pushed harder read as a weak actuator's, the share rose to
+/// α_m and discounted the contact: the statistic peaked at 0.67 times the threshold and the wall was missed,
+/// pressed with 2.5 N. The sums now wait on the change less every discount but the share's own.
 #[test]
-fn a_soft_wall_pressed_through_by_a_strong_actuator_is_still_missed() {
+fn a_soft_wall_pressed_by_a_strong_actuator_is_detected() {
     use softsmart_study::segment::{SegmentTrialKind, draw, scenario};
     let spec = segment_spec(1000, 1, None, None);
     let d = draw(&spec, 302);
     let nominal = spec.model.identified.alpha;
     assert!(d.kind == SegmentTrialKind::Wall, "{d:?}");
     assert_eq!((d.stiffness.round(), (100.0 * (d.alpha / nominal - 1.0)).round()), (206.0, 40.0), "{d:?}");
-    let l = scenario(&spec, 302);
+    let t = softsmart_sim::segment_run::run_segment_trial(&scenario(&spec, 302), 0).unwrap();
+    let m = t.metrics;
+    // 1.85 s, 1.11 N and 0.35° when written.
+    assert!(m.detection_latency_s.is_some_and(|l| l < 2.0), "{m:?}");
+    assert!(m.peak_force_n < 1.2 && m.contact_direction_error_rad.is_some_and(|e| e.to_degrees() < 1.0), "{m:?}");
+}
+
+/// The wall the default misses in 10⁴ trials of seed 1 (README): trial 8502, 214 N/m at 77 % of the reach, α 21 %
+/// above the nominal. The arm reaches its target through the soft wall, pressing 1.2 N; the statistic stays just
+/// below the threshold through the reach and the hold (at most 0.96 of it), and once the arm is at its target it is
+/// no longer behind it, which detection asks. This test fails once the detector finds it; README then changes
+/// with it.
+#[test]
+fn a_soft_wall_near_the_reach_end_is_still_missed() {
+    use softsmart_study::segment::{SegmentTrialKind, draw, scenario};
+    let spec = segment_spec(10_000, 1, None, None);
+    let d = draw(&spec, 8502);
+    assert!(d.kind == SegmentTrialKind::Wall && d.stiffness.round() == 214.0, "{d:?}");
+    let l = scenario(&spec, 8502);
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
     assert!(t.metrics.detection_latency_s.is_none() && t.metrics.switches == 0, "{:?}", t.metrics);
-    let threshold = threshold(&l);
-    let peak = t.rows.iter().max_by(|a, b| a.statistic.total_cmp(&b.statistic)).unwrap();
-    assert!((peak.statistic / threshold - 0.67).abs() < 0.005 && peak.t < 16.0, "{} at {} s", peak.statistic, peak.t);
-    // The hold (the reach ends at 16 s, the wall goes 4.4 s later): the force stays within 0.02 N.
-    let hold: Vec<_> = t.rows.iter().filter(|r| r.t >= 16.0 && r.t < 20.0).collect();
-    let (lo, hi) =
-        hold.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| (lo.min(r.contact_force), hi.max(r.contact_force)));
-    assert!(hi - lo < 0.02 && lo > 2.4, "the force over the hold: {lo}–{hi} N");
-    assert!(hold.iter().all(|r| r.statistic < 0.65 * threshold));
+    let peak = t.rows.iter().map(|r| r.statistic).fold(f64::MIN, f64::max) / threshold(&l);
+    eprintln!("peak statistic {peak} of the threshold, force {} N", t.metrics.peak_force_n);
+    assert!((0.85..1.0).contains(&peak) && (1.1..1.25).contains(&t.metrics.peak_force_n), "{peak}, {:?}", t.metrics);
 }
