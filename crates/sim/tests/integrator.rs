@@ -210,3 +210,52 @@ fn the_2dof_default_step_stays_within_microradians_of_the_fine_reference() {
     eprintln!("wall-east-smart to 9.2 s: {d:e} rad");
     assert!(d <= 1e-6, "wall-east-smart: {d:e} rad");
 }
+
+/// The 2-DOF rig's chambers follow the regulators' first-order lags from each command's effect, the regulator's
+/// transport delay after the controller sent it: on the open-loop excitation (noise off, 20 s), every tick's true
+/// pressures are the exact solution p = c + (p₀ − c)·e^(−(t − t_c)/τ) (τ_fill or τ_vent by the sign of c − p₀)
+/// chained over the commands of the trace, within 2e-8 MPa at the default step (1.3e-8 when written: ROS3's and
+/// the reports' interpolants' error, 1e-4 of the capture's pressure noise), and at least 100 times closer at a
+/// tenth of it. A command taking effect at the wrong instant, or a step across an effect, would leave an error
+/// of the pressure's rate times that error, which no step shrinks.
+#[test]
+fn the_2dof_chambers_follow_their_lags_from_each_commands_effect() {
+    use softsmart_sim::segment_run::{SegmentRunOptions, run_segment_graph};
+    let mut l = segment("excitation-segment.toml");
+    l.scenario.duration = 20.0;
+    let reg = l.scenario.plant.regulator;
+    let initial = l.scenario.initial_state().unwrap().p;
+    let lag = |c: f64, p: f64, dt: f64| {
+        let tau = if c > p { reg.tau_fill } else { reg.tau_vent };
+        c + (p - c) * (-dt / tau).exp()
+    };
+    let worst = |max_step: f64| {
+        let opts = SegmentRunOptions { max_step, ..SegmentRunOptions::default() };
+        let rows = run_segment_graph(&l, 0, &opts).unwrap().trial.rows;
+        assert!(rows.len() >= 1900, "{} rows", rows.len());
+        // The commands in order of their effect: each row's command from its tick plus the delay.
+        let effects: Vec<(f64, [f64; 3])> = rows
+            .iter()
+            .map(|r| (r.t + reg.delay, [r.p1_cmd, r.p2_cmd, r.p3_cmd].map(|c| c.clamp(reg.p_min, reg.p_max))))
+            .collect();
+        let (mut p, mut at, mut c, mut next) = (initial, 0.0, initial, 0);
+        let mut worst: f64 = 0.0;
+        for r in &rows {
+            while next < effects.len() && effects[next].0 <= r.t + 1e-12 {
+                p = core::array::from_fn(|i| lag(c[i], p[i], effects[next].0 - at));
+                (at, c) = effects[next];
+                next += 1;
+            }
+            let want: [f64; 3] = core::array::from_fn(|i| lag(c[i], p[i], r.t - at));
+            for (i, got) in [r.p1, r.p2, r.p3].iter().enumerate() {
+                worst = worst.max((got - want[i]).abs());
+            }
+        }
+        worst
+    };
+    let max = softsmart_sim::segment_rig::MAX_STEP;
+    let (coarse, fine) = (worst(max), worst(max / 10.0));
+    eprintln!("largest pressure error {coarse:e} MPa at the default step, {fine:e} at a tenth");
+    assert!(coarse <= 2e-8, "largest pressure error {coarse:e} MPa");
+    assert!(fine * 100.0 <= coarse, "{coarse:e} → {fine:e} MPa");
+}
