@@ -12,6 +12,7 @@ pub mod scenario;
 pub mod segment_plant;
 pub mod segment_rig;
 pub mod segment_run;
+mod stepping;
 pub mod validation;
 pub mod virtual_rig;
 

@@ -25,6 +25,14 @@ pub struct Regulator {
     pub p_max: f64,
 }
 
+impl Regulator {
+    /// ṗ = (c − p)/τ (MPa/s) toward the set point `c` from `p`, τ the filling or the venting time constant.
+    #[inline]
+    pub fn rate(&self, c: f64, p: f64) -> f64 {
+        (c - p) / if c > p { self.tau_fill } else { self.tau_vent }
+    }
+}
+
 impl Default for Regulator {
     /// Within what `softsmart fit-regulator` finds on the commanded → measured chamber-1 pressure of the `0531`
     /// smc_contact, nssmc_contact and smc_base logs (README, section Simulator, checked by a test against the
@@ -430,17 +438,8 @@ impl PlantParams {
 
     /// [`Self::ros3_step_evaluated`] with the embedded second-order solution's difference (e₁k₁ + e₂k₂ + e₃k₃ of
     /// the same method): the local error estimate in θ (rad) and θ̇ (rad/s), for step-size control.
-    // The coefficients as published (32 digits); f64 rounds them.
-    #[allow(clippy::excessive_precision)]
     pub fn ros3_step_estimated(&self, y: &State, h: f64, inp: &Inputs) -> (State, Evaluation, [f64; 2]) {
-        const E: [f64; 3] =
-            [0.5, -2.907_955_871_680_546_982_171_823_620_801_7, 0.223_540_698_978_115_696_273_609_092_761_99];
-        const GAMMA: f64 = 0.435_866_521_508_458_999_416_019_451_193_56;
-        const C21: f64 = -1.015_617_108_387_770_209_197_560_011_554_5;
-        const C31: f64 = 4.075_995_645_253_769_982_480_583_535_806_7;
-        const C32: f64 = 9.207_679_429_833_079_124_215_681_847_400_3;
-        const M: [f64; 3] =
-            [1.0, 6.169_794_704_382_824_559_255_361_568_973_0, -0.427_722_565_432_185_733_262_383_738_065_14];
+        use crate::stepping::ros3::{C21, C31, C32, E, GAMMA, M};
         let e = self.evaluate_with_partials(y, inp);
         let w = self.jacobian_of(y, inp, &e);
         let gh = GAMMA * h;

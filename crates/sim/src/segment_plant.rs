@@ -430,17 +430,8 @@ impl SegmentPlant {
     /// `PlantParams::ros3_step_estimated`: Sandu et al. 1997, order 3, L-stable, two right-hand sides a step) with
     /// W of [`Self::jacobian`]; with the embedded second-order solution's difference as the local error estimate,
     /// its Euclidean norms in q (rad) and q̇ (rad/s).
-    // The coefficients as published (32 digits); f64 rounds them.
-    #[allow(clippy::excessive_precision)]
     pub fn ros3_step_estimated(&self, s: &SegmentState, h: f64, inp: &SegmentInputs) -> (SegmentState, [f64; 2]) {
-        const E: [f64; 3] =
-            [0.5, -2.907_955_871_680_546_982_171_823_620_801_7, 0.223_540_698_978_115_696_273_609_092_761_99];
-        const GAMMA: f64 = 0.435_866_521_508_458_999_416_019_451_193_56;
-        const C21: f64 = -1.015_617_108_387_770_209_197_560_011_554_5;
-        const C31: f64 = 4.075_995_645_253_769_982_480_583_535_806_7;
-        const C32: f64 = 9.207_679_429_833_079_124_215_681_847_400_3;
-        const M: [f64; 3] =
-            [1.0, 6.169_794_704_382_824_559_255_361_568_973_0, -0.427_722_565_432_185_733_262_383_738_065_14];
+        use crate::stepping::ros3::{C21, C31, C32, E, GAMMA, M};
         let (at_s, w) = self.jacobian(s, inp);
         let gh = GAMMA * h;
         let g = w.factor(gh);

@@ -21,7 +21,7 @@ use softsmart_wire::{DropCounts, Kind, Message, Receiver};
 use crate::capture::CaptureParams;
 use crate::error::SimError;
 use crate::segment_plant::{SegmentInputs, SegmentObstacle, SegmentObstacleSpec, SegmentPlant, SegmentState};
-use crate::virtual_rig::{MIN_STEP, TOL_THETA, TOL_THETA_DOT};
+use crate::stepping::{Hermite, TOL_THETA, TOL_THETA_DOT, control, step_end};
 
 /// The 2-DOF rig's largest integration step (s), the planar rig's ([`crate::runner::MAX_STEP`]): with the default
 /// timing, one step per control period in smooth motion.
@@ -164,28 +164,14 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
     /// ṗ, as the planar rig's `sample`).
     fn sample(&self, at: Nanos) -> SegmentState {
         let (t0, y0, command) = self.last;
-        if at >= self.t_int || self.t_int == t0 {
+        let (y1, Some(i)) = (&self.state, Hermite::within(t0, self.t_int, at)) else {
             return self.state;
-        }
-        debug_assert!(at >= t0, "sample at {at} before the last step's start {t0}");
-        let y1 = &self.state;
-        let h = secs(self.t_int - t0);
-        let s = (secs(at.max(t0) - t0) / h).clamp(0.0, 1.0);
-        let (s2, s3) = (s * s, s * s * s);
-        let (h00, h10, h01, h11) = (2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2);
-        let (d00, d10, d01, d11) =
-            (6.0 * s2 - 6.0 * s, 3.0 * s2 - 4.0 * s + 1.0, -6.0 * s2 + 6.0 * s, 3.0 * s2 - 2.0 * s);
-        let reg = &self.plant.regulator;
-        let rate = |c: f64, p: f64| (c - p) / if c > p { reg.tau_fill } else { reg.tau_vent };
+        };
+        let ends = |k: usize| ([y0.q[k], y0.q_dot[k]], [y1.q[k], y1.q_dot[k]]);
         SegmentState {
-            q: core::array::from_fn(|i| h00 * y0.q[i] + h10 * h * y0.q_dot[i] + h01 * y1.q[i] + h11 * h * y1.q_dot[i]),
-            q_dot: core::array::from_fn(|i| {
-                (d00 * y0.q[i] + d01 * y1.q[i]) / h + d10 * y0.q_dot[i] + d11 * y1.q_dot[i]
-            }),
-            p: core::array::from_fn(|i| {
-                let (p0, p1) = (y0.p[i], y1.p[i]);
-                h00 * p0 + h10 * h * rate(command[i], p0) + h01 * p1 + h11 * h * rate(command[i], p1)
-            }),
+            q: core::array::from_fn(|k| i.value(ends(k).0, ends(k).1)),
+            q_dot: core::array::from_fn(|k| i.rate(ends(k).0, ends(k).1)),
+            p: i.pressures(&self.plant.regulator, command, y0.p, y1.p),
         }
     }
 
@@ -200,15 +186,13 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             if self.t_int >= at || self.error.is_some() {
                 return;
             }
-            let mut target = (now + self.delay).min(self.t_int + self.max_step);
-            if let Some(c) = self.pending.front() {
-                target = target.min(c.0);
-            }
-            if let Some(&e) = self.events.iter().find(|&&e| e > self.t_int) {
-                target = target.min(e);
-            }
-            let target = target.max(self.t_int + 1);
-            let to = (self.t_int + self.h_hint.max(MIN_STEP)).min(target);
+            let to = step_end(
+                self.t_int,
+                now,
+                [self.delay, self.max_step, self.h_hint],
+                self.pending.front().map(|c| c.0),
+                self.events.iter().copied().find(|&e| e > self.t_int),
+            );
             if self.step(to) {
                 self.resolve_frames();
             }
@@ -221,12 +205,13 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
         let (t0, t1) = (secs(self.t_int - self.origin), secs(to - self.origin));
         let (next, err) = self.plant.ros3_step_estimated(&self.state, t1 - t0, &self.inputs(0.5 * (t0 + t1)));
         let norm = (err[0] / TOL_THETA).max(err[1] / TOL_THETA_DOT);
-        let span = to - self.t_int;
-        if norm > 1.0 && span > MIN_STEP {
-            self.h_hint = span / 2;
-            return false;
+        match control(norm, to - self.t_int, self.h_hint, self.max_step) {
+            Err(retry) => {
+                self.h_hint = retry;
+                return false;
+            }
+            Ok(next) => self.h_hint = next,
         }
-        self.h_hint = if norm < 0.1 { (span * 2).max(self.h_hint).min(self.max_step) } else { span };
         if !next.is_finite() {
             let theta = self.state.q[0].hypot(self.state.q[1]);
             self.error = Some(SimError::Diverged { t: t1, theta, theta_dot: f64::NAN });

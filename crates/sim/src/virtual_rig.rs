@@ -24,6 +24,7 @@ use crate::capture::CaptureParams;
 use crate::error::SimError;
 use crate::obstacle::{Obstacle, ObstacleSpec};
 use crate::plant::{Bend, Hysteresis, Inputs, PlantParams, State};
+use crate::stepping::{Hermite, TOL_THETA, TOL_THETA_DOT, control, step_end};
 
 /// How the virtual rig runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,12 +53,6 @@ pub struct Truth {
 }
 
 const PENDING: usize = 32;
-
-/// Local error tolerances of a ROS3 step: θ (rad) and θ̇ (rad/s). A step above them is halved.
-pub(crate) const TOL_THETA: f64 = 1e-7;
-pub(crate) const TOL_THETA_DOT: f64 = 1e-4;
-/// The shortest step the error control halves to (ns).
-pub(crate) const MIN_STEP: Nanos = 10_000;
 
 /// A capture frame: taken at `exposed`, its θ known once the integration has passed that instant.
 #[derive(Debug, Clone, Copy)]
@@ -234,36 +229,18 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
     /// The state at `at` ∈ [last step's start, `t_int`]: the step's cubic Hermite interpolant.
     fn sample(&self, at: Nanos) -> State {
         let (t0, y0, command) = self.last;
-        if at >= self.t_int || self.t_int == t0 {
+        let (y1, Some(i)) = (&self.state, Hermite::within(t0, self.t_int, at)) else {
             return self.state;
-        }
-        debug_assert!(at >= t0, "sample at {at} before the last step's start {t0}");
-        let y1 = &self.state;
-        let h = secs(self.t_int - t0);
-        let s = (secs(at.max(t0) - t0) / h).clamp(0.0, 1.0);
-        // Hermite basis on [0, 1] and its derivative.
-        let (s2, s3) = (s * s, s * s * s);
-        let (h00, h10, h01, h11) = (2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2);
-        let (d00, d10, d01, d11) =
-            (6.0 * s2 - 6.0 * s, 3.0 * s2 - 4.0 * s + 1.0, -6.0 * s2 + 6.0 * s, 3.0 * s2 - 2.0 * s);
-        let reg = &self.plant.regulator;
-        let rate = |c: f64, p: f64| (c - p) / if c > p { reg.tau_fill } else { reg.tau_vent };
-        let p = core::array::from_fn(|i| {
-            let (p0, p1) = (y0.p[i], y1.p[i]);
-            h00 * p0 + h10 * h * rate(command[i], p0) + h01 * p1 + h11 * h * rate(command[i], p1)
-        });
-        State {
-            theta: h00 * y0.theta + h10 * h * y0.theta_dot + h01 * y1.theta + h11 * h * y1.theta_dot,
-            theta_dot: (d00 * y0.theta + d01 * y1.theta) / h + d10 * y0.theta_dot + d11 * y1.theta_dot,
-            p,
-        }
+        };
+        let p = i.pressures(&self.plant.regulator, command, y0.p, y1.p);
+        let (a, b) = ([y0.theta, y0.theta_dot], [y1.theta, y1.theta_dot]);
+        State { theta: i.value(a, b), theta_dot: i.rate(a, b), p }
     }
 
     /// Integrates until `t_int` ≥ `at` (≤ `now`), applying commands as they take effect. Each step ends at the
     /// input horizon: the next command taking effect, the next obstacle event, now + delay (the soonest a command
     /// not yet received can act), and at most `max_step` after its start.
     fn integrate_to(&mut self, at: Nanos, now: Nanos) {
-        let (max_step, delay) = (self.max_step_ns, self.delay_ns);
         loop {
             while self.pending.front().is_some_and(|c| c.0 <= self.t_int) {
                 self.applied = self.pending.pop_front().expect("non-empty").1;
@@ -271,17 +248,15 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             if self.t_int >= at || self.error.is_some() {
                 return;
             }
-            let mut target = (now + delay).min(self.t_int + max_step);
-            if let Some(c) = self.pending.front() {
-                target = target.min(c.0);
-            }
-            if let Some(e) = self.next_obstacle_event() {
-                target = target.min(e);
-            }
             // Error control: a step whose local error estimate exceeds the tolerance is halved and retried (the
             // fast motion after a release); after an easy step the next may be twice as long, up to `max_step`.
-            let target = target.max(self.t_int + 1);
-            let to = (self.t_int + self.h_hint.max(MIN_STEP)).min(target);
+            let to = step_end(
+                self.t_int,
+                now,
+                [self.delay_ns, self.max_step_ns, self.h_hint],
+                self.pending.front().map(|c| c.0),
+                self.next_obstacle_event(),
+            );
             if self.step(to) {
                 self.resolve_frames();
             }
@@ -305,15 +280,12 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
         };
         let (next, e0, err) = plant.ros3_step_estimated(&self.state, h, &inp);
         let norm = (err[0] / TOL_THETA).abs().max((err[1] / TOL_THETA_DOT).abs());
-        let span = to - self.t_int;
-        if norm > 1.0 && span > MIN_STEP {
-            self.h_hint = span / 2;
-            return false;
-        }
-        if norm < 0.1 {
-            self.h_hint = (span * 2).max(self.h_hint).min(self.max_step_ns);
-        } else {
-            self.h_hint = span;
+        match control(norm, to - self.t_int, self.h_hint, self.max_step_ns) {
+            Err(retry) => {
+                self.h_hint = retry;
+                return false;
+            }
+            Ok(next) => self.h_hint = next,
         }
         self.last = (self.t_int, self.state, self.applied);
         self.state = next;
