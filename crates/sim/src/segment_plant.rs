@@ -401,7 +401,8 @@ impl SegmentPlant {
     }
 
     /// One ROS2 step of `h` (s): (I − γhW)k₁ = F(y); (I − γhW)k₂ = F(y + hk₁) − 2k₁; y⁺ = y + h(3k₁ + k₂)/2,
-    /// γ = 1 + 1/√2, W as [`Self::jacobian`]. The pressure rows are eliminated, then a 4×4 LU solve.
+    /// γ = 1 + 1/√2. W: ∂q̈/∂(q, q̇) by central differences (steps 1e-7 rad, 1e-6 rad/s), ∂q̈/∂p = α·M⁻¹·A exact,
+    /// the pressure rows −1/τ_i. The pressure rows are eliminated, then a 4×4 LU solve.
     pub fn ros2_step(&self, s: &SegmentState, h: f64, inp: &SegmentInputs) -> SegmentState {
         self.ros2_steps(s, h, 1, inp)
     }
@@ -428,7 +429,7 @@ impl SegmentPlant {
 
     /// One ROS3 step of `h` (s), the 2-DOF rig's stepper, as the planar plant's (SPEC §7,
     /// `PlantParams::ros3_step_estimated`: Sandu et al. 1997, order 3, L-stable, two right-hand sides a step) with
-    /// W of [`Self::jacobian`]; with the embedded second-order solution's difference as the local error estimate,
+    /// [`Self::ros2_step`]'s W; with the embedded second-order solution's difference as the local error estimate,
     /// its Euclidean norms in q (rad) and q̇ (rad/s).
     pub fn ros3_step_estimated(&self, s: &SegmentState, h: f64, inp: &SegmentInputs) -> (SegmentState, [f64; 2]) {
         use crate::stepping::ros3::{C21, C31, C32, E, GAMMA, M};
