@@ -717,12 +717,16 @@ impl SegmentController {
                     !settled || ahead,
                 )
             };
-            // What the damping's bound explains: |Δd| times the change of the target's velocity since the baseline,
-            // and times the fall since then of the arm's speed in excess of its target's, down to none (an arm that
-            // falls behind its target's speed is what a contact makes): an arm that caught up with a target it
-            // lagged slows back to the target's speed.
+            // What the damping's error explains: |Δd| times the change of the target's velocity since the baseline,
+            // and d times the fall since then of the arm's speed in excess of its target's, down to none (an arm
+            // that falls behind its target's speed is what a contact makes): an arm that caught up with a target it
+            // lagged slows back to the target's speed. That slowing is a transient's, which no contact makes, so it
+            // takes the most a damping error can show, d (as the α share's history does): a plant whose damping
+            // falls with speed has an incremental damping d(d_p·v)/dv far below its identified d near the knee
+            // (d_fast at it), outside ±d_bound, and τ̃ changes by nearly d times the slowing.
             let slowing = excess_slowing(u, [self.detector.arm, self.detector.velocity], [self.arm_lag, a.q_dot]);
-            let but_alpha = s.model.identified.d_bound * (norm(sub(a.q_dot, self.detector.velocity)) + slowing)
+            let but_alpha = s.model.identified.d_bound * norm(sub(a.q_dot, self.detector.velocity))
+                + s.model.identified.d * slowing
                 + known_share(&s.model.identified) * (-dot(u, sub(self.known_lag, self.detector.known))).max(0.0);
             let explained = but_alpha
                 + self.detector.alpha_share(&s.model.identified, threshold)

@@ -106,25 +106,43 @@ fn a_snap_through_the_straight_pose_is_no_contact() {
     assert_eq!((t.metrics.false_detections, t.metrics.switches), (0, 0), "{:?}", t.metrics);
 }
 
-/// What false detection the default still makes (README, the 2-DOF study): trial 716 of the 1000-trial study of
-/// seed 2, a free circle from ψ0 = 287° whose approach passes within 0.02 rad of the straight pose. The arm snaps
-/// across, falls 0.05 rad behind its target, catches up and slows back to its speed; past the wait the snap asked
-/// for, as the arm slows, the statistic passes the threshold by 1 %. The detection comes on the approach, and the
-/// arm is back in tracking by the end. This test fails once the detector tells the two apart; README then changes
-/// with it.
+/// A catch-up after a snap is no contact (README, the 2-DOF study): trial 716 of the 1000-trial study of seed 2, a
+/// free circle from ψ0 = 287° whose approach passes within 0.02 rad of the straight pose. The arm snaps across,
+/// falls 0.05 rad behind its target, catches up and slows back to its speed; with that slowing discounted at
+/// d_bound (the identified constant's spread), the statistic passed the threshold by 1 % as the arm slowed. The
+/// plant's incremental damping near its knee is far below d, and the slowing is now discounted at d: the
+/// approach's statistic peaks at 0.63 of the threshold (when written), no detection, no switch.
 #[test]
-fn a_catch_up_after_a_snap_is_still_detected_as_a_contact() {
+fn a_catch_up_after_a_snap_is_told_from_a_contact() {
     use softsmart_study::segment::scenario;
     let spec = segment_spec(1000, 2, None, None);
     let l = scenario(&spec, 716);
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
     let nearest = nearest_to_straight(&t);
     assert!(nearest < 0.02, "nearest {nearest} rad");
+    assert_eq!((t.metrics.false_detections, t.metrics.switches), (0, 0), "{:?}", t.metrics);
+    let peak = t.rows.iter().filter(|r| r.t < 5.0).map(|r| r.statistic).fold(f64::MIN, f64::max) / threshold(&l);
+    eprintln!("approach: statistic at most {peak} of the threshold");
+    assert!(peak < 0.9, "approach: statistic at most {peak} of the threshold");
+}
+
+/// The false detection the default still makes in 10⁴ trials of seed 1 (README): trial 3146, a free circle of a
+/// strong actuator with little damping (α 31 % above the nominal, d 35 % below), detected on the approach and
+/// held in compliance to the end (compliance lets go when the change falls, and the model error that made it
+/// stays while the arm is held). This test fails once it goes; README then changes with it.
+#[test]
+fn a_strong_actuator_with_little_damping_still_makes_a_false_detection() {
+    use softsmart_study::segment::{SegmentTrialKind, draw, scenario};
+    let spec = segment_spec(10_000, 1, None, None);
+    let d = draw(&spec, 3146);
+    let id = spec.model.identified;
+    assert!(d.kind == SegmentTrialKind::Circle, "{d:?}");
+    assert_eq!(((100.0 * (d.alpha / id.alpha - 1.0)).round(), (100.0 * (d.d / id.d - 1.0)).round()), (31.0, -35.0));
+    let t = softsmart_sim::segment_run::run_segment_trial(&scenario(&spec, 3146), 0).unwrap();
+    let first = t.rows.iter().find(|r| r.mode == 1).expect("a detection");
+    assert!(first.t < 5.0, "detected at {} s", first.t);
     assert_eq!(t.metrics.false_detections, 1, "{:?}", t.metrics);
-    let r = t.rows.iter().find(|r| r.mode == 1).expect("a detection");
-    let threshold = threshold(&l);
-    assert!(r.t < 5.0 && r.statistic / threshold < 1.02, "at {} s, {} of the threshold", r.t, r.statistic / threshold);
-    assert_eq!(t.metrics.final_mode, softsmart_control::Mode::Tracking);
+    assert_eq!(t.metrics.final_mode, softsmart_control::Mode::Compliance);
 }
 
 /// The study's trial kinds: circles at `free_share`, free reaches at [`FREE_REACH_SHARE`] of the rest, walls
