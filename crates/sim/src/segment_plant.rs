@@ -1,7 +1,8 @@
 //! The 2-DOF plant (issue 13, item 4): the segment of `softsmart_model::segment_dynamics` with the plant's own
 //! speed-dependent damping, the three regulators and chambers, and obstacles anywhere in space (planes with any
-//! normal, spheres), integrated by ROS2 (Verwer et al. 1999: order 2 for any W, L-stable) with W from central
-//! differences of the acceleration in (q, q̇) and the exact ∂q̈/∂p.
+//! normal, spheres), with W from central differences of the acceleration in (q, q̇) and the exact ∂q̈/∂p: the rig
+//! integrates it by ROS3 (Sandu et al. 1997: order 3, L-stable, with an embedded error estimate), identification
+//! by ROS2 (Verwer et al. 1999: order 2 for any W, L-stable) with W taken once a sample.
 //!
 //! M(q)q̈ + C(q,q̇)q̇ + G(q) + k·q + d(|q̇|)·q̇ = α·A·p + Jᵀ·Σ f_c, ṗ_i = (c_i − p_i)/τ_i (τ_fill or τ_vent).
 //! A contact at the top-plate centre p_top pushes along the obstacle's normal n with the planar obstacles'
