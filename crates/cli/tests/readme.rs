@@ -749,3 +749,72 @@ fn segment_study_figures() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// README's figures of the default 2-DOF study (1000 trials of seeds 1 and 2, about 10 s each): the walls
+/// detected, the latencies, the direction errors and their tail above 10° and 20°, and the false detections.
+#[test]
+fn segment_study_1000_trials() {
+    let run = |seed: u64| -> Value {
+        let out = std::env::temp_dir().join(format!("softsmart-readme-segment-1000-{seed}-{}", std::process::id()));
+        let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+            .current_dir(root())
+            .args(["study", "detection", "--dof", "2", "--trials", "1000", "--seed", &seed.to_string(), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+        let _ = std::fs::remove_dir_all(&out);
+        s
+    };
+    let (a, b) = (run(1), run(2));
+    let f = |s: &Value, k: &str, q: &str| s[k][q].as_f64().unwrap();
+    let n = |s: &Value, k: &str| s[k].as_u64().unwrap();
+    let above = |s: &Value, deg: f64| {
+        s["records"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|r| r["metrics"]["contact_direction_error_rad"].as_f64())
+            .filter(|e| e.to_degrees() > deg)
+            .count()
+    };
+    let text = readme().split_whitespace().collect::<Vec<_>>().join(" ");
+    let stated = [
+        format!(
+            "the 1000 trials of seed 1 detect {} of {} walls, latency p50 {:.2} s, p90 {:.2} s, max {:.2} s",
+            n(&a, "detected"),
+            n(&a, "contact_trials"),
+            f(&a, "latency_s", "p50"),
+            f(&a, "latency_s", "p90"),
+            f(&a, "latency_s", "max")
+        ),
+        format!("the same detections and latencies (direction error p90 {:.2}°)", f(&a, "direction_error_deg", "p90")),
+        format!(
+            "seed 2's: {} of {} walls, latency p50 {:.2} s, p90 {:.2} s, direction error p50 {:.2}°, p90 {:.2}°, max \
+             {:.1}°, and {} false detection in {} free trials",
+            n(&b, "detected"),
+            n(&b, "contact_trials"),
+            f(&b, "latency_s", "p50"),
+            f(&b, "latency_s", "p90"),
+            f(&b, "direction_error_deg", "p50"),
+            f(&b, "direction_error_deg", "p90"),
+            f(&b, "direction_error_deg", "max"),
+            if n(&b, "false_detections") == 0 { "no".to_string() } else { n(&b, "false_detections").to_string() },
+            n(&b, "free_trials")
+        ),
+        format!(
+            "{} of seed 1's {} detected walls ({} of seed 2's {}) are above the 10°",
+            above(&a, 10.0),
+            n(&a, "detected"),
+            above(&b, 10.0),
+            n(&b, "detected")
+        ),
+        format!("{} ({}) above 20°", above(&a, 20.0), above(&b, 20.0)),
+    ];
+    for s in stated {
+        assert!(text.contains(&s), "README should state: {s}");
+    }
+    assert_eq!((n(&a, "false_detections"), n(&a, "free_trials")), (0, 393), "seed 1: README says none in 393");
+    assert_eq!(n(&a, "back_in_tracking") + n(&b, "back_in_tracking"), 2000, "README: every trial back in tracking");
+}
