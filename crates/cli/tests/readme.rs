@@ -754,20 +754,12 @@ fn segment_study_figures() {
 /// detected, the latencies, the direction errors and their tail above 10° and 20°, and the false detections.
 #[test]
 fn segment_study_1000_trials() {
-    let run = |seed: u64| -> Value {
-        let out = std::env::temp_dir().join(format!("softsmart-readme-segment-1000-{seed}-{}", std::process::id()));
-        let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
-            .current_dir(root())
-            .args(["study", "detection", "--dof", "2", "--trials", "1000", "--seed", &seed.to_string(), "--out"])
-            .arg(&out)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let run = |seed: &str| -> Value {
+        let (s, out) = study_seed(&format!("segment-{seed}"), seed, &["--dof", "2"]);
         let _ = std::fs::remove_dir_all(&out);
         s
     };
-    let (a, b) = (run(1), run(2));
+    let (a, b) = (run("1"), run("2"));
     let f = |s: &Value, k: &str, q: &str| s[k][q].as_f64().unwrap();
     let n = |s: &Value, k: &str| s[k].as_u64().unwrap();
     let above = |s: &Value, deg: f64| {
