@@ -46,24 +46,51 @@ impl Trace {
     }
 }
 
-/// Writes a trace as our CSV (header `t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force`).
-/// A long trace is formatted in chunks on every core (`std::thread::scope`), then written in order: the bytes
-/// are those of one writer, and formatting the floats was a third of `softsmart simulate`'s time.
+/// The header of our trace CSV.
+pub const TRACE_HEADER: &str = "t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force";
+
+/// Appends `rows` as CSV lines to `out`: the bytes `csv::Writer::serialize` gives (floats by `ryu`, the shortest
+/// representation that reads back to the same f64; `None` as an empty field), written directly. None of those
+/// fields can need quoting, and skipping the writer's per-field quoting scan and serde's dispatch halves the time:
+/// 3.3 ms against 5.3 ms for the 7000 rows of a 70-s trace (one core, 2026-12-18).
+pub fn format_trace_rows(rows: &[TraceRow], out: &mut Vec<u8>) {
+    let mut f = ryu::Buffer::new();
+    let mut i = itoa::Buffer::new();
+    for r in rows {
+        for v in [r.t, r.theta, r.theta_measured, r.theta_d, r.theta_a, r.p1_cmd, r.p1, r.tau_hat] {
+            out.extend_from_slice(f.format(v).as_bytes());
+            out.push(b',');
+        }
+        out.extend_from_slice(i.format(r.mode).as_bytes());
+        out.push(b',');
+        if let Some(c) = r.contact_force {
+            out.extend_from_slice(f.format(c).as_bytes());
+        }
+        out.push(b'\n');
+    }
+}
+
+/// Writes a trace as our CSV (header [`TRACE_HEADER`]), the rows by [`format_trace_rows`]. A long trace is
+/// formatted in chunks on every core (`std::thread::scope`), then written in order: the bytes are those of one
+/// writer.
 pub fn write_trace_csv(path: &std::path::Path, trace: &Trace) -> Result<(), crate::DataError> {
     let file = path.display().to_string();
     let io = |e: &dyn std::fmt::Display| crate::DataError::Io { file: file.clone(), message: e.to_string() };
-    let format = |rows: &[TraceRow], header: bool| -> Result<Vec<u8>, csv::Error> {
-        let mut w = csv::WriterBuilder::new().has_headers(header).from_writer(Vec::with_capacity(rows.len() * 160));
-        for r in rows {
-            w.serialize(r)?;
+    let format = |rows: &[TraceRow], header: bool| -> Vec<u8> {
+        let mut out = Vec::with_capacity(rows.len() * 170 + TRACE_HEADER.len() + 1);
+        // A CSV writer writes the header with the first row: an empty trace is an empty file.
+        if header && !rows.is_empty() {
+            out.extend_from_slice(TRACE_HEADER.as_bytes());
+            out.push(b'\n');
         }
-        w.into_inner().map_err(|e| e.into_error().into())
+        format_trace_rows(rows, &mut out);
+        out
     };
     const CHUNK_MIN: usize = 2000;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(8);
     let chunks = (trace.rows.len() / CHUNK_MIN).clamp(1, threads);
     let size = trace.rows.len().div_ceil(chunks).max(1);
-    let parts: Vec<Result<Vec<u8>, csv::Error>> = if chunks == 1 {
+    let parts: Vec<Vec<u8>> = if chunks == 1 {
         vec![format(&trace.rows, true)]
     } else {
         std::thread::scope(|s| {
@@ -81,10 +108,71 @@ pub fn write_trace_csv(path: &std::path::Path, trace: &Trace) -> Result<(), crat
     };
     let mut f = std::fs::File::create(path).map_err(|e| io(&e))?;
     for part in parts {
-        std::io::Write::write_all(&mut f, &part.map_err(|e| io(&e))?).map_err(|e| io(&e))?;
+        std::io::Write::write_all(&mut f, &part).map_err(|e| io(&e))?;
     }
     Ok(())
 }
+
+/// Formats trace rows on another thread as they are produced, then writes them as [`write_trace_csv`] would, byte
+/// for byte: `softsmart simulate` runs its trial on one core while its trace is formatted on the other (formatting
+/// was a fifth of the command's time).
+pub struct TraceWriter {
+    tx: Option<std::sync::mpsc::Sender<Vec<TraceRow>>>,
+    handle: Option<std::thread::JoinHandle<Vec<u8>>>,
+}
+
+impl TraceWriter {
+    /// Starts the formatting thread.
+    pub fn spawn() -> Self {
+        let (tx, rx) = std::sync::mpsc::channel::<Vec<TraceRow>>();
+        let handle = std::thread::spawn(move || {
+            let mut out = Vec::new();
+            for rows in rx {
+                if out.is_empty() && !rows.is_empty() {
+                    out.reserve(170 * STREAM_RESERVE_ROWS);
+                    out.extend_from_slice(TRACE_HEADER.as_bytes());
+                    out.push(b'\n');
+                }
+                format_trace_rows(&rows, &mut out);
+            }
+            out
+        });
+        Self { tx: Some(tx), handle: Some(handle) }
+    }
+
+    /// Rows to append, in order.
+    pub fn push(&mut self, rows: &[TraceRow]) {
+        if let Some(tx) = &self.tx {
+            // The thread only stops when `tx` is dropped, so the send cannot fail while `self` holds it.
+            let _ = tx.send(rows.to_vec());
+        }
+    }
+
+    /// Waits for the formatting and writes the text to `path`.
+    pub fn finish(mut self, path: &std::path::Path) -> Result<(), crate::DataError> {
+        let io = |message: String| crate::DataError::Io { file: path.display().to_string(), message };
+        self.tx = None;
+        let bytes = self
+            .handle
+            .take()
+            .expect("joined only here")
+            .join()
+            .map_err(|_| io("the trace's formatting thread panicked".into()))?;
+        std::fs::write(path, bytes).map_err(|e| io(e.to_string()))
+    }
+}
+
+impl Drop for TraceWriter {
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// Rows a [`TraceWriter`] reserves room for at once (a 70-s trace at 100 Hz).
+const STREAM_RESERVE_ROWS: usize = 7001;
 
 /// Reads one of our trace CSV files (`softsmart simulate`'s `trace.csv`, header
 /// `t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force`). Errors name the file and line.
@@ -244,6 +332,96 @@ mod tests {
         }
         assert_eq!(std::fs::read(&path).unwrap(), one.into_inner().unwrap(), "the same bytes as one writer");
         assert_eq!(read_trace_csv(&path).unwrap().rows, trace.rows);
+        write_trace_csv(&path, &Trace::default()).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"", "an empty trace is an empty file, as one writer makes it");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn by_csv(rows: &[TraceRow]) -> Vec<u8> {
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        for r in rows {
+            w.serialize(r).unwrap();
+        }
+        w.into_inner().unwrap()
+    }
+
+    /// The direct formatter gives the csv writer's bytes for the values a trace can hold and for the edge cases:
+    /// a missing θ (NaN), infinities, −0, subnormals, the extremes of the exponent, every mode code.
+    #[test]
+    fn the_direct_formatter_writes_what_the_csv_writer_writes_for_edge_values() {
+        let odd =
+            [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.0, 0.0, 5e-324, f64::MAX, f64::MIN_POSITIVE, 1e16, 1e-7];
+        let rows: Vec<TraceRow> = odd
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| TraceRow {
+                t: i as f64,
+                theta: v,
+                theta_measured: -v,
+                theta_d: v * 0.5,
+                theta_a: 1.0 / v,
+                p1_cmd: v,
+                p1: 0.1,
+                tau_hat: v,
+                mode: [0, 1, 2, 9, 10, 255][i % 6],
+                contact_force: (i % 2 == 0).then_some(v),
+            })
+            .collect();
+        let mut out = Vec::new();
+        format_trace_rows(&rows, &mut out);
+        assert_eq!(String::from_utf8(out).unwrap(), String::from_utf8(by_csv(&rows)).unwrap());
+    }
+
+    /// Rows given in chunks to the writer's thread are the bytes of one writer ([`write_trace_csv`]).
+    #[test]
+    fn a_trace_formatted_as_it_comes_is_the_bytes_of_write_trace_csv() {
+        let rows: Vec<TraceRow> = (0..1234)
+            .map(|i| {
+                let t = i as f64 * 0.01;
+                TraceRow {
+                    t,
+                    theta: if i == 0 { f64::NAN } else { -0.3 * t.sin() },
+                    theta_measured: -0.3 * t.sin(),
+                    theta_d: -0.3,
+                    theta_a: -0.3 + 1e-9 * t,
+                    p1_cmd: 0.1,
+                    p1: 0.1 + 1e-3 * t.cos(),
+                    tau_hat: 1e-7 * t,
+                    mode: (i % 3) as u8,
+                    contact_force: Some(0.5 * t),
+                }
+            })
+            .collect();
+        let dir = std::env::temp_dir().join(format!("softsmart-trace-writer-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (a, b) = (dir.join("a.csv"), dir.join("b.csv"));
+        let trace = Trace { rows: rows.clone(), crushed_at: None, crushable: false };
+        write_trace_csv(&a, &trace).unwrap();
+        let mut w = TraceWriter::spawn();
+        for c in rows.chunks(500) {
+            w.push(c);
+        }
+        w.push(&[]);
+        w.finish(&b).unwrap();
+        assert_eq!(std::fs::read(&b).unwrap(), std::fs::read(&a).unwrap());
+        let empty = TraceWriter::spawn();
+        empty.finish(&b).unwrap();
+        assert_eq!(std::fs::read(&b).unwrap(), b"", "no rows: an empty file, as write_trace_csv");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    proptest::proptest! {
+        /// Any f64 bit patterns and mode codes: the same bytes as the csv writer.
+        #[test]
+        fn the_direct_formatter_matches_the_csv_writer(bits in proptest::collection::vec(proptest::num::u64::ANY, 10), mode: u8, known: bool) {
+            let v: Vec<f64> = bits.iter().map(|&b| f64::from_bits(b)).collect();
+            let row = TraceRow {
+                t: v[0], theta: v[1], theta_measured: v[2], theta_d: v[3], theta_a: v[4], p1_cmd: v[5], p1: v[6],
+                tau_hat: v[7], mode, contact_force: known.then_some(v[8]),
+            };
+            let mut out = Vec::new();
+            format_trace_rows(&[row], &mut out);
+            proptest::prop_assert_eq!(out, by_csv(&[row]));
+        }
     }
 }

@@ -18,5 +18,5 @@ pub mod virtual_rig;
 
 pub use error::SimError;
 pub use plant::{PlantParams, Regulator, State};
-pub use runner::{GraphRun, Links, RunOptions, SimGraph, TrialResult, run_graph, run_trial};
+pub use runner::{GraphRun, Links, RunOptions, SimGraph, TrialResult, run_graph, run_graph_streaming, run_trial};
 pub use scenario::{Drive, LoadedScenario, Scenario};

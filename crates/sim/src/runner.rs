@@ -300,17 +300,48 @@ impl<L: Link> SimGraph<L> {
 
 /// The trace observer: one row per controller tick once control has started. Its buffer is sized for the
 /// run up front.
-pub struct TraceRecorder {
+pub struct TraceRecorder<'a> {
     /// The rows.
     pub rows: Vec<TraceRow>,
+    /// Given the rows recorded since its last call, every [`STREAM_CHUNK`] rows and once at the end (none: the
+    /// rows are only kept).
+    pub sink: Option<RowSink<'a>>,
+    /// Rows already given to the sink.
+    given: usize,
 }
 
-impl<L: Link> softsmart_nodes::Observer<SimGraph<L>> for TraceRecorder {
+/// What takes a trace's rows as they are recorded ([`TraceRecorder::sink`]).
+pub type RowSink<'a> = &'a mut dyn FnMut(&[TraceRow]);
+
+/// Rows a [`TraceRecorder`]'s sink is given at a time: 5 s of a 100-Hz trace.
+pub const STREAM_CHUNK: usize = 500;
+
+impl<'a> TraceRecorder<'a> {
+    /// Room for `n` rows, and a sink if any.
+    pub fn new(n: usize, sink: Option<RowSink<'a>>) -> Self {
+        Self { rows: Vec::with_capacity(n), sink, given: 0 }
+    }
+
+    /// Gives the sink the rows it has not had.
+    fn flush(&mut self) {
+        if let Some(sink) = self.sink.as_mut()
+            && self.given < self.rows.len()
+        {
+            sink(&self.rows[self.given..]);
+            self.given = self.rows.len();
+        }
+    }
+}
+
+impl<L: Link> softsmart_nodes::Observer<SimGraph<L>> for TraceRecorder<'_> {
     fn after_tick(&mut self, g: &SimGraph<L>, node: usize, _now: Nanos) {
         if node == 1
             && let Some(r) = g.row()
         {
             self.rows.push(r);
+            if self.rows.len() - self.given >= STREAM_CHUNK {
+                self.flush();
+            }
         }
     }
 }
@@ -333,18 +364,33 @@ pub fn run_graph(
     seconds: Option<f64>,
     key: Option<Vec<u8>>,
 ) -> Result<GraphRun, SimError> {
+    run_graph_streaming(ls, trial, opts, seconds, key, None)
+}
+
+/// [`run_graph`] giving the trace's rows to `sink` as they are recorded ([`TraceRecorder::sink`]), so that a
+/// caller can format them on another core while the trial runs. The sink has every row once the run returns
+/// `Ok`; after an error it may have had part of them.
+pub fn run_graph_streaming(
+    ls: &LoadedScenario,
+    trial: u32,
+    opts: &RunOptions,
+    seconds: Option<f64>,
+    key: Option<Vec<u8>>,
+    sink: Option<RowSink<'_>>,
+) -> Result<GraphRun, SimError> {
     let sc = &ls.scenario;
     let duration = seconds.unwrap_or(sc.duration);
     let mut graph = SimGraph::build(ls, trial, opts, key)?;
     let mut ex = Executor::new(SimClock::new(0));
     let n = (duration / sc.settings.period).round() as usize + 1;
-    let mut rec = TraceRecorder { rows: Vec::with_capacity(n) };
+    let mut rec = TraceRecorder::new(n, sink);
     // The last controller tick is at duration − period, as the scenario's `duration / period` ticks.
     let until = nanos(duration) - nanos(sc.settings.period) / 2;
     ex.run(&mut graph, until, &mut rec, &|| false);
     if let Some(e) = graph.rig.error.take() {
         return Err(e);
     }
+    rec.flush();
     let trace = Trace {
         rows: rec.rows,
         crushed_at: graph.rig.crushed_at,

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use softsmart_sim::{LoadedScenario, RunOptions, run_trial};
+use softsmart_sim::{LoadedScenario, RunOptions, run_graph_streaming};
 
 use super::Staged;
 
@@ -48,10 +48,13 @@ pub fn run(a: Args) -> Result<()> {
     let mut ls = LoadedScenario::load(&a.scenario)?;
     ls.scenario.settings = settings(ls.scenario.settings)?;
     trial(ls.scenario.trials)?;
-    let r = run_trial(&ls, a.trial, &RunOptions::default())
-        .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?;
+    // The trace is formatted on a second core while the trial runs.
+    let mut text = softsmart_data::TraceWriter::spawn();
+    let r = run_graph_streaming(&ls, a.trial, &RunOptions::default(), None, None, Some(&mut |rows| text.push(rows)))
+        .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?
+        .result;
     let mut out = Staged::new(&a.out)?;
-    softsmart_data::write_trace_csv(&out.path("trace.csv"), &r.trace)?;
+    text.finish(&out.path("trace.csv"))?;
     let json = serde_json::to_string_pretty(&r.metrics)?;
     std::fs::write(out.path("metrics.json"), format!("{json}\n"))?;
     if !a.no_plots {
