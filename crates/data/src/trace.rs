@@ -51,8 +51,8 @@ pub const TRACE_HEADER: &str = "t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1
 
 /// Appends `rows` as CSV lines to `out`: the bytes `csv::Writer::serialize` gives (floats by `ryu`, the shortest
 /// representation that reads back to the same f64; `None` as an empty field), written directly. None of those
-/// fields can need quoting, and skipping the writer's per-field quoting scan and serde's dispatch halves the time:
-/// 3.3 ms against 5.3 ms for the 7000 rows of a 70-s trace (one core, 2026-12-18).
+/// fields can need quoting, and skipping the writer's per-field quoting scan and serde's dispatch saves 40 %: 3.2 ms
+/// against 5.6 ms for the 7001 rows of a 70-s trace (`cargo bench -p softsmart-data`, one core, 2026-12-18).
 pub fn format_trace_rows(rows: &[TraceRow], out: &mut Vec<u8>) {
     let mut f = ryu::Buffer::new();
     let mut i = itoa::Buffer::new();
