@@ -152,7 +152,7 @@ impl TickInputs {
     }
 
     /// Everything delivered by `now` on `mocap` and `pressure`.
-    pub(crate) fn read(&mut self, mocap: &mut dyn Link, pressure: &mut dyn Link, now: Nanos) {
+    pub(crate) fn read<M: Link + ?Sized, P: Link + ?Sized>(&mut self, mocap: &mut M, pressure: &mut P, now: Nanos) {
         let mut pose = self.pose;
         match &mut self.poses {
             PoseInput::Wire(rx) => drain(mocap, now, rx, |p| {

@@ -131,18 +131,19 @@ impl<C: Clock> Executor<C> {
             self.clock.sleep_until(t);
             let woke = self.clock.now();
             let tm = &mut self.timing[i];
+            let period = graph.node_ref(i).period();
             tm.lateness.record(woke.saturating_sub(t));
             if let Some((asked, at)) = tm.last {
                 let actual = woke.saturating_sub(at) as i128;
-                let wanted = graph.node_ref(i).period().unwrap_or(t.saturating_sub(asked)) as i128;
+                let wanted = period.unwrap_or(t.saturating_sub(asked)) as i128;
                 tm.jitter.record((actual - wanted).unsigned_abs() as Nanos);
             }
             tm.last = Some((t, woke));
             tm.ticks += 1;
             graph.node(i).tick(woke);
-            // An overrun is a tick whose own work took longer than the node's period (a late wake-up is
-            // lateness, not an overrun).
-            if let Some(period) = graph.node_ref(i).period()
+            // An overrun is a tick whose own work took longer than the node's period, as it was before the tick (a
+            // late wake-up is lateness, not an overrun).
+            if let Some(period) = period
                 && self.clock.now().saturating_sub(woke) > period
             {
                 self.timing[i].overruns += 1;

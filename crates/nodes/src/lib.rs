@@ -31,7 +31,7 @@ impl Sender {
         Self { seq: 0, key, buf: [0; LEN_AUTH] }
     }
     /// Sends `msg` stamped with `now` (ns) on `link`.
-    pub fn send(&mut self, link: &mut dyn Link, now: Nanos, msg: Message) {
+    pub fn send<L: Link + ?Sized>(&mut self, link: &mut L, now: Nanos, msg: Message) {
         self.seq += 1;
         let p = Packet { seq: self.seq, t_ns: now, msg };
         link.send_packet(now, &p, self.key.as_deref(), &mut self.buf);
@@ -39,7 +39,7 @@ impl Sender {
 }
 
 /// Every datagram delivered by `now` through `rx` (which counts what it drops), the link's foreign count with it.
-pub fn drain(link: &mut dyn Link, now: Nanos, rx: &mut Receiver, mut f: impl FnMut(Packet)) {
+pub fn drain<L: Link + ?Sized>(link: &mut L, now: Nanos, rx: &mut Receiver, mut f: impl FnMut(Packet)) {
     while let Some(p) = link.recv_packet(now, rx) {
         if let Some(p) = p {
             f(p);
@@ -49,7 +49,7 @@ pub fn drain(link: &mut dyn Link, now: Nanos, rx: &mut Receiver, mut f: impl FnM
 }
 
 /// [`drain`] with each packet's delivery time (ns; [`Link::recv_packet_at`]).
-pub fn drain_at(link: &mut dyn Link, now: Nanos, rx: &mut Receiver, mut f: impl FnMut(Nanos, Packet)) {
+pub fn drain_at<L: Link + ?Sized>(link: &mut L, now: Nanos, rx: &mut Receiver, mut f: impl FnMut(Nanos, Packet)) {
     while let Some((at, p)) = link.recv_packet_at(now, rx) {
         if let Some(p) = p {
             f(at, p);

@@ -74,6 +74,7 @@ impl Ring {
     fn new(capacity: usize) -> Self {
         Self { slots: VecDeque::with_capacity(capacity), capacity, free: Vec::new(), overflow: 0 }
     }
+    #[inline]
     fn push(&mut self, at: Nanos, item: Item) {
         if self.slots.len() == self.capacity {
             self.overflow += 1;
@@ -94,6 +95,7 @@ impl Ring {
         self.pop_due_at(now).map(|s| s.1)
     }
     /// The next item due with its delivery time.
+    #[inline]
     fn pop_due_at(&mut self, now: Nanos) -> Option<(Nanos, Item)> {
         if self.slots.front()?.0 > now {
             return None;
@@ -164,12 +166,15 @@ impl Link for MemLink {
         self.rx.borrow_mut().slots.front().map(|s| s.0)
     }
     /// The packet itself, with no encoding: 30 % of a simulated trial went to encoding, the CRC and decoding.
+    #[inline]
     fn send_packet(&mut self, now: Nanos, p: &Packet, _key: Option<&[u8]>, _buf: &mut [u8; LEN_AUTH]) {
         self.tx.borrow_mut().push(now + self.latency, Item::Packet(*p));
     }
+    #[inline]
     fn recv_packet(&mut self, now: Nanos, rx: &mut Receiver) -> Option<Option<Packet>> {
         self.recv_packet_at(now, rx).map(|p| p.1)
     }
+    #[inline]
     fn recv_packet_at(&mut self, now: Nanos, rx: &mut Receiver) -> Option<(Nanos, Option<Packet>)> {
         let (at, item) = self.rx.borrow_mut().pop_due_at(now)?;
         Some((

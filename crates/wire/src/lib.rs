@@ -85,6 +85,7 @@ pub enum Kind {
 
 impl Message {
     /// Its kind.
+    #[inline]
     pub fn kind(&self) -> Kind {
         match self {
             Message::Pose { .. } => Kind::Pose,
@@ -313,6 +314,7 @@ impl Receiver {
     /// Accepts a packet that never left the process (a link in memory carries packets, not bytes): there is no
     /// CRC or tag to check, since nothing can corrupt or forge it on the way, but everything else is as in
     /// [`Self::accept`]: a non-finite payload is malformed, another kind unexpected, an old sequence number stale.
+    #[inline]
     pub fn accept_packet(&mut self, p: Packet) -> Option<Packet> {
         let finite = match p.msg {
             Message::Pose { theta, psi, frame_time } => [theta, psi, frame_time].iter().all(|v| v.is_finite()),
@@ -325,6 +327,7 @@ impl Receiver {
         self.admit(p)
     }
 
+    #[inline]
     fn admit(&mut self, p: Packet) -> Option<Packet> {
         if p.msg.kind() != self.kind {
             self.drops.unexpected += 1;
