@@ -48,7 +48,6 @@ pub fn run(a: Args) -> Result<()> {
     let mut ls = LoadedScenario::load(&a.scenario)?;
     ls.scenario.settings = settings(ls.scenario.settings)?;
     trial(ls.scenario.trials)?;
-    // The trace is formatted on a second core while the trial runs.
     let mut text = softsmart_data::TraceWriter::spawn();
     let r = run_graph_streaming(&ls, a.trial, &RunOptions::default(), None, None, Some(&mut |rows| text.push(rows)))
         .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?
