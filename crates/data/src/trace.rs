@@ -70,20 +70,25 @@ pub fn format_trace_rows(rows: &[TraceRow], out: &mut Vec<u8>) {
     }
 }
 
+/// Appends a chunk of rows, preceded by the header if it is the trace's first: as a CSV writer, which writes the
+/// header with the first row, so an empty trace is an empty file.
+fn format_chunk(rows: &[TraceRow], first: bool, out: &mut Vec<u8>) {
+    if first && !rows.is_empty() {
+        out.extend_from_slice(TRACE_HEADER.as_bytes());
+        out.push(b'\n');
+    }
+    format_trace_rows(rows, out);
+}
+
 /// Writes a trace as our CSV (header [`TRACE_HEADER`]), the rows by [`format_trace_rows`]. A long trace is
 /// formatted in chunks on every core (`std::thread::scope`), then written in order: the bytes are those of one
 /// writer.
 pub fn write_trace_csv(path: &std::path::Path, trace: &Trace) -> Result<(), crate::DataError> {
     let file = path.display().to_string();
     let io = |e: &dyn std::fmt::Display| crate::DataError::Io { file: file.clone(), message: e.to_string() };
-    let format = |rows: &[TraceRow], header: bool| -> Vec<u8> {
+    let format = |rows: &[TraceRow], first: bool| -> Vec<u8> {
         let mut out = Vec::with_capacity(rows.len() * 170 + TRACE_HEADER.len() + 1);
-        // A CSV writer writes the header with the first row: an empty trace is an empty file.
-        if header && !rows.is_empty() {
-            out.extend_from_slice(TRACE_HEADER.as_bytes());
-            out.push(b'\n');
-        }
-        format_trace_rows(rows, &mut out);
+        format_chunk(rows, first, &mut out);
         out
     };
     const CHUNK_MIN: usize = 2000;
@@ -128,12 +133,10 @@ impl TraceWriter {
         let handle = std::thread::spawn(move || {
             let mut out = Vec::new();
             for rows in rx {
-                if out.is_empty() && !rows.is_empty() {
+                if out.is_empty() {
                     out.reserve(170 * STREAM_RESERVE_ROWS);
-                    out.extend_from_slice(TRACE_HEADER.as_bytes());
-                    out.push(b'\n');
                 }
-                format_trace_rows(&rows, &mut out);
+                format_chunk(&rows, out.is_empty(), &mut out);
             }
             out
         });
@@ -302,9 +305,9 @@ pub fn read_any_trace(
 mod tests {
     use super::*;
 
-    #[test]
-    fn a_trace_written_in_chunks_is_the_bytes_of_one_writer_and_reads_back() {
-        let rows: Vec<TraceRow> = (0..7001)
+    /// `n` rows at 100 Hz, every mode, the contact force known on every other row.
+    fn sample_rows(n: usize) -> Vec<TraceRow> {
+        (0..n)
             .map(|i| {
                 let t = i as f64 * 0.01;
                 TraceRow {
@@ -320,7 +323,12 @@ mod tests {
                     contact_force: (i % 2 == 0).then_some(0.5 * t),
                 }
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn a_trace_written_in_chunks_is_the_bytes_of_one_writer_and_reads_back() {
+        let rows = sample_rows(7001);
         let trace = Trace { rows, crushed_at: None, crushable: false };
         let dir = std::env::temp_dir().join(format!("softsmart-trace-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -375,23 +383,8 @@ mod tests {
     /// Rows given in chunks to the writer's thread are the bytes of one writer ([`write_trace_csv`]).
     #[test]
     fn a_trace_formatted_as_it_comes_is_the_bytes_of_write_trace_csv() {
-        let rows: Vec<TraceRow> = (0..1234)
-            .map(|i| {
-                let t = i as f64 * 0.01;
-                TraceRow {
-                    t,
-                    theta: if i == 0 { f64::NAN } else { -0.3 * t.sin() },
-                    theta_measured: -0.3 * t.sin(),
-                    theta_d: -0.3,
-                    theta_a: -0.3 + 1e-9 * t,
-                    p1_cmd: 0.1,
-                    p1: 0.1 + 1e-3 * t.cos(),
-                    tau_hat: 1e-7 * t,
-                    mode: (i % 3) as u8,
-                    contact_force: Some(0.5 * t),
-                }
-            })
-            .collect();
+        let mut rows = sample_rows(1234);
+        rows[0].theta = f64::NAN;
         let dir = std::env::temp_dir().join(format!("softsmart-trace-writer-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let (a, b) = (dir.join("a.csv"), dir.join("b.csv"));

@@ -339,7 +339,7 @@ impl<L: Link> softsmart_nodes::Observer<SimGraph<L>> for TraceRecorder<'_> {
             && let Some(r) = g.row()
         {
             self.rows.push(r);
-            if self.rows.len() - self.given >= STREAM_CHUNK {
+            if self.sink.is_some() && self.rows.len() - self.given >= STREAM_CHUNK {
                 self.flush();
             }
         }
