@@ -69,6 +69,23 @@ fn identify_and_validate_on_logs_of_the_simulators_plant() {
     let j: serde_json::Value = serde_json::from_slice(&v.stdout).unwrap();
     let fit = j["trials"][0]["fit_percent"].as_f64().unwrap();
     assert!(fit > 95.0, "a new trial of the same plant is predicted: fit {fit} %");
+    // One trial has no spread for the half-width: refused before fitting, naming the file, nothing written. The
+    // authors' Δ is over its two halves, which a clean trial gives: that one is written.
+    let one = d.join("one.toml");
+    let st = bin().arg("identify").arg(&files[0]).args(["--class", "constant", "--out"]).arg(&one).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("trial_0.txt") && err.contains("at least two"), "{err}");
+    assert!(!one.exists(), "nothing written on bad input");
+    let st = bin()
+        .arg("identify")
+        .arg(&files[0])
+        .args(["--class", "constant", "--bounds", "authors", "--out"])
+        .arg(&one)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let m: Model = toml::from_str(&std::fs::read_to_string(&one).unwrap()).unwrap();
+    assert!(m.identified.k_bound > 0.0 && (m.identified.k - truth.k).abs() < 0.02 * truth.k, "{:?}", m.identified);
     let _ = std::fs::remove_dir_all(&d);
 }
 

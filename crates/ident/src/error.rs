@@ -18,6 +18,21 @@ pub enum IdentError {
     /// The identified values do not make a valid model (e.g. a fit ran to a bound).
     #[error("identified model: {0}")]
     Model(softsmart_model::ModelError),
+    /// The authors' Δ = mean − 1.96·σ/√n of a parameter is negative: its half-trial fits spread too widely for it.
+    #[error(
+        "the authors' bound of {parameter}, Δ = mean − 1.96·sd/√n over {n} half-trial fits = {delta:.4} \
+         (mean {mean:.4}, sd {sd:.4}), is negative: expected Δ >= 0; the half-trials spread too widely for it (give \
+         more trials, or --bounds half-width)",
+        n = summary.n, mean = summary.mean, sd = summary.sd
+    )]
+    AuthorsBound {
+        /// k, d or alpha.
+        parameter: &'static str,
+        /// Its Δ.
+        delta: f64,
+        /// Its half-trial summary.
+        summary: crate::Summary,
+    },
     /// A closed-loop log could not be simulated.
     #[error("{0}")]
     Simulation(String),

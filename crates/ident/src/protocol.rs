@@ -221,6 +221,15 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
     if trials.is_empty() {
         return Err(crate::IdentError::NoTrials);
     }
+    // The half-width needs the spread of two trials (Student t with n − 1 degrees of freedom); the authors' Δ
+    // is taken over the 2N half-trials, so one trial gives two.
+    if trials.len() < 2 && p.bounds == Bounds::HalfWidth95 {
+        let message =
+            "one trial: the bounds (the 95 % half-width of the per-trial values) need the spread of at least \
+                       two (give two or more trials, or --bounds authors for the spread of its two halves)"
+                .to_string();
+        return Err(crate::IdentError::Trial { file: trials[0].file.clone(), message });
+    }
     let refs: Vec<&Trial> = trials.iter().collect();
     let base = FitOptions { model: p.model, class: p.class, ..FitOptions::default() };
     let signs: Vec<OffsetSign> = if p.model == ModelKind::Pcc {
@@ -293,6 +302,15 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
         }
         Bounds::Authors => {
             let h = half_trial.as_ref().expect("fitted for the authors' bounds");
+            for (name, x) in [("k", h.k), ("d", h.d), ("alpha", h.alpha)] {
+                if x.authors_delta.is_nan() || x.authors_delta < 0.0 {
+                    return Err(crate::IdentError::AuthorsBound {
+                        parameter: name,
+                        delta: x.authors_delta,
+                        summary: x,
+                    });
+                }
+            }
             (h.k.authors_delta, h.d.authors_delta, h.alpha.authors_delta, BoundKind::AuthorsMeanMinusCi)
         }
     };

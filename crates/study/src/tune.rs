@@ -121,6 +121,13 @@ pub struct Tuning {
 /// Tunes `base.settings` on `trials` training trials from `base.seed` for `iterations` Nelder–Mead iterations,
 /// and scores both on as many trials from `base.seed + 1_000_003`.
 pub fn tune(base: &StudySpec, trials: u32, iterations: u64) -> Result<Tuning, StudyError> {
+    if iterations == 0 {
+        return Err(StudyError::Setting {
+            field: "iterations",
+            value: iterations.to_string(),
+            expected: "at least 1 Nelder–Mead iteration",
+        });
+    }
     let x0: Vec<f64> = get(&base.settings).iter().map(|v| v.ln()).collect();
     // The initial simplex: the given point and one step of ln 2 along each axis.
     let mut simplex = vec![x0.clone()];
