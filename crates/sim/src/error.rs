@@ -35,6 +35,24 @@ pub enum SimError {
         /// Why.
         source: ControlError,
     },
+    /// A step above the error control's tolerance at its shortest step: the plant cannot be integrated there to
+    /// the tolerance (a contact stiffer than the shortest step resolves).
+    #[error(
+        "simulation unresolved at t = {t} s: the integration step's local error is {norm:.3} times its tolerance \
+         (1e-7 rad, 1e-4 rad/s) at its shortest step ({min_step_us} µs), at theta = {theta} rad; expected a plant the \
+         error control resolves (an obstacle far stiffer than 10^7 N/m is not: its contact is shorter than the \
+         shortest step)"
+    )]
+    Unresolved {
+        /// Time (s).
+        t: f64,
+        /// The local error estimate over the tolerance.
+        norm: f64,
+        /// The shortest step (µs).
+        min_step_us: f64,
+        /// θ (rad) at the step's start.
+        theta: f64,
+    },
     /// The state left the finite numbers (the integrator diverged).
     #[error("simulation diverged at t = {t} s: theta = {theta} rad, theta_dot = {theta_dot} rad/s")]
     Diverged {

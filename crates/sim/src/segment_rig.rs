@@ -21,7 +21,7 @@ use softsmart_wire::{DropCounts, Kind, Message, Receiver};
 use crate::capture::CaptureParams;
 use crate::error::SimError;
 use crate::segment_plant::{SegmentInputs, SegmentObstacle, SegmentObstacleSpec, SegmentPlant, SegmentState};
-use crate::stepping::{Hermite, TOL_THETA, TOL_THETA_DOT, control, step_end};
+use crate::stepping::{Hermite, MIN_STEP, TOL_THETA, TOL_THETA_DOT, control, step_end, unresolved};
 
 /// The 2-DOF rig's largest integration step (s), the planar rig's ([`crate::runner::MAX_STEP`]): with the default
 /// timing, one step per control period in smooth motion.
@@ -82,6 +82,10 @@ pub struct SegmentRig<C: Link, P: Link> {
     pub peak_force: f64,
     /// The first failure (the integration diverged); the rig then stops advancing.
     pub error: Option<SimError>,
+    /// Steps accepted above the error control's tolerance at its shortest step, and the first one's time (s):
+    /// passes close to the straight pose, where the offset's Coriolis terms grow as 1/|q|
+    /// (`softsmart_model::segment_dynamics`).
+    pub unresolved: (u64, Option<f64>),
 }
 
 impl<C: Link, P: Link> SegmentRig<C, P> {
@@ -136,6 +140,7 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             truth: SegmentTruth::default(),
             peak_force: 0.0,
             error: None,
+            unresolved: (0, None),
         };
         r.truth = r.truth_of(initial, 0.0);
         r
@@ -203,14 +208,34 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
     /// when its local error is above the planar rig's tolerance and the step can still be halved.
     fn step(&mut self, to: Nanos) -> bool {
         let (t0, t1) = (secs(self.t_int - self.origin), secs(to - self.origin));
-        let (next, err) = self.plant.ros3_step_estimated(&self.state, t1 - t0, &self.inputs(0.5 * (t0 + t1)));
+        let inp = self.inputs(0.5 * (t0 + t1));
+        let (next, err) = self.plant.ros3_step_estimated(&self.state, t1 - t0, &inp);
         let norm = (err[0] / TOL_THETA).max(err[1] / TOL_THETA_DOT);
+        // A contact beginning or ending within the step: halved as the planar rig's (`VirtualRig::step`) until
+        // the contact's acceleration over it, |M⁻¹·τ_c|·h, is below the rate tolerance.
+        if !self.obstacles.is_empty() && to - self.t_int > MIN_STEP {
+            let (f0, tau0) = self.plant.contact(&self.state, &inp);
+            let (f1, tau1) = self.plant.contact(&next, &inp);
+            if (f0 > 0.0) != (f1 > 0.0) {
+                let tau = if f1 > 0.0 { tau1 } else { tau0 };
+                let minv = self.plant.model.segment_dynamics(self.state.q, self.state.q_dot).inertia_inverse;
+                let a = softsmart_model::segment_dynamics::mul2(&minv, tau);
+                if a[0].hypot(a[1]) * (t1 - t0) > TOL_THETA_DOT {
+                    self.h_hint = (to - self.t_int) / 2;
+                    return false;
+                }
+            }
+        }
         match control(norm, to - self.t_int, self.h_hint, self.max_step) {
             Err(retry) => {
                 self.h_hint = retry;
                 return false;
             }
             Ok(next) => self.h_hint = next,
+        }
+        if unresolved(norm, to - self.t_int) {
+            self.unresolved.0 += 1;
+            self.unresolved.1.get_or_insert(t1);
         }
         if !next.is_finite() {
             let theta = self.state.q[0].hypot(self.state.q[1]);

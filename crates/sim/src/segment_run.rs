@@ -271,6 +271,10 @@ pub struct SegmentMetrics {
     pub final_mode: Mode,
     /// Mode changes.
     pub switches: u64,
+    /// Integration steps accepted above the tolerance at the shortest step (`SegmentRig::unresolved`): passes
+    /// close to the straight pose, where the model's Coriolis terms grow as 1/|q|.
+    #[serde(default)]
+    pub unresolved_steps: u64,
 }
 
 /// A finished 2-DOF trial.
@@ -465,7 +469,8 @@ pub fn run_segment_graph(
     }
     let (mode, switches) =
         graph.controller.task().controller().map_or((Mode::Tracking, 0), |c| (c.mode(), c.switches()));
-    let metrics = segment_metrics(&rec.rows, mode, switches);
+    let mut metrics = segment_metrics(&rec.rows, mode, switches);
+    metrics.unresolved_steps = graph.rig.unresolved.0;
     let timing = ex.timing.iter().map(|t| t.report()).collect();
     Ok(SegmentGraphRun { trial: SegmentTrial { trial, rows: rec.rows, metrics }, graph, timing })
 }
@@ -496,6 +501,7 @@ pub fn segment_metrics(rows: &[SegmentRow], final_mode: Mode, switches: u64) -> 
         peak_force_n: rows.iter().map(|r| r.contact_force).fold(0.0, f64::max),
         final_mode,
         switches,
+        unresolved_steps: 0,
     }
 }
 

@@ -63,6 +63,12 @@ pub(crate) fn control(norm: f64, span: Nanos, hint: Nanos, max_step: Nanos) -> R
     Ok(if norm < 0.1 { (span * 2).max(hint).min(max_step) } else { span })
 }
 
+/// Whether a step of `span` (ns) that [`control`] accepted was above the tolerance (`norm` > 1): it was at
+/// [`MIN_STEP`] and could not be halved again, so its local error exceeds the tolerance.
+pub(crate) fn unresolved(norm: f64, span: Nanos) -> bool {
+    norm > 1.0 && span <= MIN_STEP
+}
+
 /// The cubic Hermite interpolant on a step of `h` (s) at its fraction `s` ∈ [0, 1]: the basis and its derivative.
 pub(crate) struct Hermite {
     h: f64,
@@ -129,6 +135,8 @@ mod tests {
         }
         assert_eq!(control(2.0, 1_000_000, 1_000_000, 10_000_000), Err(500_000));
         assert_eq!(control(2.0, MIN_STEP, MIN_STEP, 10_000_000), Ok(MIN_STEP));
+        // That one is accepted above the tolerance: unresolved. Below it, or longer (halved instead), it is not.
+        assert!(unresolved(2.0, MIN_STEP) && !unresolved(1.0, MIN_STEP) && !unresolved(2.0, 2 * MIN_STEP));
         assert_eq!(control(0.5, 1_000_000, 1_000_000, 10_000_000), Ok(1_000_000));
         assert_eq!(control(0.05, 8_000_000, 8_000_000, 10_000_000), Ok(10_000_000));
         // Steps end at the first input change, the horizon, or the hint.

@@ -24,7 +24,7 @@ use crate::capture::CaptureParams;
 use crate::error::SimError;
 use crate::obstacle::{Obstacle, ObstacleSpec};
 use crate::plant::{Bend, Hysteresis, Inputs, PlantParams, State};
-use crate::stepping::{Hermite, TOL_THETA, TOL_THETA_DOT, control, step_end};
+use crate::stepping::{Hermite, MIN_STEP, TOL_THETA, TOL_THETA_DOT, control, step_end, unresolved};
 
 /// How the virtual rig runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -280,12 +280,31 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
         };
         let (next, e0, err) = plant.ros3_step_estimated(&self.state, h, &inp);
         let norm = (err[0] / TOL_THETA).abs().max((err[1] / TOL_THETA_DOT).abs());
+        // A contact that begins or ends within the step is a kink of the right-hand side, and the error estimate
+        // cannot see it when the stages sit on one side (a 5-ms step into a 3·10⁶-N/m plate ended 5·10⁻⁵ rad
+        // deep, 13.7 N, with its estimate at 3·10⁻⁴ of the tolerance). Such a step is halved, down to the
+        // shortest, unless the contact's torque over it is below the rate tolerance (|τ_c|·h/M ≤ 1e-4 rad/s).
+        if !self.obstacles.is_empty() && to - self.t_int > MIN_STEP {
+            let (f1, tau1) = plant.contact(&next, &inp);
+            let tau = if f1 > 0.0 { tau1 } else { e0.contact_torque };
+            if (e0.force > 0.0) != (f1 > 0.0) && tau.abs() * h / e0.inertia > TOL_THETA_DOT {
+                self.h_hint = (to - self.t_int) / 2;
+                return false;
+            }
+        }
         match control(norm, to - self.t_int, self.h_hint, self.max_step_ns) {
             Err(retry) => {
                 self.h_hint = retry;
                 return false;
             }
             Ok(next) => self.h_hint = next,
+        }
+        // Above the tolerance at the shortest step: the trial stops with the error rather than go on with a state
+        // the error control could not vouch for (a contact far stiffer than the shortest step resolves).
+        if unresolved(norm, to - self.t_int) {
+            let min_step_us = MIN_STEP as f64 / 1e3;
+            self.error = Some(SimError::Unresolved { t: t1, norm, min_step_us, theta: self.state.theta });
+            return true;
         }
         self.last = (self.t_int, self.state, self.applied);
         self.state = next;

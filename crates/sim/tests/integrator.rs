@@ -119,6 +119,32 @@ fn contact_onset_is_resolved() {
     assert!(d <= 1e-5, "stiff contact onset: {d:e} rad");
 }
 
+/// The plate made stiffer. The steps in which the contact begins or ends are halved until the contact's torque
+/// over them is below the rate tolerance: at 3·10⁶ N/m the default step's peak force is the 1-ms step's to 10⁻⁴
+/// (a 5-ms step into the plate gave 13.7 N and a bounce before), and the quasi-static force converges as the
+/// plate becomes rigid (10⁵ against 10⁷ N/m: within 0.5 %). At 10⁸ N/m the contact is shorter than the shortest
+/// step (10 µs): the trial stops with `SimError::Unresolved` instead of going on above the tolerance.
+#[test]
+fn a_stiff_contact_is_resolved_and_one_too_stiff_stops_the_trial() {
+    let peak = |k: f64, max_step: f64| {
+        let mut ls = scenario("stiff-smart.toml");
+        ls.scenario.duration = 8.0;
+        ls.scenario.obstacles[0].stiffness = k;
+        let opts = RunOptions { max_step, ..RunOptions::default() };
+        run_trial(&ls, 0, &opts).map(|r| r.metrics.peak_contact_force_n.expect("a contact"))
+    };
+    let (default, fine) = (peak(3e6, 0.01).unwrap(), peak(3e6, 0.001).unwrap());
+    assert!((default / fine - 1.0).abs() < 1e-4, "peak force at 3e6 N/m: {default} N, 1-ms steps {fine} N");
+    let (soft, stiff) = (peak(1e5, 0.01).unwrap(), peak(1e7, 0.01).unwrap());
+    assert!((stiff / soft - 1.0).abs() < 5e-3, "peak force {soft} N at 1e5 N/m, {stiff} N at 1e7 N/m");
+    match peak(1e8, 0.01) {
+        Err(softsmart_sim::SimError::Unresolved { t, norm, .. }) => {
+            assert!(norm > 1.0 && (4.0..8.0).contains(&t), "t {t} s, norm {norm}")
+        }
+        other => panic!("expected the trial to stop unresolved, got {other:?}"),
+    }
+}
+
 #[test]
 fn release_overshoot_is_converged_at_the_default_step() {
     // The release of the stiff-obstacle SMC run is the fastest motion of the scenarios (the arm springs back

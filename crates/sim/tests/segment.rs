@@ -308,3 +308,18 @@ fn bad_excitation_scenarios_are_refused() {
     assert!(e.contains("needs an [excitation] table"), "{e}");
     let _ = std::fs::remove_file(&f);
 }
+
+/// A wall of 10⁷ N/m: the steps in which the contact begins or ends are halved (as the planar rig's), so the default
+/// step's peak force is the 1-ms step's to 10⁻³ (a step into the wall gave 0.81 N against 0.44 N before).
+#[test]
+fn a_stiff_walls_contact_onset_is_resolved() {
+    use softsmart_sim::segment_run::{SegmentRunOptions, run_segment_graph};
+    let peak = |max_step: f64| {
+        let mut l = load_if_segment(&dir().join("wall-east-smart.toml")).unwrap().unwrap();
+        l.scenario.obstacles[0].stiffness = 1e7;
+        let opts = SegmentRunOptions { max_step, ..SegmentRunOptions::default() };
+        run_segment_graph(&l, 0, &opts).unwrap().trial.metrics.peak_force_n
+    };
+    let (default, fine) = (peak(0.01), peak(0.001));
+    assert!((default / fine - 1.0).abs() < 1e-3, "peak force {default} N, 1-ms steps {fine} N");
+}

@@ -136,6 +136,9 @@ pub struct SegmentStudy {
     pub false_detections_per_hour: f64,
     /// Trials that end in tracking.
     pub back_in_tracking: u32,
+    /// Trials with integration steps unresolved near the straight pose (`SegmentMetrics::unresolved_steps`).
+    #[serde(default)]
+    pub trials_with_unresolved_steps: u32,
     /// What the study drew from (a merge takes only shards of one spec).
     pub spec: StudySpec,
     /// Every trial.
@@ -268,6 +271,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: Vec<SegmentRecord>) -> 
         trials_with_false_detection: records.iter().filter(|r| r.metrics.false_detections > 0).count() as u32,
         false_detections_per_hour: if hours > 0.0 { f64::from(false_detections) / hours } else { 0.0 },
         back_in_tracking: records.iter().filter(|r| r.metrics.final_mode == Mode::Tracking).count() as u32,
+        trials_with_unresolved_steps: records.iter().filter(|r| r.metrics.unresolved_steps > 0).count() as u32,
         spec: spec.clone(),
         records,
     }
@@ -277,7 +281,7 @@ impl SegmentStudy {
     /// One line: its figures.
     pub fn summary_line(&self) -> String {
         let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
-        format!(
+        let line = format!(
             "2-DOF study, {} trials (shard {}): {}/{} walls detected, latency p50 {} p90 {} max {} s, direction error p50 {} p90 {} max {} deg, peak force p50 {} max {} N; {} false detections in {} trials ({:.2}/h, {} free trials, {} of them reaches); {} of {} back in tracking",
             self.records.len(),
             self.shard,
@@ -298,7 +302,12 @@ impl SegmentStudy {
             self.free_reach_trials,
             self.back_in_tracking,
             self.records.len(),
-        )
+        );
+        // Said only when there are any: a count of steps the error control could not vouch for.
+        match self.trials_with_unresolved_steps {
+            0 => line,
+            n => format!("{line}; {n} trials with integration steps unresolved near the straight pose"),
+        }
     }
 
     /// Its histograms over the wall trials: the latency and the contact-direction error of the detected walls,

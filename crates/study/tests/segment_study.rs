@@ -2,8 +2,9 @@
 //! are those of its records, and a model without bounds is refused.
 
 use softsmart_model::Model;
+use softsmart_sim::segment_run::run_segment_trial;
 use softsmart_study::Shard;
-use softsmart_study::segment::{aggregate, run_segment_study, segment_spec};
+use softsmart_study::segment::{aggregate, run_segment_study, scenario, segment_spec};
 
 #[test]
 fn two_shards_give_the_trials_of_one_run_and_the_figures_count_them() {
@@ -245,4 +246,28 @@ fn a_soft_wall_near_the_reach_end_is_still_missed() {
     let peak = t.rows.iter().map(|r| r.statistic).fold(f64::MIN, f64::max) / threshold(&l);
     eprintln!("peak statistic {peak} of the threshold, force {} N", t.metrics.peak_force_n);
     assert!((0.85..1.0).contains(&peak) && (1.1..1.25).contains(&t.metrics.peak_force_n), "{peak}, {:?}", t.metrics);
+}
+
+/// The model's Coriolis terms grow as 1/|q| at the straight pose (`softsmart_model::segment_dynamics`): a circle that
+/// starts straight and passes within 10⁻⁴ rad of it at 1.6 rad/s (trial 52 of seed 1) has steps the error control
+/// cannot bring under its tolerance at the shortest step. They are counted, in its metrics and the study's figures,
+/// and the summary says so; a trial that keeps away (a wall, trial 12) has none, and then the summary is silent.
+#[test]
+fn steps_unresolved_near_the_straight_pose_are_counted_and_said() {
+    let spec = segment_spec(300, 1, None, None);
+    let near = run_segment_trial(&scenario(&spec, 52), 0).unwrap().metrics;
+    assert!(near.unresolved_steps > 0, "{near:?}");
+    let wall = run_segment_trial(&scenario(&spec, 12), 0).unwrap().metrics;
+    assert_eq!(wall.unresolved_steps, 0, "{wall:?}");
+    let rec = |trial: u32, metrics| softsmart_study::segment::SegmentRecord {
+        trial,
+        draw: softsmart_study::segment::draw(&spec, trial),
+        metrics,
+        duration_s: 30.0,
+    };
+    let said = aggregate(&spec, "1/1", vec![rec(52, near), rec(12, wall)]);
+    assert_eq!(said.trials_with_unresolved_steps, 1);
+    assert!(said.summary_line().ends_with("; 1 trials with integration steps unresolved near the straight pose"));
+    let silent = aggregate(&spec, "1/1", vec![rec(12, wall)]);
+    assert!(!silent.summary_line().contains("unresolved"), "{}", silent.summary_line());
 }
