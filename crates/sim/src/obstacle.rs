@@ -70,11 +70,14 @@ pub struct Contact {
     pub torque_theta: f64,
     /// ∂τ/∂θ̇ (N·m·s/rad).
     pub torque_omega: f64,
+    /// The tip's distance to the surface (m): negative inside it, +∞ when the obstacle is not there.
+    pub clearance: f64,
 }
 
 impl Contact {
     /// No contact.
-    pub const NONE: Contact = Contact { force: 0.0, torque: 0.0, torque_theta: 0.0, torque_omega: 0.0 };
+    pub const NONE: Contact =
+        Contact { force: 0.0, torque: 0.0, torque_theta: 0.0, torque_omega: 0.0, clearance: f64::INFINITY };
 }
 
 /// An obstacle placed in the plane.
@@ -229,7 +232,7 @@ impl Obstacle {
             -((p[0] - point[0]) * n[0] + (p[1] - point[1]) * n[1])
         };
         if delta <= 0.0 {
-            return Contact::NONE;
+            return Contact { clearance: -delta, ..Contact::NONE };
         }
         let g = j[0] * n[0] + j[1] * n[1];
         let delta_dot = -g * theta_dot;
@@ -246,13 +249,14 @@ impl Obstacle {
         let (k, c) = (self.spec.stiffness, self.spec.damping);
         let f = k * de * (1.0 + c * delta_dot);
         if f <= 0.0 {
-            return Contact::NONE;
+            return Contact { clearance: -delta, ..Contact::NONE };
         }
         Contact {
             force: f,
             torque: g * f,
             torque_theta: -g * g * k * e * de1 * (1.0 + c * delta_dot),
             torque_omega: -g * g * k * de * c,
+            clearance: -delta,
         }
     }
 
@@ -309,6 +313,25 @@ mod tests {
         let jn = (j[0] * j[0] + j[1] * j[1]).sqrt();
         assert!((f - 2000.0 * jn * 0.001).abs() < 0.01 * f, "{f}");
         assert!((tau - jn * f).abs() < 0.01 * tau, "{tau}");
+    }
+
+    /// The clearance is the tip's distance to the surface: positive before the contact angle, negative (the depth)
+    /// past it, zero at it to first order (|J|·Δθ), and +∞ while the obstacle is not there.
+    #[test]
+    fn the_clearance_is_the_distance_to_the_surface() {
+        let m = Model::default();
+        for (shape, r) in [(Shape::Plane, None), (Shape::Sphere, Some(0.008))] {
+            let o = Obstacle::new(spec(shape, r), &m, 5.3);
+            let clearance = |t: f64, theta: f64| {
+                let (p, j) = tip_in_plane(&m, theta, m.signed_offset(5.3, theta));
+                (o.contact_with_partials(t, p, j, 0.0).clearance, j[0].hypot(j[1]))
+            };
+            let (before, j) = clearance(2.0, -0.199);
+            let (past, _) = clearance(2.0, -0.201);
+            assert!(before > 0.0 && past < 0.0, "{shape:?}: {before} before, {past} past");
+            assert!((before - 1e-3 * j).abs() < 1e-3 * 1e-3 * j, "{shape:?}: {before} m against |J|·Δθ = {}", 1e-3 * j);
+            assert_eq!(clearance(0.5, -0.201).0, f64::INFINITY, "not there yet");
+        }
     }
 
     #[test]

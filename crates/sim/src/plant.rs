@@ -286,7 +286,7 @@ impl PlantParams {
     }
 
     /// M, C·θ̇ and G of the segment restricted to the plane, and its contacts ([`Configuration::SegmentInPlane`]).
-    fn segment_in_plane(&self, s: &State, inp: &Inputs) -> (f64, f64, f64, [f64; 4]) {
+    fn segment_in_plane(&self, s: &State, inp: &Inputs) -> (f64, f64, f64, [f64; 5]) {
         use softsmart_model::segment_dynamics::mul2;
         let d = inp.bend.direction;
         let q = [-s.theta * d[0], -s.theta * d[1]];
@@ -327,7 +327,7 @@ impl PlantParams {
         let mut coriolis = 0.5 * m_prime * s.theta_dot * s.theta_dot;
         let r = inp.bend.map;
         let u = r[0] * s.p[0] + r[1] * s.p[1] + r[2] * s.p[2];
-        let [force, tau, tau_theta, tau_omega] = match self.configuration {
+        let [force, tau, tau_theta, tau_omega, clearance] = match self.configuration {
             Configuration::Planar => contacts(&a, s.theta_dot, inp),
             Configuration::SegmentInPlane => {
                 let (m, c, g, contact) = self.segment_in_plane(s, inp);
@@ -360,7 +360,7 @@ impl PlantParams {
             a_theta = (-gravity_rate - spring_rate - h_rate + gain_rate * u + tau_theta) / inertia
                 - acceleration * m_prime / inertia;
         }
-        Evaluation { acceleration, force, contact_torque: tau, a_theta, a_omega, inertia }
+        Evaluation { acceleration, force, contact_torque: tau, a_theta, a_omega, inertia, clearance }
     }
 
     #[inline]
@@ -469,11 +469,12 @@ impl PlantParams {
 }
 
 /// The obstacles' total force (N), bending torque τ_c (N·m) and its partials ∂τ_c/∂θ, ∂τ_c/∂θ̇ at the arm `a`
-/// moving at θ̇ = `theta_dot`: what both [`PlantParams::evaluate`] and [`PlantParams::contact`] sum.
+/// moving at θ̇ = `theta_dot`, and the tip's least clearance to them (m, +∞ with none): what both
+/// [`PlantParams::evaluate`] and [`PlantParams::contact`] sum.
 #[inline]
-fn contacts(a: &softsmart_model::Arm, theta_dot: f64, inp: &Inputs) -> [f64; 4] {
+fn contacts(a: &softsmart_model::Arm, theta_dot: f64, inp: &Inputs) -> [f64; 5] {
     if inp.obstacles.is_empty() {
-        return [0.0; 4];
+        return [0.0, 0.0, 0.0, 0.0, f64::INFINITY];
     }
     let (pos, jac) = crate::obstacle::tip_from_arm(a);
     contacts_at(pos, jac, theta_dot, inp)
@@ -481,16 +482,15 @@ fn contacts(a: &softsmart_model::Arm, theta_dot: f64, inp: &Inputs) -> [f64; 4] 
 
 /// [`contacts`] of the tip at `pos` with the Jacobian `jac` (planar, m and m/rad).
 #[inline]
-fn contacts_at(pos: [f64; 2], jac: [f64; 2], theta_dot: f64, inp: &Inputs) -> [f64; 4] {
-    let mut sum = [0.0; 4];
-    {
-        for o in inp.obstacles {
-            let c = o.contact_with_partials(inp.t, pos, jac, theta_dot);
-            sum[0] += c.force;
-            sum[1] += c.torque;
-            sum[2] += c.torque_theta;
-            sum[3] += c.torque_omega;
-        }
+fn contacts_at(pos: [f64; 2], jac: [f64; 2], theta_dot: f64, inp: &Inputs) -> [f64; 5] {
+    let mut sum = [0.0, 0.0, 0.0, 0.0, f64::INFINITY];
+    for o in inp.obstacles {
+        let c = o.contact_with_partials(inp.t, pos, jac, theta_dot);
+        sum[0] += c.force;
+        sum[1] += c.torque;
+        sum[2] += c.torque_theta;
+        sum[3] += c.torque_omega;
+        sum[4] = sum[4].min(c.clearance);
     }
     sum
 }
@@ -510,6 +510,8 @@ pub struct Evaluation {
     pub a_omega: f64,
     /// M(θ) (kg·m²).
     pub inertia: f64,
+    /// The tip's least clearance to the obstacles (m): negative inside one, +∞ with none there.
+    pub clearance: f64,
 }
 
 /// The Jacobian approximation W used by the ROS2 step.

@@ -103,6 +103,8 @@ pub struct VirtualRig<C: Link, P: Link> {
     noise: Noise,
     contact_force: f64,
     contact_torque: f64,
+    /// Whether an obstacle moves (`final_contact_angle`): its surface can meet a tip that stands still.
+    moving: bool,
     /// Obstacle appearances and removals (ns), sorted.
     events: Vec<Nanos>,
     /// Stop sending poses (a stalled capture), for fault tests.
@@ -162,6 +164,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
             noise: Noise::new(seed),
             contact_force: 0.0,
             contact_torque: 0.0,
+            moving: obstacles.iter().any(|o| o.final_contact_angle.is_some()),
             events: {
                 let mut e: Vec<Nanos> = obstacles
                     .iter()
@@ -284,7 +287,14 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
         // cannot see it when the stages sit on one side (a 5-ms step into a 3·10⁶-N/m plate ended 5·10⁻⁵ rad
         // deep, 13.7 N, with its estimate at 3·10⁻⁴ of the tolerance). Such a step is halved, down to the
         // shortest, unless the contact's torque over it is below the rate tolerance (|τ_c|·h/M ≤ 1e-4 rad/s).
-        if !self.obstacles.is_empty() && to - self.t_int > MIN_STEP {
+        // The tip cannot reach or leave a surface that stands still within the step when its distance to it (its
+        // clearance, or its depth inside) exceeds twice its largest motion: |J_tip| = √(4h² + l²) ≤ L + 2|r_s| times
+        // the bend's motion, bounded by |Δθ| + |θ̇|·h + ½|θ̈|·h² at the start. Then the end's contact is not needed.
+        let s0 = &self.state;
+        let motion = (next.theta - s0.theta).abs() + h * (s0.theta_dot.abs() + 0.5 * h * e0.acceleration.abs());
+        let lever = plant.model.geometry.length + 2.0 * self.bend.r_s(s0.theta).abs();
+        let near = self.moving || e0.clearance.abs() <= 2.0 * lever * motion;
+        if near && to - self.t_int > MIN_STEP {
             let (f1, tau1) = plant.contact(&next, &inp);
             let tau = if f1 > 0.0 { tau1 } else { e0.contact_torque };
             if (e0.force > 0.0) != (f1 > 0.0) && tau.abs() * h / e0.inertia > TOL_THETA_DOT {
