@@ -37,6 +37,36 @@ fn rig_commands_refuse_bad_input_clearly() {
     }
 }
 
+/// `rig virtual` alone, its plant unresolvable: a plate of 10⁸ N/m appears at 0.3 s with the tip already 0.04 rad
+/// past it. The node exits with the simulator's error, naming the instant, and writes no statistics, where before
+/// it froze its plant and went on sending the frozen pose.
+#[test]
+fn a_virtual_rig_whose_plant_fails_exits_with_the_error() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = std::env::temp_dir().join(format!("softsmart-rig-unresolved-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root.join("scenarios/stiff-smart.toml")).unwrap();
+    let (angle, stiffness) = ("contact_angle = -0.165", "stiffness = 2000.0");
+    assert!(text.contains(angle) && text.contains(stiffness));
+    let bad = text.replace(angle, "contact_angle = -0.05\nappear_at = 0.3").replace(stiffness, "stiffness = 1e8");
+    let scenario = dir.join("unresolved.toml");
+    std::fs::write(&scenario, bad).unwrap();
+    let stats = dir.join("stats.json");
+    let base = (33000 + std::process::id() % 9000) as u16;
+    let st = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .current_dir(&root)
+        .args(["rig", "virtual", "--seconds", "0.5", "--base-port", &base.to_string(), "--scenario"])
+        .arg(&scenario)
+        .arg("--stats")
+        .arg(&stats)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("unresolved at t = 0.3"), "{err}");
+    assert!(!stats.exists(), "no statistics for a failed run");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn kill_9_of_the_controller_loses_no_logged_tick_and_the_pressure_node_vents() {
     // The three processes by hand; the controller is killed with SIGKILL after 1.5 s of a 3-s run. Its CSV and

@@ -708,7 +708,7 @@ mod sim {
                 udp(ports.rig_pressure(), "pressure")?,
                 c.key()?,
             );
-            return run_rig_node(c, &mut rig, start, |r| r.drops().total());
+            return run_rig_node(c, &mut rig, start, |r| r.drops().total(), |r| r.error.take());
         }
         let ls = LoadedScenario::load(&c.scenario)?;
         let sc = &ls.scenario;
@@ -730,18 +730,23 @@ mod sim {
             udp(ports.rig_pressure(), "pressure")?,
             c.key()?,
         );
-        run_rig_node(c, &mut rig, start, |r| r.drops().total())
+        run_rig_node(c, &mut rig, start, |r| r.drops().total(), |r| r.error.take())
     }
 
     /// Runs a virtual rig node (planar or 2-DOF) from `start` a second longer than the controller, so that it sees
-    /// the controller stop, and writes its statistics.
+    /// the controller stop, and writes its statistics; a plant that failed (diverged, or unresolved by the error
+    /// control) is the node's error instead, as the simulator's trial would be, and writes nothing.
     fn run_rig_node<G: Graph>(
         c: &RigConfig,
         rig: &mut G,
         start: Nanos,
         drops: impl Fn(&G) -> u64,
+        error: impl Fn(&mut G) -> Option<softsmart_sim::SimError>,
     ) -> Result<NodeStats, RigError> {
         let ex = run_realtime(rig, start, c.seconds + 1.0, 0, &mut ());
+        if let Some(e) = error(rig) {
+            return Err(e.into());
+        }
         let stats = NodeStats::of("virtual", &ex.timing[0].report(), 0, drops(rig), vec![]);
         stats.write(&c.stats)?;
         Ok(stats)
