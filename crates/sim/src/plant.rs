@@ -469,7 +469,8 @@ impl PlantParams {
 }
 
 /// The obstacles' total force (N), bending torque τ_c (N·m) and its partials ∂τ_c/∂θ, ∂τ_c/∂θ̇ at the arm `a`
-/// moving at θ̇ = `theta_dot`, and the tip's least clearance to them (m, +∞ with none): what both
+/// moving at θ̇ = `theta_dot`, and the tip's distance to the nearest of their surfaces, inside or out (m, +∞ with
+/// none there): what both
 /// [`PlantParams::evaluate`] and [`PlantParams::contact`] sum.
 #[inline]
 fn contacts(a: &softsmart_model::Arm, theta_dot: f64, inp: &Inputs) -> [f64; 5] {
@@ -490,7 +491,7 @@ fn contacts_at(pos: [f64; 2], jac: [f64; 2], theta_dot: f64, inp: &Inputs) -> [f
         sum[1] += c.torque;
         sum[2] += c.torque_theta;
         sum[3] += c.torque_omega;
-        sum[4] = sum[4].min(c.clearance);
+        sum[4] = sum[4].min(c.clearance.abs());
     }
     sum
 }
@@ -510,7 +511,7 @@ pub struct Evaluation {
     pub a_omega: f64,
     /// M(θ) (kg·m²).
     pub inertia: f64,
-    /// The tip's least clearance to the obstacles (m): negative inside one, +∞ with none there.
+    /// The tip's distance to the nearest obstacle surface, from inside or out (m); +∞ with none there.
     pub clearance: f64,
 }
 

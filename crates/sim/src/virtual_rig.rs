@@ -287,13 +287,13 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
         // cannot see it when the stages sit on one side (a 5-ms step into a 3·10⁶-N/m plate ended 5·10⁻⁵ rad
         // deep, 13.7 N, with its estimate at 3·10⁻⁴ of the tolerance). Such a step is halved, down to the
         // shortest, unless the contact's torque over it is below the rate tolerance (|τ_c|·h/M ≤ 1e-4 rad/s).
-        // The tip cannot reach or leave a surface that stands still within the step when its distance to it (its
-        // clearance, or its depth inside) exceeds twice its largest motion: |J_tip| = √(4h² + l²) ≤ L + 2|r_s| times
+        // The tip cannot reach or leave a surface that stands still within the step when its distance to the nearest
+        // (its clearance, or its depth inside) exceeds twice its largest motion: |J_tip| = √(4h² + l²) ≤ L + 2|r_s| times
         // the bend's motion, bounded by |Δθ| + |θ̇|·h + ½|θ̈|·h² at the start. Then the end's contact is not needed.
         let s0 = &self.state;
         let motion = (next.theta - s0.theta).abs() + h * (s0.theta_dot.abs() + 0.5 * h * e0.acceleration.abs());
         let lever = plant.model.geometry.length + 2.0 * self.bend.r_s(s0.theta).abs();
-        let near = self.moving || e0.clearance.abs() <= 2.0 * lever * motion;
+        let near = self.moving || e0.clearance <= 2.0 * lever * motion;
         if near && to - self.t_int > MIN_STEP {
             let (f1, tau1) = plant.contact(&next, &inp);
             let tau = if f1 > 0.0 { tau1 } else { e0.contact_torque };
