@@ -573,6 +573,43 @@ mod tests {
         }
     }
 
+    /// The evaluation's clearance is the distance to the nearest surface, inside or out: with the tip 0.05 rad deep
+    /// in one plate and 0.001 rad short of another, it is the second's (|J|·0.001 rad), not the first's depth.
+    #[test]
+    fn the_clearance_is_to_the_nearest_surface() {
+        let plant = PlantParams::default();
+        let (bend, rest) = (plant.bend(), plant.rest_angle());
+        let plate = |angle: f64| ObstacleSpec {
+            shape: Shape::Plane,
+            contact_angle: angle,
+            radius: None,
+            final_contact_angle: None,
+            stiffness: 2000.0,
+            exponent: 1.0,
+            damping: 5.0,
+            appear_at: 0.0,
+            remove_at: None,
+            crush_force: None,
+        };
+        let theta = rest - 0.1;
+        let at = |specs: &[ObstacleSpec]| {
+            let obstacles: Vec<Obstacle> = specs.iter().map(|s| Obstacle::new(*s, &plant.model, plant.psi)).collect();
+            let inp = Inputs {
+                command: [0.1, 0.01, 0.01],
+                obstacles: &obstacles,
+                t: 1.0,
+                bend: &bend,
+                pressure_rate: None,
+                hysteresis: Hysteresis::default(),
+            };
+            plant.evaluation(&State { theta, theta_dot: 0.0, p: [0.08, 0.01, 0.01] }, &inp).clearance
+        };
+        let (deep, near) = (at(&[plate(theta + 0.05)]), at(&[plate(theta - 0.001)]));
+        assert!(deep > 40.0 * near && near > 0.0, "deep {deep} m, near {near} m");
+        assert_eq!(at(&[plate(theta + 0.05), plate(theta - 0.001)]), near);
+        assert_eq!(at(&[]), f64::INFINITY);
+    }
+
     fn analytic_partials_match_for(plant: PlantParams) {
         let bend = plant.bend();
         let rest = plant.rest_angle();
