@@ -46,6 +46,16 @@ pub enum StudyError {
     /// The simulator.
     #[error(transparent)]
     Sim(#[from] softsmart_sim::SimError),
+    /// One trial's simulation failed: which one, so that it can be run alone (`--shard`, or its draws).
+    #[error("trial {trial} of the study of seed {seed}: {source}")]
+    Trial {
+        /// Its index.
+        trial: u32,
+        /// The study's seed.
+        seed: u64,
+        /// What failed.
+        source: softsmart_sim::SimError,
+    },
     /// An output could not be written.
     #[error("{file}: cannot write: {message}")]
     Io {
@@ -445,7 +455,8 @@ pub fn run_trial(spec: &StudySpec, i: u32) -> Result<TrialRecord, StudyError> {
 /// Runs trial `i` of the study for the detectors and thresholds of `sweeps`.
 pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<TrialRecord, StudyError> {
     let ls = spec.scenario(i);
-    let mut g = SimGraph::build_with(&ls, 0, &RunOptions::default(), None, Links::memory())?;
+    let failed = |source| StudyError::Trial { trial: i, seed: spec.seed, source };
+    let mut g = SimGraph::build_with(&ls, 0, &RunOptions::default(), None, Links::memory()).map_err(failed)?;
     let mut rec = Recorder {
         states: vec![DetectorState::default(); sweeps.len()],
         sweeps: sweeps.clone(),
@@ -464,7 +475,7 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
     let mut ex = Executor::new(SimClock::new(0));
     ex.run(&mut g, nanos(ls.scenario.duration), &mut rec, &|| false);
     if let Some(e) = g.rig.error.take() {
-        return Err(e.into());
+        return Err(failed(e));
     }
     let free = ls.scenario.obstacles.is_empty();
     let c0 = rec.contact_start;
@@ -952,5 +963,16 @@ impl StudySpec {
         let model = model.unwrap_or_else(identified_sysid);
         let settings = Settings { model, ..settings.unwrap_or_else(default_settings) };
         Self { trials, seed, settings, model, free_share: 0.3 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// A trial that fails is named with the study's seed, so that it can be run alone.
+    #[test]
+    fn a_failed_trial_is_named() {
+        let source = softsmart_sim::SimError::Unresolved { t: 4.7, norm: 5.9, min_step_us: 10.0, theta: -0.165 };
+        let m = super::StudyError::Trial { trial: 8123, seed: 7, source }.to_string();
+        assert!(m.starts_with("trial 8123 of the study of seed 7: simulation unresolved at t = 4.7 s"), "{m}");
     }
 }

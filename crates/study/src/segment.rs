@@ -238,7 +238,8 @@ pub fn run_segment_study(
         .par_iter()
         .map(|&i| {
             let l = scenario(spec, i);
-            let t = run_segment_trial(&l, 0)?;
+            let t =
+                run_segment_trial(&l, 0).map_err(|source| StudyError::Trial { trial: i, seed: spec.seed, source })?;
             progress();
             Ok(SegmentRecord { trial: i, draw: draw(spec, i), metrics: t.metrics, duration_s: l.scenario.duration })
         })
