@@ -445,6 +445,16 @@ impl Settings {
         positive("velocity.acceleration_noise", v.acceleration_noise, "a noise level > 0 rad/s^2")?;
         positive("velocity.period", v.period, "a period > 0 s")?;
         positive("period", self.period, "a control period > 0 s")?;
+        // The observer's update is explicit Euler on ż = −k_w·z + …: z is multiplied by 1 − k_w·dt each update, so
+        // it diverges once k_w·dt ≥ 2 (at 10 ms: 199 1/s keeps |τ̂| small on the free run,
+        // `crates/sim/tests/scenarios.rs`; 210 took it past 10^287 before this check).
+        if self.observer.k_w * self.period >= 2.0 {
+            return Err(ControlError::InvalidSetting {
+                field: "observer.k_w",
+                value: self.observer.k_w,
+                expected: "a gain below 2/period (1/s): the observer's explicit update diverges for k_w*period >= 2",
+            });
+        }
         Ok(())
     }
 }

@@ -202,3 +202,20 @@ fn the_planar_excitation_runs_on_the_control_task() {
         assert!(e.contains(says), "{e}");
     }
 }
+
+/// The observer's update is explicit Euler, z multiplied by 1 − k_w·dt each update: at k_w·period = 1.99 the free
+/// SMC+NDOB run keeps |τ̂| under 0.1 N·m (the bound is not below the instability), and k_w·period ≥ 2 is refused by
+/// the settings' check, naming the field, and so by the trial.
+#[test]
+fn the_observer_gain_is_bounded_by_its_explicit_update() {
+    let mut ls = load("free-smc-ndob.toml");
+    let period = ls.scenario.settings.period;
+    ls.scenario.settings.observer.k_w = 1.99 / period;
+    let r = run_trial(&ls, 0, &RunOptions::default()).unwrap();
+    let max = r.trace.rows.iter().map(|x| x.tau_hat.abs()).fold(0.0, f64::max);
+    assert!(max < 0.1, "k_w·period = 1.99: largest |τ̂| {max} N·m");
+    ls.scenario.settings.observer.k_w = 2.0 / period;
+    let e = ls.scenario.settings.validate().unwrap_err().to_string();
+    assert!(e.contains("observer.k_w") && e.contains("2/period"), "{e}");
+    assert!(run_trial(&ls, 0, &RunOptions::default()).is_err(), "the trial refuses it too");
+}
