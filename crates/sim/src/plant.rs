@@ -470,8 +470,7 @@ impl PlantParams {
 
 /// The obstacles' total force (N), bending torque τ_c (N·m) and its partials ∂τ_c/∂θ, ∂τ_c/∂θ̇ at the arm `a`
 /// moving at θ̇ = `theta_dot`, and the tip's distance to the nearest of their surfaces, inside or out (m, +∞ with
-/// none there): what both
-/// [`PlantParams::evaluate`] and [`PlantParams::contact`] sum.
+/// none there): what both [`PlantParams::evaluate`] and [`PlantParams::contact`] sum.
 #[inline]
 fn contacts(a: &softsmart_model::Arm, theta_dot: f64, inp: &Inputs) -> [f64; 5] {
     if inp.obstacles.is_empty() {
