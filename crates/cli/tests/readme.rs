@@ -771,6 +771,12 @@ fn segment_study_1000_trials() {
             .filter(|e| e.to_degrees() > deg)
             .count()
     };
+    let max_error = |s: &Value, trial: u64| {
+        let records = s["records"].as_array().unwrap();
+        let r = records.iter().find(|r| r["trial"].as_u64() == Some(trial)).unwrap();
+        assert!(r["metrics"]["unresolved_steps"].as_u64() > Some(0), "trial {trial} has unresolved steps (README)");
+        r["metrics"]["max_error_rad"].as_f64().unwrap()
+    };
     let text = readme().split_whitespace().collect::<Vec<_>>().join(" ");
     let stated = [
         format!(
@@ -803,7 +809,23 @@ fn segment_study_1000_trials() {
             n(&b, "detected")
         ),
         format!("{} ({}) above 20°", above(&a, 20.0), above(&b, 20.0)),
+        format!(
+            "{} of seed 1's 1000 trials and {} of seed 2's, all circles",
+            n(&a, "trials_with_unresolved_steps"),
+            n(&b, "trials_with_unresolved_steps")
+        ),
+        format!(
+            "trial 52 of seed 1 reaches {:.2} rad, trial 424 of seed 2 {:.2} rad",
+            max_error(&a, 52),
+            max_error(&b, 424)
+        ),
     ];
+    // Every trial with unresolved steps is a circle (README).
+    for s in [&a, &b] {
+        let records = s["records"].as_array().unwrap();
+        let unresolved = records.iter().filter(|r| r["metrics"]["unresolved_steps"].as_u64() > Some(0));
+        assert!(unresolved.clone().count() > 0 && unresolved.clone().all(|r| r["draw"]["kind"] == "circle"));
+    }
     for s in stated {
         assert!(text.contains(&s), "README should state: {s}");
     }
