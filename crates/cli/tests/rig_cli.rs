@@ -37,6 +37,51 @@ fn rig_commands_refuse_bad_input_clearly() {
     }
 }
 
+/// A config file's wrong key or run time is refused naming the file, and every cause is said once (an error that
+/// holds its cause in its message is not also a `source`, which the error chain would print again).
+#[test]
+fn a_bad_config_is_refused_naming_the_file_and_saying_each_cause_once() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = std::env::temp_dir().join(format!("softsmart-rig-config-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let head = "scenario = \"scenarios/stiff-smart.toml\"\nbase_port = 39600\n";
+    for (name, body, cause) in [
+        ("hex.toml", "seconds = 1\nkey_hex = \"zzzzzzzzzzzzzzzz\"\n", "Invalid character 'z'"),
+        ("short.toml", "seconds = 1\nkey_hex = \"abc\"\n", "3 hex digits"),
+        ("seconds.toml", "seconds = -1\n", "seconds = -1"),
+    ] {
+        let f = dir.join(name);
+        std::fs::write(&f, format!("{head}{body}")).unwrap();
+        let st = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+            .current_dir(&root)
+            .args(["rig", "controller", "--config"])
+            .arg(&f)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(!st.status.success() && err.contains(name) && err.matches(cause).count() == 1, "{name}: {err}");
+    }
+    // An output that cannot be written: the operating system's reason, once.
+    let st = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .current_dir(&root)
+        .args([
+            "rig",
+            "virtual",
+            "--scenario",
+            "scenarios/stiff-smart.toml",
+            "--seconds",
+            "0.2",
+            "--base-port",
+            "39610",
+        ])
+        .args(["--stats", "/nonexistent-dir/stats.json"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.matches("No such file or directory").count() == 1, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `rig virtual` alone, its plant unresolvable: a plate of 10⁸ N/m appears at 0.3 s with the tip already 0.04 rad
 /// past it. The node exits with the simulator's error, naming the instant, and writes no statistics, where before
 /// it froze its plant and went on sending the frozen pose.

@@ -21,14 +21,14 @@ pub enum ReplayError {
         file: String,
     },
     /// The controller refused a step.
-    #[error("{file}:{line}: controller step failed: {source}")]
+    #[error("{file}:{line}: controller step failed: {error}")]
     Step {
         /// The log.
         file: String,
         /// 1-based line of the row being replayed.
         line: usize,
-        /// Why.
-        source: ControlError,
+        /// Why (not `source`: the message holds it, and an error chain would print it twice).
+        error: ControlError,
     },
     /// The settings are invalid.
     #[error("settings: {0}")]
@@ -200,7 +200,7 @@ pub fn replay(
             let pose = Pose { received: t, theta, psi };
             let r = RefSample { theta: theta_d, theta_dot: theta_dot_d, theta_ddot: 0.0 };
             let o = ctl.step(t, Some(pose), p, Some(r));
-            let step = |source| ReplayError::Step { file: log.file.clone(), line: row.line, source };
+            let step = |error| ReplayError::Step { file: log.file.clone(), line: row.line, error };
             match (o.status, o.telemetry, o.controller_command) {
                 (TaskStatus::Ok, Some(tm), Some(c)) => last = Some((tm, c)),
                 (TaskStatus::StepFailed(e), _, _) => return Err(step(e)),

@@ -45,19 +45,19 @@ pub enum RigError {
         expected: &'static str,
     },
     /// An I/O operation failed.
-    #[error("{what}: {source}")]
+    #[error("{what}: {error}")]
     Io {
         /// What was being done.
         what: String,
-        /// The error.
-        source: std::io::Error,
+        /// The error (not `source`: the message holds it, and an error chain would print it twice).
+        error: std::io::Error,
     },
     /// The controller's settings.
     #[error(transparent)]
     Control(#[from] softsmart_control::ControlError),
     /// The shared key.
     #[error("key_hex: {0}")]
-    Key(#[from] softsmart_wire::KeyError),
+    Key(softsmart_wire::KeyError),
     /// The NatNet input.
     #[error(transparent)]
     NatNet(#[from] NatNetError),
@@ -83,7 +83,7 @@ pub enum RigError {
 
 fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> RigError {
     let what = what.into();
-    move |source| RigError::Io { what, source }
+    move |error| RigError::Io { what, error }
 }
 
 /// Settings of one node (a `--config` TOML file or flags).
@@ -134,8 +134,9 @@ impl RigConfig {
     pub fn load(path: &Path) -> Result<Self, RigError> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(io(format!("{file}: cannot read")))?;
-        let c: RigConfig = toml::from_str(&text).map_err(|e| RigError::Config { file, message: e.to_string() })?;
-        c.validate()?;
+        let config = |e: &dyn std::fmt::Display| RigError::Config { file: file.clone(), message: e.to_string() };
+        let c: RigConfig = toml::from_str(&text).map_err(|e| config(&e))?;
+        c.validate().map_err(|e| config(&e))?;
         Ok(c)
     }
 
@@ -176,7 +177,7 @@ impl RigConfig {
     /// The shared key, if any.
     pub fn key(&self) -> Result<Option<Vec<u8>>, RigError> {
         Ok(match &self.key_hex {
-            Some(h) => Some(softsmart_wire::key_from_hex(h)?),
+            Some(h) => Some(softsmart_wire::key_from_hex(h).map_err(RigError::Key)?),
             None => None,
         })
     }

@@ -28,12 +28,12 @@ pub enum SimError {
         message: String,
     },
     /// The controller refused a step.
-    #[error("controller at t = {t} s: {source}")]
+    #[error("controller at t = {t} s: {error}")]
     Controller {
         /// Simulation time (s).
         t: f64,
-        /// Why.
-        source: ControlError,
+        /// Why (not `source`: the message holds it, and an error chain would print it twice).
+        error: ControlError,
     },
     /// A step above the error control's tolerance at its shortest step: the plant cannot be integrated there to
     /// the tolerance (a contact stiffer than the shortest step resolves).

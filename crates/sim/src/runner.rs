@@ -245,7 +245,7 @@ impl<L: Link> SimGraph<L> {
             (None, Some(x)) => Some(ControlTask::excitation(x, &sc.settings, gates)),
             (None, None) => None,
         };
-        let driver = match task.transpose().map_err(|source| SimError::Controller { t: 0.0, source })? {
+        let driver = match task.transpose().map_err(|error| SimError::Controller { t: 0.0, error })? {
             Some(task) => {
                 let poses = PoseInput::Wire(Receiver::new(key.clone(), Kind::Pose));
                 Driver::Closed(Box::new(ControllerNode::new(task, 0, period, ctl_pose, ctl_press, poses, key.clone())))

@@ -352,7 +352,7 @@ impl SegmentGraph {
             key.clone(),
         );
         let limits = sc.settings.limits;
-        let task = sc.task().map_err(|source| SimError::Controller { t: 0.0, source })?;
+        let task = sc.task().map_err(|error| SimError::Controller { t: 0.0, error })?;
         let poses =
             softsmart_nodes::PoseInput::Wire(softsmart_wire::Receiver::new(key.clone(), softsmart_wire::Kind::Pose));
         let controller =

@@ -47,14 +47,14 @@ pub enum StudyError {
     #[error(transparent)]
     Sim(#[from] softsmart_sim::SimError),
     /// One trial's simulation failed: which one, so that it can be run alone (`--shard`, or its draws).
-    #[error("trial {trial} of the study of seed {seed}: {source}")]
+    #[error("trial {trial} of the study of seed {seed}: {error}")]
     Trial {
         /// Its index.
         trial: u32,
         /// The study's seed.
         seed: u64,
-        /// What failed.
-        source: softsmart_sim::SimError,
+        /// What failed (not `source`: the message holds it, and an error chain would print it twice).
+        error: softsmart_sim::SimError,
     },
     /// An output could not be written.
     #[error("{file}: cannot write: {message}")]
@@ -455,7 +455,7 @@ pub fn run_trial(spec: &StudySpec, i: u32) -> Result<TrialRecord, StudyError> {
 /// Runs trial `i` of the study for the detectors and thresholds of `sweeps`.
 pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<TrialRecord, StudyError> {
     let ls = spec.scenario(i);
-    let failed = |source| StudyError::Trial { trial: i, seed: spec.seed, source };
+    let failed = |error| StudyError::Trial { trial: i, seed: spec.seed, error };
     let mut g = SimGraph::build_with(&ls, 0, &RunOptions::default(), None, Links::memory()).map_err(failed)?;
     let mut rec = Recorder {
         states: vec![DetectorState::default(); sweeps.len()],
@@ -971,8 +971,11 @@ mod tests {
     /// A trial that fails is named with the study's seed, so that it can be run alone.
     #[test]
     fn a_failed_trial_is_named() {
-        let source = softsmart_sim::SimError::Unresolved { t: 4.7, norm: 5.9, min_step_us: 10.0, theta: -0.165 };
-        let m = super::StudyError::Trial { trial: 8123, seed: 7, source }.to_string();
+        let error = softsmart_sim::SimError::Unresolved { t: 4.7, norm: 5.9, min_step_us: 10.0, theta: -0.165 };
+        let e = super::StudyError::Trial { trial: 8123, seed: 7, error };
+        let m = e.to_string();
         assert!(m.starts_with("trial 8123 of the study of seed 7: simulation unresolved at t = 4.7 s"), "{m}");
+        // Said once: the simulator's error is the message's, not a source an error chain would print again.
+        assert!(std::error::Error::source(&e).is_none() && m.matches("unresolved").count() == 1, "{m}");
     }
 }

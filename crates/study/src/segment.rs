@@ -238,8 +238,7 @@ pub fn run_segment_study(
         .par_iter()
         .map(|&i| {
             let l = scenario(spec, i);
-            let t =
-                run_segment_trial(&l, 0).map_err(|source| StudyError::Trial { trial: i, seed: spec.seed, source })?;
+            let t = run_segment_trial(&l, 0).map_err(|error| StudyError::Trial { trial: i, seed: spec.seed, error })?;
             progress();
             Ok(SegmentRecord { trial: i, draw: draw(spec, i), metrics: t.metrics, duration_s: l.scenario.duration })
         })

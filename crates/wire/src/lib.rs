@@ -153,9 +153,10 @@ pub enum KeyError {
         /// Digits given.
         digits: usize,
     },
-    /// A character that is not a hex digit.
+    /// A character that is not a hex digit (the `hex` crate's message; not a `source`, which an error chain would
+    /// print again).
     #[error("{0}")]
-    NotHex(#[from] hex::FromHexError),
+    NotHex(hex::FromHexError),
 }
 
 /// A shared HMAC key from hex digits (`hex` crate): an even number, at least 16.
@@ -163,7 +164,7 @@ pub fn key_from_hex(h: &str) -> Result<Vec<u8>, KeyError> {
     if !h.len().is_multiple_of(2) || h.len() < 16 {
         return Err(KeyError::Length { digits: h.chars().count() });
     }
-    Ok(hex::decode(h)?)
+    hex::decode(h).map_err(KeyError::NotHex)
 }
 
 /// CRC-32 (IEEE 802.3) from `crc32fast`.
