@@ -337,7 +337,7 @@ pub struct VelocitySettings {
     pub measurement_noise: f64,
     /// White-acceleration noise σ_a of the constant-velocity model (rad/s²).
     pub acceleration_noise: f64,
-    /// Update period the gains are computed for (s): the control period.
+    /// Update period the gains are computed for (s): the control period; in [1 ms, 1 s].
     pub period: f64,
 }
 
@@ -369,7 +369,8 @@ pub struct Settings {
     pub switching: SwitchSettings,
     /// Velocity estimation.
     pub velocity: VelocitySettings,
-    /// Nominal control period (s), used for the first step and to bound a stalled clock.
+    /// Nominal control period (s), used for the first step and to bound a stalled clock; in [1 ms, 1 s]
+    /// ([`Settings::MIN_PERIOD`], [`Settings::MAX_PERIOD`]).
     pub period: f64,
 }
 
@@ -384,6 +385,10 @@ fn non_negative(field: &'static str, v: f64, expected: &'static str) -> Result<(
 impl Settings {
     /// A period of 10 ms (100 Hz) unless set.
     pub const DEFAULT_PERIOD: f64 = 0.01;
+    /// The shortest control period accepted (s): 1 kHz.
+    pub const MIN_PERIOD: f64 = 1e-3;
+    /// The longest control period accepted (s): 1 Hz.
+    pub const MAX_PERIOD: f64 = 1.0;
 
     /// Checks every field; returns the first wrong one.
     pub fn validate(&self) -> Result<(), ControlError> {
@@ -443,8 +448,21 @@ impl Settings {
         let v = &self.velocity;
         positive("velocity.measurement_noise", v.measurement_noise, "a noise level > 0 rad")?;
         positive("velocity.acceleration_noise", v.acceleration_noise, "a noise level > 0 rad/s^2")?;
-        positive("velocity.period", v.period, "a period > 0 s")?;
-        positive("period", self.period, "a control period > 0 s")?;
+        // A period the rig's and the simulator's loops can run: every tick is recorded, so a 1-ns period asked the
+        // simulator for 7·10^10 rows of a 70-s trial and aborted on the allocation.
+        let rate = |field: &'static str, v: f64| {
+            if (Self::MIN_PERIOD..=Self::MAX_PERIOD).contains(&v) {
+                Ok(())
+            } else {
+                Err(ControlError::InvalidSetting {
+                    field,
+                    value: v,
+                    expected: "a period in [0.001, 1] s (1 kHz to 1 Hz)",
+                })
+            }
+        };
+        rate("velocity.period", v.period)?;
+        rate("period", self.period)?;
         // The observer's update is explicit Euler on ż = −k_w·z + …: z is multiplied by 1 − k_w·dt each update, so
         // it diverges once k_w·dt ≥ 2 (at 10 ms: 199 1/s keeps |τ̂| small on the free run,
         // `crates/sim/tests/scenarios.rs`; 210 took it past 10^287 before this check).
@@ -502,6 +520,21 @@ mod tests {
         assert!(matches!(s.validate(), Err(ControlError::InvalidSetting { field: "switching.recovery.rate", .. })));
         let s: Settings = toml::from_str("[law]\ndamping_compensation = 1.5\n").unwrap();
         assert!(s.validate().is_err());
+        // The control and velocity periods within [1 ms, 1 s]: the ends pass, beyond them each is named.
+        for (text, field) in [
+            ("period = 1e-9\n", "period"),
+            ("period = 2.0\n", "period"),
+            ("[velocity]\nperiod = 0.0\n", "velocity.period"),
+        ] {
+            let s: Settings = toml::from_str(text).unwrap();
+            assert!(matches!(s.validate(), Err(ControlError::InvalidSetting { field: f, .. }) if f == field), "{text}");
+        }
+        let ends = Settings { period: Settings::MIN_PERIOD, ..Settings::default() };
+        ends.validate().unwrap();
+        // At 1 s the observer's default k_w = 10 breaks k_w·period < 2; with k_w = 1.5 the period's end passes.
+        let slow = Settings { period: Settings::MAX_PERIOD, ..Settings::default() };
+        let slow = Settings { observer: ObserverSettings { k_w: 1.5, ..slow.observer }, ..slow };
+        slow.validate().unwrap();
     }
 
     #[test]
