@@ -300,6 +300,20 @@ fn metrics_json_and_errors() {
     std::fs::write(&open_log, authors_log_text(&open, &Default::default(), &Default::default())).unwrap();
     let st = bin().arg("metrics").arg(&open_log).output().unwrap();
     assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains("open-loop"));
+    // validate-sim names the log once, whatever fails: an open-loop log, and a closed-loop one that spans more than
+    // the simulator's hour (a gap of 10^6 s in its clock).
+    let gap: Vec<SyntheticRow> = contact_and_release()
+        .into_iter()
+        .map(|r| SyntheticRow { t: if r.t >= 5.0 { r.t + 1e6 } else { r.t }, ..r })
+        .collect();
+    let gap_log = d.join("gap.txt");
+    std::fs::write(&gap_log, authors_log_text(&gap, &Default::default(), &Default::default())).unwrap();
+    for (f, cause) in [(&open_log, "open-loop"), (&gap_log, "duration")] {
+        let st = bin().arg("validate-sim").arg(f).output().unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        let name = f.display().to_string();
+        assert!(!st.status.success() && err.contains(cause) && err.matches(&name).count() == 1, "{err}");
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 

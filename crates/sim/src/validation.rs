@@ -198,10 +198,15 @@ pub fn compare(
         file: log.file.clone(),
         message: "an open-loop log cannot be validated in closed loop (expected the 32-column layout)".into(),
     })?;
-    let (scenario, placed) = scenario_for_log(log, kind, &settings_for(kind), plant)?;
-    scenario.validate().map_err(|e| SimError::Scenario { file: log.file.clone(), message: e.to_string() })?;
+    // Every error names the log once: those that already do pass as they are, the others are given its name.
+    let named = |e: SimError| match e {
+        SimError::Scenario { ref file, .. } if *file == log.file => e,
+        e => SimError::Scenario { file: log.file.clone(), message: e.to_string() },
+    };
+    let (scenario, placed) = scenario_for_log(log, kind, &settings_for(kind), plant).map_err(named)?;
+    scenario.validate().map_err(named)?;
     let ls = LoadedScenario { scenario, file: log.file.clone().into(), command_points: None };
-    let sim = run_trial(&ls, 0, &RunOptions::default())?.trace;
+    let sim = run_trial(&ls, 0, &RunOptions::default()).map_err(named)?.trace;
     let logged = log.to_trace().expect("closed loop");
     // Compare at the log's rows (the simulation ticks every 10 ms: nearest tick at or before).
     let period = ls.scenario.settings.period;

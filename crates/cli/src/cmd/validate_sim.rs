@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use softsmart_sim::validation::{AuthorsControllers, compare};
 
 use super::{Staged, load_settings};
@@ -58,8 +58,8 @@ pub fn run(a: Args) -> Result<()> {
         return Ok(());
     }
     let (mut results, mut sims) = (Vec::new(), Vec::new());
-    for (path, log) in a.logs.iter().zip(&logs) {
-        let (c, sim) = compare(log, &|k| authors.for_kind(k), &plant).with_context(|| path.display().to_string())?;
+    for log in &logs {
+        let (c, sim) = compare(log, &|k| authors.for_kind(k), &plant)?;
         sims.push(sim);
         results.push(c);
     }
