@@ -450,7 +450,7 @@ impl Settings {
         positive("velocity.acceleration_noise", v.acceleration_noise, "a noise level > 0 rad/s^2")?;
         // A period the rig's and the simulator's loops can run: every tick is recorded, so a 1-ns period asked the
         // simulator for 7·10^10 rows of a 70-s trial and aborted on the allocation.
-        let rate = |field: &'static str, v: f64| {
+        let period_in_range = |field: &'static str, v: f64| {
             if (Self::MIN_PERIOD..=Self::MAX_PERIOD).contains(&v) {
                 Ok(())
             } else {
@@ -461,8 +461,8 @@ impl Settings {
                 })
             }
         };
-        rate("velocity.period", v.period)?;
-        rate("period", self.period)?;
+        period_in_range("velocity.period", v.period)?;
+        period_in_range("period", self.period)?;
         // The observer's update is explicit Euler on ż = −k_w·z + …: z is multiplied by 1 − k_w·dt each update, so
         // it diverges once k_w·dt ≥ 2 (at 10 ms: 199 1/s keeps |τ̂| small on the free run,
         // `crates/sim/tests/scenarios.rs`; 210 took it past 10^287 before this check).
