@@ -572,13 +572,9 @@ mod tests {
         }
     }
 
-    /// The evaluation's clearance is the distance to the nearest surface, inside or out: with the tip 0.05 rad deep
-    /// in one plate and 0.001 rad short of another, it is the second's (|J|·0.001 rad), not the first's depth.
-    #[test]
-    fn the_clearance_is_to_the_nearest_surface() {
-        let plant = PlantParams::default();
-        let (bend, rest) = (plant.bend(), plant.rest_angle());
-        let plate = |angle: f64| ObstacleSpec {
+    /// A stiff plate (2000 N/m, Hunt–Crossley damping 5 s/m) met at bend `angle`, there from the start.
+    fn plate(angle: f64) -> ObstacleSpec {
+        ObstacleSpec {
             shape: Shape::Plane,
             contact_angle: angle,
             radius: None,
@@ -589,7 +585,15 @@ mod tests {
             appear_at: 0.0,
             remove_at: None,
             crush_force: None,
-        };
+        }
+    }
+
+    /// The evaluation's clearance is the distance to the nearest surface, inside or out: with the tip 0.05 rad deep
+    /// in one plate and 0.001 rad short of another, it is the second's (|J|·0.001 rad), not the first's depth.
+    #[test]
+    fn the_clearance_is_to_the_nearest_surface() {
+        let plant = PlantParams::default();
+        let (bend, rest) = (plant.bend(), plant.rest_angle());
         let theta = rest - 0.1;
         let at = |specs: &[ObstacleSpec]| {
             let obstacles: Vec<Obstacle> = specs.iter().map(|s| Obstacle::new(*s, &plant.model, plant.psi)).collect();
@@ -612,18 +616,7 @@ mod tests {
     fn analytic_partials_match_for(plant: PlantParams) {
         let bend = plant.bend();
         let rest = plant.rest_angle();
-        let plate = ObstacleSpec {
-            shape: Shape::Plane,
-            contact_angle: rest - 0.1,
-            radius: None,
-            final_contact_angle: None,
-            stiffness: 2000.0,
-            exponent: 1.0,
-            damping: 5.0,
-            appear_at: 0.0,
-            remove_at: None,
-            crush_force: None,
-        };
+        let plate = plate(rest - 0.1);
         let sphere = ObstacleSpec { shape: Shape::Sphere, radius: Some(0.01), exponent: 1.5, stiffness: 2e5, ..plate };
         for (spec, tol) in [(None, 1e-3), (Some(plate), 5e-3), (Some(sphere), 5e-3)] {
             let obstacles: Vec<Obstacle> =

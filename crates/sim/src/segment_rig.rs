@@ -82,10 +82,9 @@ pub struct SegmentRig<C: Link, P: Link> {
     pub peak_force: f64,
     /// The first failure (the integration diverged); the rig then stops advancing.
     pub error: Option<SimError>,
-    /// Steps accepted above the error control's tolerance at its shortest step, and the first one's time (s):
-    /// passes close to the straight pose, where the offset's Coriolis terms grow as 1/|q|
-    /// (`softsmart_model::segment_dynamics`).
-    pub unresolved: (u64, Option<f64>),
+    /// Steps accepted above the error control's tolerance at its shortest step: passes close to the straight
+    /// pose, where the offset's Coriolis terms grow as 1/|q| (`softsmart_model::segment_dynamics`).
+    pub unresolved: u64,
 }
 
 impl<C: Link, P: Link> SegmentRig<C, P> {
@@ -140,7 +139,7 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             truth: SegmentTruth::default(),
             peak_force: 0.0,
             error: None,
-            unresolved: (0, None),
+            unresolved: 0,
         };
         r.truth = r.truth_of(initial, 0.0);
         r
@@ -234,8 +233,7 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             Ok(next) => self.h_hint = next,
         }
         if unresolved(norm, to - self.t_int) {
-            self.unresolved.0 += 1;
-            self.unresolved.1.get_or_insert(t1);
+            self.unresolved += 1;
         }
         if !next.is_finite() {
             let theta = self.state.q[0].hypot(self.state.q[1]);

@@ -470,7 +470,7 @@ pub fn run_segment_graph(
     let (mode, switches) =
         graph.controller.task().controller().map_or((Mode::Tracking, 0), |c| (c.mode(), c.switches()));
     let mut metrics = segment_metrics(&rec.rows, mode, switches);
-    metrics.unresolved_steps = graph.rig.unresolved.0;
+    metrics.unresolved_steps = graph.rig.unresolved;
     let timing = ex.timing.iter().map(|t| t.report()).collect();
     Ok(SegmentGraphRun { trial: SegmentTrial { trial, rows: rec.rows, metrics }, graph, timing })
 }
