@@ -771,12 +771,12 @@ fn segment_study_1000_trials() {
             .filter(|e| e.to_degrees() > deg)
             .count()
     };
-    let max_error = |s: &Value, trial: u64| {
+    let record = |s: &Value, trial: u64| {
         let records = s["records"].as_array().unwrap();
-        let r = records.iter().find(|r| r["trial"].as_u64() == Some(trial)).unwrap();
-        assert!(r["metrics"]["unresolved_steps"].as_u64() > Some(0), "trial {trial} has unresolved steps (README)");
-        r["metrics"]["max_error_rad"].as_f64().unwrap()
+        records.iter().find(|r| r["trial"].as_u64() == Some(trial)).unwrap().clone()
     };
+    let trial_52 = record(&a, 52);
+    assert_eq!(trial_52["metrics"]["unresolved_steps"].as_u64(), Some(0), "README: trial 52 has no unresolved step");
     let text = readme().split_whitespace().collect::<Vec<_>>().join(" ");
     let stated = [
         format!(
@@ -815,16 +815,36 @@ fn segment_study_1000_trials() {
             n(&b, "trials_with_unresolved_steps")
         ),
         format!(
-            "trial 52 of seed 1 reaches {:.2} rad, trial 424 of seed 2 {:.2} rad",
-            max_error(&a, 52),
-            max_error(&b, 424)
+            "snaps through the straight pose, gravity pulling the arm off it, and reaches {:.2} rad",
+            trial_52["metrics"]["max_error_rad"].as_f64().unwrap()
         ),
     ];
-    // Every trial with unresolved steps is a circle (README).
+    // Seed 2's trial 716 is one of its trials with an unresolved step (README).
+    assert!(record(&b, 716)["metrics"]["unresolved_steps"].as_u64() > Some(0), "README: trial 716 has one");
+    // Every trial with unresolved steps is a circle with one, on its approach, at the edge of a vertex's rounding:
+    // 10° from a vertex of the authors' triangle (90°, 210°, 330°), to 0.01° (README).
     for s in [&a, &b] {
         let records = s["records"].as_array().unwrap();
-        let unresolved = records.iter().filter(|r| r["metrics"]["unresolved_steps"].as_u64() > Some(0));
-        assert!(unresolved.clone().count() > 0 && unresolved.clone().all(|r| r["draw"]["kind"] == "circle"));
+        let unresolved: Vec<_> =
+            records.iter().filter(|r| r["metrics"]["unresolved_steps"].as_u64() > Some(0)).collect();
+        assert!(!unresolved.is_empty());
+        for r in unresolved {
+            let m = &r["metrics"];
+            let at = &m["first_unresolved"];
+            let psi = at["direction_rad"].as_f64().unwrap().to_degrees().rem_euclid(360.0);
+            let edge = [80.0, 100.0, 200.0, 220.0, 320.0, 340.0]
+                .iter()
+                .map(|e: &f64| (psi - e).abs())
+                .fold(f64::MAX, f64::min);
+            assert!(
+                r["draw"]["kind"] == "circle"
+                    && m["unresolved_steps"].as_u64() == Some(1)
+                    && at["t_s"].as_f64().unwrap() < 5.0
+                    && edge < 0.01,
+                "README: trial {} {m}",
+                r["trial"]
+            );
+        }
     }
     for s in stated {
         assert!(text.contains(&s), "README should state: {s}");

@@ -83,7 +83,7 @@ pub enum BendSide {
 }
 
 /// How the signed offset r_s is obtained from ψ and θ.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OffsetModel {
     /// Half-width δ (rad) over which each vertex of r(ψ) is rounded: within δ of a vertex, r is the parabola in ψ
@@ -91,6 +91,13 @@ pub struct OffsetModel {
     /// segment bending in any direction needs it: at a sharp vertex r′ jumps, so gravity's tangential force and M
     /// jump there, a detent no controller can compensate within the capture's noise (`segment_plant` tests).
     pub vertex_rounding: f64,
+    /// Bend θ_r (rad) over which the segment's offset fades in from the straight pose: the segment bending in any
+    /// direction ([`crate::segment`]) takes r_s(ψ)·φ(θ), φ = 1 − e^(−θ²/θ_r²), for r_s(ψ). 0 keeps the cone of
+    /// the paper's offset: the height L + r_s(ψ)·θ + O(θ²) has a kink through the straight pose, and the Coriolis
+    /// terms grow as 1/θ there ([`crate::segment_dynamics`]): a motion through it is a blow no controller can
+    /// answer and no integrator resolves. With θ_r > 0 the offset's height term is O(θ³) and the terms stay
+    /// bounded. The default, [`Self::STRAIGHT_ROUNDING`], 1°. The planar arm ignores it.
+    pub straight_rounding: f64,
     /// Which triangle gives r(ψ).
     pub triangle: Triangle,
     /// Sign convention of r_s relative to sign(θ).
@@ -99,7 +106,25 @@ pub struct OffsetModel {
     pub bend_side: BendSide,
 }
 
+impl Default for OffsetModel {
+    fn default() -> Self {
+        Self {
+            vertex_rounding: 0.0,
+            straight_rounding: Self::STRAIGHT_ROUNDING,
+            triangle: Triangle::default(),
+            sign: OffsetSign::default(),
+            bend_side: BendSide::default(),
+        }
+    }
+}
+
 impl OffsetModel {
+    /// The default [`Self::straight_rounding`] (rad): 1°. The rounding is a choice of the model where the paper's
+    /// offset is a cone; it should leave every bend a segment is held at as the cone has it. The smallest the
+    /// 2-DOF scenarios hold is the reaches' start, 3°, where φ = 1 − e^(−9) = 1 − 1.2·10⁻⁴ at 1°; 1.14° is the
+    /// largest θ_r that keeps φ(3°) within 10⁻³ of 1.
+    pub const STRAIGHT_ROUNDING: f64 = 0.017_453_292_519_943_295;
+
     /// Signed offset r_s (m) for the state (ψ, θ).
     ///
     /// At θ = 0 the sign is that of [`BendSide`]: for a one-sided actuator such as the authors'
@@ -149,7 +174,11 @@ impl OffsetModel {
         }
     }
 
-    /// Checks the rounding: δ ∈ [0, π/3) rad.
+    /// Largest [`Self::straight_rounding`] accepted (rad): beyond it the fade reaches into the bends the segment
+    /// works at (φ(0.3 rad) = 0.30 at θ_r = 0.5 rad).
+    pub const MAX_STRAIGHT_ROUNDING: f64 = 0.5;
+
+    /// Checks the roundings: δ ∈ [0, π/3) rad, θ_r ∈ [0, [`Self::MAX_STRAIGHT_ROUNDING`]] rad.
     pub fn validate(&self) -> Result<(), crate::ModelError> {
         let d = self.vertex_rounding;
         if !(d.is_finite() && (0.0..PI / 3.0).contains(&d)) {
@@ -157,6 +186,14 @@ impl OffsetModel {
                 field: "offset.vertex_rounding",
                 value: d,
                 expected: "a half-width in [0, pi/3) rad",
+            });
+        }
+        let t = self.straight_rounding;
+        if !(t.is_finite() && (0.0..=Self::MAX_STRAIGHT_ROUNDING).contains(&t)) {
+            return Err(crate::ModelError::InvalidParameter {
+                field: "offset.straight_rounding",
+                value: t,
+                expected: "a bend in [0, 0.5] rad",
             });
         }
         Ok(())
@@ -211,6 +248,13 @@ mod tests {
             assert!(at[1].abs() < 1e-12 && at[0] < Triangle::Authors.offset(&g, v.to_radians()));
         }
         assert!(OffsetModel { vertex_rounding: 1.2, ..sharp }.validate().is_err());
+        for bad in [-0.01, 0.51, f64::NAN] {
+            let e = OffsetModel { straight_rounding: bad, ..sharp }.validate().unwrap_err().to_string();
+            assert!(e.contains("offset.straight_rounding") && e.contains("[0, 0.5] rad"), "{e}");
+        }
+        for good in [0.0, OffsetModel::STRAIGHT_ROUNDING, 0.5] {
+            OffsetModel { straight_rounding: good, ..sharp }.validate().unwrap();
+        }
     }
 
     #[test]

@@ -11,7 +11,10 @@
 //! - ∂p_top/∂q = ∂p_top/∂θ·dᵀ + (1/θ)·∂p_top/∂ψ·eᵀ, with ∂l/∂θ = (L/4)·sinc′ x + (r_s/2)·cos x and
 //!   ∂l/∂ψ = r_s′(ψ)·sin x, each 1/θ taken into a sinc.
 //!
-//! The offset is not analytic at the straight pose: the layer the segment hinges on sits r(ψ) from the centre on
+//! With a straight-pose rounding θ_r ([`OffsetModel::straight_rounding`]) r_s(ψ) is replaced by
+//! R(θ, ψ) = r_s(ψ)·φ(θ), φ = 1 − e^(−θ²/θ_r²) ([`Fade`]): ∂l/∂θ gains ∂R/∂θ·sin x, and ∂l/∂ψ = ∂R/∂ψ·sin x.
+//!
+//! Without that rounding the offset is not analytic at the straight pose: the layer the segment hinges on sits r(ψ) from the centre on
 //! the side it bends to, so the height is L + r_s(ψ)·θ + O(θ²), a cone over q = 0, and r(ψ) has corners at the
 //! triangle's vertices. The Jacobian is bounded there but depends on the direction of approach; at q = 0 it is
 //! the limit along ψ = 0, as [`crate::bend_from_positions`] takes ψ = 0 for a straight arm.
@@ -60,6 +63,45 @@ pub fn signed_radial(geometry: &Geometry, offset: &OffsetModel, psi: f64) -> [f6
     offset.radial(geometry, psi).map(|v| -kappa * v)
 }
 
+/// The fade φ(θ) = 1 − e^(−θ²/θ_r²) of the segment's offset near the straight pose
+/// ([`OffsetModel::straight_rounding`] θ_r), its derivatives, and division by θ through it: with θ_r = 0, φ = 1
+/// (the cone) and a division by θ is one by max(θ, [`crate::segment_dynamics::MIN_BEND`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fade {
+    /// φ, dφ/dθ (1/rad) and d²φ/dθ² (1/rad²).
+    pub phi: [f64; 3],
+    /// φ/θ (1/rad) with θ_r > 0 (0 at θ = 0); unused with θ_r = 0.
+    over_theta: f64,
+    /// θ at least `MIN_BEND` (rad), the cone's divisor.
+    bend: f64,
+    /// Whether θ_r > 0.
+    rounded: bool,
+}
+
+impl Fade {
+    /// At the bend `theta` (rad) with θ_r = `rounding` (rad).
+    #[inline]
+    pub fn new(rounding: f64, theta: f64) -> Self {
+        let bend = theta.max(crate::segment_dynamics::MIN_BEND);
+        if rounding == 0.0 {
+            return Self { phi: [1.0, 0.0, 0.0], over_theta: 0.0, bend, rounded: false };
+        }
+        let w = 1.0 / (rounding * rounding);
+        let u = theta * theta * w;
+        let e = (-u).exp();
+        // 1 − e^(−u) through exp_m1: exact to an ulp where u is small and φ/θ ≈ θ/θ_r².
+        let phi = -(-u).exp_m1();
+        let over_theta = if theta > 0.0 { phi / theta } else { 0.0 };
+        Self { phi: [phi, 2.0 * theta * w * e, 2.0 * w * (1.0 - 2.0 * u) * e], over_theta, bend, rounded: true }
+    }
+
+    /// x·φ/θ: bounded through the straight pose with θ_r > 0, x/max(θ, `MIN_BEND`) with θ_r = 0.
+    #[inline]
+    pub fn per_bend(&self, x: f64) -> f64 {
+        if self.rounded { x * self.over_theta } else { x / self.bend }
+    }
+}
+
 /// The top-plate centre (m) and the 3×2 tip Jacobian ∂p_top/∂q (m/rad, rows x, y, z) at q (rad).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SegmentKinematics {
@@ -67,10 +109,16 @@ pub struct SegmentKinematics {
     pub q: [f64; 2],
     /// Its polar form.
     pub polar: Polar,
-    /// r_s(ψ) (m).
+    /// The offset R = r_s(ψ)·φ(θ) (m): r_s(ψ) itself without a straight-pose rounding.
     pub r_s: f64,
-    /// dr_s/dψ (m/rad) and d²r_s/dψ² (m/rad²).
+    /// ∂R/∂ψ (m/rad) and ∂²R/∂ψ² (m/rad²).
     pub r_s_psi: [f64; 2],
+    /// ∂R/∂θ (m/rad), ∂²R/∂θ² (m/rad²) and ∂²R/∂θ∂ψ (m/rad²): zero without a straight-pose rounding.
+    pub r_s_theta: [f64; 3],
+    /// r_s(ψ), r_s′(ψ), r_s″(ψ) before the fade (m, m/rad, m/rad²).
+    pub radial: [f64; 3],
+    /// The fade φ(θ).
+    pub fade: Fade,
     /// sinc(θ/2) and sinc′(θ/2).
     pub half_sinc: [f64; 2],
     /// p_top (m).
@@ -83,13 +131,18 @@ impl SegmentKinematics {
     /// At q (rad).
     pub fn new(geometry: &Geometry, offset: &OffsetModel, q: [f64; 2]) -> Self {
         let polar = Polar::of(q);
-        let [r_s, r_s_prime, r_s_second] = signed_radial(geometry, offset, polar.psi);
+        let radial = signed_radial(geometry, offset, polar.psi);
+        let fade = Fade::new(offset.straight_rounding, polar.theta);
+        let [r, r1, r2] = radial;
+        let [phi, phi1, phi2] = fade.phi;
+        let (r_s, r_s_prime, r_s_second) = (r * phi, r1 * phi, r2 * phi);
+        let r_s_theta = [r * phi1, r * phi2, r1 * phi1];
         let x = 0.5 * polar.theta;
         let (sin_x, cos_x) = x.sin_cos();
         let (sinc_x, dsinc_x) = (sinc(x), dsinc(x));
         let length = geometry.length;
         let l = 0.5 * length * sinc_x + r_s * sin_x;
-        let dl = 0.25 * length * dsinc_x + 0.5 * r_s * cos_x;
+        let dl = 0.25 * length * dsinc_x + 0.5 * r_s * cos_x + r_s_theta[0] * sin_x;
         // p_top = (l·sinc x·q, 2l·cos x).
         let top = [l * sinc_x * q[0], l * sinc_x * q[1], 2.0 * l * cos_x];
         // Radial: ∂p/∂θ = ((2l′ sin x + l cos x)·d, 2l′ cos x − l sin x). Tangential: (1/θ)·∂p/∂ψ =
@@ -108,11 +161,22 @@ impl SegmentKinematics {
             }
             jacobian[2][c] = radial_z * d[c] + tangential_z * e[c];
         }
-        Self { q, polar, r_s, r_s_psi: [r_s_prime, r_s_second], half_sinc: [sinc_x, dsinc_x], top, jacobian }
+        Self {
+            q,
+            polar,
+            r_s,
+            r_s_psi: [r_s_prime, r_s_second],
+            r_s_theta,
+            radial,
+            fade,
+            half_sinc: [sinc_x, dsinc_x],
+            top,
+            jacobian,
+        }
     }
 
-    /// M(q) (kg·m²) for the lumped mass at the chord midpoint, p_m = p_top/2: m·(J_mᵀ·J_m + (r_s²/4)·I), J_m =
-    /// J/2. In the plane ψ, d·M·d is the planar M(θ₁) = m·(r_s²/4 + h² + l²/4) (SPEC §2). The r_s²/4 term, the
+    /// M(q) (kg·m²) for the lumped mass at the chord midpoint, p_m = p_top/2: m·(J_mᵀ·J_m + (R²/4)·I), J_m =
+    /// J/2 (R = r_s without a straight-pose rounding). In the plane ψ, d·M·d is the planar M(θ₁) = m·(r_s²/4 + h² + l²/4) (SPEC §2). The r_s²/4 term, the
     /// paper's, taken isotropic (m·r_s²/8·|q̇|² of kinetic energy): a choice, which the planar case cannot decide.
     pub fn inertia(&self, geometry: &Geometry) -> [[f64; 2]; 2] {
         let j = &self.jacobian;
@@ -142,15 +206,127 @@ pub(crate) mod tests {
     use crate::kinematics::{tip_jacobian, top_position};
 
     /// The offsets the segment's tests run on: the authors' triangle, the paper's, none (PCC), and the authors'
-    /// with its vertices rounded over ±0.17 rad.
+    /// with its vertices rounded over ±0.17 rad; each with the cone at the straight pose, which in a fixed plane is
+    /// the planar arm at every bend.
     pub(crate) fn models() -> [OffsetModel; 4] {
-        let o = OffsetModel::default();
+        let o = OffsetModel { straight_rounding: 0.0, ..OffsetModel::default() };
         [
             o,
             OffsetModel { triangle: Triangle::Paper, ..o },
             OffsetModel { triangle: Triangle::Pcc, ..o },
             OffsetModel { vertex_rounding: 0.17, ..o },
         ]
+    }
+
+    /// The offsets with the straight pose rounded over θ_r (rad), with and without rounded vertices: the models
+    /// the straight-pose tests run on.
+    pub(crate) fn rounded_models() -> [OffsetModel; 3] {
+        let o = OffsetModel { straight_rounding: 1f64.to_radians(), ..OffsetModel::default() };
+        [
+            o,
+            OffsetModel { vertex_rounding: 0.17, ..o },
+            OffsetModel { straight_rounding: 0.05, triangle: Triangle::Paper, ..o },
+        ]
+    }
+
+    /// The fade's φ′ and φ″ against central differences (step 1e-7 rad, tolerance 1e-6 relative to 1/θ_r and
+    /// 1/θ_r²), φ/θ against φ divided by θ, and its limits: 0 at the straight pose, 1 to 1e-12 beyond 5.3·θ_r,
+    /// and exactly (1, 0, 0) for the cone.
+    #[test]
+    fn the_fade_and_its_derivatives() {
+        let rounding = 0.02;
+        for theta in [1e-9, 1e-4, 0.004, 0.014, 0.02, 0.05, 0.3] {
+            let f = Fade::new(rounding, theta);
+            // φ is even in θ: the difference at θ < h reaches across the straight pose.
+            let h = 1e-7;
+            let (p, m) = (Fade::new(rounding, theta + h), Fade::new(rounding, (theta - h).abs()));
+            let odd = if theta < h { -1.0 } else { 1.0 };
+            assert!(
+                ((p.phi[0] - m.phi[0]) / (2.0 * h) - f.phi[1]).abs() <= 1e-6 / rounding,
+                "θ {theta}: φ′ {:?}",
+                f.phi
+            );
+            let d2 = (p.phi[1] - odd * m.phi[1]) / (2.0 * h);
+            assert!((d2 - f.phi[2]).abs() <= 1e-6 / (rounding * rounding), "θ {theta}: φ″ {d2} vs {:?}", f.phi);
+            assert!((f.per_bend(1.0) - f.phi[0] / theta).abs() <= 1e-12 / rounding, "θ {theta}: φ/θ");
+            assert!(f.phi[0] >= 0.0 && f.phi[0] <= 1.0);
+        }
+        assert_eq!(Fade::new(rounding, 0.0).phi[0], 0.0);
+        assert_eq!(Fade::new(rounding, 0.0).per_bend(1.0), 0.0);
+        assert!(1.0 - Fade::new(rounding, 5.3 * rounding).phi[0] <= 1e-12);
+        let cone = Fade::new(0.0, 1e-9);
+        assert_eq!(cone.phi, [1.0, 0.0, 0.0]);
+        assert_eq!(cone.per_bend(1.0), 1.0 / crate::segment_dynamics::MIN_BEND);
+    }
+
+    /// With the straight pose rounded, the Jacobian is the derivative of the position there too: central
+    /// differences (step 1e-7 rad where θ ≤ 0.005, else 1e-6) at bends inside the fade, to 1e-7 m/rad; and at
+    /// the straight pose it is the PCC segment's, (L/2)·I sideways and nothing vertical, from every direction.
+    #[test]
+    fn with_the_straight_pose_rounded_the_jacobian_is_the_derivative_there_too() {
+        let g = Geometry::default();
+        for o in rounded_models() {
+            for (theta, psi_deg) in [(0.004, 10.0), (0.012, 75.0), (0.02, 200.0), (0.05, 304.0), (0.1, 160.0)] {
+                let psi = f64::to_radians(psi_deg);
+                let q = [theta * psi.cos(), theta * psi.sin()];
+                let s = SegmentKinematics::new(&g, &o, q);
+                let h = if theta <= 0.005 { 1e-7 } else { 1e-6 };
+                for c in 0..2 {
+                    let (mut qp, mut qm) = (q, q);
+                    qp[c] += h;
+                    qm[c] -= h;
+                    let (pp, pm) = (SegmentKinematics::new(&g, &o, qp).top, SegmentKinematics::new(&g, &o, qm).top);
+                    for i in 0..3 {
+                        let fd = (pp[i] - pm[i]) / (2.0 * h);
+                        assert!(
+                            (s.jacobian[i][c] - fd).abs() < 1e-7,
+                            "{o:?} θ {theta} ψ {psi_deg}°: J[{i}][{c}] {} vs {fd}",
+                            s.jacobian[i][c]
+                        );
+                    }
+                }
+            }
+            for k in 0..12 {
+                let psi = (30.0 * k as f64 + 5.0).to_radians();
+                let s = SegmentKinematics::new(&g, &o, [1e-12 * psi.cos(), 1e-12 * psi.sin()]);
+                let want = [[0.5 * g.length, 0.0], [0.0, 0.5 * g.length], [0.0, 0.0]];
+                for (row, want_row) in s.jacobian.iter().zip(&want) {
+                    for (got, w) in row.iter().zip(want_row) {
+                        assert!((got - w).abs() < 1e-13, "ψ {psi}: J = {:?}", s.jacobian);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Beyond the fade the rounded segment is the cone's, which in a fixed plane is the planar arm: the top-plate
+    /// centre, the Jacobian and M at θ ≥ 8·θ_r (φ = 1 − e^(−64)) equal the cone's to 1e-12 relative.
+    #[test]
+    fn beyond_the_fade_the_rounded_segment_is_the_cones() {
+        let g = Geometry::default();
+        for o in rounded_models() {
+            let cone = OffsetModel { straight_rounding: 0.0, ..o };
+            for k in 0..36 {
+                let psi = (10.0 * k as f64 + 0.3).to_radians();
+                for theta in [8.0 * o.straight_rounding, 0.77, 1.5, 3.0] {
+                    let q = [theta * psi.cos(), theta * psi.sin()];
+                    let (a, b) = (SegmentKinematics::new(&g, &o, q), SegmentKinematics::new(&g, &cone, q));
+                    let scale = g.length;
+                    for i in 0..3 {
+                        assert!((a.top[i] - b.top[i]).abs() <= 1e-12 * scale, "ψ {psi} θ {theta}: top");
+                        for c in 0..2 {
+                            assert!((a.jacobian[i][c] - b.jacobian[i][c]).abs() <= 1e-12 * scale, "ψ {psi} θ {theta}");
+                        }
+                    }
+                    let (ma, mb) = (a.inertia(&g), b.inertia(&g));
+                    for (ra, rb) in ma.iter().zip(&mb) {
+                        for (x, y) in ra.iter().zip(rb) {
+                            assert!((x - y).abs() <= 1e-12 * mb[0][0].abs(), "ψ {psi} θ {theta}: M {ma:?} vs {mb:?}");
+                        }
+                    }
+                }
+            }
+        }
     }
 
     /// In a fixed plane ψ the segment is the planar arm at θ₁ = −|q|: the same top-plate centre and, along
@@ -285,7 +461,8 @@ pub(crate) mod tests {
     }
 
     /// Straight: the PCC segment's Jacobian is isotropic, (L/2)·I sideways and nothing vertical, from every
-    /// direction; with an offset the vertical row is (r_s, r_s′) in the (d, e) frame of the approach (the cone).
+    /// direction; with an offset and no straight-pose rounding the vertical row is (r_s, r_s′) in the (d, e) frame
+    /// of the approach (the cone).
     #[test]
     fn at_the_straight_pose() {
         let g = Geometry::default();
@@ -301,7 +478,7 @@ pub(crate) mod tests {
                 }
             }
         }
-        let o = OffsetModel::default();
+        let o = OffsetModel { straight_rounding: 0.0, ..OffsetModel::default() };
         let s = SegmentKinematics::new(&g, &o, [0.0, 0.0]);
         assert_eq!(s.top, [0.0, 0.0, g.length]);
         let (r_s, r_s_prime) = signed_offset(&g, &o, 0.0);

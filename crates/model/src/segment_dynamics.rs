@@ -15,7 +15,14 @@
 //! q̇ᵀ·C·q̇ = ½·q̇ᵀ·Ṁ·q̇ (tested), so with d = 0, constant pressures and no contact the energy
 //! ½q̇ᵀMq̇ + U + ½k|q|² − α(A·p)·q is conserved (tested). The PCC segment (r = 0) is analytic through the straight
 //! pose; with an offset the 1/θ terms of the cone (see [`crate::segment`]) remain: the model holds for θ > 0, and
-//! at θ below [`MIN_BEND`] they are evaluated at `MIN_BEND`. In a fixed plane the d-component equals the planar
+//! at θ below [`MIN_BEND`] they are evaluated at `MIN_BEND`.
+//!
+//! With the straight pose rounded ([`crate::OffsetModel::straight_rounding`]) r_s(ψ) becomes R = r_s(ψ)·φ(θ): every
+//! term above takes R and its ψ-partials, and gains those of its θ-partials, ρ_θθ += 2R_θ·sin θ + R_θθ·(1 − cos θ),
+//! z_θθ += 2R_θ·cos θ + R_θθ·sin θ, X_e += R_θ·θ·s₂, X_d += R_θψ·θ·s₂, X_z += R_θψ·sinc θ, Y_z += R_θ·sinc θ
+//! (s₂ = (1 − cos θ)/θ²), and the isotropic part μ_θ·(ω_d·q̇ − ½|q̇|²·d), μ_θ = m·R·R_θ/2. The cone's 1/θ then
+//! multiplies φ, and φ/θ → 0: the terms are bounded through the straight pose (tested) and the energy is
+//! conserved across it (tested). In a fixed plane the d-component equals the planar
 //! ½M′θ̇² with its sign flipped (θ₁ = −|q|), to 1e-12 (tested).
 //!
 //! Only the paper's constant k, d and α are modelled here (`Terms::is_constant`).
@@ -64,8 +71,11 @@ pub struct SegmentPose {
     /// The tip acceleration's coefficients of ω_d², ω_d·ω_e and ω_e² in the (d, e, z) frame (m/rad²): ρ_θθ, z_θθ,
     /// X_d, X_e, X_z, Y_d, Y_e, Y_z of the module's formulas.
     bias: [f64; 8],
-    /// m·r_s·r_s′/(2θ) (kg·m²/rad), the isotropic part's coefficient (θ at least [`MIN_BEND`]).
+    /// m·r_s·r_s′/(2θ) (kg·m²/rad), the isotropic part's coefficient along e (θ at least [`MIN_BEND`]; with a
+    /// straight-pose rounding m·R·r_s′·φ/(2θ)).
     iso: f64,
+    /// ∂μ/∂θ = m·R·∂R/∂θ/2 (kg·m²/rad), its coefficient along d: zero without a straight-pose rounding.
+    iso_theta: f64,
     /// The point mass m (kg).
     mass: f64,
 }
@@ -77,26 +87,42 @@ impl SegmentPose {
         let inertia = kinematics.inertia(geometry);
         let gravity = kinematics.gravity_torque(geometry);
         let polar = kinematics.polar;
+        // R = r_s(ψ)·φ(θ) and its partials (R = r_s, R_θ = 0 without a straight-pose rounding).
         let (r_s, [r1, r2]) = (kinematics.r_s, kinematics.r_s_psi);
+        let [r_t, r_tt, r_tp] = kinematics.r_s_theta;
+        let [raw, _, raw2] = kinematics.radial;
+        let fade = kinematics.fade;
         let theta = polar.theta;
         let len = geometry.length;
         let (s, c) = theta.sin_cos();
         let [s2, s2p, s2pp] = versine_over_square(theta, kinematics.half_sinc);
         let c1pp = 2.0 * s2p + theta * s2pp;
-        let rho_tt = len * c1pp + r_s * c;
-        let z_tt = len * d2sinc(theta) - r_s * s;
+        // 1 − cos θ = θ²·s2, without the cancellation.
+        let versine = theta * theta * s2;
+        let rho_tt = len * c1pp + r_s * c + 2.0 * r_t * s + r_tt * versine;
+        let z_tt = len * d2sinc(theta) - r_s * s + 2.0 * r_t * c + r_tt * s;
         let sinc_t = sinc(theta);
-        // X and Y in the (d, e, z) frame, each 1/θ inside a series.
-        let x_e = len * s2p + r_s * (sinc_t - s2);
-        let x_d = r1 * (sinc_t - s2);
-        let x_z = r1 * dsinc(theta);
+        // X and Y in the (d, e, z) frame, each 1/θ inside a series or the fade.
+        let x_e = len * s2p + r_s * (sinc_t - s2) + r_t * theta * s2;
+        let x_d = r1 * (sinc_t - s2) + r_tp * theta * s2;
+        let x_z = r1 * dsinc(theta) + r_tp * sinc_t;
         let y_d = r2 * s2 + x_e;
         let y_e = 2.0 * r1 * s2;
-        let y_z = len * dsinc_over_x(theta) + (r2 * sinc_t + r_s * c) / theta.max(MIN_BEND);
+        let y_z = len * dsinc_over_x(theta) + r_t * sinc_t + fade.per_bend(raw2 * sinc_t + raw * c);
         let m = geometry.mass;
-        let mu_prime = 0.5 * m * r_s * r1;
-        let iso = mu_prime / theta.max(MIN_BEND);
-        Self { kinematics, inertia, gravity, bias: [rho_tt, z_tt, x_d, x_e, x_z, y_d, y_e, y_z], iso, mass: m }
+        // ∇μ = μ_θ·d + (μ_ψ/θ)·e, μ = m·R²/4: μ_ψ/θ = m·R·r_s′·(φ/θ)/2.
+        let mu_prime = 0.5 * m * r_s * kinematics.radial[1];
+        let iso = fade.per_bend(mu_prime);
+        let iso_theta = 0.5 * m * r_s * r_t;
+        Self {
+            kinematics,
+            inertia,
+            gravity,
+            bias: [rho_tt, z_tt, x_d, x_e, x_z, y_d, y_e, y_z],
+            iso,
+            iso_theta,
+            mass: m,
+        }
     }
 
     /// The terms at this q and `q_dot` (rad/s).
@@ -112,10 +138,12 @@ impl SegmentPose {
         let j = &self.kinematics.jacobian;
         let m = self.mass;
         let speed2 = q_dot[0] * q_dot[0] + q_dot[1] * q_dot[1];
-        let iso = self.iso;
+        let (iso, iso_theta) = (self.iso, self.iso_theta);
         let coriolis = core::array::from_fn(|col| {
             let point: f64 = (0..3).map(|i| j[i][col] * tip_bias[i]).sum();
-            0.25 * m * point + iso * (w_e * q_dot[col] - 0.5 * speed2 * e[col])
+            0.25 * m * point
+                + iso * (w_e * q_dot[col] - 0.5 * speed2 * e[col])
+                + iso_theta * (w_d * q_dot[col] - 0.5 * speed2 * d[col])
         });
         SegmentTerms { kinematics: self.kinematics, inertia: self.inertia, coriolis, gravity: self.gravity, tip_bias }
     }
@@ -214,7 +242,7 @@ pub struct SegmentEvaluation {
     pub theta: f64,
     /// ψ (rad).
     pub psi: f64,
-    /// Signed offset r_s(ψ) (m).
+    /// The offset R = r_s(ψ)·φ(θ) (m): the signed offset r_s(ψ) beyond the straight pose's rounding.
     pub r: f64,
     /// Top-plate centre (m).
     pub p_top: [f64; 3],
@@ -285,7 +313,7 @@ impl SegmentEvaluation {
 mod tests {
     use super::*;
     use crate::Triangle;
-    use crate::segment::tests::models;
+    use crate::segment::tests::{models, rounded_models};
 
     /// In a fixed plane, moving along d(ψ), the d-component of C·q̇ is minus the planar ½M′(θ₁)θ̇₁² (θ₁ = −|q|,
     /// θ̇₁ = −ω), to 1e-12 of m·L²·ω²; for the PCC segment nothing pushes out of the plane.
@@ -367,6 +395,171 @@ mod tests {
                 // Power: q̇ᵀCq̇ = ½q̇ᵀṀq̇.
                 let power = qd[0] * t.coriolis[0] + qd[1] * t.coriolis[1];
                 assert!((power - 0.5 * quad(&mdot)).abs() <= 1e-6 * scale);
+            }
+        }
+    }
+
+    /// With the straight pose rounded, C·q̇ is Lagrange's at bends inside the fade too (the central differences
+    /// of M as in [`the_coriolis_term_is_lagranges`], step 1e-7 rad where θ ≤ 0.005), to 1e-6 of m·L²·|q̇|². The
+    /// differences' error falls as h² there (2.3e-6, 2.1e-7, 2.3e-8, 2.1e-9 of it at h = 1e-5, 3e-6, 1e-6, 3e-7 rad,
+    /// θ = 0.012 rad): what is left is theirs, not the terms'.
+    #[test]
+    fn with_the_straight_pose_rounded_the_coriolis_term_is_lagranges_there_too() {
+        let g = Geometry::default();
+        for o in rounded_models() {
+            for (theta, psi_deg, qd) in [
+                (0.004, 10.0, [0.4, -1.1]),
+                (0.012, 75.0, [-0.7, 0.2]),
+                (0.02, 200.0, [1.0, 1.0]),
+                (0.05, 304.0, [0.0, 2.0]),
+                (0.1, 160.0, [1.5, -0.3]),
+            ] {
+                let psi = f64::to_radians(psi_deg);
+                let q = [theta * psi.cos(), theta * psi.sin()];
+                let t = SegmentTerms::new(&g, &o, q, qd);
+                let h = if theta <= 0.005 { 1e-7 } else { 1e-6 };
+                let want = lagrange(&g, &o, q, qd, h);
+                let scale = g.mass * g.length * g.length * (qd[0] * qd[0] + qd[1] * qd[1]);
+                for i in 0..2 {
+                    assert!(
+                        (t.coriolis[i] - want[i]).abs() <= 1e-6 * scale,
+                        "{o:?} θ {theta} ψ {psi_deg}: C·q̇ {:?} vs {want:?}",
+                        t.coriolis
+                    );
+                }
+            }
+        }
+    }
+
+    /// Ṁq̇ − ½∇(q̇ᵀMq̇) with ∂M/∂q by central differences of step `h` (rad).
+    fn lagrange(g: &Geometry, o: &OffsetModel, q: [f64; 2], qd: [f64; 2], h: f64) -> [f64; 2] {
+        let dm = |c: usize| {
+            let (mut qp, mut qm) = (q, q);
+            qp[c] += h;
+            qm[c] -= h;
+            let mp = SegmentKinematics::new(g, o, qp).inertia(g);
+            let mm = SegmentKinematics::new(g, o, qm).inertia(g);
+            let mut out = [[0.0; 2]; 2];
+            for a in 0..2 {
+                for b in 0..2 {
+                    out[a][b] = (mp[a][b] - mm[a][b]) / (2.0 * h);
+                }
+            }
+            out
+        };
+        let (d0, d1) = (dm(0), dm(1));
+        let quad = |m: &[[f64; 2]; 2]| {
+            let v = mul2(m, qd);
+            qd[0] * v[0] + qd[1] * v[1]
+        };
+        let mut mdot = [[0.0; 2]; 2];
+        for a in 0..2 {
+            for b in 0..2 {
+                mdot[a][b] = d0[a][b] * qd[0] + d1[a][b] * qd[1];
+            }
+        }
+        let md = mul2(&mdot, qd);
+        [md[0] - 0.5 * quad(&d0), md[1] - 0.5 * quad(&d1)]
+    }
+
+    /// The limit at the straight pose: passing through it at 1.6 rad/s, |C·q̇| stays below 2·m·L·r_max·|q̇|²/θ_r
+    /// with the straight pose rounded (r_max = 2a, the triangle's circumradius) and tends to zero there; the cone's
+    /// grows as 1/θ, a thousand times from θ = 10⁻³ to 10⁻⁶ rad, to 1 %.
+    #[test]
+    fn at_the_straight_pose_the_rounded_coriolis_term_is_bounded_and_the_cones_is_not() {
+        let g = Geometry::default();
+        let w = 1.6;
+        let speed2 = w * w;
+        for o in rounded_models() {
+            let (a, _) = o.triangle.inradius_and_phase(&g);
+            let bound = 2.0 * g.mass * g.length * 2.0 * a * speed2 / o.straight_rounding;
+            let mut at_straight: f64 = 0.0;
+            for k in 0..36 {
+                // Lines through the straight pose at 10° steps, passing 0 to 3·θ_r off it.
+                let psi = (10.0 * k as f64 + 3.0).to_radians();
+                let (d, e) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
+                for miss in [0.0, 1e-9, 1e-5, 1e-3, 0.01, 0.03] {
+                    let q = [miss * e[0], miss * e[1]];
+                    let t = SegmentTerms::new(&g, &o, q, [w * d[0], w * d[1]]);
+                    let size = t.coriolis[0].hypot(t.coriolis[1]);
+                    assert!(size <= bound, "{o:?} ψ {psi} off {miss}: |C·q̇| {size} above {bound}");
+                    if miss <= 1e-9 {
+                        at_straight = at_straight.max(size);
+                    }
+                }
+            }
+            assert!(at_straight <= 1e-6 * bound, "{o:?}: |C·q̇| {at_straight} at the straight pose");
+        }
+        let cone = OffsetModel { straight_rounding: 0.0, ..OffsetModel::default() };
+        let psi = 33f64.to_radians();
+        let (d, e) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
+        let size = |miss: f64| {
+            let t = SegmentTerms::new(&g, &cone, [miss * e[0], miss * e[1]], [w * d[0], w * d[1]]);
+            t.coriolis[0].hypot(t.coriolis[1])
+        };
+        let ratio = size(1e-6) / size(1e-3);
+        assert!((ratio / 1000.0 - 1.0).abs() < 0.01, "the cone's C·q̇ grows by {ratio} from 1e-3 to 1e-6 rad");
+    }
+
+    /// Energy balance through the straight pose: with d = 0, constant pressures and no contact, RK4 at h = 1e-5 s
+    /// over 0.3 s, in motions aimed 10⁻³ rad beside the straight pose from four directions that pass within θ_r/2
+    /// of it, with the straight pose and the vertices rounded. The vertices' rounding is C¹: r″ jumps at its edges,
+    /// and a step across one has the error of a kink in the right-hand side. Those steps (a few per motion) are
+    /// left out; over all the others the energy changes by at most 1e-9 of the kinetic energy's swing.
+    #[test]
+    fn energy_is_conserved_through_the_rounded_straight_pose() {
+        let g = Geometry::default();
+        for o in rounded_models() {
+            let o = OffsetModel { vertex_rounding: 0.17, ..o };
+            let mut model = Model { offset: o, ..Model::default() };
+            model.identified.d = 0.0;
+            let p = [0.02; 3];
+            let rhs = |y: [f64; 4]| {
+                let a = model.segment_acceleration([y[0], y[1]], [y[2], y[3]], p, [0.0, 0.0]);
+                [y[2], y[3], a[0], a[1]]
+            };
+            // Which piece of r(ψ) a state is on: within the rounding of a vertex or not.
+            let psi0 = o.triangle.inradius_and_phase(&g).1;
+            let rounded = |y: &[f64; 4]| {
+                let s =
+                    (y[1].atan2(y[0]) - psi0).rem_euclid(core::f64::consts::TAU / 3.0) - core::f64::consts::FRAC_PI_3;
+                core::f64::consts::FRAC_PI_3 - s.abs() < o.vertex_rounding
+            };
+            for start_deg in [40.0f64, 150.0, 265.0, 280.0] {
+                let psi = start_deg.to_radians();
+                let (d, e) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
+                let mut y = [0.03 * d[0] + 1e-3 * e[0], 0.03 * d[1] + 1e-3 * e[1], -1.6 * d[0], -1.6 * d[1]];
+                let mut en = model.segment_energy([y[0], y[1]], [y[2], y[3]], p);
+                let (mut lo, mut hi, mut change, mut closest) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, f64::INFINITY);
+                let mut kinks = 0;
+                let h = 1e-5;
+                for _ in 0..30_000 {
+                    let k1 = rhs(y);
+                    let k2 = rhs(core::array::from_fn(|i| y[i] + 0.5 * h * k1[i]));
+                    let k3 = rhs(core::array::from_fn(|i| y[i] + 0.5 * h * k2[i]));
+                    let k4 = rhs(core::array::from_fn(|i| y[i] + h * k3[i]));
+                    let next = core::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+                    let after = model.segment_energy([next[0], next[1]], [next[2], next[3]], p);
+                    if rounded(&y) == rounded(&next) {
+                        change += (after - en).abs();
+                    } else {
+                        kinks += 1;
+                    }
+                    (y, en) = (next, after);
+                    let kinetic = en - model.segment_energy([y[0], y[1]], [0.0, 0.0], p);
+                    lo = lo.min(kinetic);
+                    hi = hi.max(kinetic);
+                    closest = closest.min(y[0].hypot(y[1]));
+                }
+                let at = format!("{o:?} from {start_deg}°");
+                assert!(closest < 0.5 * o.straight_rounding, "{at}: the motion passes {closest} rad from straight");
+                assert!(hi - lo > 1e-4, "{at}: the motion exchanges energy: {lo}..{hi} J");
+                assert!(kinks <= 12, "{at}: {kinks} steps across the vertices' rounding");
+                assert!(
+                    change <= 1e-9 * (hi - lo),
+                    "{at}: energy changed by {change} J against a swing of {} J",
+                    hi - lo
+                );
             }
         }
     }

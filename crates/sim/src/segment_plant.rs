@@ -456,7 +456,10 @@ impl SegmentPlant {
     }
 
     /// The rest pose with every chamber at `p` (MPa) and no contact: the minimum of U + ½k|q|² − α(A·p)·q, found
-    /// by a scan of ψ in 1° steps with the radial balance bisected, then Newton's method on the gradient.
+    /// by a scan of ψ in 1° steps with the radial balance bisected, then Newton's method on the gradient. The
+    /// bisection brackets the balance from the first bend at which the radial force pushes outward: with the
+    /// straight pose rounded (`offset.straight_rounding`) the spring holds the first few 10⁻⁴ rad, a well far
+    /// shallower than the bent one beyond; the straight pose is the rest pose only where no bent one is lower.
     pub fn rest_pose(&self, p: [f64; 3]) -> [f64; 2] {
         let m = &self.model;
         let force = pressure_force(p).map(|v| v * m.identified.alpha);
@@ -465,7 +468,7 @@ impl SegmentPlant {
             [h[0] - force[0], h[1] - force[1]]
         };
         let energy = |q: [f64; 2]| m.segment_energy(q, [0.0; 2], p);
-        let mut best = ([0.0, 0.0], f64::INFINITY);
+        let mut best = ([0.0, 0.0], energy([0.0, 0.0]));
         for k in 0..360 {
             let psi = (k as f64).to_radians();
             let d = [psi.cos(), psi.sin()];
@@ -473,8 +476,10 @@ impl SegmentPlant {
                 let gr = grad([t * d[0], t * d[1]]);
                 gr[0] * d[0] + gr[1] * d[1]
             };
-            let (mut lo, mut hi) = (1e-6, 2.5);
-            if radial(lo) > 0.0 || radial(hi) < 0.0 {
+            // From 1e-6 rad outward in steps of 1.5 times, to the first bend pushed outward.
+            let Some(mut lo) = (0..36).map(|i| 1e-6 * 1.5f64.powi(i)).find(|&t| radial(t) <= 0.0) else { continue };
+            let mut hi = 2.5;
+            if radial(hi) < 0.0 {
                 continue;
             }
             for _ in 0..60 {
@@ -708,6 +713,71 @@ mod tests {
         // every step): each halving divides the error by more than the last, and by at least 3.2 at the finest.
         let ratios: Vec<f64> = frozen.windows(2).map(|w| w[0] / w[1]).collect();
         assert!(ratios.windows(2).all(|r| r[1] > r[0]) && ratios[3] >= 3.2, "frozen {frozen:?}, ratios {ratios:?}");
+    }
+
+    /// Where the 2-DOF studies' remaining unresolved steps come from (README): the vertices' rounding is C¹, r″
+    /// jumps at its edges, and with it the Coriolis term, most at a small bend where ψ turns fast (here q̈ jumps by
+    /// about 100 rad/s²). A 10-µs ROS3 step across the edge at ψ = −20° (the authors' vertex at 330°, rounded over
+    /// ±10°), 0.03 rad off the straight pose and moving across at 1.6 rad/s (ψ̇ = 53 rad/s), its second stage past
+    /// the edge, has an error estimate above the rigs' tolerance; the same step 5° to either side of the edge,
+    /// where the right-hand side is smooth, is a hundred times below it.
+    #[test]
+    fn a_step_across_the_edge_of_a_vertex_rounding_is_above_the_tolerance() {
+        use crate::stepping::{TOL_THETA, TOL_THETA_DOT};
+        let mut plant = SegmentPlant::default();
+        plant.model.offset.vertex_rounding = 10f64.to_radians();
+        let (theta, w, h) = (0.03, 1.6, 1e-5);
+        let norm = |psi_deg: f64| {
+            let psi = psi_deg.to_radians();
+            let (d, e) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
+            let s = SegmentState { q: [theta * d[0], theta * d[1]], q_dot: [w * e[0], w * e[1]], p: [0.1; 3] };
+            let (next, err) = plant.ros3_step_estimated(&s, h, &free([0.1; 3]));
+            (next.q[1].atan2(next.q[0]).to_degrees(), (err[0] / TOL_THETA).max(err[1] / TOL_THETA_DOT))
+        };
+        let accel = |psi_deg: f64| {
+            let psi = f64::to_radians(psi_deg);
+            let (d, e) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
+            plant.model.segment_acceleration([theta * d[0], theta * d[1]], [w * e[0], w * e[1]], [0.1; 3], [0.0; 2])
+        };
+        let (a, b) = (accel(-20.001), accel(-19.999));
+        let jump = (a[0] - b[0]).hypot(a[1] - b[1]);
+        assert!((50.0..200.0).contains(&jump), "q̈ jumps by {jump} rad/s² across the edge");
+        // ψ advances 0.030° over the step, its second stage (at γ·h, γ = 0.436) 0.013°: both across the edge.
+        let (end, across) = norm(-20.008);
+        assert!(end > -20.0, "the step ends at ψ {end}°, short of the edge");
+        assert!(across > 1.0, "across the edge: {across} of the tolerance");
+        for psi in [-25.008, -15.008] {
+            let (_, smooth) = norm(psi);
+            assert!(smooth < 0.01 * across, "at {psi}°: {smooth} of the tolerance, against {across} across the edge");
+        }
+    }
+
+    /// With the straight pose rounded (the default 1°) the spring holds the first 10⁻⁴ rad (the radial holding
+    /// force points back to straight), and from 2·10⁻³ rad gravity, through the offset, pulls the arm off it, in
+    /// every direction (36 tried): the straight pose is unstable beyond a well of a few 10⁻⁴ rad, as the cone's is
+    /// at any bend. The rest pose is the bent one, the same as the cone's to 10⁻⁶ rad.
+    #[test]
+    fn the_rounded_straight_pose_is_a_shallow_well() {
+        let plant = SegmentPlant::default();
+        assert_eq!(plant.model.offset.straight_rounding, softsmart_model::OffsetModel::STRAIGHT_ROUNDING);
+        let radial = |psi: f64, t: f64| {
+            let d = [psi.cos(), psi.sin()];
+            let h = plant.holding_torque([t * d[0], t * d[1]]);
+            h[0] * d[0] + h[1] * d[1]
+        };
+        for k in 0..36 {
+            let psi = (10.0 * k as f64 + 1.0).to_radians();
+            assert!(
+                radial(psi, 1e-4) > 0.0 && radial(psi, 2e-3) < 0.0,
+                "ψ {psi}: {} / {}",
+                radial(psi, 1e-4),
+                radial(psi, 2e-3)
+            );
+        }
+        let mut cone = plant;
+        cone.model.offset.straight_rounding = 0.0;
+        let (a, b) = (plant.rest_pose([0.006; 3]), cone.rest_pose([0.006; 3]));
+        assert!(a[0].hypot(a[1]) > 0.1 && (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-6, "{a:?} against the cone's {b:?}");
     }
 
     /// The rest pose with all chambers alike is where the offset is largest, a vertex of the triangle, where r(ψ)

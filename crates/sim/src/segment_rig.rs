@@ -27,6 +27,20 @@ use crate::stepping::{Hermite, MIN_STEP, TOL_THETA, TOL_THETA_DOT, control, step
 /// timing, one step per control period in smooth motion.
 pub const MAX_STEP: f64 = crate::runner::MAX_STEP;
 
+/// Where a step the error control could not bring under its tolerance at its shortest step began.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnresolvedStep {
+    /// Its start (s of the trial).
+    pub t_s: f64,
+    /// The bend |q| there (rad).
+    pub bend_rad: f64,
+    /// The bending direction ψ there (rad, in (−π, π]).
+    pub direction_rad: f64,
+    /// The speed |q̇| there (rad/s).
+    pub speed_rad_s: f64,
+}
+
 /// A capture frame: exposed at `exposed`, its q known once the integration has passed that instant.
 #[derive(Debug, Clone, Copy)]
 struct Frame {
@@ -82,9 +96,13 @@ pub struct SegmentRig<C: Link, P: Link> {
     pub peak_force: f64,
     /// The first failure (the integration diverged); the rig then stops advancing.
     pub error: Option<SimError>,
-    /// Steps accepted above the error control's tolerance at its shortest step: passes close to the straight
-    /// pose, where the offset's Coriolis terms grow as 1/|q| (`softsmart_model::segment_dynamics`).
+    /// Steps accepted above the error control's tolerance at its shortest step: a jump of the right-hand side
+    /// (the edge of a vertex's rounding, where r″ jumps), a wall too stiff for that step, or the cone's straight
+    /// pose (`offset.straight_rounding = 0`: the offset's Coriolis terms grow as 1/|q|,
+    /// `softsmart_model::segment_dynamics`).
     pub unresolved: u64,
+    /// The first of them.
+    pub first_unresolved: Option<UnresolvedStep>,
 }
 
 impl<C: Link, P: Link> SegmentRig<C, P> {
@@ -140,6 +158,7 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             peak_force: 0.0,
             error: None,
             unresolved: 0,
+            first_unresolved: None,
         };
         r.truth = r.truth_of(initial, 0.0);
         r
@@ -233,6 +252,13 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             Ok(next) => self.h_hint = next,
         }
         if unresolved(norm, to - self.t_int) {
+            let (q, q_dot) = (self.state.q, self.state.q_dot);
+            self.first_unresolved.get_or_insert(UnresolvedStep {
+                t_s: t0,
+                bend_rad: q[0].hypot(q[1]),
+                direction_rad: q[1].atan2(q[0]),
+                speed_rad_s: q_dot[0].hypot(q_dot[1]),
+            });
             self.unresolved += 1;
         }
         if !next.is_finite() {

@@ -271,10 +271,13 @@ pub struct SegmentMetrics {
     pub final_mode: Mode,
     /// Mode changes.
     pub switches: u64,
-    /// Integration steps accepted above the tolerance at the shortest step (`SegmentRig::unresolved`): passes
-    /// close to the straight pose, where the model's Coriolis terms grow as 1/|q|.
+    /// Integration steps accepted above the tolerance at the shortest step (`SegmentRig::unresolved`, which says
+    /// where they come from).
     #[serde(default)]
     pub unresolved_steps: u64,
+    /// Where the first of them began.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_unresolved: Option<crate::segment_rig::UnresolvedStep>,
 }
 
 /// A finished 2-DOF trial.
@@ -470,7 +473,7 @@ pub fn run_segment_graph(
     let (mode, switches) =
         graph.controller.task().controller().map_or((Mode::Tracking, 0), |c| (c.mode(), c.switches()));
     let mut metrics = segment_metrics(&rec.rows, mode, switches);
-    metrics.unresolved_steps = graph.rig.unresolved;
+    (metrics.unresolved_steps, metrics.first_unresolved) = (graph.rig.unresolved, graph.rig.first_unresolved);
     let timing = ex.timing.iter().map(|t| t.report()).collect();
     Ok(SegmentGraphRun { trial: SegmentTrial { trial, rows: rec.rows, metrics }, graph, timing })
 }
@@ -502,6 +505,7 @@ pub fn segment_metrics(rows: &[SegmentRow], final_mode: Mode, switches: u64) -> 
         final_mode,
         switches,
         unresolved_steps: 0,
+        first_unresolved: None,
     }
 }
 

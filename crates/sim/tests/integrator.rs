@@ -215,8 +215,10 @@ fn segment_worst(l: &softsmart_sim::segment_run::LoadedSegmentScenario, max_step
 
 /// The 2-DOF rig's default step (ROS3 up to 10 ms with the planar rig's error control, frames and reports on the
 /// steps' Hermite interpolants) against steps of at most 0.1 ms, noise off, at every tick: SMART on the whole
-/// circle (45 s) within 5e-6 rad and the open-loop excitation of all three chambers (64 s) within 1e-5 rad, 15
-/// times below the capture's noise (2.8e-6 and 6.4e-6 rad when written), and the wall's contact until SMART's
+/// circle (45 s) within 5e-6 rad and the open-loop excitation of all three chambers (64 s) within 1.5e-5 rad, 10
+/// times below the capture's noise (2.8e-6 and 1.04e-5 rad when written: the excitation passes 1.5° from the
+/// straight pose, inside the fade of its rounding, whose R_θθ = r·φ″ reaches 180 m/rad², and then swings across
+/// the edge of a vertex's rounding at 2.8°; 6.4e-6 rad with the cone), and the wall's contact until SMART's
 /// detection within 1e-6 rad (3.8e-7). The planar rig keeps 1e-7. On the circle the rows and the frames the
 /// controller reads are the steps' interpolants (steps cut at every frame and report: 2e-7 rad, at about twice
 /// the steps). The excitation's error grows where it swings fast across a vertex of the chambers' triangle,
@@ -225,7 +227,7 @@ fn segment_worst(l: &softsmart_sim::segment_run::LoadedSegmentScenario, max_step
 #[test]
 fn the_2dof_default_step_stays_within_microradians_of_the_fine_reference() {
     let max = softsmart_sim::segment_rig::MAX_STEP;
-    for (name, bound) in [("circle-smart.toml", 5e-6), ("excitation-segment.toml", 1e-5)] {
+    for (name, bound) in [("circle-smart.toml", 5e-6), ("excitation-segment.toml", 1.5e-5)] {
         let d = segment_worst(&segment(name), max);
         eprintln!("{name}: {d:e} rad");
         assert!(d <= bound, "{name}: {d:e} rad");

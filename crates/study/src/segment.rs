@@ -136,7 +136,9 @@ pub struct SegmentStudy {
     pub false_detections_per_hour: f64,
     /// Trials that end in tracking.
     pub back_in_tracking: u32,
-    /// Trials with integration steps unresolved near the straight pose (`SegmentMetrics::unresolved_steps`).
+    /// Trials with integration steps the error control could not bring under its tolerance at its shortest step
+    /// (`SegmentMetrics::unresolved_steps`): a wall too stiff for it, or the straight pose of the cone (without
+    /// `offset.straight_rounding`).
     #[serde(default)]
     pub trials_with_unresolved_steps: u32,
     /// What the study drew from (a merge takes only shards of one spec).
@@ -306,7 +308,7 @@ impl SegmentStudy {
         // Said only when there are any: a count of steps the error control could not vouch for.
         match self.trials_with_unresolved_steps {
             0 => line,
-            n => format!("{line}; {n} trials with integration steps unresolved near the straight pose"),
+            n => format!("{line}; {n} trials with integration steps unresolved at the shortest step"),
         }
     }
 

@@ -83,6 +83,15 @@ fn nearest_to_straight(t: &softsmart_sim::segment_run::SegmentTrial) -> f64 {
     t.rows.iter().filter(|r| r.t < 5.0).map(|r| r.theta_x.hypot(r.theta_y)).fold(f64::MAX, f64::min)
 }
 
+/// The trial's largest speed |q̇| during the approach, from the rows' differences (rad/s).
+fn fastest_approach(t: &softsmart_sim::segment_run::SegmentTrial) -> f64 {
+    let approach: Vec<_> = t.rows.iter().filter(|r| r.t < 5.0).collect();
+    approach
+        .windows(2)
+        .map(|w| (w[1].theta_x - w[0].theta_x).hypot(w[1].theta_y - w[0].theta_y) / (w[1].t - w[0].t))
+        .fold(0.0, f64::max)
+}
+
 /// A snap through the straight pose is no contact: trial 412 of the same study, a free circle from ψ0 = 266° on a
 /// plant with d 41 % above the nominal. The approach from the rest pose (toward +y) passes within 0.02 rad of the
 /// straight pose, the cone of the offset's gravity (`softsmart_model::segment`) flips there faster than the
@@ -97,18 +106,14 @@ fn a_snap_through_the_straight_pose_is_no_contact() {
     let nominal = l.scenario.settings.model.identified;
     assert!(l.scenario.plant.model.identified.d / nominal.d > 1.35, "{:?}", l.scenario.plant.model.identified);
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
-    let approach: Vec<_> = t.rows.iter().filter(|r| r.t < 5.0).collect();
-    let nearest = nearest_to_straight(&t);
-    let fastest = approach
-        .windows(2)
-        .map(|w| (w[1].theta_x - w[0].theta_x).hypot(w[1].theta_y - w[0].theta_y) / (w[1].t - w[0].t))
-        .fold(0.0, f64::max);
+    let (nearest, fastest) = (nearest_to_straight(&t), fastest_approach(&t));
     assert!(nearest < 0.02 && fastest > 1.0, "nearest {nearest} rad, fastest {fastest} rad/s");
     assert_eq!((t.metrics.false_detections, t.metrics.switches), (0, 0), "{:?}", t.metrics);
 }
 
 /// A catch-up after a snap is no contact (README, the 2-DOF study): trial 716 of the 1000-trial study of seed 2, a
-/// free circle from ψ0 = 287° whose approach passes within 0.02 rad of the straight pose. The arm snaps across,
+/// free circle from ψ0 = 287° whose approach passes within 0.03 rad of the straight pose (0.022 rad with the
+/// straight pose rounded, 0.02 without). The arm snaps across at more than 1 rad/s,
 /// falls 0.05 rad behind its target, catches up and slows back to its speed; with that slowing discounted at
 /// d_bound (the identified constant's spread), the statistic passed the threshold by 1 % as the arm slowed. The
 /// plant's incremental damping near its knee is far below d, and the slowing is now discounted at d: the
@@ -119,8 +124,9 @@ fn a_catch_up_after_a_snap_is_told_from_a_contact() {
     let spec = segment_spec(1000, 2, None, None);
     let l = scenario(&spec, 716);
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
-    let nearest = nearest_to_straight(&t);
-    assert!(nearest < 0.02, "nearest {nearest} rad");
+    let (nearest, fastest) = (nearest_to_straight(&t), fastest_approach(&t));
+    eprintln!("nearest {nearest} rad, fastest {fastest} rad/s");
+    assert!(nearest < 0.03 && fastest > 1.0, "nearest {nearest} rad, fastest {fastest} rad/s");
     assert_eq!((t.metrics.false_detections, t.metrics.switches), (0, 0), "{:?}", t.metrics);
     let peak = t.rows.iter().filter(|r| r.t < 5.0).map(|r| r.statistic).fold(f64::MIN, f64::max) / threshold(&l);
     eprintln!("approach: statistic at most {peak} of the threshold");
@@ -248,15 +254,22 @@ fn a_soft_wall_near_the_reach_end_is_still_missed() {
     assert!((0.85..1.0).contains(&peak) && (1.1..1.25).contains(&t.metrics.peak_force_n), "{peak}, {:?}", t.metrics);
 }
 
-/// The model's Coriolis terms grow as 1/|q| at the straight pose (`softsmart_model::segment_dynamics`): a circle that
-/// starts straight and passes within 10⁻⁴ rad of it at 1.6 rad/s (trial 52 of seed 1) has steps the error control
-/// cannot bring under its tolerance at the shortest step. They are counted, in its metrics and the study's figures,
-/// and the summary says so; a trial that keeps away (a wall, trial 12) has none, and then the summary is silent.
+/// The cone's Coriolis terms grow as 1/|q| at the straight pose (`softsmart_model::segment_dynamics` with
+/// `offset.straight_rounding = 0`): on it, a circle whose approach from the rest pose passes within 10⁻⁴ rad of the
+/// straight pose at 1.6 rad/s (trial 52 of seed 1) has steps the error control cannot bring under its tolerance at
+/// the shortest step. They are counted, in its metrics and the study's figures, and the summary says so. With the
+/// default rounding (1°) the same trial has none, nor does a trial that keeps away (a wall, trial 12), and then the
+/// summary is silent.
 #[test]
 fn steps_unresolved_near_the_straight_pose_are_counted_and_said() {
     let spec = segment_spec(300, 1, None, None);
-    let near = run_segment_trial(&scenario(&spec, 52), 0).unwrap().metrics;
+    let mut cone = scenario(&spec, 52);
+    cone.scenario.plant.model.offset.straight_rounding = 0.0;
+    cone.scenario.settings.model.offset.straight_rounding = 0.0;
+    let near = run_segment_trial(&cone, 0).unwrap().metrics;
     assert!(near.unresolved_steps > 0, "{near:?}");
+    let rounded = run_segment_trial(&scenario(&spec, 52), 0).unwrap().metrics;
+    assert_eq!(rounded.unresolved_steps, 0, "{rounded:?}");
     let wall = run_segment_trial(&scenario(&spec, 12), 0).unwrap().metrics;
     assert_eq!(wall.unresolved_steps, 0, "{wall:?}");
     let rec = |trial: u32, metrics| softsmart_study::segment::SegmentRecord {
@@ -267,7 +280,7 @@ fn steps_unresolved_near_the_straight_pose_are_counted_and_said() {
     };
     let said = aggregate(&spec, "1/1", vec![rec(52, near), rec(12, wall)]);
     assert_eq!(said.trials_with_unresolved_steps, 1);
-    assert!(said.summary_line().ends_with("; 1 trials with integration steps unresolved near the straight pose"));
+    assert!(said.summary_line().ends_with("; 1 trials with integration steps unresolved at the shortest step"));
     let silent = aggregate(&spec, "1/1", vec![rec(12, wall)]);
     assert!(!silent.summary_line().contains("unresolved"), "{}", silent.summary_line());
 }
