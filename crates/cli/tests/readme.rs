@@ -777,6 +777,7 @@ fn segment_study_1000_trials() {
     };
     let trial_52 = record(&a, 52);
     assert_eq!(trial_52["metrics"]["unresolved_steps"].as_u64(), Some(0), "README: trial 52 has no unresolved step");
+    let count = |k: u64| if k == 0 { "none".to_string() } else { k.to_string() };
     let text = readme().split_whitespace().collect::<Vec<_>>().join(" ");
     let stated = [
         format!(
@@ -810,42 +811,15 @@ fn segment_study_1000_trials() {
         ),
         format!("{} ({}) above 20°", above(&a, 20.0), above(&b, 20.0)),
         format!(
-            "{} of seed 1's 1000 trials and {} of seed 2's, all circles",
-            n(&a, "trials_with_unresolved_steps"),
-            n(&b, "trials_with_unresolved_steps")
+            "{} of seed 1's 1000 trials, {} of seed 2's and none of the 10⁴ have an unresolved step",
+            count(n(&a, "trials_with_unresolved_steps")),
+            count(n(&b, "trials_with_unresolved_steps"))
         ),
         format!(
             "snaps through the straight pose, gravity pulling the arm off it, and reaches {:.2} rad",
             trial_52["metrics"]["max_error_rad"].as_f64().unwrap()
         ),
     ];
-    // Seed 2's trial 716 is one of its trials with an unresolved step (README).
-    assert!(record(&b, 716)["metrics"]["unresolved_steps"].as_u64() > Some(0), "README: trial 716 has one");
-    // Every trial with unresolved steps is a circle with one, on its approach, at the edge of a vertex's rounding:
-    // 10° from a vertex of the authors' triangle (90°, 210°, 330°), to 0.01° (README).
-    for s in [&a, &b] {
-        let records = s["records"].as_array().unwrap();
-        let unresolved: Vec<_> =
-            records.iter().filter(|r| r["metrics"]["unresolved_steps"].as_u64() > Some(0)).collect();
-        assert!(!unresolved.is_empty());
-        for r in unresolved {
-            let m = &r["metrics"];
-            let at = &m["first_unresolved"];
-            let psi = at["direction_rad"].as_f64().unwrap().to_degrees().rem_euclid(360.0);
-            let edge = [80.0, 100.0, 200.0, 220.0, 320.0, 340.0]
-                .iter()
-                .map(|e: &f64| (psi - e).abs())
-                .fold(f64::MAX, f64::min);
-            assert!(
-                r["draw"]["kind"] == "circle"
-                    && m["unresolved_steps"].as_u64() == Some(1)
-                    && at["t_s"].as_f64().unwrap() < 5.0
-                    && edge < 0.01,
-                "README: trial {} {m}",
-                r["trial"]
-            );
-        }
-    }
     for s in stated {
         assert!(text.contains(&s), "README should state: {s}");
     }

@@ -174,6 +174,29 @@ impl OffsetModel {
         }
     }
 
+    /// Which smooth piece of r(ψ) ψ lies on, 0 to 5: a vertex's rounding or the edge between two roundings. With
+    /// rounded vertices r″ jumps where the piece changes (the rounding is C¹); without, r′ jumps at each vertex,
+    /// which is where the piece changes then.
+    pub fn piece(&self, psi: f64) -> u8 {
+        let psi0 = match self.triangle {
+            Triangle::Authors => -PI / 6.0,
+            Triangle::Paper => -PI,
+            Triangle::Pcc => return 0,
+        };
+        // Vertices at ψ0 + 2πk/3; w is ψ's angle from the nearest.
+        let u = psi - psi0 + PI / 3.0;
+        let k = (u / (TAU / 3.0)).floor();
+        let w = u - k * (TAU / 3.0) - PI / 3.0;
+        let vertex = 2 * (k.rem_euclid(3.0) as u8);
+        if w.abs() < self.vertex_rounding {
+            vertex
+        } else if w > 0.0 {
+            vertex + 1
+        } else {
+            (vertex + 5) % 6
+        }
+    }
+
     /// Largest [`Self::straight_rounding`] accepted (rad): beyond it the fade reaches into the bends the segment
     /// works at (φ(0.3 rad) = 0.30 at θ_r = 0.5 rad).
     pub const MAX_STRAIGHT_ROUNDING: f64 = 0.5;
@@ -255,6 +278,47 @@ mod tests {
         for good in [0.0, OffsetModel::STRAIGHT_ROUNDING, 0.5] {
             OffsetModel { straight_rounding: good, ..sharp }.validate().unwrap();
         }
+    }
+
+    /// The pieces change exactly at the roundings' edges (and, sharp, at the vertices), nowhere else, and r″ (or,
+    /// sharp, r′) jumps there, for both triangles.
+    #[test]
+    fn pieces_change_where_the_curvature_jumps() {
+        let g = Geometry::default();
+        for tri in [Triangle::Authors, Triangle::Paper] {
+            let vertices: [f64; 3] = match tri {
+                Triangle::Authors => [90.0, 210.0, 330.0],
+                _ => [60.0, 180.0, 300.0],
+            };
+            for delta in [0.0, 0.17] {
+                let o = OffsetModel { vertex_rounding: delta, triangle: tri, ..OffsetModel::default() };
+                let edges: Vec<f64> =
+                    vertices.iter().flat_map(|v| [v - delta.to_degrees(), v + delta.to_degrees()]).collect();
+                let mut changes = 0;
+                for k in 0..36_000 {
+                    let (a, b) = ((k as f64 * 0.01).to_radians(), ((k + 1) as f64 * 0.01).to_radians());
+                    if o.piece(a) != o.piece(b) {
+                        changes += 1;
+                        let at = (k as f64 + 0.5) * 0.01;
+                        let near = edges.iter().any(|e| ((at - e).rem_euclid(360.0) + 0.006).rem_euclid(360.0) < 0.012);
+                        assert!(near, "{tri:?} δ {delta}: a piece changes at {at}°");
+                        // r″ (rounded) or r′ (sharp) jumps there: 0.008° to either side (the edge is within
+                        // 0.006° of `at`) they differ by more than a hundred times their smooth change over as far
+                        // on one side.
+                        let i = if delta > 0.0 { 2 } else { 1 };
+                        let r = |deg: f64| o.radial(&g, deg.to_radians())[i];
+                        let (before, after) = (r(at - 0.008), r(at + 0.008));
+                        let smooth = (r(at - 0.008) - r(at - 0.024)).abs();
+                        assert!(
+                            (after - before).abs() > 100.0 * smooth,
+                            "{tri:?} δ {delta} at {at}°: {before} → {after}"
+                        );
+                    }
+                }
+                assert_eq!(changes, if delta > 0.0 { 6 } else { 3 }, "{tri:?} δ {delta}");
+            }
+        }
+        assert_eq!(OffsetModel { triangle: Triangle::Pcc, ..OffsetModel::default() }.piece(1.0), 0);
     }
 
     #[test]

@@ -378,17 +378,27 @@ impl SegmentPlant {
         let mut w4 = nalgebra::Matrix4::<f64>::zeros();
         w4[(0, 2)] = 1.0;
         w4[(1, 3)] = 1.0;
+        // A difference in q across the edge of a vertex's rounding would take the jump of r″ for a slope: there the
+        // difference is one-sided, on s's side. At a sharp vertex the central difference is kept: the arm can
+        // slide along it (`tests::the_rest_pose_balances`), and a one-sided W would push it off.
+        let offset = &self.model.offset;
+        let piece = |y: &[f64; 7]| if offset.vertex_rounding > 0.0 { offset.piece(y[1].atan2(y[0])) } else { 0 };
+        let here = piece(&y);
         for (col, step) in [(0usize, 1e-7), (1, 1e-7), (2, 1e-6), (3, 1e-6)] {
             let (mut yp, mut ym) = (y, y);
             yp[col] += step;
             ym[col] -= step;
-            let (ap, am) = if col < 2 {
-                (self.derivative(&yp, inp), self.derivative(&ym, inp))
+            let (ap, am, span) = if col < 2 {
+                match (piece(&yp) == here, piece(&ym) == here) {
+                    (false, true) => (self.derivative(&y, inp), self.derivative(&ym, inp), step),
+                    (true, false) => (self.derivative(&yp, inp), self.derivative(&y, inp), step),
+                    _ => (self.derivative(&yp, inp), self.derivative(&ym, inp), 2.0 * step),
+                }
             } else {
-                (self.derivative_at(&at_s, &yp, inp), self.derivative_at(&at_s, &ym, inp))
+                (self.derivative_at(&at_s, &yp, inp), self.derivative_at(&at_s, &ym, inp), 2.0 * step)
             };
-            w4[(2, col)] = (ap[2] - am[2]) / (2.0 * step);
-            w4[(3, col)] = (ap[3] - am[3]) / (2.0 * step);
+            w4[(2, col)] = (ap[2] - am[2]) / span;
+            w4[(3, col)] = (ap[3] - am[3]) / span;
         }
         let minv = softsmart_model::segment_dynamics::inverse2(&at_s.inertia);
         let alpha = self.model.identified.alpha;
@@ -715,12 +725,13 @@ mod tests {
         assert!(ratios.windows(2).all(|r| r[1] > r[0]) && ratios[3] >= 3.2, "frozen {frozen:?}, ratios {ratios:?}");
     }
 
-    /// Where the 2-DOF studies' remaining unresolved steps come from (README): the vertices' rounding is C¹, r″
-    /// jumps at its edges, and with it the Coriolis term, most at a small bend where ψ turns fast (here q̈ jumps by
-    /// about 100 rad/s²). A 10-µs ROS3 step across the edge at ψ = −20° (the authors' vertex at 330°, rounded over
-    /// ±10°), 0.03 rad off the straight pose and moving across at 1.6 rad/s (ψ̇ = 53 rad/s), its second stage past
-    /// the edge, has an error estimate above the rigs' tolerance; the same step 5° to either side of the edge,
-    /// where the right-hand side is smooth, is a hundred times below it.
+    /// Why the 2-DOF rig locates the edges of the vertices' rounding (`SegmentRig::edge_crossing`, README): the
+    /// rounding is C¹, r″ jumps at its edges, and with it the Coriolis term, most at a small bend where ψ turns
+    /// fast (here q̈ jumps by about 100 rad/s²). A 10-µs ROS3 step across the edge at ψ = −20° (the authors' vertex
+    /// at 330°, rounded over ±10°), 0.03 rad off the straight pose and moving across at 1.6 rad/s (ψ̇ = 53 rad/s),
+    /// its second stage past the edge, has an error estimate above the rigs' tolerance; the same step 5° to either
+    /// side of the edge, where the right-hand side is smooth, is a hundred times below it. A step whose second
+    /// stage falls short of the edge does not see the jump at all.
     #[test]
     fn a_step_across_the_edge_of_a_vertex_rounding_is_above_the_tolerance() {
         use crate::stepping::{TOL_THETA, TOL_THETA_DOT};
@@ -749,6 +760,35 @@ mod tests {
         for psi in [-25.008, -15.008] {
             let (_, smooth) = norm(psi);
             assert!(smooth < 0.01 * across, "at {psi}°: {smooth} of the tolerance, against {across} across the edge");
+        }
+    }
+
+    /// W's differences in q stay on the state's side of the edge of a vertex's rounding. 10⁻⁶ rad of ψ inside the
+    /// rounding at ψ = −20°, 0.03 rad off the straight pose (a difference of 10⁻⁷ rad in q reaches 3·10⁻⁶ rad of ψ,
+    /// across the edge), W's q-columns equal those 10⁻⁴ rad further inside to 1 % of their size; a central
+    /// difference across would take the jump of q̈ there (about 100 rad/s², the test above) over 2·10⁻⁷ rad for a
+    /// slope of 5·10⁸.
+    #[test]
+    fn the_differences_for_w_do_not_reach_across_the_edge_of_a_vertex_rounding() {
+        let mut plant = SegmentPlant::default();
+        plant.model.offset.vertex_rounding = 10f64.to_radians();
+        let w_at = |psi: f64| {
+            let (d, e) = ([psi.cos(), psi.sin()], [-psi.sin(), psi.cos()]);
+            let s = SegmentState { q: [0.03 * d[0], 0.03 * d[1]], q_dot: [1.6 * e[0], 1.6 * e[1]], p: [0.1; 3] };
+            plant.jacobian(&s, &free([0.1; 3])).1.w4
+        };
+        let edge = (-20f64).to_radians();
+        let (near, far) = (w_at(edge - 1e-6), w_at(edge - 1e-4));
+        let size = (2..4).flat_map(|r| (0..2).map(move |c| (r, c))).map(|i| far[i].abs()).fold(0.0, f64::max);
+        for r in 2..4 {
+            for c in 0..2 {
+                assert!(
+                    (near[(r, c)] - far[(r, c)]).abs() <= 0.01 * size,
+                    "W[{r}][{c}] {} vs {}",
+                    near[(r, c)],
+                    far[(r, c)]
+                );
+            }
         }
     }
 

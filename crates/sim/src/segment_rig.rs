@@ -27,6 +27,10 @@ use crate::stepping::{Hermite, MIN_STEP, TOL_THETA, TOL_THETA_DOT, control, step
 /// timing, one step per control period in smooth motion.
 pub const MAX_STEP: f64 = crate::runner::MAX_STEP;
 
+/// How closely a step is cut to end past the edge of a vertex's rounding (ns): the jump of C acts over at most this
+/// much of it, 10⁻⁵ rad/s at a jump of 100 rad/s² in q̈ (`segment_plant` tests), a tenth of the rate tolerance.
+const EDGE_LOCATION: Nanos = 100;
+
 /// Where a step the error control could not bring under its tolerance at its shortest step began.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -96,13 +100,15 @@ pub struct SegmentRig<C: Link, P: Link> {
     pub peak_force: f64,
     /// The first failure (the integration diverged); the rig then stops advancing.
     pub error: Option<SimError>,
-    /// Steps accepted above the error control's tolerance at its shortest step: a jump of the right-hand side
-    /// (the edge of a vertex's rounding, where r″ jumps), a wall too stiff for that step, or the cone's straight
-    /// pose (`offset.straight_rounding = 0`: the offset's Coriolis terms grow as 1/|q|,
-    /// `softsmart_model::segment_dynamics`).
+    /// Steps accepted above the error control's tolerance at its shortest step: a wall too stiff for that step,
+    /// or the cone's straight pose (`offset.straight_rounding = 0`: the offset's Coriolis terms grow as 1/|q|,
+    /// `softsmart_model::segment_dynamics`). The jumps at the edges of the vertices' rounding are located instead
+    /// ([`Self::edge_crossing`]).
     pub unresolved: u64,
     /// The first of them.
     pub first_unresolved: Option<UnresolvedStep>,
+    /// Where the next step ends, just past the edge of a vertex's rounding ([`Self::edge_crossing`]).
+    edge_end: Option<Nanos>,
 }
 
 impl<C: Link, P: Link> SegmentRig<C, P> {
@@ -159,6 +165,7 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             error: None,
             unresolved: 0,
             first_unresolved: None,
+            edge_end: None,
         };
         r.truth = r.truth_of(initial, 0.0);
         r
@@ -209,17 +216,47 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
             if self.t_int >= at || self.error.is_some() {
                 return;
             }
+            // An edge of a vertex's rounding located ahead ends the step as an obstacle event does.
+            self.edge_end = self.edge_end.filter(|&e| e > self.t_int);
+            let event = self.events.iter().copied().find(|&e| e > self.t_int);
             let to = step_end(
                 self.t_int,
                 now,
                 [self.delay, self.max_step, self.h_hint],
                 self.pending.front().map(|c| c.0),
-                self.events.iter().copied().find(|&e| e > self.t_int),
+                match (event, self.edge_end) {
+                    (Some(a), Some(b)) => Some(a.min(b)),
+                    (a, b) => a.or(b),
+                },
             );
             if self.step(to) {
                 self.resolve_frames();
             }
         }
+    }
+
+    /// Where the step from `t_int` to `to` (giving `next`) should end instead, if it crosses the edge of a vertex's
+    /// rounding: the first instant, to [`EDGE_LOCATION`], at which a step from `t_int` ends past it (bisected on
+    /// the step's length, about 17 ROS3 steps from 10 ms), when that is more than `EDGE_LOCATION` before `to`. The
+    /// next step ends there, however short ([`Self::edge_end`]). A sharp vertex is left to the error control: the
+    /// arm can slide along it (Filippov's motion, `segment_plant` tests), crossing it at every step.
+    fn edge_crossing(&self, to: Nanos, next: &SegmentState, inp: &SegmentInputs) -> Option<Nanos> {
+        let offset = &self.plant.model.offset;
+        if offset.vertex_rounding == 0.0 || to - self.t_int <= EDGE_LOCATION {
+            return None;
+        }
+        let piece = |q: [f64; 2]| offset.piece(q[1].atan2(q[0]));
+        let start = piece(self.state.q);
+        if piece(next.q) == start {
+            return None;
+        }
+        let (mut before, mut past) = (self.t_int, to);
+        while past - before > EDGE_LOCATION {
+            let mid = before + (past - before) / 2;
+            let (at, _) = self.plant.ros3_step_estimated(&self.state, secs(mid - self.t_int), inp);
+            if piece(at.q) == start { before = mid } else { past = mid }
+        }
+        (to - past > EDGE_LOCATION).then_some(past)
     }
 
     /// One ROS3 step from `t_int` to `to` with the inputs constant; false (and nothing changed but the step hint)
@@ -243,6 +280,15 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
                     return false;
                 }
             }
+        }
+        // The edge of a vertex's rounding within the step, where r″ and with it C jump (the rounding is C¹): the
+        // error estimate sees such a jump only when the step's second stage lands past it, and no step shrinks
+        // it. The step is cut to end just past the edge (`EDGE_LOCATION`), both its stages before it, and the next
+        // begins on the edge's other side (with W's differences on that side, `SegmentPlant::jacobian`). A step
+        // across more than one edge (near the straight pose ψ can sweep past several) is cut at one of them.
+        if let Some(end) = self.edge_crossing(to, &next, &inp) {
+            self.edge_end = Some(end);
+            return false;
         }
         match control(norm, to - self.t_int, self.h_hint, self.max_step) {
             Err(retry) => {

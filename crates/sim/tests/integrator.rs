@@ -215,19 +215,17 @@ fn segment_worst(l: &softsmart_sim::segment_run::LoadedSegmentScenario, max_step
 
 /// The 2-DOF rig's default step (ROS3 up to 10 ms with the planar rig's error control, frames and reports on the
 /// steps' Hermite interpolants) against steps of at most 0.1 ms, noise off, at every tick: SMART on the whole
-/// circle (45 s) within 5e-6 rad and the open-loop excitation of all three chambers (64 s) within 1.5e-5 rad, 10
-/// times below the capture's noise (2.8e-6 and 1.04e-5 rad when written: the excitation passes 1.5° from the
-/// straight pose, inside the fade of its rounding, whose R_θθ = r·φ″ reaches 180 m/rad², and then swings across
-/// the edge of a vertex's rounding at 2.8°; 6.4e-6 rad with the cone), and the wall's contact until SMART's
-/// detection within 1e-6 rad (3.8e-7). The planar rig keeps 1e-7. On the circle the rows and the frames the
-/// controller reads are the steps' interpolants (steps cut at every frame and report: 2e-7 rad, at about twice
-/// the steps). The excitation's error grows where it swings fast across a vertex of the chambers' triangle,
-/// where r′ and with it G has a corner that no step meets (a tenth of the tolerance: 2.2e-6 rad, at 1.45 times
-/// the cost), and decays after.
+/// circle (45 s) and the open-loop excitation of all three chambers (64 s) within 5e-7 rad, 300 times below the
+/// capture's noise (2.3e-7 and 9.8e-8 rad when written), and the wall's contact until SMART's detection within
+/// 1e-6 rad (7.7e-8). The planar rig keeps 1e-7. On the circle the rows and the frames the controller reads are
+/// the steps' interpolants. The rig locates the edges of the vertices' rounding, where r″ and with it C jump
+/// (`SegmentRig::edge_crossing`): before it did, the error control saw such a jump only when a step's second
+/// stage landed past it, and the two ran 2.8e-6 and 1.0e-5 rad apart, the error rising at each edge the
+/// excitation swept across a few degrees off the straight pose.
 #[test]
 fn the_2dof_default_step_stays_within_microradians_of_the_fine_reference() {
     let max = softsmart_sim::segment_rig::MAX_STEP;
-    for (name, bound) in [("circle-smart.toml", 5e-6), ("excitation-segment.toml", 1.5e-5)] {
+    for (name, bound) in [("circle-smart.toml", 5e-7), ("excitation-segment.toml", 5e-7)] {
         let d = segment_worst(&segment(name), max);
         eprintln!("{name}: {d:e} rad");
         assert!(d <= bound, "{name}: {d:e} rad");
