@@ -125,7 +125,6 @@ fn a_catch_up_after_a_snap_is_told_from_a_contact() {
     let l = scenario(&spec, 716);
     let t = softsmart_sim::segment_run::run_segment_trial(&l, 0).unwrap();
     let (nearest, fastest) = (nearest_to_straight(&t), fastest_approach(&t));
-    eprintln!("nearest {nearest} rad, fastest {fastest} rad/s");
     assert!(nearest < 0.03 && fastest > 1.0, "nearest {nearest} rad, fastest {fastest} rad/s");
     assert_eq!((t.metrics.false_detections, t.metrics.switches), (0, 0), "{:?}", t.metrics);
     let peak = t.rows.iter().filter(|r| r.t < 5.0).map(|r| r.statistic).fold(f64::MIN, f64::max) / threshold(&l);
@@ -268,6 +267,9 @@ fn steps_unresolved_near_the_straight_pose_are_counted_and_said() {
     cone.scenario.settings.model.offset.straight_rounding = 0.0;
     let near = run_segment_trial(&cone, 0).unwrap().metrics;
     assert!(near.unresolved_steps > 0, "{near:?}");
+    // The first of them where the cone is: on the approach, within 10⁻³ rad of the straight pose.
+    let first = near.first_unresolved.expect("where the first unresolved step began");
+    assert!(first.t_s < 5.0 && first.bend_rad < 1e-3, "{first:?}");
     let rounded = run_segment_trial(&scenario(&spec, 52), 0).unwrap().metrics;
     assert_eq!(rounded.unresolved_steps, 0, "{rounded:?}");
     let wall = run_segment_trial(&scenario(&spec, 12), 0).unwrap().metrics;
