@@ -14,10 +14,10 @@
 //! With a straight-pose rounding θ_r ([`OffsetModel::straight_rounding`]) r_s(ψ) is replaced by
 //! R(θ, ψ) = r_s(ψ)·φ(θ), φ = 1 − e^(−θ²/θ_r²) ([`Fade`]): ∂l/∂θ gains ∂R/∂θ·sin x, and ∂l/∂ψ = ∂R/∂ψ·sin x.
 //!
-//! Without that rounding the offset is not analytic at the straight pose: the layer the segment hinges on sits r(ψ) from the centre on
-//! the side it bends to, so the height is L + r_s(ψ)·θ + O(θ²), a cone over q = 0, and r(ψ) has corners at the
-//! triangle's vertices. The Jacobian is bounded there but depends on the direction of approach; at q = 0 it is
-//! the limit along ψ = 0, as [`crate::bend_from_positions`] takes ψ = 0 for a straight arm.
+//! Without that rounding the offset is not analytic at the straight pose: the layer the segment hinges on sits r(ψ)
+//! from the centre on the side it bends to, so the height is L + r_s(ψ)·θ + O(θ²), a cone over q = 0, and r(ψ) has
+//! corners at the triangle's vertices. The Jacobian is bounded there but depends on the direction of approach; at
+//! q = 0 it is the limit along ψ = 0, as [`crate::bend_from_positions`] takes ψ = 0 for a straight arm.
 //!
 //! The dynamics built on these (C(q, q̇)·q̇, which through the offset's ψ-dependence grows as 1/θ near the straight
 //! pose, and the control form) are [`crate::segment_dynamics`]'s.
@@ -176,8 +176,9 @@ impl SegmentKinematics {
     }
 
     /// M(q) (kg·m²) for the lumped mass at the chord midpoint, p_m = p_top/2: m·(J_mᵀ·J_m + (R²/4)·I), J_m =
-    /// J/2 (R = r_s without a straight-pose rounding). In the plane ψ, d·M·d is the planar M(θ₁) = m·(r_s²/4 + h² + l²/4) (SPEC §2). The r_s²/4 term, the
-    /// paper's, taken isotropic (m·r_s²/8·|q̇|² of kinetic energy): a choice, which the planar case cannot decide.
+    /// J/2 (R = r_s without a straight-pose rounding). In the plane ψ, d·M·d is the planar M(θ₁) =
+    /// m·(r_s²/4 + h² + l²/4) (SPEC §2). The r_s²/4 term, the paper's, taken isotropic (m·r_s²/8·|q̇|² of kinetic
+    /// energy): a choice, which the planar case cannot decide.
     pub fn inertia(&self, geometry: &Geometry) -> [[f64; 2]; 2] {
         let j = &self.jacobian;
         let m = geometry.mass;

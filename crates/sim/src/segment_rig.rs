@@ -103,7 +103,7 @@ pub struct SegmentRig<C: Link, P: Link> {
     /// Steps accepted above the error control's tolerance at its shortest step: a wall too stiff for that step,
     /// or the cone's straight pose (`offset.straight_rounding = 0`: the offset's Coriolis terms grow as 1/|q|,
     /// `softsmart_model::segment_dynamics`). The jumps at the edges of the vertices' rounding are located instead
-    /// ([`Self::edge_crossing`]).
+    /// (`SegmentRig::edge_crossing`).
     pub unresolved: u64,
     /// The first of them.
     pub first_unresolved: Option<UnresolvedStep>,
