@@ -22,8 +22,8 @@
 //! z_θθ += 2R_θ·cos θ + R_θθ·sin θ, X_e += R_θ·θ·s₂, X_d += R_θψ·θ·s₂, X_z += R_θψ·sinc θ, Y_z += R_θ·sinc θ
 //! (s₂ = (1 − cos θ)/θ²), and the isotropic part μ_θ·(ω_d·q̇ − ½|q̇|²·d), μ_θ = m·R·R_θ/2. The cone's 1/θ then
 //! multiplies φ, and φ/θ → 0: the terms are bounded through the straight pose (tested) and the energy is
-//! conserved across it (tested). In a fixed plane the d-component equals the planar
-//! ½M′θ̇² with its sign flipped (θ₁ = −|q|), to 1e-12 (tested).
+//! conserved across it (tested). In a fixed plane the d-component equals the planar ½M′θ̇² with its sign flipped
+//! (θ₁ = −|q|), to 1e-12, for the cone at every bend and with the rounding beyond its fade (tested).
 //!
 //! Only the paper's constant k, d and α are modelled here (`Terms::is_constant`).
 
