@@ -219,6 +219,40 @@ pub(crate) mod tests {
         ]
     }
 
+    /// The Jacobian at q = θ·(cos ψ, sin ψ) against central differences of the top-plate centre of step `h` (rad),
+    /// to `tol` (m/rad) per entry.
+    fn assert_jacobian_is_the_derivative(g: &Geometry, o: &OffsetModel, theta: f64, psi_deg: f64, h: f64, tol: f64) {
+        let psi = f64::to_radians(psi_deg);
+        let q = [theta * psi.cos(), theta * psi.sin()];
+        let s = SegmentKinematics::new(g, o, q);
+        for c in 0..2 {
+            let (mut qp, mut qm) = (q, q);
+            qp[c] += h;
+            qm[c] -= h;
+            let (pp, pm) = (SegmentKinematics::new(g, o, qp).top, SegmentKinematics::new(g, o, qm).top);
+            for i in 0..3 {
+                let fd = (pp[i] - pm[i]) / (2.0 * h);
+                assert!(
+                    (s.jacobian[i][c] - fd).abs() < tol,
+                    "{o:?} θ {theta} ψ {psi_deg}°: J[{i}][{c}] {} vs {fd}",
+                    s.jacobian[i][c]
+                );
+            }
+        }
+    }
+
+    /// 10⁻¹² rad off the straight pose along ψ (rad) the Jacobian is the PCC segment's, (L/2)·I sideways and nothing
+    /// vertical, to 1e-13 m/rad.
+    fn assert_isotropic_at_the_straight_pose(g: &Geometry, o: &OffsetModel, psi: f64) {
+        let s = SegmentKinematics::new(g, o, [1e-12 * psi.cos(), 1e-12 * psi.sin()]);
+        let want = [[0.5 * g.length, 0.0], [0.0, 0.5 * g.length], [0.0, 0.0]];
+        for (row, want_row) in s.jacobian.iter().zip(&want) {
+            for (got, w) in row.iter().zip(want_row) {
+                assert!((got - w).abs() < 1e-13, "ψ {psi}: J = {:?}", s.jacobian);
+            }
+        }
+    }
+
     /// The offsets with the straight pose rounded over θ_r (rad), with and without rounded vertices: the models
     /// the straight-pose tests run on.
     pub(crate) fn rounded_models() -> [OffsetModel; 3] {
@@ -268,34 +302,11 @@ pub(crate) mod tests {
         let g = Geometry::default();
         for o in rounded_models() {
             for (theta, psi_deg) in [(0.004, 10.0), (0.012, 75.0), (0.02, 200.0), (0.05, 304.0), (0.1, 160.0)] {
-                let psi = f64::to_radians(psi_deg);
-                let q = [theta * psi.cos(), theta * psi.sin()];
-                let s = SegmentKinematics::new(&g, &o, q);
                 let h = if theta <= 0.005 { 1e-7 } else { 1e-6 };
-                for c in 0..2 {
-                    let (mut qp, mut qm) = (q, q);
-                    qp[c] += h;
-                    qm[c] -= h;
-                    let (pp, pm) = (SegmentKinematics::new(&g, &o, qp).top, SegmentKinematics::new(&g, &o, qm).top);
-                    for i in 0..3 {
-                        let fd = (pp[i] - pm[i]) / (2.0 * h);
-                        assert!(
-                            (s.jacobian[i][c] - fd).abs() < 1e-7,
-                            "{o:?} θ {theta} ψ {psi_deg}°: J[{i}][{c}] {} vs {fd}",
-                            s.jacobian[i][c]
-                        );
-                    }
-                }
+                assert_jacobian_is_the_derivative(&g, &o, theta, psi_deg, h, 1e-7);
             }
             for k in 0..12 {
-                let psi = (30.0 * k as f64 + 5.0).to_radians();
-                let s = SegmentKinematics::new(&g, &o, [1e-12 * psi.cos(), 1e-12 * psi.sin()]);
-                let want = [[0.5 * g.length, 0.0], [0.0, 0.5 * g.length], [0.0, 0.0]];
-                for (row, want_row) in s.jacobian.iter().zip(&want) {
-                    for (got, w) in row.iter().zip(want_row) {
-                        assert!((got - w).abs() < 1e-13, "ψ {psi}: J = {:?}", s.jacobian);
-                    }
-                }
+                assert_isotropic_at_the_straight_pose(&g, &o, (30.0 * k as f64 + 5.0).to_radians());
             }
         }
     }
@@ -402,24 +413,7 @@ pub(crate) mod tests {
         let g = Geometry::default();
         for o in models() {
             for (theta, psi_deg) in [(0.3, 10.0), (0.05, 75.0), (1.2, 200.0), (0.6, 304.0), (2.5, 160.0)] {
-                let psi = f64::to_radians(psi_deg);
-                let q = [theta * psi.cos(), theta * psi.sin()];
-                let s = SegmentKinematics::new(&g, &o, q);
-                let h = 1e-6;
-                for c in 0..2 {
-                    let (mut qp, mut qm) = (q, q);
-                    qp[c] += h;
-                    qm[c] -= h;
-                    let (pp, pm) = (SegmentKinematics::new(&g, &o, qp).top, SegmentKinematics::new(&g, &o, qm).top);
-                    for i in 0..3 {
-                        let fd = (pp[i] - pm[i]) / (2.0 * h);
-                        assert!(
-                            (s.jacobian[i][c] - fd).abs() < 1e-8,
-                            "θ {theta} ψ {psi_deg}°: J[{i}][{c}] {} vs {fd}",
-                            s.jacobian[i][c]
-                        );
-                    }
-                }
+                assert_jacobian_is_the_derivative(&g, &o, theta, psi_deg, 1e-6, 1e-8);
             }
         }
     }
@@ -469,15 +463,7 @@ pub(crate) mod tests {
         let g = Geometry::default();
         let pcc = OffsetModel { triangle: Triangle::Pcc, ..OffsetModel::default() };
         for k in 0..12 {
-            let psi = (30.0 * k as f64).to_radians();
-            let q = [1e-12 * psi.cos(), 1e-12 * psi.sin()];
-            let s = SegmentKinematics::new(&g, &pcc, q);
-            let want = [[0.5 * g.length, 0.0], [0.0, 0.5 * g.length], [0.0, 0.0]];
-            for (row, want_row) in s.jacobian.iter().zip(&want) {
-                for (got, w) in row.iter().zip(want_row) {
-                    assert!((got - w).abs() < 1e-13, "ψ {psi}: J = {:?}", s.jacobian);
-                }
-            }
+            assert_isotropic_at_the_straight_pose(&g, &pcc, (30.0 * k as f64).to_radians());
         }
         let o = OffsetModel { straight_rounding: 0.0, ..OffsetModel::default() };
         let s = SegmentKinematics::new(&g, &o, [0.0, 0.0]);

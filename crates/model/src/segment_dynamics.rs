@@ -356,34 +356,7 @@ mod tests {
                 let psi = f64::to_radians(psi_deg);
                 let q = [theta * psi.cos(), theta * psi.sin()];
                 let t = SegmentTerms::new(&g, &o, q, qd);
-                let h = 1e-6;
-                let dm = |c: usize| {
-                    let (mut qp, mut qm) = (q, q);
-                    qp[c] += h;
-                    qm[c] -= h;
-                    let mp = SegmentKinematics::new(&g, &o, qp).inertia(&g);
-                    let mm = SegmentKinematics::new(&g, &o, qm).inertia(&g);
-                    let mut out = [[0.0; 2]; 2];
-                    for a in 0..2 {
-                        for b in 0..2 {
-                            out[a][b] = (mp[a][b] - mm[a][b]) / (2.0 * h);
-                        }
-                    }
-                    out
-                };
-                let (d0, d1) = (dm(0), dm(1));
-                let quad = |m: &[[f64; 2]; 2]| {
-                    let v = mul2(m, qd);
-                    qd[0] * v[0] + qd[1] * v[1]
-                };
-                let mut mdot = [[0.0; 2]; 2];
-                for a in 0..2 {
-                    for b in 0..2 {
-                        mdot[a][b] = d0[a][b] * qd[0] + d1[a][b] * qd[1];
-                    }
-                }
-                let md = mul2(&mdot, qd);
-                let want = [md[0] - 0.5 * quad(&d0), md[1] - 0.5 * quad(&d1)];
+                let (want, half_power) = lagrange(&g, &o, q, qd, 1e-6);
                 let scale = g.mass * g.length * g.length * (qd[0] * qd[0] + qd[1] * qd[1]);
                 for i in 0..2 {
                     assert!(
@@ -394,7 +367,7 @@ mod tests {
                 }
                 // Power: q̇ᵀCq̇ = ½q̇ᵀṀq̇.
                 let power = qd[0] * t.coriolis[0] + qd[1] * t.coriolis[1];
-                assert!((power - 0.5 * quad(&mdot)).abs() <= 1e-6 * scale);
+                assert!((power - half_power).abs() <= 1e-6 * scale);
             }
         }
     }
@@ -418,7 +391,7 @@ mod tests {
                 let q = [theta * psi.cos(), theta * psi.sin()];
                 let t = SegmentTerms::new(&g, &o, q, qd);
                 let h = if theta <= 0.005 { 1e-7 } else { 1e-6 };
-                let want = lagrange(&g, &o, q, qd, h);
+                let (want, _) = lagrange(&g, &o, q, qd, h);
                 let scale = g.mass * g.length * g.length * (qd[0] * qd[0] + qd[1] * qd[1]);
                 for i in 0..2 {
                     assert!(
@@ -431,8 +404,17 @@ mod tests {
         }
     }
 
-    /// Ṁq̇ − ½∇(q̇ᵀMq̇) with ∂M/∂q by central differences of step `h` (rad).
-    fn lagrange(g: &Geometry, o: &OffsetModel, q: [f64; 2], qd: [f64; 2], h: f64) -> [f64; 2] {
+    /// One classical RK4 step of `h` (s) of y′ = `rhs`(y), y = (q, q̇).
+    fn rk4(rhs: &impl Fn([f64; 4]) -> [f64; 4], y: [f64; 4], h: f64) -> [f64; 4] {
+        let k1 = rhs(y);
+        let k2 = rhs(core::array::from_fn(|i| y[i] + 0.5 * h * k1[i]));
+        let k3 = rhs(core::array::from_fn(|i| y[i] + 0.5 * h * k2[i]));
+        let k4 = rhs(core::array::from_fn(|i| y[i] + h * k3[i]));
+        core::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+    }
+
+    /// Lagrange's Ṁq̇ − ½∇(q̇ᵀMq̇), and ½q̇ᵀṀq̇, with ∂M/∂q by central differences of step `h` (rad).
+    fn lagrange(g: &Geometry, o: &OffsetModel, q: [f64; 2], qd: [f64; 2], h: f64) -> ([f64; 2], f64) {
         let dm = |c: usize| {
             let (mut qp, mut qm) = (q, q);
             qp[c] += h;
@@ -459,7 +441,7 @@ mod tests {
             }
         }
         let md = mul2(&mdot, qd);
-        [md[0] - 0.5 * quad(&d0), md[1] - 0.5 * quad(&d1)]
+        ([md[0] - 0.5 * quad(&d0), md[1] - 0.5 * quad(&d1)], 0.5 * quad(&mdot))
     }
 
     /// The limit at the straight pose: passing through it at 1.6 rad/s, |C·q̇| stays below 2·m·L·r_max·|q̇|²/θ_r
@@ -534,11 +516,7 @@ mod tests {
                 let mut kinks = 0;
                 let h = 1e-5;
                 for _ in 0..30_000 {
-                    let k1 = rhs(y);
-                    let k2 = rhs(core::array::from_fn(|i| y[i] + 0.5 * h * k1[i]));
-                    let k3 = rhs(core::array::from_fn(|i| y[i] + 0.5 * h * k2[i]));
-                    let k4 = rhs(core::array::from_fn(|i| y[i] + h * k3[i]));
-                    let next = core::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+                    let next = rk4(&rhs, y, h);
                     let after = model.segment_energy([next[0], next[1]], [next[2], next[3]], p);
                     if rounded(&y) == rounded(&next) {
                         change += (after - en).abs();
@@ -592,11 +570,7 @@ mod tests {
             let (mut drift, mut psi_lo, mut psi_hi): (f64, f64, f64) = (0.0, f64::INFINITY, f64::NEG_INFINITY);
             let h = 1e-5;
             for _ in 0..30_000 {
-                let k1 = rhs(y);
-                let k2 = rhs(core::array::from_fn(|i| y[i] + 0.5 * h * k1[i]));
-                let k3 = rhs(core::array::from_fn(|i| y[i] + 0.5 * h * k2[i]));
-                let k4 = rhs(core::array::from_fn(|i| y[i] + h * k3[i]));
-                y = core::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+                y = rk4(&rhs, y, h);
                 let e = model.segment_energy([y[0], y[1]], [y[2], y[3]], p);
                 drift = drift.max((e - e0).abs());
                 let kinetic = e - model.segment_energy([y[0], y[1]], [0.0, 0.0], p);

@@ -572,6 +572,12 @@ mod tests {
         }
     }
 
+    /// The inputs the evaluation tests take at t = 1 s: chamber 1 commanded to 0.1 MPa, the others to 0.01 MPa,
+    /// no pressure rate given.
+    fn inputs<'a>(obstacles: &'a [Obstacle], bend: &'a Bend, hysteresis: Hysteresis) -> Inputs<'a> {
+        Inputs { command: [0.1, 0.01, 0.01], obstacles, t: 1.0, bend, pressure_rate: None, hysteresis }
+    }
+
     /// A stiff plate (2000 N/m, Hunt–Crossley damping 5 s/m) met at bend `angle`, there from the start.
     fn plate(angle: f64) -> ObstacleSpec {
         ObstacleSpec {
@@ -597,14 +603,7 @@ mod tests {
         let theta = rest - 0.1;
         let at = |specs: &[ObstacleSpec]| {
             let obstacles: Vec<Obstacle> = specs.iter().map(|s| Obstacle::new(*s, &plant.model, plant.psi)).collect();
-            let inp = Inputs {
-                command: [0.1, 0.01, 0.01],
-                obstacles: &obstacles,
-                t: 1.0,
-                bend: &bend,
-                pressure_rate: None,
-                hysteresis: Hysteresis::default(),
-            };
+            let inp = inputs(&obstacles, &bend, Hysteresis::default());
             plant.evaluation(&State { theta, theta_dot: 0.0, p: [0.08, 0.01, 0.01] }, &inp).clearance
         };
         let (deep, near) = (at(&[plate(theta + 0.05)]), at(&[plate(theta - 0.001)]));
@@ -622,14 +621,7 @@ mod tests {
             let obstacles: Vec<Obstacle> =
                 spec.into_iter().map(|s| Obstacle::new(s, &plant.model, plant.psi)).collect();
             for (theta, theta_dot) in [(rest - 0.05, 0.02), (rest - 0.12, -0.3), (rest - 0.11, 0.0), (0.3, 1.5)] {
-                let inp = Inputs {
-                    command: [0.1, 0.01, 0.01],
-                    obstacles: &obstacles,
-                    t: 1.0,
-                    bend: &bend,
-                    pressure_rate: None,
-                    hysteresis: Hysteresis { z: theta + 0.05, set: -0.05 },
-                };
+                let inp = inputs(&obstacles, &bend, Hysteresis { z: theta + 0.05, set: -0.05 });
                 let y = State { theta, theta_dot, p: [0.08, 0.01, 0.01] };
                 let e = plant.evaluate_with_partials(&y, &inp);
                 let acc = |t: f64, v: f64| plant.acceleration(&State { theta: t, theta_dot: v, ..y }, &inp).0;

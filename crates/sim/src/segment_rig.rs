@@ -224,10 +224,7 @@ impl<C: Link, P: Link> SegmentRig<C, P> {
                 now,
                 [self.delay, self.max_step, self.h_hint],
                 self.pending.front().map(|c| c.0),
-                match (event, self.edge_end) {
-                    (Some(a), Some(b)) => Some(a.min(b)),
-                    (a, b) => a.or(b),
-                },
+                event.into_iter().chain(self.edge_end).min(),
             );
             if self.step(to) {
                 self.resolve_frames();
