@@ -62,18 +62,33 @@ fn bad_settings_and_logs_are_refused_and_out_is_left_alone() {
     let rows = softsmart_data::synthetic::contact_and_release();
     std::fs::write(&log, softsmart_data::synthetic::authors_log_text(&rows, &Default::default(), &Default::default()))
         .unwrap();
+    // The same log with its clock jumping 10⁶ s after row 100.
+    let gap = out.join("gap.txt");
+    let mut jumped = rows.clone();
+    jumped.iter_mut().skip(100).for_each(|r| r.t += 1e6);
+    std::fs::write(
+        &gap,
+        softsmart_data::synthetic::authors_log_text(&jumped, &Default::default(), &Default::default()),
+    )
+    .unwrap();
     let garbage = out.join("garbage.txt");
     std::fs::write(&garbage, "1|2|3|\nhello\n").unwrap();
     for args in [
         vec!["replay".into(), log.clone(), "--controller".into(), "smart".into(), "--settings".into(), bad.clone()],
         vec!["replay".into(), garbage.clone(), "--controller".into(), "smc".into()],
         vec!["replay".into(), out.join("missing.txt"), "--controller".into(), "smc".into()],
+        vec!["replay".into(), gap.clone(), "--controller".into(), "smart".into()],
+        vec!["replay".into(), log.clone(), "--controller".into(), "smart".into(), "--max-gap".into(), "-1".into()],
     ] {
         let st = bin().args(&args).arg("--out").arg(out.join("r")).output().unwrap();
         let err = String::from_utf8_lossy(&st.stderr);
         assert!(!st.status.success() && !err.contains("panicked") && err.len() > 20, "{args:?}: {err}");
         assert!(!out.join("r").exists(), "nothing written on error");
     }
+    let st =
+        bin().arg("replay").arg(&gap).args(["--controller", "smart", "--out"]).arg(out.join("r")).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(err.contains("gap.txt:") && err.contains("expected rows at most 1 s apart"), "{err}");
     assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "mine");
     let _ = std::fs::remove_dir_all(&out);
 }

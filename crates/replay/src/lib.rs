@@ -33,6 +33,38 @@ pub enum ReplayError {
     /// The settings are invalid.
     #[error("settings: {0}")]
     Settings(ControlError),
+    /// Two rows further apart than [`ReplayOptions::max_gap_s`], with ticks interpolated between them.
+    #[error(
+        "{file}:{line}: t = {t} s comes {gap_s} s after the previous row's {previous_t} s: expected rows at most \
+         {max_gap_s} s apart, since the replay would run {ticks} controller ticks on measurements interpolated across \
+         the gap (a log with gaps: raise the limit, or replay one tick per row)"
+    )]
+    Gap {
+        /// The log.
+        file: String,
+        /// 1-based line of the row after the gap.
+        line: usize,
+        /// Its time (s).
+        t: f64,
+        /// The previous row's time (s).
+        previous_t: f64,
+        /// t − previous_t (s).
+        gap_s: f64,
+        /// The limit (s).
+        max_gap_s: f64,
+        /// The ticks the gap would have taken.
+        ticks: f64,
+    },
+    /// An option is out of range.
+    #[error("replay option {field} = {value}: expected {expected}")]
+    InvalidOption {
+        /// Which.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        expected: &'static str,
+    },
 }
 
 /// How many controller ticks to run per log row.
@@ -46,10 +78,34 @@ pub enum TicksPerRow {
 }
 
 /// Replay options.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReplayOptions {
     /// Ticks per row.
     pub ticks_per_row: TicksPerRow,
+    /// Longest time between two rows that [`TicksPerRow::Auto`] fills with interpolated ticks (s). **Choice**: 1 s,
+    /// 100 ticks at 100 Hz. Across a longer gap the logger lost the run, and filling it would feed the controller
+    /// measurements no sensor saw, for as long as the gap lasts: a 10⁶-s clock jump took 10⁸ ticks and 20 s.
+    pub max_gap_s: f64,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        Self { ticks_per_row: TicksPerRow::Auto, max_gap_s: 1.0 }
+    }
+}
+
+impl ReplayOptions {
+    /// Checks every field; returns the first wrong one.
+    pub fn validate(&self) -> Result<(), ReplayError> {
+        if !(self.max_gap_s.is_finite() && self.max_gap_s > 0.0) {
+            return Err(ReplayError::InvalidOption {
+                field: "max_gap_s",
+                value: self.max_gap_s,
+                expected: "a finite time > 0 s",
+            });
+        }
+        Ok(())
+    }
 }
 
 /// One replayed row: what was logged beside what the replay computed.
@@ -159,6 +215,7 @@ pub fn replay(
     settings: &Settings,
     opts: &ReplayOptions,
 ) -> Result<Replay, ReplayError> {
+    opts.validate()?;
     if log.kind != LogKind::ClosedLoop {
         return Err(ReplayError::NotClosedLoop { file: log.file.clone() });
     }
@@ -184,7 +241,21 @@ pub fn replay(
             None => 0.0,
         };
         let n = match (prev, opts.ticks_per_row) {
-            (Some(p), TicksPerRow::Auto) => (((now.0 - p.0) / settings.period).round() as usize).max(1),
+            (Some(p), TicksPerRow::Auto) => {
+                let gap_s = now.0 - p.0;
+                if gap_s > opts.max_gap_s {
+                    return Err(ReplayError::Gap {
+                        file: log.file.clone(),
+                        line: row.line,
+                        t: now.0,
+                        previous_t: p.0,
+                        gap_s,
+                        max_gap_s: opts.max_gap_s,
+                        ticks: (gap_s / settings.period).round(),
+                    });
+                }
+                ((gap_s / settings.period).round() as usize).max(1)
+            }
             _ => 1,
         };
         let mut last: Option<(Telemetry, Command)> = None;

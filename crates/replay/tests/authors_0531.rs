@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use softsmart_control::{ControllerKind, Settings};
 use softsmart_data::{ReadOptions, read_authors_log};
-use softsmart_replay::{ReplayOptions, replay};
+use softsmart_replay::{ReplayError, ReplayOptions, TicksPerRow, replay};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -127,4 +127,41 @@ fn replay_runs_on_a_synthetic_log() {
     let d = r.summary.first_detection_log_s.unwrap();
     assert!((d - 4.52).abs() < 0.011, "first logged detection at {d} s");
     assert!((0.0..=1.0).contains(&r.summary.mode_agreement) && r.summary.tau_hat_rms_diff_nm.is_finite());
+}
+
+/// A clock gap (here 10⁶ s after row 200, as a logger's clock jump would make) is refused at the row after it, with
+/// the file, line and times, instead of 10⁸ interpolated ticks; a gap under the limit is filled, and one tick per
+/// row runs across any gap (the controller bounds a stalled clock's dt itself).
+#[test]
+fn a_clock_gap_is_refused_with_its_line_and_filled_below_the_limit() {
+    use softsmart_data::synthetic::{authors_log_text, contact_and_release};
+    let with_gap = |gap: f64| {
+        let mut rows = contact_and_release();
+        for r in rows.iter_mut().skip(200) {
+            r.t += gap;
+        }
+        let text = authors_log_text(&rows, &Default::default(), &Default::default());
+        softsmart_data::authors::parse_authors_log("gap.txt", &text, &ReadOptions::default()).unwrap()
+    };
+    let l = with_gap(1e6);
+    let (t_before, t_after, line) = (l.rows[199].t, l.rows[200].t, l.rows[200].line);
+    let e = replay(&l, ControllerKind::Smart, &Settings::default(), &ReplayOptions::default()).unwrap_err();
+    match &e {
+        ReplayError::Gap { file, line: at, t, previous_t, max_gap_s, .. } => {
+            assert_eq!((file.as_str(), *at, *t, *previous_t, *max_gap_s), ("gap.txt", line, t_after, t_before, 1.0));
+        }
+        other => panic!("expected a gap, got {other}"),
+    }
+    assert!(e.to_string().starts_with(&format!("gap.txt:{line}: ")), "{e}");
+    let one = ReplayOptions { ticks_per_row: TicksPerRow::One, ..ReplayOptions::default() };
+    let r = replay(&l, ControllerKind::Smart, &Settings::default(), &one).unwrap();
+    assert_eq!(r.summary.ticks, l.rows.len());
+    // 0.9 s is filled with its 90 ticks (the rows are 20 ms apart: one or two ticks each).
+    let l = with_gap(0.9);
+    let plain = replay(&with_gap(0.0), ControllerKind::Smart, &Settings::default(), &ReplayOptions::default()).unwrap();
+    let r = replay(&l, ControllerKind::Smart, &Settings::default(), &ReplayOptions::default()).unwrap();
+    assert_eq!(r.summary.ticks, plain.summary.ticks + 90);
+    let bad = ReplayOptions { max_gap_s: 0.0, ..ReplayOptions::default() };
+    let e = replay(&l, ControllerKind::Smart, &Settings::default(), &bad).unwrap_err();
+    assert!(matches!(e, ReplayError::InvalidOption { field: "max_gap_s", .. }), "{e}");
 }

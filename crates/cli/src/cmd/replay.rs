@@ -27,6 +27,9 @@ pub struct Args {
     /// Run one controller tick per log row instead of round(dt / period).
     #[arg(long)]
     one_tick_per_row: bool,
+    /// Longest time between two rows filled with interpolated ticks (s); a longer gap is an error.
+    #[arg(long, default_value_t = ReplayOptions::default().max_gap_s)]
+    max_gap: f64,
     /// Skip malformed rows (each reported) instead of stopping at the first.
     #[arg(long)]
     skip_malformed: bool,
@@ -42,7 +45,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let log = super::read_log(&a.log, a.skip_malformed)?;
     let ticks_per_row = if a.one_tick_per_row { TicksPerRow::One } else { TicksPerRow::Auto };
-    let r = replay(&log, a.controller, &settings, &ReplayOptions { ticks_per_row })?;
+    let r = replay(&log, a.controller, &settings, &ReplayOptions { ticks_per_row, max_gap_s: a.max_gap })?;
     let mut out = Staged::new(&a.out)?;
     let csv_path = out.path("replay.csv");
     softsmart_replay::write_rows_csv(&csv_path, &r.rows)
