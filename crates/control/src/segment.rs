@@ -506,6 +506,8 @@ impl SegmentController {
         pressure_loop: Option<PressureLoop>,
     ) -> Result<Self, ControlError> {
         settings.validate()?;
+        // Every 2-DOF law has eq. 10's −k_sf·σ per axis (the module docs): the same sampled-loop bound.
+        settings.check_sampled_loop(settings.law.k_sf)?;
         if let Some(l) = &pressure_loop {
             l.validate()?;
         }

@@ -473,6 +473,35 @@ impl Settings {
                 expected: "a gain below 2/period (1/s): the observer's explicit update diverges for k_w*period >= 2",
             });
         }
+        self.check_sampled_loop(0.0)
+    }
+
+    /// The sampled loop's bound on the law's linear gains, for a law whose reaching term is −k·σ (k = k_sf for
+    /// eq. 10's SMC+NDOB and SMART, 0 for the SMC of eq. 7, which [`Self::validate`] checks for every law).
+    ///
+    /// With the model cancelling exactly and the command held over a period T, the error obeys ë = −λė − kσ − (the
+    /// switching term, bounded by η, left out) between ticks. Sampled, in (e, T·ė), its characteristic polynomial is
+    /// z² − (2 − a − b − ab/2)·z + (1 − a − b + ab/2) with a = λT, b = kT, and by Jury's test it is stable iff
+    /// a + b < 2 (`crates/control/tests/sampled_loop.rs` integrates the held loop and finds the edge there).
+    /// Beyond it the error grows every tick until the pressures clamp. The
+    /// estimator's and the regulators' lags lower the real limit; on the nominal plant no gain beyond it works.
+    pub fn check_sampled_loop(&self, k_sf: f64) -> Result<(), ControlError> {
+        let l = &self.law;
+        if l.lambda * self.period >= 2.0 {
+            return Err(ControlError::InvalidSetting {
+                field: "law.lambda",
+                value: l.lambda,
+                expected: "a slope below 2/period (1/s): the sampled loop diverges for lambda*period >= 2",
+            });
+        }
+        if (l.lambda + k_sf) * self.period >= 2.0 {
+            return Err(ControlError::InvalidSetting {
+                field: "law.k_sf",
+                value: k_sf,
+                expected: "a gain below 2/period - lambda (1/s): the sampled loop of eq. 10 diverges for \
+                           (lambda + k_sf)*period >= 2",
+            });
+        }
         Ok(())
     }
 }
@@ -531,9 +560,12 @@ mod tests {
         }
         let ends = Settings { period: Settings::MIN_PERIOD, ..Settings::default() };
         ends.validate().unwrap();
-        // At 1 s the observer's default k_w = 10 breaks k_w·period < 2; with k_w = 1.5 the period's end passes.
+        // At 1 s the observer's default k_w = 10 breaks k_w·period < 2, and the default λ = 10 breaks λ·period < 2;
+        // with k_w = 1.5 and λ = 1.5 the period's end passes.
         let slow = Settings { period: Settings::MAX_PERIOD, ..Settings::default() };
         let slow = Settings { observer: ObserverSettings { k_w: 1.5, ..slow.observer }, ..slow };
+        assert!(matches!(slow.validate(), Err(ControlError::InvalidSetting { field: "law.lambda", .. })));
+        let slow = Settings { law: LawSettings { lambda: 1.5, ..slow.law }, ..slow };
         slow.validate().unwrap();
     }
 

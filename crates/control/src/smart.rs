@@ -45,6 +45,7 @@ impl Smart {
     /// From validated settings.
     pub fn new(settings: &Settings) -> Result<Self, ControlError> {
         settings.validate()?;
+        settings.check_sampled_loop(settings.law.k_sf)?;
         Ok(Self {
             settings: *settings,
             front: Front::new(settings),
