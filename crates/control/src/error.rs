@@ -7,7 +7,7 @@ use softsmart_model::ModelError;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ControlError {
     /// A measurement field is NaN or infinite.
-    #[error("measurement {field} is not finite ({value})")]
+    #[error("measurement {field} is not finite ({value:?})")]
     NonFiniteMeasurement {
         /// Which field, with its unit.
         field: &'static str,
@@ -23,7 +23,7 @@ pub enum ControlError {
         previous: f64,
     },
     /// A setting is outside its valid range.
-    #[error("setting `{field}` = {value} is invalid: expected {expected}")]
+    #[error("setting `{field}` = {value:?} is invalid: expected {expected}")]
     InvalidSetting {
         /// Dotted path of the field.
         field: &'static str,

@@ -266,8 +266,10 @@ pub fn compute(trace: &Trace, s: &MetricsSettings) -> Metrics {
         })
         .count() as u32;
     let mode_switches = rows.windows(2).filter(|w| w[0].mode != w[1].mode).count() as u32;
-    let pressure_total_variation_mpa = rows.windows(2).map(|w| (w[1].p1_cmd - w[0].p1_cmd).abs()).sum();
-    let control_energy = (0..rows.len()).map(|i| rows[i].p1_cmd.powi(2) * dt(i)).sum();
+    // Folded from +0: `Sum` for f64 starts at −0, which a one-row trace's report printed as "-0.0".
+    let pressure_total_variation_mpa =
+        rows.windows(2).map(|w| (w[1].p1_cmd - w[0].p1_cmd).abs()).fold(0.0, |a, x| a + x);
+    let control_energy = (0..rows.len()).map(|i| rows[i].p1_cmd.powi(2) * dt(i)).fold(0.0, |a, x| a + x);
 
     Metrics {
         ncap,

@@ -6,7 +6,7 @@
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
     /// A parameter is outside its physical range.
-    #[error("parameter `{field}` = {value} is invalid: expected {expected}")]
+    #[error("parameter `{field}` = {value:?} is invalid: expected {expected}")]
     InvalidParameter {
         /// Dotted path of the field, e.g. `geometry.length`.
         field: &'static str,
@@ -16,7 +16,7 @@ pub enum ModelError {
         expected: &'static str,
     },
     /// A state or input is NaN or infinite.
-    #[error("{quantity} is not finite ({value})")]
+    #[error("{quantity} is not finite ({value:?})")]
     NonFinite {
         /// Which quantity, with its unit.
         quantity: &'static str,

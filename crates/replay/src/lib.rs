@@ -56,7 +56,7 @@ pub enum ReplayError {
         ticks: f64,
     },
     /// An option is out of range.
-    #[error("replay option {field} = {value}: expected {expected}")]
+    #[error("replay option {field} = {value:?}: expected {expected}")]
     InvalidOption {
         /// Which.
         field: &'static str,

@@ -7,7 +7,7 @@ use softsmart_control::ControlError;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
     /// A parameter is outside its valid range.
-    #[error("`{field}` = {value} is invalid: expected {expected}")]
+    #[error("`{field}` = {value:?} is invalid: expected {expected}")]
     InvalidParameter {
         /// Dotted path of the field.
         field: String,
@@ -52,6 +52,19 @@ pub enum SimError {
         min_step_us: f64,
         /// θ (rad) at the step's start.
         theta: f64,
+    },
+    /// The run ended before the controller's first tick with a pose: nothing to record.
+    #[error(
+        "a run of {duration_s} s recorded no controller tick: control starts at the first tick after the first pose \
+         arrives (capture latency {latency_s} s, control period {period_s} s); expected a longer duration"
+    )]
+    NoTicks {
+        /// The run's duration (s).
+        duration_s: f64,
+        /// The capture's latency (s).
+        latency_s: f64,
+        /// The control period (s).
+        period_s: f64,
     },
     /// The state left the finite numbers (the integrator diverged).
     #[error("simulation diverged at t = {t} s: theta = {theta} rad, theta_dot = {theta_dot} rad/s")]

@@ -380,6 +380,7 @@ pub fn run_graph_streaming(
 ) -> Result<GraphRun, SimError> {
     let sc = &ls.scenario;
     let duration = seconds.unwrap_or(sc.duration);
+    crate::scenario::check_duration(duration, sc.settings.period)?;
     let mut graph = SimGraph::build(ls, trial, opts, key)?;
     let mut ex = Executor::new(SimClock::new(0));
     let n = (duration / sc.settings.period).round() as usize + 1;
@@ -391,6 +392,13 @@ pub fn run_graph_streaming(
         return Err(e);
     }
     rec.flush();
+    if rec.rows.is_empty() {
+        return Err(SimError::NoTicks {
+            duration_s: duration,
+            latency_s: sc.capture.latency,
+            period_s: sc.settings.period,
+        });
+    }
     let trace = Trace {
         rows: rec.rows,
         crushed_at: graph.rig.crushed_at,

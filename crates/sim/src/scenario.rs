@@ -150,7 +150,6 @@ impl Scenario {
         if let Some(t) = self.initial_theta {
             check("initial_theta", t, (-1.5..=0.0).contains(&t), "an angle in [-1.5, 0] rad")?;
         }
-        check("duration", self.duration, self.duration > 0.0 && self.duration <= 3600.0, "a duration in (0, 3600] s")?;
         if !(1..=100).contains(&self.trials) {
             return Err(SimError::InvalidParameter {
                 field: "trials".into(),
@@ -161,6 +160,7 @@ impl Scenario {
         self.settings
             .validate()
             .map_err(|e| SimError::Scenario { file: String::new(), message: format!("settings: {e}") })?;
+        check_duration(self.duration, self.settings.period)?;
         self.plant.validate()?;
         self.capture.validate()?;
         for (i, o) in self.obstacles.iter().enumerate() {
@@ -206,6 +206,17 @@ impl Scenario {
         }
         Ok(())
     }
+}
+
+/// A run's duration: at least one control period (a shorter one has no tick, and took the executor's end time
+/// below zero), at most an hour.
+pub(crate) fn check_duration(duration: f64, period: f64) -> Result<(), SimError> {
+    check(
+        "duration",
+        duration,
+        duration >= period && duration <= 3600.0,
+        "a duration in [period, 3600] s: at least one control period",
+    )
 }
 
 /// Reads controller settings from a TOML file (unknown fields rejected) and validates them; errors name the file.

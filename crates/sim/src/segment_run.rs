@@ -105,13 +105,6 @@ impl SegmentScenario {
             self.excitation.is_some(),
         )
         .map_err(|m| scenario_error(file, m.into()))?;
-        crate::error::check(
-            "duration",
-            self.duration,
-            self.duration > 0.0 && self.duration <= 3600.0,
-            "a duration in (0, 3600] s",
-        )
-        .map_err(|e| scenario_error(file, e.to_string()))?;
         if !(1..=100).contains(&self.trials) {
             return Err(scenario_error(file, format!("trials = {}: expected 1 to 100 trials", self.trials)));
         }
@@ -127,6 +120,8 @@ impl SegmentScenario {
             }
         }
         self.settings.validate().map_err(|e| scenario_error(file, format!("settings: {e}")))?;
+        crate::scenario::check_duration(self.duration, self.settings.period)
+            .map_err(|e| scenario_error(file, e.to_string()))?;
         self.task().map_err(|e| scenario_error(file, e.to_string()))?;
         self.plant.validate().map_err(|e| scenario_error(file, e.to_string()))?;
         self.capture.validate().map_err(|e| scenario_error(file, e.to_string()))?;
@@ -462,6 +457,7 @@ pub fn run_segment_graph(
 ) -> Result<SegmentGraphRun, SimError> {
     let sc = &ls.scenario;
     let duration = opts.seconds.unwrap_or(sc.duration);
+    crate::scenario::check_duration(duration, sc.settings.period)?;
     let mut graph = SegmentGraph::build_with(ls, trial, opts.key.clone(), opts.max_step)?;
     let mut ex = Executor::new(SimClock::new(0));
     let mut rec = Recorder { rows: Vec::with_capacity((duration / sc.settings.period) as usize + 1) };
@@ -469,6 +465,13 @@ pub fn run_segment_graph(
     ex.run(&mut graph, until, &mut rec, &|| false);
     if let Some(e) = graph.rig.error.take() {
         return Err(e);
+    }
+    if rec.rows.is_empty() {
+        return Err(SimError::NoTicks {
+            duration_s: duration,
+            latency_s: sc.capture.latency,
+            period_s: sc.settings.period,
+        });
     }
     let (mode, switches) =
         graph.controller.task().controller().map_or((Mode::Tracking, 0), |c| (c.mode(), c.switches()));

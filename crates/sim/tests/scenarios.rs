@@ -107,6 +107,9 @@ fn malformed_scenarios_name_the_file_and_the_field() {
         (text.replace("duration = 70.0", "duration = -1.0"), "duration"),
         (text.replace("stiffness = 2000.0", "stiffness = nan"), "stiffness"),
         (text.replace("duration = 70.0", "duration = \"long\""), "duration"),
+        // Shorter than a control period: no tick (it took the run's end time below zero and ran for ever).
+        (text.replace("duration = 70.0", "duration = 0.001"), "at least one control period"),
+        (text.replace("duration = 70.0", "duration = 1e-300"), "`duration` = 1e-300"),
         (text[..text.len() / 2].to_string() + "\n[[[\n", "TOML"),
         (text.replace("contact_angle = -0.165", "contact_angle = -0.165\nradius = 0.01"), "radius"),
     ];
@@ -121,6 +124,23 @@ fn malformed_scenarios_name_the_file_and_the_field() {
         assert!(msg.contains(&p.display().to_string()) && msg.contains(field), "case {i}: {msg}");
     }
     let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// A run shorter than a control period, asked of a valid scenario (as a study or a bench asks for its own
+/// duration), is refused with the field instead of running from a wrapped end time.
+#[test]
+fn a_run_shorter_than_a_period_is_refused() {
+    let ls = load("stiff-smart.toml");
+    for seconds in [0.001, 1e-300, 0.0] {
+        let e = softsmart_sim::run_graph(&ls, 0, &RunOptions::default(), Some(seconds), None).err().unwrap();
+        assert!(matches!(&e, SimError::InvalidParameter { field, .. } if field == "duration"), "{seconds}: {e}");
+    }
+    // One period is a valid duration, but control starts at the first tick after the first pose (8 ms of
+    // capture latency): the run records nothing and says so.
+    let e = softsmart_sim::run_graph(&ls, 0, &RunOptions::default(), Some(0.01), None).err().unwrap();
+    assert!(matches!(e, SimError::NoTicks { .. }), "{e}");
+    let two = softsmart_sim::run_graph(&ls, 0, &RunOptions::default(), Some(0.02), None).unwrap();
+    assert_eq!(two.result.trace.rows.len(), 1);
 }
 
 #[test]

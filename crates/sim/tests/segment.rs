@@ -140,6 +140,9 @@ fn bad_2dof_scenarios_are_refused() {
                 "vertex_rounding",
             ),
             ("controller = \"smart\"", "controller = \"open-loop\"", "tracks no reference"),
+            // Shorter than a control period: no tick (it took the run's end time below zero and ran for ever).
+            ("duration = 45.0", "duration = 0.001", "at least one control period"),
+            ("duration = 45.0", "duration = 1e-300", "`duration` = 1e-300"),
         ],
     );
 }

@@ -42,7 +42,9 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(mut ls) = softsmart_sim::segment_run::load_if_segment(&a.scenario)? {
         ls.scenario.settings = settings(ls.scenario.settings)?;
         trial(ls.scenario.trials)?;
-        println!("{}", softsmart_sim::segment_run::run_segment_trial(&ls, a.trial)?.write_outputs(&a.out)?);
+        let run = softsmart_sim::segment_run::run_segment_trial(&ls, a.trial)
+            .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?;
+        println!("{}", run.write_outputs(&a.out)?);
         return Ok(());
     }
     let mut ls = LoadedScenario::load(&a.scenario)?;
