@@ -286,7 +286,8 @@ fn parse_row(
         line,
         column,
         field: COLUMNS[column],
-        value: format!("{}", v[column]),
+        // The text as written (`1e300`, not its 301 digits).
+        value: String::from_utf8_lossy(cells[column]).trim().chars().take(40).collect(),
         expected,
     };
     let t = v[0];

@@ -152,6 +152,13 @@ fn malformed_values_name_their_field() {
         parse_authors_log("v.txt", &lines.join("\n"), &ReadOptions::default()),
         Err(DataError::Malformed { line: 4, field: "mode", .. })
     ));
+    // A pressure out of range is quoted as written (1e300, not its 301 digits).
+    let mut lines = sample_lines();
+    let mut f: Vec<String> = lines[2].split('|').map(str::to_owned).collect();
+    f[4] = " 1e300".into();
+    lines[2] = f.join("|");
+    let e = parse_authors_log("u.txt", &lines.join("\n"), &ReadOptions::default()).unwrap_err();
+    assert!(matches!(&e, DataError::Malformed { line: 3, field: "pm1", value, .. } if value == "1e300"), "{e}");
 }
 
 #[test]
