@@ -89,6 +89,68 @@ fn identify_and_validate_on_logs_of_the_simulators_plant() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Everywhere: `identify --geometry` fits another robot (0.25 m, 0.5 kg) with its own geometry, from a file of the
+/// geometry's fields or from a model file's `[geometry]`, and writes it into the model file; a geometry with a
+/// wrong field, an unknown one, or a triangle too large for the length is refused naming the file, nothing written.
+#[test]
+fn identify_takes_the_robots_geometry() {
+    let d = tmp("geometry");
+    let geometry = softsmart_model::Geometry { mass: 0.5, length: 0.25, ..Default::default() };
+    let plant = PlantParams {
+        model: Model {
+            identified: Identified { k: 0.49, d: 0.86, alpha: 1.26, ..Identified::default() },
+            geometry,
+            ..Model::default()
+        },
+        fast_damping: 0.86,
+        ..PlantParams::default()
+    };
+    let files: Vec<PathBuf> = (0..2)
+        .map(|s| {
+            let rows = open_loop_rows(&plant, &Excitation::eq20(2.5, s), 69.0, 48.0, 0.0, 0.0, s);
+            let f = d.join(format!("robot_{s}.txt"));
+            std::fs::write(&f, authors_log_text(&rows, &geometry, &plant.model.offset)).unwrap();
+            f
+        })
+        .collect();
+    let fields = d.join("robot.toml");
+    std::fs::write(&fields, "mass = 0.5\nlength = 0.25\n").unwrap();
+    let model_file = d.join("robot-model.toml");
+    std::fs::write(&model_file, toml::to_string(&plant.model).unwrap()).unwrap();
+    for g in [&fields, &model_file] {
+        let out = d.join("model.toml");
+        let st = bin()
+            .arg("identify")
+            .args(&files)
+            .args(["--class", "constant", "--geometry"])
+            .arg(g)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let m: Model = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        assert_eq!(m.geometry, geometry);
+        assert!((m.identified.k - 0.49).abs() < 0.005 * 0.49, "{:?}", m.identified);
+        std::fs::remove_file(&out).unwrap();
+    }
+    for (text, want) in [
+        ("mass = -0.5\n", "geometry.mass"),
+        ("length = 0.25\nheight = 1.0\n", "unknown field `height`"),
+        ("length = 0.05\n", "geometry.l_tri"),
+    ] {
+        let bad = d.join("bad.toml");
+        std::fs::write(&bad, text).unwrap();
+        let out = d.join("never.toml");
+        let st =
+            bin().arg("identify").args(&files).args(["--geometry"]).arg(&bad).arg("--out").arg(&out).output().unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(!st.status.success() && err.contains("bad.toml") && err.contains(want), "{text}: {err}");
+        assert!(!out.exists());
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// Everywhere: planar identification from the rig's own tick logs. Each trial of the multisine scenario
 /// (`scenarios/excitation-multisine.toml`, the open-loop excitation `softsmart rig controller` runs) runs on the
 /// rig's nodes on a simulated clock, and the controller node's ticks are written by the rig's tick log

@@ -6,7 +6,7 @@
 
 use rayon::prelude::*;
 use serde::Serialize;
-use softsmart_model::{BoundKind, Identified, Model, OffsetModel, OffsetSign, Triangle};
+use softsmart_model::{BoundKind, Geometry, Identified, Model, OffsetModel, OffsetSign, Triangle};
 
 use crate::fit::fit_percent;
 use crate::{
@@ -49,11 +49,20 @@ pub struct ProtocolOptions {
     pub leave_one_out: bool,
     /// The model class.
     pub class: ModelClass,
+    /// The robot's geometry (mass, length, triangle, width, g), which M, M′ and G of eq. 4 take and the model file
+    /// keeps; the authors' robot by default.
+    pub geometry: Geometry,
 }
 
 impl Default for ProtocolOptions {
     fn default() -> Self {
-        Self { model: ModelKind::Extended, bounds: Bounds::HalfWidth95, leave_one_out: false, class: DEFAULT_CLASS }
+        Self {
+            model: ModelKind::Extended,
+            bounds: Bounds::HalfWidth95,
+            leave_one_out: false,
+            class: DEFAULT_CLASS,
+            geometry: Geometry::default(),
+        }
     }
 }
 
@@ -231,7 +240,7 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
         return Err(crate::IdentError::Trial { file: trials[0].file.clone(), message });
     }
     let refs: Vec<&Trial> = trials.iter().collect();
-    let base = FitOptions { model: p.model, class: p.class, ..FitOptions::default() };
+    let base = FitOptions { model: p.model, class: p.class, geometry: p.geometry, ..FitOptions::default() };
     let signs: Vec<OffsetSign> = if p.model == ModelKind::Pcc {
         vec![OffsetSign::Signed]
     } else {
@@ -330,7 +339,7 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
             ..OffsetModel::default()
         },
         terms: pooled.terms,
-        ..Model::default()
+        geometry: p.geometry,
     };
     model.validate().map_err(crate::IdentError::Model)?;
     Ok(Identification {

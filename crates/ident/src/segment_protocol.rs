@@ -90,16 +90,17 @@ pub fn identify_segment(trials: &[SegmentTrial], start: &Model) -> Result<Segmen
 }
 
 /// Reads the 2-DOF logs at `paths` (`softsmart_data::read_segment_log`) and identifies the segment from them,
-/// starting from [`start_model`] of `kind`.
+/// starting from [`start_model`] of `kind` with the robot's `geometry`.
 pub fn identify_segment_files(
     paths: &[std::path::PathBuf],
     kind: ModelKind,
+    geometry: &softsmart_model::Geometry,
 ) -> Result<SegmentIdentification, IdentError> {
     let read = |p: &std::path::PathBuf| {
         softsmart_data::read_segment_log(p).map(|l| SegmentTrial::from_log(&p.display().to_string(), l))
     };
     let trials: Vec<SegmentTrial> = paths.iter().map(read).collect::<Result<_, _>>()?;
-    identify_segment(&trials, &start_model(kind))
+    identify_segment(&trials, &Model { geometry: *geometry, ..start_model(kind) })
 }
 
 /// How a 2-DOF model predicts a log (`softsmart validate MODEL.toml LOG.csv` with a 2-DOF log): the log simulated

@@ -83,3 +83,35 @@ fn the_reported_interval_covers_the_truth() {
     eprintln!("95 % intervals covered the truth in {covered:?} of 20 studies (k, d, alpha)");
     assert!(covered.iter().all(|&c| c >= 16), "covered in {covered:?} of 20 studies (k, d, alpha)");
 }
+
+/// Another robot: a 0.25-m segment of 0.5 kg with a 0.09-m triangle. Identified with its own geometry
+/// (`ProtocolOptions::geometry`, `identify --geometry`), two noise-free trials give its k, d, α back within 0.05 %
+/// (measured: at most 0.02 %) and the model file keeps the geometry; identified as the authors' robot, the same logs
+/// give a k 43 % low (README's figures), since G and M differ.
+#[test]
+fn another_robot_is_identified_with_its_own_geometry() {
+    use softsmart_ident::{ModelClass, ProtocolOptions, identify};
+    let geometry = softsmart_model::Geometry { mass: 0.5, length: 0.25, l_tri: 0.09, ..Default::default() };
+    let p = PlantParams { model: Model { geometry, ..plant().model }, ..plant() };
+    let trial = |seed: u64| {
+        let rows = open_loop_rows(&p, &Excitation::eq20(2.5, seed), 69.0, 48.0, 0.0, 0.0, seed);
+        let text = authors_log_text(&rows, &p.model.geometry, &p.model.offset);
+        Trial::from_log(&parse_authors_log(&format!("robot-{seed}.txt"), &text, &ReadOptions::default()).unwrap())
+            .unwrap()
+    };
+    let trials = [trial(31), trial(32)];
+    let want = p.model.identified;
+    let options = ProtocolOptions { class: ModelClass::Constant, geometry, ..ProtocolOptions::default() };
+    let own = identify(&trials, &options).unwrap().model;
+    eprintln!("own geometry: {:?}", own.identified);
+    assert_eq!(own.geometry, geometry);
+    for (got, want, name) in
+        [(own.identified.k, want.k, "k"), (own.identified.d, want.d, "d"), (own.identified.alpha, want.alpha, "alpha")]
+    {
+        assert!((got - want).abs() <= 0.0005 * want, "{name}: {got} vs {want}");
+    }
+    let authors = identify(&trials, &ProtocolOptions { geometry: Default::default(), ..options }).unwrap().model;
+    eprintln!("the authors' geometry: {:?}", authors.identified);
+    let low = 1.0 - authors.identified.k / want.k;
+    assert!((0.425..0.435).contains(&low), "k {} vs {}: {:.1} % low", authors.identified.k, want.k, 100.0 * low);
+}

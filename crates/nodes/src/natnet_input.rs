@@ -34,6 +34,12 @@ impl NatNetPoses {
         Ok(Self { version, base_id, top_id, geometry: Geometry::default(), offset: OffsetModel::default() })
     }
 
+    /// The poses read with this robot's geometry and offset (the controller's model; the authors' robot by
+    /// default): the offset's bend side gives θ its sign and ψ its half-plane, and r_s follows from both.
+    pub fn with_model(self, geometry: Geometry, offset: OffsetModel) -> Self {
+        Self { geometry, offset, ..self }
+    }
+
     /// (θ, ψ) from one datagram; `Ok(None)` for other messages or when either body is not tracked this frame.
     pub fn pose(&self, datagram: &[u8]) -> Result<Option<(f64, f64)>, NatNetError> {
         let d = natnet::Decoder::new(self.version).map_err(|e| NatNetError::Parse(e.to_string()))?;
@@ -74,6 +80,30 @@ mod tests {
         assert_eq!(n.pose(&lost).unwrap(), None);
         assert!(!matches!(n.pose(b"not natnet"), Ok(Some(_))), "garbage never gives a pose");
         assert!(NatNetPoses::new(9, 9, 1, 2).is_err());
+    }
+
+    /// A robot that bends to positive θ (`offset.bend_side = "positive"`): its poses read with its own model give
+    /// its θ and ψ back to 1e-5 rad; read with the authors' model (θ ≤ 0), θ comes back negated and ψ turned by π.
+    #[test]
+    fn poses_are_read_with_the_robots_own_model() {
+        use softsmart_model::{BendSide, Geometry, OffsetModel};
+        let server = SyntheticServer::new(Version::V4_1, 1_000_000);
+        let g = Geometry { length: 0.25, ..Geometry::default() };
+        let o = OffsetModel { bend_side: BendSide::Positive, ..OffsetModel::default() };
+        let own = NatNetPoses::new(4, 1, 1, 2).unwrap().with_model(g, o);
+        let authors = NatNetPoses::new(4, 1, 1, 2).unwrap();
+        let rot = [0.0, 0.0, 0.0, 1.0];
+        let base = [0.1f64, 0.02, -0.08];
+        let (theta, psi) = (0.4f64, 2.1f64);
+        let top = softsmart_model::top_position(g.length, psi, theta, o.signed_offset(&g, psi, theta));
+        let cam = [base[0] + top[0], base[1] + top[2], base[2] - top[1]];
+        let bodies =
+            [PlannedBody::tracked(1, base.map(|v| v as f32), rot), PlannedBody::tracked(2, cam.map(|v| v as f32), rot)];
+        let wire = server.datagram(1, 0.1, &bodies).unwrap();
+        let (t, p) = own.pose(&wire).unwrap().unwrap();
+        assert!((t - theta).abs() < 1e-5 && (p - psi).abs() < 1e-5, "{t} {p}");
+        let (t, p) = authors.pose(&wire).unwrap().unwrap();
+        assert!((t + theta).abs() < 1e-5 && (p - (psi + std::f64::consts::PI)).abs() < 1e-5, "{t} {p}");
     }
 
     /// The 2-DOF segment's pose from NatNet: the top plate of the segment at q, in the camera's Y-up frame, gives

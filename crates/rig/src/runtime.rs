@@ -557,7 +557,9 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
                         expected: "MAJOR.MINOR, e.g. \"4.1\"",
                     },
                 )?;
-            let nat = NatNetPoses::new(maj, min, n.base_id, n.top_id)?;
+            // The plates' positions read through the controller's model of this robot (its bend side and offset).
+            let m = &spec.settings.model;
+            let nat = NatNetPoses::new(maj, min, n.base_id, n.top_id)?.with_model(m.geometry, m.offset);
             (udp((n.bind, n.server), "natnet.bind")?, PoseInput::NatNet(nat))
         }
     };

@@ -2,8 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use softsmart_ident::{Bounds, ModelClass, ModelKind, ProtocolOptions, Trial, identify, simulate_theta};
+use softsmart_model::{Geometry, Model};
 
 use super::Staged;
 
@@ -42,12 +43,33 @@ pub struct Args {
     /// Skip malformed rows (each reported, and counted in the JSON) instead of stopping at the first.
     #[arg(long)]
     skip_malformed: bool,
+    /// The robot's geometry, which the model's M and G take: a TOML of mass (kg), length (m), l_tri (m), width (m)
+    /// and gravity (m/s²), any left out the authors', or a model file whose [geometry] is taken. Default: the
+    /// authors' robot.
+    #[arg(long)]
+    geometry: Option<PathBuf>,
+}
+
+/// The geometry of `--geometry`: a model file's `[geometry]`, or the file's own fields; checked with the
+/// default offset (its triangle must leave the half chord positive), errors naming the file.
+fn load_geometry(p: &std::path::Path) -> Result<Geometry> {
+    let file = p.display();
+    let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {file}"))?;
+    let table: toml::Table = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+    let geometry = if table.contains_key("geometry") {
+        softsmart_sim::scenario::load_model(p)?.geometry
+    } else {
+        toml::from_str::<Geometry>(&text).map_err(|e| anyhow::anyhow!("{file}: {e}"))?
+    };
+    Model { geometry, ..Model::default() }.validate().map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+    Ok(geometry)
 }
 
 pub fn run(a: Args) -> Result<()> {
     let started = std::time::Instant::now();
+    let geometry = a.geometry.as_deref().map(load_geometry).transpose()?.unwrap_or_default();
     if a.dof == 2 {
-        let id = softsmart_ident::segment_protocol::identify_segment_files(&a.trials, a.model)?;
+        let id = softsmart_ident::segment_protocol::identify_segment_files(&a.trials, a.model, &geometry)?;
         softsmart_data::output::write_atomic(&a.out, &id.model_file_text(started.elapsed().as_secs_f64()))?;
         println!("{}", if a.json { serde_json::to_string_pretty(&id)? } else { id.text_report() });
         return Ok(());
@@ -55,7 +77,8 @@ pub fn run(a: Args) -> Result<()> {
     let read: Vec<_> = a.trials.iter().map(|p| Trial::read(p, a.skip_malformed)).collect::<Result<_, _>>()?;
     read.iter().flat_map(|r| &r.1).for_each(|s| eprintln!("warning: skipped {}", s.error));
     let trials: Vec<Trial> = read.iter().map(|r| r.0.clone()).collect();
-    let options = ProtocolOptions { model: a.model, bounds: a.bounds, leave_one_out: a.leave_one_out, class: a.class };
+    let options =
+        ProtocolOptions { model: a.model, bounds: a.bounds, leave_one_out: a.leave_one_out, class: a.class, geometry };
     let id = identify(&trials, &options)?;
     let (rep, opts) = (id.report(), id.fit_options);
     let elapsed = started.elapsed().as_secs_f64();
