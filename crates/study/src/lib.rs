@@ -255,7 +255,9 @@ impl StudySpec {
     pub fn scenario(&self, i: u32) -> LoadedScenario {
         let d = self.draw(i);
         let mut plant = PlantParams::default();
-        plant.model.identified = Identified { k: d.k, d: d.d, alpha: d.alpha, ..plant.model.identified };
+        // The model file's robot (its geometry, offset and model class), with k, d, α drawn within its bounds.
+        let identified = Identified { k: d.k, d: d.d, alpha: d.alpha, ..plant.model.identified };
+        plant.model = Model { identified, ..self.model };
         plant.regulator.tau_fill = d.regulator[0];
         plant.regulator.tau_vent = d.regulator[1];
         plant.regulator.delay = d.regulator[2];

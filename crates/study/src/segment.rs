@@ -176,7 +176,10 @@ pub fn draw(spec: &StudySpec, i: u32) -> SegmentDraw {
 pub fn scenario(spec: &StudySpec, i: u32) -> LoadedSegmentScenario {
     let d = draw(spec, i);
     let mut plant = SegmentPlant::default();
-    plant.model.offset.vertex_rounding = VERTEX_ROUNDING;
+    // The model file's robot (its geometry, offset and model class), its vertices rounded as the 2-DOF scenarios',
+    // with k, d, α drawn within its bounds.
+    let offset = softsmart_model::OffsetModel { vertex_rounding: VERTEX_ROUNDING, ..spec.model.offset };
+    plant.model = softsmart_model::Model { offset, identified: plant.model.identified, ..spec.model };
     (plant.model.identified.k, plant.model.identified.d, plant.model.identified.alpha) = (d.k, d.d, d.alpha);
     plant.regulator =
         Regulator { tau_fill: d.regulator[0], tau_vent: d.regulator[1], delay: d.regulator[2], ..plant.regulator };

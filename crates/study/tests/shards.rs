@@ -81,3 +81,24 @@ fn bad_shards_and_specs_are_refused() {
     let e = run(&no_bounds, Shard::ALL, &|| {}).unwrap_err();
     assert!(e.to_string().contains("model.k_bound"), "{e}");
 }
+
+/// A study of another robot (`--model` of a 0.25-m, 0.5-kg segment of the hysteresis class): every trial's plant is
+/// that robot, its geometry, offset and class, with k, d, α drawn within the file's bounds, planar and 2-DOF alike
+/// (the plants were the authors' robot with the drawn k, d, α).
+#[test]
+fn the_plants_are_the_model_files_robot() {
+    let mut model = spec(4, 3).model;
+    model.geometry = softsmart_model::Geometry { mass: 0.5, length: 0.25, ..Default::default() };
+    model.terms = softsmart_model::Terms { k_h: 0.05, play: 0.02, ..Default::default() };
+    let s = StudySpec::new(4, 3, None, Some(model));
+    for i in 0..4 {
+        let planar = s.scenario(i).scenario.plant.model;
+        assert_eq!((planar.geometry, planar.terms, planar.offset), (model.geometry, model.terms, model.offset));
+        let d = s.draw(i);
+        assert_eq!((planar.identified.k, planar.identified.d, planar.identified.alpha), (d.k, d.d, d.alpha));
+        let seg =
+            softsmart_study::segment::scenario(&softsmart_study::segment::segment_spec(4, 3, None, Some(model)), i);
+        let m = seg.scenario.plant.model;
+        assert_eq!((m.geometry, m.terms, m.offset.triangle), (model.geometry, model.terms, model.offset.triangle));
+    }
+}
