@@ -183,6 +183,36 @@ fn tune_writes_settings_that_load() {
     assert!(j["tuned_held_out"]["objective"].is_number() && j["given_held_out"]["objective"].is_number(), "{j}");
     let s: softsmart_control::Settings = toml::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     s.validate().unwrap();
+    // Tuned for another robot (`--model`): the tuned settings carry its model; a model without bounds is refused
+    // naming the file, writing nothing.
+    let mut m: softsmart_model::Model = toml::from_str(softsmart_study::IDENTIFIED_SYSID_TOML).unwrap();
+    m.geometry.length = 0.25;
+    let model = d.join("robot.toml");
+    std::fs::write(&model, toml::to_string(&m).unwrap()).unwrap();
+    let robot = d.join("robot-tuned.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .args(["tune", "--trials", "8", "--iterations", "1", "--model"])
+        .arg(&model)
+        .arg("--out")
+        .arg(&robot)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: softsmart_control::Settings = toml::from_str(&std::fs::read_to_string(&robot).unwrap()).unwrap();
+    assert_eq!(s.model.geometry, m.geometry);
+    m.identified.k_bound = 0.0;
+    std::fs::write(&model, toml::to_string(&m).unwrap()).unwrap();
+    let never = d.join("never.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .args(["tune", "--trials", "8", "--iterations", "1", "--model"])
+        .arg(&model)
+        .arg("--out")
+        .arg(&never)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("robot.toml") && err.contains("k_bound"), "{err}");
+    assert!(!never.exists());
     let _ = std::fs::remove_dir_all(&d);
 }
 

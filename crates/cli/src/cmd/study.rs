@@ -120,6 +120,10 @@ pub struct TuneArgs {
     /// The settings to start from (TOML); as `study detection` if not given.
     #[arg(long)]
     settings: Option<PathBuf>,
+    /// The robot's model file, as `study detection --model`: the controller's nominal model and the plants' robot,
+    /// k, d, α drawn within its bounds (default: settings/identified-sysid.toml, compiled in).
+    #[arg(long)]
+    model: Option<PathBuf>,
     /// The tuned settings (TOML).
     #[arg(long)]
     out: PathBuf,
@@ -127,10 +131,13 @@ pub struct TuneArgs {
 
 /// `softsmart tune`: SMART's gains and threshold tuned on the study's trials (softsmart_study::tune).
 pub fn tune(a: TuneArgs) -> Result<()> {
-    let base = StudySpec::new(a.trials, a.seed, a.settings.as_deref().map(load_settings).transpose()?, None);
+    let model = a.model.as_deref().map(softsmart_sim::scenario::load_model).transpose()?;
+    let base = StudySpec::new(a.trials, a.seed, a.settings.as_deref().map(load_settings).transpose()?, model);
+    base.validate().with_context(|| a.model.as_ref().map_or("the study".into(), |p| p.display().to_string()))?;
     let t = softsmart_study::tune::tune(&base, a.trials, a.iterations)?;
+    let model_arg = a.model.as_ref().map_or(String::new(), |p| format!(" --model {}", p.display()));
     let header = format!(
-        "# Tuned by `softsmart tune --trials {} --seed {} --iterations {}`: {}\n",
+        "# Tuned by `softsmart tune --trials {} --seed {} --iterations {}{model_arg}`: {}\n",
         a.trials,
         a.seed,
         a.iterations,
