@@ -201,3 +201,75 @@ fn metrics_reads_a_2dof_trace_as_the_simulator_scores_it() {
     assert!(!bad.status.success() && bad.stdout.is_empty());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The rig's tick log of one run of `scenarios/stiff-smart.toml` (trial 0, its rig's nodes on a simulated clock,
+/// written by the rig's tick log as `--mcap` writes it), the log a lab's robot gives.
+fn rig_tick_log(dir: &std::path::Path) -> PathBuf {
+    use softsmart_nodes::{Executor, SimClock, TickRecord, nanos};
+    use softsmart_rig::ticklog::TickLog;
+    use softsmart_sim::runner::Driver;
+    let ls = softsmart_sim::LoadedScenario::load(&root().join("scenarios/stiff-smart.toml")).unwrap();
+    let mut g = softsmart_sim::SimGraph::build(&ls, 0, &softsmart_sim::RunOptions::default(), None).unwrap();
+    let (csv, mcap) = (dir.join("run.csv"), dir.join("run.mcap"));
+    let mut log = TickLog::<TickRecord>::create(&csv, Some(&mcap)).unwrap().waiting();
+    let mut observe = |g: &softsmart_sim::SimGraph, node: usize, now| {
+        if let (1, Driver::Closed(c)) = (node, &g.driver) {
+            softsmart_nodes::Observer::after_tick(&mut log, &**c, node, now);
+        }
+    };
+    Executor::new(SimClock::new(0)).run(&mut g, nanos(ls.scenario.duration), &mut observe, &|| false);
+    log.close();
+    mcap
+}
+
+/// `validate-sim --scenario`: a lab's own run against its simulation. The rig's log of a run of the scenario is
+/// its simulation, tick for tick, when the robot is the scenario's plant (the rig's virtual rig on a simulated
+/// clock): the measured θ of both is the same (RMS 0), SMART detects at the same instant, and pm1 differs by the
+/// pressure sensing alone, the log's reports against the simulation's chamber: its noise, 3·10⁻⁴ MPa = 0.0435 psi,
+/// and the report's age (at most 15 % more). With no contact force in the log, both NCAPs are found from the
+/// motion, and agree to 10⁻³. On a plant with 1.5 times the stiffness the same log differs (θ by more than
+/// 10 mrad). Options for the authors' logs are refused with it.
+#[test]
+fn validate_sim_grades_a_rigs_log_against_its_scenario() {
+    let d = tmp("rig-validate");
+    std::fs::create_dir_all(&d).unwrap();
+    let log = rig_tick_log(&d);
+    let scenario = root().join("scenarios/stiff-smart.toml");
+    let grade = |extra: &[&str]| {
+        let st = bin()
+            .arg("validate-sim")
+            .arg("--scenario")
+            .arg(&scenario)
+            .arg(&log)
+            .arg("--json")
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        serde_json::from_slice::<serde_json::Value>(&st.stdout).unwrap()["logs"][0].clone()
+    };
+    let same = grade(&[]);
+    let ls = softsmart_sim::LoadedScenario::load(&scenario).unwrap();
+    assert_eq!(same["theta_rms_rad"].as_f64(), Some(0.0), "{same}");
+    let noise = ls.scenario.capture.pressure_noise / softsmart_data::MPA_PER_PSI;
+    let pm1 = same["pm1_rms_psi"].as_f64().unwrap();
+    assert!(pm1 >= noise && pm1 < 1.15 * noise, "pm1 RMS {pm1} psi against the sensing noise {noise} psi");
+    let det = same["detection_log_s"].as_f64().expect("SMART detects the plate");
+    assert_eq!(same["detection_sim_s"].as_f64(), Some(det));
+    let (ncap_log, ncap_sim) = (same["ncap_log"].as_f64().unwrap(), same["ncap_sim"].as_f64().unwrap());
+    assert!((ncap_log - ncap_sim).abs() < 1e-3, "{ncap_log} {ncap_sim}");
+    let mut stiff = ls.scenario.plant;
+    stiff.model.identified.k *= 1.5;
+    let plant = d.join("stiff.toml");
+    std::fs::write(&plant, toml::to_string(&stiff).unwrap()).unwrap();
+    let other = grade(&["--plant", plant.to_str().unwrap()]);
+    assert!(other["theta_rms_rad"].as_f64().unwrap() > 0.01, "{other}");
+    for extra in [vec!["--k-fold", "3"], vec!["--trial", "7"]] {
+        let st = bin().arg("validate-sim").arg("--scenario").arg(&scenario).arg(&log).args(&extra).output().unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(!st.status.success() && !err.contains("panicked") && err.len() > 20, "{extra:?}: {err}");
+    }
+    let st = bin().arg("validate-sim").arg(&log).args(["--trial", "1"]).output().unwrap();
+    assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains("--trial"));
+    let _ = std::fs::remove_dir_all(&d);
+}

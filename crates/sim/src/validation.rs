@@ -8,7 +8,7 @@
 use serde::Serialize;
 use softsmart_control::{ControllerKind, ReferenceSpec, Settings};
 use softsmart_data::metrics::find_contact;
-use softsmart_data::{AuthorsLog, MPA_PER_PSI, MetricsSettings, Trace, compute_metrics};
+use softsmart_data::{AuthorsLog, MPA_PER_PSI, MetricsSettings, Trace, TraceRow, compute_metrics};
 
 use crate::SimError;
 use crate::capture::CaptureParams;
@@ -208,21 +208,35 @@ pub fn compare(
     let ls = LoadedScenario { scenario, file: log.file.clone().into(), command_points: None };
     let sim = run_trial(&ls, 0, &RunOptions::default()).map_err(named)?.trace;
     let logged = log.to_trace().expect("closed loop");
-    // Compare at the log's rows (the simulation ticks every 10 ms: nearest tick at or before).
-    let period = ls.scenario.settings.period;
+    // The simulation's true θ against the authors' θ (the table in README and the plant fit's cost are of it).
+    Ok((grade(&log.file, kind, (&logged, &sim, |r| r.theta), placed), sim))
+}
+
+/// The comparison of a logged run with its simulation, at the log's rows (the simulated tick at or before each): the simulated θ (`sim_theta` of its row) against the logged θ as measured, the
+/// simulated chamber-1 pressure
+/// against the measured one, the metrics of both (the simulation's MPO and NCAP only where an obstacle was placed
+/// or the scenario has one: `placed`), and SMART's first detection in each.
+fn grade(
+    file: &str,
+    kind: ControllerKind,
+    (logged, sim, sim_theta): (&Trace, &Trace, fn(&TraceRow) -> f64),
+    placed: Option<Placement>,
+) -> Comparison {
     let (mut se_t, mut se_p, mut n) = (0.0, 0.0, 0usize);
     for r in &logged.rows {
-        let k = ((r.t / period).floor() as usize).min(sim.rows.len() - 1);
-        se_t += (sim.rows[k].theta - r.theta).powi(2);
+        // The last simulated tick at or before the row (1 ns of slack for the times' round-off); the first before
+        // any. (floor(t/period) indexed the tick after it: the rows start at the first tick with a pose, t = period.)
+        let k = sim.rows.partition_point(|s| s.t <= r.t + 1e-9).saturating_sub(1);
+        se_t += (sim_theta(&sim.rows[k]) - r.theta_measured).powi(2);
         se_p += ((sim.rows[k].p1 - r.p1) / MPA_PER_PSI).powi(2);
         n += 1;
     }
     let ms = MetricsSettings::default();
     // The simulation's contact interval comes from its forces; its release is the obstacle's removal.
-    let (ml, msim) = (compute_metrics(&logged, &ms), compute_metrics(&sim, &ms));
+    let (ml, msim) = (compute_metrics(logged, &ms), compute_metrics(sim, &ms));
     let smart = kind == ControllerKind::Smart;
-    let c = Comparison {
-        file: log.file.clone(),
+    Comparison {
+        file: file.to_string(),
         controller: kind.name(),
         theta_rms_rad: (se_t / n as f64).sqrt(),
         pm1_rms_psi: (se_p / n as f64).sqrt(),
@@ -230,13 +244,55 @@ pub fn compare(
         mpo_sim_rad: placed.and(msim.mpo_rad),
         ncap_log: ml.ncap,
         ncap_sim: placed.and(msim.ncap),
-        detection_log_s: if smart { first_compliance(&logged) } else { None },
-        detection_sim_s: if smart { first_compliance(&sim) } else { None },
+        detection_log_s: if smart { first_compliance(logged) } else { None },
+        detection_sim_s: if smart { first_compliance(sim) } else { None },
         contact_angle_rad: placed.map(|p| p.contact_angle),
         release_s: placed.map(|p| p.release_s),
         obstacle_stiffness_n_per_m: placed.map(|p| p.stiffness),
-    };
-    Ok((c, sim))
+    }
+}
+
+/// A lab's own run: simulates trial `trial` of the scenario the rig ran (`softsmart rig controller --scenario`), on
+/// the scenario's plant, and compares it with the rig's log of that run (its tick log, CSV or MCAP, or any trace
+/// `softsmart_data::read_any_trace` reads) as [`compare`] does an authors' log: the simulated θ against the θ the
+/// rig measured, the chamber pressures, the metrics and SMART's first detection. The obstacle is the scenario's
+/// own (its first, for `contact_angle_rad` and `release_s`).
+pub fn compare_with_scenario(
+    file: &str,
+    logged: &Trace,
+    ls: &LoadedScenario,
+    trial: u32,
+) -> Result<(Comparison, Trace), SimError> {
+    let named = |e: SimError| SimError::Scenario { file: file.to_string(), message: e.to_string() };
+    let kind = ls.scenario.controller.controller().ok_or_else(|| {
+        named(SimError::Scenario {
+            file: ls.file.display().to_string(),
+            message: "an open-loop scenario: expected the closed-loop scenario the rig ran".into(),
+        })
+    })?;
+    if logged.rows.is_empty() {
+        return Err(SimError::Scenario {
+            file: file.to_string(),
+            message: "no ticks logged: expected a run's log".into(),
+        });
+    }
+    let last = logged.rows[logged.rows.len() - 1].t;
+    let seconds = (last + ls.scenario.settings.period).max(ls.scenario.settings.period);
+    let sim = crate::run_graph(ls, trial, &RunOptions::default(), Some(seconds), None).map_err(named)?.result.trace;
+    let placed = ls.scenario.obstacles.first().map(|o| Placement {
+        contact_angle: o.contact_angle,
+        release_s: o.remove_at.unwrap_or(seconds),
+        stiffness: o.stiffness,
+    });
+    // The simulation's θ as its capture measures it (the scenario's latency and noise, as the rig's camera) against
+    // the rig's: like with like, so the capture's lag is no model error. A robot's log knows no contact force, and its
+    // metrics find the contact from the motion (`softsmart_data::metrics`): the simulation's are found the same way,
+    // not from its forces, so that the two NCAP and MPO answer one question.
+    let mut blind = sim.clone();
+    if !logged.knows_contact() {
+        blind.rows.iter_mut().for_each(|r| r.contact_force = None);
+    }
+    Ok((grade(file, kind, (logged, &blind, |r| r.theta_measured), placed), sim))
 }
 
 /// Comparisons as a text table.

@@ -9,9 +9,17 @@ use super::{Staged, load_settings};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Closed-loop logs of the authors' format (SPEC §9).
+    /// Closed-loop logs of the authors' format (SPEC §9); with --scenario, the rig's logs of that scenario's runs
+    /// (`rig controller --log` CSV or `--mcap` tick logs, or traces).
     #[arg(required = true)]
     logs: Vec<PathBuf>,
+    /// The scenario the rig ran (`softsmart rig controller --scenario`): each log is compared with its simulation,
+    /// on the scenario's plant (or --plant's), its obstacles and its controller.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// With --scenario: which of its trials (its noise seed) to simulate [default: 0].
+    #[arg(long)]
+    trial: Option<u32>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -38,7 +46,58 @@ pub struct Args {
     k_fold: Option<usize>,
 }
 
+/// `--scenario`: the rig's logs of a scenario's runs against its simulation.
+fn run_scenario(a: &Args, path: &std::path::Path) -> Result<()> {
+    anyhow::ensure!(
+        a.fit_plant.is_none() && a.k_fold.is_none() && a.smart_settings.is_none() && a.smc_settings.is_none(),
+        "--scenario takes the controller and its settings from the scenario: --fit-plant, --k-fold, \
+         --smart-settings and --smc-settings are for the authors' logs"
+    );
+    let mut ls = softsmart_sim::LoadedScenario::load(path)?;
+    if let Some(p) = &a.plant {
+        ls.scenario.plant = softsmart_sim::scenario::load_plant(p)?;
+    }
+    let (n, trial) = (ls.scenario.trials, a.trial.unwrap_or(0));
+    anyhow::ensure!(trial < n, "--trial {trial}: the scenario has {n} trials (0 to {})", n.saturating_sub(1));
+    let (mut results, mut runs) = (Vec::new(), Vec::new());
+    let mut skipped = Vec::new();
+    for p in &a.logs {
+        let (logged, skip) = softsmart_data::read_any_trace(p, a.skip_malformed)?;
+        skip.iter().for_each(|s| eprintln!("warning: skipped {}", s.error));
+        skipped.push(skip.len());
+        let file = p.display().to_string();
+        let (c, sim) = softsmart_sim::validation::compare_with_scenario(&file, &logged, &ls, trial)?;
+        results.push(c);
+        runs.push((file, logged, sim));
+    }
+    let json = serde_json::to_string_pretty(&serde_json::json!({ "logs": results, "skipped_rows": skipped }))?;
+    if let Some(dir) = &a.out {
+        let mut out = Staged::new(dir)?;
+        for (i, (file, logged, sim)) in runs.iter().enumerate() {
+            let stem = format!(
+                "{:02}-{}",
+                i + 1,
+                std::path::Path::new(file).file_stem().map(|s| s.to_string_lossy()).unwrap_or_default()
+            );
+            softsmart_data::write_trace_csv(&out.path(&format!("{stem}-sim.csv")), sim)?;
+            crate::plots::trace_validation_figure(&mut out, &stem, file, logged, sim)?;
+        }
+        std::fs::write(out.path("validate-sim.json"), &json)?;
+        out.commit()?;
+    }
+    if a.json {
+        println!("{json}");
+    } else {
+        print!("{}", softsmart_sim::validation::text_table(&results));
+    }
+    Ok(())
+}
+
 pub fn run(a: Args) -> Result<()> {
+    if let Some(p) = &a.scenario {
+        return run_scenario(&a, p);
+    }
+    anyhow::ensure!(a.trial.is_none(), "--trial picks a trial of --scenario's: the authors' logs are simulated as run");
     let mut authors = AuthorsControllers::compiled();
     if let Some(p) = &a.smart_settings {
         authors.smart = load_settings(p)?;
