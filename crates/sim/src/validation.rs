@@ -212,8 +212,8 @@ pub fn compare(
     Ok((grade(&log.file, kind, (&logged, &sim, |r| r.theta), placed), sim))
 }
 
-/// The comparison of a logged run with its simulation, at the log's rows (the simulated tick at or before each): the simulated θ (`sim_theta` of its row) against the logged θ as measured, the
-/// simulated chamber-1 pressure
+/// The comparison of a logged run with its simulation, at the log's rows (the simulated tick at or before each):
+/// the simulated θ (`sim_theta` of its row) against the logged θ as measured, the simulated chamber-1 pressure
 /// against the measured one, the metrics of both (the simulation's MPO and NCAP only where an obstacle was placed
 /// or the scenario has one: `placed`), and SMART's first detection in each.
 fn grade(
@@ -232,7 +232,8 @@ fn grade(
         n += 1;
     }
     let ms = MetricsSettings::default();
-    // The simulation's contact interval comes from its forces; its release is the obstacle's removal.
+    // A trace with contact forces has its contact interval from them (the simulation's release is the obstacle's
+    // removal); one without, from the motion.
     let (ml, msim) = (compute_metrics(logged, &ms), compute_metrics(sim, &ms));
     let smart = kind == ControllerKind::Smart;
     Comparison {
