@@ -9,7 +9,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 use softsmart_control::settings::SwitchSettings;
-use softsmart_data::{AuthorsLog, MPA_PER_PSI, Trace, TraceRow};
+use softsmart_data::{MPA_PER_PSI, Trace, TraceRow};
 
 use crate::cmd::Staged;
 
@@ -182,13 +182,7 @@ pub fn run_figures(out: &mut Staged, trace: &Trace, sw: &SwitchSettings, title: 
 }
 
 /// Simulated against logged θ and pm1 for one log.
-pub fn validation_figure(out: &mut Staged, stem: &str, log: &AuthorsLog, sim: &Trace) -> Result<()> {
-    let logged = log.to_trace().ok_or_else(|| anyhow!("{}: not a closed-loop log", log.file))?;
-    trace_validation_figure(out, stem, &log.file, &logged, sim)
-}
-
-/// [`validation_figure`] of a logged trace (a rig's tick log) named `file`.
-pub fn trace_validation_figure(out: &mut Staged, stem: &str, file: &str, logged: &Trace, sim: &Trace) -> Result<()> {
+pub fn validation_figure(out: &mut Staged, stem: &str, file: &str, logged: &Trace, sim: &Trace) -> Result<()> {
     let fig = Figure {
         title: format!("{file}: simulated vs logged"),
         runs: vec![Run { label: "log".into(), trace: logged }, Run { label: "sim".into(), trace: sim }],

@@ -36,6 +36,9 @@ pub enum ReportError {
     Sim(#[from] SimError),
 }
 
+/// A trace with its legend label.
+pub type Labelled<'a> = (String, &'a softsmart_data::Trace);
+
 /// Everything `softsmart reproduce` computes.
 pub struct Reproduction {
     /// The scenarios, in file order.
@@ -71,6 +74,48 @@ impl Reproduction {
         serde_json::Value::Array(self.segment.iter().map(one).collect())
     }
 
+    /// `summary.json`: the runs, the findings, the crush window, the authors' table (or why it is missing), the
+    /// simulation's wall time and the 2-DOF scenarios.
+    pub fn summary_json(&self) -> serde_json::Value {
+        let authors = match &self.authors {
+            Ok(t) => serde_json::to_value(t).unwrap_or_default(),
+            Err(e) => serde_json::json!({ "error": e }),
+        };
+        serde_json::json!({
+            "runs": self.runs, "trends": self.trends, "checks": self.checks, "crush_window": self.window,
+            "authors_logs": authors, "simulation_seconds": self.seconds, "segment": self.segment_json(),
+        })
+    }
+
+    /// The line `softsmart reproduce` prints: runs, scenarios, time and how many findings hold.
+    pub fn summary_line(&self, out: &Path) -> String {
+        let held = self.trends.iter().filter(|t| t.holds).count() + self.checks.iter().filter(|c| c.holds).count();
+        let (runs, scenarios, all) = (self.runs.len(), self.scenarios.len(), self.trends.len() + self.checks.len());
+        format!(
+            "{runs} runs of {scenarios} scenarios in {:.2} s; {held}/{all} findings hold; summary in {}",
+            self.seconds,
+            out.display()
+        )
+    }
+
+    /// What `spec` draws: each part's trial 0 (legend label, trace) that was run, and for a SMART figure the
+    /// switching thresholds (tracking → compliance, compliance → recovery; N·m) of its first part's settings.
+    pub fn figure_runs(&self, spec: &FigureSpec) -> (Vec<Labelled<'_>>, Option<(f64, f64)>) {
+        let find = |exp: &str, ctl: &str| {
+            self.results.iter().find(|(i, t)| {
+                let s = &self.scenarios[*i].scenario;
+                t.trial == 0 && s.experiment == exp && s.controller.name() == ctl
+            })
+        };
+        let runs =
+            spec.parts.iter().filter_map(|(e, c, l)| find(e, c).map(|(_, t)| (l.to_string(), &t.trace))).collect();
+        let thresholds = spec.parts.first().filter(|p| p.1 == "smart").and_then(|p| find(p.0, p.1)).map(|(i, _)| {
+            let s = self.scenarios[*i].scenario.settings.switching;
+            (s.tracking_to_compliance_tau, s.compliance_to_recovery_tau)
+        });
+        (runs, thresholds)
+    }
+
     /// Trial 0's path in the (θx, θy) plane (rad) of each 2-DOF scenario, labelled by its file name.
     pub fn segment_paths(&self) -> Vec<(String, Vec<(f64, f64)>)> {
         let name = |l: &LoadedSegmentScenario| l.file.rsplit('/').next().unwrap_or("").to_string();
@@ -86,6 +131,18 @@ pub fn find_scenario<'a>(
     controller: &str,
 ) -> Option<&'a LoadedScenario> {
     scenarios.iter().find(|l| l.scenario.experiment == experiment && l.scenario.controller.name() == controller)
+}
+
+/// The scenarios folder: `given`, else `./scenarios`, else the repository's; an error saying so if none is there.
+pub fn scenario_dir(given: Option<&Path>) -> Result<PathBuf, ReportError> {
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    match given {
+        Some(d) => Ok(d.to_path_buf()),
+        None => [PathBuf::from("scenarios"), repo].into_iter().find(|d| d.is_dir()).ok_or(ReportError::Scenarios {
+            dir: "scenarios".into(),
+            message: "no scenarios folder: run from the repository root or pass --scenarios DIR".into(),
+        }),
+    }
 }
 
 /// The scenario files of a folder, sorted.

@@ -243,6 +243,22 @@ pub fn load_model(path: &Path) -> Result<softsmart_model::Model, SimError> {
     load_toml(path, "model", softsmart_model::Model::validate)
 }
 
+/// Reads a robot's geometry (`identify --geometry`): a model file's `[geometry]`, or a TOML of the geometry's own
+/// fields (mass, length, l_tri, width, gravity; any left out the authors'), checked with the default offset (the
+/// triangle must leave the half chord positive); errors name the file.
+pub fn load_geometry(path: &Path) -> Result<softsmart_model::Geometry, SimError> {
+    let is_model = std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+        .is_some_and(|t| t.contains_key("geometry"));
+    if is_model {
+        return Ok(load_model(path)?.geometry);
+    }
+    let check =
+        |g: &softsmart_model::Geometry| softsmart_model::Model { geometry: *g, ..Default::default() }.validate();
+    load_toml(path, "geometry", check)
+}
+
 /// Reads plant parameters (TOML of a scenario's `[plant]` table) and validates them.
 pub fn load_plant(path: &Path) -> Result<PlantParams, SimError> {
     load_toml(path, "plant parameters", PlantParams::validate)

@@ -296,6 +296,50 @@ pub fn compare_with_scenario(
     Ok((grade(file, kind, (logged, &blind, |r| r.theta_measured), placed), sim))
 }
 
+/// One log graded against its simulation: a rig log against its scenario ([`compare_with_scenario`]), or an
+/// authors' log as it was run ([`compare`]).
+#[derive(Debug, Clone)]
+pub struct RigRun {
+    /// The log.
+    pub file: std::path::PathBuf,
+    /// What it logged.
+    pub logged: Trace,
+    /// The grades.
+    pub comparison: Comparison,
+    /// The simulation.
+    pub sim: Trace,
+    /// The rows skipped as malformed (with `skip_malformed`).
+    pub skipped: Vec<softsmart_data::SkippedLine>,
+}
+
+/// Reads each of the rig's logs at `paths` (`softsmart_data::read_any_trace`: tick logs, CSV or MCAP, or traces)
+/// and grades it against trial `trial` of `ls`.
+pub fn compare_rig_logs(
+    paths: &[std::path::PathBuf],
+    ls: &LoadedScenario,
+    trial: u32,
+    skip_malformed: bool,
+) -> Result<Vec<RigRun>, SimError> {
+    let n = ls.scenario.trials;
+    if trial >= n {
+        return Err(SimError::InvalidParameter {
+            field: "trial".into(),
+            value: trial.into(),
+            expected: "one of the scenario's trials (0 to trials - 1)",
+        });
+    }
+    paths
+        .iter()
+        .map(|p| {
+            let file = p.display().to_string();
+            let (logged, skipped) = softsmart_data::read_any_trace(p, skip_malformed)
+                .map_err(|e| SimError::Scenario { file: String::new(), message: e.to_string() })?;
+            let (comparison, sim) = compare_with_scenario(&file, &logged, ls, trial)?;
+            Ok(RigRun { file: p.clone(), logged, comparison, sim, skipped })
+        })
+        .collect()
+}
+
 /// Comparisons as a text table.
 pub fn text_table(results: &[Comparison]) -> String {
     use std::fmt::Write;

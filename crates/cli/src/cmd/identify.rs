@@ -2,9 +2,8 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use softsmart_ident::{Bounds, ModelClass, ModelKind, ProtocolOptions, Trial, identify, simulate_theta};
-use softsmart_model::{Geometry, Model};
 
 use super::Staged;
 
@@ -50,24 +49,9 @@ pub struct Args {
     geometry: Option<PathBuf>,
 }
 
-/// The geometry of `--geometry`: a model file's `[geometry]`, or the file's own fields; checked with the
-/// default offset (its triangle must leave the half chord positive), errors naming the file.
-fn load_geometry(p: &std::path::Path) -> Result<Geometry> {
-    let file = p.display();
-    let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {file}"))?;
-    let table: toml::Table = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
-    let geometry = if table.contains_key("geometry") {
-        softsmart_sim::scenario::load_model(p)?.geometry
-    } else {
-        toml::from_str::<Geometry>(&text).map_err(|e| anyhow::anyhow!("{file}: {e}"))?
-    };
-    Model { geometry, ..Model::default() }.validate().map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
-    Ok(geometry)
-}
-
 pub fn run(a: Args) -> Result<()> {
     let started = std::time::Instant::now();
-    let geometry = a.geometry.as_deref().map(load_geometry).transpose()?.unwrap_or_default();
+    let geometry = a.geometry.as_deref().map(softsmart_sim::scenario::load_geometry).transpose()?.unwrap_or_default();
     if a.dof == 2 {
         let id = softsmart_ident::segment_protocol::identify_segment_files(&a.trials, a.model, &geometry)?;
         softsmart_data::output::write_atomic(&a.out, &id.model_file_text(started.elapsed().as_secs_f64()))?;

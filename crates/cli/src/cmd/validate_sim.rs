@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use softsmart_sim::validation::{AuthorsControllers, compare};
+use softsmart_sim::validation::{AuthorsControllers, Comparison, RigRun, compare};
 
 use super::{Staged, load_settings};
 
@@ -15,10 +15,10 @@ pub struct Args {
     logs: Vec<PathBuf>,
     /// The scenario the rig ran (`softsmart rig controller --scenario`): each log is compared with its simulation,
     /// on the scenario's plant (or --plant's), its obstacles and its controller.
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["fit_plant", "k_fold", "smart_settings", "smc_settings"])]
     scenario: Option<PathBuf>,
     /// With --scenario: which of its trials (its noise seed) to simulate [default: 0].
-    #[arg(long)]
+    #[arg(long, requires = "scenario")]
     trial: Option<u32>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
@@ -46,92 +46,59 @@ pub struct Args {
     k_fold: Option<usize>,
 }
 
-/// `--scenario`: the rig's logs of a scenario's runs against its simulation.
-fn run_scenario(a: &Args, path: &std::path::Path) -> Result<()> {
-    anyhow::ensure!(
-        a.fit_plant.is_none() && a.k_fold.is_none() && a.smart_settings.is_none() && a.smc_settings.is_none(),
-        "--scenario takes the controller and its settings from the scenario: --fit-plant, --k-fold, \
-         --smart-settings and --smc-settings are for the authors' logs"
-    );
+/// `--scenario`: the rig's logs of a scenario's runs (tick logs or traces) against its simulation.
+fn scenario_runs(a: &Args, path: &std::path::Path) -> Result<Vec<RigRun>> {
     let mut ls = softsmart_sim::LoadedScenario::load(path)?;
     if let Some(p) = &a.plant {
         ls.scenario.plant = softsmart_sim::scenario::load_plant(p)?;
     }
-    let (n, trial) = (ls.scenario.trials, a.trial.unwrap_or(0));
-    anyhow::ensure!(trial < n, "--trial {trial}: the scenario has {n} trials (0 to {})", n.saturating_sub(1));
-    let (mut results, mut runs) = (Vec::new(), Vec::new());
-    let mut skipped = Vec::new();
-    for p in &a.logs {
-        let (logged, skip) = softsmart_data::read_any_trace(p, a.skip_malformed)?;
-        skip.iter().for_each(|s| eprintln!("warning: skipped {}", s.error));
-        skipped.push(skip.len());
-        let file = p.display().to_string();
-        let (c, sim) = softsmart_sim::validation::compare_with_scenario(&file, &logged, &ls, trial)?;
-        results.push(c);
-        runs.push((file, logged, sim));
-    }
-    let json = serde_json::to_string_pretty(&serde_json::json!({ "logs": results, "skipped_rows": skipped }))?;
-    if let Some(dir) = &a.out {
-        let mut out = Staged::new(dir)?;
-        for (i, (file, logged, sim)) in runs.iter().enumerate() {
-            let stem = format!(
-                "{:02}-{}",
-                i + 1,
-                std::path::Path::new(file).file_stem().map(|s| s.to_string_lossy()).unwrap_or_default()
-            );
-            softsmart_data::write_trace_csv(&out.path(&format!("{stem}-sim.csv")), sim)?;
-            crate::plots::trace_validation_figure(&mut out, &stem, file, logged, sim)?;
-        }
-        std::fs::write(out.path("validate-sim.json"), &json)?;
-        out.commit()?;
-    }
-    if a.json {
-        println!("{json}");
-    } else {
-        print!("{}", softsmart_sim::validation::text_table(&results));
-    }
-    Ok(())
+    let runs = softsmart_sim::validation::compare_rig_logs(&a.logs, &ls, a.trial.unwrap_or(0), a.skip_malformed)?;
+    runs.iter().flat_map(|r| &r.skipped).for_each(|s| eprintln!("warning: skipped {}", s.error));
+    Ok(runs)
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if let Some(p) = &a.scenario {
-        return run_scenario(&a, p);
-    }
-    anyhow::ensure!(a.trial.is_none(), "--trial picks a trial of --scenario's: the authors' logs are simulated as run");
-    let mut authors = AuthorsControllers::compiled();
-    if let Some(p) = &a.smart_settings {
-        authors.smart = load_settings(p)?;
-    }
-    if let Some(p) = &a.smc_settings {
-        authors.smc = load_settings(p)?;
-    }
-    let plant = a.plant.as_deref().map(softsmart_sim::scenario::load_plant).transpose()?.unwrap_or_default();
-    let logs = a.logs.iter().map(|p| super::read_log(p, a.skip_malformed)).collect::<Result<Vec<_>>>()?;
-    if a.fit_plant.is_some() || a.k_fold.is_some() {
-        let logs: Vec<_> = logs.iter().collect();
-        let kf = softsmart_ident::plant_fit::fit_and_grade(&logs, a.k_fold, &authors, &plant)?;
-        if let Some(out) = &a.fit_plant {
-            softsmart_data::output::write_atomic(out, &toml::to_string(&kf.all.plant)?)?;
+    let runs = match &a.scenario {
+        Some(p) => scenario_runs(&a, p)?,
+        None => {
+            let mut authors = AuthorsControllers::compiled();
+            if let Some(p) = &a.smart_settings {
+                authors.smart = load_settings(p)?;
+            }
+            if let Some(p) = &a.smc_settings {
+                authors.smc = load_settings(p)?;
+            }
+            let plant = a.plant.as_deref().map(softsmart_sim::scenario::load_plant).transpose()?.unwrap_or_default();
+            let logs = a.logs.iter().map(|p| super::read_log(p, a.skip_malformed)).collect::<Result<Vec<_>>>()?;
+            if a.fit_plant.is_some() || a.k_fold.is_some() {
+                let logs: Vec<_> = logs.iter().collect();
+                let kf = softsmart_ident::plant_fit::fit_and_grade(&logs, a.k_fold, &authors, &plant)?;
+                if let Some(out) = &a.fit_plant {
+                    softsmart_data::output::write_atomic(out, &toml::to_string(&kf.all.plant)?)?;
+                }
+                print!("{}", if a.json { serde_json::to_string_pretty(&kf)? + "\n" } else { kf.text_table() });
+                return Ok(());
+            }
+            let mut runs = Vec::new();
+            for (p, log) in a.logs.iter().zip(&logs) {
+                let (comparison, sim) = compare(log, &|k| authors.for_kind(k), &plant)?;
+                let logged = log.to_trace().expect("compared, so closed loop");
+                runs.push(RigRun { file: p.clone(), logged, comparison, sim, skipped: log.skipped.clone() });
+            }
+            runs
         }
-        print!("{}", if a.json { serde_json::to_string_pretty(&kf)? + "\n" } else { kf.text_table() });
-        return Ok(());
-    }
-    let (mut results, mut sims) = (Vec::new(), Vec::new());
-    for log in &logs {
-        let (c, sim) = compare(log, &|k| authors.for_kind(k), &plant)?;
-        sims.push(sim);
-        results.push(c);
-    }
-    let skipped: Vec<usize> = logs.iter().map(|l| l.skipped.len()).collect();
+    };
+    let results: Vec<Comparison> = runs.iter().map(|r| r.comparison.clone()).collect();
+    let skipped: Vec<usize> = runs.iter().map(|r| r.skipped.len()).collect();
     let json = serde_json::to_string_pretty(&serde_json::json!({ "logs": results, "skipped_rows": skipped }))?;
     if let Some(dir) = &a.out {
         let mut out = Staged::new(dir)?;
-        for (i, ((path, log), sim)) in a.logs.iter().zip(&logs).zip(&sims).enumerate() {
+        for (i, RigRun { file: path, logged, comparison: c, sim, .. }) in runs.iter().enumerate() {
             let name = |p: Option<&std::ffi::OsStr>| p.map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let stem =
                 format!("{:02}-{}-{}", i + 1, name(path.parent().and_then(|p| p.file_name())), name(path.file_stem()));
             softsmart_data::write_trace_csv(&out.path(&format!("{stem}-sim.csv")), sim)?;
-            crate::plots::validation_figure(&mut out, &stem, log, sim)?;
+            crate::plots::validation_figure(&mut out, &stem, &c.file, logged, sim)?;
         }
         std::fs::write(out.path("validate-sim.json"), &json)?;
         out.commit()?;
