@@ -483,8 +483,8 @@ impl Settings {
     /// switching term, bounded by η, left out) between ticks. Sampled, in (e, T·ė), its characteristic polynomial is
     /// z² − (2 − a − b − ab/2)·z + (1 − a − b + ab/2) with a = λT, b = kT, and by Jury's test it is stable iff
     /// a + b < 2 (`crates/control/tests/sampled_loop.rs` integrates the held loop and finds the edge there).
-    /// Beyond it the error grows every tick until the pressures clamp. The
-    /// estimator's and the regulators' lags lower the real limit; on the nominal plant no gain beyond it works.
+    /// Beyond it the error grows every tick until the pressures clamp. The estimator's and the regulators' lags
+    /// lower the real limit; on the nominal plant no gain beyond it works.
     pub fn check_sampled_loop(&self, k_sf: f64) -> Result<(), ControlError> {
         let l = &self.law;
         if l.lambda * self.period >= 2.0 {
