@@ -219,8 +219,10 @@ impl StudySpec {
             if !(b.is_finite() && b > 0.0 && b < v) {
                 return Err(StudyError::Setting {
                     field,
-                    value: b.to_string(),
-                    expected: "a bound > 0 and below the nominal value: the study draws within nominal ± bound",
+                    value: format!("{b} (nominal {v})"),
+                    expected: "a bound > 0 and below the nominal value: the study draws within nominal ± bound (per-trial \
+                               values that spread wider than their mean, as the hysteresis class's k can, leave no such \
+                               band: `identify --class constant` gives the default study's kind of model)",
                 });
             }
         }

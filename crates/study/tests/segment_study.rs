@@ -39,7 +39,8 @@ fn a_model_without_bounds_is_refused() {
     let mut m = Model::default();
     (m.identified.k_bound, m.identified.d_bound, m.identified.alpha_bound) = (0.0, 0.0, 0.0);
     let e = run_segment_study(&segment_spec(2, 1, None, Some(m)), Shard::ALL, &|| {}).unwrap_err();
-    assert!(e.to_string().contains("model.k_bound = 0: expected a bound > 0 and below the nominal value"), "{e}");
+    let e = e.to_string();
+    assert!(e.contains("model.k_bound = 0 (nominal 0.4897): expected a bound > 0 and below the nominal value"), "{e}");
 }
 
 /// A weak actuator held back past a vertex is no contact (README, the 2-DOF study): trial 979 of the 1000-trial
