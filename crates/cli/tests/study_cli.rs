@@ -71,6 +71,16 @@ fn shards_merge_into_the_unsharded_study() {
     assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("another study"));
     let e = study(&["merge", &p("s1"), &p("s2"), "--out", &p("bad")]);
     assert!(!e.status.success() && String::from_utf8_lossy(&e.stderr).contains("in no shard"));
+    // A shard's records changed after the study wrote them (one latency edited) are refused, naming the file.
+    let trials = d.join("s2/trials.json");
+    let text = std::fs::read_to_string(&trials).unwrap();
+    let at = text.find("\"watched_s\":").unwrap() + "\"watched_s\":".len();
+    let edited = format!("{}99.5{}", &text[..at], &text[at + text[at..].find(',').unwrap()..]);
+    assert_ne!(edited, text);
+    std::fs::write(&trials, edited).unwrap();
+    let e = study(&["merge", &p("s1"), &p("s2"), &p("s3"), "--out", &p("bad")]);
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(!e.status.success() && err.contains("s2/trials.json") && err.contains("SHA-256"), "{err}");
     assert!(!d.join("bad").exists(), "nothing written on error");
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -262,7 +272,18 @@ fn the_2dof_shards_merge_into_the_unsharded_study() {
         assert!(a.exists() && m.exists(), "{f}");
         assert_eq!(std::fs::read(a).unwrap(), std::fs::read(m).unwrap(), "{f}: the same trials, the same figure");
     }
-    for (dirs, want) in [(vec![p("s1"), p("other")], "another study"), (vec![p("s1")], "in no shard given")] {
+    // A shard whose records were changed after the study wrote them (one trial's duration edited).
+    let edited = d.join("edited");
+    std::fs::create_dir_all(&edited).unwrap();
+    let text = read("s2");
+    let at = text.find("\"duration_s\": ").unwrap() + "\"duration_s\": ".len();
+    let end = at + text[at..].find(|c: char| c == ',' || c == '\n').unwrap();
+    std::fs::write(edited.join("study.json"), format!("{}1234.5{}", &text[..at], &text[end..])).unwrap();
+    for (dirs, want) in [
+        (vec![p("s1"), p("other")], "another study"),
+        (vec![p("s1")], "in no shard given"),
+        (vec![p("s1"), p("edited")], "SHA-256"),
+    ] {
         let o = study(
             &[&["merge"][..], &dirs.iter().map(String::as_str).collect::<Vec<_>>(), &["--out", &p("bad")]].concat(),
         );

@@ -800,6 +800,24 @@ pub struct ShardFile {
     pub shard: Shard,
     /// Its records.
     pub records: Vec<TrialRecord>,
+    /// SHA-256 of the records' JSON, written with them: [`read_shard`] refuses records changed since (a shard's
+    /// file edited, or damaged on the cluster's storage, would otherwise merge into the study unnoticed).
+    pub records_sha256: String,
+}
+
+impl ShardFile {
+    /// The shard's file, its records' digest computed.
+    pub fn new(spec: StudySpec, shard: Shard, records: Vec<TrialRecord>) -> Self {
+        let records_sha256 = records_digest(&records);
+        Self { spec, shard, records, records_sha256 }
+    }
+}
+
+/// SHA-256 (hex) of the records' JSON. serde_json writes each f64 in its shortest round-tripping form, so records
+/// read back from their JSON give the digest they were written with.
+fn records_digest(records: &[TrialRecord]) -> String {
+    use sha2::{Digest, Sha256};
+    hex::encode(Sha256::digest(serde_json::to_string(records).expect("serialisable").as_bytes()))
 }
 
 /// Merges shards of one study: same spec, every trial exactly once.
@@ -945,8 +963,17 @@ pub fn read_shard(dir: &std::path::Path) -> Result<(String, ShardFile), StudyErr
     let file = p.display().to_string();
     let text = std::fs::read_to_string(&p)
         .map_err(|e| StudyError::Merge { file: file.clone(), message: format!("cannot read: {e}") })?;
-    let s =
+    let s: ShardFile =
         serde_json::from_str(&text).map_err(|e| StudyError::Merge { file: file.clone(), message: e.to_string() })?;
+    let digest = records_digest(&s.records);
+    if digest != s.records_sha256 {
+        let message = format!(
+            "the records' SHA-256 is {digest}, not the {} written with them: expected the records as the study \
+             wrote them (run the shard again)",
+            s.records_sha256
+        );
+        return Err(StudyError::Merge { file, message });
+    }
     Ok((file, s))
 }
 

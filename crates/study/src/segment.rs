@@ -143,8 +143,18 @@ pub struct SegmentStudy {
     pub trials_with_unresolved_steps: u32,
     /// What the study drew from (a merge takes only shards of one spec).
     pub spec: StudySpec,
+    /// SHA-256 of the records' JSON, written with them: [`merge_segment`] refuses a shard whose records changed
+    /// since (as the planar `trials.json`'s).
+    pub records_sha256: String,
     /// Every trial.
     pub records: Vec<SegmentRecord>,
+}
+
+/// SHA-256 (hex) of the records' JSON (each f64 in its shortest round-tripping form, so records read back give the
+/// digest they were written with).
+fn records_digest(records: &[SegmentRecord]) -> String {
+    use sha2::{Digest, Sha256};
+    hex::encode(Sha256::digest(serde_json::to_string(records).expect("serialisable").as_bytes()))
 }
 
 /// The draws of trial `i` of `spec`.
@@ -278,6 +288,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: Vec<SegmentRecord>) -> 
         back_in_tracking: records.iter().filter(|r| r.metrics.final_mode == Mode::Tracking).count() as u32,
         trials_with_unresolved_steps: records.iter().filter(|r| r.metrics.unresolved_steps > 0).count() as u32,
         spec: spec.clone(),
+        records_sha256: records_digest(&records),
         records,
     }
 }
@@ -354,6 +365,14 @@ pub fn merge_segment(dirs: &[PathBuf]) -> Result<SegmentStudy, StudyError> {
         let bad = |message: String| StudyError::Merge { file: file.clone(), message };
         let text = std::fs::read_to_string(d.join("study.json")).map_err(|e| bad(format!("cannot read: {e}")))?;
         let s: SegmentStudy = serde_json::from_str(&text).map_err(|e| bad(format!("not a 2-DOF study: {e}")))?;
+        let digest = records_digest(&s.records);
+        if digest != s.records_sha256 {
+            return Err(bad(format!(
+                "the records' SHA-256 is {digest}, not the {} written with them: expected the records as the study \
+                 wrote them (run the shard again)",
+                s.records_sha256
+            )));
+        }
         let key = crate::spec_hash(&s.spec);
         match &first {
             None => first = Some((file.clone(), key, s.spec.clone())),

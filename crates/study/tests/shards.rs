@@ -21,7 +21,7 @@ fn four_merged_shards_equal_one_run_and_draws_ignore_the_sharding() {
     let shards: Vec<(String, ShardFile)> = (1..=4)
         .map(|i| {
             let sh = Shard { index: i, count: 4 };
-            (format!("s{i}"), ShardFile { spec: s.clone(), shard: sh, records: run(&s, sh, &|| {}).unwrap() })
+            (format!("s{i}"), ShardFile::new(s.clone(), sh, run(&s, sh, &|| {}).unwrap()))
         })
         .collect();
     let (spec_m, recs) = merge(&shards).unwrap();
@@ -68,13 +68,12 @@ fn bad_shards_and_specs_are_refused() {
     let ra = run(&a, Shard { index: 1, count: 2 }, &|| {}).unwrap();
     let rb = run(&b, Shard { index: 2, count: 2 }, &|| {}).unwrap();
     let e = merge(&[
-        ("a".into(), ShardFile { spec: a.clone(), shard: Shard { index: 1, count: 2 }, records: ra.clone() }),
-        ("b".into(), ShardFile { spec: b, shard: Shard { index: 2, count: 2 }, records: rb }),
+        ("a".into(), ShardFile::new(a.clone(), Shard { index: 1, count: 2 }, ra.clone())),
+        ("b".into(), ShardFile::new(b, Shard { index: 2, count: 2 }, rb)),
     ])
     .unwrap_err();
     assert!(e.to_string().contains("another study"), "{e}");
-    let e = merge(&[("a".into(), ShardFile { spec: a.clone(), shard: Shard { index: 1, count: 2 }, records: ra })])
-        .unwrap_err();
+    let e = merge(&[("a".into(), ShardFile::new(a.clone(), Shard { index: 1, count: 2 }, ra))]).unwrap_err();
     assert!(e.to_string().contains("in no shard"), "{e}");
     let mut no_bounds = spec(8, 1);
     no_bounds.model.identified.k_bound = 0.0;

@@ -88,7 +88,7 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
             bar.finish_and_clear();
             let study = aggregate(&spec, &format!("{}/{}", shard.index, shard.count), &records);
             let hist = histograms(&study, &records);
-            let trials = serde_json::to_string(&ShardFile { spec, shard, records })?;
+            let trials = serde_json::to_string(&ShardFile::new(spec, shard, records))?;
             let files = [("study.json", serde_json::to_string_pretty(&study)?), ("trials.json", trials)];
             write(&a.out, &files, Some(study.roc()), &hist, study.summary_line())
         }
