@@ -277,7 +277,7 @@ fn the_2dof_shards_merge_into_the_unsharded_study() {
     std::fs::create_dir_all(&edited).unwrap();
     let text = read("s2");
     let at = text.find("\"duration_s\": ").unwrap() + "\"duration_s\": ".len();
-    let end = at + text[at..].find(|c: char| c == ',' || c == '\n').unwrap();
+    let end = at + text[at..].find([',', '\n']).unwrap();
     std::fs::write(edited.join("study.json"), format!("{}1234.5{}", &text[..at], &text[end..])).unwrap();
     for (dirs, want) in [
         (vec![p("s1"), p("other")], "another study"),
