@@ -273,3 +273,31 @@ fn validate_sim_grades_a_rigs_log_against_its_scenario() {
     assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains("--trial"));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `fit-regulator` on a lab's own rig logs: on the rig's tick log of `scenarios/stiff-smart.toml` (MCAP, and the
+/// CSV beside it) it finds the scenario's regulator, fill 0.9 s and vent 0.4 s to the grid's 0.05 s, the delay
+/// (15 ms) within 10 ms: the commands are logged at the controller's ticks, 10 ms apart.
+#[test]
+fn fit_regulator_reads_the_rigs_tick_logs() {
+    let d = tmp("rig-regulator");
+    std::fs::create_dir_all(&d).unwrap();
+    let mcap = rig_tick_log(&d);
+    for log in [mcap.clone(), mcap.with_extension("csv")] {
+        let st = bin().arg("fit-regulator").arg(&log).arg("--json").output().unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+        let f = &j["logs"][0]["fit"];
+        let (fill, vent, delay) =
+            (f["tau_fill"].as_f64().unwrap(), f["tau_vent"].as_f64().unwrap(), f["delay"].as_f64().unwrap());
+        assert!(
+            (fill - 0.9).abs() < 0.051 && (vent - 0.4).abs() < 0.051 && (delay - 0.015).abs() <= 0.0101,
+            "{log:?}: {f}"
+        );
+    }
+    let empty = d.join("empty.mcap");
+    std::fs::write(&empty, b"\x89MCAP0\r\n").unwrap();
+    let st = bin().arg("fit-regulator").arg(&empty).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("empty.mcap") && !err.contains("panicked"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -53,6 +53,9 @@ pub enum SimError {
         /// θ (rad) at the step's start.
         theta: f64,
     },
+    /// A log could not be read.
+    #[error(transparent)]
+    Log(#[from] softsmart_data::DataError),
     /// The run ended before the controller's first tick with a pose: nothing to record.
     #[error(
         "a run of {duration_s} s recorded no controller tick: control starts at the first tick after the first pose \

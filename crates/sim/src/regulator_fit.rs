@@ -2,7 +2,7 @@
 //! transport delay, SPEC §7) to the commanded → measured chamber-1 pressure of a closed-loop log.
 
 use serde::Serialize;
-use softsmart_data::{AuthorsLog, MPA_PER_PSI};
+use softsmart_data::{AuthorsLog, MPA_PER_PSI, Trace};
 
 use crate::plant::Regulator;
 
@@ -19,24 +19,80 @@ pub struct RegulatorFit {
     pub rms_psi: f64,
 }
 
+/// Chamber 1's commanded and measured pressure over time (s, MPa): what the fit reads from a log.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PressureRecord {
+    /// Time (s).
+    pub t: Vec<f64>,
+    /// Commanded p1 (MPa).
+    pub commanded: Vec<f64>,
+    /// Measured p1 (MPa).
+    pub measured: Vec<f64>,
+}
+
+impl PressureRecord {
+    /// From an authors' log (closed or open loop).
+    pub fn of_log(log: &AuthorsLog) -> Self {
+        let r = &log.rows;
+        Self {
+            t: r.iter().map(|x| x.t).collect(),
+            commanded: r.iter().map(|x| x.p_cmd[0]).collect(),
+            measured: r.iter().map(|x| x.p_meas[0]).collect(),
+        }
+    }
+
+    /// From a trace: the rig's tick log (its p1 the measured pressure the controller read) or any trace.
+    pub fn of_trace(trace: &Trace) -> Self {
+        let r = &trace.rows;
+        Self {
+            t: r.iter().map(|x| x.t).collect(),
+            commanded: r.iter().map(|x| x.p1_cmd).collect(),
+            measured: r.iter().map(|x| x.p1).collect(),
+        }
+    }
+}
+
+/// Reads chamber 1's pressures from a log at `path`: the rig's tick log (MCAP, or CSV) or a trace, else an authors'
+/// log; at least two rows, or an error naming the file.
+pub fn read_record(path: &std::path::Path) -> Result<PressureRecord, crate::SimError> {
+    let trace = std::fs::read(path).map(|b| b.starts_with(b"\x89MCAP") || b.starts_with(b"t,theta")).unwrap_or(false);
+    let record = match trace {
+        true => PressureRecord::of_trace(&softsmart_data::read_any_trace(path, false)?.0),
+        false => PressureRecord::of_log(&softsmart_data::read_authors_log(path, &Default::default())?),
+    };
+    if record.t.len() < 2 {
+        let message = format!("{} rows: expected at least two to fit the regulator", record.t.len());
+        return Err(crate::SimError::Scenario { file: path.display().to_string(), message });
+    }
+    Ok(record)
+}
+
 /// RMS error (psi) of the lag model on the log's commanded (clamped to the regulator's range) and measured p1.
 /// The model is integrated exactly between rows: p ← c + (p − c)·exp(−Δt/τ).
 pub fn rms(log: &AuthorsLog, reg: &Regulator) -> f64 {
-    let rows = &log.rows;
-    let mut p = rows[0].p_meas[0];
+    rms_of(&PressureRecord::of_log(log), reg)
+}
+
+/// [`rms`] of a record; +∞ for one of fewer than two samples (nothing to fit).
+pub fn rms_of(r: &PressureRecord, reg: &Regulator) -> f64 {
+    let (t, cmd, meas) = (&r.t, &r.commanded, &r.measured);
+    if t.len() < 2 {
+        return f64::INFINITY;
+    }
+    let mut p = meas[0];
     let (mut se, mut n) = (0.0, 0usize);
     let mut j = 0usize;
-    for i in 1..rows.len() {
+    for i in 1..t.len() {
         // The command in force over (t_{i−1}, t_i] is the last one issued at or before t_{i−1} − delay.
-        let tc = rows[i - 1].t - reg.delay;
-        while j + 1 < rows.len() && rows[j + 1].t <= tc {
+        let tc = t[i - 1] - reg.delay;
+        while j + 1 < t.len() && t[j + 1] <= tc {
             j += 1;
         }
-        let c = if rows[j].t <= tc { rows[j].p_cmd[0] } else { rows[0].p_cmd[0] };
+        let c = if t[j] <= tc { cmd[j] } else { cmd[0] };
         let c = c.clamp(reg.p_min, reg.p_max);
         let tau = if c > p { reg.tau_fill } else { reg.tau_vent };
-        p = c + (p - c) * (-(rows[i].t - rows[i - 1].t) / tau).exp();
-        se += ((p - rows[i].p_meas[0]) / MPA_PER_PSI).powi(2);
+        p = c + (p - c) * (-(t[i] - t[i - 1]) / tau).exp();
+        se += ((p - meas[i]) / MPA_PER_PSI).powi(2);
         n += 1;
     }
     (se / n.max(1) as f64).sqrt()
@@ -53,6 +109,11 @@ pub fn text_table(fits: &[(String, RegulatorFit)]) -> String {
 
 /// Grid search: τ_fill, τ_vent in 0.1…1.5 s by 0.05 s, delay 0…40 ms by 5 ms; clamps from `base`.
 pub fn fit(log: &AuthorsLog, base: &Regulator) -> RegulatorFit {
+    fit_record(&PressureRecord::of_log(log), base)
+}
+
+/// [`fit`] of a record.
+pub fn fit_record(record: &PressureRecord, base: &Regulator) -> RegulatorFit {
     let mut best =
         RegulatorFit { tau_fill: base.tau_fill, tau_vent: base.tau_vent, delay: base.delay, rms_psi: f64::INFINITY };
     for d in 0..=8 {
@@ -64,7 +125,7 @@ pub fn fit(log: &AuthorsLog, base: &Regulator) -> RegulatorFit {
                     delay: d as f64 * 0.005,
                     ..*base
                 };
-                let e = rms(log, &reg);
+                let e = rms_of(record, &reg);
                 if e < best.rms_psi {
                     best =
                         RegulatorFit { tau_fill: reg.tau_fill, tau_vent: reg.tau_vent, delay: reg.delay, rms_psi: e };

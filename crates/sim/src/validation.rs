@@ -332,8 +332,7 @@ pub fn compare_rig_logs(
         .iter()
         .map(|p| {
             let file = p.display().to_string();
-            let (logged, skipped) = softsmart_data::read_any_trace(p, skip_malformed)
-                .map_err(|e| SimError::Scenario { file: String::new(), message: e.to_string() })?;
+            let (logged, skipped) = softsmart_data::read_any_trace(p, skip_malformed)?;
             let (comparison, sim) = compare_with_scenario(&file, &logged, ls, trial)?;
             Ok(RigRun { file: p.clone(), logged, comparison, sim, skipped })
         })

@@ -3,12 +3,13 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use softsmart_data::{MPA_PER_PSI, ReadOptions, read_authors_log};
-use softsmart_sim::{Regulator, regulator_fit::fit};
+use softsmart_data::MPA_PER_PSI;
+use softsmart_sim::Regulator;
+use softsmart_sim::regulator_fit::{fit_record, read_record};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Logs of the authors' format (closed or open loop).
+    /// Logs of the authors' format (closed or open loop), or the rig's tick logs (`--mcap` or `--log`) or traces.
     #[arg(required = true)]
     logs: Vec<PathBuf>,
     /// Print JSON.
@@ -21,7 +22,7 @@ pub fn run(a: Args) -> Result<()> {
     let base = Regulator { p_min: MPA_PER_PSI, p_max: 40.0 * MPA_PER_PSI, ..Regulator::default() };
     let mut out = Vec::new();
     for p in &a.logs {
-        out.push((p.display().to_string(), fit(&read_authors_log(p, &ReadOptions::default())?, &base)));
+        out.push((p.display().to_string(), fit_record(&read_record(p)?, &base)));
     }
     if a.json {
         let v: Vec<_> = out.iter().map(|(f, r)| serde_json::json!({ "file": f, "fit": r })).collect();
