@@ -308,6 +308,10 @@ fn parse_row(
     let closed = match kind {
         LogKind::OpenLoop => None,
         LogKind::ClosedLoop => {
+            // θ_d, θ and θ_a (`xd`, `x1`, `xd_new`): a bend of more than a turn is no pose.
+            if let Some(c) = [21, 22, 29].into_iter().find(|&c| v[c].abs() > core::f64::consts::TAU) {
+                return Err(bad(c, "an angle within ±2π rad"));
+            }
             let mode = match v[30] {
                 0.0 => 0,
                 1.0 => 1,

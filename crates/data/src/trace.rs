@@ -28,6 +28,37 @@ pub struct TraceRow {
     pub contact_force: Option<f64>,
 }
 
+impl TraceRow {
+    /// The first field a log's row cannot hold, as (column of [`TRACE_HEADER`], name, value, what it must be):
+    /// every value finite, the angles within ±2π rad (more than a turn is no pose), the pressures within −1 to
+    /// 150 psi (as the authors' reader's), a mode of 0, 1 or 2, a contact force ≥ 0. `None` for a good row.
+    pub fn first_bad_field(&self) -> Option<(usize, &'static str, f64, &'static str)> {
+        use core::f64::consts::TAU;
+        let angle = "an angle within ±2π rad";
+        let pressure = "a pressure between -1 and 150 psi (-0.0069 to 1.034 MPa)";
+        let (lo, hi) = (-crate::MPA_PER_PSI, 150.0 * crate::MPA_PER_PSI);
+        let checks = [
+            (0, "t", self.t, self.t.is_finite(), "a finite time (s)"),
+            (1, "theta", self.theta, self.theta.abs() <= TAU, angle),
+            (2, "theta_measured", self.theta_measured, self.theta_measured.abs() <= TAU, angle),
+            (3, "theta_d", self.theta_d, self.theta_d.abs() <= TAU, angle),
+            (4, "theta_a", self.theta_a, self.theta_a.abs() <= TAU, angle),
+            (5, "p1_cmd", self.p1_cmd, (lo..=hi).contains(&self.p1_cmd), pressure),
+            (6, "p1", self.p1, (lo..=hi).contains(&self.p1), pressure),
+            (7, "tau_hat", self.tau_hat, self.tau_hat.is_finite(), "a finite torque (N*m)"),
+            (8, "mode", f64::from(self.mode), self.mode <= 2, "a mode of 0, 1 or 2"),
+            (
+                9,
+                "contact_force",
+                self.contact_force.unwrap_or(0.0),
+                self.contact_force.is_none_or(|f| f >= 0.0),
+                "a force >= 0 N",
+            ),
+        ];
+        checks.into_iter().find(|c| !c.3).map(|(i, f, v, _, e)| (i, f, v, e))
+    }
+}
+
 /// A whole run.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Trace {
@@ -194,19 +225,7 @@ pub fn read_trace_csv(path: &std::path::Path) -> Result<Trace, crate::DataError>
             value: e.to_string(),
             expected: "the trace columns t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force",
         })?;
-        let finite = [r.t, r.theta, r.theta_measured, r.theta_d, r.theta_a, r.p1_cmd, r.p1, r.tau_hat]
-            .iter()
-            .all(|v| v.is_finite());
-        if !finite || r.mode > 2 || rows.last().is_some_and(|p| r.t <= p.t) {
-            return Err(crate::DataError::Malformed {
-                file: file.clone(),
-                line,
-                column: 0,
-                field: "row",
-                value: format!("{r:?}"),
-                expected: "finite values, a mode of 0, 1 or 2, and increasing time",
-            });
-        }
+        check_row(&file, line, &r, rows.last())?;
         rows.push(r);
     }
     if rows.is_empty() {
@@ -214,6 +233,25 @@ pub fn read_trace_csv(path: &std::path::Path) -> Result<Trace, crate::DataError>
     }
     let crushable = false;
     Ok(Trace { rows, crushed_at: None, crushable })
+}
+
+/// A log's row `r` at `line`, after `prev`: [`TraceRow::first_bad_field`], and time increasing.
+fn check_row(file: &str, line: usize, r: &TraceRow, prev: Option<&TraceRow>) -> Result<(), crate::DataError> {
+    let bad = |column, field, value: f64, expected| crate::DataError::Malformed {
+        file: file.to_string(),
+        line,
+        column,
+        field,
+        value: format!("{value:?}"),
+        expected,
+    };
+    if let Some((column, field, value, expected)) = r.first_bad_field() {
+        return Err(bad(column, field, value, expected));
+    }
+    match prev {
+        Some(p) if r.t <= p.t => Err(bad(0, "t", r.t, "a time later than the previous row's")),
+        _ => Ok(()),
+    }
 }
 
 /// One controller tick of a planar rig's tick log, as its MCAP holds it (`softsmart rig controller --mcap`): the
@@ -259,7 +297,9 @@ pub fn read_rig_ticks(path: &std::path::Path) -> Result<Vec<RigTick>, crate::Dat
         if m.channel.topic != "/softsmart/tick" {
             continue;
         }
-        ticks.push(serde_json::from_slice(&m.data).map_err(|e| bad(i + 1, e.to_string()))?);
+        let tick: RigTick = serde_json::from_slice(&m.data).map_err(|e| bad(i + 1, e.to_string()))?;
+        check_row(&file, i + 1, &tick.trace, ticks.last().map(|t| &t.trace))?;
+        ticks.push(tick);
     }
     if ticks.is_empty() {
         return Err(crate::DataError::Empty { file, expected: "trace rows on /softsmart/tick" });
@@ -342,6 +382,37 @@ mod tests {
         assert_eq!(read_trace_csv(&path).unwrap().rows, trace.rows);
         write_trace_csv(&path, &Trace::default()).unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"", "an empty trace is an empty file, as one writer makes it");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A row holding a value no log can (an angle past a turn, a pressure past 150 psi, a negative force, time
+    /// going back) is refused with its line, field and value: `metrics` printed an RMSE of inf on θ_d = 1e300.
+    #[test]
+    fn rows_no_log_can_hold_are_refused_with_the_field() {
+        let dir = std::env::temp_dir().join(format!("softsmart-trace-bad-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("trace.csv");
+        type Edit = fn(&mut TraceRow);
+        let edits: [(Edit, &str); 5] = [
+            (|r| r.theta_d = 1e300, "theta_d"),
+            (|r| r.theta = -7.0, "theta"),
+            (|r| r.p1 = 2.0, "p1"),
+            (|r| r.contact_force = Some(-1.0), "contact_force"),
+            (|r| r.t = 0.0, "t"),
+        ];
+        for (edit, want) in edits {
+            let mut rows = sample_rows(20);
+            edit(&mut rows[7]);
+            write_trace_csv(&path, &Trace { rows, crushed_at: None, crushable: false }).unwrap();
+            match read_trace_csv(&path) {
+                Err(crate::DataError::Malformed { line: 9, field, .. }) if field == want => {}
+                other => panic!("{want}: {other:?}"),
+            }
+        }
+        // The limits themselves are good values.
+        let mut rows = sample_rows(3);
+        (rows[1].theta, rows[1].p1) = (-core::f64::consts::TAU, 150.0 * crate::MPA_PER_PSI);
+        assert!(rows.iter().all(|r| r.first_bad_field().is_none()));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

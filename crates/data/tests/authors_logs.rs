@@ -152,6 +152,13 @@ fn malformed_values_name_their_field() {
         parse_authors_log("v.txt", &lines.join("\n"), &ReadOptions::default()),
         Err(DataError::Malformed { line: 4, field: "mode", .. })
     ));
+    // An angle of more than a turn (θ_d, column 21) is no pose.
+    let mut lines = sample_lines();
+    let mut f: Vec<String> = lines[4].split('|').map(str::to_owned).collect();
+    f[21] = "1e300".into();
+    lines[4] = f.join("|");
+    let e = parse_authors_log("a.txt", &lines.join("\n"), &ReadOptions::default()).unwrap_err();
+    assert!(matches!(&e, DataError::Malformed { line: 5, column: 21, .. }), "{e}");
     // A pressure out of range is quoted as written (1e300, not its 301 digits).
     let mut lines = sample_lines();
     let mut f: Vec<String> = lines[2].split('|').map(str::to_owned).collect();
