@@ -645,10 +645,7 @@ pub struct TorqueLevel {
 
 /// SHA-256 of the spec's settings, model and share (hex).
 pub fn spec_hash(spec: &StudySpec) -> String {
-    use sha2::{Digest, Sha256};
-    let text = serde_json::to_string(&(&spec.settings, &spec.model, spec.free_share, spec.trials, spec.seed))
-        .expect("serialisable");
-    hex::encode(Sha256::digest(text.as_bytes()))
+    json_sha256(&(&spec.settings, &spec.model, spec.free_share, spec.trials, spec.seed))
 }
 
 /// What the records give one operating point (detector `k`, threshold `j`), before the percentiles; the one
@@ -808,16 +805,30 @@ pub struct ShardFile {
 impl ShardFile {
     /// The shard's file, its records' digest computed.
     pub fn new(spec: StudySpec, shard: Shard, records: Vec<TrialRecord>) -> Self {
-        let records_sha256 = records_digest(&records);
+        let records_sha256 = json_sha256(&records);
         Self { spec, shard, records, records_sha256 }
     }
 }
 
-/// SHA-256 (hex) of the records' JSON. serde_json writes each f64 in its shortest round-tripping form, so records
-/// read back from their JSON give the digest they were written with.
-fn records_digest(records: &[TrialRecord]) -> String {
+/// SHA-256 (hex) of a value's JSON: a spec's ([`spec_hash`]) or a shard's records, planar or 2-DOF. serde_json
+/// writes each f64 in its shortest round-tripping form, so records read back from their JSON give the digest they
+/// were written with.
+pub(crate) fn json_sha256<T: Serialize + ?Sized>(value: &T) -> String {
     use sha2::{Digest, Sha256};
-    hex::encode(Sha256::digest(serde_json::to_string(records).expect("serialisable").as_bytes()))
+    hex::encode(Sha256::digest(serde_json::to_string(value).expect("serialisable").as_bytes()))
+}
+
+/// Refuses records read from `file` whose digest is not the `written` one: changed since the study wrote them.
+pub(crate) fn check_records<R: Serialize>(file: &str, records: &[R], written: &str) -> Result<(), StudyError> {
+    let digest = json_sha256(records);
+    if digest == written {
+        return Ok(());
+    }
+    let message = format!(
+        "the records' SHA-256 is {digest}, not the {written} written with them: expected the records as the study \
+         wrote them (run the shard again)"
+    );
+    Err(StudyError::Merge { file: file.into(), message })
 }
 
 /// Merges shards of one study: same spec, every trial exactly once.
@@ -965,15 +976,7 @@ pub fn read_shard(dir: &std::path::Path) -> Result<(String, ShardFile), StudyErr
         .map_err(|e| StudyError::Merge { file: file.clone(), message: format!("cannot read: {e}") })?;
     let s: ShardFile =
         serde_json::from_str(&text).map_err(|e| StudyError::Merge { file: file.clone(), message: e.to_string() })?;
-    let digest = records_digest(&s.records);
-    if digest != s.records_sha256 {
-        let message = format!(
-            "the records' SHA-256 is {digest}, not the {} written with them: expected the records as the study \
-             wrote them (run the shard again)",
-            s.records_sha256
-        );
-        return Err(StudyError::Merge { file, message });
-    }
+    check_records(&file, &s.records, &s.records_sha256)?;
     Ok((file, s))
 }
 

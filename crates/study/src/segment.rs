@@ -150,13 +150,6 @@ pub struct SegmentStudy {
     pub records: Vec<SegmentRecord>,
 }
 
-/// SHA-256 (hex) of the records' JSON (each f64 in its shortest round-tripping form, so records read back give the
-/// digest they were written with).
-fn records_digest(records: &[SegmentRecord]) -> String {
-    use sha2::{Digest, Sha256};
-    hex::encode(Sha256::digest(serde_json::to_string(records).expect("serialisable").as_bytes()))
-}
-
 /// The draws of trial `i` of `spec`.
 pub fn draw(spec: &StudySpec, i: u32) -> SegmentDraw {
     let mut n = Noise::new(trial_seed(spec.seed, i));
@@ -288,7 +281,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: Vec<SegmentRecord>) -> 
         back_in_tracking: records.iter().filter(|r| r.metrics.final_mode == Mode::Tracking).count() as u32,
         trials_with_unresolved_steps: records.iter().filter(|r| r.metrics.unresolved_steps > 0).count() as u32,
         spec: spec.clone(),
-        records_sha256: records_digest(&records),
+        records_sha256: crate::json_sha256(&records),
         records,
     }
 }
@@ -365,14 +358,7 @@ pub fn merge_segment(dirs: &[PathBuf]) -> Result<SegmentStudy, StudyError> {
         let bad = |message: String| StudyError::Merge { file: file.clone(), message };
         let text = std::fs::read_to_string(d.join("study.json")).map_err(|e| bad(format!("cannot read: {e}")))?;
         let s: SegmentStudy = serde_json::from_str(&text).map_err(|e| bad(format!("not a 2-DOF study: {e}")))?;
-        let digest = records_digest(&s.records);
-        if digest != s.records_sha256 {
-            return Err(bad(format!(
-                "the records' SHA-256 is {digest}, not the {} written with them: expected the records as the study \
-                 wrote them (run the shard again)",
-                s.records_sha256
-            )));
-        }
+        crate::check_records(&file, &s.records, &s.records_sha256)?;
         let key = crate::spec_hash(&s.spec);
         match &first {
             None => first = Some((file.clone(), key, s.spec.clone())),
