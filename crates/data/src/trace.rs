@@ -314,24 +314,39 @@ pub fn read_trace_mcap(path: &std::path::Path) -> Result<Trace, crate::DataError
     Ok(Trace { rows, crushed_at: None, crushable: false })
 }
 
-/// Reads a trace from any file the tools write or read: our trace CSV (`t,theta…` header), an MCAP tick log
-/// (`\x89MCAP` magic), else an authors' closed-loop log (with `skip_malformed`, malformed rows are skipped and
-/// returned with the trace). An open-loop log is refused: it has no θ_d.
+/// What a log file is, told by its first bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogFormat {
+    /// Our trace CSV, or the rig's CSV tick log (`t,theta…` header).
+    TraceCsv,
+    /// The rig's MCAP tick log (`\x89MCAP` magic).
+    Mcap,
+    /// Anything else: an authors' log (SPEC §9), whose reader says what is wrong with it, an unreadable file too.
+    Authors,
+}
+
+/// The format of the log at `path` ([`LogFormat`]), from its first bytes.
+pub fn log_format(path: &std::path::Path) -> LogFormat {
+    let mut head = [0u8; 7];
+    let n = std::fs::File::open(path).and_then(|mut f| std::io::Read::read(&mut f, &mut head)).unwrap_or(0);
+    match &head[..n] {
+        h if h.starts_with(b"t,theta") => LogFormat::TraceCsv,
+        h if h.starts_with(b"\x89MCAP") => LogFormat::Mcap,
+        _ => LogFormat::Authors,
+    }
+}
+
+/// Reads a trace from any file the tools write or read ([`log_format`]): our trace CSV, an MCAP tick log, else an
+/// authors' closed-loop log (with `skip_malformed`, malformed rows are skipped and returned with the trace). An
+/// open-loop log is refused: it has no θ_d.
 pub fn read_any_trace(
     path: &std::path::Path,
     skip_malformed: bool,
 ) -> Result<(Trace, Vec<crate::SkippedLine>), crate::DataError> {
-    use std::io::Read;
-    let mut head = [0u8; 8];
-    let n = std::fs::File::open(path)
-        .and_then(|mut f| f.read(&mut head))
-        .map_err(|e| crate::DataError::Io { file: path.display().to_string(), message: e.to_string() })?;
-    let head = &head[..n];
-    if head.starts_with(b"t,theta") {
-        return Ok((read_trace_csv(path)?, Vec::new()));
-    }
-    if head.starts_with(b"\x89MCAP") {
-        return Ok((read_trace_mcap(path)?, Vec::new()));
+    match log_format(path) {
+        LogFormat::TraceCsv => return Ok((read_trace_csv(path)?, Vec::new())),
+        LogFormat::Mcap => return Ok((read_trace_mcap(path)?, Vec::new())),
+        LogFormat::Authors => {}
     }
     let log = crate::read_authors_log(path, &crate::ReadOptions { skip_malformed, ..crate::ReadOptions::default() })?;
     let trace = log.to_trace().ok_or_else(|| crate::DataError::Empty {
@@ -382,6 +397,27 @@ mod tests {
         assert_eq!(read_trace_csv(&path).unwrap().rows, trace.rows);
         write_trace_csv(&path, &Trace::default()).unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), b"", "an empty trace is an empty file, as one writer makes it");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// The format by the first bytes: a trace's header, the MCAP magic, anything else (a missing file too) an
+    /// authors' log, whose reader reports what is wrong.
+    #[test]
+    fn a_logs_format_is_told_by_its_first_bytes() {
+        let dir = std::env::temp_dir().join(format!("softsmart-format-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cases: [(&[u8], LogFormat); 4] = [
+            (b"t,theta,theta_measured\n", LogFormat::TraceCsv),
+            (b"\x89MCAP0\r\n", LogFormat::Mcap),
+            (b"0.0146|  3.0e+00|", LogFormat::Authors),
+            (b"", LogFormat::Authors),
+        ];
+        for (i, (bytes, want)) in cases.into_iter().enumerate() {
+            let p = dir.join(format!("{i}.log"));
+            std::fs::write(&p, bytes).unwrap();
+            assert_eq!(log_format(&p), want, "{bytes:?}");
+        }
+        assert_eq!(log_format(&dir.join("missing.log")), LogFormat::Authors);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

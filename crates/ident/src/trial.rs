@@ -83,12 +83,11 @@ impl Trial {
     /// (SPEC §9; with `skip_malformed`, malformed rows are skipped and returned).
     pub fn read(path: &std::path::Path, skip_malformed: bool) -> Result<(Self, Vec<SkippedLine>), IdentError> {
         let file = path.display().to_string();
-        let mut head = [0u8; 7];
-        let n = std::fs::File::open(path).and_then(|mut f| std::io::Read::read(&mut f, &mut head)).unwrap_or(0);
-        if head[..n].starts_with(b"\x89MCAP") {
+        let format = softsmart_data::log_format(path);
+        if format == softsmart_data::LogFormat::Mcap {
             return Ok((Trial::from_rig_ticks(&file, &softsmart_data::read_rig_ticks(path)?)?, Vec::new()));
         }
-        if head[..n].starts_with(b"t,theta") {
+        if format == softsmart_data::LogFormat::TraceCsv {
             return Err(IdentError::Trial {
                 file,
                 message: "a trace or CSV tick log holds no ψ and no p2, p3: expected the rig's MCAP tick log \

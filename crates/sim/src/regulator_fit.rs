@@ -55,12 +55,12 @@ impl PressureRecord {
 /// Reads chamber 1's pressures from a log at `path`: the rig's tick log (MCAP, or CSV) or a trace, else an authors'
 /// log; at least two rows, or an error naming the file.
 pub fn read_record(path: &std::path::Path) -> Result<PressureRecord, crate::SimError> {
-    let mut head = [0u8; 7];
-    let n = std::fs::File::open(path).and_then(|mut f| std::io::Read::read(&mut f, &mut head)).unwrap_or(0);
-    let trace = head[..n].starts_with(b"\x89MCAP") || head[..n].starts_with(b"t,theta");
-    let record = match trace {
-        true => PressureRecord::of_trace(&softsmart_data::read_any_trace(path, false)?.0),
-        false => PressureRecord::of_log(&softsmart_data::read_authors_log(path, &Default::default())?),
+    let record = match softsmart_data::log_format(path) {
+        // An authors' log may be open loop (no θ_d, so no trace): read as a log.
+        softsmart_data::LogFormat::Authors => {
+            PressureRecord::of_log(&softsmart_data::read_authors_log(path, &Default::default())?)
+        }
+        _ => PressureRecord::of_trace(&softsmart_data::read_any_trace(path, false)?.0),
     };
     if record.t.len() < 2 {
         let message = format!("{} rows: expected at least two to fit the regulator", record.t.len());
