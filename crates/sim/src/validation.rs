@@ -289,11 +289,13 @@ pub fn compare_with_scenario(
     // the rig's: like with like, so the capture's lag is no model error. A robot's log knows no contact force, and its
     // metrics find the contact from the motion (`softsmart_data::metrics`): the simulation's are found the same way,
     // not from its forces, so that the two NCAP and MPO answer one question.
-    let mut blind = sim.clone();
-    if !logged.knows_contact() {
-        blind.rows.iter_mut().for_each(|r| r.contact_force = None);
-    }
-    Ok((grade(file, kind, (logged, &blind, |r| r.theta_measured), placed), sim))
+    let blind = (!logged.knows_contact()).then(|| {
+        let mut b = sim.clone();
+        b.rows.iter_mut().for_each(|r| r.contact_force = None);
+        b
+    });
+    let graded = blind.as_ref().unwrap_or(&sim);
+    Ok((grade(file, kind, (logged, graded, |r| r.theta_measured), placed), sim))
 }
 
 /// One log graded against its simulation: a rig log against its scenario ([`compare_with_scenario`]), or an
