@@ -199,27 +199,19 @@ fn tune_writes_settings_that_load() {
     m.geometry.length = 0.25;
     let model = d.join("robot.toml");
     std::fs::write(&model, toml::to_string(&m).unwrap()).unwrap();
+    let tune_for = |out: &std::path::Path| {
+        let args = ["tune", "--trials", "8", "--iterations", "1", "--model"];
+        Command::new(env!("CARGO_BIN_EXE_softsmart")).args(args).arg(&model).arg("--out").arg(out).output().unwrap()
+    };
     let robot = d.join("robot-tuned.toml");
-    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
-        .args(["tune", "--trials", "8", "--iterations", "1", "--model"])
-        .arg(&model)
-        .arg("--out")
-        .arg(&robot)
-        .output()
-        .unwrap();
+    let o = tune_for(&robot);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: softsmart_control::Settings = toml::from_str(&std::fs::read_to_string(&robot).unwrap()).unwrap();
     assert_eq!(s.model.geometry, m.geometry);
     m.identified.k_bound = 0.0;
     std::fs::write(&model, toml::to_string(&m).unwrap()).unwrap();
     let never = d.join("never.toml");
-    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
-        .args(["tune", "--trials", "8", "--iterations", "1", "--model"])
-        .arg(&model)
-        .arg("--out")
-        .arg(&never)
-        .output()
-        .unwrap();
+    let o = tune_for(&never);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("robot.toml") && err.contains("k_bound"), "{err}");
     assert!(!never.exists());
