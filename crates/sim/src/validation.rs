@@ -209,7 +209,7 @@ pub fn compare(
     let sim = run_trial(&ls, 0, &RunOptions::default()).map_err(named)?.trace;
     let logged = log.to_trace().expect("closed loop");
     // The simulation's true θ against the authors' θ (the table in README and the plant fit's cost are of it).
-    Ok((grade(&log.file, kind, (&logged, &sim, |r| r.theta), placed), sim))
+    Ok((grade(&log.file, kind, &logged, &sim, |r| r.theta, placed), sim))
 }
 
 /// The comparison of a logged run with its simulation, at the log's rows (the simulated tick at or before each):
@@ -219,7 +219,9 @@ pub fn compare(
 fn grade(
     file: &str,
     kind: ControllerKind,
-    (logged, sim, sim_theta): (&Trace, &Trace, fn(&TraceRow) -> f64),
+    logged: &Trace,
+    sim: &Trace,
+    sim_theta: fn(&TraceRow) -> f64,
     placed: Option<Placement>,
 ) -> Comparison {
     let (mut se_t, mut se_p, mut n) = (0.0, 0.0, 0usize);
@@ -295,7 +297,7 @@ pub fn compare_with_scenario(
         b
     });
     let graded = blind.as_ref().unwrap_or(&sim);
-    Ok((grade(file, kind, (logged, graded, |r| r.theta_measured), placed), sim))
+    Ok((grade(file, kind, logged, graded, |r| r.theta_measured, placed), sim))
 }
 
 /// One log graded against its simulation: a rig log against its scenario ([`compare_with_scenario`]), or an
