@@ -425,6 +425,11 @@ fn plant_fit_k_fold() {
         .collect();
     ridge.sort_by(|a, b| a.0.total_cmp(&b.0));
     assert!(ridge.windows(2).all(|w| w[1].1 < w[0].1), "not a ridge of d_fast against v_knee: {ridge:?}");
+    // Each fit resolves d_fast alone: half or twice it raises the cost by 30 mrad or more (36 measured).
+    for p in std::iter::once(&j["all"]).chain(j["folds"].as_array().unwrap()) {
+        let rise = p["damping_rise_rad"].as_array().unwrap().iter().map(f).fold(f64::INFINITY, f64::min);
+        assert!(p["damping"] == "fitted" && rise >= 0.030, "{p}");
+    }
     expect_block("plant-fit", &want);
 }
 

@@ -205,12 +205,17 @@ fn metrics_reads_a_2dof_trace_as_the_simulator_scores_it() {
 /// The rig's tick log of one run of `scenarios/stiff-smart.toml` (trial 0, its rig's nodes on a simulated clock,
 /// written by the rig's tick log as `--mcap` writes it), the log a lab's robot gives.
 fn rig_tick_log(dir: &std::path::Path) -> PathBuf {
+    let ls = softsmart_sim::LoadedScenario::load(&root().join("scenarios/stiff-smart.toml")).unwrap();
+    robot_tick_log(dir, "run", &ls, 0)
+}
+
+/// The rig's tick logs `NAME.csv` and `NAME.mcap` of trial `trial` of `ls`, its plant the robot; the MCAP's path.
+fn robot_tick_log(dir: &std::path::Path, name: &str, ls: &softsmart_sim::LoadedScenario, trial: u32) -> PathBuf {
     use softsmart_nodes::{Executor, SimClock, TickRecord, nanos};
     use softsmart_rig::ticklog::TickLog;
     use softsmart_sim::runner::Driver;
-    let ls = softsmart_sim::LoadedScenario::load(&root().join("scenarios/stiff-smart.toml")).unwrap();
-    let mut g = softsmart_sim::SimGraph::build(&ls, 0, &softsmart_sim::RunOptions::default(), None).unwrap();
-    let (csv, mcap) = (dir.join("run.csv"), dir.join("run.mcap"));
+    let mut g = softsmart_sim::SimGraph::build(ls, trial, &softsmart_sim::RunOptions::default(), None).unwrap();
+    let (csv, mcap) = (dir.join(format!("{name}.csv")), dir.join(format!("{name}.mcap")));
     let mut log = TickLog::<TickRecord>::create(&csv, Some(&mcap)).unwrap().waiting();
     let mut observe = |g: &softsmart_sim::SimGraph, node: usize, now| {
         if let (1, Driver::Closed(c)) = (node, &g.driver) {
@@ -228,7 +233,7 @@ fn rig_tick_log(dir: &std::path::Path) -> PathBuf {
 /// pressure sensing alone, the log's reports against the simulation's chamber: its noise, 3·10⁻⁴ MPa = 0.0435 psi,
 /// and the report's age (at most 15 % more). With no contact force in the log, both NCAPs are found from the
 /// motion, and agree to 10⁻³. On a plant with 1.5 times the stiffness the same log differs (θ by more than
-/// 10 mrad). Options for the authors' logs are refused with it.
+/// 10 mrad). Settings for the authors' logs are refused with it, as are a trial it has not and more folds than logs.
 #[test]
 fn validate_sim_grades_a_rigs_log_against_its_scenario() {
     let d = tmp("rig-validate");
@@ -264,10 +269,15 @@ fn validate_sim_grades_a_rigs_log_against_its_scenario() {
     std::fs::write(&plant, toml::to_string(&stiff).unwrap()).unwrap();
     let other = grade(&["--plant", plant.to_str().unwrap()]);
     assert!(other["theta_rms_rad"].as_f64().unwrap() > 0.01, "{other}");
-    for extra in [vec!["--k-fold", "3"], vec!["--trial", "7"]] {
+    // Settings for the authors' logs, a trial the scenario has not, more folds than logs.
+    for (extra, says) in [
+        (vec!["--smart-settings", "s.toml"], "--smart-settings"),
+        (vec!["--trial", "7"], "trial"),
+        (vec!["--k-fold", "3"], "--k-fold 3"),
+    ] {
         let st = bin().arg("validate-sim").arg("--scenario").arg(&scenario).arg(&log).args(&extra).output().unwrap();
         let err = String::from_utf8_lossy(&st.stderr);
-        assert!(!st.status.success() && !err.contains("panicked") && err.len() > 20, "{extra:?}: {err}");
+        assert!(!st.status.success() && !err.contains("panicked") && err.contains(says), "{extra:?}: {err}");
     }
     let st = bin().arg("validate-sim").arg(&log).args(["--trial", "1"]).output().unwrap();
     assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains("--trial"));
@@ -297,5 +307,79 @@ fn fit_regulator_reads_the_rigs_tick_logs() {
     let st = bin().arg("fit-regulator").arg(&empty).output().unwrap();
     let err = String::from_utf8_lossy(&st.stderr);
     assert!(!st.status.success() && err.contains("empty.mcap") && !err.contains("panicked"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `validate-sim --scenario S --fit-plant`: a lab's rig logs fit the simulator's plant. A robot whose regulator and
+/// damping at speed are not the scenario's (fill 0.6 s, vent 0.55 s, delay 10 ms; d_fast 0.04 N·m·s/rad above
+/// 0.5 rad/s, against 0.9 s, 0.4 s, 15 ms and 0.08 above 0.2) runs a scenario twice (trials 0 and 1, the rig's
+/// nodes on a simulated clock, tick logs as CSV). The plant is fitted from the scenario's to the two logs, with two
+/// folds, and its file graded with `--plant`.
+///
+/// - `stiff-smc.toml`: the SMC presses the plate until it is removed, and the arm springs back at speed. The fit
+///   finds the robot's fill and vent (the grid's values exactly) and its 10-ms delay as 15 ms (a tick log's
+///   pressures are those the controller read, up to a tick old), resolves the damping at speed (within a factor of 2 of the robot's: the logs
+///   pin a combination of d_fast and v_knee, not both), and simulates both logs within 2 mrad and a quarter of the
+///   scenario plant's θ RMS, out of sample too, the release overshoot within 2 mrad (measured: 1.0–1.4 mrad of θ
+///   against 9.0, the overshoot within 0.3 mrad, d_fast 0.055).
+/// - `stiff-smart.toml`: SMART holds the plate and never moves fast, so halving or doubling d_fast moves the cost by
+///   less than the capture's θ noise: the damping is unresolved, the base's kept (0.08 above 0.2), and said so; the
+///   regulator is still the robot's.
+#[test]
+fn validate_sim_fits_the_plant_to_a_rigs_logs() {
+    let d = tmp("rig-fit-plant");
+    std::fs::create_dir_all(&d).unwrap();
+    let fit = |name: &str| {
+        let scenario = root().join("scenarios").join(name);
+        let mut robot = softsmart_sim::LoadedScenario::load(&scenario).unwrap();
+        let p = &mut robot.scenario.plant;
+        (p.fast_damping, p.damping_knee) = (0.04, 0.5);
+        (p.regulator.tau_fill, p.regulator.tau_vent, p.regulator.delay) = (0.6, 0.55, 0.010);
+        let logs: Vec<PathBuf> =
+            (0..2).map(|t| robot_tick_log(&d, &format!("{name}-{t}"), &robot, t).with_extension("csv")).collect();
+        let fitted = d.join(format!("{name}-fitted.toml"));
+        let run = |extra: &[&str]| {
+            let st =
+                bin().arg("validate-sim").arg("--scenario").arg(&scenario).args(&logs).args(extra).output().unwrap();
+            assert!(st.status.success(), "{name}: {}", String::from_utf8_lossy(&st.stderr));
+            String::from_utf8(st.stdout).unwrap()
+        };
+        let text = run(&["--fit-plant", fitted.to_str().unwrap(), "--k-fold", "2"]);
+        let j: serde_json::Value =
+            serde_json::from_str(&run(&["--fit-plant", fitted.to_str().unwrap(), "--k-fold", "2", "--json"])).unwrap();
+        let plant: softsmart_sim::PlantParams = toml::from_str(&std::fs::read_to_string(&fitted).unwrap()).unwrap();
+        let grade = |extra: &[&str]| -> Vec<serde_json::Value> {
+            let j: serde_json::Value = serde_json::from_str(&run(&[&["--json"], extra].concat())).unwrap();
+            j["logs"].as_array().unwrap().clone()
+        };
+        let (base, with_fit) = (grade(&[]), grade(&["--plant", fitted.to_str().unwrap()]));
+        (text, j, plant, base, with_fit)
+    };
+    let near = |a: f64, b: f64| (a - b).abs() < 1e-9;
+    let rms = |l: &serde_json::Value| l["theta_rms_rad"].as_f64().unwrap();
+
+    let (text, j, plant, base, with_fit) = fit("stiff-smc.toml");
+    assert_eq!(j["all"]["damping"], "fitted", "{text}");
+    let r = plant.regulator;
+    assert!(near(r.tau_fill, 0.6) && near(r.tau_vent, 0.55) && near(r.delay, 0.015), "{text}");
+    assert!(plant.fast_damping > 0.02 && plant.fast_damping < 0.08, "{text}");
+    for (b, f) in base.iter().zip(&with_fit) {
+        assert!(rms(f) < 0.002 && rms(f) < 0.25 * rms(b), "{} against {}: {text}", rms(f), rms(b));
+        let (sim, log) = (f["mpo_sim_rad"].as_f64().unwrap(), f["mpo_log_rad"].as_f64().unwrap());
+        assert!((sim - log).abs() < 0.002, "MPO {sim} against {log}");
+    }
+    for g in j["logs"].as_array().unwrap() {
+        assert!(rms(&g["out_of_sample"]) < 0.002, "{text}");
+    }
+    assert!(!text.contains("do not resolve"), "{text}");
+
+    let (text, j, plant, ..) = fit("stiff-smart.toml");
+    assert_eq!(j["all"]["damping"], "unresolved", "{text}");
+    let rise = j["all"]["damping_rise_rad"].as_array().unwrap();
+    let noise = j["all"]["theta_noise_rad"].as_f64().unwrap();
+    assert!(rise.iter().any(|r| r.as_f64().unwrap() < noise), "{text}");
+    assert!(near(plant.fast_damping, 0.08) && near(plant.damping_knee, 0.2), "{text}");
+    assert!(near(plant.regulator.tau_fill, 0.6) && near(plant.regulator.tau_vent, 0.55), "{text}");
+    assert!(text.contains("the logs do not resolve the damping at speed"), "{text}");
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -15,6 +15,15 @@ pub enum IdentError {
     /// No trials given.
     #[error("no trials to identify from")]
     NoTrials,
+    /// No log of a closed-loop run among those the plant is fitted to.
+    #[error(
+        "no log of a closed-loop run among the {logs} given: the damping at speed is fitted to closed-loop runs (an \
+         authors' log of the 32-column layout, or a rig log of a closed-loop scenario); expected at least one"
+    )]
+    NoClosedLoop {
+        /// Logs given.
+        logs: usize,
+    },
     /// The identified values do not make a valid model (e.g. a fit ran to a bound).
     #[error("identified model: {0}")]
     Model(softsmart_model::ModelError),

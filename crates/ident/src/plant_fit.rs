@@ -17,6 +17,10 @@
 //! Logs of both kinds are taken: every log fits the regulator (open-loop excitation trials too), the closed-loop
 //! ones the damping at speed and the grading.
 //!
+//! Logs of two sources ([`FitLog`]): the authors' (SPEC §9), each simulated as it was run, and a lab's own rig logs of
+//! a scenario's runs (`rig controller --scenario S.toml --mcap run.mcap`), each simulated as that scenario on the
+//! candidate plant and graded as `validate-sim --scenario` grades it (the simulated θ as its capture measures it).
+//!
 //! [`k_fold`] grades the fit out of sample: the logs in `k` folds (log i in fold i mod k, in the order given), each
 //! fold simulated with the plant fitted on the others, beside the in-sample figures of the plant fitted on all.
 
@@ -24,10 +28,10 @@ use argmin::core::{CostFunction, Error, Executor, State};
 use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 use serde::Serialize;
-use softsmart_data::AuthorsLog;
-use softsmart_sim::PlantParams;
-use softsmart_sim::regulator_fit::{RegulatorFit, fit as fit_regulator};
-use softsmart_sim::validation::{AuthorsControllers, Comparison, compare, logged_controller};
+use softsmart_data::{AuthorsLog, Trace};
+use softsmart_sim::regulator_fit::{PressureRecord, RegulatorFit, fit_record};
+use softsmart_sim::validation::{AuthorsControllers, Comparison, compare, compare_with_scenario, logged_controller};
+use softsmart_sim::{LoadedScenario, PlantParams, Regulator, SimError};
 
 use crate::IdentError;
 
@@ -44,6 +48,12 @@ pub struct PlantFit {
     pub fast_damping: f64,
     /// Its knee v_knee (rad/s).
     pub damping_knee: f64,
+    /// Whether the logs resolve them.
+    pub damping: DampingStatus,
+    /// The cost's rise (rad) at half and at twice the best d_fast found, its knee kept.
+    pub damping_rise_rad: [f64; 2],
+    /// The capture's θ noise (rad, the largest of the logs'): the least rise that counts.
+    pub theta_noise_rad: f64,
     /// Fill, vent (s) and delay (s) of the regulator: the medians of `regulators`.
     pub regulator: [f64; 3],
     /// Per log, the regulator's own fit.
@@ -54,6 +64,87 @@ pub struct PlantFit {
     pub evaluations: u64,
 }
 
+/// Whether the closed-loop logs resolve the damping at speed (an outcome, not a failure).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DampingStatus {
+    /// Halving and doubling the best d_fast found each raise the cost by at least the capture's θ noise: the
+    /// plant has the fitted d_fast and v_knee.
+    Fitted,
+    /// One of them does not (logs that never move fast, such as SMART holding a plate until it is removed): the
+    /// search wanders where the cost is flat, so the plant keeps the base's d_fast and v_knee, and the cost is
+    /// theirs.
+    Unresolved,
+}
+
+/// One log the plant is fitted to and graded on.
+#[derive(Debug, Clone, Copy)]
+pub enum FitLog<'a> {
+    /// An authors' log, simulated as it was run with the settings of the controller it shows
+    /// ([`compare`]): open loop (an excitation trial), it fits the regulator only.
+    Authors(&'a AuthorsLog, &'a AuthorsControllers),
+    /// A lab's rig log (a tick log or a trace) of a run of trial `trial` of `scenario`, simulated as that scenario
+    /// on the candidate plant ([`compare_with_scenario`]); of an open-loop scenario, it fits the regulator only.
+    Rig {
+        /// The log's file.
+        file: &'a str,
+        /// What it logged.
+        logged: &'a Trace,
+        /// The scenario the rig ran.
+        scenario: &'a LoadedScenario,
+        /// Its trial (noise seed).
+        trial: u32,
+    },
+}
+
+impl FitLog<'_> {
+    /// The log's file.
+    pub fn file(&self) -> &str {
+        match self {
+            FitLog::Authors(l, _) => &l.file,
+            FitLog::Rig { file, .. } => file,
+        }
+    }
+
+    /// The θ noise of the capture it is simulated with (rad): the scenario's, or for an authors' log the default
+    /// capture's (`validation::scenario_for_log`).
+    pub fn theta_noise(&self) -> f64 {
+        match self {
+            FitLog::Authors(..) => softsmart_sim::capture::CaptureParams::default().theta_noise,
+            FitLog::Rig { scenario, .. } => scenario.scenario.capture.theta_noise,
+        }
+    }
+
+    /// Whether it is of a closed-loop run, so that it fits the damping at speed and is graded.
+    pub fn closed_loop(&self) -> bool {
+        match self {
+            FitLog::Authors(l, _) => logged_controller(l).is_some(),
+            FitLog::Rig { scenario, .. } => scenario.scenario.controller.controller().is_some(),
+        }
+    }
+
+    /// The regulator's lag fitted to chamber 1's command and measured pressure (`fit-regulator`).
+    pub fn regulator(&self, base: &Regulator) -> RegulatorFit {
+        let record = match self {
+            FitLog::Authors(l, _) => PressureRecord::of_log(l),
+            FitLog::Rig { logged, .. } => PressureRecord::of_trace(logged),
+        };
+        fit_record(&record, base)
+    }
+
+    /// The log against its simulation on `plant`.
+    pub fn simulate(&self, plant: &PlantParams) -> Result<Comparison, SimError> {
+        match *self {
+            FitLog::Authors(l, authors) => compare(l, &|k| authors.for_kind(k), plant).map(|(c, _)| c),
+            FitLog::Rig { file, logged, scenario, trial } => {
+                let mut ls = scenario.clone();
+                ls.scenario.plant = *plant;
+                compare_with_scenario(file, logged, &ls, trial).map(|(c, _)| c)
+            }
+        }
+    }
+}
+
 /// The median (`statrs`: the middle value, or the mean of the two middle ones).
 fn median(v: Vec<f64>) -> f64 {
     use statrs::statistics::{Data, OrderStatistics};
@@ -62,11 +153,11 @@ fn median(v: Vec<f64>) -> f64 {
 
 /// The fit's cost (rad) of `logs` simulated on `plant`: the mean over the logs of the θ RMS plus, where the log has
 /// a release, |MPO simulated − MPO logged|. A log that cannot be simulated is an error.
-pub fn cost(logs: &[&AuthorsLog], authors: &AuthorsControllers, plant: &PlantParams) -> Result<f64, IdentError> {
+pub fn cost(logs: &[FitLog], plant: &PlantParams) -> Result<f64, IdentError> {
     let r: Vec<f64> = logs
         .par_iter()
         .map(|l| {
-            compare(l, &|k| authors.for_kind(k), plant).map(|(c, _)| {
+            l.simulate(plant).map(|c| {
                 let mpo = match (c.mpo_sim_rad, c.mpo_log_rad) {
                     (Some(a), Some(b)) => (a - b).abs(),
                     _ => 0.0,
@@ -80,8 +171,7 @@ pub fn cost(logs: &[&AuthorsLog], authors: &AuthorsControllers, plant: &PlantPar
 }
 
 struct Damping<'a> {
-    logs: &'a [&'a AuthorsLog],
-    authors: &'a AuthorsControllers,
+    logs: &'a [FitLog<'a>],
     base: PlantParams,
 }
 
@@ -101,27 +191,26 @@ impl CostFunction for Damping<'_> {
         if p.validate().is_err() || p.fast_damping > p.model.identified.d {
             return Ok(f64::MAX);
         }
-        Ok(cost(self.logs, self.authors, &p).unwrap_or(f64::MAX))
+        Ok(cost(self.logs, &p).unwrap_or(f64::MAX))
     }
 }
 
 /// Fits the regulator of `base` to every log and its damping at speed to the closed-loop ones (at least one).
-pub fn fit_plant(
-    logs: &[&AuthorsLog],
-    authors: &AuthorsControllers,
-    base: &PlantParams,
-) -> Result<PlantFit, IdentError> {
-    let regulators: Vec<RegulatorFit> = logs.par_iter().map(|l| fit_regulator(l, &base.regulator)).collect();
-    let logs: Vec<&AuthorsLog> = logs.iter().copied().filter(|l| logged_controller(l).is_some()).collect();
+pub fn fit_plant(all: &[FitLog], base: &PlantParams) -> Result<PlantFit, IdentError> {
+    if all.is_empty() {
+        return Err(IdentError::NoTrials);
+    }
+    let regulators: Vec<RegulatorFit> = all.par_iter().map(|l| l.regulator(&base.regulator)).collect();
+    let logs: Vec<FitLog> = all.iter().copied().filter(FitLog::closed_loop).collect();
     let logs = &logs[..];
     if logs.is_empty() {
-        return Err(IdentError::NoTrials);
+        return Err(IdentError::NoClosedLoop { logs: all.len() });
     }
     let mut plant = *base;
     plant.regulator.tau_fill = median(regulators.iter().map(|r| r.tau_fill).collect());
     plant.regulator.tau_vent = median(regulators.iter().map(|r| r.tau_vent).collect());
     plant.regulator.delay = median(regulators.iter().map(|r| r.delay).collect());
-    let problem = Damping { logs, authors, base: plant };
+    let problem = Damping { logs, base: plant };
     let x0 = vec![base.fast_damping.ln(), base.damping_knee.ln()];
     // The initial simplex: the base and a step of ln 2 along each axis.
     let simplex =
@@ -130,17 +219,34 @@ pub fn fit_plant(
         .configure(|s| s.max_iters(ITERATIONS))
         .run()
         .map_err(|e| IdentError::Simulation(e.to_string()))?;
-    let best = res.state().get_best_param().cloned().unwrap_or(x0);
-    let problem = Damping { logs, authors, base: plant };
-    let plant = problem.plant(&best);
+    let best = res.state().get_best_param().cloned().unwrap_or_else(|| x0.clone());
+    let problem = Damping { logs, base: plant };
+    let mut evaluations: u64 = res.state().get_func_counts().values().sum();
+    let mut cost_rad = res.state().get_best_cost();
+    // Whether the logs see the damping at speed: the cost's rise at half and at twice the fitted d_fast (its knee
+    // kept), against the capture's θ noise. A side the plant refuses (d_fast above d) is bounded, not flat.
+    let noise_rad = logs.iter().map(FitLog::theta_noise).fold(0.0, f64::max);
+    let rise = |f: f64| problem.cost(&vec![best[0] + f64::ln(f), best[1]]).unwrap_or(f64::MAX) - cost_rad;
+    let damping_rise_rad = [rise(0.5), rise(2.0)];
+    evaluations += 2;
+    let (plant, damping) = if damping_rise_rad.iter().all(|r| *r >= noise_rad) {
+        (problem.plant(&best), DampingStatus::Fitted)
+    } else {
+        evaluations += 1;
+        cost_rad = problem.cost(&x0).unwrap_or(f64::MAX);
+        (problem.plant(&x0), DampingStatus::Unresolved)
+    };
     Ok(PlantFit {
         plant,
         fast_damping: plant.fast_damping,
         damping_knee: plant.damping_knee,
+        damping,
+        damping_rise_rad,
+        theta_noise_rad: noise_rad,
         regulator: [plant.regulator.tau_fill, plant.regulator.tau_vent, plant.regulator.delay],
         regulators,
-        cost_rad: res.state().get_best_cost(),
-        evaluations: res.state().get_func_counts().values().sum(),
+        cost_rad,
+        evaluations,
     })
 }
 
@@ -168,29 +274,21 @@ pub struct KFold {
 
 /// Fits on all `logs` and on each `k`-fold split of the closed-loop ones (2 ≤ k ≤ their number; the open-loop
 /// logs fit the regulator of every fold), and simulates every closed-loop log both ways.
-pub fn k_fold(
-    all: &[&AuthorsLog],
-    k: usize,
-    authors: &AuthorsControllers,
-    base: &PlantParams,
-) -> Result<KFold, IdentError> {
-    let (logs, open): (Vec<&AuthorsLog>, Vec<&AuthorsLog>) = all.iter().partition(|l| logged_controller(l).is_some());
+pub fn k_fold(all: &[FitLog], k: usize, base: &PlantParams) -> Result<KFold, IdentError> {
+    let (logs, open): (Vec<FitLog>, Vec<FitLog>) = all.iter().partition(|l| l.closed_loop());
     let logs = &logs[..];
     if k < 2 || k > logs.len() {
         return Err(IdentError::Folds { folds: k, logs: logs.len() });
     }
-    let all = fit_plant(all, authors, base)?;
+    let all = fit_plant(all, base)?;
     let folds: Vec<PlantFit> = (0..k)
         .map(|f| {
-            let mut train: Vec<&AuthorsLog> =
-                logs.iter().enumerate().filter(|(i, _)| i % k != f).map(|(_, l)| *l).collect();
+            let mut train: Vec<FitLog> = logs.iter().enumerate().filter(|(i, _)| i % k != f).map(|(_, l)| *l).collect();
             train.extend(&open);
-            fit_plant(&train, authors, base)
+            fit_plant(&train, base)
         })
         .collect::<Result<_, _>>()?;
-    let sim = |l: &AuthorsLog, p: &PlantParams| {
-        compare(l, &|c| authors.for_kind(c), p).map(|(c, _)| c).map_err(|e| IdentError::Simulation(e.to_string()))
-    };
+    let sim = |l: &FitLog, p: &PlantParams| l.simulate(p).map_err(|e| IdentError::Simulation(e.to_string()));
     let graded = logs
         .par_iter()
         .enumerate()
@@ -202,15 +300,10 @@ pub fn k_fold(
 }
 
 /// With `k`, [`k_fold`]; without, only the fit on all `logs` (no folds, no logs graded).
-pub fn fit_and_grade(
-    logs: &[&AuthorsLog],
-    k: Option<usize>,
-    authors: &AuthorsControllers,
-    base: &PlantParams,
-) -> Result<KFold, IdentError> {
+pub fn fit_and_grade(logs: &[FitLog], k: Option<usize>, base: &PlantParams) -> Result<KFold, IdentError> {
     match k {
-        Some(k) => k_fold(logs, k, authors, base),
-        None => Ok(KFold { all: fit_plant(logs, authors, base)?, folds: Vec::new(), logs: Vec::new() }),
+        Some(k) => k_fold(logs, k, base),
+        None => Ok(KFold { all: fit_plant(logs, base)?, folds: Vec::new(), logs: Vec::new() }),
     }
 }
 
@@ -253,6 +346,14 @@ impl KFold {
                 "plant fitted on {name}: d_fast {:.3} N*m*s/rad, v_knee {:.3} rad/s, fill {:.2} s, vent {:.2} s, delay {:.3} s, cost {:.4} rad",
                 f.fast_damping, f.damping_knee, f.regulator[0], f.regulator[1], f.regulator[2], f.cost_rad
             );
+            if f.damping == DampingStatus::Unresolved {
+                let [a, b] = f.damping_rise_rad;
+                let _ = writeln!(
+                    s,
+                    "  the logs do not resolve the damping at speed: half or twice the best d_fast found moves the cost by {a:.2e} and {b:.2e} rad, under the capture's theta noise of {:.2e} rad; d_fast and v_knee are the base plant's",
+                    f.theta_noise_rad
+                );
+            }
         }
         s
     }

@@ -5,7 +5,7 @@ use softsmart_data::authors::parse_authors_log;
 use softsmart_data::synthetic::{SyntheticRow, authors_log_text, contact_and_release};
 use softsmart_data::{AuthorsLog, ClosedLoopColumns, ReadOptions, Trace};
 use softsmart_ident::IdentError;
-use softsmart_ident::plant_fit::{cost, fit_plant, k_fold};
+use softsmart_ident::plant_fit::{FitLog, cost, fit_plant, k_fold};
 use softsmart_sim::PlantParams;
 use softsmart_sim::validation::{AuthorsControllers, compare};
 
@@ -63,12 +63,12 @@ fn logs_of_a_known_plant_give_a_plant_that_reproduces_them() {
             as_smc_log(&format!("smc_contact/trial_{i}.txt"), &made)
         })
         .collect();
-    let refs: Vec<&AuthorsLog> = logs.iter().collect();
+    let refs: Vec<FitLog> = logs.iter().map(|l| FitLog::Authors(l, &authors)).collect();
     let base = PlantParams::default();
-    let fitted = fit_plant(&refs, &authors, &base).unwrap();
-    let (c_fit, c_base) = (fitted.cost_rad, cost(&refs, &authors, &base).unwrap());
+    let fitted = fit_plant(&refs, &base).unwrap();
+    let (c_fit, c_base) = (fitted.cost_rad, cost(&refs, &base).unwrap());
     assert!(c_fit < 0.5 * c_base, "cost {c_fit} against the default plant's {c_base}");
-    for l in &refs {
+    for l in &logs {
         let c = compare(l, &|k| authors.for_kind(k), &fitted.plant).unwrap().0;
         let (sim, log) = (c.mpo_sim_rad.unwrap(), c.mpo_log_rad.unwrap());
         assert!((sim - log).abs() <= 0.01, "{}: MPO {sim} against {log} ({fitted:?})", c.file);
@@ -80,11 +80,11 @@ fn a_k_fold_split_that_cannot_be_made_is_refused() {
     let authors = AuthorsControllers::compiled();
     let log = log_of("smc_contact/trial_1.txt", &contact_and_release());
     for k in [0, 1, 2] {
-        let e = k_fold(&[&log], k, &authors, &PlantParams::default()).unwrap_err();
+        let e = k_fold(&[FitLog::Authors(&log, &authors)], k, &PlantParams::default()).unwrap_err();
         assert_eq!(e, IdentError::Folds { folds: k, logs: 1 });
         assert!(e.to_string().contains(&format!("--k-fold {k}")), "{e}");
     }
-    assert_eq!(fit_plant(&[], &authors, &PlantParams::default()).unwrap_err(), IdentError::NoTrials);
+    assert_eq!(fit_plant(&[], &PlantParams::default()).unwrap_err(), IdentError::NoTrials);
 }
 
 /// Excitation trials (open loop) fit the regulator beside the closed-loop logs, but cannot fit the damping alone.
@@ -96,10 +96,13 @@ fn open_loop_trials_fit_the_regulator_and_not_the_damping() {
     let open = log_of("sysid/trial_1.txt", &open_rows);
     let closed = log_of("smc_contact/trial_1.txt", &contact_and_release());
     let base = PlantParams::default();
-    assert_eq!(fit_plant(&[&open], &authors, &base).unwrap_err(), IdentError::NoTrials);
-    let f = fit_plant(&[&open, &closed], &authors, &base).unwrap();
+    let (open, closed) = (FitLog::Authors(&open, &authors), FitLog::Authors(&closed, &authors));
+    let e = fit_plant(&[open], &base).unwrap_err();
+    assert_eq!(e, IdentError::NoClosedLoop { logs: 1 });
+    assert!(e.to_string().contains("closed-loop"), "{e}");
+    let f = fit_plant(&[open, closed], &base).unwrap();
     assert_eq!(f.regulators.len(), 2, "the regulator from both");
     // k-fold counts the closed-loop logs only.
-    let e = k_fold(&[&open, &closed], 2, &authors, &base).unwrap_err();
+    let e = k_fold(&[open, closed], 2, &base).unwrap_err();
     assert_eq!(e, IdentError::Folds { folds: 2, logs: 1 });
 }

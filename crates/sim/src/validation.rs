@@ -316,16 +316,28 @@ pub struct RigRun {
     pub skipped: Vec<softsmart_data::SkippedLine>,
 }
 
-/// Reads each of the rig's logs at `paths` (`softsmart_data::read_any_trace`: tick logs, CSV or MCAP, or traces)
-/// and grades it against trial `trial` of `ls`.
-pub fn compare_rig_logs(
+/// One of the rig's logs, read.
+#[derive(Debug, Clone)]
+pub struct RigLog {
+    /// Its file, as given.
+    pub file: std::path::PathBuf,
+    /// The file's name as the grades give it.
+    pub name: String,
+    /// What it logged.
+    pub logged: Trace,
+    /// The rows skipped as malformed (with `skip_malformed`).
+    pub skipped: Vec<softsmart_data::SkippedLine>,
+}
+
+/// Reads each of the rig's logs at `paths` (`softsmart_data::read_any_trace`: tick logs, CSV or MCAP, or traces) of
+/// runs of trial `trial` of `ls`, which must have it.
+pub fn read_rig_logs(
     paths: &[std::path::PathBuf],
     ls: &LoadedScenario,
     trial: u32,
     skip_malformed: bool,
-) -> Result<Vec<RigRun>, SimError> {
-    let n = ls.scenario.trials;
-    if trial >= n {
+) -> Result<Vec<RigLog>, SimError> {
+    if trial >= ls.scenario.trials {
         return Err(SimError::InvalidParameter {
             field: "trial".into(),
             value: trial.into(),
@@ -335,10 +347,33 @@ pub fn compare_rig_logs(
     paths
         .iter()
         .map(|p| {
-            let file = p.display().to_string();
             let (logged, skipped) = softsmart_data::read_any_trace(p, skip_malformed)?;
-            let (comparison, sim) = compare_with_scenario(&file, &logged, ls, trial)?;
-            Ok(RigRun { file: p.clone(), logged, comparison, sim, skipped })
+            Ok(RigLog { file: p.clone(), name: p.display().to_string(), logged, skipped })
+        })
+        .collect()
+}
+
+/// Each of the rig's logs of trial `trial` of `ls` graded against its simulation ([`compare_with_scenario`]).
+pub fn compare_rig_logs(logs: Vec<RigLog>, ls: &LoadedScenario, trial: u32) -> Result<Vec<RigRun>, SimError> {
+    logs.into_iter()
+        .map(|l| {
+            let (comparison, sim) = compare_with_scenario(&l.name, &l.logged, ls, trial)?;
+            Ok(RigRun { file: l.file, logged: l.logged, comparison, sim, skipped: l.skipped })
+        })
+        .collect()
+}
+
+/// Each authors' log (read from the path beside it) graded as it was run ([`compare`]) with `authors`' settings.
+pub fn compare_authors_logs(
+    logs: &[(std::path::PathBuf, AuthorsLog)],
+    authors: &AuthorsControllers,
+    plant: &PlantParams,
+) -> Result<Vec<RigRun>, SimError> {
+    logs.iter()
+        .map(|(file, log)| {
+            let (comparison, sim) = compare(log, &|k| authors.for_kind(k), plant)?;
+            let logged = log.to_trace().expect("compared, so closed loop");
+            Ok(RigRun { file: file.clone(), logged, comparison, sim, skipped: log.skipped.clone() })
         })
         .collect()
 }

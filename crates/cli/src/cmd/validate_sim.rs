@@ -3,7 +3,9 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use softsmart_sim::validation::{AuthorsControllers, Comparison, RigRun, compare};
+use softsmart_ident::plant_fit::FitLog;
+use softsmart_sim::PlantParams;
+use softsmart_sim::validation::{self, AuthorsControllers, Comparison, RigRun};
 
 use super::{Staged, load_settings};
 
@@ -15,7 +17,7 @@ pub struct Args {
     logs: Vec<PathBuf>,
     /// The scenario the rig ran (`softsmart rig controller --scenario`): each log is compared with its simulation,
     /// on the scenario's plant (or --plant's), its obstacles and its controller.
-    #[arg(long, conflicts_with_all = ["fit_plant", "k_fold", "smart_settings", "smc_settings"])]
+    #[arg(long, conflicts_with_all = ["smart_settings", "smc_settings"])]
     scenario: Option<PathBuf>,
     /// With --scenario: which of its trials (its noise seed) to simulate [default: 0].
     #[arg(long, requires = "scenario")]
@@ -38,7 +40,8 @@ pub struct Args {
     /// Skip malformed rows (each reported, and counted in the JSON) instead of stopping at the first.
     #[arg(long)]
     skip_malformed: bool,
-    /// Fit the plant's regulator (every log) and damping at speed (the closed-loop ones); write it as `[plant]` TOML.
+    /// Fit the plant's regulator (every log) and damping at speed (the closed-loop ones), from --plant's or the
+    /// scenario's; write it as `[plant]` TOML.
     #[arg(long)]
     fit_plant: Option<PathBuf>,
     /// Grade that fit out of sample: K folds (log i in fold i mod K), each simulated on the plant of the others.
@@ -46,47 +49,43 @@ pub struct Args {
     k_fold: Option<usize>,
 }
 
-/// `--scenario`: the rig's logs of a scenario's runs (tick logs or traces) against its simulation.
-fn scenario_runs(a: &Args, path: &std::path::Path) -> Result<Vec<RigRun>> {
-    let mut ls = softsmart_sim::LoadedScenario::load(path)?;
-    if let Some(p) = &a.plant {
-        ls.scenario.plant = softsmart_sim::scenario::load_plant(p)?;
+/// `--fit-plant`/`--k-fold`: the plant fitted to `logs` from `base`, written and printed.
+fn fit(a: &Args, logs: &[FitLog], base: &PlantParams) -> Result<()> {
+    let kf = softsmart_ident::plant_fit::fit_and_grade(logs, a.k_fold, base)?;
+    if let Some(out) = &a.fit_plant {
+        softsmart_data::output::write_atomic(out, &toml::to_string(&kf.all.plant)?)?;
     }
-    let runs = softsmart_sim::validation::compare_rig_logs(&a.logs, &ls, a.trial.unwrap_or(0), a.skip_malformed)?;
-    runs.iter().flat_map(|r| &r.skipped).for_each(|s| eprintln!("warning: skipped {}", s.error));
-    Ok(runs)
+    print!("{}", if a.json { serde_json::to_string_pretty(&kf)? + "\n" } else { kf.text_table() });
+    Ok(())
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let runs = match &a.scenario {
-        Some(p) => scenario_runs(&a, p)?,
-        None => {
-            let mut authors = AuthorsControllers::compiled();
-            if let Some(p) = &a.smart_settings {
-                authors.smart = load_settings(p)?;
-            }
-            if let Some(p) = &a.smc_settings {
-                authors.smc = load_settings(p)?;
-            }
-            let plant = a.plant.as_deref().map(softsmart_sim::scenario::load_plant).transpose()?.unwrap_or_default();
-            let logs = a.logs.iter().map(|p| super::read_log(p, a.skip_malformed)).collect::<Result<Vec<_>>>()?;
-            if a.fit_plant.is_some() || a.k_fold.is_some() {
-                let logs: Vec<_> = logs.iter().collect();
-                let kf = softsmart_ident::plant_fit::fit_and_grade(&logs, a.k_fold, &authors, &plant)?;
-                if let Some(out) = &a.fit_plant {
-                    softsmart_data::output::write_atomic(out, &toml::to_string(&kf.all.plant)?)?;
-                }
-                print!("{}", if a.json { serde_json::to_string_pretty(&kf)? + "\n" } else { kf.text_table() });
-                return Ok(());
-            }
-            let mut runs = Vec::new();
-            for (p, log) in a.logs.iter().zip(&logs) {
-                let (comparison, sim) = compare(log, &|k| authors.for_kind(k), &plant)?;
-                let logged = log.to_trace().expect("compared, so closed loop");
-                runs.push(RigRun { file: p.clone(), logged, comparison, sim, skipped: log.skipped.clone() });
-            }
-            runs
+    let fitting = a.fit_plant.is_some() || a.k_fold.is_some();
+    let load_plant = |p: &std::path::Path| softsmart_sim::scenario::load_plant(p);
+    let runs = if let Some(path) = &a.scenario {
+        // The rig's logs of a scenario's runs (tick logs or traces) against its simulation.
+        let mut ls = softsmart_sim::LoadedScenario::load(path)?;
+        ls.scenario.plant = a.plant.as_deref().map_or(Ok(ls.scenario.plant), load_plant)?;
+        let trial = a.trial.unwrap_or(0);
+        let logs = validation::read_rig_logs(&a.logs, &ls, trial, a.skip_malformed)?;
+        logs.iter().flat_map(|r| &r.skipped).for_each(|s| eprintln!("warning: skipped {}", s.error));
+        if fitting {
+            let logs: Vec<FitLog> =
+                logs.iter().map(|l| FitLog::Rig { file: &l.name, logged: &l.logged, scenario: &ls, trial }).collect();
+            return fit(&a, &logs, &ls.scenario.plant);
         }
+        validation::compare_rig_logs(logs, &ls, trial)?
+    } else {
+        let mut authors = AuthorsControllers::compiled();
+        authors.smart = a.smart_settings.as_deref().map_or(Ok(authors.smart), load_settings)?;
+        authors.smc = a.smc_settings.as_deref().map_or(Ok(authors.smc), load_settings)?;
+        let plant = a.plant.as_deref().map(load_plant).transpose()?.unwrap_or_default();
+        let read = |p: &PathBuf| super::read_log(p, a.skip_malformed).map(|l| (p.clone(), l));
+        let logs = a.logs.iter().map(read).collect::<Result<Vec<_>>>()?;
+        if fitting {
+            return fit(&a, &logs.iter().map(|l| FitLog::Authors(&l.1, &authors)).collect::<Vec<_>>(), &plant);
+        }
+        validation::compare_authors_logs(&logs, &authors, &plant)?
     };
     let results: Vec<Comparison> = runs.iter().map(|r| r.comparison.clone()).collect();
     let skipped: Vec<usize> = runs.iter().map(|r| r.skipped.len()).collect();
