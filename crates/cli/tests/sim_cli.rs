@@ -344,9 +344,13 @@ fn validate_sim_fits_the_plant_to_a_rigs_logs() {
             assert!(st.status.success(), "{name}: {}", String::from_utf8_lossy(&st.stderr));
             String::from_utf8(st.stdout).unwrap()
         };
-        let text = run(&["--fit-plant", fitted.to_str().unwrap(), "--k-fold", "2"]);
+        // The table for SMART's runs; the folds for the SMC's.
+        let out = fitted.to_str().unwrap();
+        let smc = name.contains("smc");
+        let text = if smc { String::new() } else { run(&["--fit-plant", out]) };
+        let folds: &[&str] = if smc { &["--k-fold", "2"] } else { &[] };
         let j: serde_json::Value =
-            serde_json::from_str(&run(&["--fit-plant", fitted.to_str().unwrap(), "--k-fold", "2", "--json"])).unwrap();
+            serde_json::from_str(&run(&[&["--fit-plant", out, "--json"], folds].concat())).unwrap();
         let plant: softsmart_sim::PlantParams = toml::from_str(&std::fs::read_to_string(&fitted).unwrap()).unwrap();
         let grade = |extra: &[&str]| -> Vec<serde_json::Value> {
             let j: serde_json::Value = serde_json::from_str(&run(&[&["--json"], extra].concat())).unwrap();
@@ -358,20 +362,61 @@ fn validate_sim_fits_the_plant_to_a_rigs_logs() {
     let near = |a: f64, b: f64| (a - b).abs() < 1e-9;
     let rms = |l: &serde_json::Value| l["theta_rms_rad"].as_f64().unwrap();
 
-    let (text, j, plant, base, with_fit) = fit("stiff-smc.toml");
-    assert_eq!(j["all"]["damping"], "fitted", "{text}");
+    let (_, j, plant, base, with_fit) = fit("stiff-smc.toml");
+    assert_eq!(j["all"]["damping"], "fitted", "{j}");
     let r = plant.regulator;
-    assert!(near(r.tau_fill, 0.6) && near(r.tau_vent, 0.55) && near(r.delay, 0.015), "{text}");
-    assert!(plant.fast_damping > 0.02 && plant.fast_damping < 0.08, "{text}");
+    assert!(near(r.tau_fill, 0.6) && near(r.tau_vent, 0.55) && near(r.delay, 0.015), "{j}");
+    assert!(plant.fast_damping > 0.02 && plant.fast_damping < 0.08, "{j}");
     for (b, f) in base.iter().zip(&with_fit) {
-        assert!(rms(f) < 0.002 && rms(f) < 0.25 * rms(b), "{} against {}: {text}", rms(f), rms(b));
+        assert!(rms(f) < 0.002 && rms(f) < 0.25 * rms(b), "{} against {}: {j}", rms(f), rms(b));
         let (sim, log) = (f["mpo_sim_rad"].as_f64().unwrap(), f["mpo_log_rad"].as_f64().unwrap());
         assert!((sim - log).abs() < 0.002, "MPO {sim} against {log}");
     }
     for g in j["logs"].as_array().unwrap() {
-        assert!(rms(&g["out_of_sample"]) < 0.002, "{text}");
+        assert!(rms(&g["out_of_sample"]) < 0.002, "{j}");
     }
-    assert!(!text.contains("do not resolve"), "{text}");
+
+    // `simulate --plant`: the robot's plant in place of the scenario's gives the robot's first run, tick for tick;
+    // a 2-DOF scenario refuses a planar plant.
+    let mut robot =
+        softsmart_sim::LoadedScenario::load(&root().join("scenarios/stiff-smc.toml")).unwrap().scenario.plant;
+    (robot.fast_damping, robot.damping_knee) = (0.04, 0.5);
+    (robot.regulator.tau_fill, robot.regulator.tau_vent, robot.regulator.delay) = (0.6, 0.55, 0.010);
+    let robot_file = d.join("robot.toml");
+    std::fs::write(&robot_file, toml::to_string(&robot).unwrap()).unwrap();
+    let simulate = |scenario: &str, out: &str| {
+        let (scenario, out) = (root().join("scenarios").join(scenario), d.join(out));
+        bin()
+            .arg("simulate")
+            .arg(scenario)
+            .arg("--plant")
+            .arg(&robot_file)
+            .arg("--no-plots")
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    assert!(simulate("stiff-smc.toml", "sim").status.success());
+    let (sim, _) = softsmart_data::read_any_trace(&d.join("sim/trace.csv"), false).unwrap();
+    let (log, _) = softsmart_data::read_any_trace(&d.join("stiff-smc.toml-0.csv"), false).unwrap();
+    let mut matched = 0;
+    for r in &log.rows {
+        let s = sim.rows.iter().find(|s| (s.t - r.t).abs() < 1e-9).unwrap();
+        // The tick log's CSV holds 9 decimals.
+        assert!(
+            (s.theta_measured - r.theta_measured).abs() < 1e-9,
+            "t = {}: {} {}",
+            r.t,
+            s.theta_measured,
+            r.theta_measured
+        );
+        matched += 1;
+    }
+    assert!(matched > 6000, "{matched} rows");
+    let st = simulate("circle-smart.toml", "circle");
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("--plant") && err.contains("2-DOF"), "{err}");
 
     let (text, j, plant, ..) = fit("stiff-smart.toml");
     assert_eq!(j["all"]["damping"], "unresolved", "{text}");

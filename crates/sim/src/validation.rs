@@ -316,6 +316,22 @@ pub struct RigRun {
     pub skipped: Vec<softsmart_data::SkippedLine>,
 }
 
+impl RigRun {
+    /// The stem of its files in an output folder, as the `i`th log: `NN-FOLDER-NAME`.
+    pub fn stem(&self, i: usize) -> String {
+        let name = |p: Option<&std::ffi::OsStr>| p.map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let folder = self.file.parent().and_then(|p| p.file_name());
+        format!("{:02}-{}-{}", i + 1, name(folder), name(self.file.file_stem()))
+    }
+}
+
+/// The grades as `validate-sim --json` prints them: `{"logs": [comparison…], "skipped_rows": [count…]}`.
+pub fn runs_json(runs: &[RigRun]) -> serde_json::Value {
+    let results: Vec<&Comparison> = runs.iter().map(|r| &r.comparison).collect();
+    let skipped: Vec<usize> = runs.iter().map(|r| r.skipped.len()).collect();
+    serde_json::json!({ "logs": results, "skipped_rows": skipped })
+}
+
 /// One of the rig's logs, read.
 #[derive(Debug, Clone)]
 pub struct RigLog {

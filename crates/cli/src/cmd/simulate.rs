@@ -26,6 +26,9 @@ pub struct Args {
     /// A model file (as `identify` writes) for the controller's nominal model and its η bounds.
     #[arg(long)]
     model: Option<PathBuf>,
+    /// A planar scenario's `[plant]` table (TOML, as `validate-sim --fit-plant` writes) replacing the scenario's.
+    #[arg(long)]
+    plant: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -40,6 +43,7 @@ pub fn run(a: Args) -> Result<()> {
         Ok(())
     };
     if let Some(mut ls) = softsmart_sim::segment_run::load_if_segment(&a.scenario)? {
+        anyhow::ensure!(a.plant.is_none(), "--plant: a planar [plant]; {} is a 2-DOF scenario", a.scenario.display());
         ls.scenario.settings = settings(ls.scenario.settings)?;
         trial(ls.scenario.trials)?;
         let run = softsmart_sim::segment_run::run_segment_trial(&ls, a.trial)
@@ -49,6 +53,8 @@ pub fn run(a: Args) -> Result<()> {
     }
     let mut ls = LoadedScenario::load(&a.scenario)?;
     ls.scenario.settings = settings(ls.scenario.settings)?;
+    ls.scenario.plant = a.plant.as_deref().map_or(Ok(ls.scenario.plant), softsmart_sim::scenario::load_plant)?;
+    ls.scenario.validate()?;
     trial(ls.scenario.trials)?;
     let mut text = softsmart_data::TraceWriter::spawn();
     let r = run_graph_streaming(&ls, a.trial, &RunOptions::default(), None, None, Some(&mut |rows| text.push(rows)))

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use softsmart_ident::plant_fit::FitLog;
 use softsmart_sim::PlantParams;
-use softsmart_sim::validation::{self, AuthorsControllers, Comparison, RigRun};
+use softsmart_sim::validation::{self, AuthorsControllers, Comparison};
 
 use super::{Staged, load_settings};
 
@@ -87,25 +87,17 @@ pub fn run(a: Args) -> Result<()> {
         }
         validation::compare_authors_logs(&logs, &authors, &plant)?
     };
-    let results: Vec<Comparison> = runs.iter().map(|r| r.comparison.clone()).collect();
-    let skipped: Vec<usize> = runs.iter().map(|r| r.skipped.len()).collect();
-    let json = serde_json::to_string_pretty(&serde_json::json!({ "logs": results, "skipped_rows": skipped }))?;
+    let json = serde_json::to_string_pretty(&validation::runs_json(&runs))?;
     if let Some(dir) = &a.out {
         let mut out = Staged::new(dir)?;
-        for (i, RigRun { file: path, logged, comparison: c, sim, .. }) in runs.iter().enumerate() {
-            let name = |p: Option<&std::ffi::OsStr>| p.map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let stem =
-                format!("{:02}-{}-{}", i + 1, name(path.parent().and_then(|p| p.file_name())), name(path.file_stem()));
-            softsmart_data::write_trace_csv(&out.path(&format!("{stem}-sim.csv")), sim)?;
-            crate::plots::validation_figure(&mut out, &stem, &c.file, logged, sim)?;
+        for (i, r) in runs.iter().enumerate() {
+            softsmart_data::write_trace_csv(&out.path(&format!("{}-sim.csv", r.stem(i))), &r.sim)?;
+            crate::plots::validation_figure(&mut out, &r.stem(i), &r.comparison.file, &r.logged, &r.sim)?;
         }
         std::fs::write(out.path("validate-sim.json"), &json)?;
         out.commit()?;
     }
-    if a.json {
-        println!("{json}");
-    } else {
-        print!("{}", softsmart_sim::validation::text_table(&results));
-    }
+    let results: Vec<Comparison> = runs.into_iter().map(|r| r.comparison).collect();
+    print!("{}", if a.json { json + "\n" } else { validation::text_table(&results) });
     Ok(())
 }
