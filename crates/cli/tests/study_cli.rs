@@ -114,6 +114,51 @@ fn bad_shards_and_models_are_refused() {
     let _ = std::fs::remove_file(&model);
 }
 
+/// `--plant`: the study and the tuner on a lab's plant (the file `validate-sim --fit-plant` writes). The trials'
+/// regulators are drawn about its own (its fill 0.2 s, so within 0.05–0.45 s), their spec carries it, and the
+/// tuned file's header names it; a plant file with a bad field is refused naming the file and the field, writing
+/// nothing, and the 2-DOF study refuses a planar plant.
+#[test]
+fn the_study_and_the_tuner_take_the_labs_plant() {
+    let d = tmp("plant");
+    std::fs::create_dir_all(&d).unwrap();
+    let mut p = softsmart_sim::PlantParams::default();
+    (p.fast_damping, p.damping_knee) = (0.05, 0.4);
+    (p.regulator.tau_fill, p.regulator.tau_vent, p.regulator.delay) = (0.2, 1.3, 0.05);
+    let plant = d.join("lab.toml");
+    std::fs::write(&plant, toml::to_string(&p).unwrap()).unwrap();
+    let (plant_s, out) = (plant.display().to_string(), d.join("s").display().to_string());
+    let o = study(&["detection", "--trials", "12", "--seed", "3", "--plant", &plant_s, "--out", &out]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let trials: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("s/trials.json")).unwrap()).unwrap();
+    let spec: softsmart_study::StudySpec = serde_json::from_value(trials["spec"].clone()).unwrap();
+    assert_eq!(spec.plant, Some(p));
+    for i in 0..12 {
+        let fill = spec.draw(i).regulator[0];
+        assert!((0.05..0.45).contains(&fill), "trial {i}: fill {fill} s");
+    }
+    let tuned = d.join("tuned.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .args(["tune", "--trials", "6", "--iterations", "1", "--plant", &plant_s, "--out"])
+        .arg(&tuned)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let header = std::fs::read_to_string(&tuned).unwrap();
+    assert!(header.lines().next().unwrap().contains(&format!("--plant {plant_s}")), "{header}");
+    std::fs::write(&plant, toml::to_string(&p).unwrap().replace("tau_vent = 1.3", "tau_vent = -1.0")).unwrap();
+    let never = d.join("never").display().to_string();
+    for dof in ["1", "2"] {
+        let o = study(&["detection", "--trials", "4", "--dof", dof, "--plant", &plant_s, "--out", &never]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        let says: &[&str] = if dof == "1" { &["lab.toml", "tau_vent"] } else { &["--plant", "2-DOF"] };
+        assert!(!o.status.success() && says.iter().all(|s| err.contains(s)) && !err.contains("panicked"), "{err}");
+    }
+    assert!(!std::path::Path::new(&never).exists(), "nothing written on error");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 /// deploy/slurm-study.sh end to end under a stand-in `sbatch` that runs each array task and then the merge as
 /// Slurm would (SLURM_ARRAY_TASK_ID set): the merged study equals the unsharded run, planar and 2-DOF.
 #[test]

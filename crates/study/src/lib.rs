@@ -56,6 +56,14 @@ pub enum StudyError {
         /// What failed (not `source`: the message holds it, and an error chain would print it twice).
         error: softsmart_sim::SimError,
     },
+    /// The spec made from these files is not valid.
+    #[error("{files}: {error}")]
+    Files {
+        /// The model and plant files given.
+        files: String,
+        /// What is not valid.
+        error: Box<StudyError>,
+    },
     /// An output could not be written.
     #[error("{file}: cannot write: {message}")]
     Io {
@@ -109,7 +117,17 @@ pub struct StudySpec {
     pub model: Model,
     /// Share of free-motion trials.
     pub free_share: f64,
+    /// The lab's plant (the file `validate-sim --fit-plant` writes): its damping at speed, ψ, pressure limits and
+    /// everything else the study does not draw are the trials' (k, d, α and the robot are the model's), and the
+    /// regulator is drawn in a band of [`REGULATOR_HALF_WIDTHS`] about its own. `None`: the default plant, the
+    /// regulator drawn over the ranges `fit-regulator` finds on the `0531` logs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<PlantParams>,
 }
+
+/// The half-widths of the regulator's band about a given plant's (fill s, vent s, delay s): those of the `0531`
+/// logs' ranges, 0.45–0.95 s, 0.40–0.90 s and 0–30 ms; the band is cut at 0.05 s and 0 s below.
+pub const REGULATOR_HALF_WIDTHS: [f64; 3] = [0.25, 0.25, 0.015];
 
 /// One detector configuration swept over thresholds.
 #[derive(Debug, Clone)]
@@ -226,6 +244,13 @@ impl StudySpec {
                 });
             }
         }
+        if let Some(p) = &self.plant {
+            p.validate().map_err(|e| StudyError::Setting {
+                field: "plant",
+                value: e.to_string(),
+                expected: "valid plant parameters",
+            })?;
+        }
         self.settings.validate().map_err(|e| StudyError::Setting {
             field: "settings",
             value: e.to_string(),
@@ -243,8 +268,19 @@ impl StudySpec {
             k: around(&mut n, id.k, id.k_bound),
             d: around(&mut n, id.d, id.d_bound),
             alpha: around(&mut n, id.alpha, id.alpha_bound),
-            // The ranges `softsmart fit-regulator` finds on the `0531` logs (README, Simulator).
-            regulator: [n.uniform(0.45, 0.95), n.uniform(0.40, 0.90), n.uniform(0.0, 0.03)],
+            regulator: match &self.plant {
+                // The ranges `softsmart fit-regulator` finds on the `0531` logs (README, Simulator).
+                None => [n.uniform(0.45, 0.95), n.uniform(0.40, 0.90), n.uniform(0.0, 0.03)],
+                Some(p) => {
+                    let (r, w) = (p.regulator, REGULATOR_HALF_WIDTHS);
+                    let band = |n: &mut Noise, v: f64, w: f64, low: f64| n.uniform((v - w).max(low), (v + w).max(low));
+                    [
+                        band(&mut n, r.tau_fill, w[0], 0.05),
+                        band(&mut n, r.tau_vent, w[1], 0.05),
+                        band(&mut n, r.delay, w[2], 0.0),
+                    ]
+                }
+            },
             theta_noise: n.uniform(0.5e-4, 3e-4),
             ramp: [10.0, 15.0, 20.0][(n.uniform(0.0, 3.0) as usize).min(2)],
             obstacle_at: n.uniform(0.3, 0.8),
@@ -256,7 +292,7 @@ impl StudySpec {
     /// The scenario of trial `i`.
     pub fn scenario(&self, i: u32) -> LoadedScenario {
         let d = self.draw(i);
-        let mut plant = PlantParams::default();
+        let mut plant = self.plant.unwrap_or_default();
         // The model file's robot (its geometry, offset and model class), with k, d, α drawn within its bounds.
         let identified = Identified { k: d.k, d: d.d, alpha: d.alpha, ..plant.model.identified };
         plant.model = Model { identified, ..self.model };
@@ -598,7 +634,8 @@ pub struct Study {
     pub seed: u64,
     /// Which shard this file covers (`1/1`: all).
     pub shard: String,
-    /// SHA-256 of the spec (settings, model, share): shards of different studies do not merge.
+    /// SHA-256 of the spec (settings, model, share, trials, seed, and the plant if one was given): shards of
+    /// different studies do not merge.
     pub spec_sha256: String,
     /// Per detector, its operating points.
     pub detectors: Vec<DetectorPoints>,
@@ -643,9 +680,14 @@ pub struct TorqueLevel {
     pub latency_s: Spread,
 }
 
-/// SHA-256 of the spec's settings, model and share (hex).
+/// SHA-256 of the spec's settings, model, share, trials and seed, and its plant if one was given (hex).
 pub fn spec_hash(spec: &StudySpec) -> String {
-    json_sha256(&(&spec.settings, &spec.model, spec.free_share, spec.trials, spec.seed))
+    let fields = (&spec.settings, &spec.model, spec.free_share, spec.trials, spec.seed);
+    match &spec.plant {
+        // The default plant's digest is the one written before a plant could be given.
+        None => json_sha256(&fields),
+        Some(p) => json_sha256(&(fields, p)),
+    }
 }
 
 /// What the records give one operating point (detector `k`, threshold `j`), before the percentiles; the one
@@ -843,7 +885,7 @@ pub fn merge(shards: &[(String, ShardFile)]) -> Result<(StudySpec, Vec<TrialReco
             return Err(StudyError::Merge {
                 file: name.clone(),
                 message: format!(
-                    "another study than {name0} (seed {} vs {}, or other settings, model or trials)",
+                    "another study than {name0} (seed {} vs {}, or other settings, model, plant or trials)",
                     s.spec.seed, first.spec.seed
                 ),
             });
@@ -996,7 +1038,51 @@ impl StudySpec {
     pub fn new(trials: u32, seed: u64, settings: Option<Settings>, model: Option<Model>) -> Self {
         let model = model.unwrap_or_else(identified_sysid);
         let settings = Settings { model, ..settings.unwrap_or_else(default_settings) };
-        Self { trials, seed, settings, model, free_share: 0.3 }
+        Self { trials, seed, settings, model, free_share: 0.3, plant: None }
+    }
+
+    /// The study on the lab's plant ([`Self::plant`]).
+    pub fn with_plant(self, plant: Option<PlantParams>) -> Self {
+        Self { plant, ..self }
+    }
+
+    /// The spec of `trials` trials of `seed` read from `files`, validated: an invalid spec is an error naming the
+    /// model and plant files it came from.
+    pub fn from_files(trials: u32, seed: u64, files: StudyFiles) -> Result<Self, StudyError> {
+        use softsmart_sim::scenario::{load_model, load_plant, load_settings};
+        let settings = files.settings.map(load_settings).transpose()?;
+        let spec = Self::new(trials, seed, settings, files.model.map(load_model).transpose()?)
+            .with_plant(files.plant.map(load_plant).transpose()?);
+        spec.validate().map_err(|error| {
+            match [files.model, files.plant].into_iter().flatten().collect::<Vec<_>>() {
+                given if given.is_empty() => error,
+                given => {
+                    let files = given.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ");
+                    StudyError::Files { files, error: Box::new(error) }
+                }
+            }
+        })?;
+        Ok(spec)
+    }
+}
+
+/// The files a study is made from, each optional: SMART's settings, the robot's model file, the lab's plant.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StudyFiles<'a> {
+    /// SMART's settings (TOML).
+    pub settings: Option<&'a std::path::Path>,
+    /// The model file (`identify`'s).
+    pub model: Option<&'a std::path::Path>,
+    /// The plant (`validate-sim --fit-plant`'s).
+    pub plant: Option<&'a std::path::Path>,
+}
+
+impl StudyFiles<'_> {
+    /// The command-line options that give the model and the plant (` --model M --plant P`), for a file's header.
+    pub fn options(&self) -> String {
+        let opt =
+            |flag: &str, p: Option<&std::path::Path>| p.map_or(String::new(), |p| format!(" {flag} {}", p.display()));
+        opt("--model", self.model) + &opt("--plant", self.plant)
     }
 }
 

@@ -2,12 +2,12 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Subcommand;
 use indicatif::{ProgressBar, ProgressStyle};
-use softsmart_study::{Histogram, Roc, Shard, ShardFile, StudySpec, aggregate, histograms, merge, run};
+use softsmart_study::{Histogram, Roc, Shard, ShardFile, StudyFiles, StudySpec, aggregate, histograms, merge, run};
 
-use super::{Staged, load_settings};
+use super::Staged;
 
 #[derive(Subcommand)]
 pub enum StudyCommand {
@@ -33,6 +33,9 @@ pub struct DetectionArgs {
     /// The model whose bounds the plant is drawn within (default: settings/identified-sysid.toml, compiled in).
     #[arg(long)]
     model: Option<PathBuf>,
+    /// The lab's plant (`validate-sim --fit-plant`'s file), the regulator drawn about its own (planar study).
+    #[arg(long)]
+    plant: Option<PathBuf>,
     #[arg(long)]
     out: PathBuf,
     /// 1: the planar study; 2: the segment's, walls in any direction and circles (softsmart_study::segment).
@@ -67,11 +70,13 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
     match cmd {
         StudyCommand::Detection(a) => {
             let shard = Shard::parse(&a.shard)?;
-            let settings = a.settings.as_deref().map(load_settings).transpose()?;
-            let model = a.model.as_deref().map(softsmart_sim::scenario::load_model).transpose()?;
-            let spec = StudySpec::new(a.trials, a.seed, settings, model);
-            spec.validate()
-                .with_context(|| a.model.as_ref().map_or("the study".into(), |p| p.display().to_string()))?;
+            anyhow::ensure!(
+                a.dof == 1 || a.plant.is_none(),
+                "--plant: a planar [plant]; the 2-DOF study draws its own"
+            );
+            let files =
+                StudyFiles { settings: a.settings.as_deref(), model: a.model.as_deref(), plant: a.plant.as_deref() };
+            let spec = StudySpec::from_files(a.trials, a.seed, files)?;
             let bar = ProgressBar::new((0..a.trials).filter(|&i| shard.has(i)).count() as u64);
             bar.set_style(
                 ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}").expect("valid template"),
@@ -124,6 +129,9 @@ pub struct TuneArgs {
     /// k, d, α drawn within its bounds (default: settings/identified-sysid.toml, compiled in).
     #[arg(long)]
     model: Option<PathBuf>,
+    /// The lab's plant, as `study detection --plant`.
+    #[arg(long)]
+    plant: Option<PathBuf>,
     /// The tuned settings (TOML).
     #[arg(long)]
     out: PathBuf,
@@ -131,18 +139,11 @@ pub struct TuneArgs {
 
 /// `softsmart tune`: SMART's gains and threshold tuned on the study's trials (softsmart_study::tune).
 pub fn tune(a: TuneArgs) -> Result<()> {
-    let model = a.model.as_deref().map(softsmart_sim::scenario::load_model).transpose()?;
-    let base = StudySpec::new(a.trials, a.seed, a.settings.as_deref().map(load_settings).transpose()?, model);
-    base.validate().with_context(|| a.model.as_ref().map_or("the study".into(), |p| p.display().to_string()))?;
+    let files = StudyFiles { settings: a.settings.as_deref(), model: a.model.as_deref(), plant: a.plant.as_deref() };
+    let base = StudySpec::from_files(a.trials, a.seed, files)?;
     let t = softsmart_study::tune::tune(&base, a.trials, a.iterations)?;
-    let model_arg = a.model.as_ref().map_or(String::new(), |p| format!(" --model {}", p.display()));
-    let header = format!(
-        "# Tuned by `softsmart tune --trials {} --seed {} --iterations {}{model_arg}`: {}\n",
-        a.trials,
-        a.seed,
-        a.iterations,
-        serde_json::to_string(&t)?
-    );
+    let (n, seed, it, opts, json) = (a.trials, a.seed, a.iterations, files.options(), serde_json::to_string(&t)?);
+    let header = format!("# Tuned by `softsmart tune --trials {n} --seed {seed} --iterations {it}{opts}`: {json}\n");
     softsmart_data::output::write_atomic(&a.out, &format!("{header}{}", toml::to_string(&t.settings)?))?;
     println!("{}", serde_json::to_string_pretty(&t)?);
     Ok(())
