@@ -209,7 +209,7 @@ pub fn compare(
     let sim = run_trial(&ls, 0, &RunOptions::default()).map_err(named)?.trace;
     let logged = log.to_trace().expect("closed loop");
     // The simulation's true θ against the authors' θ (the table in README and the plant fit's cost are of it).
-    Ok((grade(&log.file, kind, &logged, &sim, |r| r.theta_measured, placed), sim))
+    Ok((grade(&log.file, kind, &logged, &sim, |r| r.theta, placed), sim))
 }
 
 /// The comparison of a logged run with its simulation, at the log's rows (the simulated tick at or before each):
