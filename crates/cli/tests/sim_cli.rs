@@ -281,6 +281,11 @@ fn validate_sim_grades_a_rigs_log_against_its_scenario() {
     }
     let st = bin().arg("validate-sim").arg(&log).args(["--trial", "1"]).output().unwrap();
     assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains("--trial"));
+    // A 2-DOF scenario is named as one, not as a TOML field the planar scenario does not know.
+    let circle = root().join("scenarios/circle-smart.toml");
+    let st = bin().arg("validate-sim").arg("--scenario").arg(&circle).arg(&log).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("a 2-DOF scenario") && !err.contains("unknown field"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -142,7 +142,16 @@ impl Scenario {
 
     /// Parses TOML; `file` labels errors.
     pub fn from_toml(file: &str, text: &str) -> Result<Self, SimError> {
-        toml::from_str(text).map_err(|e| SimError::Scenario { file: file.into(), message: e.to_string() })
+        toml::from_str(text).map_err(|e| {
+            // A 2-DOF scenario's first field (`dof`) is unknown here: say what the file is instead.
+            let message = match toml::from_str::<toml::Table>(text) {
+                Ok(t) if t.contains_key("dof") => {
+                    "a 2-DOF scenario (it sets `dof`): expected a planar one, the only kind this command runs".into()
+                }
+                _ => e.to_string(),
+            };
+            SimError::Scenario { file: file.into(), message }
+        })
     }
 
     /// Checks every field.
