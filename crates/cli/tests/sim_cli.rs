@@ -427,7 +427,7 @@ fn validate_sim_fits_the_plant_to_a_rigs_logs() {
     assert_eq!(j["all"]["damping"], "unresolved", "{text}");
     let rise = j["all"]["damping_rise_rad"].as_array().unwrap();
     let noise = j["all"]["theta_noise_rad"].as_f64().unwrap();
-    assert!(rise.iter().any(|r| r.as_f64().unwrap() < noise), "{text}");
+    assert!(rise.iter().any(|r| r.as_f64().unwrap().abs() < noise), "{text}");
     assert!(near(plant.fast_damping, 0.08) && near(plant.damping_knee, 0.2), "{text}");
     assert!(near(plant.regulator.tau_fill, 0.6) && near(plant.regulator.tau_vent, 0.55), "{text}");
     assert!(text.contains("the logs do not resolve the damping at speed"), "{text}");

@@ -50,7 +50,7 @@ pub struct PlantFit {
     pub damping_knee: f64,
     /// Whether the logs resolve them.
     pub damping: DampingStatus,
-    /// The cost's rise (rad) at half and at twice the best d_fast found, its knee kept.
+    /// The cost's change (rad) at half and at twice the best d_fast found, its knee kept.
     pub damping_rise_rad: [f64; 2],
     /// The capture's θ noise (rad, the largest of the logs'): the least rise that counts.
     pub theta_noise_rad: f64,
@@ -68,8 +68,8 @@ pub struct PlantFit {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DampingStatus {
-    /// Halving and doubling the best d_fast found each raise the cost by at least the capture's θ noise: the
-    /// plant has the fitted d_fast and v_knee.
+    /// Halving and doubling the best d_fast found each move the cost by at least the capture's θ noise: the plant
+    /// has the fitted d_fast and v_knee.
     Fitted,
     /// One of them does not (logs that never move fast, such as SMART holding a plate until it is removed): the
     /// search wanders where the cost is flat, so the plant keeps the base's d_fast and v_knee, and the cost is
@@ -98,14 +98,6 @@ pub enum FitLog<'a> {
 }
 
 impl FitLog<'_> {
-    /// The log's file.
-    pub fn file(&self) -> &str {
-        match self {
-            FitLog::Authors(l, _) => &l.file,
-            FitLog::Rig { file, .. } => file,
-        }
-    }
-
     /// The θ noise of the capture it is simulated with (rad): the scenario's, or for an authors' log the default
     /// capture's (`validation::scenario_for_log`).
     pub fn theta_noise(&self) -> f64 {
@@ -223,13 +215,14 @@ pub fn fit_plant(all: &[FitLog], base: &PlantParams) -> Result<PlantFit, IdentEr
     let problem = Damping { logs, base: plant };
     let mut evaluations: u64 = res.state().get_func_counts().values().sum();
     let mut cost_rad = res.state().get_best_cost();
-    // Whether the logs see the damping at speed: the cost's rise at half and at twice the fitted d_fast (its knee
-    // kept), against the capture's θ noise. A side the plant refuses (d_fast above d) is bounded, not flat.
+    // Whether the logs see the damping at speed: the cost's change at half and at twice the fitted d_fast (its knee
+    // kept), against the capture's θ noise. A fall (the search stopped short of the minimum) is seen as much as a
+    // rise; a side the plant refuses (d_fast above d) is bounded, not flat.
     let noise_rad = logs.iter().map(FitLog::theta_noise).fold(0.0, f64::max);
     let rise = |f: f64| problem.cost(&vec![best[0] + f64::ln(f), best[1]]).unwrap_or(f64::MAX) - cost_rad;
     let damping_rise_rad = [rise(0.5), rise(2.0)];
     evaluations += 2;
-    let (plant, damping) = if damping_rise_rad.iter().all(|r| *r >= noise_rad) {
+    let (plant, damping) = if damping_rise_rad.iter().all(|r| r.abs() >= noise_rad) {
         (problem.plant(&best), DampingStatus::Fitted)
     } else {
         evaluations += 1;
@@ -350,7 +343,7 @@ impl KFold {
                 let [a, b] = f.damping_rise_rad;
                 let _ = writeln!(
                     s,
-                    "  the logs do not resolve the damping at speed: half or twice the best d_fast found moves the cost by {a:.2e} and {b:.2e} rad, under the capture's theta noise of {:.2e} rad; d_fast and v_knee are the base plant's",
+                    "  the logs do not resolve the damping at speed: half or twice the best d_fast found moves the cost by {a:.2e} and {b:.2e} rad, one of them by less than the capture's theta noise of {:.2e} rad; d_fast and v_knee are the base plant's",
                     f.theta_noise_rad
                 );
             }
