@@ -13,6 +13,14 @@ pub enum DataError {
         /// The operating system's message.
         message: String,
     },
+    /// The file or folder could not be written.
+    #[error("{file}: cannot write: {message}")]
+    Write {
+        /// Path of the file or folder.
+        file: String,
+        /// The operating system's message.
+        message: String,
+    },
     /// The file holds no data rows.
     #[error("{file}: no data rows (expected {expected})")]
     Empty {

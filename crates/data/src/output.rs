@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use crate::DataError;
 
 fn io(file: &Path) -> impl Fn(std::io::Error) -> DataError + '_ {
-    move |e| DataError::Io { file: file.display().to_string(), message: e.to_string() }
+    move |e| DataError::Write { file: file.display().to_string(), message: e.to_string() }
 }
 
 /// Files staged for an output folder.
@@ -20,7 +20,7 @@ impl Staged {
     /// Starts staging output for `dir` (which must be a folder if it exists).
     pub fn new(dir: &Path) -> Result<Self, DataError> {
         if dir.exists() && !dir.is_dir() {
-            return Err(DataError::Io {
+            return Err(DataError::Write {
                 file: dir.display().to_string(),
                 message: "exists and is not a folder".into(),
             });
@@ -74,11 +74,36 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<(), DataError> {
 
 /// Writes `rows` as CSV (a header of the field names) to `path` through [`write_atomic`]: whole or not at all.
 pub fn write_csv_rows<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<(), DataError> {
-    let bad = |message: String| DataError::Io { file: path.display().to_string(), message };
+    let bad = |message: String| DataError::Write { file: path.display().to_string(), message };
     let mut w = csv::Writer::from_writer(Vec::new());
     for r in rows {
         w.serialize(r).map_err(|e| bad(e.to_string()))?;
     }
     let bytes = w.into_inner().map_err(|e| bad(e.to_string()))?;
     write_atomic(path, &String::from_utf8(bytes).map_err(|e| bad(e.to_string()))?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A write that cannot be made says so, naming the path (not "cannot read"), and leaves nothing behind.
+    #[test]
+    fn a_write_that_cannot_be_made_says_so() {
+        let d = std::env::temp_dir().join(format!("softsmart-output-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let file = d.join("a-file");
+        std::fs::write(&file, "x").unwrap();
+        // Under a file: neither the atomic write nor a staged folder can be made.
+        let under = file.join("out.toml");
+        let e = write_atomic(&under, "y").unwrap_err().to_string();
+        assert!(e.contains("cannot write") && e.contains("a-file"), "{e}");
+        let e = Staged::new(&file.join("dir")).err().unwrap().to_string();
+        assert!(e.contains("cannot write") && e.contains("a-file"), "{e}");
+        // A file where the output folder should be.
+        let e = Staged::new(&file).err().unwrap().to_string();
+        assert!(e.contains("cannot write") && e.contains("not a folder"), "{e}");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1, "only the file");
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

@@ -116,7 +116,7 @@ fn format_chunk(rows: &[TraceRow], first: bool, out: &mut Vec<u8>) {
 /// writer.
 pub fn write_trace_csv(path: &std::path::Path, trace: &Trace) -> Result<(), crate::DataError> {
     let file = path.display().to_string();
-    let io = |e: &dyn std::fmt::Display| crate::DataError::Io { file: file.clone(), message: e.to_string() };
+    let io = |e: &dyn std::fmt::Display| crate::DataError::Write { file: file.clone(), message: e.to_string() };
     let format = |rows: &[TraceRow], first: bool| -> Vec<u8> {
         let mut out = Vec::with_capacity(rows.len() * 170 + TRACE_HEADER.len() + 1);
         format_chunk(rows, first, &mut out);
@@ -184,7 +184,7 @@ impl TraceWriter {
 
     /// Waits for the formatting and writes the text to `path`.
     pub fn finish(mut self, path: &std::path::Path) -> Result<(), crate::DataError> {
-        let io = |message: String| crate::DataError::Io { file: path.display().to_string(), message };
+        let io = |message: String| crate::DataError::Write { file: path.display().to_string(), message };
         self.tx = None;
         let bytes = self
             .handle
