@@ -189,11 +189,19 @@ fn regulator_fit_ranges() {
     let fits: Vec<&Value> = j["logs"].as_array().unwrap().iter().map(|l| &l["fit"]).collect();
     let col = |k: &str| span(&fits.iter().map(|x| f(&x[k])).collect::<Vec<_>>());
     let ((fl, fh), (vl, vh), (dl, dh)) = (col("tau_fill"), col("tau_vent"), col("delay"));
+    let resolved = |fits: &[&Value]| fits.iter().filter(|x| x["resolved"] == true).count();
+    let sysid: Vec<PathBuf> = (1..=9).map(|n| data.join(format!("sysid/trial_{n}.txt"))).collect();
+    let js = json(&["fit-regulator", "--json"], &sysid);
+    let sysid_fits: Vec<&Value> = js["logs"].as_array().unwrap().iter().map(|l| &l["fit"]).collect();
     let want = format!(
         "`softsmart fit-regulator` finds on the `0531` smc_contact, nssmc_contact and smc_base logs: fill {fl:.2}–{fh:.2} s, \
-         vent {vl:.2}–{vh:.2} s, delay {:.0}–{:.0} ms.\n",
+         vent {vl:.2}–{vh:.2} s, delay {:.0}–{:.0} ms; {} of these {} logs resolve it, and {} of the nine `sysid` \
+         excitation trials.\n",
         dl * 1e3,
-        dh * 1e3
+        dh * 1e3,
+        resolved(&fits),
+        fits.len(),
+        resolved(&sysid_fits),
     );
     expect_block("regulator-fit", &want);
 }

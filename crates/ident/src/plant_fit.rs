@@ -54,7 +54,8 @@ pub struct PlantFit {
     pub damping_rise_rad: [f64; 2],
     /// The capture's θ noise (rad, the largest of the logs'): the least rise that counts.
     pub theta_noise_rad: f64,
-    /// Fill, vent (s) and delay (s) of the regulator: the medians of `regulators`.
+    /// Fill, vent (s) and delay (s) of the regulator: the medians of the `regulators` that resolve it
+    /// (`RegulatorFit::resolved`), or the base plant's if none does.
     pub regulator: [f64; 3],
     /// Per log, the regulator's own fit.
     pub regulators: Vec<RegulatorFit>,
@@ -199,9 +200,12 @@ pub fn fit_plant(all: &[FitLog], base: &PlantParams) -> Result<PlantFit, IdentEr
         return Err(IdentError::NoClosedLoop { logs: all.len() });
     }
     let mut plant = *base;
-    plant.regulator.tau_fill = median(regulators.iter().map(|r| r.tau_fill).collect());
-    plant.regulator.tau_vent = median(regulators.iter().map(|r| r.tau_vent).collect());
-    plant.regulator.delay = median(regulators.iter().map(|r| r.delay).collect());
+    let seen: Vec<&RegulatorFit> = regulators.iter().filter(|r| r.resolved).collect();
+    if !seen.is_empty() {
+        plant.regulator.tau_fill = median(seen.iter().map(|r| r.tau_fill).collect());
+        plant.regulator.tau_vent = median(seen.iter().map(|r| r.tau_vent).collect());
+        plant.regulator.delay = median(seen.iter().map(|r| r.delay).collect());
+    }
     let problem = Damping { logs, base: plant };
     let x0 = vec![base.fast_damping.ln(), base.damping_knee.ln()];
     // The initial simplex: the base and a step of ln 2 along each axis.
@@ -339,6 +343,15 @@ impl KFold {
                 "plant fitted on {name}: d_fast {:.3} N*m*s/rad, v_knee {:.3} rad/s, fill {:.2} s, vent {:.2} s, delay {:.3} s, cost {:.4} rad",
                 f.fast_damping, f.damping_knee, f.regulator[0], f.regulator[1], f.regulator[2], f.cost_rad
             );
+            let seen = f.regulators.iter().filter(|r| r.resolved).count();
+            if seen < f.regulators.len() {
+                let _ = writeln!(
+                    s,
+                    "  the regulator from {seen} of the {} logs (the others do not resolve its fill and vent{})",
+                    f.regulators.len(),
+                    if seen == 0 { "; the base plant's kept" } else { "" }
+                );
+            }
             if f.damping == DampingStatus::Unresolved {
                 let [a, b] = f.damping_rise_rad;
                 let _ = writeln!(

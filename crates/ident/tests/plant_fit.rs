@@ -5,7 +5,7 @@ use softsmart_data::authors::parse_authors_log;
 use softsmart_data::synthetic::{SyntheticRow, authors_log_text, contact_and_release};
 use softsmart_data::{AuthorsLog, ClosedLoopColumns, ReadOptions, Trace};
 use softsmart_ident::IdentError;
-use softsmart_ident::plant_fit::{FitLog, cost, fit_plant, k_fold};
+use softsmart_ident::plant_fit::{FitLog, cost, fit_and_grade, fit_plant, k_fold};
 use softsmart_sim::PlantParams;
 use softsmart_sim::validation::{AuthorsControllers, compare};
 
@@ -105,4 +105,31 @@ fn open_loop_trials_fit_the_regulator_and_not_the_damping() {
     // k-fold counts the closed-loop logs only.
     let e = k_fold(&[open, closed], 2, &base).unwrap_err();
     assert_eq!(e, IdentError::Folds { folds: 2, logs: 1 });
+}
+
+/// A log that does not pin the regulator (its command held, so neither time constant acts) is left out of the
+/// regulator's medians: the plant's is the other log's, as fitted alone, and the table says so.
+#[test]
+fn a_log_that_does_not_resolve_the_regulator_is_left_out_of_it() {
+    let authors = AuthorsControllers::compiled();
+    let held_rows: Vec<SyntheticRow> = contact_and_release()
+        .into_iter()
+        .map(|r| SyntheticRow { closed: None, p_cmd: [0.05, 0.0069, 0.0069], p_meas: [0.05, 0.0069, 0.0069], ..r })
+        .collect();
+    let held = log_of("sysid/trial_1.txt", &held_rows);
+    // A closed-loop log the simulator's plant made, its pressures those of a lag (the synthetic template's are not).
+    let mut template = contact_and_release();
+    template.iter_mut().filter_map(|r| r.closed.as_mut()).for_each(|c| (c.mode, c.tau_hat) = (0, 0.0));
+    let base = PlantParams::default();
+    let made = compare(&log_of("template", &template), &|k| authors.for_kind(k), &base).unwrap().1;
+    let closed = as_smc_log("smc_contact/trial_1.txt", &made);
+    let both =
+        fit_and_grade(&[FitLog::Authors(&held, &authors), FitLog::Authors(&closed, &authors)], None, &base).unwrap();
+    let alone = fit_plant(&[FitLog::Authors(&closed, &authors)], &base).unwrap();
+    let r = &both.all.regulators;
+    assert!(!r[0].resolved && r[1].resolved, "{r:?}");
+    assert_eq!(both.all.regulator, alone.regulator);
+    assert_eq!(both.all.regulator, [r[1].tau_fill, r[1].tau_vent, r[1].delay]);
+    let text = both.text_table();
+    assert!(text.contains("the regulator from 1 of the 2 logs"), "{text}");
 }

@@ -17,7 +17,17 @@ pub struct RegulatorFit {
     pub delay: f64,
     /// RMS of simulated − measured chamber-1 pressure (psi).
     pub rms_psi: f64,
+    /// How much the RMS moves (psi), the smaller of the two sides, with the fill time constant halved and doubled,
+    /// the vent's, and the delay 10 ms shorter (not below 0) and longer: what the record sees of each.
+    pub rise_psi: [f64; 3],
+    /// Whether each of the three moves the RMS by at least [`PRESSURE_NOISE_PSI`]: a record whose command never
+    /// falls (or never rises, or holds still) cannot tell the vent (the fill, any) time constant, and the grid's
+    /// best is then any of many.
+    pub resolved: bool,
 }
+
+/// The yardstick of [`RegulatorFit::resolved`] (psi): the default capture's pressure-sensing noise, 3·10⁻⁴ MPa.
+pub const PRESSURE_NOISE_PSI: f64 = 3e-4 / MPA_PER_PSI;
 
 /// Chamber 1's commanded and measured pressure over time (s, MPa): what the fit reads from a log.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -104,7 +114,8 @@ pub fn rms_of(r: &PressureRecord, reg: &Regulator) -> f64 {
 pub fn text_table(fits: &[(String, RegulatorFit)]) -> String {
     let mut s = format!("{:<50} {:>9} {:>9} {:>9} {:>10}\n", "log", "fill (s)", "vent (s)", "delay (s)", "rms (psi)");
     for (f, r) in fits {
-        s.push_str(&format!("{f:<50} {:>9.2} {:>9.2} {:>9.3} {:>10.3}\n", r.tau_fill, r.tau_vent, r.delay, r.rms_psi));
+        s.push_str(&format!("{f:<50} {:>9.2} {:>9.2} {:>9.3} {:>10.3}", r.tau_fill, r.tau_vent, r.delay, r.rms_psi));
+        s.push_str(if r.resolved { "\n" } else { "  (unresolved: the log does not pin its fill or vent)\n" });
     }
     s
 }
@@ -116,8 +127,7 @@ pub fn fit(log: &AuthorsLog, base: &Regulator) -> RegulatorFit {
 
 /// [`fit`] of a record.
 pub fn fit_record(record: &PressureRecord, base: &Regulator) -> RegulatorFit {
-    let mut best =
-        RegulatorFit { tau_fill: base.tau_fill, tau_vent: base.tau_vent, delay: base.delay, rms_psi: f64::INFINITY };
+    let mut best = (f64::INFINITY, *base);
     for d in 0..=8 {
         for f in 2..=30 {
             for v in 2..=30 {
@@ -128,12 +138,81 @@ pub fn fit_record(record: &PressureRecord, base: &Regulator) -> RegulatorFit {
                     ..*base
                 };
                 let e = rms_of(record, &reg);
-                if e < best.rms_psi {
-                    best =
-                        RegulatorFit { tau_fill: reg.tau_fill, tau_vent: reg.tau_vent, delay: reg.delay, rms_psi: e };
+                if e < best.0 {
+                    best = (e, reg);
                 }
             }
         }
     }
-    best
+    let (rms_psi, r) = best;
+    // The RMS's rise away from the best, the smaller of two sides (negative where the best is not a minimum: at the
+    // grid's edge with a better value beyond it; a side that is the best itself, the delay at 0, does not count).
+    let moved = |a: Regulator, b: Regulator| {
+        let (ea, eb) = (rms_of(record, &a) - rms_psi, rms_of(record, &b) - rms_psi);
+        if a == r {
+            eb
+        } else if b == r {
+            ea
+        } else {
+            ea.min(eb)
+        }
+    };
+    let rise_psi = [
+        moved(Regulator { tau_fill: 0.5 * r.tau_fill, ..r }, Regulator { tau_fill: 2.0 * r.tau_fill, ..r }),
+        moved(Regulator { tau_vent: 0.5 * r.tau_vent, ..r }, Regulator { tau_vent: 2.0 * r.tau_vent, ..r }),
+        moved(Regulator { delay: (r.delay - 0.01).max(0.0), ..r }, Regulator { delay: r.delay + 0.01, ..r }),
+    ];
+    RegulatorFit {
+        tau_fill: r.tau_fill,
+        tau_vent: r.tau_vent,
+        delay: r.delay,
+        rms_psi,
+        rise_psi,
+        resolved: rise_psi[..2].iter().all(|x| *x >= PRESSURE_NOISE_PSI),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 10-ms samples of the lag model itself driven by `command(t)` (the update of [`rms_of`]): its measured
+    /// pressure is the model's, exactly.
+    fn record_of(reg: &Regulator, seconds: f64, command: impl Fn(f64) -> f64) -> PressureRecord {
+        let t: Vec<f64> = (0..(seconds / 0.01) as usize).map(|i| i as f64 * 0.01).collect();
+        let commanded: Vec<f64> = t.iter().map(|&x| command(x)).collect();
+        let mut measured = vec![commanded[0]];
+        let (mut p, mut j) = (commanded[0], 0usize);
+        for i in 1..t.len() {
+            let tc = t[i - 1] - reg.delay;
+            while j + 1 < t.len() && t[j + 1] <= tc {
+                j += 1;
+            }
+            let c = if t[j] <= tc { commanded[j] } else { commanded[0] }.clamp(reg.p_min, reg.p_max);
+            p = c + (p - c) * (-(t[i] - t[i - 1]) / if c > p { reg.tau_fill } else { reg.tau_vent }).exp();
+            measured.push(p);
+        }
+        PressureRecord { t, commanded, measured }
+    }
+
+    /// A command that steps up and back down gives the regulator that made the record back (its time constants on
+    /// the grid), resolved;
+    /// the record's rising half alone cannot tell the vent (the chamber never vents), nor a held command either
+    /// time constant.
+    #[test]
+    fn a_record_resolves_what_its_command_exercises() {
+        let truth = Regulator { tau_fill: 0.6, tau_vent: 0.3, delay: 0.01, ..Regulator::default() };
+        let step = |t: f64| if (1.0..4.0).contains(&t) { 0.1 } else { truth.p_min };
+        let f = fit_record(&record_of(&truth, 8.0, step), &truth);
+        let near = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        // The delay to within the 10-ms sampling: 5 and 10 ms put each command in force at the same sample.
+        assert!(near(f.tau_fill, 0.6) && near(f.tau_vent, 0.3) && f.rms_psi < 1e-9, "{f:?}");
+        assert!((f.delay - 0.01).abs() <= 0.005 + 1e-12, "{f:?}");
+        assert!(f.resolved && f.rise_psi[..2].iter().all(|r| *r > 10.0 * PRESSURE_NOISE_PSI), "{f:?}");
+        let rising = fit_record(&record_of(&truth, 3.5, step), &truth);
+        assert!(near(rising.tau_fill, 0.6) && rising.rise_psi[0] > PRESSURE_NOISE_PSI, "{rising:?}");
+        assert!(!rising.resolved && rising.rise_psi[1].abs() < 1e-12, "{rising:?}");
+        let held = fit_record(&record_of(&truth, 3.0, |_| 0.05), &truth);
+        assert!(!held.resolved, "{held:?}");
+    }
 }
