@@ -431,5 +431,43 @@ fn validate_sim_fits_the_plant_to_a_rigs_logs() {
     assert!(near(plant.fast_damping, 0.08) && near(plant.damping_knee, 0.2), "{text}");
     assert!(near(plant.regulator.tau_fill, 0.6) && near(plant.regulator.tau_vent, 0.55), "{text}");
     assert!(text.contains("the logs do not resolve the damping at speed"), "{text}");
+
+    // `--runs`: the runs of both scenarios in one fit (a runs file, its paths relative to it). SMC's release
+    // resolves the damping at speed, and the plant simulates the runs of both within 2 mrad.
+    let runs = d.join("runs.toml");
+    let scenario = |n: &str| root().join("scenarios").join(n).display().to_string();
+    let text = format!(
+        "[[run]]\nscenario = {:?}\nlog = \"stiff-smc.toml-0.csv\"\n\n[[run]]\nscenario = {:?}\nlog = \"stiff-smart.toml-1.csv\"\ntrial = 1\n",
+        scenario("stiff-smc.toml"),
+        scenario("stiff-smart.toml")
+    );
+    std::fs::write(&runs, text).unwrap();
+    let both = d.join("both.toml");
+    let validate = |extra: &[&std::ffi::OsStr]| {
+        let st = bin().arg("validate-sim").arg("--runs").arg(&runs).arg("--json").args(extra).output().unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        serde_json::from_slice::<serde_json::Value>(&st.stdout).unwrap()
+    };
+    let j = validate(&["--fit-plant".as_ref(), both.as_os_str()]);
+    assert_eq!(j["all"]["damping"], "fitted", "{j}");
+    assert_eq!(j["all"]["regulators"].as_array().unwrap().len(), 2, "{j}");
+    let j = validate(&["--plant".as_ref(), both.as_os_str()]);
+    let logs = j["logs"].as_array().unwrap();
+    assert_eq!(logs.len(), 2);
+    assert!(logs.iter().all(|l| rms(l) < 0.002), "{j}");
+    assert!(logs[1]["file"].as_str().unwrap().ends_with("stiff-smart.toml-1.csv"), "{j}");
+    // A runs file with an unknown field, with none, or naming a log that is not there, is refused naming it.
+    for (bad, says) in [
+        ("[[run]]\nscenario = \"s.toml\"\nlog = \"l.csv\"\nseed = 3\n", "seed"),
+        ("run = []\n", "no [[run]]"),
+        (&format!("[[run]]\nscenario = {:?}\nlog = \"missing.csv\"\n", scenario("stiff-smc.toml")), "missing.csv"),
+    ] {
+        std::fs::write(&runs, bad).unwrap();
+        let st = bin().arg("validate-sim").arg("--runs").arg(&runs).output().unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(!st.status.success() && err.contains(says) && !err.contains("panicked"), "{bad}: {err}");
+    }
+    let st = bin().arg("validate-sim").arg("--runs").arg(&runs).arg(d.join("stiff-smc.toml-0.csv")).output().unwrap();
+    assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains("--runs"));
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -30,7 +30,9 @@ use rayon::prelude::*;
 use serde::Serialize;
 use softsmart_data::{AuthorsLog, Trace};
 use softsmart_sim::regulator_fit::{PressureRecord, RegulatorFit, fit_record};
-use softsmart_sim::validation::{AuthorsControllers, Comparison, compare, compare_with_scenario, logged_controller};
+use softsmart_sim::validation::{
+    AuthorsControllers, Comparison, RigLog, RigRuns, compare, compare_with_scenario, logged_controller,
+};
 use softsmart_sim::{LoadedScenario, PlantParams, Regulator, SimError};
 
 use crate::IdentError;
@@ -98,7 +100,18 @@ pub enum FitLog<'a> {
     },
 }
 
-impl FitLog<'_> {
+impl<'a> FitLog<'a> {
+    /// The logs of a lab's rig runs, each with its scenario and trial.
+    pub fn of_rig_runs(runs: &'a RigRuns) -> Vec<Self> {
+        let rig = |(i, trial, l): &'a (usize, u32, RigLog)| FitLog::Rig {
+            file: &l.name,
+            logged: &l.logged,
+            scenario: &runs.scenarios[*i],
+            trial: *trial,
+        };
+        runs.logs.iter().map(rig).collect()
+    }
+
     /// The θ noise of the capture it is simulated with (rad): the scenario's, or for an authors' log the default
     /// capture's (`validation::scenario_for_log`).
     pub fn theta_noise(&self) -> f64 {
@@ -131,7 +144,7 @@ impl FitLog<'_> {
             FitLog::Authors(l, authors) => compare(l, &|k| authors.for_kind(k), plant).map(|(c, _)| c),
             FitLog::Rig { file, logged, scenario, trial } => {
                 let mut ls = scenario.clone();
-                ls.scenario.plant = *plant;
+                ls.set_plant(plant);
                 compare_with_scenario(file, logged, &ls, trial).map(|(c, _)| c)
             }
         }

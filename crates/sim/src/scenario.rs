@@ -274,6 +274,11 @@ pub fn load_plant(path: &Path) -> Result<PlantParams, SimError> {
 }
 
 impl LoadedScenario {
+    /// Runs the scenario on `plant` (a `--plant` file, a fitted plant: the robot's), its own bending plane ψ kept.
+    pub fn set_plant(&mut self, plant: &PlantParams) {
+        self.scenario.plant = PlantParams { psi: self.scenario.plant.psi, ..*plant };
+    }
+
     /// Reads, parses and validates a scenario file (errors name the file).
     pub fn load(path: &Path) -> Result<Self, SimError> {
         let file = path.display().to_string();

@@ -369,14 +369,104 @@ pub fn read_rig_logs(
         .collect()
 }
 
-/// Each of the rig's logs of trial `trial` of `ls` graded against its simulation ([`compare_with_scenario`]).
-pub fn compare_rig_logs(logs: Vec<RigLog>, ls: &LoadedScenario, trial: u32) -> Result<Vec<RigRun>, SimError> {
-    logs.into_iter()
-        .map(|l| {
-            let (comparison, sim) = compare_with_scenario(&l.name, &l.logged, ls, trial)?;
-            Ok(RigRun { file: l.file, logged: l.logged, comparison, sim, skipped: l.skipped })
-        })
-        .collect()
+/// A lab's rig runs: the scenarios they ran and, per log, which scenario and trial (`validate-sim --scenario S
+/// LOG...`, or a runs file of several scenarios, [`RigRuns::read`]).
+#[derive(Debug, Clone)]
+pub struct RigRuns {
+    /// The scenarios, each loaded once.
+    pub scenarios: Vec<LoadedScenario>,
+    /// The logs: (index into `scenarios`, trial, the log).
+    pub logs: Vec<(usize, u32, RigLog)>,
+}
+
+/// One run of a runs file.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunEntry {
+    /// The scenario the rig ran (relative to the runs file).
+    scenario: std::path::PathBuf,
+    /// Its log (relative to the runs file).
+    log: std::path::PathBuf,
+    /// Its trial (noise seed) [default: 0].
+    #[serde(default)]
+    trial: u32,
+}
+
+/// A runs file: `[[run]]` tables of `scenario`, `log` and `trial`.
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunsFile {
+    run: Vec<RunEntry>,
+}
+
+impl RigRuns {
+    /// The rig's logs at `paths` of trial `trial` of the scenario at `scenario`, on `plant` if given
+    /// ([`LoadedScenario::set_plant`]).
+    pub fn of_scenario(
+        scenario: &std::path::Path,
+        paths: &[std::path::PathBuf],
+        trial: u32,
+        plant: Option<&PlantParams>,
+        skip_malformed: bool,
+    ) -> Result<Self, SimError> {
+        let mut ls = LoadedScenario::load(scenario)?;
+        if let Some(p) = plant {
+            ls.set_plant(p);
+        }
+        let logs = read_rig_logs(paths, &ls, trial, skip_malformed)?.into_iter().map(|l| (0, trial, l)).collect();
+        Ok(Self { scenarios: vec![ls], logs })
+    }
+
+    /// The runs of a runs file (TOML, unknown fields refused): `[[run]]` tables of `scenario` and `log` (paths
+    /// relative to the file) and `trial` (default 0), so that one fit or one table takes runs of several
+    /// scenarios. With `plant`, every scenario runs on it ([`LoadedScenario::set_plant`]).
+    pub fn read(path: &std::path::Path, plant: Option<&PlantParams>, skip_malformed: bool) -> Result<Self, SimError> {
+        let file = path.display().to_string();
+        let err = |message: String| SimError::Scenario { file: file.clone(), message };
+        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        let runs: RunsFile = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
+        if runs.run.is_empty() {
+            return Err(err("no [[run]]: expected one per log, its scenario, log and trial".into()));
+        }
+        let dir = path.parent().unwrap_or(std::path::Path::new("."));
+        let mut out = Self { scenarios: Vec::new(), logs: Vec::new() };
+        let mut files: Vec<std::path::PathBuf> = Vec::new();
+        for r in &runs.run {
+            let s = dir.join(&r.scenario);
+            let i = match files.iter().position(|f| *f == s) {
+                Some(i) => i,
+                None => {
+                    let mut ls = LoadedScenario::load(&s)?;
+                    if let Some(p) = plant {
+                        ls.set_plant(p);
+                    }
+                    files.push(s);
+                    out.scenarios.push(ls);
+                    files.len() - 1
+                }
+            };
+            let log = read_rig_logs(&[dir.join(&r.log)], &out.scenarios[i], r.trial, skip_malformed)?.remove(0);
+            out.logs.push((i, r.trial, log));
+        }
+        Ok(out)
+    }
+
+    /// The rows skipped as malformed, over every log.
+    pub fn skipped(&self) -> impl Iterator<Item = &softsmart_data::SkippedLine> {
+        self.logs.iter().flat_map(|l| &l.2.skipped)
+    }
+
+    /// Each log graded against its simulation ([`compare_with_scenario`]).
+    pub fn compare(self) -> Result<Vec<RigRun>, SimError> {
+        let scenarios = self.scenarios;
+        self.logs
+            .into_iter()
+            .map(|(i, trial, l)| {
+                let (comparison, sim) = compare_with_scenario(&l.name, &l.logged, &scenarios[i], trial)?;
+                Ok(RigRun { file: l.file, logged: l.logged, comparison, sim, skipped: l.skipped })
+            })
+            .collect()
+    }
 }
 
 /// Each authors' log (read from the path beside it) graded as it was run ([`compare`]) with `authors`' settings.

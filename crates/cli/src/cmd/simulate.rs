@@ -26,7 +26,7 @@ pub struct Args {
     /// A model file (as `identify` writes) for the controller's nominal model and its η bounds.
     #[arg(long)]
     model: Option<PathBuf>,
-    /// A planar scenario's `[plant]` table (TOML, as `validate-sim --fit-plant` writes) replacing the scenario's.
+    /// A planar `[plant]` table (TOML, as `validate-sim --fit-plant` writes) for the scenario's, its ψ kept.
     #[arg(long)]
     plant: Option<PathBuf>,
 }
@@ -53,7 +53,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let mut ls = LoadedScenario::load(&a.scenario)?;
     ls.scenario.settings = settings(ls.scenario.settings)?;
-    ls.scenario.plant = a.plant.as_deref().map_or(Ok(ls.scenario.plant), softsmart_sim::scenario::load_plant)?;
+    a.plant.as_deref().map(softsmart_sim::scenario::load_plant).transpose()?.inspect(|p| ls.set_plant(p));
     ls.scenario.validate()?;
     trial(ls.scenario.trials)?;
     let mut text = softsmart_data::TraceWriter::spawn();

@@ -13,7 +13,7 @@ use super::{Staged, load_settings};
 pub struct Args {
     /// Closed-loop logs of the authors' format (SPEC §9); with --scenario, the rig's logs of that scenario's runs
     /// (`rig controller --log` CSV or `--mcap` tick logs, or traces).
-    #[arg(required = true)]
+    #[arg(required_unless_present = "runs")]
     logs: Vec<PathBuf>,
     /// The scenario the rig ran (`softsmart rig controller --scenario`): each log is compared with its simulation,
     /// on the scenario's plant (or --plant's), its obstacles and its controller.
@@ -22,6 +22,9 @@ pub struct Args {
     /// With --scenario: which of its trials (its noise seed) to simulate [default: 0].
     #[arg(long, requires = "scenario")]
     trial: Option<u32>,
+    /// The rig's runs of several scenarios: a TOML of `[[run]]` tables, each `scenario`, `log` and `trial`.
+    #[arg(long, conflicts_with_all = ["logs", "scenario", "trial", "smart_settings", "smc_settings"])]
+    runs: Option<PathBuf>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -34,7 +37,7 @@ pub struct Args {
     /// Settings for logs made with the SMC (default: settings/authors-0531-smc.toml, compiled in).
     #[arg(long)]
     smc_settings: Option<PathBuf>,
-    /// Plant parameters (TOML of the scenario `[plant]` table); the default plant if not given.
+    /// A `[plant]` table (TOML): the authors' logs' plant (default: the default), or the scenarios' (their ψ kept).
     #[arg(long)]
     plant: Option<PathBuf>,
     /// Skip malformed rows (each reported, and counted in the JSON) instead of stopping at the first.
@@ -62,19 +65,18 @@ fn fit(a: &Args, logs: &[FitLog], base: &PlantParams) -> Result<()> {
 pub fn run(a: Args) -> Result<()> {
     let fitting = a.fit_plant.is_some() || a.k_fold.is_some();
     let load_plant = |p: &std::path::Path| softsmart_sim::scenario::load_plant(p);
-    let runs = if let Some(path) = &a.scenario {
-        // The rig's logs of a scenario's runs (tick logs or traces) against its simulation.
-        let mut ls = softsmart_sim::LoadedScenario::load(path)?;
-        ls.scenario.plant = a.plant.as_deref().map_or(Ok(ls.scenario.plant), load_plant)?;
-        let trial = a.trial.unwrap_or(0);
-        let logs = validation::read_rig_logs(&a.logs, &ls, trial, a.skip_malformed)?;
-        logs.iter().flat_map(|r| &r.skipped).for_each(|s| eprintln!("warning: skipped {}", s.error));
+    let runs = if a.scenario.is_some() || a.runs.is_some() {
+        // The rig's logs of a scenario's runs (tick logs or traces), or of a runs file's, against their simulations.
+        let (plant, skip, trial) = (a.plant.as_deref().map(load_plant).transpose()?, a.skip_malformed, a.trial);
+        let rig = match (&a.scenario, &a.runs) {
+            (Some(s), _) => validation::RigRuns::of_scenario(s, &a.logs, trial.unwrap_or(0), plant.as_ref(), skip)?,
+            (None, f) => validation::RigRuns::read(f.as_deref().expect("--scenario or --runs"), plant.as_ref(), skip)?,
+        };
+        rig.skipped().for_each(|s| eprintln!("warning: skipped {}", s.error));
         if fitting {
-            let logs: Vec<FitLog> =
-                logs.iter().map(|l| FitLog::Rig { file: &l.name, logged: &l.logged, scenario: &ls, trial }).collect();
-            return fit(&a, &logs, &ls.scenario.plant);
+            return fit(&a, &FitLog::of_rig_runs(&rig), &rig.scenarios[0].scenario.plant);
         }
-        validation::compare_rig_logs(logs, &ls, trial)?
+        rig.compare()?
     } else {
         let mut authors = AuthorsControllers::compiled();
         authors.smart = a.smart_settings.as_deref().map_or(Ok(authors.smart), load_settings)?;
