@@ -456,11 +456,19 @@ fn validate_sim_fits_the_plant_to_a_rigs_logs() {
     assert_eq!(logs.len(), 2);
     assert!(logs.iter().all(|l| rms(l) < 0.002), "{j}");
     assert!(logs[1]["file"].as_str().unwrap().ends_with("stiff-smart.toml-1.csv"), "{j}");
-    // A runs file with an unknown field, with none, or naming a log that is not there, is refused naming it.
+    // A runs file with an unknown field, with no run, naming a log that is not there or a trial its scenario has not,
+    // is refused, naming what is wrong.
     for (bad, says) in [
         ("[[run]]\nscenario = \"s.toml\"\nlog = \"l.csv\"\nseed = 3\n", "seed"),
         ("run = []\n", "no [[run]]"),
         (&format!("[[run]]\nscenario = {:?}\nlog = \"missing.csv\"\n", scenario("stiff-smc.toml")), "missing.csv"),
+        (
+            &format!(
+                "[[run]]\nscenario = {:?}\nlog = \"stiff-smc.toml-0.csv\"\ntrial = 7\n",
+                scenario("stiff-smc.toml")
+            ),
+            "[[run]] 1",
+        ),
     ] {
         std::fs::write(&runs, bad).unwrap();
         let st = bin().arg("validate-sim").arg("--runs").arg(&runs).output().unwrap();

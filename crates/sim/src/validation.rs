@@ -431,7 +431,12 @@ impl RigRuns {
         let dir = path.parent().unwrap_or(std::path::Path::new("."));
         let mut out = Self { scenarios: Vec::new(), logs: Vec::new() };
         let mut files: Vec<std::path::PathBuf> = Vec::new();
-        for r in &runs.run {
+        for (n, r) in runs.run.iter().enumerate() {
+            // An error of a run's own files names them; one of the run itself (its trial) names the run.
+            let in_run = |e: SimError| match e {
+                SimError::InvalidParameter { .. } => err(format!("[[run]] {}: {e}", n + 1)),
+                e => e,
+            };
             let s = dir.join(&r.scenario);
             let i = match files.iter().position(|f| *f == s) {
                 Some(i) => i,
@@ -445,7 +450,9 @@ impl RigRuns {
                     files.len() - 1
                 }
             };
-            let log = read_rig_logs(&[dir.join(&r.log)], &out.scenarios[i], r.trial, skip_malformed)?.remove(0);
+            let log = read_rig_logs(&[dir.join(&r.log)], &out.scenarios[i], r.trial, skip_malformed)
+                .map_err(in_run)?
+                .remove(0);
             out.logs.push((i, r.trial, log));
         }
         Ok(out)
