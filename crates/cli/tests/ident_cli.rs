@@ -1,6 +1,8 @@
 //! `softsmart identify`, `validate` and `metrics`: on logs the tests make (the simulator's plant, synthetic
 //! closed-loop logs; everywhere) and on the authors' logs (skipped, saying so, when absent).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -160,9 +162,6 @@ fn identify_takes_the_robots_geometry() {
 /// two of them predicts the third. The CSV tick log (no ψ, no p2, p3) is no identification log, and is refused.
 #[test]
 fn identify_recovers_the_arm_from_the_rigs_tick_logs() {
-    use softsmart_nodes::{Executor, SimClock, TickRecord, nanos};
-    use softsmart_rig::ticklog::TickLog;
-    use softsmart_sim::runner::Driver;
     let d = tmp("rig-logs");
     let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/excitation-multisine.toml");
     let ls = softsmart_sim::LoadedScenario::load(&scenario).unwrap();
@@ -171,23 +170,8 @@ fn identify_recovers_the_arm_from_the_rigs_tick_logs() {
     for (a, b) in [(want.k, start.k), (want.d, start.d), (want.alpha, start.alpha)] {
         assert!((a / b - 1.0).abs() > 0.2, "{a} against the start's {b}");
     }
-    let logs: Vec<(PathBuf, PathBuf)> = (0..ls.scenario.trials)
-        .map(|i| {
-            let opts = softsmart_sim::RunOptions::default();
-            let mut g = softsmart_sim::SimGraph::build(&ls, i, &opts, None).unwrap();
-            let (csv, mcap) = (d.join(format!("trial_{i}.csv")), d.join(format!("trial_{i}.mcap")));
-            let mut log = TickLog::<TickRecord>::create(&csv, Some(&mcap)).unwrap().waiting();
-            let mut observe = |g: &softsmart_sim::SimGraph, node: usize, now| {
-                if let (1, Driver::Closed(c)) = (node, &g.driver) {
-                    softsmart_nodes::Observer::after_tick(&mut log, &**c, node, now);
-                }
-            };
-            Executor::new(SimClock::new(0)).run(&mut g, nanos(ls.scenario.duration), &mut observe, &|| false);
-            assert_eq!(log.dropped(), 0);
-            log.close();
-            (csv, mcap)
-        })
-        .collect();
+    let logs: Vec<(PathBuf, PathBuf)> =
+        (0..ls.scenario.trials).map(|i| common::rig_tick_logs(&d, &format!("trial_{i}"), &ls, i)).collect();
     let out = d.join("model.toml");
     let mcaps: Vec<&PathBuf> = logs.iter().map(|l| &l.1).collect();
     let st = bin().args(["identify", "--class", "constant", "--json", "--out"]).arg(&out).args(&mcaps).output();

@@ -1,5 +1,7 @@
 //! `softsmart simulate`, `reproduce` and `validate-sim` from the command line.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -211,20 +213,7 @@ fn rig_tick_log(dir: &std::path::Path) -> PathBuf {
 
 /// The rig's tick logs `NAME.csv` and `NAME.mcap` of trial `trial` of `ls`, its plant the robot; the MCAP's path.
 fn robot_tick_log(dir: &std::path::Path, name: &str, ls: &softsmart_sim::LoadedScenario, trial: u32) -> PathBuf {
-    use softsmart_nodes::{Executor, SimClock, TickRecord, nanos};
-    use softsmart_rig::ticklog::TickLog;
-    use softsmart_sim::runner::Driver;
-    let mut g = softsmart_sim::SimGraph::build(ls, trial, &softsmart_sim::RunOptions::default(), None).unwrap();
-    let (csv, mcap) = (dir.join(format!("{name}.csv")), dir.join(format!("{name}.mcap")));
-    let mut log = TickLog::<TickRecord>::create(&csv, Some(&mcap)).unwrap().waiting();
-    let mut observe = |g: &softsmart_sim::SimGraph, node: usize, now| {
-        if let (1, Driver::Closed(c)) = (node, &g.driver) {
-            softsmart_nodes::Observer::after_tick(&mut log, &**c, node, now);
-        }
-    };
-    Executor::new(SimClock::new(0)).run(&mut g, nanos(ls.scenario.duration), &mut observe, &|| false);
-    log.close();
-    mcap
+    common::rig_tick_logs(dir, name, ls, trial).1
 }
 
 /// `validate-sim --scenario`: a lab's own run against its simulation. The rig's log of a run of the scenario is
@@ -323,10 +312,10 @@ fn fit_regulator_reads_the_rigs_tick_logs() {
 ///
 /// - `stiff-smc.toml`: the SMC presses the plate until it is removed, and the arm springs back at speed. The fit
 ///   finds the robot's fill and vent (the grid's values exactly) and its 10-ms delay as 15 ms (a tick log's
-///   pressures are those the controller read, up to a tick old), resolves the damping at speed (within a factor of 2 of the robot's: the logs
-///   pin a combination of d_fast and v_knee, not both), and simulates both logs within 2 mrad and a quarter of the
-///   scenario plant's θ RMS, out of sample too, the release overshoot within 2 mrad (measured: 1.0–1.4 mrad of θ
-///   against 9.0, the overshoot within 0.3 mrad, d_fast 0.055).
+///   pressures are those the controller read, up to a tick old), resolves the damping at speed (within a factor of 2
+///   of the robot's: the logs pin a combination of d_fast and v_knee, not both), and simulates both logs within
+///   2 mrad and a quarter of the scenario plant's θ RMS, out of sample too, the release overshoot within 2 mrad
+///   (measured: 1.0–1.4 mrad of θ against 9.0, the overshoot within 0.3 mrad, d_fast 0.055).
 /// - `stiff-smart.toml`: SMART holds the plate and never moves fast, so halving or doubling d_fast moves the cost by
 ///   less than the capture's θ noise: the damping is unresolved, the base's kept (0.08 above 0.2), and said so; the
 ///   regulator is still the robot's.

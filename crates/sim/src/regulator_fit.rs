@@ -20,9 +20,10 @@ pub struct RegulatorFit {
     /// How much the RMS moves (psi), the smaller of the two sides, with the fill time constant halved and doubled,
     /// the vent's, and the delay 10 ms shorter (not below 0) and longer: what the record sees of each.
     pub rise_psi: [f64; 3],
-    /// Whether each of the three moves the RMS by at least [`PRESSURE_NOISE_PSI`]: a record whose command never
-    /// falls (or never rises, or holds still) cannot tell the vent (the fill, any) time constant, and the grid's
-    /// best is then any of many.
+    /// Whether the fill's and the vent's each raise the RMS by at least [`PRESSURE_NOISE_PSI`] (the delay's is
+    /// reported, not tested: 10 ms of it moves the RMS little): a record whose command never falls (or never rises,
+    /// or holds still) cannot tell the vent (the fill, either) time constant, and the grid's best is then any of
+    /// many.
     pub resolved: bool,
 }
 
@@ -196,9 +197,8 @@ mod tests {
     }
 
     /// A command that steps up and back down gives the regulator that made the record back (its time constants on
-    /// the grid), resolved;
-    /// the record's rising half alone cannot tell the vent (the chamber never vents), nor a held command either
-    /// time constant.
+    /// the grid), resolved; the record's rising half alone cannot tell the vent (the chamber never vents), nor a
+    /// held command either time constant.
     #[test]
     fn a_record_resolves_what_its_command_exercises() {
         let truth = Regulator { tau_fill: 0.6, tau_vent: 0.3, delay: 0.01, ..Regulator::default() };
