@@ -48,7 +48,7 @@ impl Staged {
             if let Some(p) = to.parent() {
                 std::fs::create_dir_all(p).map_err(io(p))?;
             }
-            std::fs::rename(&from, &to).map_err(io(&to))?;
+            replace(&from, &to).map_err(io(&to))?;
         }
         let _ = std::fs::remove_dir_all(&self.stage);
         Ok(())
@@ -59,6 +59,27 @@ impl Drop for Staged {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.stage);
     }
+}
+
+/// Moves `from` to `to`, replacing a file there. Readers see the old file or the whole new one.
+///
+/// Where `to` is a file, the two are exchanged (Linux's `renameat2` with `RENAME_EXCHANGE`), and the old file is
+/// left at `from`, in the staging folder that [`Staged::commit`] removes. A plain rename over an existing file
+/// makes ext4 write the new file back at once (its `auto_da_alloc`, against a crash). That cost 1.0–1.5 ms of a
+/// 12-ms `softsmart simulate` for its 1.1-MB trace, against 0.1 ms for the exchange (README, section Speed). Elsewhere,
+/// and where the file system cannot exchange, it is a plain rename.
+fn replace(from: &Path, to: &Path) -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    if std::fs::symlink_metadata(to).is_ok_and(|m| m.is_file()) {
+        use rustix::fs::{CWD, RenameFlags, renameat_with};
+        match renameat_with(CWD, from, CWD, to, RenameFlags::EXCHANGE) {
+            Ok(()) => return Ok(()),
+            // Not supported here (the kernel or the file system): rename.
+            Err(rustix::io::Errno::INVAL | rustix::io::Errno::NOSYS | rustix::io::Errno::OPNOTSUPP) => {}
+            Err(e) => return Err(e.into()),
+        }
+    }
+    std::fs::rename(from, to)
 }
 
 /// Writes `text` to `path` through a temporary file beside it and a rename: readers see the old file or the
@@ -104,6 +125,34 @@ mod tests {
         let e = Staged::new(&file).err().unwrap().to_string();
         assert!(e.contains("cannot write") && e.contains("not a folder"), "{e}");
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1, "only the file");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// A commit over an earlier output replaces its files (exchanged where the system can) and keeps the others; the
+    /// old files go with the staging folder. A folder where a file should go is refused, and kept with its contents.
+    #[test]
+    fn a_commit_replaces_the_staged_files_and_nothing_else() {
+        let d = std::env::temp_dir().join(format!("softsmart-commit-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        let out = d.join("out");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("trace.csv"), "old trace").unwrap();
+        std::fs::write(out.join("plot.png"), "an earlier plot").unwrap();
+        let mut st = Staged::new(&out).unwrap();
+        std::fs::write(st.path("trace.csv"), "new trace").unwrap();
+        std::fs::write(st.path("metrics.json"), "{}").unwrap();
+        st.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(out.join("trace.csv")).unwrap(), "new trace");
+        assert_eq!(std::fs::read_to_string(out.join("metrics.json")).unwrap(), "{}");
+        assert_eq!(std::fs::read_to_string(out.join("plot.png")).unwrap(), "an earlier plot");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1, "no staging folder left, the old trace with it");
+        std::fs::remove_file(out.join("metrics.json")).unwrap();
+        std::fs::create_dir_all(out.join("metrics.json").join("inside")).unwrap();
+        let mut st = Staged::new(&out).unwrap();
+        std::fs::write(st.path("metrics.json"), "{}").unwrap();
+        let e = st.commit().unwrap_err().to_string();
+        assert!(e.contains("cannot write") && e.contains("metrics.json"), "{e}");
+        assert!(out.join("metrics.json").join("inside").is_dir(), "the folder is kept");
         let _ = std::fs::remove_dir_all(&d);
     }
 }

@@ -149,50 +149,53 @@ pub fn write_trace_csv(path: &std::path::Path, trace: &Trace) -> Result<(), crat
     Ok(())
 }
 
-/// Formats trace rows on another thread as they are produced, then writes them as [`write_trace_csv`] would, byte
-/// for byte: `softsmart simulate` runs its trial on one core while its trace is formatted on the other (formatting
-/// was a fifth of the command's time).
+/// Formats trace rows on another thread as they are produced and appends them to its file, the bytes of
+/// [`write_trace_csv`]: `softsmart simulate` runs its trial on one core while its trace is formatted and written on
+/// the other (formatting was a fifth of the command's time, and writing the whole 1.1-MB text after the trial
+/// another 0.8 ms).
 pub struct TraceWriter {
+    file: String,
     tx: Option<std::sync::mpsc::Sender<Vec<TraceRow>>>,
-    handle: Option<std::thread::JoinHandle<Vec<u8>>>,
+    handle: Option<std::thread::JoinHandle<std::io::Result<()>>>,
 }
 
 impl TraceWriter {
-    /// Starts the formatting thread.
-    pub fn spawn() -> Self {
+    /// Creates `path` (empty) and starts the formatting thread.
+    pub fn create(path: &std::path::Path) -> Result<Self, crate::DataError> {
+        let file = path.display().to_string();
+        let mut f = std::fs::File::create(path)
+            .map_err(|e| crate::DataError::Write { file: file.clone(), message: e.to_string() })?;
         let (tx, rx) = std::sync::mpsc::channel::<Vec<TraceRow>>();
         let handle = std::thread::spawn(move || {
-            let mut out = Vec::new();
+            let mut out = Vec::with_capacity(170 * STREAM_CHUNK_ROWS);
+            let mut first = true;
             for rows in rx {
-                if out.is_empty() {
-                    out.reserve(170 * STREAM_RESERVE_ROWS);
-                }
-                format_chunk(&rows, out.is_empty(), &mut out);
+                out.clear();
+                format_chunk(&rows, first, &mut out);
+                first &= rows.is_empty();
+                std::io::Write::write_all(&mut f, &out)?;
             }
-            out
+            Ok(())
         });
-        Self { tx: Some(tx), handle: Some(handle) }
+        Ok(Self { file, tx: Some(tx), handle: Some(handle) })
     }
 
     /// Rows to append, in order.
     pub fn push(&mut self, rows: &[TraceRow]) {
         if let Some(tx) = &self.tx {
-            // The thread only stops when `tx` is dropped, so the send cannot fail while `self` holds it.
+            // The send fails only when the thread has stopped on a write error, which `finish` reports.
             let _ = tx.send(rows.to_vec());
         }
     }
 
-    /// Waits for the formatting and writes the text to `path`.
-    pub fn finish(mut self, path: &std::path::Path) -> Result<(), crate::DataError> {
-        let io = |message: String| crate::DataError::Write { file: path.display().to_string(), message };
+    /// Waits for the last rows to be written; the first write error, if any.
+    pub fn finish(mut self) -> Result<(), crate::DataError> {
+        let io = |message: String| crate::DataError::Write { file: self.file.clone(), message };
         self.tx = None;
-        let bytes = self
-            .handle
-            .take()
-            .expect("joined only here")
-            .join()
-            .map_err(|_| io("the trace's formatting thread panicked".into()))?;
-        std::fs::write(path, bytes).map_err(|e| io(e.to_string()))
+        match self.handle.take().expect("joined only here").join() {
+            Ok(written) => written.map_err(|e| io(e.to_string())),
+            Err(_) => Err(io("the trace's formatting thread panicked".into())),
+        }
     }
 }
 
@@ -205,8 +208,8 @@ impl Drop for TraceWriter {
     }
 }
 
-/// Rows a [`TraceWriter`] reserves room for at once (a 70-s trace at 100 Hz).
-const STREAM_RESERVE_ROWS: usize = 7001;
+/// Rows a [`TraceWriter`]'s buffer has room for at first (5 s at 100 Hz, the simulator's chunk); it grows for more.
+const STREAM_CHUNK_ROWS: usize = 500;
 
 /// Reads one of our trace CSV files (`softsmart simulate`'s `trace.csv`, header
 /// `t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force`). Errors name the file and line.
@@ -497,16 +500,20 @@ mod tests {
         let (a, b) = (dir.join("a.csv"), dir.join("b.csv"));
         let trace = Trace { rows: rows.clone(), crushed_at: None, crushable: false };
         write_trace_csv(&a, &trace).unwrap();
-        let mut w = TraceWriter::spawn();
+        let mut w = TraceWriter::create(&b).unwrap();
+        w.push(&[]);
         for c in rows.chunks(500) {
             w.push(c);
         }
         w.push(&[]);
-        w.finish(&b).unwrap();
+        w.finish().unwrap();
         assert_eq!(std::fs::read(&b).unwrap(), std::fs::read(&a).unwrap());
-        let empty = TraceWriter::spawn();
-        empty.finish(&b).unwrap();
+        let empty = TraceWriter::create(&b).unwrap();
+        empty.finish().unwrap();
         assert_eq!(std::fs::read(&b).unwrap(), b"", "no rows: an empty file, as write_trace_csv");
+        // A file that cannot be made is named.
+        let e = TraceWriter::create(&a.join("under-a-file.csv")).err().unwrap().to_string();
+        assert!(e.contains("cannot write") && e.contains("under-a-file.csv"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -56,12 +56,12 @@ pub fn run(a: Args) -> Result<()> {
     a.plant.as_deref().map(softsmart_sim::scenario::load_plant).transpose()?.inspect(|p| ls.set_plant(p));
     ls.scenario.validate()?;
     trial(ls.scenario.trials)?;
-    let mut text = softsmart_data::TraceWriter::spawn();
+    let mut out = Staged::new(&a.out)?;
+    let mut text = softsmart_data::TraceWriter::create(&out.path("trace.csv"))?;
     let r = run_graph_streaming(&ls, a.trial, &RunOptions::default(), None, None, Some(&mut |rows| text.push(rows)))
         .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?
         .result;
-    let mut out = Staged::new(&a.out)?;
-    text.finish(&out.path("trace.csv"))?;
+    text.finish()?;
     let json = serde_json::to_string_pretty(&r.metrics)?;
     std::fs::write(out.path("metrics.json"), format!("{json}\n"))?;
     if !a.no_plots {
