@@ -31,6 +31,7 @@ impl Sender {
         Self { seq: 0, key, buf: [0; LEN_AUTH] }
     }
     /// Sends `msg` stamped with `now` (ns) on `link`.
+    #[inline]
     pub fn send<L: Link + ?Sized>(&mut self, link: &mut L, now: Nanos, msg: Message) {
         self.seq += 1;
         let p = Packet { seq: self.seq, t_ns: now, msg };

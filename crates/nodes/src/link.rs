@@ -95,7 +95,7 @@ impl Ring {
         self.pop_due_at(now).map(|s| s.1)
     }
     /// The next item due with its delivery time.
-    #[inline]
+    #[inline(always)]
     fn pop_due_at(&mut self, now: Nanos) -> Option<(Nanos, Item)> {
         if self.slots.front()?.0 > now {
             return None;
@@ -170,11 +170,12 @@ impl Link for MemLink {
     fn send_packet(&mut self, now: Nanos, p: &Packet, _key: Option<&[u8]>, _buf: &mut [u8; LEN_AUTH]) {
         self.tx.borrow_mut().push(now + self.latency, Item::Packet(*p));
     }
-    #[inline]
+    #[inline(always)]
     fn recv_packet(&mut self, now: Nanos, rx: &mut Receiver) -> Option<Option<Packet>> {
         self.recv_packet_at(now, rx).map(|p| p.1)
     }
-    #[inline]
+    // Inlined into the nodes' drains: called, the prologue and the return of the packet by value were half its cost.
+    #[inline(always)]
     fn recv_packet_at(&mut self, now: Nanos, rx: &mut Receiver) -> Option<(Nanos, Option<Packet>)> {
         let (at, item) = self.rx.borrow_mut().pop_due_at(now)?;
         Some((

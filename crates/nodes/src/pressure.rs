@@ -44,6 +44,8 @@ pub struct PressureNode<B: PressureBackend, L: Link> {
     /// The controller's link.
     pub link: L,
     safety: Safety,
+    /// `safety.command_timeout` in ns, converted once.
+    timeout_ns: Nanos,
     schedule: Schedule,
     rx: Receiver,
     tx: Sender,
@@ -65,6 +67,7 @@ impl<B: PressureBackend, L: Link> PressureNode<B, L> {
             backend,
             link,
             safety,
+            timeout_ns: nanos(safety.command_timeout),
             schedule: Schedule::new(start, period),
             rx: Receiver::new(key.clone(), Kind::Command),
             tx: Sender::new(key),
@@ -121,7 +124,7 @@ impl<B: PressureBackend, L: Link> Node for PressureNode<B, L> {
         let s = self.safety;
         let mut st = 0;
         let set = match self.last_cmd {
-            Some((t, p)) if now - t <= nanos(s.command_timeout) => {
+            Some((t, p)) if now - t <= self.timeout_ns => {
                 if p.iter().any(|&x| x > s.p_max) {
                     st |= status::CLAMPED;
                 }

@@ -189,13 +189,18 @@ impl Durations {
         Self { h, zeros: 0, max: 0 }
     }
 
-    /// Records a duration (ns).
+    /// Records a duration (ns). The zero case inline: the executor records two a wake, on a simulated clock zeros.
+    #[inline]
     pub fn record(&mut self, d: Nanos) {
         self.max = self.max.max(d);
         if d == 0 {
             self.zeros += 1;
             return;
         }
+        self.record_nonzero(d);
+    }
+
+    fn record_nonzero(&mut self, d: Nanos) {
         // `record` grows an auto-resizing histogram (`saturating_record` would clamp it at its current size); the
         // value is within the 60-s range, so it cannot fail.
         self.h.record(d.min(Self::HIGHEST_NS)).expect("an auto-resizing histogram takes any value up to 60 s");

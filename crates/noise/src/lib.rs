@@ -16,6 +16,7 @@ impl Noise {
     }
 
     /// A standard normal sample (`rand_distr`'s ziggurat).
+    #[inline]
     pub fn normal(&mut self) -> f64 {
         self.rng.sample(rand_distr::StandardNormal)
     }

@@ -313,8 +313,9 @@ pub struct TraceRecorder<'a> {
 /// What takes a trace's rows as they are recorded ([`TraceRecorder::sink`]).
 pub type RowSink<'a> = &'a mut dyn FnMut(&[TraceRow]);
 
-/// Rows a [`TraceRecorder`]'s sink is given at a time: 5 s of a 100-Hz trace.
-pub const STREAM_CHUNK: usize = 500;
+/// Rows a [`TraceRecorder`]'s sink is given at a time: 1 s of a 100-Hz trace. What is left to format and write
+/// when the trial ends is at most this much (0.2 ms for 500 rows, 0.04 ms for 100).
+pub const STREAM_CHUNK: usize = 100;
 
 impl<'a> TraceRecorder<'a> {
     /// Room for `n` rows, and a sink if any.
@@ -334,10 +335,19 @@ impl<'a> TraceRecorder<'a> {
 }
 
 impl<L: Link> softsmart_nodes::Observer<SimGraph<L>> for TraceRecorder<'_> {
+    // Inline, so that the wakes of the other nodes (three in four) cost a comparison, not a call.
+    #[inline]
     fn after_tick(&mut self, g: &SimGraph<L>, node: usize, _now: Nanos) {
-        if node == 1
-            && let Some(r) = g.row()
-        {
+        if node == 1 {
+            self.record(g);
+        }
+    }
+}
+
+impl TraceRecorder<'_> {
+    /// After a controller tick: its row, once control has started.
+    fn record<L: Link>(&mut self, g: &SimGraph<L>) {
+        if let Some(r) = g.row() {
             self.rows.push(r);
             if self.sink.is_some() && self.rows.len() - self.given >= STREAM_CHUNK {
                 self.flush();
