@@ -208,8 +208,8 @@ impl Drop for TraceWriter {
     }
 }
 
-/// Rows a [`TraceWriter`]'s buffer has room for at first (1 s at 100 Hz, the simulator's chunk); it grows for more.
-const STREAM_CHUNK_ROWS: usize = 100;
+/// Rows a [`TraceWriter`]'s buffer has room for at first (5 s at 100 Hz, the simulator's chunk); it grows for more.
+const STREAM_CHUNK_ROWS: usize = 500;
 
 /// Reads one of our trace CSV files (`softsmart simulate`'s `trace.csv`, header
 /// `t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force`). Errors name the file and line.

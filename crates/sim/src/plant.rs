@@ -276,6 +276,8 @@ impl PlantParams {
             return (0.0, 0.0);
         }
         let c = match self.configuration {
+            // No obstacle there at this instant (before it appears, after its removal): no arm to evaluate.
+            Configuration::Planar if !inp.obstacles.iter().any(|o| o.present(inp.t)) => return (0.0, 0.0),
             Configuration::Planar => {
                 let a = softsmart_model::Arm::new(self.model.geometry.length, s.theta, inp.bend.r_s(s.theta));
                 contacts(&a, s.theta_dot, inp)
@@ -473,7 +475,8 @@ impl PlantParams {
 /// none there): what both [`PlantParams::evaluate`] and [`PlantParams::contact`] sum.
 #[inline]
 fn contacts(a: &softsmart_model::Arm, theta_dot: f64, inp: &Inputs) -> [f64; 5] {
-    if inp.obstacles.is_empty() {
+    // What the sum over obstacles that are not there gives (`Contact::NONE`), without the tip's kinematics.
+    if !inp.obstacles.iter().any(|o| o.present(inp.t)) {
         return [0.0, 0.0, 0.0, 0.0, f64::INFINITY];
     }
     let (pos, jac) = crate::obstacle::tip_from_arm(a);

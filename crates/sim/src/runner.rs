@@ -313,9 +313,10 @@ pub struct TraceRecorder<'a> {
 /// What takes a trace's rows as they are recorded ([`TraceRecorder::sink`]).
 pub type RowSink<'a> = &'a mut dyn FnMut(&[TraceRow]);
 
-/// Rows a [`TraceRecorder`]'s sink is given at a time: 1 s of a 100-Hz trace. What is left to format and write
-/// when the trial ends is at most this much (0.2 ms for 500 rows, 0.04 ms for 100).
-pub const STREAM_CHUNK: usize = 100;
+/// Rows a [`TraceRecorder`]'s sink is given at a time: 5 s of a 100-Hz trace. What is left to format and write
+/// when the trial ends is at most this much (0.2 ms); chunks of 100 rows left less, but their 70 wake-ups of the
+/// formatting thread made `simulate` 0.35 ms slower (median of 80 runs each, alternated).
+pub const STREAM_CHUNK: usize = 500;
 
 impl<'a> TraceRecorder<'a> {
     /// Room for `n` rows, and a sink if any.
