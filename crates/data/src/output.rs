@@ -85,12 +85,28 @@ fn replace(from: &Path, to: &Path) -> std::io::Result<()> {
 /// Writes `text` to `path` through a temporary file beside it and a rename: readers see the old file or the
 /// whole new one.
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), DataError> {
+    let tmp = temporary_beside(path)?;
+    std::fs::write(&tmp, text).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
+/// The temporary file [`write_atomic`] writes `path` through, its folder made.
+fn temporary_beside(path: &Path) -> Result<PathBuf, DataError> {
     let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent).map_err(io(parent))?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-    std::fs::write(&tmp, text).map_err(io(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io(path))
+    Ok(parent.join(format!(".{name}.tmp-{}", std::process::id())))
+}
+
+/// Whether [`write_atomic`] can write `path`: its folder made, its temporary file created and removed, and no folder
+/// where the file goes. For a command to check before work that takes long; the error is the write's.
+pub fn check_writable(path: &Path) -> Result<(), DataError> {
+    if path.is_dir() {
+        return Err(DataError::Write { file: path.display().to_string(), message: "is a folder".into() });
+    }
+    let tmp = temporary_beside(path)?;
+    std::fs::write(&tmp, "").map_err(io(&tmp))?;
+    std::fs::remove_file(&tmp).map_err(io(&tmp))
 }
 
 /// Writes `rows` as CSV (a header of the field names) to `path` through [`write_atomic`]: whole or not at all.
@@ -119,6 +135,11 @@ mod tests {
         let under = file.join("out.toml");
         let e = write_atomic(&under, "y").unwrap_err().to_string();
         assert!(e.contains("cannot write") && e.contains("a-file"), "{e}");
+        let e = check_writable(&under).unwrap_err().to_string();
+        assert!(e.contains("cannot write") && e.contains("a-file"), "{e}");
+        let e = check_writable(&d).unwrap_err().to_string();
+        assert!(e.contains("cannot write") && e.contains("is a folder"), "{e}");
+        check_writable(&d.join("fine.toml")).unwrap();
         let e = Staged::new(&file.join("dir")).err().unwrap().to_string();
         assert!(e.contains("cannot write") && e.contains("a-file"), "{e}");
         // A file where the output folder should be.

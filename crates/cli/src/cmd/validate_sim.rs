@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use softsmart_ident::plant_fit::FitLog;
-use softsmart_sim::PlantParams;
 use softsmart_sim::validation::{self, AuthorsControllers, Comparison};
+use softsmart_sim::{PlantParams, scenario::load_plant};
 
 use super::{Staged, load_settings};
 
@@ -54,6 +54,7 @@ pub struct Args {
 
 /// `--fit-plant`/`--k-fold`: the plant fitted to `logs` from `base`, written and printed.
 fn fit(a: &Args, logs: &[FitLog], base: &PlantParams) -> Result<()> {
+    a.fit_plant.as_deref().map(softsmart_data::output::check_writable).transpose()?; // before the fit's seconds
     let kf = softsmart_ident::plant_fit::fit_and_grade(logs, a.k_fold, base)?;
     if let Some(out) = &a.fit_plant {
         softsmart_data::output::write_atomic(out, &toml::to_string(&kf.all.plant)?)?;
@@ -64,7 +65,6 @@ fn fit(a: &Args, logs: &[FitLog], base: &PlantParams) -> Result<()> {
 
 pub fn run(a: Args) -> Result<()> {
     let fitting = a.fit_plant.is_some() || a.k_fold.is_some();
-    let load_plant = |p: &std::path::Path| softsmart_sim::scenario::load_plant(p);
     let runs = if a.scenario.is_some() || a.runs.is_some() {
         // The rig's logs of a scenario's runs (tick logs or traces), or of a runs file's, against their simulations.
         let (plant, skip, trial) = (a.plant.as_deref().map(load_plant).transpose()?, a.skip_malformed, a.trial);
