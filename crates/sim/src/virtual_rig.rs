@@ -271,7 +271,7 @@ impl<C: Link, P: Link> VirtualRig<C, P> {
     fn step(&mut self, to: Nanos) -> bool {
         let (t0, t1) = (self.rel(self.t_int), self.rel(to));
         let h = t1 - t0;
-        let plant = self.plant;
+        let plant = &self.plant;
         let crushable = self.obstacles.iter().any(|o| o.spec.crush_force.is_some() && o.crushed_at.is_none());
         let inp = Inputs {
             command: self.applied,
