@@ -65,9 +65,9 @@ impl Drop for Staged {
 ///
 /// Where `to` is a file, the two are exchanged (Linux's `renameat2` with `RENAME_EXCHANGE`), and the old file is
 /// left at `from`, in the staging folder that [`Staged::commit`] removes. A plain rename over an existing file
-/// makes ext4 write the new file back at once (its `auto_da_alloc`, against a crash). That cost 1.0–1.5 ms of a
-/// 12-ms `softsmart simulate` for its 1.1-MB trace, against 0.1 ms for the exchange (README, section Speed). Elsewhere,
-/// and where the file system cannot exchange, it is a plain rename.
+/// makes ext4 write the new file back at once (its `auto_da_alloc`, against a crash): `softsmart simulate`'s commit
+/// of its 1.1-MB trace took 1.7–2.3 ms so, and 0.8 ms exchanged, 0.6 ms of which removing the old files (README,
+/// section Speed). Elsewhere, and where the file system cannot exchange, it is a plain rename.
 fn replace(from: &Path, to: &Path) -> std::io::Result<()> {
     #[cfg(target_os = "linux")]
     if std::fs::symlink_metadata(to).is_ok_and(|m| m.is_file()) {
