@@ -439,6 +439,7 @@ fn validate_sim_fits_the_plant_to_a_rigs_logs() {
     };
     let j = validate(&["--fit-plant".as_ref(), both.as_os_str()]);
     assert_eq!(j["all"]["damping"], "fitted", "{j}");
+    assert_eq!(j["all"]["regulators"].as_array().unwrap().len(), 2, "{j}");
     // An output that cannot be written is refused before the fit: its error, not that of the folds (9 of 2 logs)
     // the fit would have met first.
     let mut cmd = bin();
@@ -446,7 +447,6 @@ fn validate_sim_fits_the_plant_to_a_rigs_logs() {
     let st = cmd.arg(runs.join("plant.toml")).output().unwrap();
     let err = String::from_utf8_lossy(&st.stderr);
     assert!(!st.status.success() && err.contains("cannot write") && err.contains("runs.toml"), "{err}");
-    assert_eq!(j["all"]["regulators"].as_array().unwrap().len(), 2, "{j}");
     let j = validate(&["--plant".as_ref(), both.as_os_str()]);
     let logs = j["logs"].as_array().unwrap();
     assert_eq!(logs.len(), 2);
