@@ -52,9 +52,31 @@ impl Triangle {
         if a == 0.0 {
             return 0.0;
         }
-        let sector = (psi - psi0).rem_euclid(TAU / 3.0);
+        let sector = sector_of(psi - psi0);
         // rem_euclid can return exactly 2π/3 after rounding; cos is symmetric so the value is right anyway.
         a / (sector - PI / 3.0).cos()
+    }
+}
+
+/// `x.rem_euclid(y)` for y = 2π/3 (as a double), bit for bit, without `fmod`'s division loop where −y < x < 3y.
+/// There `fmod`'s exact result is x, x − y (y ≤ x < 2y) or x − 2y (2y ≤ x, with x − 2y < y tested on the exact
+/// difference rather than against a rounded 3y), and these subtractions are exact (Sterbenz: b/2 ≤ a ≤ 2b); for
+/// −y < x < 0 `rem_euclid` adds y to `fmod`'s x, the same rounded sum. Elsewhere, and for NaN or ±∞, it is
+/// `rem_euclid`. `fmod` was 1.5 % of a simulated trial's instructions: the controller finds the offset at every
+/// tick, ψ − ψ0 lying near 5.8 rad there.
+#[inline]
+pub(crate) fn sector_of(x: f64) -> f64 {
+    const Y: f64 = TAU / 3.0;
+    if (0.0..Y).contains(&x) {
+        x
+    } else if (Y..2.0 * Y).contains(&x) {
+        x - Y
+    } else if (2.0 * Y..=4.0 * Y).contains(&x) && x - 2.0 * Y < Y {
+        x - 2.0 * Y
+    } else if x > -Y && x < 0.0 {
+        x + Y
+    } else {
+        x.rem_euclid(Y)
     }
 }
 
@@ -159,7 +181,7 @@ impl OffsetModel {
         if a == 0.0 {
             return [0.0; 3];
         }
-        let s = (psi - psi0).rem_euclid(TAU / 3.0) - PI / 3.0;
+        let s = sector_of(psi - psi0) - PI / 3.0;
         let delta = self.vertex_rounding;
         let edge = |s: f64| {
             let (sn, c) = s.sin_cos();
@@ -235,6 +257,27 @@ impl OffsetModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        /// The sector of any angle is `rem_euclid`'s, to the bit; near the branch edges too.
+        #[test]
+        fn the_sector_is_rem_euclids_to_the_bit(x in -30.0f64..30.0, k in 0usize..5, steps in 0u32..4, up: bool) {
+            let y = TAU / 3.0;
+            let edge = [0.0, y, 2.0 * y, 3.0 * y, -y][k];
+            let near = (0..steps).fold(edge, |v, _| if up { v.next_up() } else { v.next_down() });
+            for v in [x, near, -near] {
+                proptest::prop_assert_eq!(sector_of(v).to_bits(), v.rem_euclid(y).to_bits(), "{}", v);
+            }
+        }
+    }
+
+    #[test]
+    fn the_sector_of_special_values_is_rem_euclids() {
+        let y = TAU / 3.0;
+        for v in [0.0, -0.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 4.0 * y, 1e300, -1e-300, f64::MIN_POSITIVE] {
+            assert_eq!(sector_of(v).to_bits(), v.rem_euclid(y).to_bits(), "{v}");
+        }
+    }
 
     /// Rounded vertices: r and r′ continuous at the rounding's edges (C¹, to 1e-12 m), r′ and r″ the derivatives of
     /// r and r′ (central differences, step 1e-6 rad, tolerance 1e-7), the peak at the vertex lowered, and δ = 0
