@@ -491,6 +491,117 @@ fn validate_sim_table() {
 }
 
 /// The better of two operating points: more contacts detected, then the lower p90 latency (the study's rule).
+/// An operating point of `study.json` in words.
+fn point_line(p: &Value) -> String {
+    let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
+    format!(
+        "{} {}: {}/{} contacts detected, latency p50 {} s, p90 {} s, peak force p50 {} N, max {} N, {} false detections ({:.1} per hour)",
+        p["threshold_nm"],
+        p["threshold_unit"].as_str().unwrap(),
+        p["detected"],
+        p["contact_trials"],
+        n(&p["latency_s"]["p50"]),
+        n(&p["latency_s"]["p90"]),
+        n(&p["peak_force_n"]["p50"]),
+        n(&p["peak_force_n"]["max"]),
+        p["false_detections"],
+        f(&p["false_detections_per_hour"])
+    )
+}
+
+/// The study on the model file of `identify`'s default class (README, "On the default class's model"): its bounds
+/// against the constant class's, per detector the point that detects nine contacts in ten with the fewest false
+/// detections, and the plants whose obstacle the arm never reached against the trials' own static gains.
+#[test]
+fn detection_study_on_the_default_class_model() {
+    let Some(data) = authors_data_or_skip("readme detection_study_on_the_default_class_model") else { return };
+    let trials: Vec<PathBuf> = (1..=9).map(|n| data.join(format!("sysid/trial_{n}.txt"))).collect();
+    let model = std::env::temp_dir().join(format!("softsmart-readme-default-class-{}.toml", std::process::id()));
+    let j = json(&["identify", "--json", "--out", model.to_str().unwrap()], &trials);
+    assert_eq!(j["model_class"], softsmart_ident::protocol::DEFAULT_CLASS.name());
+    let (s, out) = study("default-class", &["--model", model.to_str().unwrap()]);
+    let written: softsmart_model::Model = toml::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    let records: Value = serde_json::from_str(&std::fs::read_to_string(out.join("trials.json")).unwrap()).unwrap();
+    let _ = (std::fs::remove_dir_all(&out), std::fs::remove_file(&model));
+    let text = std::fs::read_to_string(root().join("settings/identified-sysid.toml")).unwrap();
+    let constant: softsmart_model::Model = toml::from_str(&text).unwrap();
+    let share = |m: &softsmart_model::Model| {
+        let i = m.identified;
+        [i.k_bound / i.k, i.d_bound / i.d, i.alpha_bound / i.alpha].map(|x| 100.0 * x)
+    };
+    let (h, c) = (share(&written), share(&constant));
+    let per_trial = j["report"]["per_trial"].as_array().unwrap();
+    let (lo, hi) = span(&per_trial.iter().map(|t| f(&t["condition_number"])).collect::<Vec<_>>());
+    let (g_lo, g_hi) =
+        span(&per_trial.iter().map(|t| f(&t["params"]["alpha"]) / f(&t["params"]["k"])).collect::<Vec<_>>());
+    let i = written.identified;
+    let wider = (0..3).filter(|&n| h[n] > c[n]).count();
+    let mut want = format!(
+        "The model file: nominal k {:.3}, d {:.3}, α {:.3}; bounds ± {:.3}, ± {:.3}, ± {:.3}, {:.0} %, {:.0} % and {:.0} % \
+         of them (the constant class's file, `settings/identified-sysid.toml`: {:.0} %, {:.0} %, {:.0} %, wider here for \
+         {wider} of the three); per-trial condition numbers {lo:.0}–{hi:.0}.\n\n",
+        i.k, i.d, i.alpha, i.k_bound, i.d_bound, i.alpha_bound, h[0], h[1], h[2], c[0], c[1], c[2]
+    );
+    let d = &s["default"];
+    want.push_str(&format!(
+        "Over {} trials ({} with a contact, {} free, {} with an obstacle the arm never reached), the chosen point is \
+         `{}` at {}.\n\n| detector | its point detecting at least 90 % of the contacts, with the fewest false \
+         detections |\n|---|---|\n",
+        s["trials"],
+        d["contact_trials"],
+        d["free_trials"],
+        s["unreached_obstacle_trials"],
+        d["detector"].as_str().unwrap(),
+        point_line(d)
+    ));
+    let mut clean = Vec::new();
+    for det in s["detectors"].as_array().unwrap() {
+        let points = det["operating_points"].as_array().unwrap();
+        let nine_in_ten =
+            |p: &&Value| 10 * p["detected"].as_u64().unwrap() >= 9 * p["contact_trials"].as_u64().unwrap();
+        let best = points.iter().filter(nine_in_ten).min_by_key(|p| p["false_detections"].as_u64().unwrap());
+        let name = det["name"].as_str().unwrap();
+        want.push_str(&format!("| {name} | {} |\n", best.map_or("none".into(), point_line)));
+        if points.iter().any(|p| p["false_detections"] == 0 && p["detected"] == p["contact_trials"]) {
+            clean.push(format!("`{name}`"));
+        }
+    }
+    let m = &s["smart"];
+    want.push_str(&format!(
+        "\nDetectors that detect every contact without a false detection: {}. SMART with its default detector, \
+         switching: {}/{} contacts detected, {} false detections, back in tracking at the end of {}/{} contact trials.\n",
+        if clean.is_empty() { "none".to_string() } else { clean.join(", ") },
+        m["detected"],
+        m["contact_trials"],
+        m["false_detections"],
+        m["back_in_tracking"],
+        m["contact_trials"]
+    ));
+    // The plants the study drew, from its spec (seed, trial): the static gain α/k of those whose obstacle the arm
+    // never reached, and of all the obstacle trials, against the nine trials' own.
+    let spec = softsmart_study::StudySpec::new(1000, 7, None, Some(written));
+    let (mut never, mut all) = (Vec::new(), Vec::new());
+    for r in records["records"].as_array().unwrap() {
+        let draw = spec.draw(r["index"].as_u64().unwrap() as u32);
+        if !draw.free {
+            all.push(draw.alpha / draw.k);
+            if r["free"] == true {
+                never.push(draw.alpha / draw.k);
+            }
+        }
+    }
+    assert_eq!(never.len() as u64, s["unreached_obstacle_trials"].as_u64().unwrap());
+    let ((n_lo, n_hi), (a_lo, a_hi)) = (span(&never), span(&all));
+    if !never.is_empty() {
+        want.push_str(&format!(
+            "\nThe plants whose obstacle the arm never reached have a static gain α/k of {n_lo:.2}–{n_hi:.2}, \
+ and those of all obstacle trials {a_lo:.2}–{a_hi:.2}; the nine trials' own fits give \
+             {g_lo:.2}–{g_hi:.2}.\n"
+        ));
+    }
+    expect_block("study-default-class", &want);
+}
+
 fn best_first(a: &Value, b: &Value) -> std::cmp::Ordering {
     let key = |p: &Value| (p["detected"].as_u64().unwrap(), p["latency_s"]["p90"].as_f64().unwrap_or(f64::INFINITY));
     let (ka, kb) = (key(a), key(b));
@@ -512,22 +623,7 @@ fn detection_study_figures() {
         assert!(readme().contains(&format!("docs/figures/{shown}")), "README should show docs/figures/{shown}");
     }
     let _ = std::fs::remove_dir_all(&out);
-    let fmt = |p: &Value| {
-        let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
-        format!(
-            "{} {}: {}/{} contacts detected, latency p50 {} s, p90 {} s, peak force p50 {} N, max {} N, {} false detections ({:.1} per hour)",
-            p["threshold_nm"],
-            p["threshold_unit"].as_str().unwrap(),
-            p["detected"],
-            p["contact_trials"],
-            n(&p["latency_s"]["p50"]),
-            n(&p["latency_s"]["p90"]),
-            n(&p["peak_force_n"]["p50"]),
-            n(&p["peak_force_n"]["max"]),
-            p["false_detections"],
-            f(&p["false_detections_per_hour"])
-        )
-    };
+    let fmt = point_line;
     let d = &s["default"];
     let mut want = format!(
         "Over {} trials ({} with a contact, {} free), the chosen point is `{}` at {}.\n\n| detector | its best point without a false detection |\n|---|---|\n",
@@ -633,6 +729,14 @@ fn tuned_study_figures() {
     let _ = std::fs::remove_dir_all(&out);
     let text = std::fs::read_to_string(root().join("settings/tuned-study.toml")).unwrap();
     let tuned: softsmart_control::Settings = toml::from_str(&text).unwrap();
+    // The tuning's model is the study's default robot today: `tune`, as README gives it, makes this file again
+    // (when settings/identified-sysid.toml is regenerated, so must this be).
+    let robot: softsmart_model::Model =
+        toml::from_str(&std::fs::read_to_string(root().join("settings/identified-sysid.toml")).unwrap()).unwrap();
+    assert_eq!(tuned.model, robot, "settings/tuned-study.toml was tuned on another model: run README's `tune` again");
+    let header: Value = serde_json::from_str(text.lines().next().unwrap().split_once(": ").unwrap().1).unwrap();
+    let evaluations = format!("({}\nevaluations, about two minutes)", header["evaluations"]);
+    assert!(readme().contains(&evaluations), "README should say {evaluations:?}");
     let d = &s["default"];
     let m = &s["smart"];
     let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));

@@ -444,8 +444,8 @@ fn clamp(class: ModelClass, x: &DVector<f64>) -> DVector<f64> {
     y
 }
 
-fn params_of(class: ModelClass, x: &DVector<f64>) -> Params {
-    let mut p = Params::constant(x[0].exp(), x[1].exp(), x[2].exp());
+fn params_of(class: ModelClass, x: &DVector<f64>, held: &Terms) -> Params {
+    let mut p = Params { terms: *held, ..Params::constant(x[0].exp(), x[1].exp(), x[2].exp()) };
     match class {
         ModelClass::Constant => {}
         ModelClass::CubicStiffness => p.terms.k3 = x[3],
@@ -507,6 +507,8 @@ struct Problem<'a> {
     /// The data residuals at `x`, kept by `residuals` for the Jacobian's base point.
     cache: std::cell::RefCell<Option<(DVector<f64>, Vec<f64>)>>,
     opts: FitOptions,
+    /// The terms the class does not fit, held at the start's.
+    held: Terms,
     x: DVector<f64>,
     x0: DVector<f64>,
     n_data: usize,
@@ -514,7 +516,7 @@ struct Problem<'a> {
 
 impl Problem<'_> {
     fn params(&self, x: &DVector<f64>) -> Params {
-        params_of(self.opts.class, x)
+        params_of(self.opts.class, x, &self.held)
     }
 
     /// The data residuals at `x`: the last point's are reused (LM asks for the residuals and then the Jacobian at
@@ -611,7 +613,8 @@ pub fn fit_trials_from(trials: &[&Trial], opts: &FitOptions, from: Option<Params
     let x0 = coordinates(opts.class, &g);
     let n_data = trials.iter().map(|t| t.t.len()).sum();
     let psi = trials.iter().map(|t| t.median_psi()).collect();
-    let problem = Problem { trials, psi, cache: Default::default(), opts: *opts, x: x0.clone(), x0, n_data };
+    let problem =
+        Problem { trials, psi, cache: Default::default(), opts: *opts, held: g.terms, x: x0.clone(), x0, n_data };
     // Tolerances 1e-7 on the relative change of cost and parameters: far below the spread between trials.
     let lm = LevenbergMarquardt::new().with_patience(opts.max_evaluations / 4).with_ftol(1e-7).with_xtol(1e-7);
     let (problem, report) = lm.minimize(problem);

@@ -166,10 +166,20 @@ pub fn sign_name(s: OffsetSign) -> &'static str {
     }
 }
 
+/// The options of a per-trial (or half-trial) fit from the pooled one: k, d, α free, the class's terms held at the
+/// pooled fit's. The model file's bounds are the spread of k, d, α around that one set of terms, as the study and
+/// the robustness bounds (SPEC §8) use them. Freed per trial, the hysteresis class's set trades against the common
+/// scale of k, d, α (per-trial condition numbers up to 2·10⁴ on the shared trials, k from 0.15 to 7.6 around a
+/// pooled 0.15), which no band around the pooled value describes.
+fn holding_terms(opts: &FitOptions) -> FitOptions {
+    FitOptions { class: ModelClass::Constant, ..*opts }
+}
+
 /// The per-trial fits under the preferred convention, each from the pooled fit.
 fn sign_report(refs: &[&Trial], opts: &FitOptions, pooled: Fit) -> SignReport {
     let from = pooled.params;
-    let per_trial: Vec<Fit> = refs.par_iter().map(|t| fit_trials_from(&[*t], opts, Some(from))).collect();
+    let held = holding_terms(opts);
+    let per_trial: Vec<Fit> = refs.par_iter().map(|t| fit_trials_from(&[*t], &held, Some(from))).collect();
     let col = |f: fn(&Fit) -> f64| summarise(&per_trial.iter().map(f).collect::<Vec<_>>());
     SignReport {
         sign: sign_name(opts.sign),
@@ -263,7 +273,11 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
         let from = pooled.params;
         rayon::join(
             || sign_report(&refs, opts, pooled),
-            || want_halves.then(|| halves.par_iter().map(|t| fit_trials_from(&[t], opts, Some(from))).collect()),
+            || {
+                want_halves.then(|| {
+                    halves.par_iter().map(|t| fit_trials_from(&[t], &holding_terms(opts), Some(from))).collect()
+                })
+            },
         )
     };
     // The first convention's details start as soon as its pooled fit is done, beside the other's pooled fit (the
@@ -365,7 +379,7 @@ impl Identification {
         let mut s = format!(
             "# Identified by `softsmart identify` from {} trials ({} model, class {}, offset sign {}), {seconds:.2} s.\n\
              # Nominal k, d, alpha: the pooled fit (one parameter set for all trials), fit {fit:.1} % overall.\n\
-             # Bounds: {}.\n\
+             # Bounds: {}{}.\n\
              # Per-trial means: k {:.4} d {:.4} alpha {:.4}; 95 % half-widths {:.4} {:.4} {:.4}{}.\n",
             trials.len(),
             if options.model == ModelKind::Pcc { "PCC" } else { "extended" },
@@ -374,6 +388,11 @@ impl Identification {
             match options.bounds {
                 Bounds::HalfWidth95 => "95 % confidence half-width of the per-trial values (Student t)",
                 Bounds::Authors => "the authors' mean - 1.96 sd/sqrt(n) over half-trial fits",
+            },
+            if self.fit_options.class == ModelClass::Constant {
+                ""
+            } else {
+                "; each trial's fit frees k, d, alpha and holds the class's terms at the pooled fit's"
             },
             rep.k.mean,
             rep.d.mean,

@@ -107,3 +107,31 @@ fn the_fit_step_is_within_its_stated_accuracy_on_the_shared_trials() {
         assert!(worst <= 2.5e-3, "{class}: {worst} rad");
     }
 }
+
+/// The protocol's per-trial fits (the model file's bounds) free k, d, α and hold the class's terms at the pooled
+/// fit's. Three noise-free trials of one robot of the hysteresis class, each its own excitation: every trial's k_h
+/// and play are the pooled ones to the bit, and k, d, α the truth's within 3 % (the common scale is seen only
+/// through gravity, as in `the_hysteresis_class_recovers_its_truth`), so the bounds are under a tenth of the
+/// nominal values. Freed per trial, the set trades against that common scale (on the shared trials k ran from 0.15
+/// to 7.6 around a pooled 0.15, wider than any band around it).
+#[test]
+fn the_per_trial_fits_hold_the_class_terms_at_the_pooled_fit() {
+    let truth =
+        Params { terms: Terms { k_h: 0.08, play: 0.12, ..Terms::default() }, ..Params::constant(0.3, 0.4, 0.8) };
+    let trials: Vec<Trial> = (1..=3).map(|s| trial(s, &truth, ModelClass::Hysteresis)).collect();
+    let options = softsmart_ident::ProtocolOptions { class: ModelClass::Hysteresis, ..Default::default() };
+    let id = softsmart_ident::identify(&trials, &options).unwrap();
+    let r = id.report();
+    for f in &r.per_trial {
+        assert_eq!(f.params.terms, r.pooled.params.terms, "a trial's terms are the pooled fit's");
+        for (got, want, name) in
+            [(f.params.k, truth.k, "k"), (f.params.d, truth.d, "d"), (f.params.alpha, truth.alpha, "alpha")]
+        {
+            assert!((got - want).abs() <= 0.03 * want, "{name}: {got} against {want}");
+        }
+    }
+    let b = id.model.identified;
+    for (bound, nominal, name) in [(b.k_bound, b.k, "k"), (b.d_bound, b.d, "d"), (b.alpha_bound, b.alpha, "alpha")] {
+        assert!(bound > 0.0 && bound < 0.1 * nominal, "{name}: bound {bound} against nominal {nominal}");
+    }
+}

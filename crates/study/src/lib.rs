@@ -646,6 +646,10 @@ pub struct Study {
     /// The physical limit: per contact-torque level, how long the plant's own contact torque took to reach it
     /// (no detector reading τ̂ can detect before the torque reaches its free-motion floor).
     pub contact_torque_reached: Vec<TorqueLevel>,
+    /// Trials with an obstacle in the path that the arm never reached: counted with the free trials (no contact to
+    /// detect), they show a controller that does not follow θ_d (absent from files of earlier versions: 0).
+    #[serde(default)]
+    pub unreached_obstacle_trials: u32,
 }
 
 /// SMART on the study's trials.
@@ -743,6 +747,12 @@ impl Tally {
     }
 }
 
+/// The trials with an obstacle in the path that the arm never reached: a record counts a trial without contact as
+/// free motion, and the trial's draws say whether an obstacle stood there.
+pub(crate) fn unreached<'a>(spec: &StudySpec, recs: impl IntoIterator<Item = &'a TrialRecord>) -> u32 {
+    recs.into_iter().filter(|r| r.free && !spec.draw(r.index).free).count() as u32
+}
+
 /// Aggregates records (any order; they are taken by index) into the study.
 pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Study {
     let mut recs: Vec<&TrialRecord> = records.iter().collect();
@@ -827,6 +837,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
         spec_sha256: spec_hash(spec),
         default: Default_ { detector: d.name.clone(), rule: rule.into(), point: p.clone() },
         detectors,
+        unreached_obstacle_trials: unreached(spec, recs.iter().copied()),
     }
 }
 
@@ -988,8 +999,12 @@ impl Study {
         let p = &d.point;
         let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
         let m = &self.smart;
+        let unreached = match self.unreached_obstacle_trials {
+            0 => String::new(),
+            n => format!("; {n} trials with an obstacle never reached it (counted as free motion)"),
+        };
         format!(
-            "{} trials: default {} at {} {}: {}/{} detected, latency p50 {} s p90 {} s, {} false in {} free trials, peak force max {} N; SMART switching: {}/{} detected, {} false, back in tracking in {}/{}",
+            "{} trials: default {} at {} {}: {}/{} detected, latency p50 {} s p90 {} s, {} false in {} free trials, peak force max {} N; SMART switching: {}/{} detected, {} false, back in tracking in {}/{}{unreached}",
             self.trials,
             d.detector,
             p.threshold_nm,

@@ -3,9 +3,13 @@
 //! over the training trials of a study,
 //!
 //! J = p90(latency, an undetected contact counting [`MISSED_S`]) + p90(peak contact force until detection, N)
-//!     + [`FALSE_COST`] · (false detections),
+//!     + [`FALSE_COST`] · (false detections + obstacles never reached),
 //!
-//! seconds and newtons weighted one to one, a false detection costing as much as 10 s of latency. The tuned and
+//! seconds and newtons weighted one to one, a false detection costing as much as 10 s of latency. A trial with an
+//! obstacle in the path that the arm never reaches failed its task: it counts as an undetected contact and costs
+//! as much as a false detection (without this, gains too low to follow θ_d score J = 0, no contact and so nothing
+//! to detect late; counted as a missed contact only, they would still score below settings that reach the
+//! obstacle and miss it, by that contact's force). The tuned and
 //! the given settings are then compared on trials drawn from another seed, not used for tuning.
 
 use argmin::core::{CostFunction, Error, Executor, State};
@@ -15,7 +19,7 @@ use serde::Serialize;
 use softsmart_control::Settings;
 use softsmart_control::detector::{Detector, DetectorState};
 
-use crate::{StudyError, StudySpec, Sweep, Tally, run_trial_with, spread};
+use crate::{StudyError, StudySpec, Sweep, Tally, run_trial_with, spread, unreached};
 
 /// The latency an undetected contact counts for (s).
 pub const MISSED_S: f64 = 30.0;
@@ -52,6 +56,8 @@ pub struct Score {
     pub objective: f64,
     /// Contacts.
     pub contact_trials: u32,
+    /// Trials with an obstacle in the path that the arm never reached (each counted as an undetected contact).
+    pub unreached: u32,
     /// Detected.
     pub detected: u32,
     /// False detections.
@@ -72,14 +78,16 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
     let recs: Vec<_> =
         (0..trials).into_par_iter().map(|i| run_trial_with(&spec, i, sweep.clone())).collect::<Result<_, _>>()?;
     let t = Tally::of(&recs, 0, 0);
-    let missed = (t.contact - t.detected) as usize;
+    let unreached = unreached(&spec, &recs);
+    let missed = (t.contact - t.detected + unreached) as usize;
     let all_lat = spread(t.latency_s.iter().copied().chain(std::iter::repeat_n(MISSED_S, missed)).collect());
     let (lat, peak) = (spread(t.latency_s), spread(t.peak_force_n));
     let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
-    let objective = nan(all_lat.p90).max(0.0) + nan(peak.p90).max(0.0) + FALSE_COST * f64::from(t.false_);
+    let objective = nan(all_lat.p90).max(0.0) + nan(peak.p90).max(0.0) + FALSE_COST * f64::from(t.false_ + unreached);
     Ok(Score {
         objective: if objective.is_finite() { objective } else { f64::MAX },
         contact_trials: t.contact,
+        unreached,
         detected: t.detected,
         false_detections: t.false_,
         latency_s: (nan(lat.p50), nan(lat.p90)),

@@ -1,8 +1,8 @@
 //! Tuning: the best point found is no worse than the start on the training trials, the tuned settings are
 //! valid, and both are scored on held-out trials.
 
-use softsmart_study::StudySpec;
 use softsmart_study::tune::{NAMES, score, tune};
+use softsmart_study::{Shard, StudySpec};
 
 #[test]
 fn tuning_never_ends_worse_than_it_started_and_reports_held_out_scores() {
@@ -17,8 +17,8 @@ fn tuning_never_ends_worse_than_it_started_and_reports_held_out_scores() {
     for s in [t.given_held_out, t.tuned_held_out] {
         // Some of the 16 held-out trials have a contact (70 % on average), and no more are detected than there are.
         assert!((1..16).contains(&s.contact_trials) && s.detected <= s.contact_trials, "{s:?}");
-        // J = p90 latency (≥ 0) + p90 peak force + 10 per false detection (README, Tuning).
-        let floor = s.peak_force_p90_n + 10.0 * f64::from(s.false_detections);
+        // J = p90 latency (≥ 0) + p90 peak force + 10 per false detection or unreached obstacle (README, Tuning).
+        let floor = s.peak_force_p90_n + 10.0 * f64::from(s.false_detections + s.unreached);
         assert!(s.objective.is_finite() && s.objective >= floor - 1e-12, "{s:?}");
     }
 }
@@ -28,4 +28,33 @@ fn zero_iterations_are_refused() {
     let base = StudySpec::new(4, 11, None, None);
     let e = tune(&base, 4, 0).unwrap_err().to_string();
     assert!(e.contains("iterations = 0") && e.contains("at least 1"), "{e}");
+}
+
+/// Gains too low to follow θ_d (λ = 0.066 1/s, k_sf = 2.4 1/s, η = 9.3 rad/s², where a tuning on the default
+/// identification's model once went) never bring the arm to the obstacles: those trials count as undetected
+/// contacts that cost as much as a false detection each, so J is above the given settings' instead of 0 for
+/// "nothing to detect".
+#[test]
+fn an_obstacle_the_arm_never_reaches_counts_as_a_missed_contact() {
+    let base = StudySpec::new(16, 11, None, None);
+    let mut lazy = base.settings;
+    (lazy.law.lambda, lazy.law.k_sf, lazy.law.eta) = (0.066, 2.4, 9.3);
+    let s = score(&base, &lazy, base.seed, 16).unwrap();
+    let obstacles = (0..16).filter(|&i| !base.draw(i).free).count() as u32;
+    assert!(s.unreached > 0 && s.contact_trials + s.unreached == obstacles, "{s:?} of {obstacles} obstacle trials");
+    let floor = softsmart_study::tune::MISSED_S + softsmart_study::tune::FALSE_COST * f64::from(s.unreached);
+    assert!(s.objective >= floor, "{s:?}");
+    // And more than the given settings, which reach the obstacles and press on them.
+    let given = score(&base, &base.settings, base.seed, 16).unwrap();
+    assert!(s.objective > given.objective, "{s:?} against {given:?}");
+    // The study says so too: those trials are counted as free motion, and named apart.
+    let spec = StudySpec { settings: lazy, ..base.clone() };
+    let study = softsmart_study::aggregate(&spec, "1/1", &softsmart_study::run(&spec, Shard::ALL, &|| {}).unwrap());
+    assert_eq!(study.unreached_obstacle_trials, s.unreached);
+    let line = study.summary_line();
+    assert!(line.contains(&format!("{} trials with an obstacle never reached it", s.unreached)), "{line}");
+    // The default settings reach every obstacle, and the line does not mention it.
+    let reached = softsmart_study::aggregate(&base, "1/1", &softsmart_study::run(&base, Shard::ALL, &|| {}).unwrap());
+    assert_eq!(reached.unreached_obstacle_trials, 0);
+    assert!(!reached.summary_line().contains("never reached"));
 }
