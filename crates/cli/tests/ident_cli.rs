@@ -1,7 +1,7 @@
 //! `softsmart identify`, `validate` and `metrics`: on logs the tests make (the simulator's plant, synthetic
 //! closed-loop logs; everywhere) and on the authors' logs (skipped, saying so, when absent).
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

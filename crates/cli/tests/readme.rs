@@ -72,6 +72,40 @@ fn study_seed(tag: &str, seed: &str, extra: &[&str]) -> (Value, PathBuf) {
     (s, out)
 }
 
+/// Every `cargo test -p CRATE --test TARGET [FILTER]` README gives names a test target of that crate, and a
+/// filter `topic::name` a topic file of it holding a test function whose name starts with `name`.
+#[test]
+fn readme_test_commands_name_real_tests() {
+    let text = readme().replace('\n', " ");
+    let mut checked = 0;
+    for (i, _) in text.match_indices("cargo test -p ") {
+        let words: Vec<&str> = text[i..].split('`').next().unwrap().split_whitespace().collect();
+        let Some(t) = words.iter().position(|w| *w == "--test") else { continue };
+        let (package, target) = (words[3], words[t + 1]);
+        if package == "CRATE" {
+            continue; // the pattern itself
+        }
+        let dir = std::fs::read_dir(root().join("crates"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|d| {
+                let c = std::fs::read_to_string(d.join("Cargo.toml")).unwrap_or_default();
+                c.lines().any(|l| l == format!("name = \"{package}\""))
+            })
+            .unwrap_or_else(|| panic!("README names package {package}, which no crate is"));
+        let manifest = std::fs::read_to_string(dir.join("Cargo.toml")).unwrap();
+        assert!(manifest.contains(&format!("[[test]]\nname = \"{target}\"")), "{package} has no test target {target}");
+        if let Some(filter) = words.get(t + 2).filter(|w| !w.starts_with('-')) {
+            let (topic, name) = filter.split_once("::").unwrap_or_else(|| panic!("filter {filter}: expected topic::"));
+            let file = std::fs::read_to_string(dir.join(format!("tests/{topic}.rs")))
+                .unwrap_or_else(|_| panic!("{package} has no topic tests/{topic}.rs"));
+            assert!(file.contains(&format!("fn {name}")), "tests/{topic}.rs of {package} has no test {name}*");
+        }
+        checked += 1;
+    }
+    assert!(checked >= 10, "README's test commands: {checked}");
+}
+
 /// The plant's and regulator's defaults as README states them.
 #[test]
 fn plant_defaults() {

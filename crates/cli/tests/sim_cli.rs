@@ -1,6 +1,6 @@
 //! `softsmart simulate`, `reproduce` and `validate-sim` from the command line.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 use std::process::Command;

@@ -1,6 +1,6 @@
 //! SMART's switch in closed loop on a synthetic plant (issue 3, item 7).
 
-mod common;
+use crate::common;
 
 use common::*;
 use softsmart_control::{Mode, RefSample, Settings, Smart};

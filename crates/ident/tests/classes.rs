@@ -1,7 +1,7 @@
 //! The model classes (issue 12): a class recovers its own truth from data it made, extends the constant class
 //! (never fits worse), and the identification's integration step is accurate enough on the shared trials.
 
-mod common;
+use crate::common;
 
 use softsmart_data::shared::authors_data_or_skip;
 use softsmart_data::{ReadOptions, read_authors_log};

@@ -1,6 +1,6 @@
 //! Parameters recovered from simulated excitation data (issue 5, item 6).
 
-mod common;
+use crate::common;
 
 use rand::{RngExt, SeedableRng, rngs::ChaCha8Rng};
 use softsmart_ident::{FitOptions, Params, Trial, fit_trials, simulate_theta};
