@@ -166,7 +166,10 @@ impl TraceWriter {
         let mut f = std::fs::File::create(path)
             .map_err(|e| crate::DataError::Write { file: file.clone(), message: e.to_string() })?;
         let (tx, rx) = std::sync::mpsc::channel::<Vec<TraceRow>>();
+        let (beside, (moved, has_moved)) = (Beside::now(), std::sync::mpsc::channel::<()>());
         let handle = std::thread::spawn(move || {
+            beside.leave();
+            let _ = moved.send(());
             let mut out = Vec::with_capacity(170 * STREAM_CHUNK_ROWS);
             let mut first = true;
             for rows in rx {
@@ -177,6 +180,8 @@ impl TraceWriter {
             }
             Ok(())
         });
+        // Waiting lets the new thread run at once, on this CPU where it was put, and leave it (see `Beside`).
+        let _ = has_moved.recv();
         Ok(Self { file, tx: Some(tx), handle: Some(handle) })
     }
 
@@ -204,6 +209,39 @@ impl Drop for TraceWriter {
         self.tx = None;
         if let Some(h) = self.handle.take() {
             let _ = h.join();
+        }
+    }
+}
+
+/// Where the formatting thread should not run: the CPU its creator runs on. Woken by the simulation's thread after
+/// every chunk, the formatter is put on the waker's CPU (wake-affine), and the two took turns on one CPU while the
+/// other idled (`perf sched timehist` of `simulate`, 2 CPUs: 4.5 ms of formatting among the trial's 7.5 ms on CPU 0,
+/// CPU 1 idle). Leaving the creator's CPU to it, when the process may run on another, makes them run side by side.
+/// A hint: where the affinity cannot be read or set, the thread runs where the scheduler puts it. The new thread
+/// starts on its creator's CPU too, behind it: the creator waits until it has moved.
+#[derive(Clone, Copy)]
+struct Beside {
+    #[cfg(target_os = "linux")]
+    cpu: usize,
+}
+
+impl Beside {
+    fn now() -> Self {
+        Self {
+            #[cfg(target_os = "linux")]
+            cpu: rustix::thread::sched_getcpu(),
+        }
+    }
+
+    /// Called on the new thread: every CPU the process may use but the creator's, when there is another.
+    fn leave(&self) {
+        #[cfg(target_os = "linux")]
+        if let Ok(mut set) = rustix::thread::sched_getaffinity(None)
+            && set.count() > 1
+            && set.is_set(self.cpu)
+        {
+            set.unset(self.cpu);
+            let _ = rustix::thread::sched_setaffinity(None, &set);
         }
     }
 }
@@ -362,6 +400,27 @@ pub fn read_any_trace(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The formatting thread leaves its creator's CPU when the process may run on another (and stays put when it
+    /// may not): after `leave` the kernel has moved it, so the CPU it runs on is another one.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn the_formatting_thread_leaves_its_creators_cpu() {
+        let beside = Beside::now();
+        let allowed = rustix::thread::sched_getaffinity(None).unwrap();
+        let (cpu, others) = std::thread::spawn(move || {
+            beside.leave();
+            (rustix::thread::sched_getcpu(), rustix::thread::sched_getaffinity(None).unwrap())
+        })
+        .join()
+        .unwrap();
+        if allowed.count() > 1 {
+            assert_ne!(cpu, beside.cpu, "the thread still runs on its creator's CPU");
+            assert!(!others.is_set(beside.cpu) && others.count() == allowed.count() - 1);
+        } else {
+            assert_eq!(others, allowed, "one CPU allowed: nothing to leave");
+        }
+    }
 
     /// `n` rows at 100 Hz, every mode, the contact force known on every other row.
     fn sample_rows(n: usize) -> Vec<TraceRow> {
