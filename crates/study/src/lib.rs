@@ -238,9 +238,10 @@ impl StudySpec {
                 return Err(StudyError::Setting {
                     field,
                     value: format!("{b} (nominal {v})"),
-                    expected: "a bound > 0 and below the nominal value: the study draws within nominal ± bound (per-trial \
-                               values that spread wider than their mean, as the hysteresis class's k can, leave no such \
-                               band: `identify --class constant` gives the default study's kind of model)",
+                    expected: "a bound > 0 and below the nominal value: the study draws within nominal ± bound (fits \
+                               that spread wider than their mean leave no such band, as the hysteresis class's half-trial \
+                               fits can under `identify --bounds authors`: its default bounds, or `--class constant`, \
+                               give one)",
                 });
             }
         }
