@@ -626,11 +626,13 @@ fn detection_study_on_the_default_class_model() {
     }
     assert_eq!(never.len() as u64, s["unreached_obstacle_trials"].as_u64().unwrap());
     let ((n_lo, n_hi), (a_lo, a_hi)) = (span(&never), span(&all));
+    let outside = all.iter().filter(|&&g| g < g_lo || g > g_hi).count() as f64 / all.len() as f64;
     if !never.is_empty() {
         want.push_str(&format!(
             "\nThe plants whose obstacle the arm never reached have a static gain α/k of {n_lo:.2}–{n_hi:.2}, \
- and those of all obstacle trials {a_lo:.2}–{a_hi:.2}; the nine trials' own fits give \
-             {g_lo:.2}–{g_hi:.2}.\n"
+             and those of all obstacle trials {a_lo:.2}–{a_hi:.2}; the nine trials' own fits give \
+             {g_lo:.2}–{g_hi:.2}; {:.0} % of the obstacle trials' plants have a gain outside that range.\n",
+            100.0 * outside
         ));
     }
     expect_block("study-default-class", &want);
