@@ -524,7 +524,6 @@ fn validate_sim_table() {
     expect_block("validate-sim", &want);
 }
 
-/// The better of two operating points: more contacts detected, then the lower p90 latency (the study's rule).
 /// An operating point of `study.json` in words.
 fn point_line(p: &Value) -> String {
     let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
@@ -627,6 +626,10 @@ fn detection_study_on_the_default_class_model() {
     assert_eq!(never.len() as u64, s["unreached_obstacle_trials"].as_u64().unwrap());
     let ((n_lo, n_hi), (a_lo, a_hi)) = (span(&never), span(&all));
     let outside = all.iter().filter(|&&g| g < g_lo || g > g_hi).count() as f64 / all.len() as f64;
+    // README's prose after the block: the bounds are a half or more of the nominal values, and the plants that never
+    // reached their obstacle are at the box's weak end, below every trial's gain.
+    assert!(h.iter().all(|&x| x >= 50.0), "bounds {h:?} % of nominal");
+    assert!(never.is_empty() || n_hi < g_lo, "unreached gains {n_lo}–{n_hi} against the trials' {g_lo}–{g_hi}");
     if !never.is_empty() {
         want.push_str(&format!(
             "\nThe plants whose obstacle the arm never reached have a static gain α/k of {n_lo:.2}–{n_hi:.2}, \
@@ -638,6 +641,7 @@ fn detection_study_on_the_default_class_model() {
     expect_block("study-default-class", &want);
 }
 
+/// The better of two operating points: more contacts detected, then the lower p90 latency (the study's rule).
 fn best_first(a: &Value, b: &Value) -> std::cmp::Ordering {
     let key = |p: &Value| (p["detected"].as_u64().unwrap(), p["latency_s"]["p90"].as_f64().unwrap_or(f64::INFINITY));
     let (ka, kb) = (key(a), key(b));

@@ -270,14 +270,10 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
     };
     // The per-trial (and half-trial) fits under a convention, from its pooled fit.
     let details = |opts: &FitOptions, pooled: Fit| {
-        let from = pooled.params;
+        let (from, held) = (pooled.params, holding_terms(opts));
         rayon::join(
             || sign_report(&refs, opts, pooled),
-            || {
-                want_halves.then(|| {
-                    halves.par_iter().map(|t| fit_trials_from(&[t], &holding_terms(opts), Some(from))).collect()
-                })
-            },
+            || want_halves.then(|| halves.par_iter().map(|t| fit_trials_from(&[t], &held, Some(from))).collect()),
         )
     };
     // The first convention's details start as soon as its pooled fit is done, beside the other's pooled fit (the

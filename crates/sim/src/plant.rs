@@ -227,6 +227,14 @@ pub struct Inputs<'a> {
     pub hysteresis: Hysteresis,
 }
 
+impl Inputs<'_> {
+    /// Whether any obstacle is there at `t` (before it appears and after its removal it exerts nothing).
+    #[inline]
+    fn obstacle_present(&self) -> bool {
+        self.obstacles.iter().any(|o| o.present(self.t))
+    }
+}
+
 /// d(v) = d_fast + (d − d_fast)/(1 + (v/v_knee)²) (N·m·s/rad): the identified d at slow rates, `fast` at high ones,
 /// halfway at the knee (SPEC §8). Shared by the planar plant and the 2-DOF segment (v = |q̇|).
 #[inline]
@@ -277,7 +285,7 @@ impl PlantParams {
         }
         let c = match self.configuration {
             // No obstacle there at this instant (before it appears, after its removal): no arm to evaluate.
-            Configuration::Planar if !inp.obstacles.iter().any(|o| o.present(inp.t)) => return (0.0, 0.0),
+            Configuration::Planar if !inp.obstacle_present() => return (0.0, 0.0),
             Configuration::Planar => {
                 let a = softsmart_model::Arm::new(self.model.geometry.length, s.theta, inp.bend.r_s(s.theta));
                 contacts(&a, s.theta_dot, inp)
@@ -476,7 +484,7 @@ impl PlantParams {
 #[inline]
 fn contacts(a: &softsmart_model::Arm, theta_dot: f64, inp: &Inputs) -> [f64; 5] {
     // What the sum over obstacles that are not there gives (`Contact::NONE`), without the tip's kinematics.
-    if !inp.obstacles.iter().any(|o| o.present(inp.t)) {
+    if !inp.obstacle_present() {
         return [0.0, 0.0, 0.0, 0.0, f64::INFINITY];
     }
     let (pos, jac) = crate::obstacle::tip_from_arm(a);
