@@ -280,13 +280,15 @@ fn validate_sim_grades_a_rigs_log_against_its_scenario() {
 
 /// `fit-regulator` on a lab's own rig logs: on the rig's tick log of `scenarios/stiff-smart.toml` (MCAP, and the
 /// CSV beside it) it finds the scenario's regulator, fill 0.9 s and vent 0.4 s, and its delay of 15 ms as 15 ms
-/// (CSV) and 20 ms (MCAP; README's figures): the commands are logged at the controller's ticks, 10 ms apart.
+/// (README's figures), the same from both: the commands are logged at the controller's ticks, 10 ms apart, so 15
+/// and 20 ms are one model, and the MCAP's nanosecond times once made it 20 (`regulator_fit::SAME_INSTANT_S`).
 #[test]
 fn fit_regulator_reads_the_rigs_tick_logs() {
     let d = tmp("rig-regulator");
     std::fs::create_dir_all(&d).unwrap();
     let mcap = rig_tick_log(&d);
-    for (log, want_delay) in [(mcap.clone(), 0.020), (mcap.with_extension("csv"), 0.015)] {
+    let mut fits = Vec::new();
+    for log in [mcap.clone(), mcap.with_extension("csv")] {
         let st = bin().arg("fit-regulator").arg(&log).arg("--json").output().unwrap();
         assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
         let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
@@ -294,8 +296,11 @@ fn fit_regulator_reads_the_rigs_tick_logs() {
         let (fill, vent, delay) =
             (f["tau_fill"].as_f64().unwrap(), f["tau_vent"].as_f64().unwrap(), f["delay"].as_f64().unwrap());
         let near = |a: f64, b: f64| (a - b).abs() < 1e-9;
-        assert!(near(fill, 0.9) && near(vent, 0.4) && near(delay, want_delay), "{log:?}: {f}");
+        assert!(near(fill, 0.9) && near(vent, 0.4) && near(delay, 0.015), "{log:?}: {f}");
+        fits.push(f["rms_psi"].as_f64().unwrap());
     }
+    // The same run's RMS from either file, but for the CSV's six decimals.
+    assert!((fits[0] - fits[1]).abs() < 1e-6, "{fits:?}");
     let empty = d.join("empty.mcap");
     std::fs::write(&empty, b"\x89MCAP0\r\n").unwrap();
     let st = bin().arg("fit-regulator").arg(&empty).output().unwrap();

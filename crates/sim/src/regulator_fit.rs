@@ -30,6 +30,12 @@ pub struct RegulatorFit {
 /// The yardstick of [`RegulatorFit::resolved`] (psi): the default capture's pressure-sensing noise, 3·10⁻⁴ MPa.
 pub const PRESSURE_NOISE_PSI: f64 = 3e-4 / MPA_PER_PSI;
 
+/// Two log times closer than this are the same instant (s): a CSV's times have six decimals, an MCAP's are
+/// nanoseconds, so the same tick reads 0.03 from one and 0.030000000000000002 from the other. A delay on the grid
+/// that puts a row's command instant exactly on an earlier row (20 ms on 10-ms rows) then gives one model whichever
+/// way the log was written: before, the rig's tick log of one run fitted 15 ms as a CSV and 20 ms as an MCAP.
+pub const SAME_INSTANT_S: f64 = 1e-6;
+
 /// Chamber 1's commanded and measured pressure over time (s, MPa): what the fit reads from a log.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct PressureRecord {
@@ -96,8 +102,9 @@ pub fn rms_of(r: &PressureRecord, reg: &Regulator) -> f64 {
     let (mut se, mut n) = (0.0, 0usize);
     let mut j = 0usize;
     for i in 1..t.len() {
-        // The command in force over (t_{i−1}, t_i] is the last one issued at or before t_{i−1} − delay.
-        let tc = t[i - 1] - reg.delay;
+        // The command in force over (t_{i−1}, t_i] is the last one issued at or before t_{i−1} − delay (to within
+        // [`SAME_INSTANT_S`]).
+        let tc = t[i - 1] - reg.delay + SAME_INSTANT_S;
         while j + 1 < t.len() && t[j + 1] <= tc {
             j += 1;
         }
@@ -185,7 +192,7 @@ mod tests {
         let mut measured = vec![commanded[0]];
         let (mut p, mut j) = (commanded[0], 0usize);
         for i in 1..t.len() {
-            let tc = t[i - 1] - reg.delay;
+            let tc = t[i - 1] - reg.delay + SAME_INSTANT_S;
             while j + 1 < t.len() && t[j + 1] <= tc {
                 j += 1;
             }
@@ -194,6 +201,38 @@ mod tests {
             measured.push(p);
         }
         PressureRecord { t, commanded, measured }
+    }
+
+    /// One record's times as a CSV gives them (k·0.01 s, six decimals) and as an MCAP does (k·10⁷ ns · 10⁻⁹) fit
+    /// the same regulator, at every delay of the grid: 20 ms on 10-ms rows, where each row's command instant falls on
+    /// an earlier row, fitted 15 ms from one and 20 ms from the other before the times were compared to within
+    /// [`SAME_INSTANT_S`].
+    #[test]
+    fn the_same_log_in_either_formats_times_fits_the_same_regulator() {
+        // A command that changes every row, as a controller's does.
+        let wave = |t: f64| 0.05 + 0.04 * (3.0 * t).sin() + 0.01 * (17.0 * t).sin();
+        for ms in [0, 10, 15, 20, 30] {
+            let truth = Regulator { tau_fill: 0.6, tau_vent: 0.3, delay: ms as f64 * 1e-3, ..Regulator::default() };
+            let made = record_of(&truth, 8.0, wave);
+            let csv = PressureRecord {
+                t: (0..made.t.len()).map(|k| format!("{:.6}", k as f64 / 100.0).parse().unwrap()).collect(),
+                ..made.clone()
+            };
+            let mcap = PressureRecord {
+                t: (0..made.t.len()).map(|k| (k as u64 * 10_000_000) as f64 * 1e-9).collect(),
+                ..made
+            };
+            assert!(csv.t.iter().zip(&mcap.t).any(|(a, b)| a != b), "the two forms of the times differ somewhere");
+            for d in 0..=8 {
+                let reg = Regulator { delay: d as f64 * 0.005, ..truth };
+                // The rows' intervals differ by an ulp, so the RMS by rounding alone (10⁻¹⁴ psi here); a command
+                // taken one row early or late moves it by 10⁻³ psi or more.
+                let (a, b) = (rms_of(&csv, &reg), rms_of(&mcap, &reg));
+                assert!((a - b).abs() < 1e-9, "delay {ms} ms, grid delay {} ms: {a} against {b}", 5 * d);
+            }
+            let (a, b) = (fit_record(&csv, &truth), fit_record(&mcap, &truth));
+            assert_eq!((a.tau_fill, a.tau_vent, a.delay), (b.tau_fill, b.tau_vent, b.delay), "delay {ms} ms");
+        }
     }
 
     /// A command that steps up and back down gives the regulator that made the record back (its time constants on
