@@ -80,8 +80,7 @@ fn readme_test_commands_name_real_tests() {
     let mut checked = 0;
     for (i, _) in text.match_indices("cargo test -p ") {
         let words: Vec<&str> = text[i..].split('`').next().unwrap().split_whitespace().collect();
-        let Some(t) = words.iter().position(|w| *w == "--test") else { continue };
-        let (package, target) = (words[3], words[t + 1]);
+        let package = words[3];
         if package == "CRATE" {
             continue; // the pattern itself
         }
@@ -93,6 +92,16 @@ fn readme_test_commands_name_real_tests() {
                 c.lines().any(|l| l == format!("name = \"{package}\""))
             })
             .unwrap_or_else(|| panic!("README names package {package}, which no crate is"));
+        // A unit-test command names a module of the library: `--lib MODULE`.
+        if let Some(l) = words.iter().position(|w| *w == "--lib") {
+            let module = words[l + 1].trim_end_matches(['.', ',', ')', ';']);
+            let module = module.split("::").next().unwrap();
+            assert!(dir.join(format!("src/{module}.rs")).exists(), "{package} has no module src/{module}.rs");
+            checked += 1;
+            continue;
+        }
+        let Some(t) = words.iter().position(|w| *w == "--test") else { continue };
+        let target = words[t + 1];
         let manifest = std::fs::read_to_string(dir.join("Cargo.toml")).unwrap();
         assert!(manifest.contains(&format!("[[test]]\nname = \"{target}\"")), "{package} has no test target {target}");
         if let Some(filter) = words.get(t + 2).filter(|w| !w.starts_with('-')) {

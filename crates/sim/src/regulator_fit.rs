@@ -128,31 +128,75 @@ pub fn text_table(fits: &[(String, RegulatorFit)]) -> String {
     s
 }
 
-/// Grid search: τ_fill, τ_vent in 0.1…1.5 s by 0.05 s, delay 0…40 ms by 5 ms; clamps from `base`.
+/// Grid search: τ_fill, τ_vent in 0.1…1.5 s by 0.05 s, delay 0…40 ms by 5 ms; clamps from `base`. From the grid's
+/// best, a descent on the same lattice goes on past the grid's edge (see [`fit_record`]).
 pub fn fit(log: &AuthorsLog, base: &Regulator) -> RegulatorFit {
     fit_record(&PressureRecord::of_log(log), base)
 }
 
-/// [`fit`] of a record.
+/// The lattice the fit searches: delay steps of 5 ms, time-constant steps of 0.05 s.
+const DELAY_STEP_S: f64 = 0.005;
+const TAU_STEP_S: f64 = 0.05;
+/// How far the descent past the grid may go, in lattice steps: delays to 0.5 s, time constants from 0.05 s to 6 s
+/// (a regulator slower than that is not one a 100-Hz controller drives; a fit that stops there is unresolved, the
+/// rise beyond it negative).
+const DELAY_STEPS_MAX: i32 = 100;
+const TAU_STEPS: (i32, i32) = (1, 120);
+
+/// [`fit`] of a record: the grid's best, then a descent on the same lattice. The grid covers the regulators of the
+/// authors' rig with room (fill 0.45–0.95 s, delay 0–30 ms); a lab's may be slower or later, and its best would sit
+/// on the grid's edge. So from the grid's best the fit moves to the best of its lattice neighbours while one is strictly
+/// better (along the delay, the neighbours up to one row interval away), up to [`DELAY_STEPS_MAX`] and
+/// [`TAU_STEPS`]. Inside the grid no neighbour is better than the grid's best, so a best inside it is kept as it is.
 pub fn fit_record(record: &PressureRecord, base: &Regulator) -> RegulatorFit {
-    let mut best = (f64::INFINITY, *base);
+    let at = |[d, f, v]: [i32; 3]| Regulator {
+        tau_fill: f as f64 * TAU_STEP_S,
+        tau_vent: v as f64 * TAU_STEP_S,
+        delay: d as f64 * DELAY_STEP_S,
+        ..*base
+    };
+    let mut best = (f64::INFINITY, [0, 0, 0]);
     for d in 0..=8 {
         for f in 2..=30 {
             for v in 2..=30 {
-                let reg = Regulator {
-                    tau_fill: f as f64 * 0.05,
-                    tau_vent: v as f64 * 0.05,
-                    delay: d as f64 * 0.005,
-                    ..*base
-                };
-                let e = rms_of(record, &reg);
+                let e = rms_of(record, &at([d, f, v]));
                 if e < best.0 {
-                    best = (e, reg);
+                    best = (e, [d, f, v]);
                 }
             }
         }
     }
-    let (rms_psi, r) = best;
+    let inside = |[d, f, v]: [i32; 3]| {
+        (0..=DELAY_STEPS_MAX).contains(&d) && [f, v].iter().all(|x| (TAU_STEPS.0..=TAU_STEPS.1).contains(x))
+    };
+    // Delays within one row interval of each other are one model (the command each row takes is the same), so the
+    // RMS is flat over such a run of lattice delays: the descent looks as far as one row interval along the delay.
+    let mut dts: Vec<f64> = record.t.windows(2).map(|w| w[1] - w[0]).filter(|x| x.is_finite()).collect();
+    dts.sort_by(f64::total_cmp);
+    let row = dts.get(dts.len() / 2).copied().unwrap_or(0.0);
+    let reach = ((row / DELAY_STEP_S).ceil() as i32).clamp(1, DELAY_STEPS_MAX);
+    while best.0.is_finite() {
+        let mut next = best;
+        for dd in -reach..=reach {
+            for df in -1..=1 {
+                for dv in -1..=1 {
+                    let [d, f, v] = best.1;
+                    let n = [d + dd, f + df, v + dv];
+                    if n != best.1 && inside(n) {
+                        let e = rms_of(record, &at(n));
+                        if e < next.0 {
+                            next = (e, n);
+                        }
+                    }
+                }
+            }
+        }
+        if next.1 == best.1 {
+            break;
+        }
+        best = next;
+    }
+    let (rms_psi, r) = (best.0, if best.0.is_finite() { at(best.1) } else { *base });
     // The RMS's rise away from the best, the smaller of two sides (negative where the best is not a minimum: at the
     // grid's edge with a better value beyond it; a side that is the best itself, the delay at 0, does not count).
     let moved = |a: Regulator, b: Regulator| {
@@ -233,6 +277,20 @@ mod tests {
             let (a, b) = (fit_record(&csv, &truth), fit_record(&mcap, &truth));
             assert_eq!((a.tau_fill, a.tau_vent, a.delay), (b.tau_fill, b.tau_vent, b.delay), "delay {ms} ms");
         }
+    }
+
+    /// A robot whose regulator is slower, or whose delay is longer, than the grid reaches (fill 2.4 s, vent 1.8 s,
+    /// delay 70 ms, against the grid's 1.5 s and 40 ms) is fitted beyond it, its values found and resolved; before,
+    /// the fit stopped at the grid's edge (1.5 s, 1.5 s, 40 ms) and called the log unresolved.
+    #[test]
+    fn a_regulator_beyond_the_grid_is_found_there() {
+        let truth = Regulator { tau_fill: 2.4, tau_vent: 1.8, delay: 0.07, ..Regulator::default() };
+        let step = |t: f64| if (1.0..9.0).contains(&t) { 0.1 } else { truth.p_min };
+        let f = fit_record(&record_of(&truth, 20.0, step), &truth);
+        let near = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        // The delay to within the rows' 10 ms: every delay in (60, 70] ms takes the same command each row.
+        assert!(near(f.tau_fill, 2.4) && near(f.tau_vent, 1.8) && (f.delay - 0.07).abs() < 0.01 + 1e-9, "{f:?}");
+        assert!(f.resolved && f.rms_psi < 1e-9, "{f:?}");
     }
 
     /// A command that steps up and back down gives the regulator that made the record back (its time constants on
