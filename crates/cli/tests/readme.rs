@@ -553,7 +553,8 @@ fn point_line(p: &Value) -> String {
 
 /// The study on the model file of `identify`'s default class (README, "On the default class's model"): its bounds
 /// against the constant class's, per detector the point that detects nine contacts in ten with the fewest false
-/// detections, and the plants whose obstacle the arm never reached against the trials' own static gains.
+/// detections, and the plants whose obstacle the arm never reached against the trials' own static gains; then the
+/// same study with the plants drawn like the trials (`--plants trials`), every obstacle reached.
 #[test]
 fn detection_study_on_the_default_class_model() {
     let Some(data) = authors_data_or_skip("readme detection_study_on_the_default_class_model") else { return };
@@ -561,10 +562,16 @@ fn detection_study_on_the_default_class_model() {
     let model = std::env::temp_dir().join(format!("softsmart-readme-default-class-{}.toml", std::process::id()));
     let j = json(&["identify", "--json", "--out", model.to_str().unwrap()], &trials);
     assert_eq!(j["model_class"], softsmart_ident::protocol::DEFAULT_CLASS.name());
-    let (s, out) = study("default-class", &["--model", model.to_str().unwrap()]);
+    let run = |tag: &str, extra: &[&str]| {
+        let (s, out) = study(tag, &[&["--model", model.to_str().unwrap()], extra].concat());
+        let records: Value = serde_json::from_str(&std::fs::read_to_string(out.join("trials.json")).unwrap()).unwrap();
+        let _ = std::fs::remove_dir_all(&out);
+        (s, records)
+    };
+    let ((s, records), (st, records_t)) =
+        (run("default-class", &[]), run("default-class-trials", &["--plants", "trials"]));
     let written: softsmart_model::Model = toml::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
-    let records: Value = serde_json::from_str(&std::fs::read_to_string(out.join("trials.json")).unwrap()).unwrap();
-    let _ = (std::fs::remove_dir_all(&out), std::fs::remove_file(&model));
+    let _ = std::fs::remove_file(&model);
     let text = std::fs::read_to_string(root().join("settings/identified-sysid.toml")).unwrap();
     let constant: softsmart_model::Model = toml::from_str(&text).unwrap();
     let share = |m: &softsmart_model::Model| {
@@ -574,8 +581,7 @@ fn detection_study_on_the_default_class_model() {
     let (h, c) = (share(&written), share(&constant));
     let per_trial = j["report"]["per_trial"].as_array().unwrap();
     let (lo, hi) = span(&per_trial.iter().map(|t| f(&t["condition_number"])).collect::<Vec<_>>());
-    let (g_lo, g_hi) =
-        span(&per_trial.iter().map(|t| f(&t["params"]["alpha"]) / f(&t["params"]["k"])).collect::<Vec<_>>());
+    let gains = span(&per_trial.iter().map(|t| f(&t["params"]["alpha"]) / f(&t["params"]["k"])).collect::<Vec<_>>());
     let i = written.identified;
     let wider = (0..3).filter(|&n| h[n] > c[n]).count();
     let mut want = format!(
@@ -584,8 +590,45 @@ fn detection_study_on_the_default_class_model() {
          {wider} of the three); per-trial condition numbers {lo:.0}–{hi:.0}.\n\n",
         i.k, i.d, i.alpha, i.k_bound, i.d_bound, i.alpha_bound, h[0], h[1], h[2], c[0], c[1], c[2]
     );
+    let spec = softsmart_study::StudySpec::new(1000, 7, None, Some(written));
+    let (block, never, outside) = default_class_study(&s, &records, &spec, gains);
+    want.push_str(&block);
+    // README's prose after the block: the bounds are a half or more of the nominal values, and the plants that never
+    // reached their obstacle are at the box's weak end, below every trial's gain.
+    assert!(h.iter().all(|&x| x >= 50.0), "bounds {h:?} % of nominal");
+    assert!(never.is_empty() || never.iter().all(|&g| g < gains.0), "unreached gains {never:?}, trials' {gains:?}");
+    expect_block("study-default-class", &want);
+    // Drawn like the trials: every obstacle reached, fewer plants outside the trials' gains, and detectors that
+    // discount nothing (the threshold, CUSUM) then find nine contacts in ten with few false detections.
+    let spec_t = spec.clone().with_plants(softsmart_study::Plants::Trials);
+    let (block, never_t, outside_t) = default_class_study(&st, &records_t, &spec_t, gains);
+    assert!(never_t.is_empty() && outside_t < outside / 2.0, "{} unreached, {outside_t} outside", never_t.len());
+    // The correlation README gives for the shared trials, of the constant class's file (the study's default).
+    let t = constant.identified.trial_spread.expect("identify writes the trials' spread");
+    let r = t.log_cov[0][2] / (t.log_cov[0][0] * t.log_cov[2][2]).sqrt();
+    let said = format!("on the shared trials ln k and ln α correlate at {r:.2}");
+    assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
+    // README's prose after it: the chosen point detects nine in ten without a false detection, `change` at none.
+    let dt = &st["default"];
+    assert!(
+        dt["false_detections"] == 0
+            && 10 * dt["detected"].as_u64().unwrap() >= 9 * dt["contact_trials"].as_u64().unwrap()
+    );
+    assert!(block.contains("| change-1deg | none |") && block.contains("| change-2deg | none |"), "{block}");
+    expect_block("study-default-class-trials", &block);
+}
+
+/// The block of a study on the default class's model: counts, the chosen point, per detector its point detecting
+/// nine contacts in ten with the fewest false detections, the clean detectors, SMART's own switching and the drawn
+/// plants' static gains α/k against the trials' (`gains`); with the unreached plants' gains and the share outside.
+fn default_class_study(
+    s: &Value,
+    records: &Value,
+    spec: &softsmart_study::StudySpec,
+    gains: (f64, f64),
+) -> (String, Vec<f64>, f64) {
     let d = &s["default"];
-    want.push_str(&format!(
+    let mut want = format!(
         "Over {} trials ({} with a contact, {} free, {} with an obstacle the arm never reached), the chosen point is \
          `{}` at {}.\n\n| detector | its point detecting at least 90 % of the contacts, with the fewest false \
          detections |\n|---|---|\n",
@@ -595,7 +638,7 @@ fn detection_study_on_the_default_class_model() {
         s["unreached_obstacle_trials"],
         d["detector"].as_str().unwrap(),
         point_line(d)
-    ));
+    );
     let mut clean = Vec::new();
     for det in s["detectors"].as_array().unwrap() {
         let points = det["operating_points"].as_array().unwrap();
@@ -621,7 +664,6 @@ fn detection_study_on_the_default_class_model() {
     ));
     // The plants the study drew, from its spec (seed, trial): the static gain α/k of those whose obstacle the arm
     // never reached, and of all the obstacle trials, against the nine trials' own.
-    let spec = softsmart_study::StudySpec::new(1000, 7, None, Some(written));
     let (mut never, mut all) = (Vec::new(), Vec::new());
     for r in records["records"].as_array().unwrap() {
         let draw = spec.draw(r["index"].as_u64().unwrap() as u32);
@@ -633,21 +675,23 @@ fn detection_study_on_the_default_class_model() {
         }
     }
     assert_eq!(never.len() as u64, s["unreached_obstacle_trials"].as_u64().unwrap());
-    let ((n_lo, n_hi), (a_lo, a_hi)) = (span(&never), span(&all));
+    let ((a_lo, a_hi), (g_lo, g_hi)) = (span(&all), gains);
     let outside = all.iter().filter(|&&g| g < g_lo || g > g_hi).count() as f64 / all.len() as f64;
-    // README's prose after the block: the bounds are a half or more of the nominal values, and the plants that never
-    // reached their obstacle are at the box's weak end, below every trial's gain.
-    assert!(h.iter().all(|&x| x >= 50.0), "bounds {h:?} % of nominal");
-    assert!(never.is_empty() || n_hi < g_lo, "unreached gains {n_lo}–{n_hi} against the trials' {g_lo}–{g_hi}");
-    if !never.is_empty() {
-        want.push_str(&format!(
-            "\nThe plants whose obstacle the arm never reached have a static gain α/k of {n_lo:.2}–{n_hi:.2}, \
-             and those of all obstacle trials {a_lo:.2}–{a_hi:.2}; the nine trials' own fits give \
-             {g_lo:.2}–{g_hi:.2}; {:.0} % of the obstacle trials' plants have a gain outside that range.\n",
-            100.0 * outside
-        ));
-    }
-    expect_block("study-default-class", &want);
+    let head = if never.is_empty() {
+        "The arm reached every obstacle. The static gains α/k of the obstacle trials' plants are".to_string()
+    } else {
+        let (n_lo, n_hi) = span(&never);
+        format!(
+            "The plants whose obstacle the arm never reached have a static gain α/k of {n_lo:.2}–{n_hi:.2}, and \
+             those of all obstacle trials"
+        )
+    };
+    want.push_str(&format!(
+        "\n{head} {a_lo:.2}–{a_hi:.2}; the nine trials' own fits give {g_lo:.2}–{g_hi:.2}; {:.0} % of the obstacle \
+         trials' plants have a gain outside that range.\n",
+        100.0 * outside
+    ));
+    (want, never, outside)
 }
 
 /// The better of two operating points: more contacts detected, then the lower p90 latency (the study's rule).

@@ -111,7 +111,48 @@ fn bad_shards_and_models_are_refused() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("k_bound"), "{err}");
     assert!(!d.exists(), "nothing written on error");
+    // Plants drawn like the trials need the trials' spread, which a hand-written model file has not; a way of
+    // drawing that is neither is refused by the parser.
+    std::fs::write(
+        &model,
+        "[identified]\nk = 0.5\nd = 0.9\nalpha = 1.3\nk_bound = 0.1\nd_bound = 0.1\nalpha_bound = 0.1\n",
+    )
+    .unwrap();
+    let (m, out) = (model.display().to_string(), d.display().to_string());
+    let o = study(&["detection", "--trials", "8", "--model", &m, "--plants", "trials", "--out", &out]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains(&m) && err.contains("trial_spread"), "{err}");
+    let o = study(&["detection", "--trials", "8", "--plants", "sideways", "--out", &out]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(2) && err.contains("--plants") && err.contains("bounds or trials"), "{err}");
+    assert!(!d.exists(), "nothing written on error");
     let _ = std::fs::remove_file(&model);
+}
+
+/// `--plants trials` on the default model file (the shared trials' spread, compiled in): the spec says so, its
+/// plants are drawn from the spread, and the tuner's file names the option.
+#[test]
+fn the_study_and_the_tuner_draw_plants_like_the_trials() {
+    let d = tmp("plants");
+    let out = d.join("s").display().to_string();
+    let o = study(&["detection", "--trials", "6", "--seed", "2", "--plants", "trials", "--out", &out]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let trials: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("s/trials.json")).unwrap()).unwrap();
+    let spec: softsmart_study::StudySpec = serde_json::from_value(trials["spec"].clone()).unwrap();
+    assert_eq!(spec.plants, softsmart_study::Plants::Trials);
+    let bounds = spec.clone().with_plants(softsmart_study::Plants::Bounds);
+    assert!((0..6).all(|i| spec.draw(i).k != bounds.draw(i).k && spec.draw(i).k > 0.0));
+    let tuned = d.join("tuned.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .args(["tune", "--trials", "4", "--iterations", "1", "--plants", "trials", "--out"])
+        .arg(&tuned)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let header = std::fs::read_to_string(&tuned).unwrap();
+    assert!(header.lines().next().unwrap().contains("--plants trials"), "{header}");
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// `--plant`: the study and the tuner on a lab's plant (the file `validate-sim --fit-plant` writes). The trials'

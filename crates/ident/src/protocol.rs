@@ -342,6 +342,10 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
             d_bound,
             alpha_bound,
             bound_kind,
+            // The per-trial fits themselves (the class's terms held at the pooled fit's, as for the bounds).
+            trial_spread: softsmart_model::TrialSpread::of(
+                &rep.per_trial.iter().map(|f| [f.params.k, f.params.d, f.params.alpha]).collect::<Vec<_>>(),
+            ),
         },
         offset: OffsetModel {
             triangle: if p.model == ModelKind::Pcc { Triangle::Pcc } else { Triangle::Authors },
@@ -401,6 +405,12 @@ impl Identification {
                 h.k.authors_delta, h.d.authors_delta, h.alpha.authors_delta
             )),
         );
+        if self.model.identified.trial_spread.is_some() {
+            s.push_str(
+                "# Trial spread: the mean and covariance of ln k, ln d, ln alpha over the per-trial fits, what `study \
+                 --plants trials` draws plants from.\n",
+            );
+        }
         for (name, f) in trials.iter().zip(&rep.per_trial) {
             s.push_str(&format!("# {name}: fit {:.1} %\n", f.fit_percent[0]));
         }

@@ -134,4 +134,11 @@ fn the_per_trial_fits_hold_the_class_terms_at_the_pooled_fit() {
     for (bound, nominal, name) in [(b.k_bound, b.k, "k"), (b.d_bound, b.d, "d"), (b.alpha_bound, b.alpha, "alpha")] {
         assert!(bound > 0.0 && bound < 0.1 * nominal, "{name}: bound {bound} against nominal {nominal}");
     }
+    // The model file's trial spread is that of these per-trial fits, and it round-trips through the file.
+    let fits: Vec<[f64; 3]> = r.per_trial.iter().map(|f| [f.params.k, f.params.d, f.params.alpha]).collect();
+    assert_eq!(b.trial_spread, softsmart_model::TrialSpread::of(&fits));
+    let t = b.trial_spread.expect("three trials of positive k, d, alpha");
+    assert!((t.log_mean[0] - truth.k.ln()).abs() < 0.03 && t.trials == 3, "{t:?}");
+    let back: softsmart_model::Model = toml::from_str(&toml::to_string(&id.model).unwrap()).unwrap();
+    assert_eq!(back.identified.trial_spread, b.trial_spread);
 }

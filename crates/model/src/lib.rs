@@ -24,7 +24,7 @@ pub use error::ModelError;
 pub use evaluation::Evaluation;
 pub use kinematics::{Arm, BendState, Frame, bend_from_positions, tip_force_torque, tip_jacobian, top_position};
 pub use offset::{BendSide, OffsetModel, OffsetSign, Triangle};
-pub use params::{BoundKind, Geometry, Identified};
+pub use params::{BoundKind, Geometry, Identified, TrialSpread};
 pub use segment::{Polar, SegmentKinematics};
 pub use segment_allocation::{AllocationStatus, NullCriterion, SegmentAllocation, allocate_segment, pressure_force};
 pub use segment_dynamics::{SegmentDynamics, SegmentEvaluation, SegmentPose, SegmentTerms};

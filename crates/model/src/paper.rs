@@ -12,6 +12,7 @@ pub const IDENTIFIED: Identified = Identified {
     d_bound: 0.6600,
     alpha_bound: 1.0183,
     bound_kind: BoundKind::AuthorsMeanMinusCi,
+    trial_spread: None,
 };
 
 /// One row of the paper's stiff-obstacle table: NCAP (normalised contact pressure) and MPO (release

@@ -73,6 +73,105 @@ pub struct Identified {
     pub alpha_bound: f64,
     /// How the bounds were computed.
     pub bound_kind: BoundKind,
+    /// The per-trial fits the bounds came from, as a log-normal spread (`identify` writes it): what a detection
+    /// study draws plants like the trials from (`study --plants trials`). Absent from a hand-written model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trial_spread: Option<TrialSpread>,
+}
+
+/// The spread of the per-trial fits of k, d and α as a log-normal: the mean and covariance of (ln k, ln d, ln α)
+/// over the trials. It keeps what bounds alone lose: k, d and α vary together from trial to trial (a stiffer trial
+/// is also a stronger one), so plants drawn each within its own bound are often unlike any trial.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialSpread {
+    /// Trials fitted (≥ 2).
+    pub trials: u32,
+    /// Mean of (ln k, ln d, ln α) over them (k in N·m/rad, d in N·m·s/rad, α in N·m/MPa).
+    pub log_mean: [f64; 3],
+    /// Their sample covariance (n − 1), row by row.
+    pub log_cov: [[f64; 3]; 3],
+}
+
+impl TrialSpread {
+    /// Of per-trial (k, d, α): `None` for fewer than two trials or a value that is not finite and > 0.
+    pub fn of(fits: &[[f64; 3]]) -> Option<Self> {
+        let n = fits.len();
+        if n < 2 || fits.iter().flatten().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return None;
+        }
+        let mut log_mean = [0.0; 3];
+        for f in fits {
+            for i in 0..3 {
+                log_mean[i] += f[i].ln() / n as f64;
+            }
+        }
+        let mut log_cov = [[0.0; 3]; 3];
+        for f in fits {
+            for i in 0..3 {
+                for j in 0..3 {
+                    log_cov[i][j] += (f[i].ln() - log_mean[i]) * (f[j].ln() - log_mean[j]) / (n - 1) as f64;
+                }
+            }
+        }
+        Some(Self { trials: n as u32, log_mean, log_cov })
+    }
+
+    /// The lower-triangular L with L·Lᵀ = the covariance (Cholesky), or the field and value that stop it: a
+    /// covariance that is not symmetric positive semi-definite. A zero pivot (a parameter that did not vary, or
+    /// one that is a combination of the others) gives a zero column: those draws then follow the others.
+    pub fn cholesky(&self) -> Result<[[f64; 3]; 3], ModelError> {
+        let c = &self.log_cov;
+        let mut l = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..=i {
+                let symmetric = (c[i][j] - c[j][i]).abs() <= 1e-12 * (c[i][i].abs() + c[j][j].abs()).max(1e-300);
+                if !c[i][j].is_finite() || !symmetric {
+                    return Err(ModelError::InvalidParameter {
+                        field: "identified.trial_spread.log_cov",
+                        value: c[i][j],
+                        expected: "a finite symmetric covariance",
+                    });
+                }
+                let sum: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+                if i == j {
+                    let pivot = c[i][i] - sum;
+                    if pivot < -1e-12 * c[i][i].abs().max(1e-300) {
+                        return Err(ModelError::InvalidParameter {
+                            field: "identified.trial_spread.log_cov",
+                            value: pivot,
+                            expected: "a positive semi-definite covariance (a pivot >= 0)",
+                        });
+                    }
+                    l[i][i] = pivot.max(0.0).sqrt();
+                } else {
+                    l[i][j] = if l[j][j] > 0.0 { (c[i][j] - sum) / l[j][j] } else { 0.0 };
+                }
+            }
+        }
+        Ok(l)
+    }
+
+    /// Checks every field; returns the first wrong one.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        if self.trials < 2 {
+            return Err(ModelError::InvalidParameter {
+                field: "identified.trial_spread.trials",
+                value: self.trials as f64,
+                expected: "at least 2 trials",
+            });
+        }
+        for v in self.log_mean {
+            if !v.is_finite() {
+                return Err(ModelError::InvalidParameter {
+                    field: "identified.trial_spread.log_mean",
+                    value: v,
+                    expected: "finite logarithms of k, d and alpha",
+                });
+            }
+        }
+        self.cholesky().map(|_| ())
+    }
 }
 
 impl Default for Identified {
@@ -91,6 +190,9 @@ impl Identified {
         non_negative("identified.k_bound", self.k_bound, "a finite bound >= 0 N*m/rad")?;
         non_negative("identified.d_bound", self.d_bound, "a finite bound >= 0 N*m*s/rad")?;
         non_negative("identified.alpha_bound", self.alpha_bound, "a finite bound >= 0 N*m/MPa")?;
+        if let Some(s) = &self.trial_spread {
+            s.validate()?;
+        }
         Ok(())
     }
 
@@ -128,5 +230,34 @@ mod tests {
         let p = Identified { alpha: 0.0, ..Identified::default() };
         assert!(matches!(p.validate(), Err(ModelError::InvalidParameter { field: "identified.alpha", .. })));
         assert!((Identified::default().alpha_relative_bound() - 0.806).abs() < 1e-3);
+    }
+
+    /// The spread of three trials: the logarithms' mean and covariance by hand, L·Lᵀ the covariance to 10⁻¹⁵, and
+    /// a matrix that is not a covariance refused with its field.
+    #[test]
+    fn a_trial_spread_is_the_logarithms_mean_and_covariance() {
+        let fits = [[0.5, 1.0, 1.5], [0.6, 1.4, 2.0], [0.7, 1.1, 2.6]];
+        let s = TrialSpread::of(&fits).unwrap();
+        let ln = |i: usize, j: usize| f64::ln(fits[i][j]);
+        let mean_k = (ln(0, 0) + ln(1, 0) + ln(2, 0)) / 3.0;
+        assert!((s.log_mean[0] - mean_k).abs() < 1e-15);
+        let cov_ka: f64 = (0..3).map(|i| (ln(i, 0) - mean_k) * (ln(i, 2) - s.log_mean[2])).sum::<f64>() / 2.0;
+        assert!((s.log_cov[0][2] - cov_ka).abs() < 1e-15 && s.log_cov[2][0] == s.log_cov[0][2]);
+        let l = s.cholesky().unwrap();
+        for i in 0..3 {
+            for j in 0..3 {
+                let llt: f64 = (0..3).map(|k| l[i][k] * l[j][k]).sum();
+                assert!((llt - s.log_cov[i][j]).abs() < 1e-15, "({i}, {j})");
+            }
+        }
+        s.validate().unwrap();
+        assert!(
+            TrialSpread::of(&fits[..1]).is_none() && TrialSpread::of(&[[0.0, 1.0, 1.0], [1.0, 1.0, 1.0]]).is_none()
+        );
+        let bad = TrialSpread { log_cov: [[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]], ..s };
+        let err = bad.validate().unwrap_err();
+        assert!(matches!(err, ModelError::InvalidParameter { field: "identified.trial_spread.log_cov", .. }), "{err}");
+        let id = Identified { trial_spread: Some(bad), ..Identified::default() };
+        assert!(id.validate().is_err());
     }
 }

@@ -113,8 +113,11 @@ pub struct StudySpec {
     pub seed: u64,
     /// The controller (SMART's settings; its law and observer run the trials).
     pub settings: Settings,
-    /// k, d, α are drawn uniformly within nominal ± bound of this model.
+    /// k, d, α are drawn from this model ([`Self::plants`] says how).
     pub model: Model,
+    /// How k, d, α are drawn: within the model's bounds, or like its trials.
+    #[serde(default, skip_serializing_if = "Plants::is_bounds")]
+    pub plants: Plants,
     /// Share of free-motion trials.
     pub free_share: f64,
     /// The lab's plant (the file `validate-sim --fit-plant` writes): its damping at speed, ψ, pressure limits and
@@ -123,6 +126,33 @@ pub struct StudySpec {
     /// regulator drawn over the ranges `fit-regulator` finds on the `0531` logs.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plant: Option<PlantParams>,
+}
+
+/// Where a study's plants' k, d and α come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Plants {
+    /// Each uniformly within nominal ± bound of the model file, independently of the others.
+    #[default]
+    Bounds,
+    /// Like the model file's trials: (ln k, ln d, ln α) normal with the mean and covariance of the per-trial fits
+    /// (`identified.trial_spread`, which `identify` writes). k, d and α then vary together as the trials' do.
+    Trials,
+}
+
+impl Plants {
+    fn is_bounds(&self) -> bool {
+        *self == Plants::Bounds
+    }
+
+    /// From its name (`bounds` or `trials`).
+    pub fn parse(s: &str) -> Result<Self, StudyError> {
+        match s {
+            "bounds" => Ok(Plants::Bounds),
+            "trials" => Ok(Plants::Trials),
+            _ => Err(StudyError::Setting { field: "plants", value: s.into(), expected: "bounds or trials" }),
+        }
+    }
 }
 
 /// The half-widths of the regulator's band about a given plant's (fill s, vent s, delay s): those of the `0531`
@@ -229,12 +259,30 @@ impl StudySpec {
             });
         }
         let id = &self.model.identified;
+        if self.plants == Plants::Trials {
+            match &id.trial_spread {
+                None => {
+                    return Err(StudyError::Setting {
+                        field: "model.identified.trial_spread",
+                        value: "absent".into(),
+                        expected: "the per-trial spread `softsmart identify` writes into its model file (identify the \
+                                   robot again), or --plants bounds",
+                    });
+                }
+                Some(t) => t.validate().map_err(|e| StudyError::Setting {
+                    field: "model.identified.trial_spread",
+                    value: e.to_string(),
+                    expected: "a mean and covariance of ln k, ln d, ln alpha",
+                })?,
+            }
+        }
         for (field, b, v) in [
             ("model.k_bound", id.k_bound, id.k),
             ("model.d_bound", id.d_bound, id.d),
             ("model.alpha_bound", id.alpha_bound, id.alpha),
         ] {
-            if !(b.is_finite() && b > 0.0 && b < v) {
+            // Drawn like the trials, the plants need no band; the controller still takes the bounds as they are.
+            if self.plants == Plants::Bounds && !(b.is_finite() && b > 0.0 && b < v) {
                 return Err(StudyError::Setting {
                     field,
                     value: format!("{b} (nominal {v})"),
@@ -264,11 +312,25 @@ impl StudySpec {
         let mut n = Noise::new(trial_seed(self.seed, i));
         let id = &self.model.identified;
         let around = |n: &mut Noise, v: f64, b: f64| n.uniform(v - b, v + b);
+        let free = n.uniform(0.0, 1.0) < self.free_share;
+        let [k, d, alpha] = match (self.plants, &id.trial_spread) {
+            (Plants::Trials, Some(t)) => {
+                // x = μ + L·z with z standard normal and L·Lᵀ the covariance (validated, so L exists).
+                let l = t.cholesky().unwrap_or([[0.0; 3]; 3]);
+                let z = [n.normal(), n.normal(), n.normal()];
+                core::array::from_fn(|i| (t.log_mean[i] + (0..=i).map(|j| l[i][j] * z[j]).sum::<f64>()).exp())
+            }
+            _ => [
+                around(&mut n, id.k, id.k_bound),
+                around(&mut n, id.d, id.d_bound),
+                around(&mut n, id.alpha, id.alpha_bound),
+            ],
+        };
         Draw {
-            free: n.uniform(0.0, 1.0) < self.free_share,
-            k: around(&mut n, id.k, id.k_bound),
-            d: around(&mut n, id.d, id.d_bound),
-            alpha: around(&mut n, id.alpha, id.alpha_bound),
+            free,
+            k,
+            d,
+            alpha,
             regulator: match &self.plant {
                 // The ranges `softsmart fit-regulator` finds on the `0531` logs (README, Simulator).
                 None => [n.uniform(0.45, 0.95), n.uniform(0.40, 0.90), n.uniform(0.0, 0.03)],
@@ -688,10 +750,12 @@ pub struct TorqueLevel {
 /// SHA-256 of the spec's settings, model, share, trials and seed, and its plant if one was given (hex).
 pub fn spec_hash(spec: &StudySpec) -> String {
     let fields = (&spec.settings, &spec.model, spec.free_share, spec.trials, spec.seed);
-    match &spec.plant {
-        // The default plant's digest is the one written before a plant could be given.
-        None => json_sha256(&fields),
-        Some(p) => json_sha256(&(fields, p)),
+    match (&spec.plant, spec.plants) {
+        // The default plant's digest is the one written before a plant could be given, and the bounds' draws the
+        // one written before plants could be drawn like the trials.
+        (None, Plants::Bounds) => json_sha256(&fields),
+        (Some(p), Plants::Bounds) => json_sha256(&(fields, p)),
+        (p, Plants::Trials) => json_sha256(&(fields, p, "plants like the trials")),
     }
 }
 
@@ -1054,7 +1118,12 @@ impl StudySpec {
     pub fn new(trials: u32, seed: u64, settings: Option<Settings>, model: Option<Model>) -> Self {
         let model = model.unwrap_or_else(identified_sysid);
         let settings = Settings { model, ..settings.unwrap_or_else(default_settings) };
-        Self { trials, seed, settings, model, free_share: 0.3, plant: None }
+        Self { trials, seed, settings, model, plants: Plants::Bounds, free_share: 0.3, plant: None }
+    }
+
+    /// The study with its plants drawn as `plants` says.
+    pub fn with_plants(self, plants: Plants) -> Self {
+        Self { plants, ..self }
     }
 
     /// The study on the lab's plant ([`Self::plant`]).
@@ -1068,7 +1137,8 @@ impl StudySpec {
         use softsmart_sim::scenario::{load_model, load_plant, load_settings};
         let settings = files.settings.map(load_settings).transpose()?;
         let spec = Self::new(trials, seed, settings, files.model.map(load_model).transpose()?)
-            .with_plant(files.plant.map(load_plant).transpose()?);
+            .with_plant(files.plant.map(load_plant).transpose()?)
+            .with_plants(files.plants);
         spec.validate().map_err(|error| {
             match [files.model, files.plant].into_iter().flatten().collect::<Vec<_>>() {
                 given if given.is_empty() => error,
@@ -1091,6 +1161,8 @@ pub struct StudyFiles<'a> {
     pub model: Option<&'a std::path::Path>,
     /// The plant (`validate-sim --fit-plant`'s).
     pub plant: Option<&'a std::path::Path>,
+    /// How the plants are drawn from the model file.
+    pub plants: Plants,
 }
 
 impl StudyFiles<'_> {
@@ -1098,7 +1170,8 @@ impl StudyFiles<'_> {
     pub fn options(&self) -> String {
         let opt =
             |flag: &str, p: Option<&std::path::Path>| p.map_or(String::new(), |p| format!(" {flag} {}", p.display()));
-        opt("--model", self.model) + &opt("--plant", self.plant)
+        let plants = if self.plants == Plants::Trials { " --plants trials" } else { "" };
+        opt("--model", self.model) + &opt("--plant", self.plant) + plants
     }
 }
 

@@ -57,6 +57,21 @@ pub fn segment_spec(trials: u32, seed: u64, settings: Option<Settings>, model: O
     spec
 }
 
+/// [`segment_spec`] of the settings and model in `files` (read as `StudySpec::from_files` reads them). A plant and a
+/// way of drawing plants are the planar study's, and refused before anything is read: the 2-DOF study draws its own.
+pub fn segment_spec_of(trials: u32, seed: u64, files: crate::StudyFiles) -> Result<StudySpec, crate::StudyError> {
+    if files.plant.is_some() || files.plants != crate::Plants::Bounds {
+        return Err(crate::StudyError::Setting {
+            field: "plant",
+            value: "given (--plant or --plants trials)".into(),
+            expected: "none with --dof 2: a lab's planar plant and plants drawn like the trials are the planar \
+                       study's; the 2-DOF study draws its own",
+        });
+    }
+    let planar = StudySpec::from_files(trials, seed, files)?;
+    Ok(segment_spec(trials, seed, Some(planar.settings), Some(planar.model)))
+}
+
 /// One trial's draws.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SegmentDraw {

@@ -4,6 +4,7 @@
 //! Run one topic with `cargo test -p <crate> --test behaviour <topic>::`.
 
 mod plant;
+mod plants;
 mod release;
 mod segment_study;
 mod shards;

@@ -10,7 +10,15 @@ fn spec(trials: u32, seed: u64) -> StudySpec {
     model.identified.k_bound *= 0.5;
     model.identified.d_bound *= 0.5;
     model.identified.alpha_bound *= 0.5;
-    StudySpec { trials, seed, settings: Default::default(), model, free_share: 0.3, plant: None }
+    StudySpec {
+        trials,
+        seed,
+        settings: Default::default(),
+        model,
+        plants: Default::default(),
+        free_share: 0.3,
+        plant: None,
+    }
 }
 
 #[test]

@@ -13,11 +13,6 @@ pub mod validate_sim;
 
 pub use softsmart_data::output::Staged;
 
-/// Loads controller settings from TOML (unknown fields rejected) and validates them.
-pub fn load_settings(path: &std::path::Path) -> anyhow::Result<softsmart_control::Settings> {
-    Ok(softsmart_sim::scenario::load_settings(path)?)
-}
-
 /// Reads an authors' log; with `skip`, malformed rows are skipped instead of stopping the read, each reported.
 pub fn read_log(path: &std::path::Path, skip: bool) -> anyhow::Result<softsmart_data::AuthorsLog> {
     let opts = softsmart_data::ReadOptions { skip_malformed: skip, ..Default::default() };

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use softsmart_control::{ControllerKind, Settings};
 use softsmart_replay::{ReplayOptions, TicksPerRow, replay};
 
-use super::{Staged, load_settings};
+use super::Staged;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -37,7 +37,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     let mut settings = match &a.settings {
-        Some(p) => load_settings(p)?,
+        Some(p) => softsmart_sim::scenario::load_settings(p)?,
         None => Settings::default(),
     };
     if let Some(p) = &a.model {

@@ -34,7 +34,7 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     // The scenario's settings, replaced by --settings, their nominal model by --model (planar and 2-DOF alike).
     let settings = |s| -> Result<softsmart_control::Settings> {
-        let mut s = a.settings.as_deref().map_or(Ok(s), super::load_settings)?;
+        let mut s = a.settings.as_deref().map_or(Ok(s), softsmart_sim::scenario::load_settings)?;
         s.model = a.model.as_deref().map_or(Ok(s.model), softsmart_sim::scenario::load_model)?;
         Ok(s)
     };

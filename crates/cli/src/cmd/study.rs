@@ -26,21 +26,40 @@ pub struct DetectionArgs {
     /// I/N: this shard's trials only (i mod N = I − 1).
     #[arg(long, default_value = "1/1")]
     shard: String,
-    /// SMART's settings (TOML); default: ours with the observer fed the measured pressure, as the scenarios;
-    /// the controller's nominal model is the model file's in any case.
-    #[arg(long)]
-    settings: Option<PathBuf>,
-    /// The model whose bounds the plant is drawn within (default: settings/identified-sysid.toml, compiled in).
-    #[arg(long)]
-    model: Option<PathBuf>,
-    /// The lab's plant (`validate-sim --fit-plant`'s file), the regulator drawn about its own (planar study).
-    #[arg(long)]
-    plant: Option<PathBuf>,
+    #[command(flatten)]
+    files: FileArgs,
     #[arg(long)]
     out: PathBuf,
     /// 1: the planar study; 2: the segment's, walls in any direction and circles (softsmart_study::segment).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
     dof: u8,
+}
+
+/// The files a study (and `tune`) is made from.
+#[derive(clap::Args)]
+pub struct FileArgs {
+    /// SMART's settings (TOML; `tune` starts from them); default: ours with the observer fed the measured pressure,
+    /// as the scenarios; the controller's nominal model is the model file's in any case.
+    #[arg(long)]
+    settings: Option<PathBuf>,
+    /// The robot's model file (`identify`'s): the controller's nominal model and the plants' robot, their k, d, α
+    /// drawn from it (default: settings/identified-sysid.toml, compiled in).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// The lab's plant (`validate-sim --fit-plant`'s file), the regulator drawn about its own (planar study).
+    #[arg(long)]
+    plant: Option<PathBuf>,
+    /// bounds: k, d, α each uniform within the model's nominal ± bound; trials: like the model's trials, with their
+    /// per-trial fits' log-normal spread (identified.trial_spread).
+    #[arg(long, default_value = "bounds", value_parser = softsmart_study::Plants::parse)]
+    plants: softsmart_study::Plants,
+}
+
+impl FileArgs {
+    fn files(&self) -> StudyFiles<'_> {
+        let (settings, model, plant) = (self.settings.as_deref(), self.model.as_deref(), self.plant.as_deref());
+        StudyFiles { settings, model, plant, plants: self.plants }
+    }
 }
 
 #[derive(clap::Args)]
@@ -70,25 +89,18 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
     match cmd {
         StudyCommand::Detection(a) => {
             let shard = Shard::parse(&a.shard)?;
-            anyhow::ensure!(
-                a.dof == 1 || a.plant.is_none(),
-                "--plant: a planar [plant]; the 2-DOF study draws its own"
-            );
-            let files =
-                StudyFiles { settings: a.settings.as_deref(), model: a.model.as_deref(), plant: a.plant.as_deref() };
-            let spec = StudySpec::from_files(a.trials, a.seed, files)?;
             let bar = ProgressBar::new((0..a.trials).filter(|&i| shard.has(i)).count() as u64);
             bar.set_style(
                 ProgressStyle::with_template("{bar:40} {pos}/{len} trials {elapsed}").expect("valid template"),
             );
             if a.dof == 2 {
-                let spec =
-                    softsmart_study::segment::segment_spec(a.trials, a.seed, Some(spec.settings), Some(spec.model));
+                let spec = softsmart_study::segment::segment_spec_of(a.trials, a.seed, a.files.files())?;
                 let study = softsmart_study::segment::run_segment_study(&spec, shard, &|| bar.inc(1))?;
                 bar.finish_and_clear();
                 let json = [("study.json", serde_json::to_string_pretty(&study)?)];
                 return write(&a.out, &json, None, &study.histograms(), study.summary_line());
             }
+            let spec = StudySpec::from_files(a.trials, a.seed, a.files.files())?;
             let records = run(&spec, shard, &|| bar.inc(1))?;
             bar.finish_and_clear();
             let study = aggregate(&spec, &format!("{}/{}", shard.index, shard.count), &records);
@@ -122,16 +134,8 @@ pub struct TuneArgs {
     /// Nelder–Mead iterations.
     #[arg(long, default_value_t = 30)]
     iterations: u64,
-    /// The settings to start from (TOML); as `study detection` if not given.
-    #[arg(long)]
-    settings: Option<PathBuf>,
-    /// The robot's model file, as `study detection --model`: the controller's nominal model and the plants' robot,
-    /// k, d, α drawn within its bounds (default: settings/identified-sysid.toml, compiled in).
-    #[arg(long)]
-    model: Option<PathBuf>,
-    /// The lab's plant, as `study detection --plant`.
-    #[arg(long)]
-    plant: Option<PathBuf>,
+    #[command(flatten)]
+    files: FileArgs,
     /// The tuned settings (TOML).
     #[arg(long)]
     out: PathBuf,
@@ -139,7 +143,7 @@ pub struct TuneArgs {
 
 /// `softsmart tune`: SMART's gains and threshold tuned on the study's trials (softsmart_study::tune).
 pub fn tune(a: TuneArgs) -> Result<()> {
-    let files = StudyFiles { settings: a.settings.as_deref(), model: a.model.as_deref(), plant: a.plant.as_deref() };
+    let files = a.files.files();
     let base = StudySpec::from_files(a.trials, a.seed, files)?;
     let t = softsmart_study::tune::tune(&base, a.trials, a.iterations)?;
     let (n, seed, it, opts, json) = (a.trials, a.seed, a.iterations, files.options(), serde_json::to_string(&t)?);

@@ -7,7 +7,8 @@ use softsmart_ident::plant_fit::FitLog;
 use softsmart_sim::validation::{self, AuthorsControllers, Comparison};
 use softsmart_sim::{PlantParams, scenario::load_plant};
 
-use super::{Staged, load_settings};
+use super::Staged;
+use softsmart_sim::scenario::load_settings;
 
 #[derive(clap::Args)]
 pub struct Args {
