@@ -248,7 +248,7 @@ fn identify_writes_a_model_that_validate_and_the_controllers_read() {
             .collect::<Vec<_>>()
             .join("\n")
             .replace("[geometry]", "[model.geometry]")
-            .replace("[identified]", "[model.identified]")
+            .replace("[identified", "[model.identified")
             .replace("[offset]", "[model.offset]")
             .replace("[terms]", "[model.terms]")
     );

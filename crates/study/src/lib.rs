@@ -265,8 +265,8 @@ impl StudySpec {
                     return Err(StudyError::Setting {
                         field: "model.identified.trial_spread",
                         value: "absent".into(),
-                        expected: "the per-trial spread `softsmart identify` writes into its model file (identify the \
-                                   robot again), or --plants bounds",
+                        expected: "the per-trial spread `softsmart identify` writes into its model file (a hand-written \
+                                   file has none, nor one whose trials gave a k, d or alpha not > 0), or --plants bounds",
                     });
                 }
                 Some(t) => t.validate().map_err(|e| StudyError::Setting {
@@ -307,7 +307,7 @@ impl StudySpec {
         })
     }
 
-    /// The draws of trial `i`.
+    /// The draws of trial `i`, of a spec that [`Self::validate`] accepts (as [`run`] checks first).
     pub fn draw(&self, i: u32) -> Draw {
         let mut n = Noise::new(trial_seed(self.seed, i));
         let id = &self.model.identified;
