@@ -247,6 +247,13 @@ fn regulator_fit_ranges() {
         resolved(&sysid_fits),
     );
     expect_block("regulator-fit", &want);
+    // The prose after it: the logs whose delay the table says is not pinned.
+    let noise = softsmart_sim::regulator_fit::PRESSURE_NOISE_PSI;
+    let unpinned = |fits: &[&Value]| fits.iter().filter(|x| f(&x["rise_psi"][2]) < noise).count();
+    let (u_sysid, u_0531) = (unpinned(&sysid_fits), unpinned(&fits));
+    let all = if u_sysid == sysid_fits.len() { "all nine".to_string() } else { format!("{u_sysid} of the nine") };
+    let said = format!("({all} excitation trials, {u_0531} of the nine `0531` logs)");
+    assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
 }
 
 /// The identification table (`identify --leave-one-out`) and the validation figures (`validate`).

@@ -123,7 +123,14 @@ pub fn text_table(fits: &[(String, RegulatorFit)]) -> String {
     let mut s = format!("{:<50} {:>9} {:>9} {:>9} {:>10}\n", "log", "fill (s)", "vent (s)", "delay (s)", "rms (psi)");
     for (f, r) in fits {
         s.push_str(&format!("{f:<50} {:>9.2} {:>9.2} {:>9.3} {:>10.3}", r.tau_fill, r.tau_vent, r.delay, r.rms_psi));
-        s.push_str(if r.resolved { "\n" } else { "  (unresolved: the log does not pin its fill or vent)\n" });
+        if !r.resolved {
+            s.push_str("  (unresolved: the log does not pin its fill or vent)");
+        }
+        // The delay is not part of `resolved`, but a value the record does not pin is said to be one.
+        if r.rise_psi[2] < PRESSURE_NOISE_PSI {
+            s.push_str("  (delay not pinned: 10 ms either way moves the RMS by less than the sensing noise)");
+        }
+        s.push('\n');
     }
     s
 }
@@ -277,6 +284,23 @@ mod tests {
             let (a, b) = (fit_record(&csv, &truth), fit_record(&mcap, &truth));
             assert_eq!((a.tau_fill, a.tau_vent, a.delay), (b.tau_fill, b.tau_vent, b.delay), "delay {ms} ms");
         }
+    }
+
+    /// The table says which logs do not pin their fill or vent, and which do not pin their delay.
+    #[test]
+    fn the_table_says_what_a_log_does_not_pin() {
+        let fit = |resolved, delay_rise| RegulatorFit {
+            tau_fill: 0.6,
+            tau_vent: 0.4,
+            delay: 0.02,
+            rms_psi: 0.1,
+            rise_psi: [0.2, 0.2, delay_rise],
+            resolved,
+        };
+        let t = text_table(&[("a".into(), fit(true, 0.1)), ("b".into(), fit(false, 0.001))]);
+        let rows: Vec<&str> = t.lines().skip(1).collect();
+        assert!(!rows[0].contains('(') && rows[0].contains("0.020"), "{t}");
+        assert!(rows[1].contains("unresolved") && rows[1].contains("delay not pinned"), "{t}");
     }
 
     /// A robot whose regulator is slower, or whose delay is longer, than the grid reaches (fill 2.4 s, vent 1.8 s,
