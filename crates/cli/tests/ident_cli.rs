@@ -532,6 +532,16 @@ fn identify_dof_2_recovers_the_segment_from_its_logs() {
     let b = m.identified;
     assert!([b.k_bound / b.k, b.d_bound / b.d, b.alpha_bound / b.alpha].iter().all(|&r| r > 0.0 && r < 0.1), "{b:?}");
     assert_eq!(j["per_trial"].as_array().unwrap().len(), 3);
+    // The file carries the per-trial fits' spread, what `study --dof 2 --plants trials` draws from.
+    let per: Vec<[f64; 3]> = j["per_trial"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| ["k", "d", "alpha"].map(|p| t[p].as_f64().unwrap()))
+        .collect();
+    let spread = softsmart_model::TrialSpread::of(&per).unwrap();
+    let got = b.trial_spread.expect("identify --dof 2 writes the spread");
+    assert!(got.trials == 3 && (0..3).all(|i| (got.log_mean[i] - spread.log_mean[i]).abs() < 1e-12), "{got:?}");
     let sim = d.join("sim");
     // The circle on the identified plant (its k, d, α; the scenario's speed-dependent damping kept), controlled
     // on the model file: tracked within the 1° target, with no false detection.

@@ -84,6 +84,9 @@ pub fn identify_segment(trials: &[SegmentTrial], start: &Model) -> Result<Segmen
     model.identified.d_bound = d.half_width_95;
     model.identified.alpha_bound = alpha.half_width_95;
     model.identified.bound_kind = BoundKind::HalfWidth95;
+    // The per-trial fits' spread, what `study --dof 2 --plants trials` draws plants from (as the planar file's).
+    model.identified.trial_spread =
+        softsmart_model::TrialSpread::of(&per_trial.iter().map(|f| [f.k, f.d, f.alpha]).collect::<Vec<_>>());
     model.validate().map_err(IdentError::Model)?;
     let trials = trials.iter().map(|t| t.name.clone()).collect();
     Ok(SegmentIdentification { trials, pooled, per_trial, k, d, alpha, model })

@@ -145,6 +145,20 @@ impl Plants {
         *self == Plants::Bounds
     }
 
+    /// One plant's k, d, α from `n`, of a model that [`StudySpec::validate`] accepts: uniform within nominal ±
+    /// bound, or x = μ + L·z with z standard normal and L·Lᵀ the trials' covariance of (ln k, ln d, ln α).
+    pub(crate) fn draw(self, id: &Identified, n: &mut Noise) -> [f64; 3] {
+        match (self, &id.trial_spread) {
+            (Plants::Trials, Some(t)) => {
+                let l = t.cholesky().unwrap_or([[0.0; 3]; 3]);
+                let z = [n.normal(), n.normal(), n.normal()];
+                core::array::from_fn(|i| (t.log_mean[i] + (0..=i).map(|j| l[i][j] * z[j]).sum::<f64>()).exp())
+            }
+            _ => [(id.k, id.k_bound), (id.d, id.d_bound), (id.alpha, id.alpha_bound)]
+                .map(|(v, b)| n.uniform(v - b, v + b)),
+        }
+    }
+
     /// From its name (`bounds` or `trials`).
     pub fn parse(s: &str) -> Result<Self, StudyError> {
         match s {
@@ -311,21 +325,8 @@ impl StudySpec {
     pub fn draw(&self, i: u32) -> Draw {
         let mut n = Noise::new(trial_seed(self.seed, i));
         let id = &self.model.identified;
-        let around = |n: &mut Noise, v: f64, b: f64| n.uniform(v - b, v + b);
         let free = n.uniform(0.0, 1.0) < self.free_share;
-        let [k, d, alpha] = match (self.plants, &id.trial_spread) {
-            (Plants::Trials, Some(t)) => {
-                // x = μ + L·z with z standard normal and L·Lᵀ the covariance (validated, so L exists).
-                let l = t.cholesky().unwrap_or([[0.0; 3]; 3]);
-                let z = [n.normal(), n.normal(), n.normal()];
-                core::array::from_fn(|i| (t.log_mean[i] + (0..=i).map(|j| l[i][j] * z[j]).sum::<f64>()).exp())
-            }
-            _ => [
-                around(&mut n, id.k, id.k_bound),
-                around(&mut n, id.d, id.d_bound),
-                around(&mut n, id.alpha, id.alpha_bound),
-            ],
-        };
+        let [k, d, alpha] = self.plants.draw(id, &mut n);
         Draw {
             free,
             k,

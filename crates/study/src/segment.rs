@@ -57,19 +57,19 @@ pub fn segment_spec(trials: u32, seed: u64, settings: Option<Settings>, model: O
     spec
 }
 
-/// [`segment_spec`] of the settings and model in `files` (read as `StudySpec::from_files` reads them). A plant and a
-/// way of drawing plants are the planar study's, and refused before anything is read: the 2-DOF study draws its own.
+/// [`segment_spec`] of the settings and model in `files` (read as `StudySpec::from_files` reads them), its plants
+/// drawn as `files.plants` says. A lab's plant is the planar study's, and refused before anything is read: the
+/// 2-DOF study draws its own.
 pub fn segment_spec_of(trials: u32, seed: u64, files: crate::StudyFiles) -> Result<StudySpec, crate::StudyError> {
-    if files.plant.is_some() || files.plants != crate::Plants::Bounds {
+    if files.plant.is_some() {
         return Err(crate::StudyError::Setting {
             field: "plant",
-            value: "given (--plant or --plants trials)".into(),
-            expected: "none with --dof 2: a lab's planar plant and plants drawn like the trials are the planar \
-                       study's; the 2-DOF study draws its own",
+            value: "given (--plant)".into(),
+            expected: "none with --dof 2: a lab's planar plant is the planar study's; the 2-DOF study draws its own",
         });
     }
     let planar = StudySpec::from_files(trials, seed, files)?;
-    Ok(segment_spec(trials, seed, Some(planar.settings), Some(planar.model)))
+    Ok(segment_spec(trials, seed, Some(planar.settings), Some(planar.model)).with_plants(files.plants))
 }
 
 /// One trial's draws.
@@ -168,14 +168,13 @@ pub struct SegmentStudy {
 /// The draws of trial `i` of `spec`.
 pub fn draw(spec: &StudySpec, i: u32) -> SegmentDraw {
     let mut n = Noise::new(trial_seed(spec.seed, i));
-    let id = &spec.model.identified;
-    let around = |n: &mut Noise, v: f64, b: f64| n.uniform(v - b, v + b);
     let circle = n.uniform(0.0, 1.0) < spec.free_share;
+    let [k, d, alpha] = spec.plants.draw(&spec.model.identified, &mut n);
     let mut d = SegmentDraw {
         kind: if circle { SegmentTrialKind::Circle } else { SegmentTrialKind::Wall },
-        k: around(&mut n, id.k, id.k_bound),
-        d: around(&mut n, id.d, id.d_bound),
-        alpha: around(&mut n, id.alpha, id.alpha_bound),
+        k,
+        d,
+        alpha,
         regulator: [n.uniform(0.45, 0.95), n.uniform(0.40, 0.90), n.uniform(0.0, 0.03)],
         theta_noise: n.uniform(0.5e-4, 3e-4),
         direction: n.uniform(0.0, std::f64::consts::TAU),

@@ -86,3 +86,18 @@ fn drawing_like_the_trials_is_another_study_and_needs_the_spread() {
     assert!(e.contains("another study"), "{e}");
     assert!(merge(&[shard(&a, 1), shard(&a, 2)]).is_ok());
 }
+
+/// The 2-DOF study draws its plants the same way: a trial's k, d, α are those of the planar study's same trial (one
+/// draw, after the first uniform of the trial's stream), and so differ from the bounds' draws; its spec says how.
+#[test]
+fn the_2dof_study_draws_plants_like_the_trials_too() {
+    let planar = spec(Plants::Trials, 8);
+    let seg = softsmart_study::segment::segment_spec(8, 11, None, Some(planar.model)).with_plants(Plants::Trials);
+    let bounds = seg.clone().with_plants(Plants::Bounds);
+    for i in 0..8 {
+        let (a, b, c) =
+            (softsmart_study::segment::draw(&seg, i), planar.draw(i), softsmart_study::segment::draw(&bounds, i));
+        assert_eq!((a.k, a.d, a.alpha), (b.k, b.d, b.alpha), "trial {i}");
+        assert_ne!((a.k, a.d, a.alpha), (c.k, c.d, c.alpha), "trial {i}");
+    }
+}
