@@ -748,7 +748,8 @@ pub struct TorqueLevel {
     pub latency_s: Spread,
 }
 
-/// SHA-256 of the spec's settings, model, share, trials and seed, and its plant if one was given (hex).
+/// SHA-256 of the spec's settings, model, share, trials and seed, its plant if one was given, and how its plants
+/// are drawn when like the trials (hex).
 pub fn spec_hash(spec: &StudySpec) -> String {
     let fields = (&spec.settings, &spec.model, spec.free_share, spec.trials, spec.seed);
     match (&spec.plant, spec.plants) {
@@ -962,7 +963,7 @@ pub fn merge(shards: &[(String, ShardFile)]) -> Result<(StudySpec, Vec<TrialReco
             return Err(StudyError::Merge {
                 file: name.clone(),
                 message: format!(
-                    "another study than {name0} (seed {} vs {}, or other settings, model, plant or trials)",
+                    "another study than {name0} (seed {} vs {}, or other settings, model, plant, plants or trials)",
                     s.spec.seed, first.spec.seed
                 ),
             });
