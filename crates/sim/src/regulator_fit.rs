@@ -94,12 +94,23 @@ pub fn rms(log: &AuthorsLog, reg: &Regulator) -> f64 {
 
 /// [`rms`] of a record; +∞ for one of fewer than two samples (nothing to fit).
 pub fn rms_of(r: &PressureRecord, reg: &Regulator) -> f64 {
-    let (t, cmd, meas) = (&r.t, &r.commanded, &r.measured);
+    let (t, meas) = (&r.t, &r.measured);
     if t.len() < 2 {
         return f64::INFINITY;
     }
-    let mut p = meas[0];
     let (mut se, mut n) = (0.0, 0usize);
+    lag_model(t, &r.commanded, meas[0], reg, |i, p| {
+        se += ((p - meas[i]) / MPA_PER_PSI).powi(2);
+        n += 1;
+    });
+    (se / n.max(1) as f64).sqrt()
+}
+
+/// The lag model from `p0` at `t[0]`, driven by the commands `cmd` issued at `t`, integrated exactly between rows:
+/// `each(i, p)` is given its pressure at `t[i]`, i ≥ 1. What [`rms_of`] compares with the log, and what the tests'
+/// records are made of.
+fn lag_model(t: &[f64], cmd: &[f64], p0: f64, reg: &Regulator, mut each: impl FnMut(usize, f64)) {
+    let mut p = p0;
     let mut j = 0usize;
     for i in 1..t.len() {
         // The command in force over (t_{i−1}, t_i] is the last one issued at or before t_{i−1} − delay (to within
@@ -112,10 +123,8 @@ pub fn rms_of(r: &PressureRecord, reg: &Regulator) -> f64 {
         let c = c.clamp(reg.p_min, reg.p_max);
         let tau = if c > p { reg.tau_fill } else { reg.tau_vent };
         p = c + (p - c) * (-(t[i] - t[i - 1]) / tau).exp();
-        se += ((p - meas[i]) / MPA_PER_PSI).powi(2);
-        n += 1;
+        each(i, p);
     }
-    (se / n.max(1) as f64).sqrt()
 }
 
 /// Per log (its name and fit), fill, vent, delay and RMS as a text table.
@@ -241,16 +250,7 @@ mod tests {
         let t: Vec<f64> = (0..(seconds / 0.01) as usize).map(|i| i as f64 * 0.01).collect();
         let commanded: Vec<f64> = t.iter().map(|&x| command(x)).collect();
         let mut measured = vec![commanded[0]];
-        let (mut p, mut j) = (commanded[0], 0usize);
-        for i in 1..t.len() {
-            let tc = t[i - 1] - reg.delay + SAME_INSTANT_S;
-            while j + 1 < t.len() && t[j + 1] <= tc {
-                j += 1;
-            }
-            let c = if t[j] <= tc { commanded[j] } else { commanded[0] }.clamp(reg.p_min, reg.p_max);
-            p = c + (p - c) * (-(t[i] - t[i - 1]) / if c > p { reg.tau_fill } else { reg.tau_vent }).exp();
-            measured.push(p);
-        }
+        lag_model(&t, &commanded, commanded[0], reg, |_, p| measured.push(p));
         PressureRecord { t, commanded, measured }
     }
 
