@@ -577,6 +577,9 @@ fn detection_study_on_the_default_class_model() {
     };
     let ((s, records), (st, records_t)) =
         (run("default-class", &[]), run("default-class-trials", &["--plants", "trials"]));
+    let settings = root().join("settings/change-trials.toml");
+    let (sd, _) =
+        run("default-class-trials-discount", &["--plants", "trials", "--settings", settings.to_str().unwrap()]);
     let written: softsmart_model::Model = toml::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
     let _ = std::fs::remove_file(&model);
     let text = std::fs::read_to_string(root().join("settings/identified-sysid.toml")).unwrap();
@@ -623,6 +626,42 @@ fn detection_study_on_the_default_class_model() {
     );
     assert!(block.contains("| change-1deg | none |") && block.contains("| change-2deg | none |"), "{block}");
     expect_block("study-default-class-trials", &block);
+    // The trials' discount: the chosen point is one of its sweeps, and SMART switching with the default `change`
+    // detector discounting the trials' spread (`settings/change-trials.toml`) finds the contacts its bounds' version
+    // missed on the same trials, without a false detection.
+    assert!(dt["detector"].as_str().unwrap().ends_with("-trials"), "{}", dt["detector"]);
+    // README's figures of the discount: α's and d's conditional spreads against the bounds, and the zero-false floor
+    // between the sweep's two lowest points.
+    use softsmart_control::detector::{Discount, Discounts};
+    let (bd, td) = (Discounts::of(&i, Discount::Bounds).unwrap(), Discounts::of(&i, Discount::Trials).unwrap());
+    let said = format!(
+        "On this file that is {:.0} % of α and {:.0} % of d, against the bounds' {:.0} % and {:.0} %.",
+        100.0 * td.input_share,
+        100.0 * td.damping_bound / i.d,
+        100.0 * bd.input_share,
+        100.0 * bd.damping_bound / i.d
+    );
+    assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
+    let points = |name: &str| {
+        let d = st["detectors"].as_array().unwrap().iter().find(|d| d["name"] == name).unwrap().clone();
+        d["operating_points"].as_array().unwrap().clone()
+    };
+    for name in ["change-1deg-trials", "change-2deg-trials"] {
+        let p = points(name);
+        assert!(p[0]["threshold_nm"] == 0.0025 && p[0]["false_detections"].as_u64() > Some(0), "{name}: {}", p[0]);
+    }
+    let p = &points("change-1deg-trials")[1];
+    assert!(p["threshold_nm"] == 0.005 && p["false_detections"] == 0 && p["detected"] == p["contact_trials"], "{p}");
+    let (m, bounds) = (&sd["smart"], &st["smart"]);
+    assert_eq!(m["detector"]["discount"], "trials");
+    assert!(m["false_detections"] == 0 && m["detected"].as_u64() > bounds["detected"].as_u64(), "{m} against {bounds}");
+    let want = format!(
+        "SMART switching with `settings/change-trials.toml`: {}; with its bounds' discount, {}/{}.\n",
+        smart_outcome(m),
+        bounds["detected"],
+        bounds["contact_trials"]
+    );
+    expect_block("study-trials-discount", &want);
 }
 
 /// The block of a study on the default class's model: counts, the chosen point, per detector its point detecting
@@ -903,24 +942,28 @@ fn study_held_out_seeds() {
     for seed in ["8", "9"] {
         let (s, out) = study_seed(&format!("held-out-{seed}"), seed, &[]);
         let _ = std::fs::remove_dir_all(&out);
-        let m = &s["smart"];
-        let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
-        want.push_str(&format!(
-            "- `--seed {seed}`: {}/{} contacts detected, latency p50 {} s, p90 {} s, {} false detections in {} free \
-             trials, back in tracking at the end of {}/{} contact trials, peak force over the trial p50 {} N, max {} N.\n",
-            m["detected"],
-            m["contact_trials"],
-            n(&m["latency_s"]["p50"]),
-            n(&m["latency_s"]["p90"]),
-            m["false_detections"],
-            m["free_trials"],
-            m["back_in_tracking"],
-            m["contact_trials"],
-            n(&m["peak_force_n"]["p50"]),
-            n(&m["peak_force_n"]["max"]),
-        ));
+        want.push_str(&format!("- `--seed {seed}`: {}.\n", smart_outcome(&s["smart"])));
     }
     expect_block("study-held-out", &want);
+}
+
+/// SMART switching, as `study.json`'s `smart` holds it: detections, latency, false detections, release, force.
+fn smart_outcome(m: &Value) -> String {
+    let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
+    format!(
+        "{}/{} contacts detected, latency p50 {} s, p90 {} s, {} false detections in {} free trials, back in tracking \
+         at the end of {}/{} contact trials, peak force over the trial p50 {} N, max {} N",
+        m["detected"],
+        m["contact_trials"],
+        n(&m["latency_s"]["p50"]),
+        n(&m["latency_s"]["p90"]),
+        m["false_detections"],
+        m["free_trials"],
+        m["back_in_tracking"],
+        m["contact_trials"],
+        n(&m["peak_force_n"]["p50"]),
+        n(&m["peak_force_n"]["max"]),
+    )
 }
 
 /// The 2-DOF detection study's line in README (`study detection --dof 2 --trials 100 --seed 1`; 100 trials so

@@ -66,7 +66,70 @@ pub enum Detector {
         memory_angle: f64,
         /// τ̂ − b against θ_d's motion that detects (N·m).
         threshold: f64,
+        /// What the statistic discounts as the model's error: the model file's bounds (default) or its trials'
+        /// spread ([`Discount`]).
+        #[serde(default, skip_serializing_if = "Discount::is_bounds")]
+        discount: Discount,
     },
+}
+
+/// What the `change` detector discounts as the model's error: the share α_m of the input's growth that an actuator
+/// weaker than nominal hides in τ̂, and the |Δd| that a damping error shows at a speed change ([`Discounts`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Discount {
+    /// The model file's bounds, α_m = Δα/α and Δd: each parameter anywhere in its own band, whatever the others.
+    #[default]
+    Bounds,
+    /// The spread of the model file's trials (`identify`'s `[identified.trial_spread]`) about what the other two
+    /// parameters predict: from trial to trial k, d and α rise and fall together (a stiffer trial is also a
+    /// stronger and a more damped one), and a plant scaled as a whole follows θ_d as the nominal one does, quasi-
+    /// statically, hiding nothing of a stall. What is left is α's and d's conditional spread, the standard
+    /// deviation σ of ln α given ln k and ln d (of ln d given ln k and ln α): α_m = e^{zσ} − 1 and
+    /// Δd = d·(e^{zσ} − 1), z = [`TRIAL_DISCOUNT_Z`]. For plants that vary like the trials (`study --plants
+    /// trials`); plants off the trials' pattern (an actuator weaker than its stiffness predicts by more) are not
+    /// discounted.
+    Trials,
+}
+
+impl Discount {
+    /// The default, the bounds (for `skip_serializing_if`).
+    pub fn is_bounds(&self) -> bool {
+        *self == Discount::Bounds
+    }
+}
+
+/// z of the `trials` discount: the two-sided 95 % quantile of a normal, as the bounds' 95 % half-widths.
+pub const TRIAL_DISCOUNT_Z: f64 = 1.96;
+
+/// The discounts in force for a `change` detector, from the settings' model, computed once per controller.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Discounts {
+    /// α_m, at most 1: the share of the input torque's growth discounted.
+    pub input_share: f64,
+    /// Δd (N·m·s/rad): the damping error discounted per unit change of speed.
+    pub damping_bound: f64,
+}
+
+impl Discounts {
+    /// Of the model's identified values as `discount` says; `discount = trials` needs the trials' spread.
+    pub fn of(id: &softsmart_model::Identified, discount: Discount) -> Result<Self, ControlError> {
+        match discount {
+            Discount::Bounds => Ok(Self { input_share: id.alpha_relative_bound().min(1.0), damping_bound: id.d_bound }),
+            Discount::Trials => {
+                let spread = id.trial_spread.ok_or(ControlError::InvalidSetting {
+                    field: "switching.detector.discount",
+                    value: f64::NAN,
+                    expected: "\"bounds\", or a model file with the trials' spread ([identified.trial_spread], which \
+                               `softsmart identify` writes) for \"trials\"",
+                })?;
+                let relative = |i: usize| -> Result<f64, ControlError> {
+                    Ok((TRIAL_DISCOUNT_Z * spread.conditional_log_sd(i)?).exp_m1())
+                };
+                Ok(Self { input_share: relative(2)?.min(1.0), damping_bound: id.d * relative(1)? })
+            }
+        }
+    }
 }
 
 fn positive(field: &'static str, v: f64, expected: &'static str) -> Result<(), ControlError> {
@@ -74,6 +137,20 @@ fn positive(field: &'static str, v: f64, expected: &'static str) -> Result<(), C
 }
 
 impl Detector {
+    /// `change` with memory angle Θ (rad) and `threshold` (N·m), discounting the model file's bounds.
+    pub const fn change(memory_angle: f64, threshold: f64) -> Self {
+        Detector::Change { memory_angle, threshold, discount: Discount::Bounds }
+    }
+
+    /// What it discounts as the model's error: `change`'s setting, the bounds for the others (which discount
+    /// nothing, so that the controller asks nothing of the model file for them).
+    pub fn discount(&self) -> Discount {
+        match *self {
+            Detector::Change { discount, .. } => discount,
+            _ => Discount::Bounds,
+        }
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<(), ControlError> {
         match *self {
@@ -93,7 +170,7 @@ impl Detector {
                 positive("switching.detector.reference_rate", reference_rate, "a rate > 0 rad/s")?;
                 positive("switching.detector.hold", hold, "a duration > 0 s")
             }
-            Detector::Change { memory_angle, threshold } => {
+            Detector::Change { memory_angle, threshold, .. } => {
                 positive("switching.detector.memory_angle", memory_angle, "an angle > 0 rad")?;
                 positive("switching.detector.threshold", threshold, "a torque > 0 N*m")
             }
@@ -164,13 +241,13 @@ pub struct DetectorInput {
 
 impl DetectorInput {
     /// This input with the terms that come from the controller's settings filled in: the damping the law
-    /// leaves to the observer at this θ̇ ([`uncompensated_damping`]), k_w, α_m (at most 1) and |Δd|.
-    pub fn with_settings(self, s: &crate::Settings) -> Self {
+    /// leaves to the observer at this θ̇ ([`uncompensated_damping`]), k_w, and the discounts α_m and |Δd|.
+    pub fn with_settings(self, s: &crate::Settings, discounts: Discounts) -> Self {
         Self {
             damping_torque: uncompensated_damping(s, self.theta_dot),
             observer_gain: s.observer.k_w,
-            input_share: s.model.identified.alpha_relative_bound().min(1.0),
-            damping_bound: s.model.identified.d_bound,
+            input_share: discounts.input_share,
+            damping_bound: discounts.damping_bound,
             ..self
         }
     }
@@ -474,7 +551,7 @@ mod tests {
 
     #[test]
     fn change_follows_the_path_and_sees_a_stall() {
-        let d = Detector::Change { memory_angle: 0.035, threshold: 0.03 };
+        let d = Detector::change(0.035, 0.03);
         let mut s = DetectorState::default();
         // Moving 0.0002 rad a tick with a model-error offset of 0.2 N·m drifting at 0.01 N·m/s (against the
         // motion) for 30 s: b follows per radian, so the residual settles at ρ·Θ/|θ̇| = 0.01 × 0.035/0.02 =
@@ -502,14 +579,14 @@ mod tests {
             ..input(0.14, -0.001)
         };
         assert!((0..100).all(|k| !s.update(&d, &back(k), 0.1, 0.0)), "statistic {}", s.statistic);
-        assert!(Detector::Change { memory_angle: 0.0, threshold: 0.1 }.validate().is_err());
+        assert!(Detector::change(0.0, 0.1).validate().is_err());
     }
 
     #[test]
     fn change_ignores_capture_noise_in_theta() {
         // The same stall, with θ jittering by ±0.0025 rad (inside the play): b holds as it does on a clean θ,
         // so the stall fires on the same tick. With |θ̇|·dt as the path length the jitter would move b.
-        let d = Detector::Change { memory_angle: 0.035, threshold: 0.03 };
+        let d = Detector::change(0.035, 0.03);
         let fire = |jitter: f64| {
             let (mut s, theta) = after_moving(&d, 500, 0.2);
             (1..1000)
@@ -533,7 +610,7 @@ mod tests {
         // damping torque −0.03 N·m. An obstacle stops the arm and takes over that torque: τ̂ stays at 0.23 while
         // the damping term goes to 0. τ̂ alone shows nothing; τ̃ = τ̂ + damping (through the observer's lag,
         // k_w = 10/s) rises by 0.03 N·m against the motion: past 0.02 N·m after −ln(1/3)/10 = 0.11 s.
-        let d = Detector::Change { memory_angle: 0.035, threshold: 0.02 };
+        let d = Detector::change(0.035, 0.02);
         let mut s = DetectorState::default();
         // 2000 ticks (0.4 rad, 11 memory angles): b has forgotten the damping filter's start from rest.
         assert!((0..2000).all(|k| !s.update(
@@ -556,7 +633,7 @@ mod tests {
         // The arm stalls while the input torque grows by 0.1 N·m toward θ_d's motion (negative here). An actuator
         // 40 % weaker than nominal (α_m = 0.4) shows 0.4 of it in τ̂, 0.04 N·m, above the threshold: discounted,
         // no contact. An obstacle that takes all of it shows 0.1 N·m, 0.1 − 0.4 × 0.1 = 0.06 N·m beyond the bound.
-        let d = Detector::Change { memory_angle: 0.035, threshold: 0.03 };
+        let d = Detector::change(0.035, 0.03);
         let run = |seen: f64| {
             let mut s = DetectorState::default();
             (0..200).any(|k| {
@@ -568,9 +645,66 @@ mod tests {
         assert!(run(1.0), "a contact");
     }
 
+    /// `discount = "bounds"` takes α_m = Δα/α and Δd from the model file; `"trials"` the trials' spread given the
+    /// other two parameters, e^{1.96σ} − 1 of α and d·(e^{1.96σ} − 1): on trials whose k, d and α move together
+    /// that is a fraction of the bounds, so the same stall under the same input growth is a contact. A model
+    /// without the spread is refused, naming the setting; the default serializes as before (no `discount`).
+    #[test]
+    fn the_trials_discount_is_the_spread_the_common_scale_leaves() {
+        use softsmart_model::{Identified, TrialSpread};
+        // Nine trials scaled as a whole by 0.6–1.4, each parameter off that scale by up to ±3 %.
+        let fits: Vec<[f64; 3]> = (0..9)
+            .map(|n| {
+                let scale = 0.6 + 0.1 * n as f64;
+                let off = |j: usize| 1.0 + 0.03 * (((n * 7 + j * 3) % 5) as f64 - 2.0) / 2.0;
+                [0.58 * scale * off(0), 1.14 * scale * off(1), 1.72 * scale * off(2)]
+            })
+            .collect();
+        let spread = TrialSpread::of(&fits).unwrap();
+        let id = Identified { trial_spread: Some(spread), ..Identified::default() };
+        let bounds = Discounts::of(&id, Discount::Bounds).unwrap();
+        assert_eq!(bounds, Discounts { input_share: (id.alpha_bound / id.alpha).min(1.0), damping_bound: id.d_bound });
+        let trials = Discounts::of(&id, Discount::Trials).unwrap();
+        let share = (1.96 * spread.conditional_log_sd(2).unwrap()).exp_m1();
+        assert_eq!(trials.input_share, share);
+        assert_eq!(trials.damping_bound, id.d * (1.96 * spread.conditional_log_sd(1).unwrap()).exp_m1());
+        // The common scale spreads α by ±40 %; off it, by at most 3 %.
+        assert!(share < 0.1 && spread.log_cov[2][2].sqrt() > 0.25, "share {share}");
+        // An input that grows by 0.1 N·m while the arm stalls with τ̂ rising by 0.3 of it: within the bounds'
+        // α_m = 0.8 a weak actuator; beyond the trials' share, a contact.
+        let d = Detector::Change { memory_angle: 0.035, threshold: 0.02, discount: Discount::Trials };
+        let stall = |discounts: Discounts| {
+            let (mut s, _) = after_moving(&d, 100, 0.2);
+            (0..300).any(|k| {
+                let grown = 0.1 * (k as f64 / 100.0).min(1.0);
+                let i = DetectorInput {
+                    input_torque: -grown,
+                    input_share: discounts.input_share,
+                    damping_bound: discounts.damping_bound,
+                    ..input(0.2 + 0.3 * grown, 0.001)
+                };
+                s.update(&d, &i, 0.1, 0.0)
+            })
+        };
+        assert!(!stall(bounds), "discounting the bounds");
+        assert!(stall(trials), "discounting the trials' spread");
+        let without = Identified::default();
+        match Discounts::of(&without, Discount::Trials) {
+            Err(ControlError::InvalidSetting { field, .. }) => assert_eq!(field, "switching.detector.discount"),
+            other => panic!("expected the discount refused, got {other:?}"),
+        }
+        assert!(Discounts::of(&without, Discount::Bounds).is_ok());
+        let text = |d: &Detector| toml::to_string(d).unwrap();
+        assert!(!text(&Detector::change(0.035, 0.02)).contains("discount"));
+        assert!(text(&d).contains(r#"discount = "trials""#), "{}", text(&d));
+        assert_eq!(toml::from_str::<Detector>(&text(&d)).unwrap(), d);
+        let e = toml::from_str::<Detector>(&text(&d).replace("trials", "sideways")).unwrap_err().to_string();
+        assert!(e.contains("sideways") && e.contains("bounds"), "{e}");
+    }
+
     #[test]
     fn change_waits_out_transients_floors_and_an_arm_ahead() {
-        let d = Detector::Change { memory_angle: 0.035, threshold: 0.02 };
+        let d = Detector::change(0.035, 0.02);
         // A released arm springing at 0.5 rad/s, with τ̂ stepping by 0.05 N·m: no contact, during the transient or
         // the observer's settling (3/k_w = 0.3 s) after it; after that b has the new level.
         let mut s = DetectorState::default();
@@ -597,7 +731,7 @@ mod tests {
         // θ_d stops (a hold) and the arm, behind it, slows from 0.02 rad/s to rest; a plant whose damping is off
         // by |Δd| = 0.5 N·m·s/rad shows 0.5 × 0.02 = 0.01 N·m of it in τ̂. Discounted: no contact. The same
         // change while θ_d moves on at constant speed (it asked for no speed change) is one.
-        let d = Detector::Change { memory_angle: 0.035, threshold: 0.008 };
+        let d = Detector::change(0.035, 0.008);
         let run = |hold: bool| {
             let (mut s, theta) = after_moving(&d, 300, 0.2);
             (0..300).any(|k| {
@@ -612,7 +746,7 @@ mod tests {
 
     #[test]
     fn compliance_releases_below_the_level_at_half_the_peak_or_once_the_arm_moves_ahead() {
-        let d = Detector::Change { memory_angle: 0.035, threshold: 0.02 };
+        let d = Detector::change(0.035, 0.02);
         let (mut s, _) = after_moving(&d, 100, 0.2);
         // In compliance the contact estimate is c = (τ̂ − b) against the motion, here τ̂ − 0.2. The first 0.3 s
         // (3/k_w) the peak is not counted: a transient of τ̂ there does not set it.

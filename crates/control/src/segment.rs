@@ -487,7 +487,14 @@ fn toward(x: &mut [f64; 2], to: [f64; 2], share: f64) {
 /// The detector parameters of the settings (the `change` detector's).
 fn change_parameters(s: &Settings) -> Result<(f64, f64), ControlError> {
     match s.switching.detector {
-        Detector::Change { memory_angle, threshold } => Ok((memory_angle, threshold)),
+        Detector::Change { memory_angle, threshold, discount: crate::detector::Discount::Bounds } => {
+            Ok((memory_angle, threshold))
+        }
+        Detector::Change { .. } => Err(ControlError::InvalidSetting {
+            field: "switching.detector.discount",
+            value: f64::NAN,
+            expected: "\"bounds\": the 2-DOF vector change detector discounts the model file's bounds",
+        }),
         _ => Err(ControlError::InvalidSetting {
             field: "switching.detector",
             value: f64::NAN,
@@ -1053,6 +1060,19 @@ impl SegmentTask {
 
 #[cfg(test)]
 mod tests {
+    /// The 2-DOF detector discounts the bounds only: `discount = "trials"` is refused, naming the setting.
+    #[test]
+    fn the_2dof_detector_refuses_the_trials_discount() {
+        use crate::detector::{Detector, Discount};
+        let mut s = crate::Settings::default();
+        assert!(super::change_parameters(&s).is_ok());
+        s.switching.detector = Detector::Change { memory_angle: 0.035, threshold: 0.015, discount: Discount::Trials };
+        match super::change_parameters(&s) {
+            Err(crate::ControlError::InvalidSetting { field, .. }) => assert_eq!(field, "switching.detector.discount"),
+            other => panic!("expected the discount refused, got {other:?}"),
+        }
+    }
+
     /// The α share from the baseline's history: α_m until the input has grown by the threshold; a strong
     /// actuator's history (τ̃ along the motion as the input grows, more than the damping error explains) gives 0;
     /// a weak one's, or a history the damping error explains, α_m; in between, the ratio less the damping's part.

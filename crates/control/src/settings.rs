@@ -264,7 +264,7 @@ impl Default for SwitchSettings {
             relatch: Relatch::Current,
             recovery: Recovery::Ramp { rate: 2f64.to_radians(), arrival: 1.0 },
             timing: SwitchTiming::Current,
-            detector: crate::detector::Detector::Change { memory_angle: 0.034_906_585_039_886_59, threshold: 0.015 },
+            detector: crate::detector::Detector::change(0.034_906_585_039_886_59, 0.015),
         }
     }
 }
@@ -438,6 +438,8 @@ impl Settings {
             Recovery::Carrot { step } => positive("switching.recovery.step", step, "a carrot step > 0 rad")?,
         }
         s.detector.validate()?;
+        // `change` with `discount = "trials"` needs the trials' spread in the model file.
+        crate::detector::Discounts::of(&self.model.identified, s.detector.discount())?;
         if s.timing == SwitchTiming::Authors0531 && s.detector != crate::detector::Detector::Threshold {
             return Err(ControlError::InvalidSetting {
                 field: "switching.detector",
@@ -549,6 +551,15 @@ mod tests {
         assert!(matches!(s.validate(), Err(ControlError::InvalidSetting { field: "switching.recovery.rate", .. })));
         let s: Settings = toml::from_str("[law]\ndamping_compensation = 1.5\n").unwrap();
         assert!(s.validate().is_err());
+        // `discount = "trials"` needs the trials' spread, which the paper's model (the default) has none of.
+        let text =
+            "[switching.detector]\nkind = \"change\"\nmemory_angle = 0.035\nthreshold = 0.015\ndiscount = \"trials\"\n";
+        let mut s: Settings = toml::from_str(text).unwrap();
+        assert!(s.model.identified.trial_spread.is_none());
+        assert!(matches!(s.validate(), Err(ControlError::InvalidSetting { field: "switching.detector.discount", .. })));
+        s.model.identified.trial_spread =
+            softsmart_model::TrialSpread::of(&[[0.5, 1.0, 1.5], [0.6, 1.4, 2.0], [0.7, 1.1, 2.6], [0.55, 1.3, 1.9]]);
+        s.validate().unwrap();
         // The control and velocity periods within [1 ms, 1 s]: the ends pass, beyond them each is named.
         for (text, field) in [
             ("period = 1e-9\n", "period"),

@@ -5,7 +5,7 @@
 //! recovery → compliance when |τ̂| > Δ_th1 (its own threshold); recovery → tracking when |e| < e_th.
 //! z is not reset on a switch.
 
-use crate::detector::{DetectorInput, DetectorState};
+use crate::detector::{DetectorInput, DetectorState, Discounts};
 use crate::law::{Front, allocate};
 use crate::ndob::{Observer, input_torque, telemetry};
 use crate::settings::{Latch, Recovery, Relatch, SwitchTiming};
@@ -33,6 +33,8 @@ pub struct Smart {
     switches: u64,
     /// The contact detector's state (tracking only).
     det: DetectorState,
+    /// What the detector discounts as the model's error, from the settings' model (computed once).
+    discounts: Discounts,
     /// The input u of the previous tick (MPa), for the kinematic detector.
     u_prev: f64,
     /// The previous tick's input torque M·b·u_in (N·m), for the `change` detector.
@@ -59,6 +61,7 @@ impl Smart {
             tau_prev: 0.0,
             switches: 0,
             det: DetectorState::default(),
+            discounts: Discounts::of(&settings.model.identified, settings.switching.detector.discount())?,
             u_prev: 0.0,
             input_torque_prev: 0.0,
             floor_prev: false,
@@ -181,7 +184,7 @@ impl Controller for Smart {
                     input_at_floor: self.floor_prev,
                     ..DetectorInput::default()
                 }
-                .with_settings(&self.settings);
+                .with_settings(&self.settings, self.discounts);
                 let th = (sw.tracking_to_compliance_tau, sw.tracking_to_compliance_error);
                 let rearms = crate::detector::rearms_in_recovery(&sw.detector);
                 let next = match self.mode {

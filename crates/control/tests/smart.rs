@@ -212,7 +212,7 @@ fn each_detector_detects_the_wall_and_nothing_in_free_motion() {
             Detector::Stall { stall_rate, reference_rate, hold } => format!(
                 "[switching.detector]\nkind = \"stall\"\nstall_rate = {stall_rate}\nreference_rate = {reference_rate}\nhold = {hold}\n"
             ),
-            Detector::Change { memory_angle, threshold } => format!(
+            Detector::Change { memory_angle, threshold, .. } => format!(
                 "[switching.detector]\nkind = \"change\"\nmemory_angle = {memory_angle}\nthreshold = {threshold}\n"
             ),
         };

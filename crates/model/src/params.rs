@@ -152,6 +152,20 @@ impl TrialSpread {
         Ok(l)
     }
 
+    /// The standard deviation of ln k (`i` = 0), ln d (1) or ln α (2) given the other two: how far a trial's
+    /// parameter moves off what the others' values predict, √(Σ_ii − Σ_i,o·Σ_oo⁻¹·Σ_o,i) (the Schur complement;
+    /// the last pivot of the Cholesky factor with `i` ordered last). 0 for a parameter the others determine.
+    pub fn conditional_log_sd(&self, i: usize) -> Result<f64, ModelError> {
+        let order = match i {
+            0 => [1, 2, 0],
+            1 => [0, 2, 1],
+            _ => [0, 1, 2],
+        };
+        let c = &self.log_cov;
+        let permuted = Self { log_cov: order.map(|r| order.map(|col| c[r][col])), ..*self };
+        Ok(permuted.cholesky()?[2][2])
+    }
+
     /// Checks every field; returns the first wrong one.
     pub fn validate(&self) -> Result<(), ModelError> {
         if self.trials < 2 {
@@ -259,5 +273,34 @@ mod tests {
         assert!(matches!(err, ModelError::InvalidParameter { field: "identified.trial_spread.log_cov", .. }), "{err}");
         let id = Identified { trial_spread: Some(bad), ..Identified::default() };
         assert!(id.validate().is_err());
+    }
+
+    /// The conditional spread is the Schur complement Σ_ii − Σ_io·Σ_oo⁻¹·Σ_oi, by hand for each parameter (to
+    /// 10⁻¹⁵); independent parameters keep their own spread; one the others determine has none.
+    #[test]
+    fn a_conditional_spread_is_what_the_other_two_leave() {
+        let s = TrialSpread::of(&[[0.5, 1.0, 1.5], [0.6, 1.4, 2.0], [0.7, 1.1, 2.6], [0.55, 1.3, 1.9]]).unwrap();
+        let c = s.log_cov;
+        for i in 0..3 {
+            let [a, b] = match i {
+                0 => [1, 2],
+                1 => [0, 2],
+                _ => [0, 1],
+            };
+            let det = c[a][a] * c[b][b] - c[a][b] * c[b][a];
+            // Σ_oo⁻¹·Σ_oi by Cramer's rule.
+            let x = [(c[a][i] * c[b][b] - c[a][b] * c[b][i]) / det, (c[a][a] * c[b][i] - c[b][a] * c[a][i]) / det];
+            let schur = c[i][i] - c[i][a] * x[0] - c[i][b] * x[1];
+            let sd = s.conditional_log_sd(i).unwrap();
+            assert!((sd * sd - schur).abs() < 1e-15 && sd < c[i][i].sqrt(), "{i}: {sd} against {schur}");
+        }
+        let independent = TrialSpread { log_cov: [[0.04, 0.0, 0.0], [0.0, 0.09, 0.0], [0.0, 0.0, 0.16]], ..s };
+        for (i, sd) in [0.2, 0.3, 0.4].into_iter().enumerate() {
+            assert!((independent.conditional_log_sd(i).unwrap() - sd).abs() < 1e-15);
+        }
+        // ln α = ln k + ln d exactly: α is determined by k and d (and each of them by the other two).
+        let fits = [[0.5, 1.0, 0.5], [0.6, 1.4, 0.84], [0.7, 1.1, 0.77], [0.55, 1.3, 0.715]];
+        let determined = TrialSpread::of(&fits).unwrap();
+        assert!((0..3).all(|i| determined.conditional_log_sd(i).unwrap() < 1e-7));
     }
 }

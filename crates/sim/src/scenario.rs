@@ -233,6 +233,13 @@ pub fn load_settings(path: &Path) -> Result<Settings, SimError> {
     load_toml(path, "settings", Settings::validate)
 }
 
+/// Reads a settings file that will run on `model` (a model file given beside it), and validates it so: its own
+/// `[model]` is replaced, so that what the settings ask of the model (a `change` detector's `discount = "trials"`
+/// needs the trials' spread) is checked against the model they will run on.
+pub fn load_settings_for(path: &Path, model: &softsmart_model::Model) -> Result<Settings, SimError> {
+    load_toml(path, "settings", |s: &Settings| Settings { model: *model, ..*s }.validate())
+}
+
 /// Reads a TOML file of `what` (unknown fields rejected) and validates it with `check`; errors name the file.
 fn load_toml<T: serde::de::DeserializeOwned, E: std::fmt::Display>(
     path: &Path,

@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use softsmart_control::detector::{Detector, DetectorInput, DetectorState};
+use softsmart_control::detector::{Detector, DetectorInput, DetectorState, Discount, Discounts};
 use softsmart_control::{ReferenceSpec, Settings};
 use softsmart_model::{Identified, Model};
 use softsmart_nodes::{Executor, Nanos, Observer, SimClock, nanos, secs};
@@ -190,6 +190,9 @@ const TAU_THRESHOLDS: &[f64] = &[0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.10, 0.12,
 const CUSUM_THRESHOLDS: &[f64] = &[0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.08, 0.12, 0.2, 0.3, 0.5];
 const STALL_HOLDS: &[f64] = &[0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0];
 const CHANGE_THRESHOLDS: &[f64] = &[0.01, 0.015, 0.0175, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.06, 0.08, 0.1, 0.15];
+/// The trials' discount subtracts less, so its zero-false floor can lie below the bounds' sweep: three lower points.
+const CHANGE_TRIAL_THRESHOLDS: &[f64] =
+    &[0.0025, 0.005, 0.0075, 0.01, 0.015, 0.0175, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.06, 0.08, 0.1, 0.15];
 
 /// The detectors compared (each a setting of SMART, `softsmart_control::detector`).
 pub fn sweeps() -> Vec<Sweep> {
@@ -209,17 +212,39 @@ pub fn sweeps() -> Vec<Sweep> {
         },
         Sweep {
             name: "change-1deg",
-            detector: Detector::Change { memory_angle: 1f64.to_radians(), threshold: 1.0 },
+            detector: Detector::change(1f64.to_radians(), 1.0),
             thresholds: CHANGE_THRESHOLDS.to_vec(),
             unit: "N*m",
         },
         Sweep {
             name: "change-2deg",
-            detector: Detector::Change { memory_angle: 2f64.to_radians(), threshold: 1.0 },
+            detector: Detector::change(2f64.to_radians(), 1.0),
             thresholds: CHANGE_THRESHOLDS.to_vec(),
             unit: "N*m",
         },
     ]
+}
+
+/// The detectors compared on plants drawn as `plants` says: [`sweeps`], and on plants drawn like the trials also
+/// `change` discounting the trials' spread instead of the bounds (`discount = "trials"`), the discount that
+/// matches those draws.
+pub fn sweeps_for(plants: Plants) -> Vec<Sweep> {
+    let mut all = sweeps();
+    if plants == Plants::Trials {
+        for (name, degrees) in [("change-1deg-trials", 1f64), ("change-2deg-trials", 2.0)] {
+            all.push(Sweep {
+                name,
+                detector: Detector::Change {
+                    memory_angle: degrees.to_radians(),
+                    threshold: 1.0,
+                    discount: Discount::Trials,
+                },
+                thresholds: CHANGE_TRIAL_THRESHOLDS.to_vec(),
+                unit: "N*m",
+            });
+        }
+    }
+    all
 }
 
 /// The draws of one trial.
@@ -498,6 +523,8 @@ struct Recorder {
     u_prev: f64,
     /// The controller's settings (the damping and observer gain the detectors read).
     settings: Settings,
+    /// What each sweep's detector discounts as the model's error.
+    discounts: Vec<Discounts>,
     /// The last tick's input torque (N·m), as SMART passes its detector.
     input_torque_prev: f64,
     /// The last tick's chamber-1 command was clamped up to p_min, as SMART passes its detector.
@@ -533,12 +560,12 @@ impl Observer<SimGraph> for Recorder {
             input_torque: self.input_torque_prev,
             input_at_floor: self.floor_prev,
             ..DetectorInput::default()
-        }
-        .with_settings(&self.settings);
+        };
         self.floor_prev = out.controller_command.is_some_and(|c| c.clamp == softsmart_model::allocation::Clamp::Low);
         self.u_prev = tm.u;
         self.input_torque_prev = tm.input_torque;
         for (k, sw) in self.sweeps.iter().enumerate() {
+            let inp = inp.with_settings(&self.settings, self.discounts[k]);
             let (stat, armed) = self.states[k].observe(&sw.detector, &inp, self.e_th);
             if armed {
                 for (j, th) in sw.thresholds.iter().enumerate() {
@@ -553,7 +580,7 @@ impl Observer<SimGraph> for Recorder {
 
 /// Runs trial `i` of the study.
 pub fn run_trial(spec: &StudySpec, i: u32) -> Result<TrialRecord, StudyError> {
-    run_trial_with(spec, i, sweeps())
+    run_trial_with(spec, i, sweeps_for(spec.plants))
 }
 
 /// Runs trial `i` of the study for the detectors and thresholds of `sweeps`.
@@ -561,7 +588,17 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
     let ls = spec.scenario(i);
     let failed = |error| StudyError::Trial { trial: i, seed: spec.seed, error };
     let mut g = SimGraph::build_with(&ls, 0, &RunOptions::default(), None, Links::memory()).map_err(failed)?;
+    let discounts = sweeps
+        .iter()
+        .map(|sw| Discounts::of(&spec.settings.model.identified, sw.detector.discount()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| StudyError::Setting {
+            field: "model.identified.trial_spread",
+            value: e.to_string(),
+            expected: "the trials' spread for a `change` detector with discount = \"trials\"",
+        })?;
     let mut rec = Recorder {
+        discounts,
         states: vec![DetectorState::default(); sweeps.len()],
         sweeps: sweeps.clone(),
         e_th: spec.settings.switching.tracking_to_compliance_error,
@@ -824,7 +861,7 @@ pub(crate) fn unreached<'a>(spec: &StudySpec, recs: impl IntoIterator<Item = &'a
 pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Study {
     let mut recs: Vec<&TrialRecord> = records.iter().collect();
     recs.sort_by_key(|r| r.index);
-    let detectors: Vec<DetectorPoints> = sweeps()
+    let detectors: Vec<DetectorPoints> = sweeps_for(spec.plants)
         .iter()
         .enumerate()
         .map(|(k, sw)| DetectorPoints {
@@ -1136,9 +1173,12 @@ impl StudySpec {
     /// The spec of `trials` trials of `seed` read from `files`, validated: an invalid spec is an error naming the
     /// model and plant files it came from.
     pub fn from_files(trials: u32, seed: u64, files: StudyFiles) -> Result<Self, StudyError> {
-        use softsmart_sim::scenario::{load_model, load_plant, load_settings};
-        let settings = files.settings.map(load_settings).transpose()?;
-        let spec = Self::new(trials, seed, settings, files.model.map(load_model).transpose()?)
+        use softsmart_sim::scenario::{load_model, load_plant, load_settings_for};
+        let model = files.model.map(load_model).transpose()?;
+        // The settings run on the study's model (the model file's, else the default), and are checked on it.
+        let on = model.unwrap_or_else(identified_sysid);
+        let settings = files.settings.map(|p| load_settings_for(p, &on)).transpose()?;
+        let spec = Self::new(trials, seed, settings, model)
             .with_plant(files.plant.map(load_plant).transpose()?)
             .with_plants(files.plants);
         spec.validate().map_err(|error| {

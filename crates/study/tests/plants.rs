@@ -101,3 +101,81 @@ fn the_2dof_study_draws_plants_like_the_trials_too() {
         assert_ne!((a.k, a.d, a.alpha), (c.k, c.d, c.alpha), "trial {i}");
     }
 }
+
+/// On plants drawn like the trials the study also sweeps `change` discounting the trials' spread
+/// (`discount = "trials"`); on the bounds' plants it does not. The trials' discount is smaller here (the trials
+/// move together), so on every trial and threshold it fires no later than the bounds' (an invariant: it subtracts
+/// less from the same statistic); what is not given is how it does: on these 60 trials SMART switching with it
+/// detects more contacts than with the bounds' discount, and fires in no free trial.
+#[test]
+fn the_trials_discount_is_swept_on_plants_like_the_trials() {
+    use softsmart_control::detector::{Detector, Discount};
+    let names = |p| softsmart_study::sweeps_for(p).iter().map(|s| s.name).collect::<Vec<_>>();
+    assert_eq!(names(Plants::Bounds), softsmart_study::sweeps().iter().map(|s| s.name).collect::<Vec<_>>());
+    assert_eq!(names(Plants::Trials)[5..], ["change-1deg-trials", "change-2deg-trials"]);
+    let s = spec(Plants::Trials, 60);
+    let recs = run(&s, Shard { index: 1, count: 1 }, &|| {}).unwrap();
+    let sweeps = softsmart_study::sweeps_for(Plants::Trials);
+    for (bounds, trials) in [(3, 5), (4, 6)] {
+        assert_eq!(sweeps[trials].detector.discount(), Discount::Trials);
+        for r in &recs {
+            for (b, t) in r.fired[bounds].iter().zip(&r.fired[trials]) {
+                assert!(t.is_some() || b.is_none(), "trial {}: the bounds' fired, the trials' not", r.index);
+                if let (Some(b), Some(t)) = (b, t) {
+                    assert!(t <= b, "trial {}: {t} after {b}", r.index);
+                }
+            }
+        }
+    }
+    let smart = |discount| {
+        let mut settings = s.settings;
+        if let Detector::Change { discount: d, .. } = &mut settings.switching.detector {
+            *d = discount;
+        }
+        let spec = StudySpec::new(60, 11, Some(settings), Some(s.model)).with_plants(Plants::Trials);
+        let recs = run(&spec, Shard { index: 1, count: 1 }, &|| {}).unwrap();
+        softsmart_study::aggregate(&spec, "1/1", &recs).smart
+    };
+    let (bounds, trials) = (smart(Discount::Bounds), smart(Discount::Trials));
+    assert_eq!(trials.detector.discount(), Discount::Trials);
+    assert!(trials.detected > bounds.detected && trials.false_detections == 0, "{bounds:?} against {trials:?}");
+    eprintln!(
+        "SMART detects {}/{} discounting the bounds, {}/{} the trials",
+        bounds.detected, bounds.contact_trials, trials.detected, trials.contact_trials
+    );
+}
+
+/// `settings/change-trials.toml` is SMART's default detector with only the discount changed, checked against the
+/// model it runs on: with a model file carrying the trials' spread it loads; with one without, it is refused,
+/// naming the settings file and the setting.
+#[test]
+fn the_trials_discount_settings_need_a_model_with_the_spread() {
+    use softsmart_control::detector::{Detector, Discount};
+    use softsmart_study::StudyFiles;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let settings = root.join("settings/change-trials.toml");
+    let dir = std::env::temp_dir().join(format!("softsmart-trials-discount-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (with, without) = (dir.join("with.toml"), dir.join("without.toml"));
+    let model = spec(Plants::Trials, 1).model;
+    std::fs::write(&with, toml::to_string(&model).unwrap()).unwrap();
+    let bare = softsmart_model::Model {
+        identified: softsmart_model::Identified { trial_spread: None, ..model.identified },
+        ..model
+    };
+    std::fs::write(&without, toml::to_string(&bare).unwrap()).unwrap();
+    fn files<'a>(settings: &'a std::path::Path, model: &'a std::path::Path) -> StudyFiles<'a> {
+        StudyFiles { settings: Some(settings), model: Some(model), plant: None, plants: Plants::Trials }
+    }
+    let s = StudySpec::from_files(10, 1, files(&settings, &with)).unwrap();
+    let default = softsmart_study::default_settings();
+    assert_eq!(s.settings.switching.detector.discount(), Discount::Trials);
+    let Detector::Change { memory_angle, threshold, .. } = s.settings.switching.detector else { panic!() };
+    assert_eq!(Detector::change(memory_angle, threshold), default.switching.detector);
+    assert_eq!(s.settings.observer, default.observer);
+    let e = StudySpec::from_files(10, 1, StudyFiles { plants: Plants::Bounds, ..files(&settings, &without) })
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("change-trials.toml") && e.contains("switching.detector.discount"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
