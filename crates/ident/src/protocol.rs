@@ -473,6 +473,17 @@ impl Identification {
             "pooled correlations (log k, log d, log alpha): k-d {:.3}, k-alpha {:.3}, d-alpha {:.3}",
             c[0][1], c[0][2], c[1][2]
         );
+        // The trials' spread the model file carries, and what of it the other two parameters leave: what the
+        // `change` detector's `discount = "trials"` takes (2 sd, `softsmart_control::detector::Discounts`).
+        let fits: Vec<[f64; 3]> = rep.per_trial.iter().map(|f| [f.params.k, f.params.d, f.params.alpha]).collect();
+        if let Some(t) = softsmart_model::TrialSpread::of(&fits) {
+            let sd = |i: usize| format!("{:.3}", t.log_cov[i][i].sqrt());
+            let _ = write!(s, "trials' spread (sd of log k, log d, log alpha): {} {} {}", sd(0), sd(1), sd(2));
+            if let (Ok(k), Ok(d), Ok(a)) = (t.conditional_log_sd(0), t.conditional_log_sd(1), t.conditional_log_sd(2)) {
+                let _ = write!(s, "; given the other two {k:.3} {d:.3} {a:.3}");
+            }
+            let _ = writeln!(s);
+        }
         if let Some(classes) = &self.classes {
             let _ = writeln!(
                 s,

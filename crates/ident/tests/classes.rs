@@ -141,4 +141,11 @@ fn the_per_trial_fits_hold_the_class_terms_at_the_pooled_fit() {
     assert!((t.log_mean[0] - truth.k.ln()).abs() < 0.03 && t.trials == 3, "{t:?}");
     let back: softsmart_model::Model = toml::from_str(&toml::to_string(&id.model).unwrap()).unwrap();
     assert_eq!(back.identified.trial_spread, b.trial_spread);
+    // The text report gives the spread's standard deviations, and what the other two parameters leave of them.
+    let text = id.text_report(&["a", "b", "c"]);
+    let sd = |i: usize| t.log_cov[i][i].sqrt();
+    let line = format!("trials' spread (sd of log k, log d, log alpha): {:.3} {:.3} {:.3}", sd(0), sd(1), sd(2));
+    assert!(text.contains(&line), "{text}");
+    let given = |i: usize| t.conditional_log_sd(i).unwrap();
+    assert!(text.contains(&format!("; given the other two {:.3} {:.3} {:.3}\n", given(0), given(1), given(2))));
 }
