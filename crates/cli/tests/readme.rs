@@ -578,8 +578,18 @@ fn detection_study_on_the_default_class_model() {
     let ((s, records), (st, records_t)) =
         (run("default-class", &[]), run("default-class-trials", &["--plants", "trials"]));
     let settings = root().join("settings/change-trials.toml");
-    let (sd, _) =
-        run("default-class-trials-discount", &["--plants", "trials", "--settings", settings.to_str().unwrap()]);
+    let discounted =
+        ["--model", model.to_str().unwrap(), "--plants", "trials", "--settings", settings.to_str().unwrap()];
+    let (sd, _) = run("default-class-trials-discount", &discounted[2..]);
+    // The same on two seeds the sweep's point was not chosen on.
+    let held_out: Vec<(&str, Value)> = ["8", "9"]
+        .into_iter()
+        .map(|seed| {
+            let (s, out) = study_seed(&format!("default-class-trials-discount-{seed}"), seed, &discounted);
+            let _ = std::fs::remove_dir_all(&out);
+            (seed, s)
+        })
+        .collect();
     let written: softsmart_model::Model = toml::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
     let _ = std::fs::remove_file(&model);
     let text = std::fs::read_to_string(root().join("settings/identified-sysid.toml")).unwrap();
@@ -662,6 +672,51 @@ fn detection_study_on_the_default_class_model() {
         bounds["contact_trials"]
     );
     expect_block("study-trials-discount", &want);
+    let (name, threshold) = (dt["detector"].as_str().unwrap(), &dt["threshold_nm"]);
+    let mut want = String::new();
+    for (seed, s) in &held_out {
+        let det = s["detectors"].as_array().unwrap().iter().find(|d| d["name"] == name).unwrap();
+        let p = det["operating_points"].as_array().unwrap().iter().find(|p| &p["threshold_nm"] == threshold).unwrap();
+        // README's prose after the block: the point detects every contact without a false detection, the file at
+        // the default threshold misses a few, later.
+        let sm = &s["smart"];
+        assert!(p["detected"] == p["contact_trials"] && p["false_detections"] == 0, "seed {seed}: {p}");
+        assert!(
+            sm["detected"].as_u64() < sm["contact_trials"].as_u64()
+                && f(&sm["latency_s"]["p50"]) > f(&p["latency_s"]["p50"])
+        );
+        want.push_str(&format!(
+            "- `--seed {seed}`: `{name}` at {}; SMART switching with `settings/change-trials.toml`: {}.\n",
+            point_line(p),
+            smart_outcome(&s["smart"])
+        ));
+    }
+    expect_block("study-trials-discount-held-out", &want);
+    // README's prose quotes the chosen point and the file's outcome, and the file's false detections on the
+    // default study's box of plants.
+    let said = readme().replace('\n', " ");
+    let n = |v: &Value| format!("{:.2}", f(v));
+    for quote in [
+        format!(
+            "in a median {} s and at {} N at most until detection",
+            n(&dt["latency_s"]["p50"]),
+            n(&dt["peak_force_n"]["max"])
+        ),
+        format!(
+            "detects later (a median {} s) and lets the arm press harder (up to {} N)",
+            n(&m["latency_s"]["p50"]),
+            n(&m["peak_force_n"]["max"])
+        ),
+    ] {
+        assert!(said.contains(&quote), "README should say {quote:?}");
+    }
+    let (b, out) = study("box-trials-discount", &["--settings", settings.to_str().unwrap()]);
+    let _ = std::fs::remove_dir_all(&out);
+    let quote = format!(
+        "gives SMART {} false detections in {} free trials, against none with the bounds' discount",
+        b["smart"]["false_detections"], b["smart"]["free_trials"]
+    );
+    assert!(said.contains(&quote) && b["smart"]["false_detections"].as_u64() > Some(0), "README should say {quote:?}");
 }
 
 /// The block of a study on the default class's model: counts, the chosen point, per detector its point detecting

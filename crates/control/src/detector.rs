@@ -19,7 +19,8 @@
 //!   θ_d changes direction. The statistic is (τ̃ − b) against θ_d's direction of motion, less what the model's
 //!   bounds explain: α_m = Δα/α (eq. 7) times the growth of the input torque M·b·u toward θ_d's motion (a weak
 //!   actuator hides that share of its input in τ̂, as a contact would while the arm stalls), and |Δd| times the
-//!   change of the arm's speed that θ_d asked for (slowing into a hold). Without contact τ̂ carries the model
+//!   change of the arm's speed that θ_d asked for (slowing into a hold); with `discount = "trials"` both come from the
+//!   model file's trial spread instead ([`Discount::Trials`]). Without contact τ̂ carries the model
 //!   error of a plant off the nominal one (Δk·θ + Δα·u + Δd·θ̇), large (up to ≈ 0.2 N·m over the identified
 //!   spread) but mostly a function of the configuration: moving b with the configuration leaves a residual of
 //!   about (dτ̂/dθ)·Θ, while an obstacle that stops the arm freezes b and its whole torque shows. No error gate
@@ -83,8 +84,9 @@ pub enum Discount {
     Bounds,
     /// The spread of the model file's trials (`identify`'s `[identified.trial_spread]`) about what the other two
     /// parameters predict: from trial to trial k, d and α rise and fall together (a stiffer trial is also a
-    /// stronger and a more damped one), and a plant scaled as a whole follows θ_d as the nominal one does, quasi-
-    /// statically, hiding nothing of a stall. What is left is α's and d's conditional spread, the standard
+    /// stronger and a more damped one), and a plant whose k, d and α are scaled as a whole differs from the
+    /// nominal one only through the terms the scale leaves alone (weight, inertia): it does not lag θ_d as an
+    /// actuator weak for its stiffness does. What is left is α's and d's conditional spread, the standard
     /// deviation σ of ln α given ln k and ln d (of ln d given ln k and ln α): α_m = e^{zσ} − 1 and
     /// Δd = d·(e^{zσ} − 1), z = [`TRIAL_DISCOUNT_Z`]. For plants that vary like the trials (`study --plants
     /// trials`); plants off the trials' pattern (an actuator weaker than its stiffness predicts by more) are not
