@@ -254,6 +254,10 @@ fn regulator_fit_ranges() {
     let all = if u_sysid == sysid_fits.len() { "all nine".to_string() } else { format!("{u_sysid} of the nine") };
     let said = format!("({all} excitation trials, {u_0531} of the nine `0531` logs)");
     assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
+    // And the longest delay an excitation trial's flat valley gave.
+    let wander = sysid_fits.iter().map(|x| f(&x["delay"])).fold(0.0, f64::max);
+    let said = format!("(an excitation trial's fit wanders to {:.0} ms;", 1e3 * wander);
+    assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
 }
 
 /// The identification table (`identify --leave-one-out`) and the validation figures (`validate`).

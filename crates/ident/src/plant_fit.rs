@@ -57,10 +57,14 @@ pub struct PlantFit {
     /// The capture's θ noise (rad, the largest of the logs'): the least rise that counts.
     pub theta_noise_rad: f64,
     /// Fill, vent (s) and delay (s) of the regulator: the medians of the `regulators` that resolve it
-    /// (`RegulatorFit::resolved`), or the base plant's if none does.
+    /// (`RegulatorFit::resolved`), or the base plant's if none does; the delay the base plant's also where none of
+    /// them pins it ([`PlantFit::delay_pinned`]).
     pub regulator: [f64; 3],
     /// Per log, the regulator's own fit.
     pub regulators: Vec<RegulatorFit>,
+    /// Whether a log that resolves the regulator also pins its delay (`RegulatorFit::delay_pinned`); if none
+    /// does, the delay is the base plant's.
+    pub delay_pinned: bool,
     /// The cost at the fitted plant ([`cost`], rad).
     pub cost_rad: f64,
     /// Cost evaluations.
@@ -201,6 +205,30 @@ impl CostFunction for Damping<'_> {
     }
 }
 
+/// The plant's regulator from the logs' own fits: fill and vent the medians over the logs that resolve them, the
+/// delay the median over those logs if one of them pins it; what no log resolves (pins) stays `base`'s.
+pub fn regulator_of(fits: &[RegulatorFit], base: &Regulator) -> Regulator {
+    let seen: Vec<&RegulatorFit> = fits.iter().filter(|r| r.resolved).collect();
+    if seen.is_empty() {
+        return *base;
+    }
+    let of = |v: fn(&RegulatorFit) -> f64| median(seen.iter().map(|r| v(r)).collect());
+    Regulator {
+        tau_fill: of(|r| r.tau_fill),
+        tau_vent: of(|r| r.tau_vent),
+        // The delay only where a log pins it: one that does not (10 ms either way within the sensing noise) fits
+        // any delay along a flat valley, such as an excitation trial's 165 ms, so logs none of which pin it keep
+        // the base's. Where some do, the median is over every resolving log (its robustness takes the others).
+        delay: if delay_pinned(fits) { of(|r| r.delay) } else { base.delay },
+        ..*base
+    }
+}
+
+/// Whether a log that resolves the regulator also pins its delay.
+fn delay_pinned(fits: &[RegulatorFit]) -> bool {
+    fits.iter().any(|r| r.resolved && r.delay_pinned())
+}
+
 /// Fits the regulator of `base` to every log and its damping at speed to the closed-loop ones (at least one).
 pub fn fit_plant(all: &[FitLog], base: &PlantParams) -> Result<PlantFit, IdentError> {
     if all.is_empty() {
@@ -212,13 +240,7 @@ pub fn fit_plant(all: &[FitLog], base: &PlantParams) -> Result<PlantFit, IdentEr
     if logs.is_empty() {
         return Err(IdentError::NoClosedLoop { logs: all.len() });
     }
-    let mut plant = *base;
-    let seen: Vec<&RegulatorFit> = regulators.iter().filter(|r| r.resolved).collect();
-    if !seen.is_empty() {
-        plant.regulator.tau_fill = median(seen.iter().map(|r| r.tau_fill).collect());
-        plant.regulator.tau_vent = median(seen.iter().map(|r| r.tau_vent).collect());
-        plant.regulator.delay = median(seen.iter().map(|r| r.delay).collect());
-    }
+    let plant = PlantParams { regulator: regulator_of(&regulators, &base.regulator), ..*base };
     let problem = Damping { logs, base: plant };
     let x0 = vec![base.fast_damping.ln(), base.damping_knee.ln()];
     // The initial simplex: the base and a step of ln 2 along each axis.
@@ -254,6 +276,7 @@ pub fn fit_plant(all: &[FitLog], base: &PlantParams) -> Result<PlantFit, IdentEr
         damping_rise_rad,
         theta_noise_rad: noise_rad,
         regulator: [plant.regulator.tau_fill, plant.regulator.tau_vent, plant.regulator.delay],
+        delay_pinned: delay_pinned(&regulators),
         regulators,
         cost_rad,
         evaluations,
@@ -363,6 +386,12 @@ impl KFold {
                     "  the regulator from {seen} of the {} logs (the others do not resolve its fill and vent{})",
                     f.regulators.len(),
                     if seen == 0 { "; the base plant's kept" } else { "" }
+                );
+            }
+            if seen > 0 && !f.delay_pinned {
+                let _ = writeln!(
+                    s,
+                    "  the delay is the base plant's: no log that resolves the regulator pins it (10 ms either way moves the RMS by less than the sensing noise)"
                 );
             }
             if f.damping == DampingStatus::Unresolved {

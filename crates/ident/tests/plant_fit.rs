@@ -108,7 +108,8 @@ fn open_loop_trials_fit_the_regulator_and_not_the_damping() {
 }
 
 /// A log that does not pin the regulator (its command held, so neither time constant acts) is left out of the
-/// regulator's medians: the plant's is the other log's, as fitted alone, and the table says so.
+/// regulator's medians: the plant's is the other log's, as fitted alone, and the table says so; that log does not
+/// pin its delay, so the delay stays the base's, and the table says that too.
 #[test]
 fn a_log_that_does_not_resolve_the_regulator_is_left_out_of_it() {
     let authors = AuthorsControllers::compiled();
@@ -129,7 +130,40 @@ fn a_log_that_does_not_resolve_the_regulator_is_left_out_of_it() {
     let r = &both.all.regulators;
     assert!(!r[0].resolved && r[1].resolved, "{r:?}");
     assert_eq!(both.all.regulator, alone.regulator);
-    assert_eq!(both.all.regulator, [r[1].tau_fill, r[1].tau_vent, r[1].delay]);
+    // This log's pressures do not pin the delay (10 ms either way within the sensing noise): the base's is kept.
+    assert!(!r[1].delay_pinned() && !both.all.delay_pinned, "{r:?}");
+    assert_eq!(both.all.regulator, [r[1].tau_fill, r[1].tau_vent, base.regulator.delay]);
     let text = both.text_table();
     assert!(text.contains("the regulator from 1 of the 2 logs"), "{text}");
+    assert!(text.contains("the delay is the base plant's: no log that resolves the regulator pins it"), "{text}");
+}
+
+/// The plant's regulator from the logs' own fits: fill and vent the medians of the logs that resolve them; the
+/// delay their median only if one of them pins it (an excitation trial's flat valley gave 165 ms), the base's
+/// otherwise; and the base's wholly when no log resolves the regulator.
+#[test]
+fn the_delay_comes_only_from_logs_that_pin_it() {
+    use softsmart_ident::plant_fit::regulator_of;
+    use softsmart_sim::regulator_fit::{PRESSURE_NOISE_PSI, RegulatorFit};
+    let base = PlantParams::default().regulator;
+    let fit = |tau: f64, delay: f64, resolved: bool, delay_rise: f64| RegulatorFit {
+        tau_fill: tau,
+        tau_vent: tau + 0.1,
+        delay,
+        rms_psi: 0.1,
+        rise_psi: [0.5, 0.5, delay_rise * PRESSURE_NOISE_PSI],
+        resolved,
+    };
+    let unpinned = [fit(0.5, 0.165, true, 0.5), fit(0.7, 0.02, true, 0.5), fit(0.6, 0.4, true, 0.9)];
+    let r = regulator_of(&unpinned, &base);
+    assert_eq!((r.tau_fill, r.tau_vent, r.delay), (0.6, 0.7, base.delay), "no log pins the delay: {r:?}");
+    let mut one_pins = unpinned;
+    one_pins[1].rise_psi[2] = 2.0 * PRESSURE_NOISE_PSI;
+    assert!(one_pins[1].delay_pinned() && !one_pins[0].delay_pinned());
+    assert_eq!(regulator_of(&one_pins, &base).delay, 0.165, "the median of the three");
+    // A log that pins its delay but not its fill and vent is not one of them.
+    let unresolved = [fit(0.5, 0.165, true, 0.5), fit(0.9, 0.01, false, 5.0)];
+    assert_eq!(regulator_of(&unresolved, &base).delay, base.delay);
+    assert_eq!(regulator_of(&[fit(0.9, 0.01, false, 5.0)], &base), base);
+    assert_ne!(base.delay, 0.165);
 }

@@ -27,6 +27,14 @@ pub struct RegulatorFit {
     pub resolved: bool,
 }
 
+impl RegulatorFit {
+    /// Whether 10 ms of delay either way raises the RMS by at least [`PRESSURE_NOISE_PSI`]: the record pins its
+    /// delay (to a row's interval), and the fitted value is a measurement rather than any point of a flat valley.
+    pub fn delay_pinned(&self) -> bool {
+        self.rise_psi[2] >= PRESSURE_NOISE_PSI
+    }
+}
+
 /// The yardstick of [`RegulatorFit::resolved`] (psi): the default capture's pressure-sensing noise, 3·10⁻⁴ MPa.
 pub const PRESSURE_NOISE_PSI: f64 = 3e-4 / MPA_PER_PSI;
 
@@ -136,7 +144,7 @@ pub fn text_table(fits: &[(String, RegulatorFit)]) -> String {
             s.push_str("  (unresolved: the log does not pin its fill or vent)");
         }
         // The delay is not part of `resolved`, but a value the record does not pin is said to be one.
-        if r.rise_psi[2] < PRESSURE_NOISE_PSI {
+        if !r.delay_pinned() {
             s.push_str("  (delay not pinned: 10 ms either way moves the RMS by less than the sensing noise)");
         }
         s.push('\n');
