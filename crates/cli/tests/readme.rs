@@ -1006,6 +1006,33 @@ fn study_held_out_seeds() {
     expect_block("study-held-out", &want);
 }
 
+/// The study's default model (the constant class's file) drawn like its trials, SMART discounting the bounds and
+/// the trials' spread.
+#[test]
+fn constant_class_study_drawn_like_the_trials() {
+    let settings = root().join("settings/change-trials.toml");
+    let run = |tag: &str, extra: &[&str]| {
+        let (s, out) = study(tag, &[&["--plants", "trials"], extra].concat());
+        let _ = std::fs::remove_dir_all(&out);
+        s
+    };
+    let (b, t) =
+        (run("constant-trials", &[]), run("constant-trials-discount", &["--settings", settings.to_str().unwrap()]));
+    let (mb, mt) = (&b["smart"], &t["smart"]);
+    // README's prose: the trials' discount detects sooner, with no false detection either way.
+    assert!(mb["false_detections"] == 0 && mt["false_detections"] == 0);
+    assert!(
+        f(&mt["latency_s"]["p50"]) < f(&mb["latency_s"]["p50"]) && mt["detected"].as_u64() >= mb["detected"].as_u64()
+    );
+    assert!(f(&mb["peak_force_n"]["max"]) > 1.5 && f(&mt["peak_force_n"]["max"]) > 1.5, "neither under 1.5 N");
+    let want = format!(
+        "- SMART with its default detector (the bounds' discount): {}.\n- With `settings/change-trials.toml`: {}.\n",
+        smart_outcome(mb),
+        smart_outcome(mt)
+    );
+    expect_block("study-constant-trials", &want);
+}
+
 /// SMART switching, as `study.json`'s `smart` holds it: detections, latency, false detections, release, force.
 fn smart_outcome(m: &Value) -> String {
     let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
