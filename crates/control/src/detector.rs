@@ -101,7 +101,8 @@ impl Discount {
     }
 }
 
-/// z of the `trials` discount: the two-sided 95 % quantile of a normal, as the bounds' 95 % half-widths.
+/// z of the `trials` discount, the two-sided 95 % quantile of a normal: a trial's α (d) lies within e^{±zσ} of what
+/// its other two parameters predict in 95 of 100 trials, if the trials' logarithms are normal.
 pub const TRIAL_DISCOUNT_Z: f64 = 1.96;
 
 /// The discounts in force for a `change` detector, from the settings' model, computed once per controller.

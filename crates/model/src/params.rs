@@ -159,7 +159,14 @@ impl TrialSpread {
         let order = match i {
             0 => [1, 2, 0],
             1 => [0, 2, 1],
-            _ => [0, 1, 2],
+            2 => [0, 1, 2],
+            _ => {
+                return Err(ModelError::InvalidParameter {
+                    field: "identified.trial_spread (parameter index)",
+                    value: i as f64,
+                    expected: "0 (k), 1 (d) or 2 (alpha)",
+                });
+            }
         };
         let c = &self.log_cov;
         let permuted = Self { log_cov: order.map(|r| order.map(|col| c[r][col])), ..*self };
@@ -302,5 +309,6 @@ mod tests {
         let fits = [[0.5, 1.0, 0.5], [0.6, 1.4, 0.84], [0.7, 1.1, 0.77], [0.55, 1.3, 0.715]];
         let determined = TrialSpread::of(&fits).unwrap();
         assert!((0..3).all(|i| determined.conditional_log_sd(i).unwrap() < 1e-7));
+        assert!(determined.conditional_log_sd(3).is_err());
     }
 }
