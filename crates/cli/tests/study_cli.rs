@@ -130,7 +130,8 @@ fn bad_shards_and_models_are_refused() {
 }
 
 /// `--plants trials` on the default model file (the shared trials' spread, compiled in): the spec says so, its
-/// plants are drawn from the spread, and the tuner's file names the option.
+/// plants are drawn from the spread, and the tuner's file names the option and the settings it started from, whose
+/// trials' discount it keeps.
 #[test]
 fn the_study_and_the_tuner_draw_plants_like_the_trials() {
     let d = tmp("plants");
@@ -145,13 +146,22 @@ fn the_study_and_the_tuner_draw_plants_like_the_trials() {
     assert!((0..6).all(|i| spec.draw(i).k != bounds.draw(i).k && spec.draw(i).k > 0.0));
     let tuned = d.join("tuned.toml");
     let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
-        .args(["tune", "--trials", "4", "--iterations", "1", "--plants", "trials", "--out"])
+        .args(["tune", "--trials", "4", "--iterations", "1", "--plants", "trials", "--settings"])
+        .arg(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../settings/change-trials.toml"))
+        .arg("--out")
         .arg(&tuned)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The header reruns the command: the settings it started from (the trials' discount) and the plants' draw.
     let header = std::fs::read_to_string(&tuned).unwrap();
-    assert!(header.lines().next().unwrap().contains("--plants trials"), "{header}");
+    let first = header.lines().next().unwrap();
+    assert!(
+        first.contains("--plants trials") && first.contains("--settings ") && first.contains("change-trials.toml"),
+        "{header}"
+    );
+    let settings: softsmart_control::Settings = toml::from_str(&header).unwrap();
+    assert_eq!(settings.switching.detector.discount(), softsmart_control::detector::Discount::Trials);
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -1208,12 +1208,13 @@ pub struct StudyFiles<'a> {
 }
 
 impl StudyFiles<'_> {
-    /// The command-line options that give the model and the plant (` --model M --plant P`), for a file's header.
+    /// The command-line options that give the settings, the model and the plant (` --settings S --model M --plant
+    /// P --plants trials`), for a file's header: what reruns the command.
     pub fn options(&self) -> String {
         let opt =
             |flag: &str, p: Option<&std::path::Path>| p.map_or(String::new(), |p| format!(" {flag} {}", p.display()));
         let plants = if self.plants == Plants::Trials { " --plants trials" } else { "" };
-        opt("--model", self.model) + &opt("--plant", self.plant) + plants
+        opt("--settings", self.settings) + &opt("--model", self.model) + &opt("--plant", self.plant) + plants
     }
 }
 
