@@ -51,6 +51,35 @@ fn simulate_writes_trace_metrics_and_figure() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// `--settings` with `--model`: the settings file is checked on the model it will run on, so the trials' discount
+/// (`settings/change-trials.toml`) runs with a model file that carries the trials' spread and is refused without
+/// one, naming the settings file and the setting, writing nothing; `replay` takes them the same way.
+#[test]
+fn settings_are_checked_on_the_model_they_run_on() {
+    let run = |cmd: &[&str], model: Option<&str>, out: &PathBuf| {
+        let mut c = bin();
+        c.args(cmd).arg("--settings").arg(root().join("settings/change-trials.toml")).arg("--out").arg(out);
+        if let Some(m) = model {
+            c.arg("--model").arg(root().join(m));
+        }
+        c.output().unwrap()
+    };
+    let scenario = root().join("scenarios/stiff-smart.toml").display().to_string();
+    let simulate = ["simulate", scenario.as_str(), "--no-plots"];
+    let out = tmp("settings-on-model");
+    let st = run(&simulate, Some("settings/identified-sysid.toml"), &out);
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(out.join("metrics.json").exists());
+    let refused = tmp("settings-without-spread");
+    for cmd in [&simulate[..], &["replay", "--controller", "smart", "absent-log.txt"][..]] {
+        let st = run(cmd, None, &refused);
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(!st.status.success() && !refused.exists(), "{cmd:?}: {err}");
+        assert!(err.contains("change-trials.toml") && err.contains("switching.detector.discount"), "{cmd:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 #[test]
 fn a_bad_scenario_leaves_the_output_folder_alone() {
     let out = tmp("bad");

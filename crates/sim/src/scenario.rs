@@ -254,6 +254,19 @@ fn load_toml<T: serde::de::DeserializeOwned, E: std::fmt::Display>(
     Ok(v)
 }
 
+/// `base` with its settings replaced by the file at `settings` and their nominal model by the file at `model`, each
+/// if given (a command's `--settings` and `--model`). A settings file given with a model file is checked on that
+/// model ([`load_settings_for`]), alone on its own.
+pub fn settings_with(base: Settings, settings: Option<&Path>, model: Option<&Path>) -> Result<Settings, SimError> {
+    let model = model.map(load_model).transpose()?;
+    let s = match (settings, &model) {
+        (Some(p), Some(m)) => load_settings_for(p, m)?,
+        (Some(p), None) => load_settings(p)?,
+        (None, _) => base,
+    };
+    Ok(Settings { model: model.unwrap_or(s.model), ..s })
+}
+
 /// Reads a model file (TOML of `softsmart_model::Model`, as `identify` writes it) and validates it.
 pub fn load_model(path: &Path) -> Result<softsmart_model::Model, SimError> {
     load_toml(path, "model", softsmart_model::Model::validate)

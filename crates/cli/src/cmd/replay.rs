@@ -36,13 +36,8 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let mut settings = match &a.settings {
-        Some(p) => softsmart_sim::scenario::load_settings(p)?,
-        None => Settings::default(),
-    };
-    if let Some(p) = &a.model {
-        settings.model = softsmart_sim::scenario::load_model(p)?;
-    }
+    let settings =
+        softsmart_sim::scenario::settings_with(Settings::default(), a.settings.as_deref(), a.model.as_deref())?;
     let log = super::read_log(&a.log, a.skip_malformed)?;
     let ticks_per_row = if a.one_tick_per_row { TicksPerRow::One } else { TicksPerRow::Auto };
     let r = replay(&log, a.controller, &settings, &ReplayOptions { ticks_per_row, max_gap_s: a.max_gap })?;

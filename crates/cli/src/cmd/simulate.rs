@@ -33,11 +33,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     // The scenario's settings, replaced by --settings, their nominal model by --model (planar and 2-DOF alike).
-    let settings = |s| -> Result<softsmart_control::Settings> {
-        let mut s = a.settings.as_deref().map_or(Ok(s), softsmart_sim::scenario::load_settings)?;
-        s.model = a.model.as_deref().map_or(Ok(s.model), softsmart_sim::scenario::load_model)?;
-        Ok(s)
-    };
+    let settings = |s| softsmart_sim::scenario::settings_with(s, a.settings.as_deref(), a.model.as_deref());
     let trial = |n: u32| -> Result<()> {
         anyhow::ensure!(a.trial < n, "--trial {}: the scenario has {n} trials (0 to {})", a.trial, n.saturating_sub(1));
         Ok(())
