@@ -315,7 +315,8 @@ fn tune_writes_settings_that_load() {
 }
 
 /// `study detection --dof 2` writes the 2-DOF study's study.json (its counts those of its records) and prints its
-/// line; a --dof other than 1 or 2 and a shard out of range are refused, writing nothing.
+/// line; a --dof other than 1 or 2, a shard out of range and the trials' discount (which the 2-DOF detector does not
+/// take) are refused, writing nothing.
 #[test]
 fn the_2dof_study_writes_its_figures() {
     let d = tmp("dof2");
@@ -328,7 +329,13 @@ fn the_2dof_study_writes_its_figures() {
     assert_eq!((j["dof"].as_u64(), records.len()), (Some(2), 4));
     let walls = records.iter().filter(|r| r["draw"]["kind"] == "wall").count() as u64;
     assert_eq!(j["contact_trials"].as_u64(), Some(walls));
-    for (args, want) in [(vec!["--dof", "3"], "--dof"), (vec!["--dof", "2", "--shard", "3/2"], "--shard 3/2")] {
+    let trials_discount = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../settings/change-trials.toml");
+    let trials_discount = trials_discount.display().to_string();
+    for (args, want) in [
+        (vec!["--dof", "3"], "--dof"),
+        (vec!["--dof", "2", "--shard", "3/2"], "--shard 3/2"),
+        (vec!["--dof", "2", "--settings", &trials_discount], "switching.detector.discount"),
+    ] {
         let bad = d.join("bad").display().to_string();
         let o = study(&[&["detection", "--trials", "4", "--out", &bad][..], &args].concat());
         let err = String::from_utf8_lossy(&o.stderr);
