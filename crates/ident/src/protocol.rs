@@ -408,7 +408,8 @@ impl Identification {
         if self.model.identified.trial_spread.is_some() {
             s.push_str(
                 "# Trial spread: the mean and covariance of ln k, ln d, ln alpha over the per-trial fits, what `study \
-                 --plants trials` draws plants from.\n",
+                 --plants trials` draws plants from and what SMART's `change` detector discounts with `discount = \
+                 \"trials\"`.\n",
             );
         }
         for (name, f) in trials.iter().zip(&rep.per_trial) {
