@@ -476,8 +476,7 @@ impl Identification {
         );
         // The trials' spread the model file carries, and what of it the other two parameters leave: what the
         // `change` detector's `discount = "trials"` takes (2 sd, `softsmart_control::detector::Discounts`).
-        let fits: Vec<[f64; 3]> = rep.per_trial.iter().map(|f| [f.params.k, f.params.d, f.params.alpha]).collect();
-        if let Some(t) = softsmart_model::TrialSpread::of(&fits) {
+        if let Some(t) = &self.model.identified.trial_spread {
             let sd = |i: usize| format!("{:.3}", t.log_cov[i][i].sqrt());
             let _ = write!(s, "trials' spread (sd of log k, log d, log alpha): {} {} {}", sd(0), sd(1), sd(2));
             if let (Ok(k), Ok(d), Ok(a)) = (t.conditional_log_sd(0), t.conditional_log_sd(1), t.conditional_log_sd(2)) {
