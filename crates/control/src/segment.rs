@@ -484,8 +484,9 @@ fn toward(x: &mut [f64; 2], to: [f64; 2], share: f64) {
     }
 }
 
-/// The detector parameters of the settings (the `change` detector's).
-fn change_parameters(s: &Settings) -> Result<(f64, f64), ControlError> {
+/// The detector parameters of the settings (the `change` detector's memory angle and threshold), or the setting
+/// the 2-DOF SMART does not take: another detector, or the trials' discount.
+pub fn change_parameters(s: &Settings) -> Result<(f64, f64), ControlError> {
     match s.switching.detector {
         Detector::Change { memory_angle, threshold, discount: crate::detector::Discount::Bounds } => {
             Ok((memory_angle, threshold))

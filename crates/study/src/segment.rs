@@ -69,14 +69,12 @@ pub fn segment_spec_of(trials: u32, seed: u64, files: crate::StudyFiles) -> Resu
         });
     }
     let planar = StudySpec::from_files(trials, seed, files)?;
-    // Refused before any trial runs: the 2-DOF controller would refuse it at the first one.
-    if planar.settings.switching.detector.discount() != softsmart_control::detector::Discount::Bounds {
-        return Err(crate::StudyError::Setting {
-            field: "settings.switching.detector.discount",
-            value: "trials".into(),
-            expected: "\"bounds\" with --dof 2: the 2-DOF vector change detector discounts the model file's bounds",
-        });
-    }
+    // The 2-DOF SMART's own check of its detector, before any trial runs: it would refuse at the first one.
+    softsmart_control::segment::change_parameters(&planar.settings).map_err(|e| crate::StudyError::Setting {
+        field: "settings",
+        value: e.to_string(),
+        expected: "a detector the 2-DOF SMART takes (--dof 2)",
+    })?;
     Ok(segment_spec(trials, seed, Some(planar.settings), Some(planar.model)).with_plants(files.plants))
 }
 
