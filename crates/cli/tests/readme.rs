@@ -872,6 +872,26 @@ fn detection_study_figures() {
         f(&m["peak_force_n"]["p50"]),
         f(&m["peak_force_n"]["max"])
     ));
+    // What the counts allow: the study's exact one-sided 95 % bounds, and the watching a tenth of that rate needs.
+    let (lo, hi, share) =
+        (f(&d["detected_lower95"]), f(&d["false_detections_per_hour_upper95"]), f(&m["false_detection_share_upper95"]));
+    let k = d["false_detections"].as_u64().unwrap() as u32;
+    assert!(lo < 1.0 && hi > 0.0 && share > 0.0, "a finite study bounds its rates away from 0 and 1");
+    // The hours watched, from the bound itself (its definition: the Poisson quantile over the exposure).
+    let hours = softsmart_study::bounds::rate_upper(k, 1.0, 0.95) / hi;
+    let target = 0.1 * hi;
+    let needed = softsmart_study::bounds::rate_upper(0, 1.0, 0.95) / target;
+    let trials = needed / (hours / f(&s["trials"]));
+    let sig2 = |x: f64| {
+        let e = 10f64.powi(x.log10().floor() as i32 - 1);
+        (x / e).round() * e
+    };
+    want.push_str(&format!(
+        "\nWhat the counts allow, at 95 % (exact one-sided bounds, `softsmart_study::bounds`): the chosen point detects a contact with a probability of at least {:.2} % and makes fewer than {hi:.2} false detections per hour of motion watched ({k} in {hours:.1} h); SMART switching makes a false detection in at most {:.2} % of trials. With no false detection, a bound of {target:.3} per hour takes {needed:.0} h watched, about {} trials like these.\n",
+        100.0 * lo,
+        100.0 * share,
+        sig2(trials)
+    ));
     // The physical limit: how long the plant's own contact torque takes to reach each level, against the
     // zero-false floor of each detector on τ̂.
     let levels = s["contact_torque_reached"].as_array().unwrap();

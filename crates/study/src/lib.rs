@@ -12,6 +12,7 @@ use softsmart_sim::obstacle::{ObstacleSpec, Shape};
 use softsmart_sim::runner::{Driver, Links};
 use softsmart_sim::{Drive, LoadedScenario, PlantParams, RunOptions, Scenario, SimGraph};
 
+pub mod bounds;
 pub mod segment;
 pub mod tune;
 
@@ -701,6 +702,14 @@ pub struct OperatingPoint {
     pub false_detections_per_hour: f64,
     /// Peak contact force until detection (the whole contact if undetected) (N).
     pub peak_force_n: Spread,
+    /// The lower one-sided 95 % bound on the probability of detecting a contact, from `detected` of
+    /// `contact_trials` (exact, Clopper–Pearson: [`bounds`]); absent from files of earlier versions.
+    #[serde(default)]
+    pub detected_lower95: Option<f64>,
+    /// The upper one-sided 95 % bound on the false detections per hour watched, from `false_detections` in the
+    /// hours watched (exact, Poisson: [`bounds`]); `None` with nothing watched, and in files of earlier versions.
+    #[serde(default)]
+    pub false_detections_per_hour_upper95: Option<f64>,
 }
 
 /// A detector's operating points.
@@ -772,6 +781,15 @@ pub struct SmartSummary {
     pub back_in_tracking: u32,
     /// The largest contact force of each contact trial (N).
     pub peak_force_n: Spread,
+    /// The lower one-sided 95 % bound on the probability of detecting a contact ([`bounds`]); absent from files of
+    /// earlier versions.
+    #[serde(default)]
+    pub detected_lower95: Option<f64>,
+    /// The upper one-sided 95 % bound on the share of trials that make a false detection, from `false_detections` of
+    /// all the trials (each makes at most one: SMART's first switch; [`bounds`]); absent from files of earlier
+    /// versions.
+    #[serde(default)]
+    pub false_detection_share_upper95: Option<f64>,
 }
 
 /// How long contacts took to load the obstacle to one torque level.
@@ -887,6 +905,9 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                             0.0
                         },
                         peak_force_n: spread(t.peak_force_n),
+                        detected_lower95: Some(bounds::proportion_lower(t.detected, t.contact, bounds::CONFIDENCE)),
+                        false_detections_per_hour_upper95: (t.watched_s > 0.0)
+                            .then(|| bounds::rate_upper(t.false_, t.watched_s / 3600.0, bounds::CONFIDENCE)),
                     }
                 })
                 .collect(),
@@ -921,10 +942,17 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
         let free = recs.iter().filter(|r| r.free).count() as u32;
         let early = c.iter().filter(|r| r.smart.fired.is_some_and(|t| t < 0.0)).count() as u32;
         let false_free = recs.iter().filter(|r| r.free && r.smart.fired.is_some()).count() as u32;
+        let detected = c.iter().filter(|r| r.smart.fired.is_some_and(|t| t >= 0.0)).count() as u32;
         SmartSummary {
             detector: spec.settings.switching.detector,
             contact_trials: c.len() as u32,
-            detected: c.iter().filter(|r| r.smart.fired.is_some_and(|t| t >= 0.0)).count() as u32,
+            detected,
+            detected_lower95: Some(bounds::proportion_lower(detected, c.len() as u32, bounds::CONFIDENCE)),
+            false_detection_share_upper95: Some(bounds::proportion_upper(
+                early + false_free,
+                recs.len() as u32,
+                bounds::CONFIDENCE,
+            )),
             latency_s: spread(c.iter().filter_map(|r| r.smart.fired.filter(|&t| t >= 0.0)).collect()),
             free_trials: free,
             false_detections: early + false_free,
@@ -1107,14 +1135,17 @@ impl Study {
             0 => String::new(),
             n => format!("; {n} trials with an obstacle never reached it (counted as free motion)"),
         };
+        let pct = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.1} %", 100.0 * x));
+        let rate = p.false_detections_per_hour_upper95.map_or("-".to_string(), |x| format!("{x:.2}"));
         format!(
-            "{} trials: default {} at {} {}: {}/{} detected, latency p50 {} s p90 {} s, {} false in {} free trials, peak force max {} N; SMART switching: {}/{} detected, {} false, back in tracking in {}/{}{unreached}",
+            "{} trials: default {} at {} {}: {}/{} detected (at least {} at 95 %), latency p50 {} s p90 {} s, {} false in {} free trials (under {rate} per hour at 95 %), peak force max {} N; SMART switching: {}/{} detected (at least {} at 95 %), {} false (in at most {} of trials at 95 %), back in tracking in {}/{}{unreached}",
             self.trials,
             d.detector,
             p.threshold_nm,
             p.threshold_unit,
             p.detected,
             p.contact_trials,
+            pct(p.detected_lower95),
             o(p.latency_s.p50),
             o(p.latency_s.p90),
             p.false_detections,
@@ -1122,7 +1153,9 @@ impl Study {
             o(p.peak_force_n.max),
             m.detected,
             m.contact_trials,
+            pct(m.detected_lower95),
             m.false_detections,
+            pct(m.false_detection_share_upper95),
             m.back_in_tracking,
             m.contact_trials
         )

@@ -155,6 +155,14 @@ pub struct SegmentStudy {
     pub trials_with_false_detection: u32,
     /// False detections per hour of the trials run.
     pub false_detections_per_hour: f64,
+    /// The lower one-sided 95 % bound on the probability of detecting a wall, from `detected` of `contact_trials`
+    /// (exact, Clopper–Pearson: [`crate::bounds`]); absent from files of earlier versions.
+    #[serde(default)]
+    pub detected_lower95: Option<f64>,
+    /// The upper one-sided 95 % bound on the false detections per hour of the trials run (exact, Poisson:
+    /// [`crate::bounds`]); `None` with no trial run, and in files of earlier versions.
+    #[serde(default)]
+    pub false_detections_per_hour_upper95: Option<f64>,
     /// Trials that end in tracking.
     pub back_in_tracking: u32,
     /// Trials with integration steps the error control could not bring under its tolerance at its shortest step
@@ -298,6 +306,13 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: Vec<SegmentRecord>) -> 
         false_detections,
         trials_with_false_detection: records.iter().filter(|r| r.metrics.false_detections > 0).count() as u32,
         false_detections_per_hour: if hours > 0.0 { f64::from(false_detections) / hours } else { 0.0 },
+        detected_lower95: Some(crate::bounds::proportion_lower(
+            detected.len() as u32,
+            walls.len() as u32,
+            crate::bounds::CONFIDENCE,
+        )),
+        false_detections_per_hour_upper95: (hours > 0.0)
+            .then(|| crate::bounds::rate_upper(false_detections, hours, crate::bounds::CONFIDENCE)),
         back_in_tracking: records.iter().filter(|r| r.metrics.final_mode == Mode::Tracking).count() as u32,
         trials_with_unresolved_steps: records.iter().filter(|r| r.metrics.unresolved_steps > 0).count() as u32,
         spec: spec.clone(),
@@ -311,11 +326,12 @@ impl SegmentStudy {
     pub fn summary_line(&self) -> String {
         let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
         let line = format!(
-            "2-DOF study, {} trials (shard {}): {}/{} walls detected, latency p50 {} p90 {} max {} s, direction error p50 {} p90 {} max {} deg, peak force p50 {} max {} N; {} false detections in {} trials ({:.2}/h, {} free trials, {} of them reaches); {} of {} back in tracking",
+            "2-DOF study, {} trials (shard {}): {}/{} walls detected (at least {} at 95 %), latency p50 {} p90 {} max {} s, direction error p50 {} p90 {} max {} deg, peak force p50 {} max {} N; {} false detections in {} trials ({:.2}/h, under {}/h at 95 %, {} free trials, {} of them reaches); {} of {} back in tracking",
             self.records.len(),
             self.shard,
             self.detected,
             self.contact_trials,
+            self.detected_lower95.map_or("-".to_string(), |x| format!("{:.1} %", 100.0 * x)),
             o(self.latency_s.p50),
             o(self.latency_s.p90),
             o(self.latency_s.max),
@@ -327,6 +343,7 @@ impl SegmentStudy {
             self.false_detections,
             self.trials_with_false_detection,
             self.false_detections_per_hour,
+            self.false_detections_per_hour_upper95.map_or("-".to_string(), |x| format!("{x:.2}")),
             self.free_trials,
             self.free_reach_trials,
             self.back_in_tracking,

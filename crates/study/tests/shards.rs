@@ -45,6 +45,18 @@ fn four_merged_shards_equal_one_run_and_draws_ignore_the_sharding() {
     // SMART's own pass covers the same trials.
     assert_eq!((one.smart.contact_trials, one.smart.free_trials), (d.point.contact_trials, d.point.free_trials));
     assert!(one.smart.detected + one.smart.false_detections <= 24 && one.smart.back_in_tracking <= 24);
+    // Every point carries the exact bounds of its own counts, and 24 trials bound little: a detection probability
+    // of at most 1 − 0.05^{1/n} below the estimate, a false-detection rate well above 0 per hour.
+    use softsmart_study::bounds::{CONFIDENCE, proportion_lower, proportion_upper};
+    for p in one.detectors.iter().flat_map(|d| &d.operating_points) {
+        assert_eq!(p.detected_lower95, Some(proportion_lower(p.detected, p.contact_trials, CONFIDENCE)));
+        let hi = p.false_detections_per_hour_upper95.unwrap();
+        assert!(hi > p.false_detections_per_hour && hi > 1.0, "{p:?}");
+    }
+    let m = &one.smart;
+    assert_eq!(m.detected_lower95, Some(proportion_lower(m.detected, m.contact_trials, CONFIDENCE)));
+    assert_eq!(m.false_detection_share_upper95, Some(proportion_upper(m.false_detections, 24, CONFIDENCE)));
+    assert!(m.detected_lower95.unwrap() < 0.95, "{m:?}");
 }
 
 #[test]
