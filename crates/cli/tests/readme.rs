@@ -1011,6 +1011,20 @@ fn tuned_study_figures() {
             ));
         }
     }
+    // Where the tuned threshold sits against the largest free-motion peak of its detector with the tuned gains (the
+    // exact zero-false floor of these trials: above it no false detection, at or below it at least one).
+    let th = softsmart_control::detector::DetectorState::threshold(
+        &tuned.switching.detector,
+        tuned.switching.tracking_to_compliance_tau,
+    );
+    let top = s["detectors"].as_array().unwrap().iter().find(|x| x["name"] == "change-2deg").unwrap()["free_peak_max"]
+        .as_f64()
+        .unwrap();
+    assert_eq!(m["false_detections"] == 0, th > top, "SMART's false detections follow its threshold against the floor");
+    want.push_str(&format!(
+        "\nThe tuned threshold is {:.2} times the largest free-motion peak of `change-2deg`'s statistic with the tuned gains over these trials ({top:.4} N·m, its `free_peak_max`).\n",
+        th / top
+    ));
     expect_block("study-tuned", &want);
 }
 

@@ -14,6 +14,7 @@ use softsmart_sim::{Drive, LoadedScenario, PlantParams, RunOptions, Scenario, Si
 
 pub mod bounds;
 pub mod segment;
+pub mod tail;
 pub mod tune;
 
 /// The study crate's one error type.
@@ -456,6 +457,11 @@ pub struct TrialRecord {
     /// contact), if it did. No detector that reads τ̂ can detect a contact before its torque reaches the
     /// detector's free-motion floor: this is that limit, trial by trial.
     pub torque_reached_s: Vec<Option<f64>>,
+    /// Per detector: the largest value of its statistic while armed and watched for false detections (before the
+    /// contact; all of a free trial), if it was armed then. It fires falsely at every threshold at or below it, and
+    /// at none above (absent from files of earlier versions: empty).
+    #[serde(default)]
+    pub free_peak: Vec<Option<f64>>,
 }
 
 /// What SMART, switching with its own detector, did in one trial.
@@ -517,6 +523,8 @@ struct Recorder {
     forces: Vec<(f64, f64)>,
     /// When |τ_c| first reached each of [`TORQUE_LEVELS`] (s, absolute).
     torque_reached: Vec<Option<f64>>,
+    /// Per detector, the largest statistic while armed before any contact.
+    free_peak: Vec<Option<f64>>,
     end: f64,
     /// The control period the detectors integrate over (s), the controller's own `settings.period`.
     dt: f64,
@@ -568,6 +576,10 @@ impl Observer<SimGraph> for Recorder {
         for (k, sw) in self.sweeps.iter().enumerate() {
             let inp = inp.with_settings(&self.settings, self.discounts[k]);
             let (stat, armed) = self.states[k].observe(&sw.detector, &inp, self.e_th);
+            if armed && self.contact_start.is_none() {
+                let p = self.free_peak[k].get_or_insert(stat);
+                *p = p.max(stat);
+            }
             if armed {
                 for (j, th) in sw.thresholds.iter().enumerate() {
                     if stat >= *th && self.first[k][j].is_none() {
@@ -607,6 +619,7 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
         first: sweeps.iter().map(|s| vec![None; s.thresholds.len()]).collect(),
         forces: Vec::with_capacity(8192),
         torque_reached: vec![None; TORQUE_LEVELS.len()],
+        free_peak: vec![None; sweeps.len()],
         end: 0.0,
         dt: spec.settings.period,
         u_prev: 0.0,
@@ -648,7 +661,16 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
         peak_force_n: sr.peak,
     };
     let torque_reached_s = rec.torque_reached.iter().map(|r| r.map(|t| t - c0.unwrap_or(0.0))).collect();
-    Ok(TrialRecord { index: i, free: free || c0.is_none(), watched_s, fired, peak_force_n, smart, torque_reached_s })
+    Ok(TrialRecord {
+        index: i,
+        free: free || c0.is_none(),
+        watched_s,
+        fired,
+        peak_force_n,
+        smart,
+        torque_reached_s,
+        free_peak: rec.free_peak,
+    })
 }
 
 /// Runs the shard's trials in parallel (`tick` after each), in index order.
@@ -721,6 +743,11 @@ pub struct DetectorPoints {
     pub detector: Detector,
     /// One per threshold.
     pub operating_points: Vec<OperatingPoint>,
+    /// The largest free-motion peak of its statistic over the trials ([`TrialRecord::free_peak`]): the exact
+    /// zero-false floor of these trials, which every threshold above it clears and none at or below it; `None` if
+    /// never armed in free motion, and in files of earlier versions.
+    #[serde(default)]
+    pub free_peak_max: Option<f64>,
 }
 
 /// The chosen operating point and the rule that chose it.
@@ -885,6 +912,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
         .map(|(k, sw)| DetectorPoints {
             name: sw.name.into(),
             detector: sw.detector,
+            free_peak_max: recs.iter().filter_map(|r| r.free_peak.get(k).copied().flatten()).reduce(f64::max),
             operating_points: sw
                 .thresholds
                 .iter()

@@ -3,9 +3,13 @@
 //! over the training trials of a study,
 //!
 //! J = p90(latency, an undetected contact counting [`MISSED_S`]) + p90(peak contact force until detection, N)
-//!     + [`FALSE_COST`] · (false detections + obstacles never reached),
+//!     + [`FALSE_COST`] · (max(false detections, F̂) + obstacles never reached),
 //!
-//! seconds and newtons weighted one to one, a false detection costing as much as 10 s of latency. A trial with an
+//! seconds and newtons weighted one to one, a false detection costing as much as 10 s of latency. F̂ is the number of
+//! false detections the training trials cannot exclude at the threshold: the exponential tail of their free-motion
+//! peaks, its scale at its upper 95 % bound ([`crate::tail::expected_false_upper`]). Without it a threshold just above
+//! the largest of the training trials' peaks scores no false detection, and the tuner goes there: on the trials of
+//! another seed, or of a longer study, some peak is higher (README, Tuning). A trial with an
 //! obstacle in the path that the arm never reaches failed its task: it counts as an undetected contact and costs
 //! as much as a false detection (without this, gains too low to follow θ_d score J = 0, no contact and so nothing
 //! to detect late; counted as a missed contact only, they would still score below settings that reach the
@@ -66,6 +70,10 @@ pub struct Score {
     pub latency_s: (f64, f64),
     /// Peak force p90 (N).
     pub peak_force_p90_n: f64,
+    /// The false detections expected at the threshold from the tail of the free-motion peaks
+    /// ([`crate::tail::expected_false`]), and what they cannot exclude (the tail's scale at its upper 95 % bound:
+    /// [`crate::tail::expected_false_upper`], the F̂ of J); each at least the count.
+    pub expected_false: (f64, f64),
 }
 
 /// Scores `settings` on trials `0..trials` of a study like `base` from `seed`.
@@ -83,7 +91,14 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
     let all_lat = spread(t.latency_s.iter().copied().chain(std::iter::repeat_n(MISSED_S, missed)).collect());
     let (lat, peak) = (spread(t.latency_s), spread(t.peak_force_n));
     let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
-    let objective = nan(all_lat.p90).max(0.0) + nan(peak.p90).max(0.0) + FALSE_COST * f64::from(t.false_ + unreached);
+    let peaks: Vec<f64> = recs.iter().filter_map(|r| r.free_peak[0]).collect();
+    let expected_false = (
+        crate::tail::expected_false(&peaks, th),
+        crate::tail::expected_false_upper(&peaks, th, crate::bounds::CONFIDENCE),
+    );
+    let objective = nan(all_lat.p90).max(0.0)
+        + nan(peak.p90).max(0.0)
+        + FALSE_COST * (f64::from(t.false_).max(expected_false.1) + f64::from(unreached));
     Ok(Score {
         objective: if objective.is_finite() { objective } else { f64::MAX },
         contact_trials: t.contact,
@@ -92,6 +107,7 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
         false_detections: t.false_,
         latency_s: (nan(lat.p50), nan(lat.p90)),
         peak_force_p90_n: nan(peak.p90),
+        expected_false,
     })
 }
 

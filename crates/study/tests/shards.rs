@@ -57,6 +57,33 @@ fn four_merged_shards_equal_one_run_and_draws_ignore_the_sharding() {
     assert_eq!(m.detected_lower95, Some(proportion_lower(m.detected, m.contact_trials, CONFIDENCE)));
     assert_eq!(m.false_detection_share_upper95, Some(proportion_upper(m.false_detections, 24, CONFIDENCE)));
     assert!(m.detected_lower95.unwrap() < 0.95, "{m:?}");
+    // A record's free-motion peak is what its false detections follow: a detector fired before the contact (or in
+    // free motion) at exactly the thresholds at or below its peak; and the study's floor is the largest peak.
+    let sweeps = softsmart_study::sweeps();
+    let mut falses = 0;
+    for r in &all {
+        for (k, sw) in sweeps.iter().enumerate() {
+            for (j, th) in sw.thresholds.iter().enumerate() {
+                let fired_falsely = r.fired[k][j].is_some_and(|t| r.free || t < 0.0);
+                falses += u32::from(fired_falsely);
+                assert_eq!(
+                    fired_falsely,
+                    r.free_peak[k].is_some_and(|p| p >= *th),
+                    "trial {} {} {th}",
+                    r.index,
+                    sw.name
+                );
+            }
+        }
+    }
+    assert!(falses > 0, "some point has a false detection, so the test tells the two apart");
+    for (k, d) in one.detectors.iter().enumerate() {
+        let top = all.iter().filter_map(|r| r.free_peak[k]).reduce(f64::max);
+        assert_eq!(d.free_peak_max, top);
+        for p in &d.operating_points {
+            assert_eq!(p.false_detections == 0, top.is_none_or(|t| p.threshold_nm > t), "{} {p:?}", d.name);
+        }
+    }
 }
 
 #[test]

@@ -58,3 +58,33 @@ fn an_obstacle_the_arm_never_reaches_counts_as_a_missed_contact() {
     assert_eq!(reached.unreached_obstacle_trials, 0);
     assert!(!reached.summary_line().contains("never reached"));
 }
+
+/// A threshold just above the largest free-motion peak of the training trials counts no false detection there, but
+/// the trials cannot exclude one: J charges F̂, the tail's expectation at its scale's upper 95 % bound, which falls
+/// as the threshold rises (softsmart_study::tail).
+#[test]
+fn a_threshold_just_above_the_training_peaks_still_pays_for_what_they_cannot_exclude() {
+    let base = StudySpec::new(40, 11, None, None);
+    let recs = softsmart_study::run(&base, Shard::ALL, &|| {}).unwrap();
+    let k = softsmart_study::sweeps().iter().position(|s| s.name == "change-2deg").unwrap();
+    let sw = &softsmart_study::sweeps()[k];
+    assert_eq!(sw.detector.discount(), base.settings.switching.detector.discount());
+    let top = recs.iter().filter_map(|r| r.free_peak[k]).reduce(f64::max).unwrap();
+    let at = |x: f64| {
+        let mut s = base.settings;
+        if let softsmart_control::detector::Detector::Change { threshold, .. } = &mut s.switching.detector {
+            *threshold = x;
+        }
+        score(&base, &s, base.seed, 40).unwrap()
+    };
+    let (near, far) = (at(top * 1.001), at(top * 1.5));
+    assert_eq!((near.false_detections, far.false_detections), (0, 0), "above every training peak");
+    let (f_near, f_far) = (near.expected_false.1, far.expected_false.1);
+    assert!(f_near > 0.0 && f_far < f_near && near.expected_false.0 < f_near, "{near:?} {far:?}");
+    // J is the p90s plus 10 per false detection F̂ cannot exclude (no obstacle unreached with the given gains).
+    assert_eq!(near.unreached, 0);
+    let p90s = near.latency_s.1.max(0.0) + near.peak_force_p90_n;
+    assert!(near.objective >= p90s + 10.0 * f_near - 1e-9, "{near:?}");
+    // Just below the top peak, a false detection is counted.
+    assert!(at(top * 0.999).false_detections >= 1);
+}
