@@ -595,7 +595,6 @@ fn detection_study_on_the_default_class_model() {
         })
         .collect();
     let written: softsmart_model::Model = toml::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
-    let _ = std::fs::remove_file(&model);
     let text = std::fs::read_to_string(root().join("settings/identified-sysid.toml")).unwrap();
     let constant: softsmart_model::Model = toml::from_str(&text).unwrap();
     let share = |m: &softsmart_model::Model| {
@@ -696,6 +695,59 @@ fn detection_study_on_the_default_class_model() {
         ));
     }
     expect_block("study-trials-discount-held-out", &want);
+    // Tuned for this model (settings/tuned-hysteresis-trials.toml, made by README's `tune` command from it): on the
+    // study's seed and a held-out one, against the file it started from on the same trials.
+    let text = std::fs::read_to_string(root().join("settings/tuned-hysteresis-trials.toml")).unwrap();
+    let tuned: softsmart_control::Settings = toml::from_str(&text).unwrap();
+    assert_eq!(
+        tuned.model, written,
+        "settings/tuned-hysteresis-trials.toml was tuned on another model: run README's tune again"
+    );
+    let header: Value = serde_json::from_str(text.lines().next().unwrap().split_once(": ").unwrap().1).unwrap();
+    let said = format!("trials --out settings/tuned-hysteresis-trials.toml` ({} evaluations", header["evaluations"]);
+    assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
+    let tuned_file = root().join("settings/tuned-hysteresis-trials.toml");
+    let with_tuned =
+        ["--model", model.to_str().unwrap(), "--plants", "trials", "--settings", tuned_file.to_str().unwrap()];
+    let th = softsmart_control::detector::DetectorState::threshold(
+        &tuned.switching.detector,
+        tuned.switching.tracking_to_compliance_tau,
+    );
+    let started_from: softsmart_control::Settings =
+        toml::from_str(&std::fs::read_to_string(&settings).unwrap()).unwrap();
+    let mut want = format!(
+        "Tuned: λ = {:.1} 1/s, k_sf = {:.1} 1/s, η = {:.1} rad/s², k_w = {:.2} 1/s, `change` threshold {th:.4} N·m (the file's {}).\n",
+        tuned.law.lambda,
+        tuned.law.k_sf,
+        tuned.law.eta,
+        tuned.observer.k_w,
+        softsmart_control::detector::DetectorState::threshold(&started_from.switching.detector, 0.0),
+    );
+    let mut out_of_tracking = Vec::new();
+    for (seed, started) in [("7", &sd), ("8", &held_out[0].1)] {
+        let (t, out) = study_seed(&format!("default-class-trials-tuned-{seed}"), seed, &with_tuned);
+        let _ = std::fs::remove_dir_all(&out);
+        let (mt, ms) = (&t["smart"], &started["smart"]);
+        // README's prose: no false detection, every contact but a few detected sooner and with less force than the
+        // file it started from.
+        assert!(mt["false_detections"] == 0 && mt["detected"] == mt["contact_trials"], "seed {seed}: {mt}");
+        assert!(mt["detected"].as_u64() >= ms["detected"].as_u64());
+        assert!(f(&mt["latency_s"]["p50"]) < f(&ms["latency_s"]["p50"]), "seed {seed}");
+        assert!(f(&mt["peak_force_n"]["max"]) < f(&ms["peak_force_n"]["max"]), "seed {seed}");
+        if seed == "7" {
+            let said = format!("every contact, no false detection, a median {:.1} s", f(&mt["latency_s"]["p50"]));
+            assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
+        }
+        want.push_str(&format!("- `--seed {seed}`: {}.\n", smart_outcome(mt)));
+        out_of_tracking.push(mt["contact_trials"].as_u64().unwrap() - mt["back_in_tracking"].as_u64().unwrap());
+    }
+    if out_of_tracking.iter().any(|&n| n > 0) {
+        want.push_str(&format!(
+            "\nNot back in tracking at the end: {} contact trials of the two seeds (the tuner scores detection, not the release).\n",
+            out_of_tracking.iter().map(u64::to_string).collect::<Vec<_>>().join(" and ")
+        ));
+    }
+    expect_block("study-trials-tuned", &want);
     // README's prose quotes the chosen point and the file's outcome, and the file's false detections on the
     // default study's box of plants.
     let said = readme().replace('\n', " ");
@@ -721,6 +773,7 @@ fn detection_study_on_the_default_class_model() {
         b["smart"]["false_detections"], b["smart"]["free_trials"]
     );
     assert!(said.contains(&quote) && b["smart"]["false_detections"].as_u64() > Some(0), "README should say {quote:?}");
+    let _ = std::fs::remove_file(&model);
 }
 
 /// The block of a study on the default class's model: counts, the chosen point, per detector its point detecting
