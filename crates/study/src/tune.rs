@@ -3,7 +3,7 @@
 //! over the training trials of a study,
 //!
 //! J = p90(latency, an undetected contact counting [`MISSED_S`]) + p90(peak contact force until detection, N)
-//!     + [`FALSE_COST`] · (max(false detections, F̂) + obstacles never reached),
+//!     + [`FALSE_COST`] · (max(false detections, F̂) + obstacles never reached + contacts not back in tracking),
 //!
 //! seconds and newtons weighted one to one, a false detection costing as much as 10 s of latency. F̂ is the number of
 //! false detections the training trials cannot exclude at the threshold: the exponential tail of their free-motion
@@ -13,7 +13,10 @@
 //! obstacle in the path that the arm never reaches failed its task: it counts as an undetected contact and costs
 //! as much as a false detection (without this, gains too low to follow θ_d score J = 0, no contact and so nothing
 //! to detect late; counted as a missed contact only, they would still score below settings that reach the
-//! obstacle and miss it, by that contact's force). The tuned and
+//! obstacle and miss it, by that contact's force). A contact trial that SMART, switching, does not end in tracking
+//! (the obstacle gone, θ_d back at rest) failed its release and costs as much: the sweep cannot see the release, and
+//! without this term a tuning that detects sooner could leave the arm compliant after the obstacle is gone. The
+//! tuned and
 //! the given settings are then compared on trials drawn from another seed, not used for tuning.
 
 use argmin::core::{CostFunction, Error, Executor, State};
@@ -62,6 +65,8 @@ pub struct Score {
     pub contact_trials: u32,
     /// Trials with an obstacle in the path that the arm never reached (each counted as an undetected contact).
     pub unreached: u32,
+    /// Contact trials that SMART, switching, did not end in tracking.
+    pub not_back_in_tracking: u32,
     /// Detected.
     pub detected: u32,
     /// False detections.
@@ -87,6 +92,7 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
         (0..trials).into_par_iter().map(|i| run_trial_with(&spec, i, sweep.clone())).collect::<Result<_, _>>()?;
     let t = Tally::of(&recs, 0, 0);
     let unreached = unreached(&spec, &recs);
+    let not_back = recs.iter().filter(|r| !r.free && !r.smart.back_in_tracking).count() as u32;
     let missed = (t.contact - t.detected + unreached) as usize;
     let all_lat = spread(t.latency_s.iter().copied().chain(std::iter::repeat_n(MISSED_S, missed)).collect());
     let (lat, peak) = (spread(t.latency_s), spread(t.peak_force_n));
@@ -98,11 +104,12 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
     );
     let objective = nan(all_lat.p90).max(0.0)
         + nan(peak.p90).max(0.0)
-        + FALSE_COST * (f64::from(t.false_).max(expected_false.1) + f64::from(unreached));
+        + FALSE_COST * (f64::from(t.false_).max(expected_false.1) + f64::from(unreached + not_back));
     Ok(Score {
         objective: if objective.is_finite() { objective } else { f64::MAX },
         contact_trials: t.contact,
         unreached,
+        not_back_in_tracking: not_back,
         detected: t.detected,
         false_detections: t.false_,
         latency_s: (nan(lat.p50), nan(lat.p90)),

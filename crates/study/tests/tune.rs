@@ -88,3 +88,23 @@ fn a_threshold_just_above_the_training_peaks_still_pays_for_what_they_cannot_exc
     // Just below the top peak, a false detection is counted.
     assert!(at(top * 0.999).false_detections >= 1);
 }
+
+/// A compliance that never lets go leaves the contact trials SMART detected out of tracking at their end: each costs
+/// J as much as a false detection, where the sweep alone would not see it. The paper's rule on τ̂ releases when
+/// |τ̂| < Δ_th2 (SPEC §6); at Δ_th2 = 0 it never does.
+#[test]
+fn a_contact_never_released_costs_as_much_as_a_false_detection() {
+    let base = StudySpec::new(16, 11, None, None);
+    let mut paper = base.settings;
+    paper.switching.detector = softsmart_control::detector::Detector::Threshold;
+    let given = score(&base, &paper, base.seed, 16).unwrap();
+    let mut held = paper;
+    held.switching.compliance_to_recovery_tau = 0.0;
+    let s = score(&base, &held, base.seed, 16).unwrap();
+    // The sweep is the same run: the same detections; only the release differs.
+    assert_eq!((s.detected, s.false_detections), (given.detected, given.false_detections));
+    assert!(s.detected > 0 && s.not_back_in_tracking > given.not_back_in_tracking, "{s:?} against {given:?}");
+    assert!(s.not_back_in_tracking <= s.contact_trials, "{s:?}");
+    let extra = 10.0 * f64::from(s.not_back_in_tracking - given.not_back_in_tracking);
+    assert!((s.objective - given.objective - extra).abs() < 1e-9, "{s:?} against {given:?}");
+}
