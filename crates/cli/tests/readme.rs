@@ -945,6 +945,16 @@ fn detection_study_figures() {
         100.0 * share,
         sig2(trials)
     ));
+    // How close the chosen point sits to its floor: its largest free-motion peak, and what the peaks' tail expects.
+    let top = s["detectors"].as_array().unwrap().iter().find(|x| x["name"] == d["detector"]).unwrap()["free_peak_max"]
+        .as_f64()
+        .unwrap();
+    let (e, eu) = (f(&d["expected_false"]), f(&d["expected_false_upper95"]));
+    assert!(f(&d["threshold_nm"]) > top && e <= eu, "the chosen point has no false detection: above every peak");
+    want.push_str(&format!(
+        "\nThe chosen point's threshold is {:.2} times the largest free-motion peak of its statistic over these trials ({top:.4} N·m, `free_peak_max`). There the tail of the peaks (`softsmart_study::tail`) expects {e:.2} false detections over these trials, which the count cannot show, and cannot exclude {eu:.2}.\n",
+        f(&d["threshold_nm"]) / top
+    ));
     // The physical limit: how long the plant's own contact torque takes to reach each level, against the
     // zero-false floor of each detector on τ̂.
     let levels = s["contact_torque_reached"].as_array().unwrap();

@@ -732,6 +732,15 @@ pub struct OperatingPoint {
     /// hours watched (exact, Poisson: [`bounds`]); `None` with nothing watched, and in files of earlier versions.
     #[serde(default)]
     pub false_detections_per_hour_upper95: Option<f64>,
+    /// The false detections the tail of the trials' free-motion peaks expects at this threshold over these trials
+    /// ([`tail::expected_false`]; at least the count): above the largest peak, what the count cannot show. Absent
+    /// from files of earlier versions.
+    #[serde(default)]
+    pub expected_false: Option<f64>,
+    /// The same with the tail's scale at its upper 95 % bound ([`tail::expected_false_upper`]): what the peaks cannot
+    /// exclude. Absent from files of earlier versions.
+    #[serde(default)]
+    pub expected_false_upper95: Option<f64>,
 }
 
 /// A detector's operating points.
@@ -909,10 +918,11 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
     let detectors: Vec<DetectorPoints> = sweeps_for(spec.plants)
         .iter()
         .enumerate()
-        .map(|(k, sw)| DetectorPoints {
+        .map(|(k, sw)| (k, sw, recs.iter().filter_map(|r| r.free_peak.get(k).copied().flatten()).collect::<Vec<f64>>()))
+        .map(|(k, sw, peaks)| DetectorPoints {
             name: sw.name.into(),
             detector: sw.detector,
-            free_peak_max: recs.iter().filter_map(|r| r.free_peak.get(k).copied().flatten()).reduce(f64::max),
+            free_peak_max: peaks.iter().copied().reduce(f64::max),
             operating_points: sw
                 .thresholds
                 .iter()
@@ -936,6 +946,8 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                         detected_lower95: Some(bounds::proportion_lower(t.detected, t.contact, bounds::CONFIDENCE)),
                         false_detections_per_hour_upper95: (t.watched_s > 0.0)
                             .then(|| bounds::rate_upper(t.false_, t.watched_s / 3600.0, bounds::CONFIDENCE)),
+                        expected_false: Some(tail::expected_false(&peaks, th)),
+                        expected_false_upper95: Some(tail::expected_false_upper(&peaks, th, bounds::CONFIDENCE)),
                     }
                 })
                 .collect(),

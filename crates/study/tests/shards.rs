@@ -80,8 +80,12 @@ fn four_merged_shards_equal_one_run_and_draws_ignore_the_sharding() {
     for (k, d) in one.detectors.iter().enumerate() {
         let top = all.iter().filter_map(|r| r.free_peak[k]).reduce(f64::max);
         assert_eq!(d.free_peak_max, top);
+        let peaks: Vec<f64> = all.iter().filter_map(|r| r.free_peak[k]).collect();
         for p in &d.operating_points {
             assert_eq!(p.false_detections == 0, top.is_none_or(|t| p.threshold_nm > t), "{} {p:?}", d.name);
+            assert_eq!(p.expected_false, Some(softsmart_study::tail::expected_false(&peaks, p.threshold_nm)));
+            let (e, eu) = (p.expected_false.unwrap(), p.expected_false_upper95.unwrap());
+            assert!(e >= f64::from(p.false_detections) && eu >= e, "{} {p:?}", d.name);
         }
     }
 }
