@@ -5,6 +5,7 @@ use std::path::Path;
 use std::sync::Once;
 
 use anyhow::{Result, anyhow};
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -65,6 +66,8 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A curve: its label and points.
+type Series = (String, Vec<(f64, f64)>);
 type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// One panel of a figure: caption, time axis, y axis.
@@ -114,18 +117,13 @@ pub fn draw(path: &Path, fig: &Figure) -> Result<()> {
     let (lo, hi) = range(all_theta);
     let mut c = panel(&panels[0], "(A) bending angle", "θ (rad)", t_max, lo..hi)?;
     if fig.shade_modes {
-        let mut spans = Vec::new();
-        let mut start = 0usize;
-        for i in 1..=first.rows.len() {
-            if i == first.rows.len() || first.rows[i].mode != first.rows[start].mode {
-                let m = first.rows[start].mode;
-                if m != 0 {
-                    let end = first.rows[i.min(first.rows.len() - 1)].t;
-                    spans.push((first.rows[start].t, end, m));
-                }
-                start = i;
-            }
-        }
+        let (rows, mut next) = (&first.rows, 0);
+        let spans: Vec<(f64, f64, u8)> = (rows.chunk_by(|a, b| a.mode == b.mode))
+            .filter_map(|g| {
+                next += g.len();
+                (g[0].mode != 0).then(|| (g[0].t, rows[next.min(rows.len() - 1)].t, g[0].mode))
+            })
+            .collect();
         c.draw_series(spans.iter().map(|&(a, b, m)| {
             let col = if m == 1 { RGBColor(230, 80, 80) } else { RGBColor(80, 110, 230) };
             Rectangle::new([(a, lo), (b, hi)], col.mix(0.18).filled())
@@ -194,24 +192,34 @@ pub fn validation_figure(out: &mut Staged, stem: &str, file: &str, logged: &Trac
 }
 
 /// Curves (label, points) on one chart, with markers when `marks`.
-pub fn xy(
-    path: &Path,
-    title: &str,
-    axes: (&str, &str),
-    series: &[(String, Vec<(f64, f64)>)],
-    marks: bool,
-) -> Result<()> {
+pub fn xy(path: &Path, title: &str, axes: (&str, &str), series: &[Series], marks: bool) -> Result<()> {
+    let (x0, x1) = range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
+    xy_on(path, title, axes, series, marks, x0..x1)
+}
+
+/// [`xy`] on a logarithmic x axis (every x > 0), from the decade below the smallest x to the one above the largest.
+pub fn xy_log_x(path: &Path, title: &str, axes: (&str, &str), series: &[Series], marks: bool) -> Result<()> {
+    let (lo, hi) = series.iter().flat_map(|s| &s.1).fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    anyhow::ensure!(lo > 0.0 && hi.is_finite(), "{}: a logarithmic axis needs x > 0, got {lo}", path.display());
+    let (d0, d1) = (lo.log10().floor(), hi.log10().ceil().max(lo.log10().floor() + 1.0));
+    xy_on(path, title, axes, series, marks, (10f64.powf(d0)..10f64.powf(d1)).log_scale())
+}
+
+fn xy_on<X>(path: &Path, title: &str, axes: (&str, &str), series: &[Series], marks: bool, x: X) -> Result<()>
+where
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+{
     register_font();
     let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let (x0, x1) = range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
     let (y0, y1) = range(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)));
     let mut c = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 16))
         .margin(10)
         .x_label_area_size(30)
         .y_label_area_size(64)
-        .build_cartesian_2d(x0..x1, y0..y1)
+        .build_cartesian_2d(x, y0..y1)
         .map_err(err)?;
     c.configure_mesh().x_desc(axes.0).y_desc(axes.1).draw().map_err(err)?;
     for (i, (label, pts)) in series.iter().enumerate() {

@@ -741,6 +741,10 @@ pub struct OperatingPoint {
     /// exclude. Absent from files of earlier versions.
     #[serde(default)]
     pub expected_false_upper95: Option<f64>,
+    /// `expected_false` per hour watched, as `false_detections_per_hour` is the count's; `None` with nothing watched,
+    /// and in files of earlier versions.
+    #[serde(default)]
+    pub expected_false_per_hour: Option<f64>,
 }
 
 /// A detector's operating points.
@@ -947,6 +951,8 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                         false_detections_per_hour_upper95: (t.watched_s > 0.0)
                             .then(|| bounds::rate_upper(t.false_, t.watched_s / 3600.0, bounds::CONFIDENCE)),
                         expected_false: Some(tail::expected_false(&peaks, th)),
+                        expected_false_per_hour: (t.watched_s > 0.0)
+                            .then(|| tail::expected_false(&peaks, th) / (t.watched_s / 3600.0)),
                         expected_false_upper95: Some(tail::expected_false_upper(&peaks, th, bounds::CONFIDENCE)),
                     }
                 })
@@ -1104,8 +1110,12 @@ pub fn identified_sysid() -> Model {
     toml::from_str(IDENTIFIED_SYSID_TOML).expect("settings/identified-sysid.toml is a model file")
 }
 
-/// Curves of (false detections per hour, p90 latency in s), one per detector, by name.
+/// Curves of (false detections per hour, p90 latency in s), one per detector, by name ([`Study::roc`]).
 pub type Roc = Vec<(String, Vec<(f64, f64)>)>;
+
+/// The fewest false detections per hour the ROC plot shows (its logarithmic axis starts below): points whose tail
+/// expects fewer sit far above every free-motion peak, where latency is all that changes.
+pub const ROC_FLOOR_PER_HOUR: f64 = 1e-4;
 
 /// A histogram a study draws: its file, title, x axis and values.
 #[derive(Debug, Clone, PartialEq)]
@@ -1215,10 +1225,19 @@ pub fn read_shard(dir: &std::path::Path) -> Result<(String, ShardFile), StudyErr
 }
 
 impl Study {
-    /// Per detector, its (false detections per hour, p90 latency) points: the ROC-style curve.
+    /// Per detector, its (false detections per hour, p90 latency) points: the ROC-style curve, the false detections
+    /// per hour those the tail of the free-motion peaks expects (at least the count: `expected_false_per_hour`), so
+    /// that the points without a counted false detection still show how close each sits to its floor; points under
+    /// [`ROC_FLOOR_PER_HOUR`] are left out.
     pub fn roc(&self) -> Roc {
         let pts = |d: &DetectorPoints| {
-            d.operating_points.iter().filter_map(|p| Some((p.false_detections_per_hour, p.latency_s.p90?))).collect()
+            d.operating_points
+                .iter()
+                .filter_map(|p| {
+                    let x = p.expected_false_per_hour.unwrap_or(p.false_detections_per_hour);
+                    Some((x, p.latency_s.p90?)).filter(|_| x >= ROC_FLOOR_PER_HOUR)
+                })
+                .collect()
         };
         self.detectors.iter().map(|d| (d.name.clone(), pts(d))).collect()
     }

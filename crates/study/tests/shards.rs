@@ -77,6 +77,20 @@ fn four_merged_shards_equal_one_run_and_draws_ignore_the_sharding() {
         }
     }
     assert!(falses > 0, "some point has a false detection, so the test tells the two apart");
+    // The ROC curves: per detector, its points' expected false detections per hour (at least the count's rate) and
+    // p90 latency, those under the plot's floor left out.
+    let roc = one.roc();
+    for ((name, pts), d) in roc.iter().zip(&one.detectors) {
+        let want: Vec<(f64, f64)> = (d.operating_points.iter())
+            .filter_map(|p| Some((p.expected_false_per_hour?, p.latency_s.p90?)))
+            .filter(|p| p.0 >= softsmart_study::ROC_FLOOR_PER_HOUR)
+            .collect();
+        assert_eq!((name, pts), (&d.name, &want));
+        for p in d.operating_points.iter().filter(|p| p.expected_false_per_hour.is_some()) {
+            assert!(p.expected_false_per_hour.unwrap() >= p.false_detections_per_hour * (1.0 - 1e-12), "{p:?}");
+        }
+    }
+    assert!(roc.iter().map(|c| c.1.len()).sum::<usize>() > 0);
     for (k, d) in one.detectors.iter().enumerate() {
         let top = all.iter().filter_map(|r| r.free_peak[k]).reduce(f64::max);
         assert_eq!(d.free_peak_max, top);

@@ -70,14 +70,15 @@ pub struct MergeArgs {
     out: PathBuf,
 }
 
-/// Writes `files` (name, text), the ROC plot (curves of p90 latency against false detections per hour) and the
-/// histograms, all or nothing; prints `summary`.
+/// Writes `files` (name, text), the ROC plot (`Study::roc`: p90 latency against false detections per hour, log x)
+/// and the histograms, all or nothing; prints `summary`.
 fn write(out: &Path, files: &[(&str, String)], roc: Option<Roc>, hist: &[Histogram], summary: String) -> Result<()> {
     let mut o = Staged::new(out)?;
     files.iter().try_for_each(|(f, text)| std::fs::write(o.path(f), text))?;
     if let Some(roc) = roc {
-        let axes = ("false detections per hour", "p90 latency (s)");
-        crate::plots::xy(&o.path("roc.png"), "p90 detection latency against false detections", axes, &roc, true)?;
+        let axes = ("false detections per hour (counted, or the free-motion peaks' tail's if none)", "p90 latency (s)");
+        let title = "p90 detection latency against false detections";
+        crate::plots::xy_log_x(&o.path("roc.png"), title, axes, &roc, true)?;
     }
     hist.iter().try_for_each(|h| crate::plots::histogram(&o.path(h.file), h.title, h.axis, &h.values))?;
     o.commit()?;
