@@ -728,8 +728,8 @@ fn detection_study_on_the_default_class_model() {
         let (t, out) = study_seed(&format!("default-class-trials-tuned-{seed}"), seed, &with_tuned);
         let _ = std::fs::remove_dir_all(&out);
         let (mt, ms) = (&t["smart"], &started["smart"]);
-        // README's prose: no false detection, every contact but a few detected sooner and with less force than the
-        // file it started from.
+        // README's prose: no false detection, every contact detected, sooner and with less force than with the file
+        // it started from.
         assert!(mt["false_detections"] == 0 && mt["detected"] == mt["contact_trials"], "seed {seed}: {mt}");
         assert!(mt["detected"].as_u64() >= ms["detected"].as_u64());
         assert!(f(&mt["latency_s"]["p50"]) < f(&ms["latency_s"]["p50"]), "seed {seed}");
@@ -743,10 +743,14 @@ fn detection_study_on_the_default_class_model() {
     }
     if out_of_tracking.iter().any(|&n| n > 0) {
         want.push_str(&format!(
-            "\nNot back in tracking at the end: {} contact trials of the two seeds (the tuner scores detection, not the release).\n",
+            "\nNot back in tracking at the end: {} contact trials of the two seeds.\n",
             out_of_tracking.iter().map(u64::to_string).collect::<Vec<_>>().join(" and ")
         ));
     }
+    // README's prose: the tuner charges a failed release, and none of its training trials failed one.
+    let training = softsmart_study::StudySpec::new(100, 1, Some(tuned), Some(written))
+        .with_plants(softsmart_study::Plants::Trials);
+    assert_eq!(softsmart_study::tune::score(&training, &tuned, 1, 100).unwrap().not_back_in_tracking, 0);
     expect_block("study-trials-tuned", &want);
     // README's prose quotes the chosen point and the file's outcome, and the file's false detections on the
     // default study's box of plants.

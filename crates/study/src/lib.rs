@@ -933,6 +933,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                 .enumerate()
                 .map(|(j, &th)| {
                     let t = Tally::of(recs.iter().copied(), k, j);
+                    let expected = tail::expected_false(&peaks, th);
                     OperatingPoint {
                         threshold_nm: th,
                         threshold_unit: sw.unit.into(),
@@ -950,9 +951,8 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                         detected_lower95: Some(bounds::proportion_lower(t.detected, t.contact, bounds::CONFIDENCE)),
                         false_detections_per_hour_upper95: (t.watched_s > 0.0)
                             .then(|| bounds::rate_upper(t.false_, t.watched_s / 3600.0, bounds::CONFIDENCE)),
-                        expected_false: Some(tail::expected_false(&peaks, th)),
-                        expected_false_per_hour: (t.watched_s > 0.0)
-                            .then(|| tail::expected_false(&peaks, th) / (t.watched_s / 3600.0)),
+                        expected_false: Some(expected),
+                        expected_false_per_hour: (t.watched_s > 0.0).then(|| expected / (t.watched_s / 3600.0)),
                         expected_false_upper95: Some(tail::expected_false_upper(&peaks, th, bounds::CONFIDENCE)),
                     }
                 })
