@@ -83,11 +83,17 @@ mod tests {
     use rand::{SeedableRng, rngs::ChaCha8Rng};
     use rand_distr::{Distribution, Exp, Normal};
 
-    /// The median of ln(estimate/truth) over `ratios`, and the share of `upper` at or above 1.
-    fn median_and_coverage(mut ratios: Vec<f64>, upper: &[f64]) -> (f64, f64) {
+    /// Over `samples` draws of peaks, the median of ln(estimate/truth) at `x` and the share of draws whose upper
+    /// bound reaches the truth.
+    fn median_and_coverage(samples: usize, x: f64, truth: f64, mut draw: impl FnMut() -> Vec<f64>) -> (f64, f64) {
+        let (mut ratios, mut covered) = (Vec::new(), 0);
+        for _ in 0..samples {
+            let peaks = draw();
+            ratios.push((expected_false(&peaks, x) / truth).ln());
+            covered += usize::from(expected_false_upper(&peaks, x, 0.95) >= truth);
+        }
         ratios.sort_by(f64::total_cmp);
-        let cover = upper.iter().filter(|&&r| r >= 1.0).count() as f64 / upper.len() as f64;
-        (ratios[ratios.len() / 2], cover)
+        (ratios[samples / 2], covered as f64 / samples as f64)
     }
 
     /// Peaks with a known tail, exponential (P(s ≥ x) = exp(−(x − 1)/σ)), n = 300 of them, at the x where n·P = 0.1
@@ -101,13 +107,7 @@ mod tests {
         let (n, sigma, np) = (300usize, 0.004, 0.1);
         let e = Exp::new(1.0 / sigma).unwrap();
         let x = 1.0 + sigma * (n as f64 / np).ln();
-        let (mut ratios, mut upper) = (Vec::new(), Vec::new());
-        for _ in 0..1000 {
-            let peaks: Vec<f64> = (0..n).map(|_| 1.0 + e.sample(&mut rng)).collect();
-            ratios.push((expected_false(&peaks, x) / np).ln());
-            upper.push(expected_false_upper(&peaks, x, 0.95) / np);
-        }
-        let (median, cover) = median_and_coverage(ratios, &upper);
+        let (median, cover) = median_and_coverage(1000, x, np, || (0..n).map(|_| 1.0 + e.sample(&mut rng)).collect());
         assert!(median.abs() < 0.5 && cover >= 0.90, "median ln ratio {median}, coverage {cover}");
     }
 
@@ -126,13 +126,7 @@ mod tests {
         reference.sort_by(|a, b| b.total_cmp(a));
         let rank = 60_000 / 3000;
         let (x, truth) = (reference[rank], 300.0 * rank as f64 / 60_000.0);
-        let (mut ratios, mut upper) = (Vec::new(), Vec::new());
-        for _ in 0..400 {
-            let peaks: Vec<f64> = (0..300).map(|_| peak()).collect();
-            ratios.push((expected_false(&peaks, x) / truth).ln());
-            upper.push(expected_false_upper(&peaks, x, 0.95) / truth);
-        }
-        let (median, cover) = median_and_coverage(ratios, &upper);
+        let (median, cover) = median_and_coverage(400, x, truth, || (0..300).map(|_| peak()).collect());
         assert!(median.abs() < 0.8 && cover >= 0.90, "median ln ratio {median}, coverage {cover}");
     }
 
