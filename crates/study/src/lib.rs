@@ -1185,7 +1185,7 @@ impl Study {
             0 => String::new(),
             n => format!("; {n} trials with an obstacle never reached it (counted as free motion)"),
         };
-        let pct = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.1} %", 100.0 * x));
+        let pct = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.2} %", 100.0 * x));
         let rate = p.false_detections_per_hour_upper95.map_or("-".to_string(), |x| format!("{x:.2}"));
         format!(
             "{} trials: default {} at {} {}: {}/{} detected (at least {} at 95 %), latency p50 {} s p90 {} s, {} false in {} free trials (under {rate} per hour at 95 %), peak force max {} N; SMART switching: {}/{} detected (at least {} at 95 %), {} false (in at most {} of trials at 95 %), back in tracking in {}/{}{unreached}",

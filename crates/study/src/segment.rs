@@ -331,7 +331,7 @@ impl SegmentStudy {
             self.shard,
             self.detected,
             self.contact_trials,
-            self.detected_lower95.map_or("-".to_string(), |x| format!("{:.1} %", 100.0 * x)),
+            self.detected_lower95.map_or("-".to_string(), |x| format!("{:.2} %", 100.0 * x)),
             o(self.latency_s.p50),
             o(self.latency_s.p90),
             o(self.latency_s.max),
