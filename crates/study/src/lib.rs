@@ -1069,7 +1069,18 @@ pub fn merge(shards: &[(String, ShardFile)]) -> Result<(StudySpec, Vec<TrialReco
     let h = spec_hash(&first.spec);
     let mut seen = vec![false; first.spec.trials as usize];
     let mut all = Vec::new();
+    // Records of versions before the free-motion peaks carry none: merged with ones that do, the peaks' figures
+    // (`free_peak_max`, the tail's expectations) would come from some of the trials only.
+    let with_peaks = shards.iter().find_map(|(_, s)| s.records.first().map(|r| !r.free_peak.is_empty()));
     for (name, s) in shards {
+        if s.records.iter().any(|r| Some(!r.free_peak.is_empty()) != with_peaks) {
+            return Err(StudyError::Merge {
+                file: name.clone(),
+                message: "records with and without free-motion peaks (shards of an earlier version mixed with this \
+                          one's): run every shard with one version"
+                    .into(),
+            });
+        }
         if spec_hash(&s.spec) != h {
             return Err(StudyError::Merge {
                 file: name.clone(),

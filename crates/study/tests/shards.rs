@@ -166,3 +166,25 @@ fn the_plants_are_the_model_files_robot() {
         assert_eq!((m.geometry, m.terms, m.offset.triangle), (model.geometry, model.terms, model.offset.triangle));
     }
 }
+
+/// Shards written by a version before the free-motion peaks (records without them) do not merge with this version's:
+/// the peaks' figures would come from some of the trials only. Each is named.
+#[test]
+fn shards_with_and_without_free_motion_peaks_do_not_merge() {
+    let s = spec(8, 7);
+    let shard = |i: u32| {
+        let sh = Shard { index: i, count: 2 };
+        ShardFile::new(s.clone(), sh, run(&s, sh, &|| {}).unwrap())
+    };
+    let mut old = shard(2);
+    old.records.iter_mut().for_each(|r| r.free_peak.clear());
+    let old = ShardFile::new(old.spec, old.shard, old.records);
+    let e = merge(&[("new".into(), shard(1)), ("old".into(), old.clone())]).unwrap_err().to_string();
+    assert!(e.starts_with("old: ") && e.contains("with and without free-motion peaks"), "{e}");
+    // Two shards of the earlier version merge, as before, with figures that have no peaks to read.
+    let mut old1 = shard(1);
+    old1.records.iter_mut().for_each(|r| r.free_peak.clear());
+    let old1 = ShardFile::new(old1.spec, old1.shard, old1.records);
+    let (spec_m, recs) = merge(&[("a".into(), old1), ("b".into(), old)]).unwrap();
+    assert!(aggregate(&spec_m, "1/1", &recs).detectors.iter().all(|d| d.free_peak_max.is_none()));
+}
