@@ -949,6 +949,20 @@ fn detection_study_figures() {
         100.0 * share,
         sig2(trials)
     ));
+    // The latency's quantiles with their distribution-free 95 % intervals, against the target on the median.
+    let iv = |q: &str| {
+        let e = &d["latency_interval95_s"][q];
+        format!("{:.2} s ({:.2}–{:.2} s)", f(&d["latency_s"][q]), f(&e[0]), f(&e[1]))
+    };
+    let m50 = &m["latency_interval95_s"]["p50"];
+    want.push_str(&format!(
+        "\nIts latency, with 95 % intervals (`softsmart_study::bounds`, distribution-free): median {}, p90 {}; SMART switching's median {:.2} s ({:.2}–{:.2} s).\n",
+        iv("p50"),
+        iv("p90"),
+        f(&m["latency_s"]["p50"]),
+        f(&m50[0]),
+        f(&m50[1])
+    ));
     // How close the chosen point sits to its floor: its largest free-motion peak, and what the peaks' tail expects.
     let top = s["detectors"].as_array().unwrap().iter().find(|x| x["name"] == d["detector"]).unwrap()["free_peak_max"]
         .as_f64()
@@ -1022,6 +1036,15 @@ fn tuned_study_figures() {
     let header: Value = serde_json::from_str(text.lines().next().unwrap().split_once(": ").unwrap().1).unwrap();
     let evaluations = format!("({}\nevaluations, about two minutes)", header["evaluations"]);
     assert!(readme().contains(&evaluations), "README should say {evaluations:?}");
+    // README's Tuning paragraph: the held-out p90s' 95 % intervals overlap.
+    let (g, t) = (&header["given_held_out"], &header["tuned_held_out"]);
+    let (gi, ti) = (&g["latency_p90_interval95_s"], &t["latency_p90_interval95_s"]);
+    assert!(f(&gi[0]).max(f(&ti[0])) <= f(&gi[1]).min(f(&ti[1])), "{gi} {ti}");
+    let said = format!(
+        "on `settings/tuned-study.toml`'s {} held-out contacts the two p90s' intervals overlap",
+        g["contact_trials"]
+    );
+    assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
     let d = &s["default"];
     let m = &s["smart"];
     let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));

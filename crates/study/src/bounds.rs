@@ -8,10 +8,14 @@
 //! - A rate from k events in an exposure T (false detections per hour watched): the exact Poisson upper bound
 //!   Γ⁻¹(c; k + 1, 1)/T (Garwood 1936), for k = 0 −ln(1 − c)/T (≈ 3/T at c = 95 %, the "rule of three").
 //!
-//! Both are conservative: they cover the true value with probability at least c, whatever it is
+//! - A quantile of a sample (the p50 and p90 latency): the distribution-free interval between two order statistics
+//!   (Hahn & Meeker 1991, §5.2): of n values, the number below the true q-quantile is binomial (n, q), so
+//!   [x₍ₗ₎, x₍ᵤ₎] covers it with probability P(l ≤ B < u); l and u are taken with at most (1 − c)/2 in each tail.
+//!
+//! All are conservative: they cover the true value with probability at least c, whatever it is
 //! (`tests::the_bounds_cover_at_least_their_confidence`). The quantiles are statrs's.
 
-use statrs::distribution::{Beta, ContinuousCDF, Gamma};
+use statrs::distribution::{Beta, Binomial, ContinuousCDF, DiscreteCDF, Gamma};
 
 /// The confidence of the bounds the study reports.
 pub const CONFIDENCE: f64 = 0.95;
@@ -51,6 +55,30 @@ pub fn rate_upper(k: u32, exposure: f64, c: f64) -> f64 {
     mean / exposure
 }
 
+/// The two-sided interval at confidence `c` on the `q`-quantile of the distribution `sorted` (ascending) was drawn
+/// from: its lower and upper ends, each `None` where the sample is too small to give one at (1 − c)/2 (the end
+/// would be beyond the smallest or the largest value).
+pub fn quantile_interval(sorted: &[f64], q: f64, c: f64) -> (Option<f64>, Option<f64>) {
+    let n = sorted.len() as u64;
+    let Ok(b) = Binomial::new(q, n) else { return (None, None) };
+    let tail = 0.5 * (1.0 - c);
+    // The smallest k with P(B ≤ k) ≥ p, by bisection on the binomial's distribution function.
+    let smallest = |p: f64| {
+        let (mut lo, mut hi) = (0u64, n);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if b.cdf(mid) >= p { hi = mid } else { lo = mid + 1 }
+        }
+        lo
+    };
+    // Lower end x₍ₗ₎ (1-based) with P(B ≤ l − 1) ≤ tail; upper end x₍ᵤ₎ with P(B ≤ u − 1) ≥ 1 − tail.
+    let k = smallest(tail);
+    let l = if b.cdf(k) <= tail { k + 1 } else { k };
+    let u = smallest(1.0 - tail) + 1;
+    let at = |rank: u64| (1..=n).contains(&rank).then(|| sorted[rank as usize - 1]);
+    (at(l), at(u))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -74,6 +102,19 @@ mod tests {
         assert!((rate_upper(3, 2.0, 0.95) - rate_upper(3, 1.0, 0.95) / 2.0).abs() < 1e-12);
         assert_eq!(rate_upper(0, 0.0, 0.95), f64::INFINITY);
         assert_eq!((proportion_lower(0, 0, 0.95), proportion_upper(0, 0, 0.95)), (0.0, 1.0));
+    }
+
+    #[test]
+    fn the_quantile_interval_brackets_the_sample_quantile_and_needs_enough_values() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        // Of 100 values the median's 95 % interval is the 40th to the 61st (the binomial (100, ½) tables).
+        assert_eq!(quantile_interval(&v, 0.5, 0.95), (Some(40.0), Some(61.0)));
+        let (lo, hi) = quantile_interval(&v, 0.9, 0.95);
+        assert!(lo.unwrap() < 90.0 && hi.unwrap() > 90.0 && hi.unwrap() <= 100.0, "{lo:?} {hi:?}");
+        // Ten values cannot bound their 90th percentile from above at 2.5 %: P(B ≤ 9) = 1 − 0.9¹⁰ = 0.65.
+        let ten: Vec<f64> = (1..=10).map(f64::from).collect();
+        assert_eq!(quantile_interval(&ten, 0.9, 0.95).1, None);
+        assert_eq!(quantile_interval(&[], 0.5, 0.95), (None, None));
     }
 
     #[test]
@@ -114,6 +155,19 @@ mod tests {
             for c in [covered.0, covered.1] {
                 assert!(f64::from(c) / f64::from(draws) >= floor, "p {p}, n {n}: coverage {c}/{draws}");
             }
+        }
+        // The median and the 90th percentile of exponential latencies (mean 1 s), from 100 and from 700 of them.
+        let exp = rand_distr::Exp::new(1.0).unwrap();
+        for (q, n) in [(0.5, 100usize), (0.9, 100), (0.9, 700)] {
+            let truth = -(1.0f64 - q).ln();
+            let mut covered = 0;
+            for _ in 0..draws {
+                let mut v: Vec<f64> = (0..n).map(|_| rand_distr::Distribution::sample(&exp, &mut rng)).collect();
+                v.sort_by(f64::total_cmp);
+                let (lo, hi) = quantile_interval(&v, q, 0.95);
+                covered += u32::from(lo.unwrap() <= truth && truth <= hi.unwrap());
+            }
+            assert!(f64::from(covered) / f64::from(draws) >= floor, "q {q}, n {n}: coverage {covered}/{draws}");
         }
         for (rate, exposure) in [(0.5, 2.0), (3.0, 1.0), (0.05, 10.0)] {
             let poisson = rand_distr::Poisson::new(rate * exposure).unwrap();

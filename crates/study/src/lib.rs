@@ -697,6 +697,26 @@ pub struct Spread {
     pub max: Option<f64>,
 }
 
+/// The distribution-free 95 % intervals on a sample's median and 90th percentile ([`bounds::quantile_interval`]):
+/// each (lower, upper), an end `None` where the sample is too small to give it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct QuantileIntervals {
+    /// On the median.
+    pub p50: (Option<f64>, Option<f64>),
+    /// On the 90th percentile.
+    pub p90: (Option<f64>, Option<f64>),
+}
+
+impl QuantileIntervals {
+    /// Of the sample `v`.
+    pub fn of(v: &[f64]) -> Self {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        let at = |q| bounds::quantile_interval(&v, q, bounds::CONFIDENCE);
+        Self { p50: at(0.5), p90: at(0.9) }
+    }
+}
+
 fn spread(mut v: Vec<f64>) -> Spread {
     v.sort_by(f64::total_cmp);
     let q = |p: f64| (!v.is_empty()).then(|| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]);
@@ -716,6 +736,9 @@ pub struct OperatingPoint {
     pub detected: u32,
     /// Contact → detection (s), over the detected.
     pub latency_s: Spread,
+    /// 95 % intervals on the latency's p50 and p90 (absent from files of earlier versions).
+    #[serde(default)]
+    pub latency_interval95_s: Option<QuantileIntervals>,
     /// Free-motion trials.
     pub free_trials: u32,
     /// Detections without contact (free trials, and contact trials before their contact).
@@ -813,6 +836,9 @@ pub struct SmartSummary {
     pub detected: u32,
     /// Contact → first switch (s), over the detected.
     pub latency_s: Spread,
+    /// 95 % intervals on the latency's p50 and p90 (absent from files of earlier versions).
+    #[serde(default)]
+    pub latency_interval95_s: Option<QuantileIntervals>,
     /// Free-motion trials.
     pub free_trials: u32,
     /// Switches without contact (free trials, and contact trials before their contact).
@@ -939,6 +965,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                         threshold_unit: sw.unit.into(),
                         contact_trials: t.contact,
                         detected: t.detected,
+                        latency_interval95_s: Some(QuantileIntervals::of(&t.latency_s)),
                         latency_s: spread(t.latency_s),
                         free_trials: t.free,
                         false_detections: t.false_,
@@ -988,7 +1015,8 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
         let free = recs.iter().filter(|r| r.free).count() as u32;
         let early = c.iter().filter(|r| r.smart.fired.is_some_and(|t| t < 0.0)).count() as u32;
         let false_free = recs.iter().filter(|r| r.free && r.smart.fired.is_some()).count() as u32;
-        let detected = c.iter().filter(|r| r.smart.fired.is_some_and(|t| t >= 0.0)).count() as u32;
+        let latencies: Vec<f64> = c.iter().filter_map(|r| r.smart.fired.filter(|&t| t >= 0.0)).collect();
+        let detected = latencies.len() as u32;
         SmartSummary {
             detector: spec.settings.switching.detector,
             contact_trials: c.len() as u32,
@@ -999,7 +1027,8 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                 recs.len() as u32,
                 bounds::CONFIDENCE,
             )),
-            latency_s: spread(c.iter().filter_map(|r| r.smart.fired.filter(|&t| t >= 0.0)).collect()),
+            latency_interval95_s: Some(QuantileIntervals::of(&latencies)),
+            latency_s: spread(latencies),
             free_trials: free,
             false_detections: early + false_free,
             back_in_tracking: c.iter().filter(|r| r.smart.back_in_tracking).count() as u32,

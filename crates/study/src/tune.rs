@@ -73,6 +73,9 @@ pub struct Score {
     pub false_detections: u32,
     /// Latency p50, p90 over the detected (s).
     pub latency_s: (f64, f64),
+    /// The p90's distribution-free 95 % interval (s; [`crate::QuantileIntervals`]): whether two settings' p90s differ
+    /// by more than their trials can tell.
+    pub latency_p90_interval95_s: (Option<f64>, Option<f64>),
     /// Peak force p90 (N).
     pub peak_force_p90_n: f64,
     /// The false detections expected at the threshold from the tail of the free-motion peaks
@@ -95,6 +98,7 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
     let not_back = recs.iter().filter(|r| !r.free && !r.smart.back_in_tracking).count() as u32;
     let missed = (t.contact - t.detected + unreached) as usize;
     let all_lat = spread(t.latency_s.iter().copied().chain(std::iter::repeat_n(MISSED_S, missed)).collect());
+    let latency_p90_interval95_s = crate::QuantileIntervals::of(&t.latency_s).p90;
     let (lat, peak) = (spread(t.latency_s), spread(t.peak_force_n));
     let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let peaks: Vec<f64> = recs.iter().filter_map(|r| r.free_peak[0]).collect();
@@ -113,6 +117,7 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
         detected: t.detected,
         false_detections: t.false_,
         latency_s: (nan(lat.p50), nan(lat.p90)),
+        latency_p90_interval95_s,
         peak_force_p90_n: nan(peak.p90),
         expected_false,
     })

@@ -50,6 +50,13 @@ fn four_merged_shards_equal_one_run_and_draws_ignore_the_sharding() {
     use softsmart_study::bounds::{CONFIDENCE, proportion_lower, proportion_upper};
     for p in one.detectors.iter().flat_map(|d| &d.operating_points) {
         assert_eq!(p.detected_lower95, Some(proportion_lower(p.detected, p.contact_trials, CONFIDENCE)));
+        // The latency's intervals bracket its quantiles where the sample gives both ends.
+        let iv = p.latency_interval95_s.unwrap();
+        for ((lo, hi), q) in [(iv.p50, p.latency_s.p50), (iv.p90, p.latency_s.p90)] {
+            if let (Some(lo), Some(hi), Some(q)) = (lo, hi, q) {
+                assert!(lo <= q && q <= hi, "{p:?}");
+            }
+        }
         let hi = p.false_detections_per_hour_upper95.unwrap();
         assert!(hi > p.false_detections_per_hour && hi > 1.0, "{p:?}");
     }
