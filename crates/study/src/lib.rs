@@ -708,17 +708,25 @@ pub struct QuantileIntervals {
 }
 
 impl QuantileIntervals {
-    /// Of the sample `v`.
-    pub fn of(v: &[f64]) -> Self {
-        let mut v = v.to_vec();
-        v.sort_by(f64::total_cmp);
-        let at = |q| bounds::quantile_interval(&v, q, bounds::CONFIDENCE);
+    /// Of the sample `sorted` (ascending).
+    fn of_sorted(sorted: &[f64]) -> Self {
+        let at = |q| bounds::quantile_interval(sorted, q, bounds::CONFIDENCE);
         Self { p50: at(0.5), p90: at(0.9) }
     }
 }
 
+/// [`spread`] and the [`QuantileIntervals`] of one sample, sorted once.
+pub(crate) fn spread_and_intervals(mut v: Vec<f64>) -> (Spread, QuantileIntervals) {
+    v.sort_by(f64::total_cmp);
+    (spread_sorted(&v), QuantileIntervals::of_sorted(&v))
+}
+
 fn spread(mut v: Vec<f64>) -> Spread {
     v.sort_by(f64::total_cmp);
+    spread_sorted(&v)
+}
+
+fn spread_sorted(v: &[f64]) -> Spread {
     let q = |p: f64| (!v.is_empty()).then(|| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]);
     Spread { p50: q(0.5), p90: q(0.9), max: v.last().copied() }
 }
@@ -948,25 +956,29 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
     let detectors: Vec<DetectorPoints> = sweeps_for(spec.plants)
         .iter()
         .enumerate()
-        .map(|(k, sw)| (k, sw, recs.iter().filter_map(|r| r.free_peak.get(k).copied().flatten()).collect::<Vec<f64>>()))
+        .map(|(k, sw)| {
+            let peaks: Vec<f64> = recs.iter().filter_map(|r| r.free_peak.get(k).copied().flatten()).collect();
+            (k, sw, tail::FreePeaks::new(&peaks))
+        })
         .map(|(k, sw, peaks)| DetectorPoints {
             name: sw.name.into(),
             detector: sw.detector,
-            free_peak_max: peaks.iter().copied().reduce(f64::max),
+            free_peak_max: peaks.max(),
             operating_points: sw
                 .thresholds
                 .iter()
                 .enumerate()
                 .map(|(j, &th)| {
                     let t = Tally::of(recs.iter().copied(), k, j);
-                    let expected = tail::expected_false(&peaks, th);
+                    let expected = peaks.expected(th);
+                    let (latency_s, intervals) = spread_and_intervals(t.latency_s);
                     OperatingPoint {
                         threshold_nm: th,
                         threshold_unit: sw.unit.into(),
                         contact_trials: t.contact,
                         detected: t.detected,
-                        latency_interval95_s: Some(QuantileIntervals::of(&t.latency_s)),
-                        latency_s: spread(t.latency_s),
+                        latency_interval95_s: Some(intervals),
+                        latency_s,
                         free_trials: t.free,
                         false_detections: t.false_,
                         false_detections_per_hour: if t.watched_s > 0.0 {
@@ -980,7 +992,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                             .then(|| bounds::rate_upper(t.false_, t.watched_s / 3600.0, bounds::CONFIDENCE)),
                         expected_false: Some(expected),
                         expected_false_per_hour: (t.watched_s > 0.0).then(|| expected / (t.watched_s / 3600.0)),
-                        expected_false_upper95: Some(tail::expected_false_upper(&peaks, th, bounds::CONFIDENCE)),
+                        expected_false_upper95: Some(peaks.expected_upper(th, bounds::CONFIDENCE)),
                     }
                 })
                 .collect(),
@@ -1017,6 +1029,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
         let false_free = recs.iter().filter(|r| r.free && r.smart.fired.is_some()).count() as u32;
         let latencies: Vec<f64> = c.iter().filter_map(|r| r.smart.fired.filter(|&t| t >= 0.0)).collect();
         let detected = latencies.len() as u32;
+        let (latency_s, latency_intervals) = spread_and_intervals(latencies);
         SmartSummary {
             detector: spec.settings.switching.detector,
             contact_trials: c.len() as u32,
@@ -1027,8 +1040,8 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
                 recs.len() as u32,
                 bounds::CONFIDENCE,
             )),
-            latency_interval95_s: Some(QuantileIntervals::of(&latencies)),
-            latency_s: spread(latencies),
+            latency_interval95_s: Some(latency_intervals),
+            latency_s,
             free_trials: free,
             false_detections: early + false_free,
             back_in_tracking: c.iter().filter(|r| r.smart.back_in_tracking).count() as u32,

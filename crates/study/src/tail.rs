@@ -57,24 +57,56 @@ impl ExpTail {
     }
 }
 
-/// The count of `peaks` at or above `x`: the false detections at threshold x.
-fn count(peaks: &[f64], x: f64) -> f64 {
-    peaks.iter().filter(|&&s| s >= x).count() as f64
+/// A detector's free-motion peaks over a set of trials, with their tail fitted once, for the false detections
+/// expected at any number of thresholds (a study's sweep).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FreePeaks {
+    /// The peaks, largest first.
+    sorted: Vec<f64>,
+    tail: Option<ExpTail>,
 }
 
-/// The false detections expected at threshold `x` over the windows whose peaks are `peaks` (windows in which the
-/// detector was never armed are left out: they never fire), with the tail's scale at its estimate σ̂; the count where
-/// the tail cannot be fitted or x is inside the fitted peaks, and never less than the count.
+impl FreePeaks {
+    /// Of `peaks` (windows in which the detector was never armed are left out: they never fire).
+    pub fn new(peaks: &[f64]) -> Self {
+        let mut sorted = peaks.to_vec();
+        sorted.sort_by(|a, b| b.total_cmp(a));
+        Self { tail: ExpTail::fit(&sorted), sorted }
+    }
+
+    /// The largest peak: the exact zero-false floor of these trials.
+    pub fn max(&self) -> Option<f64> {
+        self.sorted.first().copied()
+    }
+
+    /// The count of peaks at or above `x`: the false detections at threshold x.
+    fn count(&self, x: f64) -> f64 {
+        self.sorted.partition_point(|&s| s >= x) as f64
+    }
+
+    /// The false detections expected at threshold `x`, with the tail's scale at its estimate σ̂; the count where the
+    /// tail cannot be fitted or x is inside the fitted peaks, and never less than the count.
+    pub fn expected(&self, x: f64) -> f64 {
+        let c = self.count(x);
+        self.tail.and_then(|t| t.beyond(x, t.sigma)).map_or(c, |e| e.max(c))
+    }
+
+    /// [`Self::expected`] with the tail's scale at its upper one-sided bound at confidence `c`
+    /// ([`ExpTail::sigma_upper`]): what the peaks cannot exclude, rather than what they suggest.
+    pub fn expected_upper(&self, x: f64, c: f64) -> f64 {
+        let n = self.count(x);
+        self.tail.and_then(|t| t.beyond(x, t.sigma_upper(c))).map_or(n, |e| e.max(n))
+    }
+}
+
+/// [`FreePeaks::expected`] of `peaks` at threshold `x`.
 pub fn expected_false(peaks: &[f64], x: f64) -> f64 {
-    let c = count(peaks, x);
-    ExpTail::fit(peaks).and_then(|t| t.beyond(x, t.sigma)).map_or(c, |e| e.max(c))
+    FreePeaks::new(peaks).expected(x)
 }
 
-/// [`expected_false`] with the tail's scale at its upper one-sided bound at confidence `c`
-/// ([`ExpTail::sigma_upper`]): what the peaks cannot exclude, rather than what they suggest.
+/// [`FreePeaks::expected_upper`] of `peaks` at threshold `x` and confidence `c`.
 pub fn expected_false_upper(peaks: &[f64], x: f64, c: f64) -> f64 {
-    let n = count(peaks, x);
-    ExpTail::fit(peaks).and_then(|t| t.beyond(x, t.sigma_upper(c))).map_or(n, |e| e.max(n))
+    FreePeaks::new(peaks).expected_upper(x, c)
 }
 
 #[cfg(test)]

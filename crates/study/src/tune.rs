@@ -98,14 +98,12 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
     let not_back = recs.iter().filter(|r| !r.free && !r.smart.back_in_tracking).count() as u32;
     let missed = (t.contact - t.detected + unreached) as usize;
     let all_lat = spread(t.latency_s.iter().copied().chain(std::iter::repeat_n(MISSED_S, missed)).collect());
-    let latency_p90_interval95_s = crate::QuantileIntervals::of(&t.latency_s).p90;
-    let (lat, peak) = (spread(t.latency_s), spread(t.peak_force_n));
+    let ((lat, intervals), peak) = (crate::spread_and_intervals(t.latency_s), spread(t.peak_force_n));
+    let latency_p90_interval95_s = intervals.p90;
     let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let peaks: Vec<f64> = recs.iter().filter_map(|r| r.free_peak[0]).collect();
-    let expected_false = (
-        crate::tail::expected_false(&peaks, th),
-        crate::tail::expected_false_upper(&peaks, th, crate::bounds::CONFIDENCE),
-    );
+    let peaks = crate::tail::FreePeaks::new(&peaks);
+    let expected_false = (peaks.expected(th), peaks.expected_upper(th, crate::bounds::CONFIDENCE));
     let objective = nan(all_lat.p90).max(0.0)
         + nan(peak.p90).max(0.0)
         + FALSE_COST * (f64::from(t.false_).max(expected_false.1) + f64::from(unreached + not_back));
