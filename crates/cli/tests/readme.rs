@@ -709,10 +709,7 @@ fn detection_study_on_the_default_class_model() {
     let tuned_file = root().join("settings/tuned-hysteresis-trials.toml");
     let with_tuned =
         ["--model", model.to_str().unwrap(), "--plants", "trials", "--settings", tuned_file.to_str().unwrap()];
-    let th = softsmart_control::detector::DetectorState::threshold(
-        &tuned.switching.detector,
-        tuned.switching.tracking_to_compliance_tau,
-    );
+    let th = detector_threshold(&tuned);
     let started_from: softsmart_control::Settings =
         toml::from_str(&std::fs::read_to_string(&settings).unwrap()).unwrap();
     let mut want = format!(
@@ -721,7 +718,7 @@ fn detection_study_on_the_default_class_model() {
         tuned.law.k_sf,
         tuned.law.eta,
         tuned.observer.k_w,
-        softsmart_control::detector::DetectorState::threshold(&started_from.switching.detector, 0.0),
+        detector_threshold(&started_from),
     );
     let mut out_of_tracking = Vec::new();
     for (seed, started) in [("7", &sd), ("8", &held_out[0].1)] {
@@ -964,9 +961,7 @@ fn detection_study_figures() {
         f(&m50[1])
     ));
     // How close the chosen point sits to its floor: its largest free-motion peak, and what the peaks' tail expects.
-    let top = s["detectors"].as_array().unwrap().iter().find(|x| x["name"] == d["detector"]).unwrap()["free_peak_max"]
-        .as_f64()
-        .unwrap();
+    let top = free_peak_max(&s, &d["detector"]);
     let (e, eu) = (f(&d["expected_false"]), f(&d["expected_false_upper95"]));
     assert!(f(&d["threshold_nm"]) > top && e <= eu, "the chosen point has no false detection: above every peak");
     want.push_str(&format!(
@@ -1028,6 +1023,7 @@ fn tuned_study_figures() {
     let _ = std::fs::remove_dir_all(&out);
     let text = std::fs::read_to_string(root().join("settings/tuned-study.toml")).unwrap();
     let tuned: softsmart_control::Settings = toml::from_str(&text).unwrap();
+    let th = detector_threshold(&tuned);
     // The tuning's model is the study's default robot today: `tune`, as README gives it, makes this file again
     // (when settings/identified-sysid.toml is regenerated, so must this be).
     let robot: softsmart_model::Model =
@@ -1059,10 +1055,7 @@ fn tuned_study_figures() {
         tuned.law.k_sf,
         tuned.law.eta,
         tuned.observer.k_w,
-        softsmart_control::detector::DetectorState::threshold(
-            &tuned.switching.detector,
-            tuned.switching.tracking_to_compliance_tau
-        ),
+        th,
         d["detector"].as_str().unwrap(),
         d["threshold_nm"],
         d["detected"],
@@ -1103,13 +1096,7 @@ fn tuned_study_figures() {
     }
     // Where the tuned threshold sits against the largest free-motion peak of its detector with the tuned gains (the
     // exact zero-false floor of these trials: above it no false detection, at or below it at least one).
-    let th = softsmart_control::detector::DetectorState::threshold(
-        &tuned.switching.detector,
-        tuned.switching.tracking_to_compliance_tau,
-    );
-    let top = s["detectors"].as_array().unwrap().iter().find(|x| x["name"] == "change-2deg").unwrap()["free_peak_max"]
-        .as_f64()
-        .unwrap();
+    let top = free_peak_max(&s, &Value::from("change-2deg"));
     assert_eq!(m["false_detections"] == 0, th > top, "SMART's false detections follow its threshold against the floor");
     want.push_str(&format!(
         "\nThe tuned threshold is {:.2} times the largest free-motion peak of `change-2deg`'s statistic with the tuned gains over these trials ({top:.4} N·m, its `free_peak_max`).\n",
@@ -1155,6 +1142,18 @@ fn constant_class_study_drawn_like_the_trials() {
         smart_outcome(mt)
     );
     expect_block("study-constant-trials", &want);
+}
+
+/// The threshold SMART's settings detect at (its detector's own, or Δ_th1 for the paper's rule).
+fn detector_threshold(s: &softsmart_control::Settings) -> f64 {
+    softsmart_control::detector::DetectorState::threshold(&s.switching.detector, s.switching.tracking_to_compliance_tau)
+}
+
+/// The largest free-motion peak of detector `name` in `study.json` (its `free_peak_max`).
+fn free_peak_max(study: &Value, name: &Value) -> f64 {
+    study["detectors"].as_array().unwrap().iter().find(|x| &x["name"] == name).unwrap()["free_peak_max"]
+        .as_f64()
+        .unwrap()
 }
 
 /// SMART switching, as `study.json`'s `smart` holds it: detections, latency, false detections, release, force.
