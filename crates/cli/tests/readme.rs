@@ -573,9 +573,14 @@ fn detection_study_on_the_default_class_model() {
     let model = std::env::temp_dir().join(format!("softsmart-readme-default-class-{}.toml", std::process::id()));
     let j = json(&["identify", "--json", "--out", model.to_str().unwrap()], &trials);
     assert_eq!(j["model_class"], softsmart_ident::protocol::DEFAULT_CLASS.name());
+    // Each study's chosen point as settings (its `settings.toml`), kept beside the model: the held-out seeds run
+    // SMART with that of the study drawn like the trials.
+    let chosen_of = |tag: &str| model.with_extension(format!("{tag}.settings.toml"));
+    let chosen = chosen_of("default-class-trials");
     let run = |tag: &str, extra: &[&str]| {
         let (s, out) = study(tag, &[&["--model", model.to_str().unwrap()], extra].concat());
         let records: Value = serde_json::from_str(&std::fs::read_to_string(out.join("trials.json")).unwrap()).unwrap();
+        std::fs::copy(out.join("settings.toml"), chosen_of(tag)).unwrap();
         let _ = std::fs::remove_dir_all(&out);
         (s, records)
     };
@@ -585,13 +590,15 @@ fn detection_study_on_the_default_class_model() {
     let discounted =
         ["--model", model.to_str().unwrap(), "--plants", "trials", "--settings", settings.to_str().unwrap()];
     let (sd, _) = run("default-class-trials-discount", &discounted[2..]);
-    // The same on two seeds the sweep's point was not chosen on.
-    let held_out: Vec<(&str, Value)> = ["8", "9"]
+    // The same on two seeds the sweep's point was not chosen on, and SMART with that point's settings there.
+    let at_chosen = ["--model", model.to_str().unwrap(), "--plants", "trials", "--settings", chosen.to_str().unwrap()];
+    let held_out: Vec<(&str, Value, Value)> = ["8", "9"]
         .into_iter()
         .map(|seed| {
             let (s, out) = study_seed(&format!("default-class-trials-discount-{seed}"), seed, &discounted);
-            let _ = std::fs::remove_dir_all(&out);
-            (seed, s)
+            let (c, out_c) = study_seed(&format!("default-class-trials-chosen-{seed}"), seed, &at_chosen);
+            let _ = (std::fs::remove_dir_all(&out), std::fs::remove_dir_all(&out_c));
+            (seed, s, c)
         })
         .collect();
     let written: softsmart_model::Model = toml::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
@@ -677,7 +684,9 @@ fn detection_study_on_the_default_class_model() {
     expect_block("study-trials-discount", &want);
     let (name, threshold) = (dt["detector"].as_str().unwrap(), &dt["threshold_nm"]);
     let mut want = String::new();
-    for (seed, s) in &held_out {
+    let at: softsmart_control::Settings = toml::from_str(&std::fs::read_to_string(&chosen).unwrap()).unwrap();
+    assert_eq!(detector_threshold(&at), f(threshold), "settings.toml holds the chosen point");
+    for (seed, s, c) in &held_out {
         let det = s["detectors"].as_array().unwrap().iter().find(|d| d["name"] == name).unwrap();
         let p = det["operating_points"].as_array().unwrap().iter().find(|p| &p["threshold_nm"] == threshold).unwrap();
         // README's prose after the block: the point detects every contact without a false detection, the file at
@@ -688,10 +697,17 @@ fn detection_study_on_the_default_class_model() {
             sm["detected"].as_u64() < sm["contact_trials"].as_u64()
                 && f(&sm["latency_s"]["p50"]) > f(&p["latency_s"]["p50"])
         );
+        // README's prose after the block: SMART with the chosen point's settings switches where the point fired on
+        // the seeds it was not chosen on too, and is back in tracking after every contact.
+        let sc = &c["smart"];
+        assert!(sc["detected"] == p["detected"] && sc["false_detections"] == p["false_detections"], "seed {seed}");
+        assert!(sc["latency_s"] == p["latency_s"] && sc["back_in_tracking"] == sc["contact_trials"], "seed {seed}");
         want.push_str(&format!(
-            "- `--seed {seed}`: `{name}` at {}; SMART switching with `settings/change-trials.toml`: {}.\n",
+            "- `--seed {seed}`: `{name}` at {}; SMART switching with `settings/change-trials.toml`: {}; with the \
+             seed-7 study's `settings.toml`: {}.\n",
             point_line(p),
-            smart_outcome(&s["smart"])
+            smart_outcome(&s["smart"]),
+            smart_outcome(sc)
         ));
     }
     expect_block("study-trials-discount-held-out", &want);
@@ -774,6 +790,9 @@ fn detection_study_on_the_default_class_model() {
         b["smart"]["false_detections"], b["smart"]["free_trials"]
     );
     assert!(said.contains(&quote) && b["smart"]["false_detections"].as_u64() > Some(0), "README should say {quote:?}");
+    for tag in ["default-class", "default-class-trials", "default-class-trials-discount"] {
+        let _ = std::fs::remove_file(chosen_of(tag));
+    }
     let _ = std::fs::remove_file(&model);
 }
 

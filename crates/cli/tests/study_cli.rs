@@ -65,6 +65,17 @@ fn shards_merge_into_the_unsharded_study() {
     for f in ["roc.png", "latency.png", "peak-force.png"] {
         assert!(d.join("merged").join(f).exists(), "{f}");
     }
+    // The chosen point's settings: written by the whole study and by the merge, the same bytes, and loadable as any
+    // settings file; a shard, whose point is that of its trials alone, writes none.
+    let settings = |s: &str| std::fs::read_to_string(d.join(s).join("settings.toml"));
+    assert_eq!(settings("all").unwrap(), settings("merged").unwrap());
+    assert!((1..=3).all(|i| !d.join(format!("s{i}")).join("settings.toml").exists()));
+    let chosen = softsmart_sim::scenario::load_settings(&d.join("all").join("settings.toml")).unwrap();
+    let th = softsmart_control::detector::DetectorState::threshold(
+        &chosen.switching.detector,
+        chosen.switching.tracking_to_compliance_tau,
+    );
+    assert_eq!(th, all["default"]["threshold_nm"].as_f64().unwrap());
     // Shards of another seed do not merge; a shard missing is said.
     ok(study(&["detection", "--trials", "30", "--seed", "4", "--shard", "3/3", "--out", &p("other")]));
     let e = study(&["merge", &p("s1"), &p("s2"), &p("other"), "--out", &p("bad")]);

@@ -13,6 +13,7 @@ use softsmart_sim::runner::{Driver, Links};
 use softsmart_sim::{Drive, LoadedScenario, PlantParams, RunOptions, Scenario, SimGraph};
 
 pub mod bounds;
+pub mod chosen;
 pub mod segment;
 pub mod tail;
 pub mod tune;

@@ -24,7 +24,7 @@ use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 use serde::Serialize;
 use softsmart_control::Settings;
-use softsmart_control::detector::{Detector, DetectorState};
+use softsmart_control::detector::DetectorState;
 
 use crate::{StudyError, StudySpec, Sweep, Tally, run_trial_with, spread, unreached};
 
@@ -47,13 +47,7 @@ fn set(s: &Settings, x: &[f64]) -> Settings {
     t.observer.k_w = x[1].exp();
     t.law.eta = x[2].exp();
     t.law.lambda = x[3].exp();
-    let th = x[4].exp();
-    match &mut t.switching.detector {
-        Detector::Threshold => t.switching.tracking_to_compliance_tau = th,
-        Detector::Cusum { threshold, .. } | Detector::Change { threshold, .. } => *threshold = th,
-        Detector::Stall { hold, .. } => *hold = th,
-    }
-    t
+    crate::chosen::with_detector(&t, t.switching.detector, x[4].exp())
 }
 
 /// How a setting did on a set of trials (its detector at its threshold).
@@ -150,6 +144,19 @@ pub struct Tuning {
     pub given_held_out: Score,
     /// The tuned settings on the held-out trials.
     pub tuned_held_out: Score,
+}
+
+impl Tuning {
+    /// The tuned settings as a file: a comment line with the command that made them (`options` as
+    /// [`crate::StudyFiles::options`] gives them) and this tuning as JSON, then the settings (TOML).
+    pub fn settings_file(&self, trials: u32, seed: u64, iterations: u64, options: &str) -> Result<String, StudyError> {
+        let failed = |value: String| StudyError::Setting { field: "tune", value, expected: "a tuning that serialises" };
+        let json = serde_json::to_string(self).map_err(|e| failed(e.to_string()))?;
+        let body = toml::to_string(&self.settings).map_err(|e| failed(e.to_string()))?;
+        Ok(format!(
+            "# Tuned by `softsmart tune --trials {trials} --seed {seed} --iterations {iterations}{options}`: {json}\n{body}"
+        ))
+    }
 }
 
 /// Tunes `base.settings` on `trials` training trials from `base.seed` for `iterations` Nelder–Mead iterations,

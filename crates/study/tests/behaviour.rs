@@ -3,6 +3,7 @@
 //! one per crate 27 s (`cargo test --release --workspace --no-run` after touching the tests, 2026-12-18).
 //! Run one topic with `cargo test -p <crate> --test behaviour <topic>::`.
 
+mod chosen;
 mod plant;
 mod plants;
 mod release;

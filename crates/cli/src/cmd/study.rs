@@ -106,8 +106,8 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
             bar.finish_and_clear();
             let study = aggregate(&spec, &format!("{}/{}", shard.index, shard.count), &records);
             let hist = histograms(&study, &records);
-            let trials = serde_json::to_string(&ShardFile::new(spec, shard, records))?;
-            let files = [("study.json", serde_json::to_string_pretty(&study)?), ("trials.json", trials)];
+            let mut files = study.files(&spec)?;
+            files.push(("trials.json", serde_json::to_string(&ShardFile::new(spec, shard, records))?));
             write(&a.out, &files, Some(study.roc()), &hist, study.summary_line())
         }
         StudyCommand::Merge(a) if softsmart_study::segment::is_segment_study(&a.dirs[0]) => {
@@ -119,8 +119,7 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
             let shards = a.dirs.iter().map(|d| softsmart_study::read_shard(d)).collect::<Result<Vec<_>, _>>()?;
             let (spec, records) = merge(&shards)?;
             let study = aggregate(&spec, "1/1", &records);
-            let json = [("study.json", serde_json::to_string_pretty(&study)?)];
-            write(&a.out, &json, Some(study.roc()), &histograms(&study, &records), study.summary_line())
+            write(&a.out, &study.files(&spec)?, Some(study.roc()), &histograms(&study, &records), study.summary_line())
         }
     }
 }
@@ -147,9 +146,7 @@ pub fn tune(a: TuneArgs) -> Result<()> {
     let files = a.files.files();
     let base = StudySpec::from_files(a.trials, a.seed, files)?;
     let t = softsmart_study::tune::tune(&base, a.trials, a.iterations)?;
-    let (n, seed, it, opts, json) = (a.trials, a.seed, a.iterations, files.options(), serde_json::to_string(&t)?);
-    let header = format!("# Tuned by `softsmart tune --trials {n} --seed {seed} --iterations {it}{opts}`: {json}\n");
-    softsmart_data::output::write_atomic(&a.out, &format!("{header}{}", toml::to_string(&t.settings)?))?;
+    softsmart_data::output::write_atomic(&a.out, &t.settings_file(a.trials, a.seed, a.iterations, &files.options())?)?;
     println!("{}", serde_json::to_string_pretty(&t)?);
     Ok(())
 }
