@@ -197,9 +197,11 @@ pub fn xy(path: &Path, title: &str, axes: (&str, &str), series: &[Series], marks
     xy_on(path, title, axes, series, marks, x0..x1)
 }
 
-/// [`xy`] on a logarithmic x axis (every x > 0), from the decade below the smallest x to the one above the largest.
+/// [`xy`] on a logarithmic x axis (every x > 0), from the decade below the smallest x to the one above the largest;
+/// with no point at all, the decade from 1 to 10, empty.
 pub fn xy_log_x(path: &Path, title: &str, axes: (&str, &str), series: &[Series], marks: bool) -> Result<()> {
     let (lo, hi) = series.iter().flat_map(|s| &s.1).fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (lo, hi) = if lo > hi { (1.0, 1.0) } else { (lo, hi) };
     anyhow::ensure!(lo > 0.0 && hi.is_finite(), "{}: a logarithmic axis needs x > 0, got {lo}", path.display());
     let (d0, d1) = (lo.log10().floor(), hi.log10().ceil().max(lo.log10().floor() + 1.0));
     xy_on(path, title, axes, series, marks, (10f64.powf(d0)..10f64.powf(d1)).log_scale())

@@ -96,6 +96,28 @@ fn shards_merge_into_the_unsharded_study() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// A one-trial study, a lab's first try, writes every file. None of its operating points has both a p90 latency and a
+/// false-detection rate to plot, and the ROC plot's logarithmic axis is then drawn empty. It was a range of no
+/// decade, over which plotters grew its list of ticks until memory ran out; the run is held to 4 GB so that such a
+/// regression fails at once instead of taking the machine's memory.
+#[test]
+fn a_one_trial_study_writes_every_file() {
+    let d = tmp("one-trial");
+    let bin = env!("CARGO_BIN_EXE_softsmart");
+    let o = Command::new("sh")
+        .args(["-c", "ulimit -v 4000000 && exec \"$0\" study detection --trials 1 --seed 1 --out \"$1\"", bin])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{:?}: {}", o.status, String::from_utf8_lossy(&o.stderr));
+    for f in ["study.json", "trials.json", "settings.toml", "roc.png", "latency.png", "peak-force.png"] {
+        assert!(d.join(f).exists(), "{f}");
+    }
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("study.json")).unwrap()).unwrap();
+    assert_eq!((j["trials"].as_u64(), j["default"]["contact_trials"].as_u64()), (Some(1), Some(1)));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn bad_shards_and_models_are_refused() {
     let d = tmp("bad");
