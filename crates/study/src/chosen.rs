@@ -66,7 +66,7 @@ impl Study {
     pub fn settings_file(&self, spec: &StudySpec) -> Result<String, StudyError> {
         let s = self.chosen_settings(spec)?;
         let (d, p) = (&self.default, &self.default.point);
-        let seconds = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2} s"));
+        let seconds = |v: Option<f64>| crate::two_decimals(v, 1.0, " s");
         let met = p.detected == p.contact_trials && p.false_detections == 0;
         let caveat = if met { "" } else { " (no point detected every contact without a false detection)" };
         let header = format!(

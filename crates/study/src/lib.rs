@@ -1228,19 +1228,25 @@ pub fn default_settings() -> Settings {
     s
 }
 
+/// `v` times `scale` to two decimals with `unit` after it, or `-` when there is none: the summary lines' and the
+/// chosen settings' figures.
+pub(crate) fn two_decimals(v: Option<f64>, scale: f64, unit: &str) -> String {
+    v.map_or("-".to_string(), |x| format!("{:.2}{unit}", scale * x))
+}
+
 impl Study {
     /// One line: the default operating point and its figures.
     pub fn summary_line(&self) -> String {
         let d = &self.default;
         let p = &d.point;
-        let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
+        let o = |v: Option<f64>| two_decimals(v, 1.0, "");
         let m = &self.smart;
         let unreached = match self.unreached_obstacle_trials {
             0 => String::new(),
             n => format!("; {n} trials with an obstacle never reached it (counted as free motion)"),
         };
-        let pct = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{:.2} %", 100.0 * x));
-        let rate = p.false_detections_per_hour_upper95.map_or("-".to_string(), |x| format!("{x:.2}"));
+        let pct = |v: Option<f64>| two_decimals(v, 100.0, " %");
+        let rate = o(p.false_detections_per_hour_upper95);
         format!(
             "{} trials: default {} at {} {}: {}/{} detected (at least {} at 95 %), latency p50 {} s p90 {} s, {} false in {} free trials (under {rate} per hour at 95 %), peak force max {} N; SMART switching: {}/{} detected (at least {} at 95 %), {} false (in at most {} of trials at 95 %), back in tracking in {}/{}{unreached}",
             self.trials,

@@ -324,14 +324,14 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: Vec<SegmentRecord>) -> 
 impl SegmentStudy {
     /// One line: its figures.
     pub fn summary_line(&self) -> String {
-        let o = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
+        let o = |v: Option<f64>| crate::two_decimals(v, 1.0, "");
         let line = format!(
             "2-DOF study, {} trials (shard {}): {}/{} walls detected (at least {} at 95 %), latency p50 {} p90 {} max {} s, direction error p50 {} p90 {} max {} deg, peak force p50 {} max {} N; {} false detections in {} trials ({:.2}/h, under {}/h at 95 %, {} free trials, {} of them reaches); {} of {} back in tracking",
             self.records.len(),
             self.shard,
             self.detected,
             self.contact_trials,
-            self.detected_lower95.map_or("-".to_string(), |x| format!("{:.2} %", 100.0 * x)),
+            crate::two_decimals(self.detected_lower95, 100.0, " %"),
             o(self.latency_s.p50),
             o(self.latency_s.p90),
             o(self.latency_s.max),
@@ -343,7 +343,7 @@ impl SegmentStudy {
             self.false_detections,
             self.trials_with_false_detection,
             self.false_detections_per_hour,
-            self.false_detections_per_hour_upper95.map_or("-".to_string(), |x| format!("{x:.2}")),
+            o(self.false_detections_per_hour_upper95),
             self.free_trials,
             self.free_reach_trials,
             self.back_in_tracking,
