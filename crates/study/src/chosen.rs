@@ -13,7 +13,9 @@ use crate::{Study, StudyError, StudySpec, sweeps_for};
 /// `settings` switching with `detector` at `threshold`, in the detector's own unit: Δ_th1
 /// (`tracking_to_compliance_tau`, N·m) for the paper's rule, the hold (s) for the stall test, the detector's
 /// `threshold` (N·m·s for CUSUM, N·m for `change`) otherwise. The inverse of
-/// [`softsmart_control::detector::DetectorState::threshold`].
+/// [`softsmart_control::detector::DetectorState::threshold`]. Only the detection changes: the release (Δ_th2 for the
+/// paper's rule, half the threshold for `change`; `softsmart_control::detector::release_level`) follows from the
+/// settings as SMART makes it.
 pub fn with_detector(settings: &Settings, detector: Detector, threshold: f64) -> Settings {
     let mut s = *settings;
     s.switching.detector = detector;
