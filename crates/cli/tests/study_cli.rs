@@ -115,6 +115,9 @@ fn a_one_trial_study_writes_every_file() {
     }
     let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("study.json")).unwrap()).unwrap();
     assert_eq!((j["trials"].as_u64(), j["default"]["contact_trials"].as_u64()), (Some(1), Some(1)));
+    // One trial has one free-motion peak at most, too few for a tail: its settings say so rather than quote one.
+    let text = std::fs::read_to_string(d.join("settings.toml")).unwrap();
+    assert!(text.lines().any(|l| l.starts_with("# Its margin:") && !l.contains("expects")), "{text}");
     let _ = std::fs::remove_dir_all(&d);
 }
 

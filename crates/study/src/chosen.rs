@@ -71,11 +71,30 @@ impl Study {
         let seconds = |v: Option<f64>| crate::two_decimals(v, 1.0, " s");
         let met = p.detected == p.contact_trials && p.false_detections == 0;
         let caveat = if met { "" } else { " (no point detected every contact without a false detection)" };
+        // How far the point sits above the free-motion floor, which the count of false detections cannot show.
+        let floor = self.detectors.iter().find(|x| x.name == d.detector).and_then(|x| x.free_peak_max);
+        let margin = match (floor, p.expected_false, p.expected_false_upper95) {
+            (Some(f), Some(e), Some(u)) if f > 0.0 && u > 0.0 => format!(
+                "# Its margin: {:.2} times the largest free-motion peak of its statistic ({f:.4} {}); there the tail of \
+                 those peaks expects {e:.2} false detections over these trials and cannot exclude {u:.2} \
+                 (softsmart_study::tail).\n",
+                p.threshold_nm / f,
+                p.threshold_unit
+            ),
+            (Some(f), ..) if f > 0.0 => format!(
+                "# Its margin: {:.2} times the largest free-motion peak of its statistic ({f:.4} {}); the tail of those \
+                 peaks gives no estimate there (fewer than two distinct peaks, or the threshold far beyond them).\n",
+                p.threshold_nm / f,
+                p.threshold_unit
+            ),
+            _ => "# Its margin: no free-motion peak of its statistic to judge it by.\n".to_string(),
+        };
         let header = format!(
             "# SMART's settings at the detection study's chosen point{caveat}: `{}` at {} {}.\n\
              # The rule: {}.\n\
              # On the study's {} trials (seed {}, spec sha256 {}): {}/{} contacts detected, latency p50 {} p90 {}, \
              {} false detections in {} free trials.\n\
+             {margin}\
              # Everything else is the study's settings, on the model file's nominal model. Run them with \
              `softsmart simulate SCENARIO --settings settings.toml`, on the rig, or in the study again.\n",
             d.detector,

@@ -27,6 +27,10 @@ fn smart_with_the_chosen_settings_switches_as_the_chosen_point_detected() {
     let _ = std::fs::remove_dir_all(&dir);
     let said = format!("{}/{} contacts detected", p.detected, p.contact_trials);
     assert!(text.starts_with("# SMART's settings at the detection study's chosen point") && text.contains(&said));
+    // Its margin over the free-motion floor, from the chosen detector's peaks.
+    let floor = study.detectors.iter().find(|d| d.name == study.default.detector).unwrap().free_peak_max.unwrap();
+    let said = format!("# Its margin: {:.2} times the largest free-motion peak", p.threshold_nm / floor);
+    assert!(floor < p.threshold_nm && text.contains(&said), "{text}");
     // SMART with them, on the same trials: until its first switch it runs as the sweep did, so it switches when the
     // point fired, neither more often nor later.
     let again = StudySpec { settings: chosen, ..spec.clone() };
