@@ -111,6 +111,11 @@ pub struct RigConfig {
     /// Controller: take poses from an OptiTrack NatNet server instead of our pose stream.
     #[serde(default)]
     pub natnet: Option<NatNetConfig>,
+    /// SMART's settings (TOML) in place of the scenario's `[settings]`: a detection study's `settings.toml`, `tune`'s
+    /// output. The controller runs them, the pressure node takes its limits and the virtual rig its report period from
+    /// them: give every node the same file.
+    #[serde(default)]
+    pub settings: Option<PathBuf>,
 }
 
 /// OptiTrack NatNet input (unicast data stream).
@@ -163,13 +168,14 @@ impl RigConfig {
         log: Option<PathBuf>,
         mcap: Option<PathBuf>,
         stats: Option<PathBuf>,
+        settings: Option<PathBuf>,
     ) -> Result<Self, RigError> {
         let scenario = scenario.ok_or(RigError::Setting {
             field: "scenario",
             value: "none".into(),
             expected: "--scenario FILE or --config FILE",
         })?;
-        let c = Self { scenario, base_port, seconds, key_hex, log, mcap, stats, natnet: None };
+        let c = Self { scenario, base_port, seconds, key_hex, log, mcap, stats, natnet: None, settings };
         c.validate()?;
         Ok(c)
     }
@@ -349,6 +355,24 @@ impl ControlSpec {
             excitation,
         };
         spec.task()?;
+        Ok(spec)
+    }
+
+    /// A node's: its scenario's, with the settings of [`RigConfig::settings`] in place of the scenario's if given
+    /// (read as any settings file, unknown fields refused, and checked with the scenario's controller and reference).
+    pub fn for_config(c: &RigConfig) -> Result<Self, RigError> {
+        let mut spec = Self::from_scenario(&c.scenario)?;
+        let Some(path) = &c.settings else { return Ok(spec) };
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(io(format!("{file}: cannot read")))?;
+        let bad = |message: String| RigError::Config { file: file.clone(), message };
+        spec.settings = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        spec.settings.validate().map_err(|e| bad(e.to_string()))?;
+        match spec.segment {
+            Some(_) => spec.segment_task().map(drop),
+            None => spec.task().map(drop),
+        }
+        .map_err(|e| bad(format!("with {}: {e}", c.scenario.display())))?;
         Ok(spec)
     }
 
@@ -543,7 +567,7 @@ fn period(s: &Settings) -> Nanos {
 /// `softsmart rig controller`: the control task at its period; poses from our stream or NatNet; the tick log
 /// (CSV and MCAP) as the executor's observer.
 pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
-    let spec = ControlSpec::from_scenario(&c.scenario)?;
+    let spec = ControlSpec::for_config(c)?;
     let key = c.key()?;
     let ports = Ports(c.base_port);
     let (mocap, poses) = match &c.natnet {
@@ -647,7 +671,7 @@ pub fn run_pressure<B: PressureBackend>(
     backend: B,
     seconds: f64,
 ) -> Result<(NodeStats, PressureNode<B, UdpLink>), RigError> {
-    let spec = ControlSpec::from_scenario(&c.scenario)?;
+    let spec = ControlSpec::for_config(c)?;
     let limits = spec.settings.limits;
     let safety = Safety { p_max: limits.p_max, p_vent: limits.p_min, ..Safety::default() };
     let link = udp(Ports(c.base_port).pressure_controller(), "controller")?;
@@ -703,7 +727,7 @@ mod sim {
                 sc.initial_state()?,
                 &sc.obstacles,
                 sc.capture,
-                period(&sc.settings),
+                period(&ControlSpec::for_config(c)?.settings),
                 softsmart_sim::segment_rig::MAX_STEP,
                 start,
                 sc.seed,
@@ -720,7 +744,7 @@ mod sim {
         let plant = sc.plant;
         let initial = sc.initial_state();
         let start = start_time();
-        let timing = RigTiming { report_period: period(&sc.settings), ..RigTiming::default() };
+        let timing = RigTiming { report_period: period(&ControlSpec::for_config(c)?.settings), ..RigTiming::default() };
         let mut rig = VirtualRig::new(
             plant,
             initial,

@@ -7,3 +7,4 @@ mod drivers;
 mod loopback;
 mod parsers;
 mod segment_rig;
+mod settings_file;

@@ -31,6 +31,7 @@ fn run_processes(
         mcap: None,
         stats: None,
         natnet: None,
+        settings: None,
     };
     let (v, p) = (cfg.clone(), cfg.clone());
     let rig = std::thread::spawn(move || runtime::run_virtual(&v).unwrap());

@@ -96,7 +96,8 @@ impl Study {
              {} false detections in {} free trials.\n\
              {margin}\
              # Everything else is the study's settings, on the model file's nominal model. Run them with \
-             `softsmart simulate SCENARIO --settings settings.toml`, on the rig, or in the study again.\n",
+             `softsmart simulate SCENARIO --settings settings.toml`, on the rig with `--settings settings.toml` to each \
+             node, or in the study again.\n",
             d.detector,
             p.threshold_nm,
             p.threshold_unit,

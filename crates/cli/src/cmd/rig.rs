@@ -45,6 +45,9 @@ pub struct NodeArgs {
     /// Pressure node, hardware backend: the I2C bus.
     #[arg(long, default_value = "/dev/i2c-1")]
     i2c: String,
+    /// SMART's settings (TOML) replacing the scenario's `[settings]` (a study's settings.toml): give every node the same.
+    #[arg(long)]
+    settings: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -68,16 +71,14 @@ fn config(a: &NodeArgs) -> Result<RigConfig> {
         Some(p) => RigConfig::load(p)?,
         None => {
             let (k, l, m, s) = (a.key_hex.clone(), a.log.clone(), a.mcap.clone(), a.stats.clone());
-            RigConfig::from_flags(a.scenario.clone(), a.base_port, a.seconds, k, l, m, s)
+            RigConfig::from_flags(a.scenario.clone(), a.base_port, a.seconds, k, l, m, s, a.settings.clone())
                 .map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?
         }
     })
 }
 
 fn warn(node: &str, w: &[String]) -> Result<()> {
-    for x in w {
-        eprintln!("warning: {node}: {x}");
-    }
+    w.iter().for_each(|x| eprintln!("warning: {node}: {x}"));
     Ok(())
 }
 

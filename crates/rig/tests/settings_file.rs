@@ -1,0 +1,72 @@
+//! `RigConfig::settings` (`rig controller|pressure|virtual --settings FILE`): a study's `settings.toml` or `tune`'s
+//! output in place of the scenario's `[settings]`, read as any settings file, and what every node runs.
+
+use std::path::{Path, PathBuf};
+
+use softsmart_control::Settings;
+use softsmart_rig::runtime::{self, ControlSpec, Ports, RigConfig};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn config(settings: Option<&Path>, seconds: f64) -> RigConfig {
+    RigConfig {
+        scenario: root().join("scenarios/stiff-smart.toml"),
+        base_port: Ports::free().unwrap().0,
+        seconds,
+        key_hex: None,
+        log: None,
+        mcap: None,
+        stats: None,
+        natnet: None,
+        settings: settings.map(Path::to_path_buf),
+    }
+}
+
+#[test]
+fn a_settings_file_replaces_the_scenarios_and_a_bad_one_is_refused_naming_it() {
+    let dir = std::env::temp_dir().join(format!("softsmart-rig-settings-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = ControlSpec::for_config(&config(None, 1.0)).unwrap();
+    let mut s = scenario.settings;
+    s.limits.p_max = 0.2;
+    s.switching.tracking_to_compliance_tau = 0.042;
+    let file = dir.join("chosen.toml");
+    std::fs::write(&file, toml::to_string(&s).unwrap()).unwrap();
+    let spec = ControlSpec::for_config(&config(Some(&file), 1.0)).unwrap();
+    assert_eq!(spec.settings, s);
+    assert_ne!(spec.settings, scenario.settings);
+    assert_eq!((spec.kind, &spec.reference), (scenario.kind, &scenario.reference), "the rest is the scenario's");
+    // Unknown fields and invalid values are refused, naming the file and the field.
+    for (name, text, said) in [
+        ("unknown.toml", "period = 0.01\ngain = 3.0\n", "gain"),
+        ("limits.toml", "[limits]\np_max = 0.001\n", "limits.p_max"),
+    ] {
+        let f = dir.join(name);
+        std::fs::write(&f, text).unwrap();
+        let e = ControlSpec::for_config(&config(Some(&f), 1.0)).unwrap_err().to_string();
+        assert!(e.contains(name) && e.contains(said), "{name}: {e}");
+    }
+    let e = ControlSpec::for_config(&config(Some(&dir.join("absent.toml")), 1.0)).unwrap_err().to_string();
+    assert!(e.contains("absent.toml") && e.contains("cannot read"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The pressure node runs at the file's period: a file at 20 ms ticks about half as often as the scenario's 10 ms
+/// over the same time (real time, on loopback, with no controller: the node vents and keeps its period).
+#[test]
+fn the_pressure_node_runs_the_files_settings() {
+    let dir = std::env::temp_dir().join(format!("softsmart-rig-settings-period-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let s = Settings { period: 0.02, ..ControlSpec::for_config(&config(None, 1.0)).unwrap().settings };
+    let file = dir.join("slow.toml");
+    std::fs::write(&file, toml::to_string(&s).unwrap()).unwrap();
+    let ticks = |c: RigConfig| {
+        let backend = runtime::virtual_backend(&c).unwrap();
+        runtime::run_pressure(&c, backend, c.seconds).unwrap().0.ticks as f64
+    };
+    let (fast, slow) = (ticks(config(None, 0.6)), ticks(config(Some(&file), 0.6)));
+    assert!(fast >= 50.0 && slow <= 0.6 * fast, "10 ms: {fast} ticks, 20 ms: {slow}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
