@@ -287,6 +287,29 @@ fn validate_sim_grades_a_rigs_log_against_its_scenario() {
     std::fs::write(&plant, toml::to_string(&stiff).unwrap()).unwrap();
     let other = grade(&["--plant", plant.to_str().unwrap()]);
     assert!(other["theta_rms_rad"].as_f64().unwrap() > 0.01, "{other}");
+    // A run with other settings (the rig's --settings; here the detector's threshold doubled): graded on them given
+    // with --settings, its θ and its detection those of its simulation, and not on the scenario's.
+    let mut other = ls.clone();
+    let s = &mut other.scenario.settings;
+    let th = softsmart_control::detector::DetectorState::threshold(
+        &s.switching.detector,
+        s.switching.tracking_to_compliance_tau,
+    );
+    *s = softsmart_study::chosen::with_detector(s, s.switching.detector, 2.0 * th);
+    let other_log = robot_tick_log(&d, "other", &other, 0);
+    let settings = d.join("other-settings.toml");
+    std::fs::write(&settings, toml::to_string(&other.scenario.settings).unwrap()).unwrap();
+    let grade_other = |extra: &[&str]| {
+        let mut cmd = bin();
+        let st = cmd.arg("validate-sim").arg("--scenario").arg(&scenario).arg(&other_log).arg("--json").args(extra);
+        let st = st.output().unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        serde_json::from_slice::<serde_json::Value>(&st.stdout).unwrap()["logs"][0].clone()
+    };
+    let (on, off) = (grade_other(&["--settings", settings.to_str().unwrap()]), grade_other(&[]));
+    assert_eq!(on["theta_rms_rad"].as_f64(), Some(0.0), "{on}");
+    assert_eq!(on["detection_sim_s"], on["detection_log_s"], "{on}");
+    assert!(off["detection_sim_s"] != off["detection_log_s"] && off["theta_rms_rad"].as_f64() > Some(0.0), "{off}");
     // Settings for the authors' logs, a trial the scenario has not, more folds than logs.
     for (extra, says) in [
         (vec!["--smart-settings", "s.toml"], "--smart-settings"),
@@ -299,6 +322,9 @@ fn validate_sim_grades_a_rigs_log_against_its_scenario() {
     }
     let st = bin().arg("validate-sim").arg(&log).args(["--trial", "1"]).output().unwrap();
     assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains("--trial"));
+    // The rig's settings without a rig's run to grade (an authors' log has --smart-settings and --smc-settings).
+    let st = bin().arg("validate-sim").arg(&log).args(["--settings", settings.to_str().unwrap()]).output().unwrap();
+    assert!(!st.status.success() && String::from_utf8_lossy(&st.stderr).contains("--settings"));
     // A 2-DOF scenario is named as one, not as a TOML field the planar scenario does not know.
     let circle = root().join("scenarios/circle-smart.toml");
     let st = bin().arg("validate-sim").arg("--scenario").arg(&circle).arg(&log).output().unwrap();

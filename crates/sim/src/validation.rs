@@ -458,6 +458,15 @@ impl RigRuns {
         Ok(out)
     }
 
+    /// The runs simulated with `settings` in place of every scenario's `[settings]`, if given: the settings the rig ran
+    /// (`rig … --settings`, a study's `settings.toml`).
+    pub fn with_settings(mut self, settings: Option<Settings>) -> Self {
+        if let Some(s) = settings {
+            self.scenarios.iter_mut().for_each(|ls| ls.scenario.settings = s);
+        }
+        self
+    }
+
     /// The rows skipped as malformed, over every log.
     pub fn skipped(&self) -> impl Iterator<Item = &softsmart_data::SkippedLine> {
         self.logs.iter().flat_map(|l| &l.2.skipped)

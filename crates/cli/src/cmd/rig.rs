@@ -111,19 +111,13 @@ fn demo(a: DemoArgs) -> Result<()> {
     } else {
         runtime::demo(&std::env::current_exe()?, &scenario, a.seconds)?
     };
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
-    }
-    print!("{}", runtime::demo_text(&out, a.seconds));
+    print!("{}", if a.json { serde_json::to_string_pretty(&out)? + "\n" } else { runtime::demo_text(&out, a.seconds) });
     Ok(())
 }
 
 #[cfg(not(feature = "hardware"))]
 fn pressure_hardware(_a: &NodeArgs) -> Result<()> {
-    bail!(
-        "this binary was built without the hardware backend: rebuild with `--features hardware` (see the README, Pi build)"
-    )
+    bail!("this binary was built without the hardware backend: rebuild with `--features hardware` (README: Pi build)")
 }
 
 #[cfg(feature = "hardware")]

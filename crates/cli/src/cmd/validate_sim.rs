@@ -11,6 +11,7 @@ use super::Staged;
 use softsmart_sim::scenario::load_settings;
 
 #[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("rig_runs").args(["scenario", "runs"])))]
 pub struct Args {
     /// Closed-loop logs of the authors' format (SPEC §9); with --scenario, the rig's logs of that scenario's runs
     /// (`rig controller --log` CSV or `--mcap` tick logs, or traces).
@@ -32,6 +33,9 @@ pub struct Args {
     /// Folder for the plots (simulated vs logged θ and pm1) and the simulated traces.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// With --scenario or --runs: the settings the rig ran (`rig … --settings`) in place of the scenarios' [settings].
+    #[arg(long, requires = "rig_runs")]
+    settings: Option<PathBuf>,
     /// Settings for logs made with SMART (default: settings/authors-0531.toml, compiled in).
     #[arg(long)]
     smart_settings: Option<PathBuf>,
@@ -73,6 +77,7 @@ pub fn run(a: Args) -> Result<()> {
             (Some(s), _) => validation::RigRuns::of_scenario(s, &a.logs, trial.unwrap_or(0), plant.as_ref(), skip)?,
             (None, f) => validation::RigRuns::read(f.as_deref().expect("--scenario or --runs"), plant.as_ref(), skip)?,
         };
+        let rig = rig.with_settings(a.settings.as_deref().map(load_settings).transpose()?);
         rig.skipped().for_each(|s| eprintln!("warning: skipped {}", s.error));
         if fitting {
             return fit(&a, &FitLog::of_rig_runs(&rig), &rig.scenarios[0].scenario.plant);
