@@ -145,6 +145,13 @@ impl RigConfig {
         Ok(c)
     }
 
+    /// `scenario` on `base_port` for `seconds`, with no key, tick log, statistics, NatNet input or settings file
+    /// (unchecked: [`Self::validate`]).
+    pub fn new(scenario: PathBuf, base_port: u16, seconds: f64) -> Self {
+        let (key_hex, log, mcap, stats, natnet, settings) = (None, None, None, None, None, None);
+        Self { scenario, base_port, seconds, key_hex, log, mcap, stats, natnet, settings }
+    }
+
     /// Checks the run time and the key.
     pub fn validate(&self) -> Result<(), RigError> {
         if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= 86_400.0) {
@@ -175,7 +182,7 @@ impl RigConfig {
             value: "none".into(),
             expected: "--scenario FILE or --config FILE",
         })?;
-        let c = Self { scenario, base_port, seconds, key_hex, log, mcap, stats, natnet: None, settings };
+        let c = Self { key_hex, log, mcap, stats, settings, ..Self::new(scenario, base_port, seconds) };
         c.validate()?;
         Ok(c)
     }

@@ -22,17 +22,7 @@ fn run_processes(
 ) -> (runtime::NodeStats, runtime::NodeStats, runtime::NodeStats) {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let ports = Ports::free().unwrap();
-    let cfg = RigConfig {
-        scenario: scenario.to_path_buf(),
-        base_port: ports.0,
-        seconds,
-        key_hex: None,
-        log: None,
-        mcap: None,
-        stats: None,
-        natnet: None,
-        settings: None,
-    };
+    let cfg = RigConfig::new(scenario.to_path_buf(), ports.0, seconds);
     let (v, p) = (cfg.clone(), cfg.clone());
     let rig = std::thread::spawn(move || runtime::run_virtual(&v).unwrap());
     let press = std::thread::spawn(move || {

@@ -11,16 +11,10 @@ fn root() -> PathBuf {
 }
 
 fn config(settings: Option<&Path>, seconds: f64) -> RigConfig {
+    let scenario = root().join("scenarios/stiff-smart.toml");
     RigConfig {
-        scenario: root().join("scenarios/stiff-smart.toml"),
-        base_port: Ports::free().unwrap().0,
-        seconds,
-        key_hex: None,
-        log: None,
-        mcap: None,
-        stats: None,
-        natnet: None,
         settings: settings.map(Path::to_path_buf),
+        ..RigConfig::new(scenario, Ports::free().unwrap().0, seconds)
     }
 }
 
