@@ -8,7 +8,7 @@
 use softsmart_control::Settings;
 use softsmart_control::detector::Detector;
 
-use crate::{Study, StudyError, StudySpec, sweeps_for};
+use crate::{DetectorPoints, Study, StudyError, StudySpec};
 
 /// `settings` switching with `detector` at `threshold`, in the detector's own unit: Δ_th1
 /// (`tracking_to_compliance_tau`, N·m) for the paper's rule, the hold (s) for the stall test, the detector's
@@ -28,21 +28,26 @@ pub fn with_detector(settings: &Settings, detector: Detector, threshold: f64) ->
 }
 
 impl Study {
+    /// The chosen point's detector with its operating points, as the study swept it; an error if the study holds no
+    /// detector of the point's name (a `study.json` edited, or of another version).
+    fn chosen_detector(&self) -> Result<&DetectorPoints, StudyError> {
+        let name = &self.default.detector;
+        self.detectors.iter().find(|d| &d.name == name).ok_or_else(|| StudyError::Setting {
+            field: "default.detector",
+            value: name.clone(),
+            expected: "one of the study's detectors",
+        })
+    }
+
     /// The study's settings (`spec`'s: its `--settings`, or the default, on the model file's nominal model) with the
-    /// chosen point's detector and threshold. An error if the point is not one of `spec`'s sweeps (a `study.json`
-    /// of another version or another spec) or the settings it gives are not valid.
+    /// chosen point's detector and threshold. An error if the point is not one of the study's detectors or the
+    /// settings it gives are not valid.
     pub fn chosen_settings(&self, spec: &StudySpec) -> Result<Settings, StudyError> {
-        let d = &self.default;
-        let sweep =
-            sweeps_for(spec.plants).into_iter().find(|s| s.name == d.detector).ok_or_else(|| StudyError::Setting {
-                field: "default.detector",
-                value: d.detector.clone(),
-                expected: "one of the study's detectors (the study.json of this spec)",
-            })?;
-        let s = with_detector(&spec.settings, sweep.detector, d.point.threshold_nm);
+        let th = self.default.point.threshold_nm;
+        let s = with_detector(&spec.settings, self.chosen_detector()?.detector, th);
         s.validate().map_err(|e| StudyError::Setting {
             field: "default.threshold_nm",
-            value: format!("{} ({e})", d.point.threshold_nm),
+            value: format!("{th} ({e})"),
             expected: "a threshold the detector accepts",
         })?;
         Ok(s)
@@ -72,22 +77,24 @@ impl Study {
         let met = p.detected == p.contact_trials && p.false_detections == 0;
         let caveat = if met { "" } else { " (no point detected every contact without a false detection)" };
         // How far the point sits above the free-motion floor, which the count of false detections cannot show.
-        let floor = self.detectors.iter().find(|x| x.name == d.detector).and_then(|x| x.free_peak_max);
-        let margin = match (floor, p.expected_false, p.expected_false_upper95) {
-            (Some(f), Some(e), Some(u)) if f > 0.0 && u > 0.0 => format!(
-                "# Its margin: {:.2} times the largest free-motion peak of its statistic ({f:.4} {}); there the tail of \
-                 those peaks expects {e:.2} false detections over these trials and cannot exclude {u:.2} \
-                 (softsmart_study::tail).\n",
-                p.threshold_nm / f,
-                p.threshold_unit
-            ),
-            (Some(f), ..) if f > 0.0 => format!(
-                "# Its margin: {:.2} times the largest free-motion peak of its statistic ({f:.4} {}); the tail of those \
-                 peaks gives no estimate there (fewer than two distinct peaks, or the threshold far beyond them).\n",
-                p.threshold_nm / f,
-                p.threshold_unit
-            ),
-            _ => "# Its margin: no free-motion peak of its statistic to judge it by.\n".to_string(),
+        let margin = match self.chosen_detector()?.free_peak_max.filter(|&f| f > 0.0) {
+            None => "# Its margin: no free-motion peak of its statistic to judge it by.\n".to_string(),
+            Some(f) => {
+                let tail = match (p.expected_false, p.expected_false_upper95) {
+                    (Some(e), Some(u)) if u > 0.0 => format!(
+                        "there the tail of those peaks expects {e:.2} false detections over these trials and cannot \
+                         exclude {u:.2} (softsmart_study::tail)"
+                    ),
+                    _ => "the tail of those peaks gives no estimate there (fewer than two distinct peaks, or the \
+                          threshold far beyond them)"
+                        .to_string(),
+                };
+                let ratio = p.threshold_nm / f;
+                format!(
+                    "# Its margin: {ratio:.2} times the largest free-motion peak of its statistic ({f:.4} {}); {tail}.\n",
+                    p.threshold_unit
+                )
+            }
         };
         let header = format!(
             "# SMART's settings at the detection study's chosen point{caveat}: `{}` at {} {}.\n\
@@ -126,6 +133,7 @@ mod tests {
     use softsmart_control::detector::DetectorState;
 
     use super::*;
+    use crate::sweeps_for;
 
     /// Each detector's threshold goes where `DetectorState::threshold` reads it, and nothing else changes but the
     /// detector.

@@ -944,6 +944,13 @@ impl Tally {
     }
 }
 
+/// Detector `k`'s free-motion peaks over `recs` ([`TrialRecord::free_peak`]; trials in which it was never armed left
+/// out), their tail fitted: what both the study's points and the tuner's score expect of false detections.
+pub(crate) fn free_peaks<'a>(recs: impl IntoIterator<Item = &'a TrialRecord>, k: usize) -> tail::FreePeaks {
+    let peaks: Vec<f64> = recs.into_iter().filter_map(|r| r.free_peak.get(k).copied().flatten()).collect();
+    tail::FreePeaks::new(&peaks)
+}
+
 /// The trials with an obstacle in the path that the arm never reached: a record counts a trial without contact as
 /// free motion, and the trial's draws say whether an obstacle stood there.
 pub(crate) fn unreached<'a>(spec: &StudySpec, recs: impl IntoIterator<Item = &'a TrialRecord>) -> u32 {
@@ -957,10 +964,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
     let detectors: Vec<DetectorPoints> = sweeps_for(spec.plants)
         .iter()
         .enumerate()
-        .map(|(k, sw)| {
-            let peaks: Vec<f64> = recs.iter().filter_map(|r| r.free_peak.get(k).copied().flatten()).collect();
-            (k, sw, tail::FreePeaks::new(&peaks))
-        })
+        .map(|(k, sw)| (k, sw, free_peaks(recs.iter().copied(), k)))
         .map(|(k, sw, peaks)| DetectorPoints {
             name: sw.name.into(),
             detector: sw.detector,

@@ -95,8 +95,7 @@ pub fn score(base: &StudySpec, settings: &Settings, seed: u64, trials: u32) -> R
     let ((lat, intervals), peak) = (crate::spread_and_intervals(t.latency_s), spread(t.peak_force_n));
     let latency_p90_interval95_s = intervals.p90;
     let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
-    let peaks: Vec<f64> = recs.iter().filter_map(|r| r.free_peak[0]).collect();
-    let peaks = crate::tail::FreePeaks::new(&peaks);
+    let peaks = crate::free_peaks(&recs, 0);
     let expected_false = (peaks.expected(th), peaks.expected_upper(th, crate::bounds::CONFIDENCE));
     let objective = nan(all_lat.p90).max(0.0)
         + nan(peak.p90).max(0.0)
