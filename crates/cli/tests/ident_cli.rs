@@ -88,6 +88,40 @@ fn identify_and_validate_on_logs_of_the_simulators_plant() {
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let m: Model = toml::from_str(&std::fs::read_to_string(&one).unwrap()).unwrap();
     assert!(m.identified.k_bound > 0.0 && (m.identified.k - truth.k).abs() < 0.02 * truth.k, "{:?}", m.identified);
+    // Two copies of one trial: the half-widths are 0. The model is written (it is what the trials say), with a
+    // warning for each parameter on stderr and in the file's header; the study's box then refuses it.
+    let copy = d.join("trial_0-copy.txt");
+    std::fs::copy(&files[0], &copy).unwrap();
+    let twice = d.join("twice.toml");
+    let st = bin()
+        .arg("identify")
+        .arg(&files[0])
+        .arg(&copy)
+        .args(["--class", "constant", "--out"])
+        .arg(&twice)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(st.status.success(), "{err}");
+    for p in ["k", "d", "alpha"] {
+        assert!(err.contains(&format!("warning: the bound of {p} is 0: the 2 trials gave the same {p}")), "{err}");
+    }
+    let text = std::fs::read_to_string(&twice).unwrap();
+    assert_eq!(text.matches("# Warning: the bound of").count(), 3, "{text}");
+    // Two distinct trials: nothing to warn of.
+    let two = d.join("two.toml");
+    let st = bin().arg("identify").args(&files[..2]).args(["--class", "constant", "--out"]).arg(&two).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(st.status.success() && !err.contains("warning"), "{err}");
+    let st = bin()
+        .args(["study", "detection", "--trials", "1", "--model"])
+        .arg(&twice)
+        .arg("--out")
+        .arg(d.join("s"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("model.k_bound = 0") && err.contains("copies of one trial"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
 

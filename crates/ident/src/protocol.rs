@@ -149,6 +149,24 @@ pub struct Identification {
     /// The fit options of the preferred convention (to simulate with it).
     #[serde(skip)]
     pub fit_options: FitOptions,
+    /// What the model file holds that a lab should know before using it ([`bound_warnings`]); the CLI prints
+    /// them on stderr and the model file's header repeats them.
+    pub warnings: Vec<String>,
+}
+
+/// A bound of zero: the trials gave the same fit of that parameter (copies of one trial, or one trial under two
+/// names), so its spread says nothing of the robot's, and the study's box of plants (`--plants bounds`), which
+/// draws within nominal ± bound, refuses it. A warning names each such parameter and the bound kind.
+pub fn bound_warnings(identified: &Identified, n_trials: usize) -> Vec<String> {
+    [("k", identified.k_bound), ("d", identified.d_bound), ("alpha", identified.alpha_bound)]
+        .iter()
+        .filter(|(_, b)| *b == 0.0)
+        .map(|(name, _)| {
+            format!(
+                "the bound of {name} is 0: the {n_trials} trials gave the same {name}; are they copies of one trial?                  `study detection` draws plants within nominal +- bound and refuses a bound of 0 (identify from                  distinct trials)"
+            )
+        })
+        .collect()
 }
 
 impl Identification {
@@ -356,6 +374,7 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
         geometry: p.geometry,
     };
     model.validate().map_err(crate::IdentError::Model)?;
+    let warnings = bound_warnings(&model.identified, trials.len());
     Ok(Identification {
         model_class: p.class.name(),
         preferred_sign: sign_name(sign),
@@ -367,6 +386,7 @@ pub fn identify(trials: &[Trial], p: &ProtocolOptions) -> Result<Identification,
         classes,
         model,
         fit_options: opts,
+        warnings,
     })
 }
 
@@ -414,6 +434,9 @@ impl Identification {
         }
         for (name, f) in trials.iter().zip(&rep.per_trial) {
             s.push_str(&format!("# {name}: fit {:.1} %\n", f.fit_percent[0]));
+        }
+        for w in &self.warnings {
+            s.push_str(&format!("# Warning: {w}.\n"));
         }
         s.push('\n');
         s.push_str(&toml::to_string(&self.model).expect("a model serialises"));

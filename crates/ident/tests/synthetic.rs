@@ -45,3 +45,25 @@ fn the_wrong_offset_sign_fits_worse() {
         fit_trials(&[&tr], &FitOptions { sign: softsmart_model::OffsetSign::Opposite, ..FitOptions::default() });
     assert!(wrong.rms_rad > right.rms_rad, "{} vs {}", wrong.rms_rad, right.rms_rad);
 }
+
+#[test]
+fn copies_of_one_trial_give_zero_bounds_and_a_warning_naming_each() {
+    use softsmart_ident::{ModelClass, ProtocolOptions, identify};
+    let options = ProtocolOptions { class: ModelClass::Constant, ..ProtocolOptions::default() };
+    let tr = synthetic_trial(11, 2e-4);
+    let copies = identify(&[tr.clone(), tr.clone()], &options).unwrap();
+    let id = &copies.model.identified;
+    assert_eq!((id.k_bound, id.d_bound, id.alpha_bound), (0.0, 0.0, 0.0));
+    assert_eq!(copies.warnings.len(), 3, "{:?}", copies.warnings);
+    for (w, name) in copies.warnings.iter().zip(["k", "d", "alpha"]) {
+        assert!(w.starts_with(&format!("the bound of {name} is 0: the 2 trials gave the same {name}")), "{w}");
+    }
+    let text = copies.model_file_text(&["a.txt", "a-copy.txt"], &options, 0.0);
+    assert_eq!(text.matches("# Warning: the bound of").count(), 3, "{text}");
+    // Two distinct trials spread, and nothing is said.
+    let distinct = identify(&[tr, synthetic_trial(12, 2e-4)], &options).unwrap();
+    let id = &distinct.model.identified;
+    assert!(id.k_bound > 0.0 && id.d_bound > 0.0 && id.alpha_bound > 0.0, "{id:?}");
+    assert!(distinct.warnings.is_empty(), "{:?}", distinct.warnings);
+    assert!(!distinct.model_file_text(&["a.txt", "b.txt"], &options, 0.0).contains("Warning"));
+}

@@ -328,8 +328,9 @@ impl StudySpec {
                 return Err(StudyError::Setting {
                     field,
                     value: format!("{b} (nominal {v})"),
-                    expected: "a bound > 0 and below the nominal value: the study draws within nominal ± bound (fits \
-                               that spread wider than their mean leave no such band, as the hysteresis class's half-trial \
+                    expected: "a bound > 0 and below the nominal value: the study draws within nominal ± bound (a \
+                               bound of 0, as copies of one trial give, leaves no band, nor do fits that spread wider \
+                               than their mean, as the hysteresis class's half-trial \
                                fits can under `identify --bounds authors`: its default bounds, or `--class constant`, \
                                give one)",
                 });

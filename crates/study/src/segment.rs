@@ -326,7 +326,7 @@ impl SegmentStudy {
     pub fn summary_line(&self) -> String {
         let o = |v: Option<f64>| crate::two_decimals(v, 1.0, "");
         let line = format!(
-            "2-DOF study, {} trials (shard {}): {}/{} walls detected (at least {} at 95 %), latency p50 {} p90 {} max {} s, direction error p50 {} p90 {} max {} deg, peak force p50 {} max {} N; {} false detections in {} trials ({:.2}/h, under {}/h at 95 %, {} free trials, {} of them reaches); {} of {} back in tracking",
+            "2-DOF study, {} trials (shard {}): {}/{} walls detected (at least {} at 95 %), latency p50 {} p90 {} max {} s, direction error p50 {} p90 {} max {} deg, peak force p50 {} max {} N; {} false detections, in {} of the {} trials ({:.2}/h, under {}/h at 95 %, {} free trials, {} of them reaches); {} of {} back in tracking",
             self.records.len(),
             self.shard,
             self.detected,
@@ -342,6 +342,7 @@ impl SegmentStudy {
             o(self.peak_force_n.max),
             self.false_detections,
             self.trials_with_false_detection,
+            self.records.len(),
             self.false_detections_per_hour,
             o(self.false_detections_per_hour_upper95),
             self.free_trials,

@@ -64,8 +64,8 @@ pub fn run(a: Args) -> Result<()> {
     let options =
         ProtocolOptions { model: a.model, bounds: a.bounds, leave_one_out: a.leave_one_out, class: a.class, geometry };
     let id = identify(&trials, &options)?;
-    let (rep, opts) = (id.report(), id.fit_options);
-    let elapsed = started.elapsed().as_secs_f64();
+    id.warnings.iter().for_each(|w| eprintln!("warning: {w}"));
+    let (rep, opts, elapsed) = (id.report(), id.fit_options, started.elapsed().as_secs_f64());
 
     let names: Vec<String> = a.trials.iter().map(|t| t.display().to_string()).collect();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
