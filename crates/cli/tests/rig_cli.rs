@@ -21,6 +21,42 @@ fn rig_demo_runs_three_processes_and_reports_its_figures() {
     assert_eq!(j["stalled_ticks"].as_u64(), Some(0));
 }
 
+/// `rig demo --settings FILE` gives the file to each of the three processes: at a 20-ms period the controller
+/// ticks about half as often over the same 3 s. A bad file is refused before any process starts, naming it.
+#[test]
+fn rig_demo_gives_every_process_the_settings_file() {
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = std::env::temp_dir().join(format!("softsmart-rig-demo-settings-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let c = softsmart_rig::runtime::RigConfig::new(root.join("scenarios/stiff-smart.toml"), 1, 1.0);
+    let s = softsmart_rig::runtime::ControlSpec::for_config(&c).unwrap().settings;
+    let slow = dir.join("slow.toml");
+    std::fs::write(&slow, toml::to_string(&softsmart_control::Settings { period: 0.02, ..s }).unwrap()).unwrap();
+    let demo = |extra: &[&std::ffi::OsStr]| {
+        let st = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+            .current_dir(&root)
+            .args(["rig", "demo", "--seconds", "3", "--json"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        serde_json::from_slice::<serde_json::Value>(&st.stdout).unwrap()["controller_ticks"].as_f64().unwrap()
+    };
+    let (fast, slow_ticks) = (demo(&[]), demo(&["--settings".as_ref(), slow.as_os_str()]));
+    assert!(fast >= 250.0 && slow_ticks <= 0.6 * fast && slow_ticks >= 100.0, "10 ms: {fast}, 20 ms: {slow_ticks}");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "period = 0.01\ngain = 3.0\n").unwrap();
+    let st = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .current_dir(&root)
+        .args(["rig", "demo", "--seconds", "3", "--settings"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("bad.toml") && err.contains("gain"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn rig_commands_refuse_bad_input_clearly() {
     let bin = env!("CARGO_BIN_EXE_softsmart");

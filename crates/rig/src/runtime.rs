@@ -839,13 +839,30 @@ mod sim {
         })
     }
 
+    /// A demo's run time: (0, 3600] s.
+    fn demo_seconds(seconds: f64) -> Result<(), RigError> {
+        if seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0 {
+            return Ok(());
+        }
+        Err(RigError::Setting { field: "seconds", value: seconds.to_string(), expected: "a duration in (0, 3600] s" })
+    }
+
     /// `softsmart rig demo`: starts the three processes (`exe rig virtual|pressure|controller …`) on loopback,
-    /// waits for them to stop (killing any that hangs), and reports the run from the tick log and the stats.
-    pub fn demo(exe: &Path, scenario: &Path, seconds: f64) -> Result<serde_json::Value, RigError> {
+    /// each with `settings` (a settings file in place of the scenario's `[settings]`) if given, waits for them to
+    /// stop (killing any that hangs), and reports the run from the tick log and the stats.
+    pub fn demo(
+        exe: &Path,
+        scenario: &Path,
+        seconds: f64,
+        settings: Option<&Path>,
+    ) -> Result<serde_json::Value, RigError> {
+        demo_seconds(seconds)?;
         let segment = load_if_segment(scenario)?.is_some();
         if !segment {
             LoadedScenario::load(scenario)?;
         }
+        // Read here first, so that a bad file is refused once, naming it, before any process starts.
+        settings.map(softsmart_sim::scenario::load_settings).transpose()?;
         let dir = std::env::temp_dir().join(format!("softsmart-rig-{}", std::process::id()));
         std::fs::create_dir_all(&dir).map_err(io(format!("{}: cannot create", dir.display())))?;
         let base = Ports::free()?;
@@ -856,6 +873,7 @@ mod sim {
                 .arg(scenario)
                 .args(["--base-port", &base.0.to_string(), "--seconds", &seconds.to_string(), "--stats"])
                 .arg(&stats)
+                .args(settings.iter().flat_map(|p| ["--settings".as_ref(), p.as_os_str()]))
                 .args(extra);
             cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped());
             cmd.spawn().map_err(|e| RigError::Process { role, message: format!("cannot start: {e}") })
@@ -914,9 +932,17 @@ mod sim {
     /// `softsmart rig demo --simulated-clock`: the same three nodes in one process on a simulated clock (no
     /// sleeping), over memory links, packets under the rig's key; the report of [`demo`], the metrics from
     /// the run's trace (the plant's truth beside what the controller saw, as `softsmart simulate` gives them).
-    pub fn demo_simulated(scenario: &Path, seconds: f64, log: &Path) -> Result<serde_json::Value, RigError> {
+    pub fn demo_simulated(
+        scenario: &Path,
+        seconds: f64,
+        log: &Path,
+        settings: Option<&Path>,
+    ) -> Result<serde_json::Value, RigError> {
+        demo_seconds(seconds)?;
         let key = Some(b"softsmart-simulated-demo-key".to_vec());
-        if let Some(l) = load_if_segment(scenario)? {
+        let settings = |s| softsmart_sim::scenario::settings_with(s, settings, None);
+        if let Some(mut l) = load_if_segment(scenario)? {
+            l.scenario.settings = settings(l.scenario.settings)?;
             // The 2-DOF graph (`softsmart_sim::segment_run`): its metrics are `simulate`'s metrics.json.
             let opts = SegmentRunOptions { seconds: Some(seconds.min(l.scenario.duration)), key, ..Default::default() };
             let run = run_segment_graph(&l, 0, &opts)?;
@@ -931,7 +957,8 @@ mod sim {
             p.vent_ticks = g.pressure.vent_ticks;
             return Ok(demo_report(&run.trial.metrics, &c, &p, &v, &[], log, None));
         }
-        let ls = LoadedScenario::load(scenario)?;
+        let mut ls = LoadedScenario::load(scenario)?;
+        ls.scenario.settings = settings(ls.scenario.settings)?;
         let run = run_graph(&ls, 0, &RunOptions::default(), Some(seconds.min(ls.scenario.duration)), key)?;
         softsmart_data::write_trace_csv(log, &run.result.trace)?;
         let g = &run.graph;

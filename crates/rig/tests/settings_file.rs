@@ -64,3 +64,36 @@ fn the_pressure_node_runs_the_files_settings() {
     assert!(fast >= 50.0 && slow <= 0.6 * fast, "10 ms: {fast} ticks, 20 ms: {slow}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `rig demo --simulated-clock --settings FILE`: the three nodes run the file. The scenario's own settings written
+/// out give the scenario's run, metric for metric; with the paper's Δ_th1 raised past any torque the stiff plate
+/// makes, the contact is no longer detected; a bad file is refused, naming it.
+#[test]
+fn the_simulated_demo_runs_the_files_settings() {
+    let dir = std::env::temp_dir().join(format!("softsmart-rig-settings-demo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = root().join("scenarios/stiff-smart.toml");
+    let own = ControlSpec::for_config(&config(None, 1.0)).unwrap().settings;
+    let (same, deaf) = (dir.join("same.toml"), dir.join("deaf.toml"));
+    std::fs::write(&same, toml::to_string(&own).unwrap()).unwrap();
+    let mut s = own;
+    s.switching.tracking_to_compliance_tau = 5.0;
+    std::fs::write(&deaf, toml::to_string(&s).unwrap()).unwrap();
+    let run = |settings: Option<&Path>| {
+        runtime::demo_simulated(&scenario, 40.0, &dir.join("log.csv"), settings).unwrap()["metrics"].clone()
+    };
+    let base = run(None);
+    assert!(base["detection_latency_s"].as_f64().is_some(), "the scenario detects its plate: {base}");
+    assert_eq!(run(Some(&same)), base);
+    let m = run(Some(&deaf));
+    // The plate is still pressed, undetected, and harder.
+    let force = |m: &serde_json::Value| m["peak_contact_force_n"].as_f64().unwrap();
+    assert!(m["detection_latency_s"].is_null() && force(&m) > force(&base), "{m} against {base}");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "period = 0.01\ngain = 3.0\n").unwrap();
+    let e = runtime::demo_simulated(&scenario, 1.0, &dir.join("log.csv"), Some(&bad)).unwrap_err().to_string();
+    assert!(e.contains("bad.toml") && e.contains("gain"), "{e}");
+    let e = runtime::demo_simulated(&scenario, 0.0, &dir.join("log.csv"), None).unwrap_err().to_string();
+    assert!(e.contains("seconds") && e.contains("(0, 3600]"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -64,6 +64,9 @@ pub struct DemoArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+    /// SMART's settings (TOML) replacing the scenario's `[settings]`, given to every node.
+    #[arg(long)]
+    settings: Option<PathBuf>,
 }
 
 fn config(a: &NodeArgs) -> Result<RigConfig> {
@@ -101,15 +104,12 @@ pub fn run(cmd: RigCommand) -> Result<()> {
 }
 
 fn demo(a: DemoArgs) -> Result<()> {
-    if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0) {
-        bail!("--seconds {}: expected a duration in (0, 3600] s", a.seconds);
-    }
-    let scenario = a.scenario.unwrap_or_else(runtime::default_scenario);
+    let (scenario, settings) = (a.scenario.unwrap_or_else(runtime::default_scenario), a.settings.as_deref());
     let out = if a.simulated_clock {
         let log = std::env::temp_dir().join(format!("softsmart-rig-sim-{}.csv", std::process::id()));
-        runtime::demo_simulated(&scenario, a.seconds, &log)?
+        runtime::demo_simulated(&scenario, a.seconds, &log, settings)?
     } else {
-        runtime::demo(&std::env::current_exe()?, &scenario, a.seconds)?
+        runtime::demo(&std::env::current_exe()?, &scenario, a.seconds, settings)?
     };
     print!("{}", if a.json { serde_json::to_string_pretty(&out)? + "\n" } else { runtime::demo_text(&out, a.seconds) });
     Ok(())
