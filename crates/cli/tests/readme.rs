@@ -58,10 +58,14 @@ fn study(tag: &str, extra: &[&str]) -> (Value, PathBuf) {
 }
 
 fn study_seed(tag: &str, seed: &str, extra: &[&str]) -> (Value, PathBuf) {
+    study_of(tag, "1000", seed, extra)
+}
+
+fn study_of(tag: &str, trials: &str, seed: &str, extra: &[&str]) -> (Value, PathBuf) {
     let out = std::env::temp_dir().join(format!("softsmart-readme-study-{tag}-{}", std::process::id()));
     let o = Command::new(env!("CARGO_BIN_EXE_softsmart"))
         .current_dir(root())
-        .args(["study", "detection", "--trials", "1000", "--seed", seed])
+        .args(["study", "detection", "--trials", trials, "--seed", seed])
         .args(extra)
         .arg("--out")
         .arg(&out)
@@ -548,7 +552,7 @@ fn validate_sim_table() {
 fn point_line(p: &Value) -> String {
     let n = |v: &Value| v.as_f64().map_or("–".to_string(), |x| format!("{x:.2}"));
     format!(
-        "{} {}: {}/{} contacts detected, latency p50 {} s, p90 {} s, peak force p50 {} N, max {} N, {} false detections ({:.1} per hour)",
+        "{} {}: {}/{} contacts detected, latency p50 {} s, p90 {} s, peak force p50 {} N, max {} N, {} false detections ({} per hour)",
         p["threshold_nm"],
         p["threshold_unit"].as_str().unwrap(),
         p["detected"],
@@ -558,7 +562,11 @@ fn point_line(p: &Value) -> String {
         n(&p["peak_force_n"]["p50"]),
         n(&p["peak_force_n"]["max"]),
         p["false_detections"],
-        f(&p["false_detections_per_hour"])
+        // A rate under 0.1 per hour that is not zero keeps its digits: 1 in 60 h is not "0.0 per hour".
+        match f(&p["false_detections_per_hour"]) {
+            r if r > 0.0 && r < 0.1 => format!("{r:.3}"),
+            r => format!("{r:.1}"),
+        }
     )
 }
 
@@ -1134,6 +1142,70 @@ fn study_held_out_seeds() {
         want.push_str(&format!("- `--seed {seed}`: {}.\n", smart_outcome(&s["smart"])));
     }
     expect_block("study-held-out", &want);
+}
+
+/// The defaults at the scale of a lab's study: 10⁴ trials of a seed they were not chosen on, against what the tail
+/// of the seed-7 study's free-motion peaks expected there, scaled by the hours watched.
+#[test]
+fn study_held_out_at_scale() {
+    let (s, out) = study_of("held-out-10k", "10000", "8", &[]);
+    let _ = std::fs::remove_dir_all(&out);
+    let (s7, out7) = study("held-out-10k-seed-7", &[]);
+    let _ = std::fs::remove_dir_all(&out7);
+    let points = |st: &Value, name: &str| -> Vec<Value> {
+        let d = st["detectors"].as_array().unwrap().iter().find(|d| d["name"] == name).unwrap();
+        d["operating_points"].as_array().unwrap().clone()
+    };
+    let (d7, sm) = (&s7["default"], &s["smart"]);
+    let name = d7["detector"].as_str().unwrap();
+    let threshold = &d7["threshold_nm"];
+    let at = |st: &Value| points(st, name).into_iter().find(|p| &p["threshold_nm"] == threshold).unwrap();
+    let (p7, p) = (at(&s7), at(&s));
+    // Hours watched: the tail's expectation over them against the same per hour.
+    let hours = |p: &Value| f(&p["expected_false"]) / f(&p["expected_false_per_hour"]);
+    let expected = f(&p7["expected_false_per_hour"]) * hours(&p);
+    let every = points(&s, name)
+        .into_iter()
+        .filter(|q| q["false_detections"] == 0 && q["detected"] == q["contact_trials"])
+        .map(|q| format!("{} N*m", q["threshold_nm"]))
+        .collect::<Vec<_>>();
+    let want = format!(
+        "Over {} trials ({} with a contact, {} free):\n\
+         - SMART with its default detector, switching: {}.\n\
+         - Its point in the sweep, `{name}` at {}.\n\
+         - The study's rule chooses `{}` at {}.\n\
+         - `{name}`'s points that detect every contact without a false detection: {}.\n\n\
+         At the default's point the tail of the seed-7 study's free-motion peaks expected {:.2} false detections in its \
+         {:.1} h watched: {:.2} in these trials' {:.1} h. They counted {}.\n",
+        s["trials"],
+        p["contact_trials"],
+        p["free_trials"],
+        smart_outcome(sm),
+        point_line(&p),
+        s["default"]["detector"].as_str().unwrap(),
+        point_line(&s["default"]),
+        if every.is_empty() { "none".to_string() } else { every.join(", ") },
+        f(&p7["expected_false"]),
+        hours(&p7),
+        expected,
+        hours(&p),
+        p["false_detections"],
+    );
+    // README's prose after the block: at this scale the default makes a false detection and misses contacts, the
+    // rule moves up to a point that makes none but misses more, and the force until detection passes 1.5 N.
+    assert!(sm["false_detections"].as_u64() > Some(0) && sm["detected"].as_u64() < sm["contact_trials"].as_u64());
+    let chosen = &s["default"];
+    assert!(f(&chosen["threshold_nm"]) > f(threshold) && chosen["false_detections"] == 0);
+    assert!(chosen["detected"].as_u64() < p["detected"].as_u64() && every.is_empty());
+    assert!(f(&chosen["latency_s"]["p50"]) > f(&p["latency_s"]["p50"]));
+    // ... and the count is one the tail's expectation allows: inside the central 95 % of a Poisson law of that mean.
+    let count = p["false_detections"].as_u64().unwrap();
+    let pmf = |k: u64| (1..=k).fold((-expected).exp(), |acc, i| acc * expected / i as f64);
+    let below: f64 = (0..=count).map(pmf).sum();
+    let above = 1.0 - below + pmf(count);
+    assert!(below >= 0.025 && above >= 0.025, "{count} against a Poisson mean {expected}: {below}, {above}");
+    assert!(f(&p["peak_force_n"]["max"]) > 1.5 && f(&p7["peak_force_n"]["max"]) <= 1.5);
+    expect_block("study-held-out-10k", &want);
 }
 
 /// The study's default model (the constant class's file) drawn like its trials, SMART discounting the bounds and
