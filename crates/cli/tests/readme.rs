@@ -1041,6 +1041,49 @@ fn detection_study_figures() {
         .map_or("–".to_string(), |p| format!("{:.2}", f(&p["latency_s"]["p50"])))
     ));
     expect_block("study", &want);
+    // README's prose after it ("Which detector wins, and why", "What is left, and why") quotes these figures.
+    let every: Vec<&str> = s["detectors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|x| {
+            x["operating_points"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|p| p["false_detections"] == 0 && p["detected"] == p["contact_trials"])
+        })
+        .map(|x| x["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        every,
+        [d["detector"].as_str().unwrap()],
+        "the only detector detecting every contact without a false one"
+    );
+    let (ft, fc) = (ft.unwrap(), fc.unwrap());
+    assert!(
+        f(&m["peak_force_n"]["max"]) > f(&d["peak_force_n"]["max"]) && m["back_in_tracking"] == m["contact_trials"]
+    );
+    let prose = readme().replace('\n', " ");
+    for said in [
+        format!(
+            "every contact without a false detection, in a median {:.2} s, while the arm presses with {:.2} N (median) and \
+             at most {:.2} N until then.",
+            f(&d["latency_s"]["p50"]),
+            f(&d["peak_force_n"]["p50"]),
+            f(&d["peak_force_n"]["max"])
+        ),
+        format!("`threshold` must sit above it ({ft} N·m)"),
+        format!("What makes `change`'s floor {:.0} times lower", ft / fc),
+        format!(
+            "SMART's peak force over the whole trial ({:.2} N at most, above) exceeds the peak until detection ({:.2} N)",
+            f(&m["peak_force_n"]["max"]),
+            f(&d["peak_force_n"]["max"])
+        ),
+        "Every contact trial ends back in tracking.".to_string(),
+    ] {
+        assert!(prose.contains(&said), "README should say {said:?}");
+    }
 }
 
 /// The same study with the settings `softsmart tune` made (settings/tuned-study.toml).
