@@ -156,14 +156,16 @@ pub struct Identification {
 
 /// A bound of zero: the trials gave the same fit of that parameter (copies of one trial, or one trial under two
 /// names), so its spread says nothing of the robot's, and the study's box of plants (`--plants bounds`), which
-/// draws within nominal ± bound, refuses it. A warning names each such parameter and the bound kind.
+/// draws within nominal ± bound, refuses it. One warning for each such parameter, naming it.
 pub fn bound_warnings(identified: &Identified, n_trials: usize) -> Vec<String> {
     [("k", identified.k_bound), ("d", identified.d_bound), ("alpha", identified.alpha_bound)]
         .iter()
         .filter(|(_, b)| *b == 0.0)
         .map(|(name, _)| {
             format!(
-                "the bound of {name} is 0: the {n_trials} trials gave the same {name}; are they copies of one trial?                  `study detection` draws plants within nominal +- bound and refuses a bound of 0 (identify from                  distinct trials)"
+                "the bound of {name} is 0: the {n_trials} trials gave the same {name} (are they copies of one trial?); \
+                 `study detection` draws plants within nominal +- bound and refuses a bound of 0: identify from \
+                 distinct trials"
             )
         })
         .collect()

@@ -57,6 +57,7 @@ fn copies_of_one_trial_give_zero_bounds_and_a_warning_naming_each() {
     assert_eq!(copies.warnings.len(), 3, "{:?}", copies.warnings);
     for (w, name) in copies.warnings.iter().zip(["k", "d", "alpha"]) {
         assert!(w.starts_with(&format!("the bound of {name} is 0: the 2 trials gave the same {name}")), "{w}");
+        assert!(w.ends_with("identify from distinct trials") && !w.contains("  "), "one line of words: {w:?}");
     }
     let text = copies.model_file_text(&["a.txt", "a-copy.txt"], &options, 0.0);
     assert_eq!(text.matches("# Warning: the bound of").count(), 3, "{text}");
