@@ -1179,12 +1179,39 @@ fn tuned_study_figures() {
 #[test]
 fn study_held_out_seeds() {
     let mut want = String::new();
-    for seed in ["8", "9"] {
+    let mut over = Vec::new();
+    // Seed 1 is `study detection`'s own default.
+    for seed in ["1", "8", "9"] {
         let (s, out) = study_seed(&format!("held-out-{seed}"), seed, &[]);
         let _ = std::fs::remove_dir_all(&out);
-        want.push_str(&format!("- `--seed {seed}`: {}.\n", smart_outcome(&s["smart"])));
+        // The default's point in the sweep: the force until detection, which the target is on.
+        let smart = &s["smart"]["detector"];
+        let p = s["detectors"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|d| {
+                let mut x = d["detector"].clone();
+                x["threshold"] = smart["threshold"].clone();
+                &x == smart
+            })
+            .flat_map(|d| d["operating_points"].as_array().unwrap().clone())
+            .find(|p| p["threshold_nm"] == smart["threshold"])
+            .expect("the default's point in the sweep");
+        let until = f(&p["peak_force_n"]["max"]);
+        if until > 1.5 {
+            over.push(seed);
+        }
+        want.push_str(&format!(
+            "- `--seed {seed}`: {}; until detection at most {until:.2} N.\n",
+            smart_outcome(&s["smart"])
+        ));
     }
     expect_block("study-held-out", &want);
+    // README's prose after the 10⁴-trial block: the force until detection passed 1.5 N on some of these seeds.
+    let seeds = over.iter().map(|s| format!("seed {s}")).collect::<Vec<_>>().join(", ");
+    let said = format!("(as on {seeds} of the held-out seeds above; on seed 7's 1000 trials it stayed within it)");
+    assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
 }
 
 /// The defaults at the scale of a lab's study: 10⁴ trials of a seed they were not chosen on, against what the tail
