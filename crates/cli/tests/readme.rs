@@ -1084,6 +1084,45 @@ fn detection_study_figures() {
     ] {
         assert!(prose.contains(&said), "README should say {said:?}");
     }
+    // SMART per band of obstacle stiffness, as `study detection` prints it after its summary line.
+    let o = |v: &Value| v.as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
+    let bands = s["smart_by_stiffness"].as_array().unwrap();
+    let mut want = String::from(
+        "| obstacle stiffness | contacts detected | latency p50 / p90 | contact torque reaching the threshold, p50 / p90 | peak force over the trial, p50 / max |\n|---|---|---|---|---|\n",
+    );
+    for b in bands {
+        let e = &b["stiffness_n_per_m"];
+        let t = &b["torque_at_threshold_s"];
+        want.push_str(&format!(
+            "| {:.0}–{:.0} N/m | {}/{} | {} s / {} s | {} s / {} s | {} N / {} N |\n",
+            f(&e[0]),
+            f(&e[1]),
+            b["detected"],
+            b["contact_trials"],
+            o(&b["latency_s"]["p50"]),
+            o(&b["latency_s"]["p90"]),
+            o(&t["p50"]),
+            o(&t["p90"]),
+            o(&b["peak_force_n"]["p50"]),
+            o(&b["peak_force_n"]["max"])
+        ));
+    }
+    expect_block("study-by-stiffness", &want);
+    // README's prose after it, physics first: a stiffer obstacle loads the threshold sooner (the plant's own torque,
+    // whatever the detector); SMART detects latest and presses hardest on the softest, where its own delay beyond
+    // that loading (latency − loading, at the median and at p90) is the longest.
+    let g = |b: &Value, k: &str, q: &str| f(&b[k][q]);
+    let torque: Vec<f64> = bands.iter().map(|b| g(b, "torque_at_threshold_s", "p50")).collect();
+    assert!(torque.windows(2).all(|w| w[1] <= w[0]), "stiffer loads sooner: {torque:?}");
+    let soft = &bands[0];
+    for b in &bands[1..] {
+        assert!(g(soft, "latency_s", "p50") > g(b, "latency_s", "p50"));
+        assert!(g(soft, "peak_force_n", "max") > g(b, "peak_force_n", "max"));
+        for q in ["p50", "p90"] {
+            let delay = |b: &Value| g(b, "latency_s", q) - g(b, "torque_at_threshold_s", q);
+            assert!(delay(soft) > delay(b), "{q}: {soft} against {b}");
+        }
+    }
 }
 
 /// The same study with the settings `softsmart tune` made (settings/tuned-study.toml).
@@ -1201,6 +1240,10 @@ fn study_held_out_seeds() {
         let until = f(&p["peak_force_n"]["max"]);
         if until > 1.5 {
             over.push(seed);
+            // README's prose: on the softest obstacles (SMART's largest force over the trial is in that band).
+            let bands = s["smart_by_stiffness"].as_array().unwrap();
+            let top = bands.iter().map(|b| f(&b["peak_force_n"]["max"])).fold(f64::MIN, f64::max);
+            assert_eq!(f(&bands[0]["peak_force_n"]["max"]), top, "seed {seed}");
         }
         want.push_str(&format!(
             "- `--seed {seed}`: {}; until detection at most {until:.2} N.\n",

@@ -833,6 +833,10 @@ pub struct Study {
     /// detect), they show a controller that does not follow θ_d (absent from files of earlier versions: 0).
     #[serde(default)]
     pub unreached_obstacle_trials: u32,
+    /// SMART switching per band of obstacle stiffness: how fast it detects, and how hard the arm presses, on soft
+    /// obstacles and on stiff ones (absent from files of earlier versions: empty).
+    #[serde(default)]
+    pub smart_by_stiffness: Vec<StiffnessBand>,
 }
 
 /// SMART on the study's trials.
@@ -877,6 +881,63 @@ pub struct TorqueLevel {
     pub reached: u32,
     /// Contact → reaching it (s), over those.
     pub latency_s: Spread,
+}
+
+/// SMART switching on the contacts with an obstacle of one band of stiffness.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StiffnessBand {
+    /// The band's stiffness, from and below (N/m).
+    pub stiffness_n_per_m: [f64; 2],
+    /// Contact trials with an obstacle in the band.
+    pub contact_trials: u32,
+    /// Of them, detected (switched to compliance at or after the contact).
+    pub detected: u32,
+    /// Contact → first switch (s), over the detected.
+    pub latency_s: Spread,
+    /// The largest contact force of each (N), over the trial.
+    pub peak_force_n: Spread,
+    /// Contact → the plant's own contact torque |τ_c| reaching SMART's threshold (s), over the contacts where it
+    /// did: the physical limit of a detector reading τ̂, against which `latency_s` shows the detector's own delay.
+    /// `None` when the threshold is none of [`TORQUE_LEVELS`] (a detector whose statistic is not a torque).
+    pub torque_at_threshold_s: Option<Spread>,
+}
+
+/// The edges of the stiffness bands (N/m): half decades over the drawn range, 200 to 2·10⁴ N/m (log-uniform, so each
+/// band holds about a quarter of the contacts).
+pub const STIFFNESS_BANDS: [f64; 5] = [200.0, 632.455_532_033_675_9, 2000.0, 6324.555_320_336_759, 20_000.0];
+
+/// SMART's outcome per band of obstacle stiffness ([`STIFFNESS_BANDS`]; the last band includes its upper edge), over
+/// the contact trials of `recs` (their stiffness is the trial's draw, from (seed, trial) alone).
+pub(crate) fn by_stiffness<'a>(
+    spec: &StudySpec,
+    recs: impl IntoIterator<Item = &'a TrialRecord> + Clone,
+) -> Vec<StiffnessBand> {
+    let sw = &spec.settings.switching;
+    let threshold = DetectorState::threshold(&sw.detector, sw.tracking_to_compliance_tau);
+    let level = match sw.detector {
+        Detector::Threshold | Detector::Change { .. } => TORQUE_LEVELS.iter().position(|&l| l == threshold),
+        _ => None,
+    };
+    STIFFNESS_BANDS
+        .windows(2)
+        .enumerate()
+        .map(|(b, e)| {
+            let last = b + 2 == STIFFNESS_BANDS.len();
+            let inside = |k: f64| k >= e[0] && (k < e[1] || (last && k <= e[1]));
+            let c: Vec<&TrialRecord> =
+                recs.clone().into_iter().filter(|r| !r.free && inside(spec.draw(r.index).stiffness)).collect();
+            let latencies: Vec<f64> = c.iter().filter_map(|r| r.smart.fired.filter(|&t| t >= 0.0)).collect();
+            StiffnessBand {
+                stiffness_n_per_m: [e[0], e[1]],
+                contact_trials: c.len() as u32,
+                detected: latencies.len() as u32,
+                latency_s: spread(latencies),
+                peak_force_n: spread(c.iter().map(|r| r.smart.peak_force_n).collect()),
+                torque_at_threshold_s: level
+                    .map(|j| spread(c.iter().filter_map(|r| r.torque_reached_s.get(j).copied().flatten()).collect())),
+            }
+        })
+        .collect()
 }
 
 /// SHA-256 of the spec's settings, model, share, trials and seed, its plant if one was given, and how its plants
@@ -1064,6 +1125,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
         default: Default_ { detector: d.name.clone(), rule: rule.into(), point: p.clone() },
         detectors,
         unreached_obstacle_trials: unreached(spec, recs.iter().copied()),
+        smart_by_stiffness: by_stiffness(spec, recs.iter().copied()),
     }
 }
 
@@ -1240,6 +1302,31 @@ pub(crate) fn two_decimals(v: Option<f64>, scale: f64, unit: &str) -> String {
 }
 
 impl Study {
+    /// What `study detection` prints: [`Self::summary_line`], then SMART per band of obstacle stiffness, a line each.
+    pub fn report(&self) -> String {
+        let o = |v: Option<f64>| two_decimals(v, 1.0, "");
+        let mut s = self.summary_line();
+        for b in &self.smart_by_stiffness {
+            s.push_str(&format!(
+                "\n  obstacles of {:.0}-{:.0} N/m: {}/{} detected, latency p50 {} s p90 {} s, peak force p50 {} max {} N{}",
+                b.stiffness_n_per_m[0],
+                b.stiffness_n_per_m[1],
+                b.detected,
+                b.contact_trials,
+                o(b.latency_s.p50),
+                o(b.latency_s.p90),
+                o(b.peak_force_n.p50),
+                o(b.peak_force_n.max),
+                b.torque_at_threshold_s.as_ref().map_or(String::new(), |t| format!(
+                    "; the contact torque reached the threshold in p50 {} s p90 {} s",
+                    o(t.p50),
+                    o(t.p90)
+                ))
+            ));
+        }
+        s
+    }
+
     /// One line: the default operating point and its figures.
     pub fn summary_line(&self) -> String {
         let d = &self.default;

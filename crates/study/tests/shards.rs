@@ -195,3 +195,46 @@ fn shards_with_and_without_free_motion_peaks_do_not_merge() {
     let (spec_m, recs) = merge(&[("a".into(), old1), ("b".into(), old)]).unwrap();
     assert!(aggregate(&spec_m, "1/1", &recs).detectors.iter().all(|d| d.free_peak_max.is_none()));
 }
+
+/// SMART per band of obstacle stiffness: the bands partition the contact trials by their drawn stiffness, with
+/// SMART's own detections, latencies and forces; the contact torque's time to SMART's threshold is the records'.
+/// That a stiffer obstacle loads the threshold sooner is checked at 1000 trials, where the bands hold enough
+/// contacts (`crates/cli/tests/readme.rs`, `detection_study_figures`).
+#[test]
+fn the_stiffness_bands_partition_the_contacts_by_their_draws() {
+    let s = spec(40, 5);
+    let recs = run(&s, Shard::ALL, &|| {}).unwrap();
+    let study = aggregate(&s, "1/1", &recs);
+    let bands = &study.smart_by_stiffness;
+    let edges = softsmart_study::STIFFNESS_BANDS;
+    assert_eq!(bands.len(), edges.len() - 1);
+    let sum = |f: fn(&softsmart_study::StiffnessBand) -> u32| bands.iter().map(f).sum::<u32>();
+    assert_eq!(sum(|b| b.contact_trials), study.smart.contact_trials);
+    assert_eq!(sum(|b| b.detected), study.smart.detected);
+    // SMART's default threshold (0.015 N·m) is one of the torque levels: every band says when it was reached.
+    let level = softsmart_study::TORQUE_LEVELS.iter().position(|&l| l == 0.015).expect("a torque level");
+    for (b, e) in bands.iter().zip(edges.windows(2)) {
+        assert_eq!(b.stiffness_n_per_m, [e[0], e[1]]);
+        let mine: Vec<_> = recs
+            .iter()
+            .filter(|r| !r.free)
+            .filter(|r| {
+                (e[0]..=e[1]).contains(&s.draw(r.index).stiffness) && (e[1] == 2e4 || s.draw(r.index).stiffness < e[1])
+            })
+            .collect();
+        assert_eq!(b.contact_trials as usize, mine.len(), "{b:?}");
+        let latest = mine.iter().filter_map(|r| r.smart.fired.filter(|&t| t >= 0.0)).reduce(f64::max);
+        assert_eq!(b.latency_s.max, latest);
+        let force = mine.iter().map(|r| r.smart.peak_force_n).reduce(f64::max);
+        assert_eq!(b.peak_force_n.max, force);
+        let torque = mine.iter().filter_map(|r| r.torque_reached_s[level]).reduce(f64::max);
+        assert_eq!(b.torque_at_threshold_s.as_ref().map(|t| t.max), Some(torque));
+    }
+    assert!(bands.iter().filter(|b| b.contact_trials > 0).count() >= 3, "{bands:?}");
+    // A detector whose statistic is not a torque has no such level.
+    let mut stall = s.clone();
+    stall.settings.switching.detector =
+        softsmart_control::detector::Detector::Stall { stall_rate: 0.02, reference_rate: 0.05, hold: 1.0 };
+    let b = aggregate(&stall, "1/1", &recs).smart_by_stiffness;
+    assert!(b.iter().all(|b| b.torque_at_threshold_s.is_none()));
+}

@@ -108,7 +108,7 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
             let hist = histograms(&study, &records);
             let mut files = study.files(&spec)?;
             files.push(("trials.json", serde_json::to_string(&ShardFile::new(spec, shard, records))?));
-            write(&a.out, &files, Some(study.roc()), &hist, study.summary_line())
+            write(&a.out, &files, Some(study.roc()), &hist, study.report())
         }
         StudyCommand::Merge(a) if softsmart_study::segment::is_segment_study(&a.dirs[0]) => {
             let study = softsmart_study::segment::merge_segment(&a.dirs)?;
@@ -119,7 +119,7 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
             let shards = a.dirs.iter().map(|d| softsmart_study::read_shard(d)).collect::<Result<Vec<_>, _>>()?;
             let (spec, records) = merge(&shards)?;
             let study = aggregate(&spec, "1/1", &records);
-            write(&a.out, &study.files(&spec)?, Some(study.roc()), &histograms(&study, &records), study.summary_line())
+            write(&a.out, &study.files(&spec)?, Some(study.roc()), &histograms(&study, &records), study.report())
         }
     }
 }
