@@ -904,7 +904,7 @@ pub struct StiffnessBand {
 
 /// The edges of the stiffness bands (N/m): half decades over the drawn range, 200 to 2·10⁴ N/m (log-uniform, so each
 /// band holds about a quarter of the contacts).
-pub const STIFFNESS_BANDS: [f64; 5] = [200.0, 632.455_532_033_675_9, 2000.0, 6324.555_320_336_759, 20_000.0];
+pub const STIFFNESS_BANDS: [f64; 5] = [200.0, 632.455_532_033_675_9, 2_000.0, 6_324.555_320_336_759, 20_000.0];
 
 /// SMART's outcome per band of obstacle stiffness ([`STIFFNESS_BANDS`]; the last band includes its upper edge), over
 /// the contact trials of `recs` (their stiffness is the trial's draw, from (seed, trial) alone).
