@@ -901,7 +901,9 @@ fn detection_study_figures() {
         assert!(a == b, "docs/figures/{shown} is not what the study draws: copy {made} from the study's folder");
         assert!(readme().contains(&format!("docs/figures/{shown}")), "README should show docs/figures/{shown}");
     }
+    let records: Value = serde_json::from_str(&std::fs::read_to_string(out.join("trials.json")).unwrap()).unwrap();
     let _ = std::fs::remove_dir_all(&out);
+    slowest_soft_contacts(&s, &records["records"]);
     let fmt = point_line;
     let d = &s["default"];
     let mut want = format!(
@@ -1123,6 +1125,35 @@ fn detection_study_figures() {
             assert!(delay(soft) > delay(b), "{q}: {soft} against {b}");
         }
     }
+}
+
+/// README's prose under "By obstacle stiffness": the slowest detections of the softest band are obstacles met on
+/// the slowest ramp by an actuator well above the nominal one, whose extra torque on the growing input assists the
+/// motion in τ̂ and so hides the contact's resistance (the `change` detector discounts the opposite, a weak
+/// actuator's share).
+fn slowest_soft_contacts(study: &Value, records: &Value) {
+    let spec = softsmart_study::StudySpec::new(1000, 7, None, None);
+    assert_eq!(study["spec_sha256"], softsmart_study::spec_hash(&spec), "the study is the default one");
+    let soft = softsmart_study::STIFFNESS_BANDS[1];
+    let mut slow: Vec<(f64, softsmart_study::Draw)> = records
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["free"] == false)
+        .map(|r| {
+            (r["smart"]["fired"].as_f64().unwrap_or(f64::INFINITY), spec.draw(r["index"].as_u64().unwrap() as u32))
+        })
+        .filter(|(_, d)| d.stiffness < soft)
+        .collect();
+    slow.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let id = &spec.model.identified;
+    let longest = slow.iter().map(|(_, d)| d.ramp).fold(0.0, f64::max);
+    for (latency, d) in &slow[..5] {
+        assert!(d.ramp == longest && d.alpha >= 1.3 * id.alpha, "{latency} s: {d:?}");
+    }
+    let said = "The five slowest detections of the softest band were all on the slowest ramp, with an actuator at \
+                least 30 % stronger than the nominal one";
+    assert!(readme().replace('\n', " ").contains(said), "README should say {said:?}");
 }
 
 /// The same study with the settings `softsmart tune` made (settings/tuned-study.toml).
