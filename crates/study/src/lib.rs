@@ -477,6 +477,13 @@ pub struct SmartRecord {
     pub peak_force_n: f64,
 }
 
+impl SmartRecord {
+    /// Contact → its first switch (s), if it switched at or after the contact: a detection's latency.
+    pub fn latency(&self) -> Option<f64> {
+        self.fired.filter(|&t| t >= 0.0)
+    }
+}
+
 /// The controller's output and telemetry after its own tick (node 1 of the graph), once control has started.
 fn controller_tick(
     g: &SimGraph,
@@ -910,7 +917,7 @@ pub const STIFFNESS_BANDS: [f64; 5] = [200.0, 632.455_532_033_675_9, 2_000.0, 6_
 /// the contact trials of `recs` (their stiffness is the trial's draw, from (seed, trial) alone).
 pub(crate) fn by_stiffness<'a>(
     spec: &StudySpec,
-    recs: impl IntoIterator<Item = &'a TrialRecord> + Clone,
+    recs: impl IntoIterator<Item = &'a TrialRecord>,
 ) -> Vec<StiffnessBand> {
     let sw = &spec.settings.switching;
     let threshold = DetectorState::threshold(&sw.detector, sw.tracking_to_compliance_tau);
@@ -918,15 +925,21 @@ pub(crate) fn by_stiffness<'a>(
         Detector::Threshold | Detector::Change { .. } => TORQUE_LEVELS.iter().position(|&l| l == threshold),
         _ => None,
     };
-    STIFFNESS_BANDS
-        .windows(2)
-        .enumerate()
-        .map(|(b, e)| {
-            let last = b + 2 == STIFFNESS_BANDS.len();
-            let inside = |k: f64| k >= e[0] && (k < e[1] || (last && k <= e[1]));
-            let c: Vec<&TrialRecord> =
-                recs.clone().into_iter().filter(|r| !r.free && inside(spec.draw(r.index).stiffness)).collect();
-            let latencies: Vec<f64> = c.iter().filter_map(|r| r.smart.fired.filter(|&t| t >= 0.0)).collect();
+    // Each contact trial's band, from its drawn stiffness (drawn once).
+    let last = STIFFNESS_BANDS.len() - 2;
+    let mut members: Vec<Vec<&TrialRecord>> = vec![Vec::new(); last + 1];
+    for r in recs.into_iter().filter(|r| !r.free) {
+        let k = spec.draw(r.index).stiffness;
+        let band = STIFFNESS_BANDS.windows(2).position(|e| k >= e[0] && k < e[1]);
+        if let Some(b) = band.or((k == STIFFNESS_BANDS[last + 1]).then_some(last)) {
+            members[b].push(r);
+        }
+    }
+    members
+        .iter()
+        .zip(STIFFNESS_BANDS.windows(2))
+        .map(|(c, e)| {
+            let latencies: Vec<f64> = c.iter().filter_map(|r| r.smart.latency()).collect();
             StiffnessBand {
                 stiffness_n_per_m: [e[0], e[1]],
                 contact_trials: c.len() as u32,
@@ -1094,7 +1107,7 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
         let free = recs.iter().filter(|r| r.free).count() as u32;
         let early = c.iter().filter(|r| r.smart.fired.is_some_and(|t| t < 0.0)).count() as u32;
         let false_free = recs.iter().filter(|r| r.free && r.smart.fired.is_some()).count() as u32;
-        let latencies: Vec<f64> = c.iter().filter_map(|r| r.smart.fired.filter(|&t| t >= 0.0)).collect();
+        let latencies: Vec<f64> = c.iter().filter_map(|r| r.smart.latency()).collect();
         let detected = latencies.len() as u32;
         let (latency_s, latency_intervals) = spread_and_intervals(latencies);
         SmartSummary {
