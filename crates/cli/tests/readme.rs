@@ -1255,19 +1255,7 @@ fn study_held_out_seeds() {
         let (s, out) = study_seed(&format!("held-out-{seed}"), seed, &[]);
         let _ = std::fs::remove_dir_all(&out);
         // The default's point in the sweep: the force until detection, which the target is on.
-        let smart = &s["smart"]["detector"];
-        let p = s["detectors"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|d| {
-                let mut x = d["detector"].clone();
-                x["threshold"] = smart["threshold"].clone();
-                &x == smart
-            })
-            .flat_map(|d| d["operating_points"].as_array().unwrap().clone())
-            .find(|p| p["threshold_nm"] == smart["threshold"])
-            .expect("the default's point in the sweep");
+        let (_, p) = smart_point(&s);
         let until = f(&p["peak_force_n"]["max"]);
         if until > 1.5 {
             over.push(seed);
@@ -1288,6 +1276,24 @@ fn study_held_out_seeds() {
     assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
 }
 
+/// SMART's own detector in a study's sweep: the name of the sweep that runs it (its `detector` with SMART's threshold
+/// is SMART's) and its point at SMART's threshold.
+fn smart_point(s: &Value) -> (String, Value) {
+    let smart = &s["smart"]["detector"];
+    let d = s["detectors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|d| {
+            let mut x = d["detector"].clone();
+            x["threshold"] = smart["threshold"].clone();
+            &x == smart
+        })
+        .expect("SMART's detector in the sweep");
+    let p = d["operating_points"].as_array().unwrap().iter().find(|p| p["threshold_nm"] == smart["threshold"]);
+    (d["name"].as_str().unwrap().to_string(), p.expect("SMART's threshold in the sweep").clone())
+}
+
 /// The defaults at the scale of a lab's study: 10⁴ trials of a seed they were not chosen on, against what the tail
 /// of the seed-7 study's free-motion peaks expected there, scaled by the hours watched.
 #[test]
@@ -1300,11 +1306,9 @@ fn study_held_out_at_scale() {
         let d = st["detectors"].as_array().unwrap().iter().find(|d| d["name"] == name).unwrap();
         d["operating_points"].as_array().unwrap().clone()
     };
-    let (d7, sm) = (&s7["default"], &s["smart"]);
-    let name = d7["detector"].as_str().unwrap();
-    let threshold = &d7["threshold_nm"];
-    let at = |st: &Value| points(st, name).into_iter().find(|p| &p["threshold_nm"] == threshold).unwrap();
-    let (p7, p) = (at(&s7), at(&s));
+    let sm = &s["smart"];
+    let ((name, p7), (_, p)) = (smart_point(&s7), smart_point(&s));
+    let (name, threshold) = (name.as_str(), &p["threshold_nm"]);
     // Hours watched: the tail's expectation over them against the same per hour.
     let hours = |p: &Value| f(&p["expected_false"]) / f(&p["expected_false_per_hour"]);
     let expected = f(&p7["expected_false_per_hour"]) * hours(&p);
