@@ -861,8 +861,10 @@ mod sim {
         if !segment {
             LoadedScenario::load(scenario)?;
         }
-        // Read here first, so that a bad file is refused once, naming it, before any process starts.
-        settings.map(softsmart_sim::scenario::load_settings).transpose()?;
+        // Read here first as the nodes will read it (with the scenario's controller), so that a bad file is refused
+        // once, naming it, before any process starts.
+        let settings_of = settings.map(Path::to_path_buf);
+        ControlSpec::for_config(&RigConfig { settings: settings_of, ..RigConfig::new(scenario.into(), 0, seconds) })?;
         let dir = std::env::temp_dir().join(format!("softsmart-rig-{}", std::process::id()));
         std::fs::create_dir_all(&dir).map_err(io(format!("{}: cannot create", dir.display())))?;
         let base = Ports::free()?;
