@@ -24,8 +24,9 @@ fn register_font() {
     });
 }
 
-const COLORS: [RGBColor; 5] =
-    [RGBColor(0, 0, 0), RGBColor(31, 90, 200), RGBColor(200, 40, 40), RGBColor(20, 140, 60), RGBColor(150, 80, 180)];
+use RGBColor as C;
+const COLORS: [RGBColor; 7] =
+    [BLACK, C(31, 90, 200), C(200, 40, 40), C(20, 140, 60), C(150, 80, 180), C(230, 140, 20), C(0, 160, 170)];
 
 /// One curve set: a label and its trace.
 pub struct Run<'a> {
@@ -225,7 +226,7 @@ where
         .map_err(err)?;
     c.configure_mesh().x_desc(axes.0).y_desc(axes.1).draw().map_err(err)?;
     for (i, (label, pts)) in series.iter().enumerate() {
-        let col = COLORS[i % COLORS.len()];
+        let col = COLORS[i % COLORS.len()].mix(if i < COLORS.len() { 1.0 } else { 0.45 }); // past the palette: paler
         c.draw_series(LineSeries::new(pts.iter().copied(), col.stroke_width(2)))
             .map_err(err)?
             .label(label.as_str())

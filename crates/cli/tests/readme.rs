@@ -635,6 +635,11 @@ fn detection_study_on_the_default_class_model() {
     // reached their obstacle are at the box's weak end, below every trial's gain.
     assert!(h.iter().all(|&x| x >= 50.0), "bounds {h:?} % of nominal");
     assert!(never.is_empty() || never.iter().all(|&g| g < gains.0), "unreached gains {never:?}, trials' {gains:?}");
+    // ... and the knee, resting on the plant's own rate, is the chosen point: most contacts, fewer than nine in ten,
+    // without a false detection.
+    let d = &s["default"];
+    let share = d["detected"].as_u64().unwrap() as f64 / d["contact_trials"].as_u64().unwrap() as f64;
+    assert!(d["detector"] == "change-2deg-knee" && d["false_detections"] == 0 && share > 0.5 && share < 0.9, "{d}");
     expect_block("study-default-class", &want);
     // Drawn like the trials: every obstacle reached, fewer plants outside the trials' gains, and detectors that
     // discount nothing (the threshold, CUSUM) then find nine contacts in ten with few false detections.
@@ -653,6 +658,11 @@ fn detection_study_on_the_default_class_model() {
             && 10 * dt["detected"].as_u64().unwrap() >= 9 * dt["contact_trials"].as_u64().unwrap()
     );
     assert!(block.contains("| change-1deg | none |") && block.contains("| change-2deg | none |"), "{block}");
+    // ... with its knee `change` does, without a false detection but late (a median over 1 s).
+    let knee = st["detectors"].as_array().unwrap().iter().find(|d| d["name"] == "change-2deg-knee").unwrap();
+    assert!(knee["operating_points"].as_array().unwrap().iter().any(|p| p["false_detections"] == 0
+        && 10 * p["detected"].as_u64().unwrap() >= 9 * p["contact_trials"].as_u64().unwrap()
+        && f(&p["latency_s"]["p50"]) > 1.0));
     expect_block("study-default-class-trials", &block);
     // The trials' discount: the chosen point is one of its sweeps, and SMART switching with the default `change`
     // detector discounting the trials' spread (`settings/change-trials.toml`) finds the contacts its bounds' version
@@ -1059,9 +1069,20 @@ fn detection_study_figures() {
         .collect();
     assert_eq!(
         every,
-        [d["detector"].as_str().unwrap()],
-        "the only detector detecting every contact without a false one"
+        [d["detector"].as_str().unwrap(), "change-2deg-knee"],
+        "the only detectors detecting every contact without a false one"
     );
+    // "The input's knee": at the default's threshold the knee variant ties it on the rule (the same latencies)
+    // and the arm presses less until detection; the rule keeps the first.
+    let knee = s["detectors"].as_array().unwrap().iter().find(|x| x["name"] == "change-2deg-knee").unwrap();
+    let knee = knee["operating_points"].as_array().unwrap().iter().find(|p| p["threshold_nm"] == d["threshold_nm"]);
+    let knee = knee.unwrap();
+    assert!(knee["false_detections"] == 0 && knee["detected"] == knee["contact_trials"]);
+    assert_eq!(
+        (&knee["latency_s"]["p50"], &knee["latency_s"]["p90"]),
+        (&d["latency_s"]["p50"], &d["latency_s"]["p90"])
+    );
+    assert!(f(&knee["peak_force_n"]["max"]) < f(&d["peak_force_n"]["max"]));
     let (ft, fc) = (ft.unwrap(), fc.unwrap());
     assert!(
         f(&m["peak_force_n"]["max"]) > f(&d["peak_force_n"]["max"]) && m["back_in_tracking"] == m["contact_trials"]
@@ -1276,6 +1297,48 @@ fn study_held_out_seeds() {
     assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
 }
 
+/// SMART with the input's knee (`settings/change-knee.toml`) on the seed-7 study and two held-out seeds, beside the
+/// sweep's `change-2deg` and `change-2deg-knee` at the default's threshold: the force until detection.
+#[test]
+fn study_knee() {
+    let settings = root().join("settings/change-knee.toml");
+    let (mut want, mut over) = (String::new(), 0);
+    for seed in ["7", "1", "8"] {
+        let (s, out) = study_seed(&format!("knee-{seed}"), seed, &["--settings", settings.to_str().unwrap()]);
+        let records: Value = serde_json::from_str(&std::fs::read_to_string(out.join("trials.json")).unwrap()).unwrap();
+        let _ = std::fs::remove_dir_all(&out);
+        // README's prose: where SMART passes 1.5 N over the whole trial, it had detected within a second.
+        let records = records["records"].as_array().unwrap();
+        let top =
+            records.iter().max_by(|a, b| f(&a["smart"]["peak_force_n"]).total_cmp(&f(&b["smart"]["peak_force_n"])));
+        let top = &top.unwrap()["smart"];
+        if f(&top["peak_force_n"]) > 1.5 {
+            over += 1;
+            assert!(f(&top["fired"]) >= 0.0 && f(&top["fired"]) < 1.0, "seed {seed}: {top}");
+        }
+        let (name, knee) = smart_point(&s);
+        assert_eq!(name, "change-2deg-knee", "the file's detector is the sweep's knee variant");
+        let plain = s["detectors"].as_array().unwrap().iter().find(|d| d["name"] == "change-2deg").unwrap();
+        let plain =
+            plain["operating_points"].as_array().unwrap().iter().find(|p| p["threshold_nm"] == knee["threshold_nm"]);
+        let plain = plain.unwrap();
+        let (fk, fp) = (f(&knee["peak_force_n"]["max"]), f(&plain["peak_force_n"]["max"]));
+        // README's prose: under the target with the knee on each seed, with no false detection, where the plain
+        // point passed it on seed 1; the knee's point detects every contact the plain one does.
+        assert!(fk <= 1.5 && knee["false_detections"] == 0 && s["smart"]["false_detections"] == 0, "seed {seed}");
+        assert!(knee["detected"].as_u64() >= plain["detected"].as_u64());
+        assert_eq!(fp > 1.5, seed == "1", "seed {seed}: {fp} N until detection without the knee");
+        want.push_str(&format!(
+            "- `--seed {seed}`: SMART switching with `settings/change-knee.toml`: {}. In the sweep at {} N*m, until \
+             detection at most {fk:.2} N with the knee, {fp:.2} N without (`change-2deg`).\n",
+            smart_outcome(&s["smart"]),
+            knee["threshold_nm"],
+        ));
+    }
+    assert_eq!(over, 1, "SMART passes 1.5 N over the trial on one seed");
+    expect_block("study-knee", &want);
+}
+
 /// SMART's own detector in a study's sweep: the name of the sweep that runs it (its `detector` with SMART's threshold
 /// is SMART's) and its point at SMART's threshold.
 fn smart_point(s: &Value) -> (String, Value) {
@@ -1312,6 +1375,11 @@ fn study_held_out_at_scale() {
     // Hours watched: the tail's expectation over them against the same per hour.
     let hours = |p: &Value| f(&p["expected_false"]) / f(&p["expected_false_per_hour"]);
     let expected = f(&p7["expected_false_per_hour"]) * hours(&p);
+    // README's prose on the knee: at the default's threshold it adds no false detection to the default's point.
+    let knee = points(&s, "change-2deg-knee").into_iter().find(|q| &q["threshold_nm"] == threshold).unwrap();
+    assert_eq!(knee["false_detections"], p["false_detections"]);
+    assert!(f(&knee["peak_force_n"]["max"]) <= 1.5 && f(&p["peak_force_n"]["max"]) > 1.5);
+    assert_eq!(s["default"]["detector"], "change-2deg-knee");
     let every = points(&s, name)
         .into_iter()
         .filter(|q| q["false_detections"] == 0 && q["detected"] == q["contact_trials"])
@@ -1322,7 +1390,8 @@ fn study_held_out_at_scale() {
          - SMART with its default detector, switching: {}.\n\
          - Its point in the sweep, `{name}` at {}.\n\
          - The study's rule chooses `{}` at {}.\n\
-         - `{name}`'s points that detect every contact without a false detection: {}.\n\n\
+         - `{name}`'s points that detect every contact without a false detection: {}.\n\
+         - Its knee variant, `change-2deg-knee` at {}.\n\n\
          At the default's point the tail of the seed-7 study's free-motion peaks expected {:.2} false detections in its \
          {:.1} h watched: {:.2} in these trials' {:.1} h. They counted {}.\n",
         s["trials"],
@@ -1333,6 +1402,7 @@ fn study_held_out_at_scale() {
         s["default"]["detector"].as_str().unwrap(),
         point_line(&s["default"]),
         if every.is_empty() { "none".to_string() } else { every.join(", ") },
+        point_line(&knee),
         f(&p7["expected_false"]),
         hours(&p7),
         expected,

@@ -80,6 +80,29 @@ fn settings_are_checked_on_the_model_they_run_on() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// The input's knee (`settings/change-knee.toml`) runs the planar SMART and is refused by the 2-DOF one, whose
+/// vector detector has none: the error names the setting and its value, and nothing is written.
+#[test]
+fn the_knee_runs_planar_and_is_refused_for_the_segment() {
+    let run = |scenario: &str, out: &PathBuf| {
+        let mut c = bin();
+        c.args(["simulate", root().join(scenario).to_str().unwrap(), "--no-plots", "--settings"]);
+        c.arg(root().join("settings/change-knee.toml")).arg("--out").arg(out).output().unwrap()
+    };
+    let out = tmp("knee-planar");
+    let st = run("scenarios/stiff-smart.toml", &out);
+    assert!(st.status.success() && out.join("metrics.json").exists(), "{}", String::from_utf8_lossy(&st.stderr));
+    let refused = tmp("knee-segment");
+    let st = run("scenarios/circle-smart.toml", &refused);
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && !refused.exists(), "{err}");
+    assert!(
+        err.contains("switching.detector.knee_ratio") && err.contains("3.0") && err.contains("no knee_ratio"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 #[test]
 fn a_bad_scenario_leaves_the_output_folder_alone() {
     let out = tmp("bad");

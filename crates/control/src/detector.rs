@@ -31,7 +31,10 @@
 //!   SMART releases when (τ̂ − b) against the motion falls below half the threshold ([`release_level`]) or to
 //!   half its largest value there, or when the arm moves ahead of the pose it was held at by more than twice the
 //!   play ([`DetectorState::released`]). In recovery the detector restarts and
-//!   decides recovery → compliance itself ([`rearms_in_recovery`]).
+//!   decides recovery → compliance itself ([`rearms_in_recovery`]). With `knee_ratio` it also detects the input's
+//!   knee along the path ([`crate::knee`]: the input growing faster with the path than the plant's own spring had
+//!   it grow), at `knee_ratio` times the threshold; a contact the knee detects is read against τ̃ from before the
+//!   knee, and released kinematically only by an arm springing ahead ([`DetectorState::update`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -71,6 +74,10 @@ pub enum Detector {
         /// spread ([`Discount`]).
         #[serde(default, skip_serializing_if = "Discount::is_bounds")]
         discount: Discount,
+        /// The input's knee along the path ([`crate::knee`]) detects too, at `knee_ratio` times the threshold: the
+        /// statistic is max(τ̂ − b less the discounts, κ/`knee_ratio`). None (the default): τ̂ − b alone.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        knee_ratio: Option<f64>,
     },
 }
 
@@ -142,7 +149,7 @@ fn positive(field: &'static str, v: f64, expected: &'static str) -> Result<(), C
 impl Detector {
     /// `change` with memory angle Θ (rad) and `threshold` (N·m), discounting the model file's bounds.
     pub const fn change(memory_angle: f64, threshold: f64) -> Self {
-        Detector::Change { memory_angle, threshold, discount: Discount::Bounds }
+        Detector::Change { memory_angle, threshold, discount: Discount::Bounds, knee_ratio: None }
     }
 
     /// What it discounts as the model's error: `change`'s setting, the bounds for the others (which discount
@@ -173,9 +180,15 @@ impl Detector {
                 positive("switching.detector.reference_rate", reference_rate, "a rate > 0 rad/s")?;
                 positive("switching.detector.hold", hold, "a duration > 0 s")
             }
-            Detector::Change { memory_angle, threshold, .. } => {
+            Detector::Change { memory_angle, threshold, knee_ratio, .. } => {
                 positive("switching.detector.memory_angle", memory_angle, "an angle > 0 rad")?;
-                positive("switching.detector.threshold", threshold, "a torque > 0 N*m")
+                positive("switching.detector.threshold", threshold, "a torque > 0 N*m")?;
+                match knee_ratio {
+                    Some(r) => {
+                        positive("switching.detector.knee_ratio", r, "a ratio > 0 to the threshold, or no knee_ratio")
+                    }
+                    None => Ok(()),
+                }
             }
         }
     }
@@ -316,6 +329,13 @@ pub struct DetectorState {
     frontier: Option<f64>,
     /// The uncompensated damping through the observer's lag (N·m), once started.
     damping: Option<f64>,
+    /// The `change` detector's input knee, when it has a `knee_ratio` ([`crate::knee`]), its last κ/`knee_ratio`
+    /// and τ̃ where its window began.
+    knee: crate::knee::Knee,
+    knee_statistic: f64,
+    knee_tau: f64,
+    /// The contact held in compliance was detected by the knee ([`Self::update`]).
+    by_knee: bool,
     /// The last θ and time steps (a ring of [`STALL_WINDOW`]), and how many are held.
     thetas: [(f64, f64); STALL_WINDOW],
     next: usize,
@@ -362,11 +382,14 @@ impl DetectorState {
         if self.held_time >= 3.0 / i.observer_gain.max(1e-9) {
             self.peak_contact = self.peak_contact.max(c);
             let y = *self.held_at.get_or_insert(i.theta);
-            ahead = (i.theta - y) * self.direction > 2.0 * CHANGE_PLAY;
+            ahead = (i.theta - y) * self.direction > 2.0 * CHANGE_PLAY
+                // After a knee's detection, only springing ahead: an arm held against the soft obstacle the knee
+                // detected creeps into it while the pressure settles, slower than any release's transient.
+                && (!self.by_knee || i.theta_dot * self.direction > CHANGE_TRANSIENT_RATE);
         }
         let released = c < level || c < 0.5 * self.peak_contact || ahead;
         if released {
-            (self.peak_contact, self.held_time, self.held_at) = (0.0, 0.0, None);
+            (self.peak_contact, self.held_time, self.held_at, self.by_knee) = (0.0, 0.0, None, false);
         }
         released
     }
@@ -385,7 +408,7 @@ impl DetectorState {
                 self.statistic = (self.statistic + (i.tau_hat.abs() - drift) * i.dt).max(0.0);
                 gate
             }
-            Detector::Change { memory_angle, .. } => {
+            Detector::Change { memory_angle, knee_ratio, .. } => {
                 // One-sided: a contact resists the motion, so τ̂ − b rises against θ_d's direction (its last
                 // one while θ_d holds); a release (the contact's torque gone) moves it the other way. Armed only
                 // with the arm behind its target: after a release the arm overshoots ahead of θ_d, and that is no
@@ -433,6 +456,14 @@ impl DetectorState {
                 // (|Δd|·|Δθ̇|, at most the change of θ̇_d): the arm slowing into a hold, speeding up on a ramp.
                 let asked = (now.speed - b.speed).abs().min((now.reference_speed - b.reference_speed).abs());
                 self.statistic = (against * (tau - b.tau) - i.input_share * grown - i.damping_bound * asked).max(0.0);
+                // And the input's knee along the path, at `knee_ratio` times the threshold.
+                if let Some(ratio) = knee_ratio {
+                    let (kappa, tau_before) =
+                        self.knee.step([i.theta, i.input_torque, tau], i.theta_d_dot, i.input_at_floor, memory_angle);
+                    self.knee_statistic = if armed { kappa / ratio } else { 0.0 };
+                    self.knee_tau = tau_before;
+                    self.statistic = self.statistic.max(self.knee_statistic);
+                }
                 // The arm's path length: the motion of a play operator on θ of half-width [`CHANGE_PLAY`], so
                 // capture noise and a stalled arm do not move b (|θ̇|·dt would, at the noise's rate) while a
                 // motion either way does.
@@ -480,10 +511,25 @@ impl DetectorState {
     }
 
     /// Steps the statistic and says whether `detector` detects a contact, with `tau_threshold` the paper's
-    /// Δ_th1 and `error_threshold` e_th.
+    /// Δ_th1 and `error_threshold` e_th. A contact the `change` detector's knee detects (κ/`knee_ratio` at the
+    /// threshold) is then read against τ̃ where the knee's window began, before the knee, where that reads a larger
+    /// contact than the baseline that followed it along the path: that baseline had taken up much of a soft
+    /// contact's torque (why τ̂ − b had not detected it), and compliance's release compares the contact torque with
+    /// half the threshold ([`Self::released`]).
     pub fn update(&mut self, d: &Detector, i: &DetectorInput, tau_threshold: f64, error_threshold: f64) -> bool {
         let (stat, armed) = self.observe(d, i, error_threshold);
-        armed && stat >= Self::threshold(d, tau_threshold)
+        let threshold = Self::threshold(d, tau_threshold);
+        let fires = armed && stat >= threshold;
+        if fires && self.knee_statistic >= threshold {
+            self.by_knee = true;
+            // c = (τ̂ − b)·(−dir) grows with dir·b.
+            if let Some(b) = self.baseline.as_mut()
+                && self.direction * self.knee_tau > self.direction * b.tau
+            {
+                b.tau = self.knee_tau;
+            }
+        }
+        fires
     }
 }
 
@@ -675,7 +721,7 @@ mod tests {
         assert!(share < 0.1 && spread.log_cov[2][2].sqrt() > 0.25, "share {share}");
         // An input that grows by 0.1 N·m while the arm stalls with τ̂ rising by 0.3 of it: within the bounds'
         // α_m = 0.8 a weak actuator; beyond the trials' share, a contact.
-        let d = Detector::Change { memory_angle: 0.035, threshold: 0.02, discount: Discount::Trials };
+        let d = Detector::Change { memory_angle: 0.035, threshold: 0.02, discount: Discount::Trials, knee_ratio: None };
         let stall = |discounts: Discounts| {
             let (mut s, _) = after_moving(&d, 100, 0.2);
             (0..300).any(|k| {
@@ -703,6 +749,93 @@ mod tests {
         assert_eq!(toml::from_str::<Detector>(&text(&d)).unwrap(), d);
         let e = toml::from_str::<Detector>(&text(&d).replace("trials", "sideways")).unwrap_err().to_string();
         assert!(e.contains("sideways") && e.contains("bounds"), "{e}");
+    }
+
+    /// `knee_ratio` is optional (absent from the default's TOML and read as none), round-trips, and a ratio that
+    /// is not positive and finite is refused, naming the field.
+    #[test]
+    fn the_knee_ratio_is_optional_and_checked() {
+        let plain = Detector::change(0.035, 0.015);
+        let text = toml::to_string(&plain).unwrap();
+        assert!(!text.contains("knee_ratio"), "{text}");
+        let knee = Detector::Change {
+            memory_angle: 0.035,
+            threshold: 0.015,
+            discount: Discount::Bounds,
+            knee_ratio: Some(3.0),
+        };
+        let text = toml::to_string(&knee).unwrap();
+        assert!(text.contains("knee_ratio = 3.0"), "{text}");
+        assert_eq!(toml::from_str::<Detector>(&text).unwrap(), knee);
+        assert!(knee.validate().is_ok());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let d = Detector::Change {
+                memory_angle: 0.035,
+                threshold: 0.015,
+                discount: Discount::Bounds,
+                knee_ratio: Some(bad),
+            };
+            match d.validate() {
+                Err(ControlError::InvalidSetting { field, .. }) => assert_eq!(field, "switching.detector.knee_ratio"),
+                other => panic!("{bad}: expected the ratio refused, got {other:?}"),
+            }
+        }
+    }
+
+    /// With the knee, a contact read against τ̃ from before the knee: an arm moving at −0.02 rad/s whose input
+    /// rises with its path at a constant rate, then at five times it (an obstacle), with τ̂ rising against the motion
+    /// at 0.4 N·m/rad from there (the baseline takes it up along the path: τ̂ − b tends to 0.4·Θ = 0.014 N·m, under
+    /// the threshold). `change` alone does not fire; with the
+    /// knee it does, the contact then reads more than the release level, and the arm creeping on (slower than a
+    /// release's transient) does not release it.
+    #[test]
+    fn a_knee_detection_is_read_against_the_torque_before_the_knee() {
+        let knee = Detector::Change {
+            memory_angle: 0.035,
+            threshold: 0.015,
+            discount: Discount::Bounds,
+            knee_ratio: Some(3.0),
+        };
+        let at = |k: usize| {
+            let theta = -0.0002 * k as f64;
+            let (torque, tau) =
+                if theta > -0.2 { (0.5 * theta, 0.0) } else { (-0.1 + 2.5 * (theta + 0.2), -0.4 * (theta + 0.2)) };
+            DetectorInput {
+                theta,
+                theta_dot: -0.02,
+                tau_hat: tau,
+                input_torque: torque,
+                input_share: 0.0,
+                damping_bound: 0.0,
+                ..input(0.0, 0.001)
+            }
+        };
+        let plain = Detector::change(0.035, 0.015);
+        let mut s = DetectorState::default();
+        assert!((0..2000).all(|k| !s.update(&plain, &at(k), 0.1, 0.0)), "τ̂ − b alone stays under the threshold");
+        let mut s = DetectorState::default();
+        let fired = (0..2000).find(|&k| s.update(&knee, &at(k), 0.1, 0.0)).expect("the knee detects");
+        // The knee at θ = −0.2 rad (tick 1000): κ reaches 3 × 0.015 N·m once the extra rate (2.0 N·m/rad) has
+        // grown it over 0.0225 rad of path (112 ticks), within the play (15 ticks) and the sampling's spacing.
+        assert!((1100..1140).contains(&fired), "fired at tick {fired}");
+        let c = s.contact_torque(at(fired).tau_hat) * -s.direction;
+        assert!(c > 0.5 * 0.015, "the contact reads {c} N·m against the release level");
+        // Held, the arm creeps on by 1° over 2 s: no release.
+        let creep = |k: usize| DetectorInput {
+            theta: at(fired).theta - 0.0001 * k as f64,
+            theta_dot: -0.005,
+            theta_d_dot: 0.0,
+            ..at(fired)
+        };
+        assert!((0..200).all(|k| !s.released(&creep(k), 0.5 * 0.015)));
+        // Springing ahead once the obstacle goes: released.
+        let spring = |k: usize| DetectorInput {
+            theta: at(fired).theta - 0.02 - 0.005 * k as f64,
+            theta_dot: -0.5,
+            tau_hat: 0.0,
+            ..creep(200)
+        };
+        assert!((0..10).any(|k| s.released(&spring(k), 0.5 * 0.015)));
     }
 
     #[test]

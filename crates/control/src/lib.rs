@@ -5,6 +5,7 @@ pub mod detector;
 mod error;
 pub mod excitation;
 pub mod interface;
+pub mod knee;
 pub mod law;
 pub mod ndob;
 pub mod reference;

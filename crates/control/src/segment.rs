@@ -485,12 +485,17 @@ fn toward(x: &mut [f64; 2], to: [f64; 2], share: f64) {
 }
 
 /// The detector parameters of the settings (the `change` detector's memory angle and threshold), or the setting
-/// the 2-DOF SMART does not take: another detector, or the trials' discount.
+/// the 2-DOF SMART does not take: another detector, the trials' discount, or an input knee.
 pub fn change_parameters(s: &Settings) -> Result<(f64, f64), ControlError> {
     match s.switching.detector {
-        Detector::Change { memory_angle, threshold, discount: crate::detector::Discount::Bounds } => {
+        Detector::Change { memory_angle, threshold, discount: crate::detector::Discount::Bounds, knee_ratio: None } => {
             Ok((memory_angle, threshold))
         }
+        Detector::Change { knee_ratio: Some(r), .. } => Err(ControlError::InvalidSetting {
+            field: "switching.detector.knee_ratio",
+            value: r,
+            expected: "no knee_ratio: the 2-DOF vector change detector has no input knee",
+        }),
         Detector::Change { .. } => Err(ControlError::InvalidSetting {
             field: "switching.detector.discount",
             value: f64::NAN,
@@ -1061,16 +1066,31 @@ impl SegmentTask {
 
 #[cfg(test)]
 mod tests {
-    /// The 2-DOF detector discounts the bounds only: `discount = "trials"` is refused, naming the setting.
+    /// The 2-DOF detector discounts the bounds only: `discount = "trials"` is refused, naming the setting, and so is
+    /// a `knee_ratio`.
     #[test]
     fn the_2dof_detector_refuses_the_trials_discount() {
         use crate::detector::{Detector, Discount};
         let mut s = crate::Settings::default();
         assert!(super::change_parameters(&s).is_ok());
-        s.switching.detector = Detector::Change { memory_angle: 0.035, threshold: 0.015, discount: Discount::Trials };
+        s.switching.detector =
+            Detector::Change { memory_angle: 0.035, threshold: 0.015, discount: Discount::Trials, knee_ratio: None };
         match super::change_parameters(&s) {
             Err(crate::ControlError::InvalidSetting { field, .. }) => assert_eq!(field, "switching.detector.discount"),
             other => panic!("expected the discount refused, got {other:?}"),
+        }
+        // Nor has it the planar detector's input knee.
+        s.switching.detector = Detector::Change {
+            memory_angle: 0.035,
+            threshold: 0.015,
+            discount: Discount::Bounds,
+            knee_ratio: Some(3.0),
+        };
+        match super::change_parameters(&s) {
+            Err(crate::ControlError::InvalidSetting { field, value, .. }) => {
+                assert_eq!((field, value), ("switching.detector.knee_ratio", 3.0))
+            }
+            other => panic!("expected the knee refused, got {other:?}"),
         }
     }
 

@@ -197,6 +197,9 @@ const CHANGE_THRESHOLDS: &[f64] = &[0.01, 0.015, 0.0175, 0.02, 0.025, 0.03, 0.03
 const CHANGE_TRIAL_THRESHOLDS: &[f64] =
     &[0.0025, 0.005, 0.0075, 0.01, 0.015, 0.0175, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.06, 0.08, 0.1, 0.15];
 
+/// The `change-2deg-knee` sweep's `knee_ratio`: its knee detects at three times the swept threshold.
+pub const KNEE_RATIO: f64 = 3.0;
+
 /// The detectors compared (each a setting of SMART, `softsmart_control::detector`).
 pub fn sweeps() -> Vec<Sweep> {
     vec![
@@ -225,6 +228,17 @@ pub fn sweeps() -> Vec<Sweep> {
             thresholds: CHANGE_THRESHOLDS.to_vec(),
             unit: "N*m",
         },
+        Sweep {
+            name: "change-2deg-knee",
+            detector: Detector::Change {
+                memory_angle: 2f64.to_radians(),
+                threshold: 1.0,
+                discount: Discount::Bounds,
+                knee_ratio: Some(KNEE_RATIO),
+            },
+            thresholds: CHANGE_THRESHOLDS.to_vec(),
+            unit: "N*m",
+        },
     ]
 }
 
@@ -241,6 +255,7 @@ pub fn sweeps_for(plants: Plants) -> Vec<Sweep> {
                     memory_angle: degrees.to_radians(),
                     threshold: 1.0,
                     discount: Discount::Trials,
+                    knee_ratio: None,
                 },
                 thresholds: CHANGE_TRIAL_THRESHOLDS.to_vec(),
                 unit: "N*m",

@@ -4,6 +4,7 @@
 //! Run one topic with `cargo test -p <crate> --test behaviour <topic>::`.
 
 mod chosen;
+mod knee;
 mod plant;
 mod plants;
 mod release;

@@ -112,11 +112,15 @@ fn the_trials_discount_is_swept_on_plants_like_the_trials() {
     use softsmart_control::detector::{Detector, Discount};
     let names = |p| softsmart_study::sweeps_for(p).iter().map(|s| s.name).collect::<Vec<_>>();
     assert_eq!(names(Plants::Bounds), softsmart_study::sweeps().iter().map(|s| s.name).collect::<Vec<_>>());
-    assert_eq!(names(Plants::Trials)[5..], ["change-1deg-trials", "change-2deg-trials"]);
+    let base = softsmart_study::sweeps().len();
+    assert_eq!(names(Plants::Trials)[base..], ["change-1deg-trials", "change-2deg-trials"]);
     let s = spec(Plants::Trials, 60);
     let recs = run(&s, Shard { index: 1, count: 1 }, &|| {}).unwrap();
     let sweeps = softsmart_study::sweeps_for(Plants::Trials);
-    for (bounds, trials) in [(3, 5), (4, 6)] {
+    let at = |name: &str| sweeps.iter().position(|s| s.name == name).unwrap();
+    for (bounds, trials) in
+        [(at("change-1deg"), at("change-1deg-trials")), (at("change-2deg"), at("change-2deg-trials"))]
+    {
         assert_eq!(sweeps[trials].detector.discount(), Discount::Trials);
         for r in &recs {
             for (b, t) in r.fired[bounds].iter().zip(&r.fired[trials]) {
