@@ -1104,6 +1104,10 @@ fn detection_study_figures() {
             f(&d["peak_force_n"]["max"])
         ),
         "Every contact trial ends back in tracking.".to_string(),
+        format!(
+            "Its knee variant keeps a margin there: at most {:.2} N until detection.",
+            f(&knee["peak_force_n"]["max"])
+        ),
     ] {
         assert!(prose.contains(&said), "README should say {said:?}");
     }
