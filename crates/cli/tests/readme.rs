@@ -1301,13 +1301,13 @@ fn study_held_out_seeds() {
     assert!(readme().replace('\n', " ").contains(&said), "README should say {said:?}");
 }
 
-/// SMART with the input's knee (`settings/change-knee.toml`) on the seed-7 study and two held-out seeds, beside the
+/// SMART with the input's knee (`settings/change-knee.toml`) on the seed-7 study and three other seeds, beside the
 /// sweep's `change-2deg` and `change-2deg-knee` at the default's threshold: the force until detection.
 #[test]
 fn study_knee() {
     let settings = root().join("settings/change-knee.toml");
     let (mut want, mut over) = (String::new(), 0);
-    for seed in ["7", "1", "8"] {
+    for seed in ["7", "1", "8", "9"] {
         let (s, out) = study_seed(&format!("knee-{seed}"), seed, &["--settings", settings.to_str().unwrap()]);
         let records: Value = serde_json::from_str(&std::fs::read_to_string(out.join("trials.json")).unwrap()).unwrap();
         let _ = std::fs::remove_dir_all(&out);
