@@ -81,7 +81,7 @@ fn settings_are_checked_on_the_model_they_run_on() {
 }
 
 /// The input's knee (`settings/change-knee.toml`) runs the planar SMART and is refused by the 2-DOF one, whose
-/// vector detector has none: the error names the setting and its value, and nothing is written.
+/// vector detector has none: the error names the settings file, the setting and its value, and nothing is written.
 #[test]
 fn the_knee_runs_planar_and_is_refused_for_the_segment() {
     let run = |scenario: &str, out: &PathBuf| {
@@ -100,6 +100,7 @@ fn the_knee_runs_planar_and_is_refused_for_the_segment() {
         err.contains("switching.detector.knee_ratio") && err.contains("3.0") && err.contains("no knee_ratio"),
         "{err}"
     );
+    assert!(err.contains("change-knee.toml") && err.contains("circle-smart.toml"), "names the settings file: {err}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

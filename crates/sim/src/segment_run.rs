@@ -176,6 +176,20 @@ pub struct LoadedSegmentScenario {
     pub file: String,
 }
 
+impl LoadedSegmentScenario {
+    /// Its settings replaced by the file at `settings` and their nominal model by the file at `model`, each if given
+    /// ([`crate::scenario::settings_with`]), then checked as the scenario's task takes them: a settings file the 2-DOF
+    /// controller refuses (another detector, the trials' discount, an input knee) is refused naming that file.
+    pub fn with_settings(&mut self, settings: Option<&Path>, model: Option<&Path>) -> Result<(), SimError> {
+        self.scenario.settings = crate::scenario::settings_with(self.scenario.settings, settings, model)?;
+        if let Some(p) = settings {
+            let why = |e: softsmart_control::ControlError| format!("invalid settings for {}: {e}", self.file);
+            self.scenario.task().map_err(|e| scenario_error(&p.display().to_string(), why(e)))?;
+        }
+        Ok(())
+    }
+}
+
 /// Reads `path` and, if it is a 2-DOF scenario (`dof = 2` at its top), parses and validates it; `None` for a
 /// planar scenario. Errors name the file and, from the parser, the line and field.
 pub fn load_if_segment(path: &Path) -> Result<Option<LoadedSegmentScenario>, SimError> {

@@ -40,7 +40,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     if let Some(mut ls) = softsmart_sim::segment_run::load_if_segment(&a.scenario)? {
         anyhow::ensure!(a.plant.is_none(), "--plant: a planar [plant]; {} is a 2-DOF scenario", a.scenario.display());
-        ls.scenario.settings = settings(ls.scenario.settings)?;
+        ls.with_settings(a.settings.as_deref(), a.model.as_deref())?;
         trial(ls.scenario.trials)?;
         let run = softsmart_sim::segment_run::run_segment_trial(&ls, a.trial)
             .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?;
