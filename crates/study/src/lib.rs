@@ -1210,7 +1210,27 @@ pub fn merge(shards: &[(String, ShardFile)]) -> Result<(StudySpec, Vec<TrialReco
     // Records of versions before the free-motion peaks carry none: merged with ones that do, the peaks' figures
     // (`free_peak_max`, the tail's expectations) would come from some of the trials only.
     let with_peaks = shards.iter().find_map(|(_, s)| s.records.first().map(|r| !r.free_peak.is_empty()));
+    // Records of a version that swept other detectors (before `change-2deg-knee`, one fewer) hold other columns:
+    // aggregated with this version's sweeps they would be read against the wrong detectors.
+    let widths: Vec<usize> = sweeps_for(first.spec.plants).iter().map(|s| s.thresholds.len()).collect();
     for (name, s) in shards {
+        if let Some(r) = s.records.iter().find(|r| {
+            let lens = |v: Vec<usize>| v != widths;
+            lens(r.fired.iter().map(Vec::len).collect())
+                || lens(r.peak_force_n.iter().map(Vec::len).collect())
+                || !(r.free_peak.is_empty() || r.free_peak.len() == widths.len())
+        }) {
+            return Err(StudyError::Merge {
+                file: name.clone(),
+                message: format!(
+                    "trial {}: records of {} detectors, where this version sweeps {} (a shard of another version): \
+                     run every shard with one version",
+                    r.index,
+                    r.fired.len(),
+                    widths.len()
+                ),
+            });
+        }
         if s.records.iter().any(|r| Some(!r.free_peak.is_empty()) != with_peaks) {
             return Err(StudyError::Merge {
                 file: name.clone(),

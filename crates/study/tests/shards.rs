@@ -196,6 +196,34 @@ fn shards_with_and_without_free_motion_peaks_do_not_merge() {
     assert!(aggregate(&spec_m, "1/1", &recs).detectors.iter().all(|d| d.free_peak_max.is_none()));
 }
 
+/// Shards of a version that swept other detectors (before `change-2deg-knee`: its column missing) do not merge with
+/// this version's, nor alone: their columns would be read against this version's detectors. The shard is named.
+#[test]
+fn shards_of_another_versions_detectors_do_not_merge() {
+    let s = spec(8, 7);
+    let shard = |i: u32| {
+        let sh = Shard { index: i, count: 2 };
+        ShardFile::new(s.clone(), sh, run(&s, sh, &|| {}).unwrap())
+    };
+    let knee = softsmart_study::sweeps().iter().position(|d| d.name == "change-2deg-knee").unwrap();
+    let mut old = shard(2);
+    for r in &mut old.records {
+        r.fired.remove(knee);
+        r.peak_force_n.remove(knee);
+        r.free_peak.remove(knee);
+    }
+    let old = ShardFile::new(old.spec, old.shard, old.records);
+    let n = softsmart_study::sweeps().len();
+    for shards in [vec![("new".into(), shard(1)), ("old".into(), old.clone())], vec![("old".into(), old)]] {
+        let e = merge(&shards).unwrap_err().to_string();
+        assert!(
+            e.starts_with("old: ")
+                && e.contains(&format!("records of {} detectors, where this version sweeps {n}", n - 1)),
+            "{e}"
+        );
+    }
+}
+
 /// SMART per band of obstacle stiffness: the bands partition the contact trials by their drawn stiffness, with
 /// SMART's own detections, latencies and forces; the contact torque's time to SMART's threshold is the records'.
 /// That a stiffer obstacle loads the threshold sooner is checked at 1000 trials, where the bands hold enough
