@@ -36,6 +36,24 @@ fn the_knee_fires_whenever_change_does_and_no_later() {
     assert!(sooner > 0, "the knee fired sooner on none of 150 trials");
 }
 
+/// SMART switching with the knee (`settings/change-knee.toml`'s detector) on the same trials switches where the
+/// sweep's `change-2deg-knee` fired at its threshold: until its first switch it runs as the sweep did, and the
+/// knee's bookkeeping after a detection (the contact read against τ̃ from before the knee) does not move it.
+#[test]
+fn smart_with_the_knee_switches_where_the_sweeps_knee_fired() {
+    let mut settings = softsmart_study::default_settings();
+    let Detector::Change { knee_ratio, threshold, .. } = &mut settings.switching.detector else { panic!() };
+    *knee_ratio = Some(softsmart_study::KNEE_RATIO);
+    let threshold = *threshold;
+    let spec = StudySpec::new(120, 1, Some(settings), None);
+    let study = softsmart_study::aggregate(&spec, "1/1", &run(&spec, Shard::ALL, &|| ()).unwrap());
+    let knee = study.detectors.iter().find(|d| d.name == "change-2deg-knee").unwrap();
+    let p = knee.operating_points.iter().find(|p| p.threshold_nm == threshold).unwrap();
+    let s = &study.smart;
+    assert_eq!((s.contact_trials, s.detected, s.false_detections), (p.contact_trials, p.detected, p.false_detections));
+    assert_eq!(s.latency_s, p.latency_s);
+}
+
 /// SMART with its default `change` detector, or with the knee added, on trial `i` of the study `seed`: per tick
 /// (t, mode code, contact force), and when the obstacle goes (s).
 fn smart(seed: u64, i: u32, knee_ratio: Option<f64>) -> (Vec<(f64, u8, f64)>, f64) {
