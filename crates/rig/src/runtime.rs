@@ -942,9 +942,9 @@ mod sim {
     ) -> Result<serde_json::Value, RigError> {
         demo_seconds(seconds)?;
         let key = Some(b"softsmart-simulated-demo-key".to_vec());
-        let settings = |s| softsmart_sim::scenario::settings_with(s, settings, None);
         if let Some(mut l) = load_if_segment(scenario)? {
-            l.scenario.settings = settings(l.scenario.settings)?;
+            // Checked as the 2-DOF task takes them: a detector it refuses is refused naming the settings file.
+            l.with_settings(settings, None)?;
             // The 2-DOF graph (`softsmart_sim::segment_run`): its metrics are `simulate`'s metrics.json.
             let opts = SegmentRunOptions { seconds: Some(seconds.min(l.scenario.duration)), key, ..Default::default() };
             let run = run_segment_graph(&l, 0, &opts)?;
@@ -960,7 +960,7 @@ mod sim {
             return Ok(demo_report(&run.trial.metrics, &c, &p, &v, &[], log, None));
         }
         let mut ls = LoadedScenario::load(scenario)?;
-        ls.scenario.settings = settings(ls.scenario.settings)?;
+        ls.scenario.settings = softsmart_sim::scenario::settings_with(ls.scenario.settings, settings, None)?;
         let run = run_graph(&ls, 0, &RunOptions::default(), Some(seconds.min(ls.scenario.duration)), key)?;
         softsmart_data::write_trace_csv(log, &run.result.trace)?;
         let g = &run.graph;

@@ -67,7 +67,8 @@ fn the_pressure_node_runs_the_files_settings() {
 
 /// `rig demo --simulated-clock --settings FILE`: the three nodes run the file. The scenario's own settings written
 /// out give the scenario's run, metric for metric; with the paper's Δ_th1 raised past any torque the stiff plate
-/// makes, the contact is no longer detected; a bad file is refused, naming it.
+/// makes, the contact is no longer detected; a bad file is refused, naming it, and so is one whose detector the 2-DOF
+/// controller does not take, for a 2-DOF scenario.
 #[test]
 fn the_simulated_demo_runs_the_files_settings() {
     let dir = std::env::temp_dir().join(format!("softsmart-rig-settings-demo-{}", std::process::id()));
@@ -95,5 +96,9 @@ fn the_simulated_demo_runs_the_files_settings() {
     assert!(e.contains("bad.toml") && e.contains("gain"), "{e}");
     let e = runtime::demo_simulated(&scenario, 0.0, &dir.join("log.csv"), None).unwrap_err().to_string();
     assert!(e.contains("seconds") && e.contains("(0, 3600]"), "{e}");
+    // A detector the 2-DOF controller does not take (the planar input knee) is refused naming the file.
+    let (circle, knee) = (root().join("scenarios/circle-smart.toml"), root().join("settings/change-knee.toml"));
+    let e = runtime::demo_simulated(&circle, 1.0, &dir.join("log.csv"), Some(&knee)).unwrap_err().to_string();
+    assert!(e.contains("change-knee.toml") && e.contains("switching.detector.knee_ratio"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
