@@ -1214,23 +1214,6 @@ pub fn merge(shards: &[(String, ShardFile)]) -> Result<(StudySpec, Vec<TrialReco
     // aggregated with this version's sweeps they would be read against the wrong detectors.
     let widths: Vec<usize> = sweeps_for(first.spec.plants).iter().map(|s| s.thresholds.len()).collect();
     for (name, s) in shards {
-        if let Some(r) = s.records.iter().find(|r| {
-            let lens = |v: Vec<usize>| v != widths;
-            lens(r.fired.iter().map(Vec::len).collect())
-                || lens(r.peak_force_n.iter().map(Vec::len).collect())
-                || !(r.free_peak.is_empty() || r.free_peak.len() == widths.len())
-        }) {
-            return Err(StudyError::Merge {
-                file: name.clone(),
-                message: format!(
-                    "trial {}: records of {} detectors, where this version sweeps {} (a shard of another version): \
-                     run every shard with one version",
-                    r.index,
-                    r.fired.len(),
-                    widths.len()
-                ),
-            });
-        }
         if s.records.iter().any(|r| Some(!r.free_peak.is_empty()) != with_peaks) {
             return Err(StudyError::Merge {
                 file: name.clone(),
@@ -1245,6 +1228,23 @@ pub fn merge(shards: &[(String, ShardFile)]) -> Result<(StudySpec, Vec<TrialReco
                 message: format!(
                     "another study than {name0} (seed {} vs {}, or other settings, model, plant, plants or trials)",
                     s.spec.seed, first.spec.seed
+                ),
+            });
+        }
+        if let Some(r) = s.records.iter().find(|r| {
+            let lens = |v: Vec<usize>| v != widths;
+            lens(r.fired.iter().map(Vec::len).collect())
+                || lens(r.peak_force_n.iter().map(Vec::len).collect())
+                || !(r.free_peak.is_empty() || r.free_peak.len() == widths.len())
+        }) {
+            return Err(StudyError::Merge {
+                file: name.clone(),
+                message: format!(
+                    "trial {}: records of {} detectors, where this version sweeps {} (a shard of another version): \
+                     run every shard with one version",
+                    r.index,
+                    r.fired.len(),
+                    widths.len()
                 ),
             });
         }
