@@ -1306,6 +1306,12 @@ fn study_held_out_seeds() {
 #[test]
 fn study_knee() {
     let settings = root().join("settings/change-knee.toml");
+    // README and the file say `knee_ratio = 3`: the sweep's ratio.
+    let file: softsmart_control::Settings = toml::from_str(&std::fs::read_to_string(&settings).unwrap()).unwrap();
+    use softsmart_control::detector::Detector;
+    let ratio = softsmart_study::KNEE_RATIO;
+    assert!(matches!(file.switching.detector, Detector::Change { knee_ratio: Some(r), .. } if r == ratio));
+    assert!(readme().contains(&format!("`knee_ratio = {ratio}`")), "README should give knee_ratio = {ratio}");
     let (mut want, mut over) = (String::new(), 0);
     for seed in ["7", "1", "8", "9"] {
         let (s, out) = study_seed(&format!("knee-{seed}"), seed, &["--settings", settings.to_str().unwrap()]);
