@@ -174,15 +174,18 @@ fn the_plants_are_the_model_files_robot() {
     }
 }
 
+/// Shard `i` of 2 of the study `s`, run.
+fn half(s: &StudySpec, i: u32) -> ShardFile {
+    let sh = Shard { index: i, count: 2 };
+    ShardFile::new(s.clone(), sh, run(s, sh, &|| {}).unwrap())
+}
+
 /// Shards written by a version before the free-motion peaks (records without them) do not merge with this version's:
 /// the peaks' figures would come from some of the trials only. Each is named.
 #[test]
 fn shards_with_and_without_free_motion_peaks_do_not_merge() {
     let s = spec(8, 7);
-    let shard = |i: u32| {
-        let sh = Shard { index: i, count: 2 };
-        ShardFile::new(s.clone(), sh, run(&s, sh, &|| {}).unwrap())
-    };
+    let shard = |i: u32| half(&s, i);
     let mut old = shard(2);
     old.records.iter_mut().for_each(|r| r.free_peak.clear());
     let old = ShardFile::new(old.spec, old.shard, old.records);
@@ -201,10 +204,7 @@ fn shards_with_and_without_free_motion_peaks_do_not_merge() {
 #[test]
 fn shards_of_another_versions_detectors_do_not_merge() {
     let s = spec(8, 7);
-    let shard = |i: u32| {
-        let sh = Shard { index: i, count: 2 };
-        ShardFile::new(s.clone(), sh, run(&s, sh, &|| {}).unwrap())
-    };
+    let shard = |i: u32| half(&s, i);
     let knee = softsmart_study::sweeps().iter().position(|d| d.name == "change-2deg-knee").unwrap();
     let mut old = shard(2);
     for r in &mut old.records {
