@@ -152,6 +152,11 @@ impl Detector {
         Detector::Change { memory_angle, threshold, discount: Discount::Bounds, knee_ratio: None }
     }
 
+    /// [`Self::change`] with the input's knee detecting at `knee_ratio` times the threshold ([`crate::knee`]).
+    pub const fn change_with_knee(memory_angle: f64, threshold: f64, knee_ratio: f64) -> Self {
+        Detector::Change { memory_angle, threshold, discount: Discount::Bounds, knee_ratio: Some(knee_ratio) }
+    }
+
     /// What it discounts as the model's error: `change`'s setting, the bounds for the others (which discount
     /// nothing, so that the controller asks nothing of the model file for them).
     pub fn discount(&self) -> Discount {
@@ -758,12 +763,7 @@ mod tests {
         let plain = Detector::change(0.035, 0.015);
         let text = toml::to_string(&plain).unwrap();
         assert!(!text.contains("knee_ratio"), "{text}");
-        let knee = Detector::Change {
-            memory_angle: 0.035,
-            threshold: 0.015,
-            discount: Discount::Bounds,
-            knee_ratio: Some(3.0),
-        };
+        let knee = Detector::change_with_knee(0.035, 0.015, 3.0);
         let text = toml::to_string(&knee).unwrap();
         assert!(text.contains("knee_ratio = 3.0"), "{text}");
         assert_eq!(toml::from_str::<Detector>(&text).unwrap(), knee);
@@ -790,12 +790,7 @@ mod tests {
     /// release's transient) does not release it.
     #[test]
     fn a_knee_detection_is_read_against_the_torque_before_the_knee() {
-        let knee = Detector::Change {
-            memory_angle: 0.035,
-            threshold: 0.015,
-            discount: Discount::Bounds,
-            knee_ratio: Some(3.0),
-        };
+        let knee = Detector::change_with_knee(0.035, 0.015, 3.0);
         let at = |k: usize| {
             let theta = -0.0002 * k as f64;
             let (torque, tau) =

@@ -1080,12 +1080,7 @@ mod tests {
             other => panic!("expected the discount refused, got {other:?}"),
         }
         // Nor has it the planar detector's input knee.
-        s.switching.detector = Detector::Change {
-            memory_angle: 0.035,
-            threshold: 0.015,
-            discount: Discount::Bounds,
-            knee_ratio: Some(3.0),
-        };
+        s.switching.detector = Detector::change_with_knee(0.035, 0.015, 3.0);
         match super::change_parameters(&s) {
             Err(crate::ControlError::InvalidSetting { field, value, .. }) => {
                 assert_eq!((field, value), ("switching.detector.knee_ratio", 3.0))

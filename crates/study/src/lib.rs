@@ -230,12 +230,7 @@ pub fn sweeps() -> Vec<Sweep> {
         },
         Sweep {
             name: "change-2deg-knee",
-            detector: Detector::Change {
-                memory_angle: 2f64.to_radians(),
-                threshold: 1.0,
-                discount: Discount::Bounds,
-                knee_ratio: Some(KNEE_RATIO),
-            },
+            detector: Detector::change_with_knee(2f64.to_radians(), 1.0, KNEE_RATIO),
             thresholds: CHANGE_THRESHOLDS.to_vec(),
             unit: "N*m",
         },
