@@ -742,7 +742,7 @@ mod sim {
                 udp(ports.rig_pressure(), "pressure")?,
                 c.key()?,
             );
-            return run_rig_node(c, &mut rig, start, |r| r.drops().total(), |r| r.error.take());
+            return run_rig_node(c, &mut rig, start, |r| r.drops().total(), |r| r.take_error());
         }
         let ls = LoadedScenario::load(&c.scenario)?;
         let sc = &ls.scenario;
@@ -764,7 +764,7 @@ mod sim {
             udp(ports.rig_pressure(), "pressure")?,
             c.key()?,
         );
-        run_rig_node(c, &mut rig, start, |r| r.drops().total(), |r| r.error.take())
+        run_rig_node(c, &mut rig, start, |r| r.drops().total(), |r| r.take_error())
     }
 
     /// Runs a virtual rig node (planar or 2-DOF) from `start` a second longer than the controller, so that it sees

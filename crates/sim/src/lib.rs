@@ -7,6 +7,7 @@ pub mod excitation;
 pub mod obstacle;
 pub mod plant;
 pub mod regulator_fit;
+pub mod rig_node;
 pub mod runner;
 pub mod scenario;
 pub mod segment_plant;

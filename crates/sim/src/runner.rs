@@ -399,7 +399,7 @@ pub fn run_graph_streaming(
     // The last controller tick is at duration − period, as the scenario's `duration / period` ticks.
     let until = nanos(duration) - nanos(sc.settings.period) / 2;
     ex.run(&mut graph, until, &mut rec, &|| false);
-    if let Some(e) = graph.rig.error.take() {
+    if let Some(e) = graph.rig.take_error() {
         return Err(e);
     }
     rec.flush();
@@ -412,7 +412,7 @@ pub fn run_graph_streaming(
     }
     let trace = Trace {
         rows: rec.rows,
-        crushed_at: graph.rig.crushed_at,
+        crushed_at: graph.rig.crushed_at(),
         crushable: sc.obstacles.iter().any(|o| o.crush_force.is_some()),
     };
     let metrics = compute_metrics(&trace, &opts.metrics);

@@ -725,7 +725,7 @@ mod tests {
         assert!(ratios.windows(2).all(|r| r[1] > r[0]) && ratios[3] >= 3.2, "frozen {frozen:?}, ratios {ratios:?}");
     }
 
-    /// Why the 2-DOF rig locates the edges of the vertices' rounding (`SegmentRig::edge_crossing`, README): the
+    /// Why the 2-DOF rig locates the edges of the vertices' rounding (`segment_rig::Segment::edge_crossing`, README): the
     /// rounding is C¹, r″ jumps at its edges, and with it the Coriolis term, most at a small bend where ψ turns
     /// fast (here q̈ jumps by about 100 rad/s²). A 10-µs ROS3 step across the edge at ψ = −20° (the authors' vertex
     /// at 330°, rounded over ±10°), 0.03 rad off the straight pose and moving across at 1.6 rad/s (ψ̇ = 53 rad/s),

@@ -280,7 +280,7 @@ pub struct SegmentMetrics {
     pub final_mode: Mode,
     /// Mode changes.
     pub switches: u64,
-    /// Integration steps accepted above the tolerance at the shortest step (`SegmentRig::unresolved`, which says
+    /// Integration steps accepted above the tolerance at the shortest step (`SegmentRig::unresolved`, whose docs say
     /// where they come from).
     #[serde(default)]
     pub unresolved_steps: u64,
@@ -477,7 +477,7 @@ pub fn run_segment_graph(
     let mut rec = Recorder { rows: Vec::with_capacity((duration / sc.settings.period) as usize + 1) };
     let until = nanos(duration) - nanos(sc.settings.period) / 2;
     ex.run(&mut graph, until, &mut rec, &|| false);
-    if let Some(e) = graph.rig.error.take() {
+    if let Some(e) = graph.rig.take_error() {
         return Err(e);
     }
     if rec.rows.is_empty() {
@@ -490,7 +490,7 @@ pub fn run_segment_graph(
     let (mode, switches) =
         graph.controller.task().controller().map_or((Mode::Tracking, 0), |c| (c.mode(), c.switches()));
     let mut metrics = segment_metrics(&rec.rows, mode, switches);
-    (metrics.unresolved_steps, metrics.first_unresolved) = (graph.rig.unresolved, graph.rig.first_unresolved);
+    (metrics.unresolved_steps, metrics.first_unresolved) = graph.rig.unresolved();
     let timing = ex.timing.iter().map(|t| t.report()).collect();
     Ok(SegmentGraphRun { trial: SegmentTrial { trial, rows: rec.rows, metrics }, graph, timing })
 }

@@ -219,7 +219,7 @@ fn segment_worst(l: &softsmart_sim::segment_run::LoadedSegmentScenario, max_step
 /// capture's noise (2.3e-7 and 9.8e-8 rad when written), and the wall's contact until SMART's detection within
 /// 1e-6 rad (7.7e-8). The planar rig keeps 1e-7. On the circle the rows and the frames the controller reads are
 /// the steps' interpolants. The rig locates the edges of the vertices' rounding, where r″ and with it C jump
-/// (`SegmentRig::edge_crossing`): before it did, the error control saw such a jump only when a step's second
+/// (`segment_rig::Segment::edge_crossing`): before it did, the error control saw such a jump only when a step's second
 /// stage landed past it, and the two ran 2.8e-6 and 1.0e-5 rad apart, the error rising at each edge the
 /// excitation swept across a few degrees off the straight pose.
 #[test]

@@ -1,5 +1,5 @@
 //! The virtual rig wakes only when a pose or a pressure report is due out: a frame's exposure and a command's
-//! arrival need no wake of their own (`VirtualRig::next_wake`). Run with a wake forced at every exposure and every
+//! arrival need no wake of their own (`RigNode::next_wake`, `softsmart_sim::rig_node`). Run with a wake forced at every exposure and every
 //! arrival, the rig's schedule before it took them lazily, a trial gives the same values bit for bit, with about
 //! half the rig's wakes.
 

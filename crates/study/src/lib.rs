@@ -648,7 +648,7 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
     };
     let mut ex = Executor::new(SimClock::new(0));
     ex.run(&mut g, nanos(ls.scenario.duration), &mut rec, &|| false);
-    if let Some(e) = g.rig.error.take() {
+    if let Some(e) = g.rig.take_error() {
         return Err(failed(e));
     }
     let free = ls.scenario.obstacles.is_empty();
@@ -669,7 +669,7 @@ pub fn run_trial_with(spec: &StudySpec, i: u32, sweeps: Vec<Sweep>) -> Result<Tr
     let mut g = SimGraph::build_with(&smart_ls, 0, &RunOptions::default(), None, Links::memory())?;
     let mut sr = SmartRecorder { contact_start: None, first: None, last_mode: None, peak: 0.0 };
     Executor::new(SimClock::new(0)).run(&mut g, nanos(smart_ls.scenario.duration), &mut sr, &|| false);
-    if let Some(e) = g.rig.error.take() {
+    if let Some(e) = g.rig.take_error() {
         return Err(e.into());
     }
     // Latency from the contact of this run (SMART's own trajectory), or from the sweep run's in a free trial.
