@@ -1,8 +1,6 @@
 //! `softsmart identify`, `validate` and `metrics`: on logs the tests make (the simulator's plant, synthetic
 //! closed-loop logs; everywhere) and on the authors' logs (skipped, saying so, when absent).
 
-use crate::common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -187,13 +185,14 @@ fn identify_takes_the_robots_geometry() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// Everywhere: planar identification from the rig's own tick logs. Each trial of the multisine scenario
-/// (`scenarios/excitation-multisine.toml`, the open-loop excitation `softsmart rig controller` runs) runs on the
-/// rig's nodes on a simulated clock, and the controller node's ticks are written by the rig's tick log
-/// (`softsmart_rig::ticklog`, as `--mcap` writes it; waiting for its writer, as a simulated clock can); `identify`
-/// reads the MCAP logs, ψ and the three measured pressures beside θ, and recovers the arm, 20–40 % off the
-/// nominal, to 1.5 % on k, d, α (0.4, 0.8 and 0.6 % when written); `validate` reads them too, and a model from
-/// two of them predicts the third. The CSV tick log (no ψ, no p2, p3) is no identification log, and is refused.
+/// Everywhere: planar identification from the rig's own tick logs, made without a robot. Each trial of the
+/// multisine scenario (`scenarios/excitation-multisine.toml`, the open-loop excitation `softsmart rig controller`
+/// runs) is run by `softsmart rig demo --simulated-clock --trial N`: the rig's nodes on a simulated clock, the
+/// controller node's ticks written by the rig's tick log as `--mcap` writes it on the robot; `identify` reads the
+/// MCAP logs the demo names, ψ and the three measured pressures beside θ, and recovers the arm, 20–40 % off the
+/// nominal, to 1.5 % on k, d, α (0.4, 0.8 and 0.6 % when written); `validate` reads them too, and a model from two
+/// of them predicts the third. The CSV tick log (no ψ, no p2, p3) is no identification log, and is refused. A trial
+/// the scenario has not is refused, naming the scenario, as is `--trial` without `--simulated-clock`.
 #[test]
 fn identify_recovers_the_arm_from_the_rigs_tick_logs() {
     let d = tmp("rig-logs");
@@ -204,8 +203,29 @@ fn identify_recovers_the_arm_from_the_rigs_tick_logs() {
     for (a, b) in [(want.k, start.k), (want.d, start.d), (want.alpha, start.alpha)] {
         assert!((a / b - 1.0).abs() > 0.2, "{a} against the start's {b}");
     }
-    let logs: Vec<(PathBuf, PathBuf)> =
-        (0..ls.scenario.trials).map(|i| common::rig_tick_logs(&d, &format!("trial_{i}"), &ls, i)).collect();
+    let demo = |trial: u32| {
+        let mut c = bin();
+        c.args(["rig", "demo", "--simulated-clock", "--seconds", "3600", "--json", "--scenario"]).arg(&scenario);
+        c.args(["--trial", &trial.to_string()]).output().unwrap()
+    };
+    let logs: Vec<(PathBuf, PathBuf)> = (0..ls.scenario.trials)
+        .map(|i| {
+            let st = demo(i);
+            assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+            let j: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+            // Each demo's logs are copied here, named by the trial, as a lab keeps its runs.
+            let (csv, mcap) = (d.join(format!("trial_{i}.csv")), d.join(format!("trial_{i}.mcap")));
+            std::fs::copy(j["log"].as_str().unwrap(), &csv).unwrap();
+            std::fs::copy(j["mcap"].as_str().unwrap(), &mcap).unwrap();
+            (csv, mcap)
+        })
+        .collect();
+    let st = demo(ls.scenario.trials);
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("excitation-multisine.toml") && err.contains("has 3 trials"), "{err}");
+    let st = bin().args(["rig", "demo", "--trial", "1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && err.contains("--simulated-clock"), "{err}");
     let out = d.join("model.toml");
     let mcaps: Vec<&PathBuf> = logs.iter().map(|l| &l.1).collect();
     let st = bin().args(["identify", "--class", "constant", "--json", "--out"]).arg(&out).args(&mcaps).output();

@@ -201,17 +201,25 @@ fn kill_9_of_the_controller_loses_no_logged_tick_and_the_pressure_node_vents() {
 }
 
 /// The simulator is the rig's own nodes: `rig demo --simulated-clock` (the three nodes in one process on a
-/// simulated clock, under the rig's key) gives `simulate`'s metrics for the same scenario and trial, key by key,
-/// planar and 2-DOF alike.
+/// simulated clock, under the rig's key) gives `simulate`'s metrics and trace for the same scenario and trial, key
+/// by key and byte for byte, planar and 2-DOF alike (trial 0, and `--trial 1` of the stiff plate). The controller's
+/// tick log it writes beside them holds a row for each controlled tick, and `softsmart metrics` reads it as a
+/// robot's.
 #[test]
 fn the_rig_on_a_simulated_clock_equals_simulate() {
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let out = std::env::temp_dir().join(format!("softsmart-sim-eq-{}", std::process::id()));
     let bin = env!("CARGO_BIN_EXE_softsmart");
-    for sc in ["scenarios/stiff-smart.toml", "scenarios/grape-smc.toml", "scenarios/wall-east-smart.toml"] {
+    let runs = [
+        ("scenarios/stiff-smart.toml", "0"),
+        ("scenarios/stiff-smart.toml", "1"),
+        ("scenarios/grape-smc.toml", "0"),
+        ("scenarios/wall-east-smart.toml", "0"),
+    ];
+    for (sc, trial) in runs {
         let st = Command::new(bin)
             .current_dir(&root)
-            .args(["simulate", sc, "--trial", "0", "--no-plots", "--out"])
+            .args(["simulate", sc, "--trial", trial, "--no-plots", "--out"])
             .arg(&out)
             .output()
             .unwrap();
@@ -221,11 +229,20 @@ fn the_rig_on_a_simulated_clock_equals_simulate() {
         let st = Command::new(bin)
             .current_dir(&root)
             .args(["rig", "demo", "--scenario", sc, "--simulated-clock", "--seconds", "1000", "--json"])
+            .args(["--trial", trial])
             .output()
             .unwrap();
         assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
         let rig: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
-        assert_eq!(rig["metrics"], sim, "{sc}");
+        assert_eq!(rig["metrics"], sim, "{sc} {trial}");
+        let file = |k: &str| std::fs::read(rig[k].as_str().unwrap()).unwrap();
+        assert!(file("trace") == std::fs::read(out.join("trace.csv")).unwrap(), "{sc} {trial}: simulate's trace");
+        let rows = String::from_utf8(file("log")).unwrap().lines().count() as u64 - 1;
+        let ticks = rig["controller_ticks"].as_u64().unwrap();
+        // A row for every tick after the first pose (the capture's latency: the first tick or two have none).
+        assert!(rows <= ticks && rows + 3 >= ticks && !file("mcap").is_empty(), "{sc}: {rows} rows, {ticks} ticks");
+        let st = Command::new(bin).args(["metrics", "--json"]).arg(rig["log"].as_str().unwrap()).output().unwrap();
+        assert!(st.status.success(), "{sc}: {}", String::from_utf8_lossy(&st.stderr));
         // Each had its contact (the planar stiff plate and grape, the 2-DOF wall).
         let peak = |m: &serde_json::Value| m["peak_contact_force_n"].as_f64().or(m["peak_force_n"].as_f64());
         assert!(peak(&rig["metrics"]).is_some_and(|f| f > 0.2), "{sc}: {rig}");

@@ -49,6 +49,17 @@ impl<G: ?Sized, F: FnMut(&G, usize, Nanos)> Observer<G> for F {
     }
 }
 
+/// Two observers of one run, in turn: each takes every tick.
+pub struct Both<'a, A, B>(pub &'a mut A, pub &'a mut B);
+
+impl<G: ?Sized, A: Observer<G>, B: Observer<G>> Observer<G> for Both<'_, A, B> {
+    #[inline]
+    fn after_tick(&mut self, graph: &G, node: usize, now: Nanos) {
+        self.0.after_tick(graph, node, now);
+        self.1.after_tick(graph, node, now);
+    }
+}
+
 /// One node's timing under the executor.
 #[derive(Debug, Clone, Default)]
 pub struct NodeTiming {

@@ -10,7 +10,7 @@ pub mod segment_controller;
 pub mod time;
 
 pub use controller::{ControllerNode, PoseInput, TickRecord};
-pub use executor::{Executor, Graph, Node, NodeTiming, Observer, One, TimingReport};
+pub use executor::{Both, Executor, Graph, Node, NodeTiming, Observer, One, TimingReport};
 pub use link::{Faults, FaultyLink, Link, MemLink, mem_pair, mem_pair_with};
 pub use pressure::{PressureBackend, PressureNode, Safety};
 pub use segment_controller::{SegmentControllerNode, SegmentTickRecord};

@@ -705,10 +705,15 @@ mod sim {
 
     use softsmart_data::{MetricsSettings, compute_metrics, read_trace_csv};
     use softsmart_data::{read_segment_run, segment_run_metrics};
+    use softsmart_nodes::{MemLink, SegmentTickRecord, TickRecord};
+    use softsmart_sim::runner::{Driver, GraphRun, SimGraph, run_graph_observed};
     use softsmart_sim::segment_rig::SegmentRig;
-    use softsmart_sim::segment_run::{SegmentRunOptions, load_if_segment, run_segment_graph};
+    use softsmart_sim::segment_run::{
+        LoadedSegmentScenario, SegmentGraph, SegmentGraphRun, SegmentRunOptions, load_if_segment,
+        run_segment_graph_observed,
+    };
     use softsmart_sim::virtual_rig::{RigTiming, VirtualBackend, VirtualRig};
-    use softsmart_sim::{LoadedScenario, RunOptions, run_graph};
+    use softsmart_sim::{LoadedScenario, RunOptions};
 
     use super::*;
 
@@ -788,6 +793,8 @@ mod sim {
 
     /// The demo's report as `softsmart rig demo` prints it: ticks, jitter, latency, drops and the run's metrics.
     pub fn demo_text(out: &serde_json::Value, seconds: f64) -> String {
+        // A simulated demo says how long it ran: the scenario's duration where `seconds` is longer.
+        let seconds = out["seconds"].as_f64().unwrap_or(seconds);
         let q = |k: &str| serde_json::from_value::<Quantiles>(out[k].clone()).unwrap_or_default();
         let (j, l) = (q("period_jitter_us"), q("latency_pose_to_command_us"));
         format!(
@@ -931,24 +938,87 @@ mod sim {
         Ok(demo_report(&metrics, &c, &p, &v, &warnings, &log, Some(&mcap)))
     }
 
+    /// Trial `trial` of a planar scenario on the rig's nodes on a simulated clock ([`run_graph_observed`], for
+    /// `seconds` or the scenario's duration, packets under `key`), the controller's ticks written as the rig's tick
+    /// log: `log`, and `mcap` beside it, as `rig controller --log --mcap` write them on the robot (waiting for the
+    /// writer instead of dropping, as a simulated clock can). What `identify`, `validate` and `validate-sim` read
+    /// of a run, made without a robot.
+    pub fn run_simulated_logged(
+        ls: &LoadedScenario,
+        trial: u32,
+        seconds: Option<f64>,
+        key: Option<Vec<u8>>,
+        log: &Path,
+        mcap: Option<&Path>,
+    ) -> Result<GraphRun, RigError> {
+        let create = TickLog::<TickRecord>::create(log, mcap);
+        let mut ticks = create.map_err(io(format!("{}: cannot create", log.display())))?.waiting();
+        let mut observe = |g: &SimGraph<MemLink>, node: usize, now: Nanos| {
+            if let (1, Driver::Closed(c)) = (node, &g.driver) {
+                Observer::after_tick(&mut ticks, &**c, node, now);
+            }
+        };
+        let run = run_graph_observed(ls, trial, &RunOptions::default(), seconds, key, None, &mut observe);
+        ticks.close();
+        Ok(run?)
+    }
+
+    /// [`run_simulated_logged`] of a 2-DOF scenario: the 2-DOF tick log.
+    pub fn run_segment_simulated_logged(
+        ls: &LoadedSegmentScenario,
+        trial: u32,
+        opts: &SegmentRunOptions,
+        log: &Path,
+        mcap: Option<&Path>,
+    ) -> Result<SegmentGraphRun, RigError> {
+        let create = TickLog::<SegmentTickRecord>::create(log, mcap);
+        let mut ticks = create.map_err(io(format!("{}: cannot create", log.display())))?.waiting();
+        let mut observe = |g: &SegmentGraph, node: usize, now: Nanos| {
+            if node == 1 {
+                Observer::after_tick(&mut ticks, &g.controller, node, now);
+            }
+        };
+        let run = run_segment_graph_observed(ls, trial, opts, &mut observe);
+        ticks.close();
+        Ok(run?)
+    }
+
     /// `softsmart rig demo --simulated-clock`: the same three nodes in one process on a simulated clock (no
-    /// sleeping), over memory links, packets under the rig's key; the report of [`demo`], the metrics from
-    /// the run's trace (the plant's truth beside what the controller saw, as `softsmart simulate` gives them).
+    /// sleeping), over memory links, packets under the rig's key, trial `trial` of the scenario (its noise seed).
+    /// It writes into `dir` (default: a folder of the system's temporary one) what the loopback demo writes, the
+    /// controller's tick log `controller-log.csv` and `controller-log.mcap` ([`run_simulated_logged`]), and the
+    /// simulator's `trace.csv` beside them; the report of [`demo`] names the three, its metrics from the trace (the
+    /// plant's truth beside what the controller saw, as `softsmart simulate --trial TRIAL` gives them).
     pub fn demo_simulated(
         scenario: &Path,
         seconds: f64,
-        log: &Path,
+        trial: u32,
+        dir: Option<&Path>,
         settings: Option<&Path>,
     ) -> Result<serde_json::Value, RigError> {
         demo_seconds(seconds)?;
         let key = Some(b"softsmart-simulated-demo-key".to_vec());
+        let dir = dir.map_or_else(
+            || std::env::temp_dir().join(format!("softsmart-rig-sim-{}", std::process::id())),
+            Path::to_path_buf,
+        );
+        std::fs::create_dir_all(&dir).map_err(io(format!("{}: cannot create", dir.display())))?;
+        let (log, mcap, trace) =
+            (dir.join("controller-log.csv"), dir.join("controller-log.mcap"), dir.join("trace.csv"));
+        let report = |metrics: &serde_json::Value, c: &NodeStats, p: &NodeStats, v: &NodeStats, ran: f64| {
+            let mut r = demo_report(metrics, c, p, v, &[], &log, Some(&mcap));
+            (r["trace"], r["seconds"]) = (serde_json::json!(trace), serde_json::json!(ran));
+            r
+        };
         if let Some(mut l) = load_if_segment(scenario)? {
             // Checked as the 2-DOF task takes them: a detector it refuses is refused naming the settings file.
             l.with_settings(settings, None)?;
+            check_trial(scenario, trial, l.scenario.trials)?;
             // The 2-DOF graph (`softsmart_sim::segment_run`): its metrics are `simulate`'s metrics.json.
-            let opts = SegmentRunOptions { seconds: Some(seconds.min(l.scenario.duration)), key, ..Default::default() };
-            let run = run_segment_graph(&l, 0, &opts)?;
-            run.trial.write_trace(log)?;
+            let ran = seconds.min(l.scenario.duration);
+            let opts = SegmentRunOptions { seconds: Some(ran), key, ..Default::default() };
+            let run = run_segment_simulated_logged(&l, trial, &opts, &log, Some(&mcap))?;
+            run.trial.write_trace(&trace)?;
             let g = &run.graph;
             let drops = (g.controller.drops() + g.pressure.drops() + g.rig.drops()).total();
             let stat = |node: &str, i: usize, dropped: u64| NodeStats::of(node, &run.timing[i], 0, dropped, vec![]);
@@ -957,12 +1027,16 @@ mod sim {
             c.stalled_ticks = g.controller.task().stale_ticks;
             c.missed_deadlines = g.controller.missed();
             p.vent_ticks = g.pressure.vent_ticks;
-            return Ok(demo_report(&run.trial.metrics, &c, &p, &v, &[], log, None));
+            let metrics = serde_json::to_value(run.trial.metrics)
+                .map_err(|e| RigError::Config { file: trace.display().to_string(), message: e.to_string() })?;
+            return Ok(report(&metrics, &c, &p, &v, ran));
         }
         let mut ls = LoadedScenario::load(scenario)?;
         ls.scenario.settings = softsmart_sim::scenario::settings_with(ls.scenario.settings, settings, None)?;
-        let run = run_graph(&ls, 0, &RunOptions::default(), Some(seconds.min(ls.scenario.duration)), key)?;
-        softsmart_data::write_trace_csv(log, &run.result.trace)?;
+        check_trial(scenario, trial, ls.scenario.trials)?;
+        let ran = seconds.min(ls.scenario.duration);
+        let run = run_simulated_logged(&ls, trial, Some(ran), key, &log, Some(&mcap))?;
+        softsmart_data::write_trace_csv(&trace, &run.result.trace)?;
         let g = &run.graph;
         let stat = |node: &str, i: usize, dropped: u64| NodeStats::of(node, &run.timing[i], 0, dropped, vec![]);
         let drops = g.drops().total();
@@ -973,6 +1047,18 @@ mod sim {
             c.missed_deadlines = ctl.missed();
         }
         p.vent_ticks = g.pressure.vent_ticks;
-        Ok(demo_report(&run.result.metrics, &c, &p, &v, &[], log, None))
+        let metrics = serde_json::to_value(run.result.metrics)
+            .map_err(|e| RigError::Config { file: trace.display().to_string(), message: e.to_string() })?;
+        Ok(report(&metrics, &c, &p, &v, ran))
+    }
+
+    /// A demo's trial: one of the `trials` of `scenario`.
+    fn check_trial(scenario: &Path, trial: u32, trials: u32) -> Result<(), RigError> {
+        if trial < trials {
+            return Ok(());
+        }
+        let last = trials.saturating_sub(1);
+        let message = format!("--trial {trial}: the scenario has {trials} trials (0 to {last})");
+        Err(RigError::Config { file: scenario.display().to_string(), message })
     }
 }

@@ -81,7 +81,7 @@ fn the_simulated_demo_runs_the_files_settings() {
     s.switching.tracking_to_compliance_tau = 5.0;
     std::fs::write(&deaf, toml::to_string(&s).unwrap()).unwrap();
     let run = |settings: Option<&Path>| {
-        runtime::demo_simulated(&scenario, 40.0, &dir.join("log.csv"), settings).unwrap()["metrics"].clone()
+        runtime::demo_simulated(&scenario, 40.0, 0, Some(&dir), settings).unwrap()["metrics"].clone()
     };
     let base = run(None);
     assert!(base["detection_latency_s"].as_f64().is_some(), "the scenario detects its plate: {base}");
@@ -92,13 +92,13 @@ fn the_simulated_demo_runs_the_files_settings() {
     assert!(m["detection_latency_s"].is_null() && force(&m) > force(&base), "{m} against {base}");
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "period = 0.01\ngain = 3.0\n").unwrap();
-    let e = runtime::demo_simulated(&scenario, 1.0, &dir.join("log.csv"), Some(&bad)).unwrap_err().to_string();
+    let e = runtime::demo_simulated(&scenario, 1.0, 0, Some(&dir), Some(&bad)).unwrap_err().to_string();
     assert!(e.contains("bad.toml") && e.contains("gain"), "{e}");
-    let e = runtime::demo_simulated(&scenario, 0.0, &dir.join("log.csv"), None).unwrap_err().to_string();
+    let e = runtime::demo_simulated(&scenario, 0.0, 0, Some(&dir), None).unwrap_err().to_string();
     assert!(e.contains("seconds") && e.contains("(0, 3600]"), "{e}");
     // A detector the 2-DOF controller does not take (the planar input knee) is refused naming the file.
     let (circle, knee) = (root().join("scenarios/circle-smart.toml"), root().join("settings/change-knee.toml"));
-    let e = runtime::demo_simulated(&circle, 1.0, &dir.join("log.csv"), Some(&knee)).unwrap_err().to_string();
+    let e = runtime::demo_simulated(&circle, 1.0, 0, Some(&dir), Some(&knee)).unwrap_err().to_string();
     assert!(e.contains("change-knee.toml") && e.contains("switching.detector.knee_ratio"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -6,8 +6,8 @@
 use softsmart_control::{ControlTask, ReferenceOrigin, TaskSettings, reference::Reference};
 use softsmart_data::{Metrics, MetricsSettings, Trace, TraceRow, compute_metrics};
 use softsmart_nodes::{
-    ControllerNode, Executor, Graph, Link, MemLink, Nanos, Node, PoseInput, PressureNode, Safety, Schedule, Sender,
-    SimClock, TimingReport, drain, mem_pair, mem_pair_with, nanos, secs,
+    Both, ControllerNode, Executor, Graph, Link, MemLink, Nanos, Node, Observer, PoseInput, PressureNode, Safety,
+    Schedule, Sender, SimClock, TimingReport, drain, mem_pair, mem_pair_with, nanos, secs,
 };
 use softsmart_wire::{DropCounts, Kind, Message, Receiver};
 
@@ -389,6 +389,20 @@ pub fn run_graph_streaming(
     key: Option<Vec<u8>>,
     sink: Option<RowSink<'_>>,
 ) -> Result<GraphRun, SimError> {
+    run_graph_observed(ls, trial, opts, seconds, key, sink, &mut ())
+}
+
+/// [`run_graph_streaming`] with `observer` taking every tick after the trace's recorder (the rig's tick log of a
+/// simulated run, `softsmart_rig::runtime::run_simulated_logged`).
+pub fn run_graph_observed<O: Observer<SimGraph<MemLink>>>(
+    ls: &LoadedScenario,
+    trial: u32,
+    opts: &RunOptions,
+    seconds: Option<f64>,
+    key: Option<Vec<u8>>,
+    sink: Option<RowSink<'_>>,
+    observer: &mut O,
+) -> Result<GraphRun, SimError> {
     let sc = &ls.scenario;
     let duration = seconds.unwrap_or(sc.duration);
     crate::scenario::check_duration(duration, sc.settings.period)?;
@@ -398,7 +412,7 @@ pub fn run_graph_streaming(
     let mut rec = TraceRecorder::new(n, sink);
     // The last controller tick is at duration − period, as the scenario's `duration / period` ticks.
     let until = nanos(duration) - nanos(sc.settings.period) / 2;
-    ex.run(&mut graph, until, &mut rec, &|| false);
+    ex.run(&mut graph, until, &mut Both(&mut rec, observer), &|| false);
     if let Some(e) = graph.rig.take_error() {
         return Err(e);
     }

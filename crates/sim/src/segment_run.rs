@@ -22,8 +22,8 @@ use softsmart_control::segment::{PressureLoop, SegmentReferenceSpec, SegmentStat
 use softsmart_control::{Mode, ReferenceOrigin, Settings, TaskSettings};
 use softsmart_model::{AllocationStatus, NullCriterion, allocate_segment};
 use softsmart_nodes::{
-    Executor, Graph, MemLink, Node, PressureNode, Safety, SegmentControllerNode, SimClock, mem_pair, mem_pair_with,
-    nanos,
+    Both, Executor, Graph, MemLink, Node, Observer, PressureNode, Safety, SegmentControllerNode, SimClock, mem_pair,
+    mem_pair_with, nanos,
 };
 
 use crate::capture::CaptureParams;
@@ -469,6 +469,17 @@ pub fn run_segment_graph(
     trial: u32,
     opts: &SegmentRunOptions,
 ) -> Result<SegmentGraphRun, SimError> {
+    run_segment_graph_observed(ls, trial, opts, &mut ())
+}
+
+/// [`run_segment_graph`] with `observer` taking every tick after the trace's recorder (the rig's tick log of a
+/// simulated run, `softsmart_rig::runtime::run_simulated_logged`).
+pub fn run_segment_graph_observed<O: Observer<SegmentGraph>>(
+    ls: &LoadedSegmentScenario,
+    trial: u32,
+    opts: &SegmentRunOptions,
+    observer: &mut O,
+) -> Result<SegmentGraphRun, SimError> {
     let sc = &ls.scenario;
     let duration = opts.seconds.unwrap_or(sc.duration);
     crate::scenario::check_duration(duration, sc.settings.period)?;
@@ -476,7 +487,7 @@ pub fn run_segment_graph(
     let mut ex = Executor::new(SimClock::new(0));
     let mut rec = Recorder { rows: Vec::with_capacity((duration / sc.settings.period) as usize + 1) };
     let until = nanos(duration) - nanos(sc.settings.period) / 2;
-    ex.run(&mut graph, until, &mut rec, &|| false);
+    ex.run(&mut graph, until, &mut Both(&mut rec, observer), &|| false);
     if let Some(e) = graph.rig.take_error() {
         return Err(e);
     }

@@ -15,8 +15,7 @@ pub enum RigCommand {
     Pressure(NodeArgs),
     /// The simulator's plant, regulators and capture behind the protocol.
     Virtual(NodeArgs),
-    /// The three processes on loopback (or, with --simulated-clock, the same nodes in one process on a
-    /// simulated clock): runs, stops them and prints the run's metrics and timing.
+    /// Runs the three processes on loopback (or in one process on a simulated clock), prints metrics and timing.
     Demo(DemoArgs),
 }
 
@@ -61,6 +60,9 @@ pub struct DemoArgs {
     /// Run the three nodes in this process on a simulated clock (no sleeping) over memory links.
     #[arg(long)]
     simulated_clock: bool,
+    /// With --simulated-clock: the scenario's trial (0-based; its noise seed, as `simulate --trial`) [default: 0].
+    #[arg(long, requires = "simulated_clock")]
+    trial: Option<u32>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -105,11 +107,9 @@ pub fn run(cmd: RigCommand) -> Result<()> {
 
 fn demo(a: DemoArgs) -> Result<()> {
     let (scenario, settings) = (a.scenario.unwrap_or_else(runtime::default_scenario), a.settings.as_deref());
-    let out = if a.simulated_clock {
-        let log = std::env::temp_dir().join(format!("softsmart-rig-sim-{}.csv", std::process::id()));
-        runtime::demo_simulated(&scenario, a.seconds, &log, settings)?
-    } else {
-        runtime::demo(&std::env::current_exe()?, &scenario, a.seconds, settings)?
+    let out = match a.simulated_clock {
+        true => runtime::demo_simulated(&scenario, a.seconds, a.trial.unwrap_or(0), None, settings)?,
+        false => runtime::demo(&std::env::current_exe()?, &scenario, a.seconds, settings)?,
     };
     print!("{}", if a.json { serde_json::to_string_pretty(&out)? + "\n" } else { runtime::demo_text(&out, a.seconds) });
     Ok(())
