@@ -20,8 +20,8 @@ pub use segment_metrics::{
     segment_runs_metrics,
 };
 pub use trace::{
-    LogFormat, RigTick, TRACE_HEADER, Trace, TraceRow, TraceWriter, format_trace_rows, log_format, read_any_trace,
-    read_rig_ticks, read_trace_csv, read_trace_mcap, write_trace_csv,
+    LogFormat, RigTick, SEGMENT_TICK_TOPIC, TICK_TOPIC, TRACE_HEADER, Trace, TraceRow, TraceWriter, format_trace_rows,
+    log_format, read_any_trace, read_rig_ticks, read_trace_csv, read_trace_mcap, write_trace_csv,
 };
 
 /// One psi in MPa.

@@ -1,12 +1,14 @@
 //! 2-DOF logs (issue 13): the measured q = (θx, θy) and the three chamber pressures of a segment bending in any
-//! direction, from any CSV file with a header that names them. Our two 2-DOF files qualify: the rig
-//! controller's tick log (`softsmart rig controller --log`: `theta_x`, `theta_y` measured) and the simulator's
-//! trace (`softsmart simulate`: `theta_x_measured`, `theta_y_measured`, where `theta_x` is the plant's truth).
-//! Other columns are ignored.
+//! direction, from any CSV file with a header that names them. Our 2-DOF files qualify: the rig controller's tick
+//! log (`softsmart rig controller --log`: `theta_x`, `theta_y` measured), the same log in MCAP (`--mcap`: its JSON
+//! messages on [`crate::SEGMENT_TICK_TOPIC`] are the CSV's rows under the same names, told by the file's first
+//! bytes) and the simulator's trace (`softsmart simulate`: `theta_x_measured`, `theta_y_measured`, where `theta_x`
+//! is the plant's truth). Other columns are ignored.
 
 use std::path::Path;
 
 use crate::DataError;
+use crate::trace::{LogFormat, SEGMENT_TICK_TOPIC, log_format, mcap_messages};
 
 /// A 2-DOF log: times, measured q and measured pressures.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -30,8 +32,8 @@ const COLUMNS: [(&str, &[&str]); 6] = [
 ];
 
 /// What [`read_segment_log`] needs.
-pub const SEGMENT_LOG_LAYOUT: &str =
-    "a CSV header naming t, theta_x (or theta_x_measured), theta_y (or theta_y_measured), p1, p2 and p3";
+pub const SEGMENT_LOG_LAYOUT: &str = "a CSV header (or MCAP tick records) naming t, theta_x (or theta_x_measured), \
+     theta_y (or theta_y_measured), p1, p2 and p3";
 
 /// A column of a CSV file with a header: its field name, the names it may have (the first the header holds is
 /// read), and whether a file must have it.
@@ -41,10 +43,54 @@ pub(crate) struct Column {
     pub required: bool,
 }
 
-/// Reads `columns` of the CSV file at `path`: per column its values (None for an optional column the header lacks),
-/// each a finite number, the first column (time) increasing, and `check(k, v)` passed for column k (it returns what
-/// was expected of a value it refuses). Errors name the file, the line, the column and the value; `layout` says what
-/// the header must name; fewer than two rows are refused.
+/// A row of a 2-DOF log's table: its line, and its fields (or what was wrong with the row).
+type Row = (usize, Result<Vec<String>, String>);
+
+/// The header and the rows of the 2-DOF log at `path`: a CSV file's, or an MCAP tick log's ([`LogFormat::Mcap`]),
+/// whose messages on [`SEGMENT_TICK_TOPIC`] are JSON objects named as the CSV tick log's header (the header is the
+/// first message's names, a row each message's values under them; its line is the message's number).
+fn table(path: &Path) -> Result<(Vec<String>, Vec<Row>), DataError> {
+    let file = path.display().to_string();
+    if log_format(path) == LogFormat::Mcap {
+        const EXPECTED: &str = "an MCAP file of JSON 2-DOF tick records on /softsmart/segment_tick";
+        let mut header: Option<Vec<String>> = None;
+        let mut rows = Vec::new();
+        for (line, data) in mcap_messages(path, SEGMENT_TICK_TOPIC, EXPECTED)? {
+            let object: serde_json::Map<String, serde_json::Value> =
+                serde_json::from_slice(&data).map_err(|e| DataError::Malformed {
+                    file: file.clone(),
+                    line,
+                    column: 0,
+                    field: "message",
+                    value: e.to_string(),
+                    expected: EXPECTED,
+                })?;
+            let names = header.get_or_insert_with(|| object.keys().cloned().collect());
+            // A field missing from a later message reads as empty, which the column's parse refuses, naming it.
+            let values = names.iter().map(|n| object.get(n).map_or(String::new(), |v| v.to_string())).collect();
+            rows.push((line, Ok(values)));
+        }
+        let Some(header) = header else {
+            return Err(DataError::Empty { file, expected: "2-DOF tick records on /softsmart/segment_tick" });
+        };
+        return Ok((header, rows));
+    }
+    let io = |e: &dyn std::fmt::Display| DataError::Io { file: file.clone(), message: e.to_string() };
+    let mut rdr = csv::Reader::from_path(path).map_err(|e| io(&e))?;
+    let header = rdr.headers().map_err(|e| io(&e))?.iter().map(str::to_string).collect();
+    let rows = rdr
+        .records()
+        .enumerate()
+        .map(|(i, r)| (i + 2, r.map(|r| r.iter().map(str::to_string).collect()).map_err(|e| e.to_string())))
+        .collect();
+    Ok((header, rows))
+}
+
+/// Reads `columns` of the 2-DOF log at `path` ([`table`]: a CSV file with a header, or an MCAP tick log): per column
+/// its values (None for an optional column the header lacks), each a finite number, the first column (time)
+/// increasing, and `check(k, v)` passed for column k (it returns what was expected of a value it refuses). Errors
+/// name the file, the line, the column and the value; `layout` says what the header must name; fewer than two rows
+/// are refused.
 pub(crate) fn read_columns(
     path: &Path,
     columns: &[Column],
@@ -52,9 +98,7 @@ pub(crate) fn read_columns(
     check: &dyn Fn(usize, f64) -> Option<&'static str>,
 ) -> Result<Vec<Option<Vec<f64>>>, DataError> {
     let file = path.display().to_string();
-    let io = |e: &dyn std::fmt::Display| DataError::Io { file: file.clone(), message: e.to_string() };
-    let mut rdr = csv::Reader::from_path(path).map_err(|e| io(&e))?;
-    let header = rdr.headers().map_err(|e| io(&e))?.clone();
+    let (header, rows) = table(path)?;
     let mut at = Vec::with_capacity(columns.len());
     for c in columns {
         let found = c.names.iter().find_map(|n| header.iter().position(|h| h.trim() == *n));
@@ -64,26 +108,25 @@ pub(crate) fn read_columns(
                 line: 1,
                 column: 0,
                 field: c.field,
-                value: header.iter().collect::<Vec<_>>().join(","),
+                value: header.join(","),
                 expected: layout,
             });
         }
         at.push(found);
     }
     let mut out: Vec<Option<Vec<f64>>> = at.iter().map(|a| a.map(|_| Vec::new())).collect();
-    for (i, rec) in rdr.records().enumerate() {
-        let line = i + 2;
-        let rec = rec.map_err(|e| DataError::Malformed {
+    for (line, rec) in rows {
+        let rec = rec.map_err(|value| DataError::Malformed {
             file: file.clone(),
             line,
             column: 0,
             field: "row",
-            value: e.to_string(),
+            value,
             expected: "as many fields as the header",
         })?;
         for (k, (a, c)) in at.iter().zip(columns).enumerate() {
             let Some(col) = *a else { continue };
-            let text = rec.get(col).unwrap_or("");
+            let text = rec.get(col).map_or("", String::as_str);
             let bad = |expected| DataError::Malformed {
                 file: file.clone(),
                 line,

@@ -120,11 +120,16 @@ pub struct SegmentContact {
 }
 
 /// What [`read_segment_run`] needs.
-pub const SEGMENT_RUN_LAYOUT: &str = "a CSV header naming t, theta_x, theta_y, theta_x_d, theta_y_d, mode, \
-     direction_x and direction_y (the rig controller's --log of a 2-DOF scenario, or a 2-DOF trace.csv)";
+pub const SEGMENT_RUN_LAYOUT: &str = "a CSV header (or MCAP tick records) naming t, theta_x, theta_y, theta_x_d, \
+     theta_y_d, mode, direction_x and direction_y (the rig controller's --log or --mcap of a 2-DOF scenario, or a \
+     2-DOF trace.csv)";
 
-/// Whether the CSV file at `path` is a 2-DOF run (its header names `theta_x`); false for any other file.
+/// Whether the file at `path` is a 2-DOF run: a CSV file whose header names `theta_x`, or an MCAP tick log with
+/// messages on [`crate::SEGMENT_TICK_TOPIC`]; false for any other file.
 pub fn is_segment_run(path: &Path) -> bool {
+    if crate::log_format(path) == crate::LogFormat::Mcap {
+        return crate::trace::mcap_messages(path, crate::SEGMENT_TICK_TOPIC, "").is_ok_and(|m| !m.is_empty());
+    }
     csv::Reader::from_path(path)
         .ok()
         .and_then(|mut r| r.headers().ok().map(|h| h.iter().any(|c| c.trim() == "theta_x")))

@@ -312,9 +312,19 @@ pub struct RigTick {
     pub status: u8,
 }
 
-/// Reads the ticks of a planar tick log in MCAP (`softsmart rig controller --mcap`): the JSON messages on
-/// `/softsmart/tick`. An unfinished file (the process was killed) is read up to its last complete record.
-pub fn read_rig_ticks(path: &std::path::Path) -> Result<Vec<RigTick>, crate::DataError> {
+/// The topic of a planar tick log's MCAP messages (`softsmart rig controller --mcap`).
+pub const TICK_TOPIC: &str = "/softsmart/tick";
+/// The topic of a 2-DOF tick log's MCAP messages.
+pub const SEGMENT_TICK_TOPIC: &str = "/softsmart/segment_tick";
+
+/// The messages on `topic` of the MCAP file at `path`, each with its number in the file (from 1, what errors call
+/// its line), in order. An unfinished file (the process was killed) is read up to its last complete record.
+/// `expected` says what the file should be.
+pub(crate) fn mcap_messages(
+    path: &std::path::Path,
+    topic: &str,
+    expected: &'static str,
+) -> Result<Vec<(usize, Vec<u8>)>, crate::DataError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| crate::DataError::Io { file: file.clone(), message: e.to_string() })?;
     let bad = |line: usize, value: String| crate::DataError::Malformed {
@@ -323,27 +333,54 @@ pub fn read_rig_ticks(path: &std::path::Path) -> Result<Vec<RigTick>, crate::Dat
         column: 0,
         field: "message",
         value,
-        expected: "an MCAP file of JSON tick records on /softsmart/tick",
+        expected,
     };
     let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
         .map_err(|e| bad(0, e.to_string()))?;
-    let mut ticks: Vec<RigTick> = Vec::new();
+    let mut out = Vec::new();
     for (i, m) in stream.enumerate() {
         let m = match m {
             Ok(m) => m,
             // A file cut by a kill ends in a partial record: keep what came before it.
-            Err(_) if !ticks.is_empty() => break,
+            Err(_) if !out.is_empty() => break,
             Err(e) => return Err(bad(i + 1, e.to_string())),
         };
-        if m.channel.topic != "/softsmart/tick" {
-            continue;
+        if m.channel.topic == topic {
+            out.push((i + 1, m.data.into_owned()));
         }
-        let tick: RigTick = serde_json::from_slice(&m.data).map_err(|e| bad(i + 1, e.to_string()))?;
-        check_row(&file, i + 1, &tick.trace, ticks.last().map(|t| &t.trace))?;
+    }
+    Ok(out)
+}
+
+/// Reads the ticks of a planar tick log in MCAP (`softsmart rig controller --mcap`): the JSON messages on
+/// [`TICK_TOPIC`]. An unfinished file (the process was killed) is read up to its last complete record.
+pub fn read_rig_ticks(path: &std::path::Path) -> Result<Vec<RigTick>, crate::DataError> {
+    let file = path.display().to_string();
+    const EXPECTED: &str = "an MCAP file of JSON tick records on /softsmart/tick";
+    let bad = |line: usize, value: String| crate::DataError::Malformed {
+        file: file.clone(),
+        line,
+        column: 0,
+        field: "message",
+        value,
+        expected: EXPECTED,
+    };
+    let mut ticks: Vec<RigTick> = Vec::new();
+    for (line, data) in mcap_messages(path, TICK_TOPIC, EXPECTED)? {
+        let tick: RigTick = serde_json::from_slice(&data).map_err(|e| bad(line, e.to_string()))?;
+        check_row(&file, line, &tick.trace, ticks.last().map(|t| &t.trace))?;
         ticks.push(tick);
     }
     if ticks.is_empty() {
-        return Err(crate::DataError::Empty { file, expected: "trace rows on /softsmart/tick" });
+        // A 2-DOF tick log says so: its readers are the 2-DOF ones.
+        let segment = mcap_messages(path, SEGMENT_TICK_TOPIC, EXPECTED).is_ok_and(|m| !m.is_empty());
+        let expected = match segment {
+            true => {
+                "trace rows on /softsmart/tick, not a 2-DOF tick log's (/softsmart/segment_tick: `--dof 2` reads it)"
+            }
+            false => "trace rows on /softsmart/tick",
+        };
+        return Err(crate::DataError::Empty { file, expected });
     }
     Ok(ticks)
 }

@@ -34,7 +34,7 @@ pub trait LogRecord: serde::Serialize + Send + 'static {
 
 impl LogRecord for TickRecord {
     const HEADER: &'static [u8] = b"t,theta,theta_measured,theta_d,theta_a,p1_cmd,p1,tau_hat,mode,contact_force\n";
-    const TOPIC: &'static str = "/softsmart/tick";
+    const TOPIC: &'static str = softsmart_data::TICK_TOPIC;
     const SCHEMA_NAME: &'static str = "softsmart.TraceRow";
     const SCHEMA: &'static [u8] = br#"{"type":"object","title":"softsmart controller tick","properties":{"trace":{"type":"object"},"psi":{"type":"number"},"pressures":{"type":"array"},"command":{"type":"array"},"pose_age":{"type":"number"},"telemetry":{"type":["object","null"]},"status":{"type":"integer"}}}"#;
     fn csv_line(&self, line: &mut String) {
@@ -53,7 +53,7 @@ impl LogRecord for TickRecord {
 
 impl LogRecord for SegmentTickRecord {
     const HEADER: &'static [u8] = b"t,theta_x,theta_y,theta_x_d,theta_y_d,theta_x_a,theta_y_a,p1_cmd,p2_cmd,p3_cmd,p1,p2,p3,tau_hat_x,tau_hat_y,mode,statistic,direction_x,direction_y,status\n";
-    const TOPIC: &'static str = "/softsmart/segment_tick";
+    const TOPIC: &'static str = softsmart_data::SEGMENT_TICK_TOPIC;
     const SCHEMA_NAME: &'static str = "softsmart.SegmentTickRecord";
     const SCHEMA: &'static [u8] = br#"{"type":"object","title":"softsmart 2-DOF controller tick","properties":{"t":{"type":"number"},"theta_x":{"type":"number"},"theta_y":{"type":"number"},"mode":{"type":"integer"},"status":{"type":"integer"}}}"#;
     fn csv_line(&self, line: &mut String) {
@@ -272,5 +272,73 @@ mod tests {
         assert!((m.detection_latency_s.unwrap() - 0.2).abs() < 1e-9 && m.false_detections == 0, "{m:?}");
         assert!((m.contact_direction_error_rad.unwrap() - 0.5).abs() < 1e-12, "{m:?}");
         assert_eq!((m.switches, m.final_mode.as_str()), (2, "tracking"));
+    }
+
+    /// The 2-DOF MCAP tick log (`--mcap`) reads as its CSV: the same rows for `metrics` (`read_segment_run`) and for
+    /// identification (`read_segment_log`), both written by the log's own writer; it is told a 2-DOF run by its
+    /// topic, which a planar MCAP tick log is not; the planar readers refuse it, saying `--dof 2` reads it, and the
+    /// 2-DOF ones refuse a planar one, naming its topic.
+    #[test]
+    fn the_2dof_mcap_reads_as_its_csv() {
+        let dir = std::env::temp_dir().join(format!("softsmart-ticklog-mcap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (csv, mcap) = (dir.join("run.csv"), dir.join("run.mcap"));
+        let log = TickLog::<SegmentTickRecord>::create(&csv, Some(&mcap)).unwrap().waiting();
+        for k in 0..200u32 {
+            let t = 0.01 * f64::from(k);
+            log.log(SegmentTickRecord {
+                t,
+                theta_x: 0.1 * (3.0 * t).sin(),
+                theta_y: -0.05 * t,
+                theta_x_d: 0.1,
+                p1: 0.05 + 0.01 * t,
+                p2: 0.02,
+                p3: 0.006,
+                mode: u8::from((120..150).contains(&k)),
+                direction_x: if k >= 120 { 1.0 } else { 0.0 },
+                status: u8::from(k == 50),
+                ..SegmentTickRecord::default()
+            });
+        }
+        let mut log = log;
+        log.close();
+        assert!(softsmart_data::is_segment_run(&mcap) && softsmart_data::is_segment_run(&csv));
+        let run = |p: &std::path::Path| softsmart_data::read_segment_run(p, None).unwrap();
+        assert_eq!(run(&mcap), run(&csv));
+        assert_eq!(run(&mcap).len(), 199, "the vented tick left out");
+        let ident = |p: &std::path::Path| softsmart_data::read_segment_log(p).unwrap();
+        assert_eq!(ident(&mcap), ident(&csv));
+        assert_eq!(ident(&mcap).t.len(), 200);
+        // The planar readers refuse it, saying which reads it.
+        let e = softsmart_data::read_rig_ticks(&mcap).unwrap_err().to_string();
+        assert!(e.contains("run.mcap") && e.contains("--dof 2"), "{e}");
+        // A planar tick log in MCAP is no 2-DOF run.
+        let (pcsv, pmcap) = (dir.join("planar.csv"), dir.join("planar.mcap"));
+        let mut planar = TickLog::<TickRecord>::create(&pcsv, Some(&pmcap)).unwrap().waiting();
+        planar.log(TickRecord {
+            trace: softsmart_data::TraceRow {
+                t: 0.01,
+                theta: -0.1,
+                theta_measured: -0.1,
+                theta_d: -0.1,
+                theta_a: -0.1,
+                p1_cmd: 0.05,
+                p1: 0.05,
+                tau_hat: 0.0,
+                mode: 0,
+                contact_force: None,
+            },
+            psi: 5.3,
+            pressures: [0.05, 0.006, 0.006],
+            command: [0.05, 0.006, 0.006],
+            pose_age: 0.004,
+            telemetry: None,
+            status: 0,
+        });
+        planar.close();
+        assert!(!softsmart_data::is_segment_run(&pmcap));
+        let e = softsmart_data::read_segment_log(&pmcap).unwrap_err().to_string();
+        assert!(e.contains("planar.mcap") && e.contains("segment_tick"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
