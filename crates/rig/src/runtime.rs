@@ -942,7 +942,7 @@ mod sim {
     /// `seconds` or the scenario's duration, packets under `key`), the controller's ticks written as the rig's tick
     /// log: `log`, and `mcap` beside it, as `rig controller --log --mcap` write them on the robot (waiting for the
     /// writer instead of dropping, as a simulated clock can). What `identify`, `validate` and `validate-sim` read
-    /// of a run, made without a robot.
+    /// of a run, made without a robot. A run that fails leaves no log.
     pub fn run_simulated_logged(
         ls: &LoadedScenario,
         trial: u32,
@@ -960,7 +960,15 @@ mod sim {
         };
         let run = run_graph_observed(ls, trial, &RunOptions::default(), seconds, key, None, &mut observe);
         ticks.close();
-        Ok(run?)
+        Ok(run.inspect_err(|_| remove_logs(log, mcap))?)
+    }
+
+    /// Removes a tick log a failed run left half-written.
+    fn remove_logs(log: &Path, mcap: Option<&Path>) {
+        let _ = std::fs::remove_file(log);
+        if let Some(m) = mcap {
+            let _ = std::fs::remove_file(m);
+        }
     }
 
     /// [`run_simulated_logged`] of a 2-DOF scenario: the 2-DOF tick log.
@@ -980,7 +988,7 @@ mod sim {
         };
         let run = run_segment_graph_observed(ls, trial, opts, &mut observe);
         ticks.close();
-        Ok(run?)
+        Ok(run.inspect_err(|_| remove_logs(log, mcap))?)
     }
 
     /// `softsmart rig demo --simulated-clock`: the same three nodes in one process on a simulated clock (no

@@ -8,3 +8,4 @@ mod loopback;
 mod parsers;
 mod segment_rig;
 mod settings_file;
+mod simulated_logs;
