@@ -234,8 +234,11 @@ pub struct DetectorInput {
     pub theta: f64,
     /// τ̂ (N·m).
     pub tau_hat: f64,
-    /// e = θ − θ_d (rad).
+    /// e = θ − θ_d (rad), against the target the arm follows (θ_a in compliance and recovery).
     pub error: f64,
+    /// θ_d itself, the reference (rad), where tracking would take the arm once compliance ends; `None`: not given
+    /// (the release by the reference's withdrawal is then off, [`DetectorState::released`]).
+    pub reference: Option<f64>,
     /// Estimated θ̇ (rad/s).
     pub theta_dot: f64,
     /// θ̇_d (rad/s).
@@ -375,7 +378,11 @@ impl DetectorState {
     /// settled, the arm moves ahead of the pose it settled at, in θ_d's direction, by more than twice
     /// [`CHANGE_PLAY`]. That catches a small contact read over a large model error (a plant whose damping is off
     /// the nominal one leaves up to |Δd|·|θ̇| in c, the arm having been moving at b): c then does not halve when
-    /// the contact goes, but the arm, no longer held back, springs forward before the law brings it back.
+    /// the contact goes, but the arm, no longer held back, springs forward before the law brings it back. Fourth,
+    /// the reference: once settled, θ_d gone back past the pose the arm settled at, by more than twice the play,
+    /// to the side the arm came from. Tracking it then moves the arm away from whatever it met, so there is nothing
+    /// left to comply with; a light contact on a stiff plant far from the nominal one can leave the other three
+    /// nothing to see, and compliance would hold the arm at the contact's pose to the end of the run.
     pub fn released(&mut self, i: &DetectorInput, level: f64) -> bool {
         let c = -self.direction * self.contact_torque(i.tau_hat);
         // The peak counts once the observer has settled on the held pose (3/k_w): entering compliance moves
@@ -392,7 +399,10 @@ impl DetectorState {
                 // detected creeps into it while the pressure settles, slower than any release's transient.
                 && (!self.by_knee || i.theta_dot * self.direction > CHANGE_TRANSIENT_RATE);
         }
-        let released = c < level || c < 0.5 * self.peak_contact || ahead;
+        // θ_d behind the settled pose, against the contact's direction.
+        let withdrawn =
+            matches!((self.held_at, i.reference), (Some(y), Some(r)) if (r - y) * self.direction < -2.0 * CHANGE_PLAY);
+        let released = c < level || c < 0.5 * self.peak_contact || ahead || withdrawn;
         if released {
             (self.peak_contact, self.held_time, self.held_at, self.by_knee) = (0.0, 0.0, None, false);
         }
@@ -547,6 +557,7 @@ mod tests {
             theta: -0.2,
             tau_hat: tau,
             error: e,
+            reference: None,
             theta_dot: 0.0,
             theta_d_dot: -0.02,
             u: 0.1,
@@ -903,6 +914,22 @@ mod tests {
         assert!((0..29).all(|_| !s.released(&held(0.0), 0.01)), "settling at θ");
         assert!((0..50).all(|_| !s.released(&held(-0.01), 0.01)), "settled 0.01 rad further on");
         assert!(s.released(&held(-0.017), 0.01), "0.007 rad ahead of where it settled");
+    }
+
+    /// The reference's withdrawal: once settled, θ_d gone back past the settled pose, against the contact's
+    /// direction (θ_d moved negative into it here, so back is positive), by more than 2·CHANGE_PLAY = 0.006 rad
+    /// releases, whatever c reads (at its peak here) and with the arm held still; θ_d still beyond the pose, or
+    /// back by less, does not, nor does a reference not given, nor one gone back before the observer settled.
+    #[test]
+    fn compliance_releases_once_the_reference_has_withdrawn_past_the_held_pose() {
+        let d = Detector::change(0.035, 0.02);
+        let (mut s, theta) = after_moving(&d, 100, 0.2);
+        let at = |reference: f64| DetectorInput { theta, reference: Some(reference), ..input(0.24, 0.0) };
+        assert!((0..29).all(|_| !s.released(&at(theta + 0.1), 0.01)), "settling with θ_d well back");
+        assert!((0..100).all(|_| !s.released(&at(theta - 0.1), 0.01)), "θ_d still beyond the pose, into the contact");
+        assert!(!s.released(&DetectorInput { reference: None, ..at(0.0) }, 0.01), "no reference given");
+        assert!(!s.released(&at(theta + 0.005), 0.01), "θ_d 0.005 rad back: within twice the play");
+        assert!(s.released(&at(theta + 0.007), 0.01), "θ_d 0.007 rad back past the pose");
     }
 
     #[test]

@@ -176,6 +176,7 @@ impl Controller for Smart {
                     tau_hat: tau,
                     // Against the target the arm follows: θ_a, the ramp in recovery.
                     error: m.theta - a.theta,
+                    reference: Some(r.theta),
                     theta_dot: k.theta_dot,
                     theta_d_dot: if self.mode == Mode::Recovery { a.theta_dot } else { r.theta_dot },
                     u: self.u_prev,
