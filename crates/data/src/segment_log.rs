@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use crate::DataError;
-use crate::trace::{LogFormat, SEGMENT_TICK_TOPIC, log_format, mcap_messages};
+use crate::trace::{LogFormat, SEGMENT_TICK_TOPIC, bad_message, log_format, mcap_messages};
 
 /// A 2-DOF log: times, measured q and measured pressures.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -57,14 +57,7 @@ fn table(path: &Path) -> Result<(Vec<String>, Vec<Row>), DataError> {
         let mut rows = Vec::new();
         for (line, data) in mcap_messages(path, SEGMENT_TICK_TOPIC, EXPECTED)? {
             let object: serde_json::Map<String, serde_json::Value> =
-                serde_json::from_slice(&data).map_err(|e| DataError::Malformed {
-                    file: file.clone(),
-                    line,
-                    column: 0,
-                    field: "message",
-                    value: e.to_string(),
-                    expected: EXPECTED,
-                })?;
+                serde_json::from_slice(&data).map_err(|e| bad_message(&file, line, e.to_string(), EXPECTED))?;
             let names = header.get_or_insert_with(|| object.keys().cloned().collect());
             // A field missing from a later message reads as empty, which the column's parse refuses, naming it.
             let values = names.iter().map(|n| object.get(n).map_or(String::new(), |v| v.to_string())).collect();

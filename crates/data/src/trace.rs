@@ -317,6 +317,11 @@ pub const TICK_TOPIC: &str = "/softsmart/tick";
 /// The topic of a 2-DOF tick log's MCAP messages.
 pub const SEGMENT_TICK_TOPIC: &str = "/softsmart/segment_tick";
 
+/// A message of an MCAP file that is not what `expected` says, at message `line` of `file`.
+pub(crate) fn bad_message(file: &str, line: usize, value: String, expected: &'static str) -> crate::DataError {
+    crate::DataError::Malformed { file: file.to_string(), line, column: 0, field: "message", value, expected }
+}
+
 /// The messages on `topic` of the MCAP file at `path`, each with its number in the file (from 1, what errors call
 /// its line), in order. An unfinished file (the process was killed) is read up to its last complete record.
 /// `expected` says what the file should be.
@@ -327,14 +332,7 @@ pub(crate) fn mcap_messages(
 ) -> Result<Vec<(usize, Vec<u8>)>, crate::DataError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| crate::DataError::Io { file: file.clone(), message: e.to_string() })?;
-    let bad = |line: usize, value: String| crate::DataError::Malformed {
-        file: file.clone(),
-        line,
-        column: 0,
-        field: "message",
-        value,
-        expected,
-    };
+    let bad = |line: usize, value: String| bad_message(&file, line, value, expected);
     let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
         .map_err(|e| bad(0, e.to_string()))?;
     let mut out = Vec::new();
@@ -357,14 +355,7 @@ pub(crate) fn mcap_messages(
 pub fn read_rig_ticks(path: &std::path::Path) -> Result<Vec<RigTick>, crate::DataError> {
     let file = path.display().to_string();
     const EXPECTED: &str = "an MCAP file of JSON tick records on /softsmart/tick";
-    let bad = |line: usize, value: String| crate::DataError::Malformed {
-        file: file.clone(),
-        line,
-        column: 0,
-        field: "message",
-        value,
-        expected: EXPECTED,
-    };
+    let bad = |line: usize, value: String| bad_message(&file, line, value, EXPECTED);
     let mut ticks: Vec<RigTick> = Vec::new();
     for (line, data) in mcap_messages(path, TICK_TOPIC, EXPECTED)? {
         let tick: RigTick = serde_json::from_slice(&data).map_err(|e| bad(line, e.to_string()))?;
