@@ -1021,7 +1021,7 @@ mod sim {
         if let Some(mut l) = load_if_segment(scenario)? {
             // Checked as the 2-DOF task takes them: a detector it refuses is refused naming the settings file.
             l.with_settings(settings, None)?;
-            check_trial(scenario, trial, l.scenario.trials)?;
+            l.check_trial(trial)?;
             // The 2-DOF graph (`softsmart_sim::segment_run`): its metrics are `simulate`'s metrics.json.
             let ran = seconds.min(l.scenario.duration);
             let opts = SegmentRunOptions { seconds: Some(ran), key, ..Default::default() };
@@ -1041,7 +1041,7 @@ mod sim {
         }
         let mut ls = LoadedScenario::load(scenario)?;
         ls.scenario.settings = softsmart_sim::scenario::settings_with(ls.scenario.settings, settings, None)?;
-        check_trial(scenario, trial, ls.scenario.trials)?;
+        ls.check_trial(trial)?;
         let ran = seconds.min(ls.scenario.duration);
         let run = run_simulated_logged(&ls, trial, Some(ran), key, &log, Some(&mcap))?;
         softsmart_data::write_trace_csv(&trace, &run.result.trace)?;
@@ -1058,15 +1058,5 @@ mod sim {
         let metrics = serde_json::to_value(run.result.metrics)
             .map_err(|e| RigError::Config { file: trace.display().to_string(), message: e.to_string() })?;
         Ok(report(&metrics, &c, &p, &v, ran))
-    }
-
-    /// A demo's trial: one of the `trials` of `scenario`.
-    fn check_trial(scenario: &Path, trial: u32, trials: u32) -> Result<(), RigError> {
-        if trial < trials {
-            return Ok(());
-        }
-        let last = trials.saturating_sub(1);
-        let message = format!("--trial {trial}: the scenario has {trials} trials (0 to {last})");
-        Err(RigError::Config { file: scenario.display().to_string(), message })
     }
 }

@@ -293,7 +293,22 @@ pub fn load_plant(path: &Path) -> Result<PlantParams, SimError> {
     load_toml(path, "plant parameters", PlantParams::validate)
 }
 
+/// Trial `trial` of the scenario in `file`, which has `trials`: refused beyond them, naming the file and the range.
+pub(crate) fn check_trial(file: &str, trial: u32, trials: u32) -> Result<(), SimError> {
+    if trial < trials {
+        return Ok(());
+    }
+    let last = trials.saturating_sub(1);
+    let message = format!("trial {trial}: the scenario has {trials} trials (0 to {last})");
+    Err(SimError::Scenario { file: file.to_string(), message })
+}
+
 impl LoadedScenario {
+    /// Whether it has trial `trial` (each trial its own noise seed): refused naming the file and its trials.
+    pub fn check_trial(&self, trial: u32) -> Result<(), SimError> {
+        check_trial(&self.file.display().to_string(), trial, self.scenario.trials)
+    }
+
     /// Runs the scenario on `plant` (a `--plant` file, a fitted plant: the robot's), its own bending plane ψ kept.
     pub fn set_plant(&mut self, plant: &PlantParams) {
         self.scenario.plant = PlantParams { psi: self.scenario.plant.psi, ..*plant };

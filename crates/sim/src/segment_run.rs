@@ -177,6 +177,11 @@ pub struct LoadedSegmentScenario {
 }
 
 impl LoadedSegmentScenario {
+    /// Whether it has trial `trial` (each trial its own noise seed): refused naming the file and its trials.
+    pub fn check_trial(&self, trial: u32) -> Result<(), SimError> {
+        crate::scenario::check_trial(&self.file, trial, self.scenario.trials)
+    }
+
     /// Its settings replaced by the file at `settings` and their nominal model by the file at `model`, each if given
     /// ([`crate::scenario::settings_with`]), then checked as the scenario's task takes them: a settings file the 2-DOF
     /// controller refuses (another detector, the trials' discount, an input knee) is refused naming that file.

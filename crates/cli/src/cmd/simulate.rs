@@ -34,14 +34,10 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     // The scenario's settings, replaced by --settings, their nominal model by --model (planar and 2-DOF alike).
     let settings = |s| softsmart_sim::scenario::settings_with(s, a.settings.as_deref(), a.model.as_deref());
-    let trial = |n: u32| -> Result<()> {
-        anyhow::ensure!(a.trial < n, "--trial {}: the scenario has {n} trials (0 to {})", a.trial, n.saturating_sub(1));
-        Ok(())
-    };
     if let Some(mut ls) = softsmart_sim::segment_run::load_if_segment(&a.scenario)? {
         anyhow::ensure!(a.plant.is_none(), "--plant: a planar [plant]; {} is a 2-DOF scenario", a.scenario.display());
         ls.with_settings(a.settings.as_deref(), a.model.as_deref())?;
-        trial(ls.scenario.trials)?;
+        ls.check_trial(a.trial)?;
         let run = softsmart_sim::segment_run::run_segment_trial(&ls, a.trial)
             .with_context(|| format!("{}: trial {}", a.scenario.display(), a.trial))?;
         println!("{}", run.write_outputs(&a.out)?);
@@ -51,7 +47,7 @@ pub fn run(a: Args) -> Result<()> {
     ls.scenario.settings = settings(ls.scenario.settings)?;
     a.plant.as_deref().map(softsmart_sim::scenario::load_plant).transpose()?.inspect(|p| ls.set_plant(p));
     ls.scenario.validate()?;
-    trial(ls.scenario.trials)?;
+    ls.check_trial(a.trial)?;
     let mut out = Staged::new(&a.out)?;
     let mut text = softsmart_data::TraceWriter::create(&out.path("trace.csv"))?;
     let r = run_graph_streaming(&ls, a.trial, &RunOptions::default(), None, None, Some(&mut |rows| text.push(rows)))
