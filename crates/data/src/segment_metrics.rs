@@ -128,7 +128,7 @@ pub const SEGMENT_RUN_LAYOUT: &str = "a CSV header (or MCAP tick records) naming
 /// messages on [`crate::SEGMENT_TICK_TOPIC`]; false for any other file.
 pub fn is_segment_run(path: &Path) -> bool {
     if crate::log_format(path) == crate::LogFormat::Mcap {
-        return crate::trace::mcap_messages(path, crate::SEGMENT_TICK_TOPIC, "").is_ok_and(|m| !m.is_empty());
+        return crate::trace::mcap_has_topic(path, crate::SEGMENT_TICK_TOPIC);
     }
     csv::Reader::from_path(path)
         .ok()

@@ -350,6 +350,16 @@ pub(crate) fn mcap_messages(
     Ok(out)
 }
 
+/// Whether the MCAP file at `path` holds a message on `topic`: read up to the first one (false for a file that is
+/// unreadable or not MCAP), without keeping the messages [`mcap_messages`] collects.
+pub(crate) fn mcap_has_topic(path: &std::path::Path, topic: &str) -> bool {
+    let Ok(bytes) = std::fs::read(path) else { return false };
+    let Ok(stream) = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into()) else {
+        return false;
+    };
+    stream.map_while(Result::ok).any(|m| m.channel.topic == topic)
+}
+
 /// Reads the ticks of a planar tick log in MCAP (`softsmart rig controller --mcap`): the JSON messages on
 /// [`TICK_TOPIC`]. An unfinished file (the process was killed) is read up to its last complete record.
 pub fn read_rig_ticks(path: &std::path::Path) -> Result<Vec<RigTick>, crate::DataError> {
@@ -364,8 +374,7 @@ pub fn read_rig_ticks(path: &std::path::Path) -> Result<Vec<RigTick>, crate::Dat
     }
     if ticks.is_empty() {
         // A 2-DOF tick log says so: its readers are the 2-DOF ones.
-        let segment = mcap_messages(path, SEGMENT_TICK_TOPIC, EXPECTED).is_ok_and(|m| !m.is_empty());
-        let expected = match segment {
+        let expected = match mcap_has_topic(path, SEGMENT_TICK_TOPIC) {
             true => {
                 "trace rows on /softsmart/tick, not a 2-DOF tick log's (/softsmart/segment_tick: `--dof 2` reads it)"
             }
