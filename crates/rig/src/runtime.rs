@@ -19,7 +19,7 @@ use softsmart_nodes::{
 };
 use softsmart_wire::{Kind, Receiver};
 
-use crate::ticklog::TickLog;
+use crate::ticklog::{TickLog, WriteFailure};
 use crate::udp::UdpLink;
 
 /// What can go wrong running the rig.
@@ -51,6 +51,14 @@ pub enum RigError {
         what: String,
         /// The error (not `source`: the message holds it, and an error chain would print it twice).
         error: std::io::Error,
+    },
+    /// The tick log could not be written to its end (a full disk, a removed drive); the run itself went on.
+    #[error("the tick log is incomplete: {failure}; {outcome}")]
+    LogWrite {
+        /// The first write that failed.
+        failure: crate::ticklog::WriteFailure,
+        /// What became of the log.
+        outcome: String,
     },
     /// The controller's settings.
     #[error(transparent)]
@@ -546,24 +554,46 @@ fn create_log<R: crate::ticklog::LogRecord>(c: &RigConfig) -> Result<Option<Tick
 }
 
 /// Runs the controller `graph` in real time (spinning its last millisecond) with its tick log, if any, as the
-/// observer; closes the log, and returns the executor and the ticks the log dropped.
+/// observer; closes the log, and returns the executor, the ticks the log dropped and how its writing ended.
 fn run_logged<G: Graph, R: crate::ticklog::LogRecord>(
     graph: &mut G,
     start: Nanos,
     seconds: f64,
     log: Option<&mut TickLog<R>>,
-) -> (Executor<MonotonicClock>, u64)
+) -> (Executor<MonotonicClock>, u64, Result<(), WriteFailure>)
 where
     TickLog<R>: Observer<G>,
 {
     match log {
         Some(l) => {
             let ex = run_realtime(graph, start, seconds, 1_000_000, l);
-            l.close();
-            (ex, l.dropped())
+            let closed = l.close();
+            (ex, l.dropped(), closed)
         }
-        None => (run_realtime(graph, start, seconds, 1_000_000, &mut ()), 0),
+        None => (run_realtime(graph, start, seconds, 1_000_000, &mut ()), 0, Ok(())),
     }
+}
+
+/// `path` with `.partial` after its name.
+fn partial(path: &Path) -> PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(".partial");
+    PathBuf::from(name)
+}
+
+/// A robot's run whose tick log failed to be written (`closed`): its log and MCAP move to `NAME.partial`, so that no
+/// reader takes them for a whole run and what reached the disk of a real run is kept, and the failure is returned.
+fn keep_partial(log: Option<&Path>, mcap: Option<&Path>, closed: Result<(), WriteFailure>) -> Result<(), RigError> {
+    let Err(failure) = closed else { return Ok(()) };
+    let moved: Vec<String> = log
+        .into_iter()
+        .chain(mcap)
+        .map(|p| match std::fs::rename(p, partial(p)) {
+            Ok(()) => format!("{} is kept as {}", p.display(), partial(p).display()),
+            Err(e) => format!("{} could not be renamed to {} ({e})", p.display(), partial(p).display()),
+        })
+        .collect();
+    Err(RigError::LogWrite { failure, outcome: moved.join(", ") })
 }
 
 /// The control period of a scenario's settings (ns).
@@ -613,31 +643,31 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
         let p_vent = spec.settings.limits.p_min;
         let mut node =
             SegmentControllerNode::new(task, start, period(&spec.settings), p_vent, mocap, press, poses, key);
-        let (ex, log_dropped) = run_logged(&mut node, start, c.seconds, segment_log.as_mut());
+        let (ex, log_dropped, closed) = run_logged(&mut node, start, c.seconds, segment_log.as_mut());
         use softsmart_nodes::Link;
         let t = ex.timing[0].report();
         let dropped = node.drops().total() + node.mocap.foreign() + node.pressure.foreign();
         let (stale, timeout) = (node.task().stale_ticks, node.task().settings().pose_timeout);
-        warnings.extend(controller_warnings(stale, timeout, t.ticks, log_dropped));
+        warnings.extend(controller_warnings(stale, timeout, t.ticks, log_dropped, &closed));
         let stats = NodeStats {
             latency_us: node.latencies.quantiles(),
             stalled_ticks: node.task().stale_ticks,
             log_dropped,
             ..NodeStats::of("controller", &t, node.missed(), dropped, warnings)
         };
-        stats.write(&c.stats)?;
-        return Ok(stats);
+        return finish_controller(stats, c, closed);
     }
     let mut node = ControllerNode::new(spec.task()?, start, period(&spec.settings), mocap, press, poses, key);
     // The controller spins the last millisecond before each deadline on its own CPU; the other nodes only
     // sleep, so that no spinning process competes with it.
-    let (ex, log_dropped) = run_logged(&mut node, start, c.seconds, log.as_mut());
+    let (ex, log_dropped, closed) = run_logged(&mut node, start, c.seconds, log.as_mut());
     let t = ex.timing[0].report();
     warnings.extend(controller_warnings(
         node.task().stale_ticks,
         node.task().settings().pose_timeout,
         t.ticks,
         log_dropped,
+        &closed,
     ));
     use softsmart_nodes::Link;
     let stats = NodeStats {
@@ -652,13 +682,27 @@ pub fn run_controller(c: &RigConfig) -> Result<NodeStats, RigError> {
             warnings,
         )
     };
-    stats.write(&c.stats)?;
+    finish_controller(stats, c, closed)
+}
+
+/// The controller's end: its stats written to `--stats`, then its tick log's failure, if any ([`keep_partial`]),
+/// returned before an error writing the stats.
+fn finish_controller(stats: NodeStats, c: &RigConfig, closed: Result<(), WriteFailure>) -> Result<NodeStats, RigError> {
+    let written = stats.write(&c.stats);
+    keep_partial(c.log.as_deref(), c.mcap.as_deref(), closed)?;
+    written?;
     Ok(stats)
 }
 
 /// The controller's warnings at exit, planar and 2-DOF alike: `stale` of `ticks` ticks vented for a capture older
-/// than `pose_timeout` (s), and ticks the tick log dropped.
-fn controller_warnings(stale: u64, pose_timeout: f64, ticks: u64, log_dropped: u64) -> Vec<String> {
+/// than `pose_timeout` (s), ticks the tick log dropped, and a write to it that failed.
+fn controller_warnings(
+    stale: u64,
+    pose_timeout: f64,
+    ticks: u64,
+    log_dropped: u64,
+    closed: &Result<(), WriteFailure>,
+) -> Vec<String> {
     let mut w = Vec::new();
     if stale > 0 {
         w.push(format!(
@@ -667,6 +711,9 @@ fn controller_warnings(stale: u64, pose_timeout: f64, ticks: u64, log_dropped: u
     }
     if log_dropped > 0 {
         w.push(format!("the tick log fell behind and dropped {log_dropped} ticks"));
+    }
+    if let Err(f) = closed {
+        w.push(format!("the tick log is incomplete: {f}"));
     }
     w
 }
@@ -694,6 +741,43 @@ pub fn run_pressure<B: PressureBackend>(
     };
     stats.write(&c.stats)?;
     Ok((stats, node))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A robot's run whose tick log failed: its log and MCAP move to `NAME.partial` (what reached the disk is kept,
+    /// under a name no reader takes for a whole run), and the error names the file, the tick and the new names; a
+    /// whole log stays where it is.
+    #[test]
+    fn a_robots_failed_log_is_kept_as_partial() {
+        let dir = std::env::temp_dir().join(format!("softsmart-partial-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (log, mcap) = (dir.join("run.csv"), dir.join("run.mcap"));
+        [&log, &mcap].iter().for_each(|p| std::fs::write(p, "t\n0\n").unwrap());
+        let failure = WriteFailure {
+            file: mcap.clone(),
+            tick: 120,
+            t: 1.2,
+            lost: 880,
+            error: std::io::ErrorKind::StorageFull.into(),
+        };
+        let e = keep_partial(Some(&log), Some(&mcap), Err(failure)).unwrap_err();
+        assert!(matches!(e, RigError::LogWrite { .. }), "{e:?}");
+        let e = e.to_string();
+        assert!(
+            e.starts_with("the tick log is incomplete: ") && e.contains("run.mcap: could not write tick 120"),
+            "{e}"
+        );
+        assert!(e.contains("run.csv is kept as ") && e.contains("run.csv.partial"), "{e}");
+        assert!(e.contains("run.mcap.partial"), "{e}");
+        assert!(!log.exists() && !mcap.exists());
+        assert_eq!(std::fs::read_to_string(partial(&log)).unwrap(), "t\n0\n", "the ticks written are kept");
+        assert!(partial(&mcap).exists());
+        assert!(keep_partial(Some(&log), None, Ok(())).is_ok());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 #[cfg(feature = "virtual")]
@@ -959,8 +1043,22 @@ mod sim {
             }
         };
         let run = run_graph_observed(ls, trial, &RunOptions::default(), seconds, key, None, &mut observe);
-        ticks.close();
-        Ok(run.inspect_err(|_| remove_logs(log, mcap))?)
+        let closed = ticks.close();
+        written(run, closed, log, mcap)
+    }
+
+    /// A simulated run's result and how its tick log's writing ended: a run that failed, or whose log could not be
+    /// written, leaves no log (it can be run again, unlike a robot's run).
+    fn written<T, E: Into<RigError>>(
+        run: Result<T, E>,
+        closed: Result<(), WriteFailure>,
+        log: &Path,
+        mcap: Option<&Path>,
+    ) -> Result<T, RigError> {
+        let run = run.map_err(Into::into).and_then(|r| {
+            closed.map(|()| r).map_err(|failure| RigError::LogWrite { failure, outcome: "the log was removed".into() })
+        });
+        run.inspect_err(|_| remove_logs(log, mcap))
     }
 
     /// Removes a tick log a failed run left half-written.
@@ -987,8 +1085,8 @@ mod sim {
             }
         };
         let run = run_segment_graph_observed(ls, trial, opts, &mut observe);
-        ticks.close();
-        Ok(run.inspect_err(|_| remove_logs(log, mcap))?)
+        let closed = ticks.close();
+        written(run, closed, log, mcap)
     }
 
     /// `softsmart rig demo --simulated-clock`: the same three nodes in one process on a simulated clock (no
@@ -1058,5 +1156,35 @@ mod sim {
         let metrics = serde_json::to_value(run.result.metrics)
             .map_err(|e| RigError::Config { file: trace.display().to_string(), message: e.to_string() })?;
         Ok(report(&metrics, &c, &p, &v, ran))
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        /// A simulated run whose tick log could not be written leaves no log, as a failed run does, and says so.
+        #[test]
+        fn a_simulated_run_with_a_failed_log_leaves_none() {
+            let dir = std::env::temp_dir().join(format!("softsmart-written-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let (log, mcap) = (dir.join("log.csv"), dir.join("log.mcap"));
+            let make = || [&log, &mcap].iter().for_each(|p| std::fs::write(p, "t\n").unwrap());
+            make();
+            let failure = crate::ticklog::WriteFailure {
+                file: log.clone(),
+                tick: 7,
+                t: 0.07,
+                lost: 3,
+                error: std::io::ErrorKind::StorageFull.into(),
+            };
+            let e = written(Ok::<_, RigError>(1), Err(failure), &log, Some(&mcap)).unwrap_err().to_string();
+            assert!(e.contains("log.csv: could not write tick 7 (t = 0.07 s) or the 2 after it"), "{e}");
+            assert!(e.ends_with("the log was removed"), "{e}");
+            assert!(!log.exists() && !mcap.exists());
+            make();
+            assert_eq!(written(Ok::<_, RigError>(1), Ok(()), &log, Some(&mcap)).unwrap(), 1);
+            assert!(log.exists() && mcap.exists(), "a whole log is kept");
+            let _ = std::fs::remove_dir_all(&dir);
+        }
     }
 }

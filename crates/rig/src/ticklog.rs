@@ -4,7 +4,9 @@
 //! our trace CSV with one unbuffered `write` per tick and, if asked, an MCAP file (unchunked, uncompressed, one
 //! JSON message per tick on `/softsmart/tick`, so robotics viewers open it). What reached the writer survives a
 //! `kill -9` in both files; the MCAP summary and footer are written on a clean stop (readers take an unfinished
-//! file with `IgnoreEndMagic`, as `softsmart metrics` does).
+//! file with `IgnoreEndMagic`, as `softsmart metrics` does). A write that fails stops that file at its last tick
+//! (no hole, even once the disk has room again) without holding up the loop; [`TickLog::close`] returns it
+//! ([`WriteFailure`]), and the runtime ends the run with it.
 
 use std::io::Write;
 use std::sync::Arc;
@@ -86,10 +88,110 @@ impl LogRecord for SegmentTickRecord {
     }
 }
 
+/// The first write the tick log's writer could not make: the log holds every tick before `tick`, perhaps part of
+/// `tick`'s line, and nothing after it, in the file that failed (a full disk, a removed drive). The writer stops writing that file at its first
+/// error, so the log never has a hole in it, and the control loop goes on: the run reports it at its end.
+#[derive(Debug)]
+pub struct WriteFailure {
+    /// The file that could not be written.
+    pub file: std::path::PathBuf,
+    /// The first tick not written (counted from 0); with `lost` 0, the ticks written before closing failed.
+    pub tick: u64,
+    /// Its time (s).
+    pub t: f64,
+    /// Ticks handed over that this file lacks (0: every tick is in it, but closing it failed).
+    pub lost: u64,
+    /// The error.
+    pub error: std::io::Error,
+}
+
+impl std::fmt::Display for WriteFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let file = self.file.display();
+        match self.lost {
+            0 => write!(f, "{file}: could not close it after its {} ticks: {}", self.tick, self.error),
+            n => write!(
+                f,
+                "{file}: could not write tick {} (t = {} s) or the {} after it: {}",
+                self.tick,
+                self.t,
+                n - 1,
+                self.error
+            ),
+        }
+    }
+}
+
+/// One file the writer writes, and its first failure.
+struct Sink<W> {
+    out: W,
+    path: std::path::PathBuf,
+    failure: Option<WriteFailure>,
+}
+
+impl<W> Sink<W> {
+    fn new(out: W, path: &std::path::Path) -> Self {
+        Self { out, path: path.to_path_buf(), failure: None }
+    }
+
+    /// Runs `write` unless this file has failed; counts a tick it lacks.
+    fn write(&mut self, tick: u64, t: f64, write: impl FnOnce(&mut W) -> std::io::Result<()>) {
+        match &mut self.failure {
+            Some(f) => f.lost += 1,
+            None => {
+                if let Err(error) = write(&mut self.out) {
+                    self.failure = Some(WriteFailure { file: self.path.clone(), tick, t, lost: 1, error });
+                }
+            }
+        }
+    }
+}
+
+/// The writer thread's loop: every record from `rx` to the CSV and, if any, the MCAP file (its channel `cid`);
+/// returns the first failure (the CSV's before the MCAP's).
+fn write_ticks<R: LogRecord, W: Write, M: Write + std::io::Seek>(
+    rx: mpsc::Receiver<R>,
+    mut csv: Sink<W>,
+    mut mcap: Option<(Sink<mcap::Writer<M>>, u16)>,
+) -> Option<WriteFailure> {
+    let (mut line, mut ticks, mut last) = (String::with_capacity(256), 0, f64::NAN);
+    for (seq, rec) in rx.into_iter().enumerate() {
+        (ticks, last) = (seq as u64 + 1, rec.time());
+        let (tick, t) = (seq as u64, rec.time());
+        line.clear();
+        rec.csv_line(&mut line);
+        csv.write(tick, t, |f| f.write_all(line.as_bytes()));
+        if let Some((m, cid)) = mcap.as_mut() {
+            let ns = (t.max(0.0) * 1e9) as u64;
+            let header =
+                mcap::records::MessageHeader { channel_id: *cid, sequence: seq as u32, log_time: ns, publish_time: ns };
+            m.write(tick, t, |w| {
+                let json = serde_json::to_vec(&rec).map_err(std::io::Error::other)?;
+                w.write_to_known_channel(&header, &json).map_err(mcap_error)
+            });
+        }
+    }
+    if let Some((m, _)) = mcap.as_mut()
+        && m.failure.is_none()
+        && let Err(e) = m.out.finish()
+    {
+        // The summary and footer: every message is in the file, which readers take without them.
+        m.failure = Some(WriteFailure { file: m.path.clone(), tick: ticks, t: last, lost: 0, error: mcap_error(e) });
+    }
+    csv.failure.or(mcap.and_then(|(m, _)| m.failure))
+}
+
+fn mcap_error(e: mcap::McapError) -> std::io::Error {
+    match e {
+        mcap::McapError::Io(e) => e,
+        e => std::io::Error::other(e.to_string()),
+    }
+}
+
 /// The tick log of records `R` ([`TickRecord`] for the planar controller, [`SegmentTickRecord`] for the 2-DOF).
 pub struct TickLog<R: LogRecord = TickRecord> {
     tx: Option<mpsc::SyncSender<R>>,
-    writer: Option<std::thread::JoinHandle<()>>,
+    writer: Option<std::thread::JoinHandle<Option<WriteFailure>>>,
     dropped: Arc<AtomicU64>,
     /// Wait for the writer instead of dropping ([`Self::waiting`]).
     wait: bool,
@@ -98,48 +200,32 @@ pub struct TickLog<R: LogRecord = TickRecord> {
 impl<R: LogRecord> TickLog<R> {
     /// Creates the CSV log at `path` and, with `mcap`, an MCAP log beside it.
     pub fn create(path: &std::path::Path, mcap: Option<&std::path::Path>) -> std::io::Result<Self> {
-        let mut f = std::fs::File::create(path)?;
-        f.write_all(R::HEADER)?;
-        let mut m = match mcap {
-            Some(p) => {
-                let file = std::fs::File::create(p)?;
-                let mut w = mcap::WriteOptions::new()
-                    .use_chunks(false)
-                    .compression(None)
-                    .create(file)
-                    .map_err(|e| std::io::Error::other(e.to_string()))?;
-                let sid = w
-                    .add_schema(R::SCHEMA_NAME, "jsonschema", R::SCHEMA)
-                    .map_err(|e| std::io::Error::other(e.to_string()))?;
-                let cid = w
-                    .add_channel(sid, R::TOPIC, "json", &std::collections::BTreeMap::new())
-                    .map_err(|e| std::io::Error::other(e.to_string()))?;
-                Some((w, cid))
+        let file = std::fs::File::create(path)?;
+        let mcap = mcap.map(|p| std::fs::File::create(p).map(|f| (f, p))).transpose()?;
+        Self::from_writers(file, path, mcap)
+    }
+
+    /// [`Self::create`] on writers already open (`path` and the MCAP's path name them in a [`WriteFailure`]).
+    fn from_writers<W: Write + Send + 'static, M: Write + std::io::Seek + Send + 'static>(
+        mut csv: W,
+        path: &std::path::Path,
+        mcap: Option<(M, &std::path::Path)>,
+    ) -> std::io::Result<Self> {
+        csv.write_all(R::HEADER)?;
+        let m = match mcap {
+            Some((file, p)) => {
+                let other = |e: mcap::McapError| std::io::Error::other(format!("{}: {e}", p.display()));
+                let mut w =
+                    mcap::WriteOptions::new().use_chunks(false).compression(None).create(file).map_err(other)?;
+                let sid = w.add_schema(R::SCHEMA_NAME, "jsonschema", R::SCHEMA).map_err(other)?;
+                let cid = w.add_channel(sid, R::TOPIC, "json", &std::collections::BTreeMap::new()).map_err(other)?;
+                Some((Sink::new(w, p), cid))
             }
             None => None,
         };
         let (tx, rx) = mpsc::sync_channel::<R>(CAPACITY);
-        let writer = std::thread::spawn(move || {
-            let mut line = String::with_capacity(256);
-            for (seq, rec) in rx.into_iter().enumerate() {
-                line.clear();
-                rec.csv_line(&mut line);
-                let _ = f.write_all(line.as_bytes());
-                if let Some((w, cid)) = m.as_mut() {
-                    let ns = (rec.time().max(0.0) * 1e9) as u64;
-                    let header = mcap::records::MessageHeader {
-                        channel_id: *cid,
-                        sequence: seq as u32,
-                        log_time: ns,
-                        publish_time: ns,
-                    };
-                    let _ = w.write_to_known_channel(&header, &serde_json::to_vec(&rec).unwrap_or_default());
-                }
-            }
-            if let Some((mut w, _)) = m {
-                let _ = w.finish();
-            }
-        });
+        let csv = Sink::new(csv, path);
+        let writer = std::thread::spawn(move || write_ticks(rx, csv, m));
         Ok(Self { tx: Some(tx), writer: Some(writer), dropped: Arc::new(AtomicU64::new(0)), wait: false })
     }
 
@@ -166,18 +252,28 @@ impl<R: LogRecord> TickLog<R> {
         self.dropped.load(Ordering::Relaxed)
     }
 
-    /// Waits until every tick handed over is written, and closes the files.
-    pub fn close(&mut self) {
+    /// Waits until every tick handed over is written, and closes the files; the first write that failed, if any
+    /// (once: a second call returns `Ok`).
+    pub fn close(&mut self) -> Result<(), WriteFailure> {
         self.tx.take();
-        if let Some(w) = self.writer.take() {
-            let _ = w.join();
+        match self.writer.take().map(|w| w.join()) {
+            Some(Ok(Some(failure))) => Err(failure),
+            Some(Err(_)) => Err(WriteFailure {
+                file: std::path::PathBuf::from("the tick log"),
+                tick: 0,
+                t: f64::NAN,
+                lost: 0,
+                error: std::io::Error::other("its writer thread panicked"),
+            }),
+            _ => Ok(()),
         }
     }
 }
 
 impl<R: LogRecord> Drop for TickLog<R> {
     fn drop(&mut self) {
-        self.close();
+        // A log closed by its owner has already reported its failure; one dropped unclosed has no one to tell.
+        let _ = self.close();
     }
 }
 
@@ -301,7 +397,7 @@ mod tests {
             });
         }
         let mut log = log;
-        log.close();
+        log.close().unwrap();
         assert!(softsmart_data::is_segment_run(&mcap) && softsmart_data::is_segment_run(&csv));
         let run = |p: &std::path::Path| softsmart_data::read_segment_run(p, None).unwrap();
         assert_eq!(run(&mcap), run(&csv));
@@ -335,10 +431,124 @@ mod tests {
             telemetry: None,
             status: 0,
         });
-        planar.close();
+        planar.close().unwrap();
         assert!(!softsmart_data::is_segment_run(&pmcap));
         let e = softsmart_data::read_segment_log(&pmcap).unwrap_err().to_string();
         assert!(e.contains("planar.mcap") && e.contains("segment_tick"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A disk that fills: it takes `room` more bytes, the write that reaches the end short (as `write(2)` does),
+    /// then refuses with "no space left"; the bytes shared so the test reads what reached it. `regain` bytes of
+    /// room come back after the first refusal, as when another process frees space.
+    #[derive(Clone)]
+    struct FillingDisk {
+        bytes: Arc<std::sync::Mutex<std::io::Cursor<Vec<u8>>>>,
+        room: Arc<AtomicU64>,
+        regain: u64,
+    }
+
+    impl FillingDisk {
+        fn new(room: u64, regain: u64) -> Self {
+            Self { bytes: Arc::default(), room: Arc::new(AtomicU64::new(room)), regain }
+        }
+        fn text(&self) -> String {
+            String::from_utf8_lossy(self.bytes.lock().unwrap().get_ref()).into_owned()
+        }
+    }
+
+    impl Write for FillingDisk {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let room = self.room.load(Ordering::Relaxed);
+            if room == 0 {
+                self.room.store(self.regain, Ordering::Relaxed);
+                return Err(std::io::Error::from(std::io::ErrorKind::StorageFull));
+            }
+            let n = buf.len().min(room as usize);
+            self.room.store(room - n as u64, Ordering::Relaxed);
+            self.bytes.lock().unwrap().write(&buf[..n])
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl std::io::Seek for FillingDisk {
+        fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+            self.bytes.lock().unwrap().seek(to)
+        }
+    }
+
+    fn tick(k: u32) -> SegmentTickRecord {
+        SegmentTickRecord { t: 0.01 * f64::from(k), theta_x: 0.1, ..SegmentTickRecord::default() }
+    }
+
+    /// A disk that fills mid-run: the CSV holds the ticks before the failure whole and nothing after it, even once
+    /// the disk has room again (no hole in the log), and closing the log reports the file, the first tick not
+    /// written, its time and how many are missing. The control loop is not held up: every tick is handed over.
+    #[test]
+    fn a_full_disk_is_reported_and_leaves_no_hole() {
+        let line = |k: u32| {
+            let mut l = String::new();
+            tick(k).csv_line(&mut l);
+            l
+        };
+        // Room for the header, 40 lines and 10 bytes of the 41st.
+        let room = (SegmentTickRecord::HEADER.len() + (0..40).map(|k| line(k).len()).sum::<usize>() + 10) as u64;
+        let disk = FillingDisk::new(room, 1 << 20);
+        let path = std::path::Path::new("/mnt/usb/run.csv");
+        let mut log =
+            TickLog::<SegmentTickRecord>::from_writers(disk.clone(), path, None::<(FillingDisk, _)>).unwrap().waiting();
+        for k in 0..100 {
+            log.log(tick(k));
+        }
+        let f = log.close().unwrap_err();
+        assert_eq!((f.file.as_path(), f.tick, f.lost), (path, 40, 60), "{f}");
+        assert!((f.t - 0.40).abs() < 1e-12 && f.error.kind() == std::io::ErrorKind::StorageFull, "{f:?}");
+        let e = f.to_string();
+        assert!(e.starts_with("/mnt/usb/run.csv: could not write tick 40 (t = 0.4 s) or the 59 after it"), "{e}");
+        let text = disk.text();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 1 + 40 + 1, "the header, 40 whole lines and the part of the 41st");
+        for (k, l) in (0..).zip(&lines[1..41]) {
+            assert_eq!(format!("{l}\n"), line(k), "tick {k} whole");
+        }
+        assert_eq!(lines[41], &line(40)[..10], "the line cut by the full disk");
+        assert_eq!(text.len() as u64, room, "nothing written once space came back");
+        assert!(log.close().is_ok(), "reported once");
+        // A disk with room enough: no failure.
+        let disk = FillingDisk::new(1 << 20, 0);
+        let mut log =
+            TickLog::<SegmentTickRecord>::from_writers(disk.clone(), path, None::<(FillingDisk, _)>).unwrap().waiting();
+        (0..100).for_each(|k| log.log(tick(k)));
+        assert!(log.close().is_ok());
+        assert_eq!(disk.text().lines().count(), 101);
+    }
+
+    /// The MCAP log on a disk that fills: its failure names the MCAP file, and the CSV beside it is whole; on one
+    /// with room for every message but not the summary, closing it is what fails, with every tick in it.
+    #[test]
+    fn a_full_disk_under_the_mcap_log_is_reported() {
+        let path = std::path::Path::new("/mnt/usb/run.csv");
+        let mpath = std::path::Path::new("/mnt/usb/run.mcap");
+        let run = |room: u64| {
+            let (csv, mcap) = (FillingDisk::new(1 << 20, 0), FillingDisk::new(room, 0));
+            let mut log = TickLog::<SegmentTickRecord>::from_writers(csv.clone(), path, Some((mcap.clone(), mpath)))
+                .unwrap()
+                .waiting();
+            (0..100).for_each(|k| log.log(tick(k)));
+            (log.close(), csv.text().lines().count(), mcap.bytes.lock().unwrap().get_ref().len())
+        };
+        let (whole, _, size) = run(1 << 20);
+        assert!(whole.is_ok());
+        let (closed, lines, _) = run(size as u64 / 2);
+        let f = closed.unwrap_err();
+        assert_eq!(f.file.as_path(), mpath, "{f}");
+        assert!(f.tick > 0 && f.tick < 100 && f.lost == 100 - f.tick, "{f}");
+        assert_eq!(lines, 101, "the CSV has every tick");
+        // Room for the messages and not the summary: every tick is in, closing fails.
+        let f = run(size as u64 - 1).0.unwrap_err();
+        assert_eq!((f.file.as_path(), f.tick, f.lost), (mpath, 100, 0), "{f}");
+        assert!(f.to_string().starts_with("/mnt/usb/run.mcap: could not close it after its 100 ticks"), "{f}");
     }
 }
