@@ -26,8 +26,9 @@
 //!   about (dτ̂/dθ)·Θ, while an obstacle that stops the arm freezes b and its whole torque shows. No error gate
 //!   (the observer compensates a soft contact, so the arm keeps following θ_d); it is armed only with the arm
 //!   behind its target, and b follows τ̃ instead while the arm is ahead of it by more than the play, while
-//!   chamber 1 is at p_min (nothing for compliance to lower), and for 3/k_w after a transient faster than
-//!   [`CHANGE_TRANSIENT_RATE`] relative to the target. In compliance (the arm held at the pose of detection)
+//!   chamber 1 is at p_min (nothing for compliance to lower), for 3/k_w after a transient faster than
+//!   [`CHANGE_TRANSIENT_RATE`] relative to the target, and for 3/k_w after each step back of an arm still carried
+//!   on the way it went before θ_d turned (until it first moves θ_d's new way). In compliance (the arm held at the pose of detection)
 //!   SMART releases when (τ̂ − b) against the motion falls below half the threshold ([`release_level`]) or to
 //!   half its largest value there, or when the arm moves ahead of the pose it was held at by more than twice the
 //!   play ([`DetectorState::released`]). In recovery the detector restarts and
@@ -335,6 +336,8 @@ pub struct DetectorState {
     speed: Option<f64>,
     /// The play operator's output on θ (rad), once started ([`CHANGE_PLAY`]).
     frontier: Option<f64>,
+    /// θ_d has turned (or started) and the arm has not yet moved its new way: it is carried on by its motion.
+    carried: bool,
     /// The uncompensated damping through the observer's lag (N·m), once started.
     damping: Option<f64>,
     /// The `change` detector's input knee, when it has a `knee_ratio` ([`crate::knee`]), its last κ/`knee_ratio`
@@ -435,6 +438,7 @@ impl DetectorState {
                     if d != self.direction {
                         self.baseline = None;
                         self.frontier = None;
+                        self.carried = true;
                     }
                     self.direction = d;
                 }
@@ -451,6 +455,21 @@ impl DetectorState {
                 // the observer's settling after it (3/k_w) are no contact: b follows τ̃ there, so the model
                 // error's damping share (Δd·θ̇, large at such speeds) does not show as a change.
                 if (i.theta_dot - i.theta_d_dot).abs() > CHANGE_TRANSIENT_RATE {
+                    self.settling = 3.0 / i.observer_gain.max(1e-9);
+                }
+                // The arm's path step: the motion of a play operator on θ of half-width [`CHANGE_PLAY`], so
+                // capture noise and a stalled arm do not move b (|θ̇|·dt would, at the noise's rate) while a
+                // motion either way does.
+                let y = *self.frontier.get_or_insert(i.theta);
+                let y_next = y.clamp(i.theta - CHANGE_PLAY, i.theta + CHANGE_PLAY);
+                let step = (y_next - y) * self.direction;
+                // An arm still carried on the way it went before θ_d turned (it has not yet moved in θ_d's new
+                // direction) is no contact either: its own momentum and the regulator's lag take it on, and τ̂
+                // changes as it slows. Its settling follows each step it takes back, as a transient's does. Once
+                // it has moved θ_d's way, an arm driven back is read again (a push is a contact).
+                if step > 0.0 {
+                    self.carried = false;
+                } else if step < 0.0 && self.carried {
                     self.settling = 3.0 / i.observer_gain.max(1e-9);
                 }
                 // So is an arm clearly ahead of its target (by more than the play): nothing resists it there,
@@ -479,11 +498,7 @@ impl DetectorState {
                     self.knee_tau = tau_before;
                     self.statistic = self.statistic.max(self.knee_statistic);
                 }
-                // The arm's path length: the motion of a play operator on θ of half-width [`CHANGE_PLAY`], so
-                // capture noise and a stalled arm do not move b (|θ̇|·dt would, at the noise's rate) while a
-                // motion either way does.
-                let y = *self.frontier.get_or_insert(i.theta);
-                let y_next = y.clamp(i.theta - CHANGE_PLAY, i.theta + CHANGE_PLAY);
+                // The arm's path length moves b.
                 self.frontier = Some(y_next);
                 let advance = (y_next - y).abs();
                 let share = (advance / memory_angle).min(1.0);
@@ -866,6 +881,52 @@ mod tests {
             assert!((0..100).all(|_| !s.update(&d, &ahead, 0.1, 0.0)));
             assert!((0..100).all(|_| !s.update(&d, &input(0.25, 0.001), 0.1, 0.0)));
         }
+    }
+
+    /// θ_d turns back (to positive motion) and the arm, behind it, is carried on the old way at 0.01 rad/s for 3 s
+    /// while τ̂ falls by 0.05 N·m (a heavily damped arm overshooting while its regulator vents): that reads as a
+    /// contact against the new motion, but the arm has not yet moved θ_d's way, so it is none, nor once it has
+    /// stopped. Once it has moved θ_d's way, the same fall while the arm is driven back is a contact (a push).
+    #[test]
+    fn change_waits_out_an_arm_carried_on_after_the_reference_turns() {
+        let d = Detector::change(0.035, 0.02);
+        let run = |gate: bool| {
+            let (mut s, theta0) = after_moving(&d, 100, 0.2);
+            let carried = |k: usize| DetectorInput {
+                theta: theta0 - 0.0001 * k as f64,
+                theta_dot: -0.01,
+                theta_d_dot: 0.02,
+                ..input(0.2 - 0.05 * (k as f64 / 300.0), -0.01)
+            };
+            let mut fired = (0..300).any(|k| {
+                if !gate {
+                    s.carried = false;
+                }
+                s.update(&d, &carried(k), 0.1, 0.0)
+            });
+            // Stopped there, τ̂ steady.
+            let stopped = DetectorInput { theta: carried(299).theta, theta_d_dot: 0.02, ..input(0.15, -0.01) };
+            fired |= (0..100).any(|_| s.update(&d, &stopped, 0.1, 0.0));
+            (s, fired, stopped.theta)
+        };
+        assert!(run(false).1, "without the gate the carried arm reads as a contact");
+        let (mut s, fired, theta1) = run(true);
+        assert!(!fired, "statistic {}", s.statistic);
+        // It moves θ_d's way (0.01 rad), then is driven back with τ̂ falling as before: a contact.
+        let forward = |k: usize| DetectorInput {
+            theta: theta1 + 0.0002 * k as f64,
+            theta_dot: 0.02,
+            theta_d_dot: 0.02,
+            ..input(0.15, -0.01)
+        };
+        assert!((0..50).all(|k| !s.update(&d, &forward(k), 0.1, 0.0)));
+        let pushed = |k: usize| DetectorInput {
+            theta: forward(49).theta - 0.0001 * k as f64,
+            theta_dot: -0.01,
+            theta_d_dot: 0.02,
+            ..input(0.15 - 0.05 * (k as f64 / 300.0), -0.01)
+        };
+        assert!((0..300).any(|k| s.update(&d, &pushed(k), 0.1, 0.0)), "a push is a contact");
     }
 
     #[test]
