@@ -80,6 +80,43 @@ fn settings_are_checked_on_the_model_they_run_on() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// `--settings` is read over the scenario's `[settings]`: a file that restates one of them (the observer's input)
+/// runs the scenario as written, its `threshold` detector kept, where a file read as the whole settings would have
+/// put the default `change` detector in its place; a file that changes the detector runs another trace; an unknown
+/// field is refused naming the file, its line and the field, writing nothing.
+#[test]
+fn a_settings_file_is_read_over_the_scenarios() {
+    let dir = tmp("settings-over");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = root().join("scenarios/stiff-smart.toml");
+    let run = |settings: Option<&str>, out: &str| {
+        let mut c = bin();
+        c.arg("simulate").arg(&scenario).args(["--no-plots", "--out"]).arg(dir.join(out));
+        if let Some(text) = settings {
+            let f = dir.join(format!("{out}.toml"));
+            std::fs::write(&f, text).unwrap();
+            c.arg("--settings").arg(f);
+        }
+        c.output().unwrap()
+    };
+    let trace = |out: &str| std::fs::read(dir.join(out).join("trace.csv")).unwrap();
+    for (settings, out) in [
+        (None, "as-written"),
+        (Some("[observer]\ninput = \"measured\"\n"), "restated"),
+        (Some("[switching.detector]\nkind = \"change\"\nmemory_angle = 0.0349\nthreshold = 0.015\n"), "change"),
+    ] {
+        let st = run(settings, out);
+        assert!(st.status.success(), "{out}: {}", String::from_utf8_lossy(&st.stderr));
+    }
+    assert_eq!(trace("restated"), trace("as-written"), "the scenario's detector and gains kept");
+    assert_ne!(trace("change"), trace("as-written"), "the file's detector runs");
+    let st = run(Some("[law]\nk_sf = 20.0\nk_sff = 1.0\n"), "unknown");
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(!st.status.success() && !dir.join("unknown").exists(), "{err}");
+    assert!(err.contains("unknown.toml") && err.contains("line 3") && err.contains("k_sff"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// The input's knee (`settings/change-knee.toml`) runs the planar SMART and is refused by the 2-DOF one, whose
 /// vector detector has none: the error names the settings file, the setting and its value, and nothing is written.
 #[test]

@@ -22,6 +22,13 @@ pub enum ControlError {
         /// The previous step's time (s).
         previous: f64,
     },
+    /// A settings file cannot be read as settings (its syntax, an unknown field, a wrong type); the message names
+    /// its line and column.
+    #[error("{message}")]
+    SettingsFile {
+        /// The TOML reader's message.
+        message: String,
+    },
     /// A setting is outside its valid range.
     #[error("setting `{field}` = {value:?} is invalid: expected {expected}")]
     InvalidSetting {

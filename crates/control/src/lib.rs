@@ -11,6 +11,7 @@ pub mod ndob;
 pub mod reference;
 pub mod segment;
 pub mod settings;
+pub mod settings_file;
 pub mod smart;
 pub mod smc;
 pub mod task;

@@ -373,15 +373,17 @@ impl ControlSpec {
         Ok(spec)
     }
 
-    /// A node's: its scenario's, with the settings of [`RigConfig::settings`] in place of the scenario's if given
-    /// (read as any settings file, unknown fields refused, and checked with the scenario's controller and reference).
+    /// A node's: its scenario's, with the settings file of [`RigConfig::settings`] over the scenario's if given (read
+    /// as any settings file is, `softsmart_control::settings_file`: what it gives replaces the scenario's, the rest
+    /// stays; unknown fields refused; checked with the scenario's controller and reference).
     pub fn for_config(c: &RigConfig) -> Result<Self, RigError> {
         let mut spec = Self::from_scenario(&c.scenario)?;
         let Some(path) = &c.settings else { return Ok(spec) };
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(io(format!("{file}: cannot read")))?;
         let bad = |message: String| RigError::Config { file: file.clone(), message };
-        spec.settings = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        spec.settings =
+            softsmart_control::settings_file::layered(&spec.settings, &text).map_err(|e| bad(e.to_string()))?;
         spec.settings.validate().map_err(|e| bad(e.to_string()))?;
         match spec.segment {
             Some(_) => spec.segment_task().map(drop),

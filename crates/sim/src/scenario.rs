@@ -228,16 +228,40 @@ pub(crate) fn check_duration(duration: f64, period: f64) -> Result<(), SimError>
     )
 }
 
-/// Reads controller settings from a TOML file (unknown fields rejected) and validates them; errors name the file.
+/// Reads controller settings from a TOML file (unknown fields rejected) over the defaults and validates them; errors
+/// name the file.
 pub fn load_settings(path: &Path) -> Result<Settings, SimError> {
-    load_toml(path, "settings", Settings::validate)
+    load_settings_over(&Settings::default(), path)
 }
 
-/// Reads a settings file that will run on `model` (a model file given beside it), and validates it so: its own
-/// `[model]` is replaced, so that what the settings ask of the model (a `change` detector's `discount = "trials"`
-/// needs the trials' spread) is checked against the model they will run on.
-pub fn load_settings_for(path: &Path, model: &softsmart_model::Model) -> Result<Settings, SimError> {
-    load_toml(path, "settings", |s: &Settings| Settings { model: *model, ..*s }.validate())
+/// Reads a settings file over `base` (a scenario's `[settings]`, a command's defaults): what the file gives replaces
+/// the base's, what it leaves out stays the base's ([`softsmart_control::settings_file`]); validated, and errors name
+/// the file (and, for what the file itself cannot hold, its line).
+pub fn load_settings_over(base: &Settings, path: &Path) -> Result<Settings, SimError> {
+    settings_file(base, path, Settings::validate)
+}
+
+/// Reads a settings file over `base` that will run on `model` (a model file given beside it), and validates it so:
+/// the result's `[model]` is `model`'s, whatever the base's or the file's, so that what the settings ask of the model
+/// (a `change` detector's `discount = "trials"` needs the trials' spread) is checked against the model they will run
+/// on.
+pub fn load_settings_for(base: &Settings, path: &Path, model: &softsmart_model::Model) -> Result<Settings, SimError> {
+    let s = settings_file(base, path, |s: &Settings| Settings { model: *model, ..*s }.validate())?;
+    Ok(Settings { model: *model, ..s })
+}
+
+/// The settings file at `path` over `base`, checked with `check`; errors name the file.
+fn settings_file(
+    base: &Settings,
+    path: &Path,
+    check: impl Fn(&Settings) -> Result<(), softsmart_control::ControlError>,
+) -> Result<Settings, SimError> {
+    let file = path.display().to_string();
+    let err = |message: String| SimError::Scenario { file: file.clone(), message };
+    let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read settings: {e}")))?;
+    let s = softsmart_control::settings_file::layered(base, &text).map_err(|e| err(e.to_string()))?;
+    check(&s).map_err(|e| err(format!("invalid settings: {e}")))?;
+    Ok(s)
 }
 
 /// Reads a TOML file of `what` (unknown fields rejected) and validates it with `check`; errors name the file.
@@ -254,14 +278,14 @@ fn load_toml<T: serde::de::DeserializeOwned, E: std::fmt::Display>(
     Ok(v)
 }
 
-/// `base` with its settings replaced by the file at `settings` and their nominal model by the file at `model`, each
-/// if given (a command's `--settings` and `--model`). A settings file given with a model file is checked on that
-/// model ([`load_settings_for`]), alone on its own.
+/// `base` with the file at `settings` over it ([`load_settings_over`]: what the file gives replaces the base's, the
+/// rest stays) and their nominal model replaced by the file at `model`, each if given (a command's `--settings` and
+/// `--model`). A settings file given with a model file is checked on that model ([`load_settings_for`]).
 pub fn settings_with(base: Settings, settings: Option<&Path>, model: Option<&Path>) -> Result<Settings, SimError> {
     let model = model.map(load_model).transpose()?;
     let s = match (settings, &model) {
-        (Some(p), Some(m)) => load_settings_for(p, m)?,
-        (Some(p), None) => load_settings(p)?,
+        (Some(p), Some(m)) => load_settings_for(&base, p, m)?,
+        (Some(p), None) => load_settings_over(&base, p)?,
         (None, _) => base,
     };
     Ok(Settings { model: model.unwrap_or(s.model), ..s })

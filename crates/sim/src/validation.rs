@@ -458,13 +458,15 @@ impl RigRuns {
         Ok(out)
     }
 
-    /// The runs simulated with `settings` in place of every scenario's `[settings]`, if given: the settings the rig ran
-    /// (`rig … --settings`, a study's `settings.toml`).
-    pub fn with_settings(mut self, settings: Option<Settings>) -> Self {
-        if let Some(s) = settings {
-            self.scenarios.iter_mut().for_each(|ls| ls.scenario.settings = s);
+    /// The runs simulated with the settings file `settings` over every scenario's `[settings]`, if given, as the rig
+    /// read it (`rig … --settings`, a study's `settings.toml`; [`crate::scenario::load_settings_over`]).
+    pub fn with_settings(mut self, settings: Option<&std::path::Path>) -> Result<Self, SimError> {
+        if let Some(path) = settings {
+            for ls in &mut self.scenarios {
+                ls.scenario.settings = crate::scenario::load_settings_over(&ls.scenario.settings, path)?;
+            }
         }
-        self
+        Ok(self)
     }
 
     /// The rows skipped as malformed, over every log.

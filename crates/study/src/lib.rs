@@ -1464,7 +1464,8 @@ impl StudySpec {
         let model = files.model.map(load_model).transpose()?;
         // The settings run on the study's model (the model file's, else the default), and are checked on it.
         let on = model.unwrap_or_else(identified_sysid);
-        let settings = files.settings.map(|p| load_settings_for(p, &on)).transpose()?;
+        // A settings file is read over the study's defaults ([`default_settings`]): what it leaves out stays theirs.
+        let settings = files.settings.map(|p| load_settings_for(&default_settings(), p, &on)).transpose()?;
         let spec = Self::new(trials, seed, settings, model)
             .with_plant(files.plant.map(load_plant).transpose()?)
             .with_plants(files.plants);

@@ -15,7 +15,7 @@ pub struct Args {
     /// Which controller to run: smc, smc-ndob or smart.
     #[arg(long, value_parser = ControllerKind::from_name)]
     controller: ControllerKind,
-    /// Controller settings (TOML); our defaults if not given.
+    /// Controller settings (TOML) over our defaults: what the file leaves out stays ours.
     #[arg(long)]
     settings: Option<PathBuf>,
     /// A model file (as `identify` writes) for the controller's nominal model and its η bounds.

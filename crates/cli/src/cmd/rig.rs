@@ -44,7 +44,7 @@ pub struct NodeArgs {
     /// Pressure node, hardware backend: the I2C bus.
     #[arg(long, default_value = "/dev/i2c-1")]
     i2c: String,
-    /// SMART's settings (TOML) replacing the scenario's `[settings]` (a study's settings.toml): give every node the same.
+    /// SMART's settings (TOML) over the scenario's `[settings]` (a study's settings.toml): give every node the same.
     #[arg(long)]
     settings: Option<PathBuf>,
 }
@@ -66,7 +66,7 @@ pub struct DemoArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
-    /// SMART's settings (TOML) replacing the scenario's `[settings]`, given to every node.
+    /// SMART's settings (TOML) over the scenario's `[settings]`, given to every node.
     #[arg(long)]
     settings: Option<PathBuf>,
 }

@@ -20,7 +20,7 @@ pub struct Args {
     /// Skip the figures.
     #[arg(long)]
     no_plots: bool,
-    /// Controller settings (TOML) replacing the scenario's `[settings]`.
+    /// Controller settings (TOML) over the scenario's `[settings]`: what the file gives replaces theirs, the rest stays.
     #[arg(long)]
     settings: Option<PathBuf>,
     /// A model file (as `identify` writes) for the controller's nominal model and its η bounds.

@@ -38,7 +38,7 @@ pub struct DetectionArgs {
 /// The files a study (and `tune`) is made from.
 #[derive(clap::Args)]
 pub struct FileArgs {
-    /// SMART's settings (TOML; `tune` starts from them); default: ours with the observer fed the measured pressure,
+    /// SMART's settings (TOML, over the default; `tune` starts from them); default: ours with the observer fed the measured pressure,
     /// as the scenarios; the controller's nominal model is the model file's in any case.
     #[arg(long)]
     settings: Option<PathBuf>,

@@ -8,7 +8,7 @@ use softsmart_sim::validation::{self, AuthorsControllers, Comparison};
 use softsmart_sim::{PlantParams, scenario::load_plant};
 
 use super::Staged;
-use softsmart_sim::scenario::load_settings;
+use softsmart_sim::scenario::load_settings_over;
 
 #[derive(clap::Args)]
 #[command(group(clap::ArgGroup::new("rig_runs").args(["scenario", "runs"])))]
@@ -33,7 +33,7 @@ pub struct Args {
     /// Folder for the plots (simulated vs logged θ and pm1) and the simulated traces.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// With --scenario or --runs: the settings the rig ran (`rig … --settings`) in place of the scenarios' [settings].
+    /// With --scenario or --runs: the settings the rig ran (`rig … --settings`) over the scenarios' [settings].
     #[arg(long, requires = "rig_runs")]
     settings: Option<PathBuf>,
     /// Settings for logs made with SMART (default: settings/authors-0531.toml, compiled in).
@@ -77,7 +77,7 @@ pub fn run(a: Args) -> Result<()> {
             (Some(s), _) => validation::RigRuns::of_scenario(s, &a.logs, trial.unwrap_or(0), plant.as_ref(), skip)?,
             (None, f) => validation::RigRuns::read(f.as_deref().expect("--scenario or --runs"), plant.as_ref(), skip)?,
         };
-        let rig = rig.with_settings(a.settings.as_deref().map(load_settings).transpose()?);
+        let rig = rig.with_settings(a.settings.as_deref())?;
         rig.skipped().for_each(|s| eprintln!("warning: skipped {}", s.error));
         if fitting {
             return fit(&a, &FitLog::of_rig_runs(&rig), &rig.scenarios[0].scenario.plant);
@@ -85,8 +85,9 @@ pub fn run(a: Args) -> Result<()> {
         rig.compare()?
     } else {
         let mut authors = AuthorsControllers::compiled();
-        authors.smart = a.smart_settings.as_deref().map_or(Ok(authors.smart), load_settings)?;
-        authors.smc = a.smc_settings.as_deref().map_or(Ok(authors.smc), load_settings)?;
+        authors.smart =
+            a.smart_settings.as_deref().map_or(Ok(authors.smart), |p| load_settings_over(&authors.smart, p))?;
+        authors.smc = a.smc_settings.as_deref().map_or(Ok(authors.smc), |p| load_settings_over(&authors.smc, p))?;
         let plant = a.plant.as_deref().map(load_plant).transpose()?.unwrap_or_default();
         let read = |p: &PathBuf| super::read_log(p, a.skip_malformed).map(|l| (p.clone(), l));
         let logs = a.logs.iter().map(read).collect::<Result<Vec<_>>>()?;

@@ -1,0 +1,102 @@
+//! A settings file over a base: a scenario's `[settings]`, a study's defaults, a replay's. What the file gives
+//! replaces the base's, field by field; what it leaves out stays the base's, so a file of two thresholds changes two
+//! thresholds and not, say, the observer's input or the nominal model the scenario gave. A table that is one choice
+//! (a `kind`-tagged variant: `switching.detector`, `switching.recovery`) or one identification (`model`) replaces
+//! the base's as a whole: no field of the base's detector or model is pieced onto the file's.
+
+use crate::{ControlError, Settings};
+
+/// The settings of the file `text` (TOML of [`Settings`], unknown fields refused) over `base`; not validated, so
+/// that a caller checks them on the model they will run on. The file is read alone first, so its errors (syntax,
+/// an unknown field, a wrong type, a variant without its `kind`) name its own line and column.
+pub fn layered(base: &Settings, text: &str) -> Result<Settings, ControlError> {
+    let file = |e: toml::de::Error| ControlError::SettingsFile { message: e.to_string() };
+    toml::from_str::<Settings>(text).map_err(file)?;
+    let over: toml::Table = toml::from_str(text).map_err(file)?;
+    let mut merged = toml::Table::try_from(base)
+        .map_err(|e| ControlError::SettingsFile { message: format!("the base settings: {e}") })?;
+    overlay(&mut merged, over);
+    merged.try_into().map_err(file)
+}
+
+/// `over`'s entries into `base`: tables merged key by key, except a whole choice or model ([`replaces_whole`]).
+fn overlay(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) if !replaces_whole(&key, &o) => overlay(b, o),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
+}
+
+/// A table that stands for one thing: a variant (its `kind` says which, and its fields are that variant's) or the
+/// nominal model (one identification's k, d, α, bounds and spread).
+fn replaces_whole(key: &str, table: &toml::Table) -> bool {
+    key == "model" || table.contains_key("kind")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detector::Detector;
+    use crate::settings::ObserverInput;
+
+    fn base() -> Settings {
+        let mut s = Settings::default();
+        s.observer.input = ObserverInput::Measured;
+        s.law.k_sf = 42.0;
+        s.switching.detector = Detector::change_with_knee(0.05, 0.02, 1.5);
+        s.model.identified.k = 0.7;
+        s.model.identified.trial_spread = softsmart_model::TrialSpread::of(&[[0.5, 0.6, 1.5], [0.7, 0.8, 1.9]]);
+        s
+    }
+
+    /// A file of one threshold changes that threshold and keeps every other field of the base; an empty file is
+    /// the base; a whole file is itself, whatever the base.
+    #[test]
+    fn the_file_replaces_what_it_gives_and_keeps_the_rest() {
+        let b = base();
+        let s = layered(&b, "[switching]\ntracking_to_compliance_error = 0.01\n").unwrap();
+        let mut want = b;
+        want.switching.tracking_to_compliance_error = 0.01;
+        assert_eq!(s, want);
+        assert_eq!(layered(&b, "").unwrap(), b);
+        let whole = toml::to_string(&Settings::default()).unwrap();
+        assert_eq!(layered(&b, &whole).unwrap(), Settings::default());
+    }
+
+    /// The detector is one choice: the file's `change` without a knee has none, though the base's had one; the
+    /// model is one identification: the file's replaces the base's whole, its k and all.
+    #[test]
+    fn a_variant_or_a_model_replaces_the_bases_whole() {
+        let b = base();
+        let s =
+            layered(&b, "[switching.detector]\nkind = \"change\"\nmemory_angle = 0.03\nthreshold = 0.01\n").unwrap();
+        assert_eq!(s.switching.detector, Detector::change(0.03, 0.01));
+        assert_eq!((s.law.k_sf, s.observer.input), (42.0, ObserverInput::Measured));
+        let m = toml::to_string(&Settings::default()).unwrap();
+        let model = m.split("\n[").filter(|t| t.starts_with("model")).collect::<Vec<_>>().join("\n[");
+        let s = layered(&b, &format!("[{model}")).unwrap();
+        assert!(
+            b.model.identified.trial_spread.is_some() && Settings::default().model.identified.trial_spread.is_none()
+        );
+        assert_eq!(s.model, Settings::default().model, "the file's model, without the base's trial spread");
+        assert_eq!(s.law.k_sf, 42.0);
+    }
+
+    /// The file's own errors name its line: an unknown field, a wrong type, a detector without its `kind`.
+    #[test]
+    fn the_files_errors_name_its_line() {
+        let b = base();
+        for (text, line, what) in [
+            ("[law]\nk_sf = 10.0\nk_sff = 1.0\n", 3, "k_sff"),
+            ("[law]\n\nk_sf = \"ten\"\n", 3, "k_sf"),
+            ("\n[switching.detector]\nthreshold = 0.01\n", 2, "kind"),
+        ] {
+            let e = layered(&b, text).unwrap_err().to_string();
+            assert!(e.contains(&format!("line {line}")) && e.contains(what), "{text:?}: {e}");
+        }
+    }
+}
