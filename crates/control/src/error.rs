@@ -49,3 +49,14 @@ pub enum ControlError {
     #[error(transparent)]
     Model(#[from] ModelError),
 }
+
+impl ControlError {
+    /// The dotted path of the setting it names, if it names one (`law.k_sf`; a model's `geometry.length`, `limits.p_max`).
+    pub fn field(&self) -> Option<&'static str> {
+        match self {
+            ControlError::InvalidSetting { field, .. } => Some(field),
+            ControlError::Model(ModelError::InvalidParameter { field, .. }) => Some(field),
+            _ => None,
+        }
+    }
+}

@@ -37,6 +37,49 @@ fn replaces_whole(key: &str, table: &toml::Table) -> bool {
     key == "model" || table.contains_key("kind")
 }
 
+/// The line (from 1) at which the TOML `text` writes the value at the dotted `path` (`law.k_sf`,
+/// `settings.switching.detector.threshold`, `obstacles[1].stiffness`), if it writes it: what an error found after
+/// parsing (a value out of its range) names beside the field.
+pub fn line_of(text: &str, path: &str) -> Option<usize> {
+    use toml::de::DeValue;
+    let doc = toml::de::DeTable::parse(text).ok()?;
+    let mut table = doc.get_ref();
+    let mut segments = path.split('.').peekable();
+    while let Some(segment) = segments.next() {
+        let (name, index) = match segment.split_once('[') {
+            Some((n, i)) => (n, Some(i.strip_suffix(']')?.parse::<usize>().ok()?)),
+            None => (segment, None),
+        };
+        let (_, value) = table.iter().find(|(k, _)| k.get_ref().as_ref() == name)?;
+        let value = match (index, value.get_ref()) {
+            (None, _) => value,
+            (Some(i), DeValue::Array(a)) => a.get(i)?,
+            (Some(_), _) => return None,
+        };
+        if segments.peek().is_none() {
+            return Some(text[..value.span().start].matches('\n').count() + 1);
+        }
+        let DeValue::Table(t) = value.get_ref() else { return None };
+        table = t;
+    }
+    None
+}
+
+/// The line at which the TOML `text` writes the setting `e` names ([`ControlError::field`]), under `prefix`
+/// (`settings.` in a scenario; "" in a settings file), or under `prefix` and `model.` for a field of the model's.
+pub fn setting_line(text: &str, prefix: &str, e: &ControlError) -> Option<usize> {
+    let field = e.field()?;
+    line_of(text, &format!("{prefix}{field}")).or_else(|| line_of(text, &format!("{prefix}model.{field}")))
+}
+
+/// `message` with the line of `field` in `text` before it, if the text writes it ([`line_of`]).
+pub fn at_line(text: &str, field: &str, message: impl std::fmt::Display) -> String {
+    match line_of(text, field) {
+        Some(n) => format!("line {n}: {message}"),
+        None => message.to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -84,6 +127,28 @@ mod tests {
         );
         assert_eq!(s.model, Settings::default().model, "the file's model, without the base's trial spread");
         assert_eq!(s.law.k_sf, 42.0);
+    }
+
+    /// A value's line, through tables, dotted headers, inline tables and arrays of tables; none for a path the text
+    /// does not write.
+    #[test]
+    fn a_values_line_is_found() {
+        let text = "trials = 3\n\n[settings.law]\nk_sf = 20.0\n\n[settings.switching]\ndetector = { kind = \"change\", \
+                    threshold = 0.02 }\n\n[[obstacles]]\nstiffness = 1.0\n\n[[obstacles]]\n\nstiffness = 2.0\n";
+        for (path, line) in [
+            ("trials", Some(1)),
+            ("settings.law.k_sf", Some(4)),
+            ("settings.switching.detector.threshold", Some(7)),
+            ("obstacles[0].stiffness", Some(10)),
+            ("obstacles[1].stiffness", Some(14)),
+            ("obstacles[2].stiffness", None),
+            ("settings.law.lambda", None),
+            ("trials.x", None),
+        ] {
+            assert_eq!(line_of(text, path), line, "{path}");
+        }
+        assert_eq!(at_line(text, "settings.law.k_sf", "bad"), "line 4: bad");
+        assert_eq!(at_line(text, "settings.law.lambda", "bad"), "bad");
     }
 
     /// The file's own errors name its line: an unknown field, a wrong type, a detector without its `kind`.

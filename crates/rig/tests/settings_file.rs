@@ -19,7 +19,7 @@ fn config(settings: Option<&Path>, seconds: f64) -> RigConfig {
 }
 
 #[test]
-fn a_settings_file_replaces_the_scenarios_and_a_bad_one_is_refused_naming_it() {
+fn a_settings_file_is_read_over_the_scenarios_and_a_bad_one_is_refused_naming_it() {
     let dir = std::env::temp_dir().join(format!("softsmart-rig-settings-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let scenario = ControlSpec::for_config(&config(None, 1.0)).unwrap();
@@ -32,10 +32,16 @@ fn a_settings_file_replaces_the_scenarios_and_a_bad_one_is_refused_naming_it() {
     assert_eq!(spec.settings, s);
     assert_ne!(spec.settings, scenario.settings);
     assert_eq!((spec.kind, &spec.reference), (scenario.kind, &scenario.reference), "the rest is the scenario's");
-    // Unknown fields and invalid values are refused, naming the file and the field.
+    // Read over the scenario's: a file of one threshold keeps the scenario's other settings.
+    let one = dir.join("one.toml");
+    std::fs::write(&one, "[switching]\ntracking_to_compliance_tau = 0.042\n").unwrap();
+    let mut want = scenario.settings;
+    want.switching.tracking_to_compliance_tau = 0.042;
+    assert_eq!(ControlSpec::for_config(&config(Some(&one), 1.0)).unwrap().settings, want);
+    // Unknown fields and invalid values are refused, naming the file, the line and the field.
     for (name, text, said) in [
         ("unknown.toml", "period = 0.01\ngain = 3.0\n", "gain"),
-        ("limits.toml", "[limits]\np_max = 0.001\n", "limits.p_max"),
+        ("limits.toml", "[limits]\np_max = 0.001\n", "line 2: parameter `limits.p_max`"),
     ] {
         let f = dir.join(name);
         std::fs::write(&f, text).unwrap();

@@ -260,8 +260,25 @@ fn settings_file(
     let err = |message: String| SimError::Scenario { file: file.clone(), message };
     let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read settings: {e}")))?;
     let s = softsmart_control::settings_file::layered(base, &text).map_err(|e| err(e.to_string()))?;
-    check(&s).map_err(|e| err(format!("invalid settings: {e}")))?;
+    check(&s).map_err(|e| err(invalid_setting(&text, "", &e)))?;
     Ok(s)
+}
+
+/// "invalid settings: …" of `e`, with the line at which `text` writes its field (under `prefix`: `settings.` in a
+/// scenario), if it does.
+pub(crate) fn invalid_setting(text: &str, prefix: &str, e: &softsmart_control::ControlError) -> String {
+    match softsmart_control::settings_file::setting_line(text, prefix, e) {
+        Some(n) => format!("line {n}: invalid settings: {e}"),
+        None => format!("invalid settings: {e}"),
+    }
+}
+
+/// `e`'s message, with the line at which `text` writes its field if it is a parameter out of its range.
+pub(crate) fn with_line(text: &str, e: &SimError) -> String {
+    match e {
+        SimError::InvalidParameter { field, .. } => softsmart_control::settings_file::at_line(text, field, e),
+        _ => e.to_string(),
+    }
 }
 
 /// Reads a TOML file of `what` (unknown fields rejected) and validates it with `check`; errors name the file.
@@ -345,9 +362,11 @@ impl LoadedScenario {
         let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
         let text = String::from_utf8(bytes).map_err(|_| err("not UTF-8 text: expected a TOML scenario".into()))?;
         let scenario = Scenario::from_toml(&file, &text)?;
+        // A value out of its range is named with its line, as the parser names a field it cannot read.
+        scenario.settings.validate().map_err(|e| err(invalid_setting(&text, "settings.", &e)))?;
         scenario.validate().map_err(|e| match e {
             SimError::Scenario { message, .. } => err(message),
-            other => err(other.to_string()),
+            other => err(with_line(&text, &other)),
         })?;
         let command_points = match &scenario.pressure_command {
             Some(PressureCommand::File { path: p }) => {

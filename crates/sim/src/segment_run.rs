@@ -207,6 +207,14 @@ pub fn load_if_segment(path: &Path) -> Result<Option<LoadedSegmentScenario>, Sim
         return Ok(None);
     }
     let scenario: SegmentScenario = toml::from_str(&text).map_err(|e| scenario_error(&file, e.to_string()))?;
+    // Values out of their range that the file writes are named with their line, as the parser names a field.
+    let lined = |e: SimError| scenario_error(&file, crate::scenario::with_line(&text, &e));
+    let settings = scenario.settings.validate();
+    settings.map_err(|e| scenario_error(&file, crate::scenario::invalid_setting(&text, "settings.", &e)))?;
+    crate::scenario::check_duration(scenario.duration, scenario.settings.period).map_err(lined)?;
+    scenario.plant.validate().map_err(lined)?;
+    scenario.capture.validate().map_err(lined)?;
+    scenario.obstacles.iter().enumerate().try_for_each(|(i, o)| o.validate(i)).map_err(lined)?;
     scenario.validate(&file)?;
     Ok(Some(LoadedSegmentScenario { scenario, file }))
 }

@@ -126,6 +126,30 @@ fn malformed_scenarios_name_the_file_and_the_field() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
+/// A value out of its range is named with the line the scenario writes it at, as a field the parser cannot read
+/// is: a setting (under `[settings]`), an obstacle's (in its `[[obstacles]]`), the duration.
+#[test]
+fn a_value_out_of_range_is_named_with_its_line() {
+    let text = std::fs::read_to_string(dir().join("stiff-smart.toml")).unwrap();
+    let tmp = std::env::temp_dir().join(format!("softsmart-lines-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let line = |needle: &str| text.lines().position(|l| l.starts_with(needle)).unwrap() + 1;
+    for (i, (from, to, field, at)) in [
+        ("input = \"measured\"", "input = \"measured\"\n[settings.law]\nk_sf = -1.0", "law.k_sf", line("input") + 2),
+        ("stiffness = 2000.0", "stiffness = -5.0", "obstacles[0].stiffness", line("stiffness = 2000.0")),
+        ("duration = ", "duration = nan #", "duration", line("duration = ")),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let p = tmp.join(format!("line-{i}.toml"));
+        std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
+        let e = LoadedScenario::load(&p).unwrap_err().to_string();
+        assert!(e.contains(&format!("line {at}: ")) && e.contains(field), "{field}: {e}");
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
 /// A run shorter than a control period, asked of a valid scenario (as a study or a bench asks for its own
 /// duration), is refused with the field instead of running from a wrapped end time.
 #[test]

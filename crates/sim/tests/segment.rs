@@ -143,6 +143,8 @@ fn bad_2dof_scenarios_are_refused() {
             // Shorter than a control period: no tick (it took the run's end time below zero and ran for ever).
             ("duration = 45.0", "duration = 0.001", "at least one control period"),
             ("duration = 45.0", "duration = 1e-300", "`duration` = 1e-300"),
+            // A value out of its range, named with its line (the duration's is 7).
+            ("duration = 45.0", "duration = -1.0", "line 7: `duration` = -1.0"),
         ],
     );
 }
