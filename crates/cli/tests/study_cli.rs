@@ -14,6 +14,55 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
+/// With the paper's rule at a threshold of 5 N·m (|τ̂| ≥ 5 N·m, far beyond these contacts) SMART detects none: the study
+/// writes the scenario file of each contact trial it missed (at most `missed::MOST`), which `simulate` runs, finding
+/// no detection either; the merge of two shards writes the same files, byte for byte, and a shard writes none.
+#[test]
+fn the_trials_smart_missed_are_written_as_scenarios() {
+    let d = tmp("missed");
+    std::fs::create_dir_all(&d).unwrap();
+    let p = |s: &str| d.join(s).display().to_string();
+    let ok = |o: std::process::Output| assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let deaf = "[switching]\ntracking_to_compliance_tau = 5.0\n\n[switching.detector]\nkind = \"threshold\"\n";
+    std::fs::write(d.join("paper.toml"), deaf).unwrap();
+    let run = |shard: &str, out: &str| {
+        let args = ["detection", "--trials", "12", "--seed", "3", "--shard", shard, "--settings", &p("paper.toml")];
+        ok(study(&[&args[..], &["--out", &p(out)]].concat()));
+    };
+    run("1/1", "all");
+    run("1/2", "s1");
+    run("2/2", "s2");
+    ok(study(&["merge", &p("s1"), &p("s2"), "--out", &p("merged")]));
+    let files = |s: &str| -> Vec<(String, String)> {
+        let mut v: Vec<(String, String)> = std::fs::read_dir(d.join(s))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|f| f.file_name().unwrap().to_str().unwrap().starts_with("trial-"))
+            .map(|f| (f.file_name().unwrap().to_str().unwrap().to_string(), std::fs::read_to_string(&f).unwrap()))
+            .collect();
+        v.sort();
+        v
+    };
+    let all = files("all");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("all").join("study.json")).unwrap()).unwrap();
+    let contacts = json["smart"]["contact_trials"].as_u64().unwrap() as usize;
+    assert_eq!(json["smart"]["detected"], 0, "a 5-N·m threshold detects none: {}", json["smart"]);
+    assert!(contacts > 0 && all.len() == contacts.min(softsmart_study::missed::MOST), "{contacts}: {all:?}");
+    assert!(all.iter().all(|(name, _)| name.ends_with("-undetected.toml")), "{all:?}");
+    assert_eq!(files("merged"), all);
+    assert!(files("s1").is_empty() && files("s2").is_empty());
+    let sim = Command::new(env!("CARGO_BIN_EXE_softsmart"))
+        .args(["simulate", &p(&format!("all/{}", all[0].0)), "--no-plots", "--out", &p("sim")])
+        .output()
+        .unwrap();
+    ok(sim);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("sim").join("metrics.json")).unwrap()).unwrap();
+    assert!(m["detection_latency_s"].is_null() && m["peak_contact_force_n"].as_f64() > Some(0.0), "{m}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn shards_merge_into_the_unsharded_study() {
     let d = tmp("merge");

@@ -75,8 +75,9 @@ pub struct Scenario {
     /// Trials, each with its own noise seed (seed, seed + 1, …).
     #[serde(default = "three")]
     pub trials: u32,
-    /// Seed of the first trial.
-    #[serde(default = "one")]
+    /// Seed of the first trial: an integer, or a string of one for a seed beyond TOML's integers (2⁶³ − 1), as a
+    /// study's trial can have ([`seed_format`]).
+    #[serde(default = "one", with = "seed_format")]
     pub seed: u64,
     /// Duration (s).
     pub duration: f64,
@@ -382,5 +383,47 @@ impl LoadedScenario {
             _ => None,
         };
         Ok(Self { scenario, file: path.to_path_buf(), command_points })
+    }
+}
+
+/// A seed in a scenario file: TOML's integers are signed 64-bit, and a study draws its trials' seeds from all of
+/// u64, so one beyond i64::MAX is written as a string of its digits (`seed = "10451216379200822465"`) and read back
+/// from either form.
+pub mod seed_format {
+    use serde::{Deserializer, Serializer};
+
+    /// An integer where TOML holds it, else the string of its digits.
+    pub fn serialize<S: Serializer>(seed: &u64, s: S) -> Result<S::Ok, S::Error> {
+        match i64::try_from(*seed) {
+            Ok(v) => s.serialize_i64(v),
+            Err(_) => s.serialize_str(&seed.to_string()),
+        }
+    }
+
+    /// An integer ≥ 0, or a string of the digits of one up to 2⁶⁴ − 1.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        d.deserialize_any(SeedVisitor)
+    }
+
+    struct SeedVisitor;
+
+    impl serde::de::Visitor<'_> for SeedVisitor {
+        type Value = u64;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("a seed: an integer from 0 to 18446744073709551615, or a string of its digits")
+        }
+
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<u64, E> {
+            Ok(v)
+        }
+
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).map_err(|_| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+        }
+
+        fn visit_str<E: serde::de::Error>(self, t: &str) -> Result<u64, E> {
+            t.parse().map_err(|_| E::invalid_value(serde::de::Unexpected::Str(t), &self))
+        }
     }
 }

@@ -150,6 +150,26 @@ fn a_value_out_of_range_is_named_with_its_line() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
+/// A seed beyond TOML's integers (a study's trial can have one) is written as the string of its digits and read
+/// back the same; an integer is written as one; a negative seed or other text is refused, naming the line.
+#[test]
+fn a_seed_beyond_tomls_integers_is_written_as_its_digits() {
+    let mut sc = load("stiff-smart.toml").scenario;
+    for (seed, written) in [(u64::MAX, "seed = \"18446744073709551615\""), (203, "seed = 203")] {
+        sc.seed = seed;
+        let text = toml::to_string(&sc).unwrap();
+        assert!(text.lines().any(|l| l == written), "{seed}: {text}");
+        let back: softsmart_sim::Scenario = toml::from_str(&text).unwrap();
+        assert_eq!(back.seed, seed);
+    }
+    let text = std::fs::read_to_string(dir().join("stiff-smart.toml")).unwrap();
+    for bad in ["seed = -1", "seed = \"12a\""] {
+        let e =
+            toml::from_str::<softsmart_sim::Scenario>(&text.replacen("seed = 203", bad, 1)).unwrap_err().to_string();
+        assert!(e.contains("line 5") && e.contains("expected a seed"), "{bad}: {e}");
+    }
+}
+
 /// A run shorter than a control period, asked of a valid scenario (as a study or a bench asks for its own
 /// duration), is refused with the field instead of running from a wrapped end time.
 #[test]

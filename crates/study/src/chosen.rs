@@ -8,7 +8,7 @@
 use softsmart_control::Settings;
 use softsmart_control::detector::Detector;
 
-use crate::{DetectorPoints, Study, StudyError, StudySpec};
+use crate::{DetectorPoints, Study, StudyError, StudySpec, TrialRecord};
 
 /// `settings` switching with `detector` at `threshold`, in the detector's own unit: Δ_th1
 /// (`tracking_to_compliance_tau`, N·m) for the paper's rule, the hold (s) for the stall test, the detector's
@@ -54,16 +54,18 @@ impl Study {
     }
 
     /// What a study's folder holds besides its trials and figures: `study.json`, and for a whole study (not a shard,
-    /// whose chosen point is that of its trials alone) `settings.toml` ([`Self::settings_file`]).
-    pub fn files(&self, spec: &StudySpec) -> Result<Vec<(&'static str, String)>, StudyError> {
+    /// whose chosen point is that of its trials alone) `settings.toml` ([`Self::settings_file`]) and the scenario
+    /// files of the trials of `records` that SMART missed a target on ([`crate::missed::files`]).
+    pub fn files(&self, spec: &StudySpec, records: &[TrialRecord]) -> Result<Vec<(String, String)>, StudyError> {
         let json = serde_json::to_string_pretty(self).map_err(|e| StudyError::Setting {
             field: "study",
             value: e.to_string(),
             expected: "a study that serialises as JSON",
         })?;
-        let mut files = vec![("study.json", json)];
+        let mut files = vec![("study.json".to_string(), json)];
         if self.shard == "1/1" {
-            files.push(("settings.toml", self.settings_file(spec)?));
+            files.push(("settings.toml".to_string(), self.settings_file(spec)?));
+            files.extend(crate::missed::files(spec, records)?);
         }
         Ok(files)
     }

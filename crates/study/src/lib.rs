@@ -14,6 +14,7 @@ use softsmart_sim::{Drive, LoadedScenario, PlantParams, RunOptions, Scenario, Si
 
 pub mod bounds;
 pub mod chosen;
+pub mod missed;
 pub mod segment;
 pub mod tail;
 pub mod tune;

@@ -5,6 +5,7 @@
 
 mod chosen;
 mod knee;
+mod missed;
 mod plant;
 mod plants;
 mod release;

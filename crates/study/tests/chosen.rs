@@ -45,13 +45,15 @@ fn smart_with_the_chosen_settings_switches_as_the_chosen_point_detected() {
 #[test]
 fn a_chosen_point_the_spec_does_not_sweep_is_refused() {
     let spec = StudySpec::new(6, 2, None, None);
-    let mut study = aggregate(&spec, "1/1", &run(&spec, Shard::ALL, &|| ()).unwrap());
+    let records = run(&spec, Shard::ALL, &|| ()).unwrap();
+    let mut study = aggregate(&spec, "1/1", &records);
     // Only a study drawing its plants like the trials sweeps the trials' discount.
     study.default.detector = "change-1deg-trials".into();
     let e = study.chosen_settings(&spec).unwrap_err().to_string();
     assert!(e.starts_with("default.detector = change-1deg-trials: expected one of the study's detectors"), "{e}");
-    assert!(study.files(&spec).is_err());
+    assert!(study.files(&spec, &records).is_err());
     // A shard's folder holds no settings.
-    let shard = aggregate(&spec, "1/2", &run(&spec, Shard::parse("1/2").unwrap(), &|| ()).unwrap());
-    assert_eq!(shard.files(&spec).unwrap().iter().map(|f| f.0).collect::<Vec<_>>(), ["study.json"]);
+    let half = run(&spec, Shard::parse("1/2").unwrap(), &|| ()).unwrap();
+    let shard = aggregate(&spec, "1/2", &half);
+    assert_eq!(shard.files(&spec, &half).unwrap().iter().map(|f| f.0.as_str()).collect::<Vec<_>>(), ["study.json"]);
 }

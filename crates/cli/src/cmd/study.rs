@@ -38,8 +38,8 @@ pub struct DetectionArgs {
 /// The files a study (and `tune`) is made from.
 #[derive(clap::Args)]
 pub struct FileArgs {
-    /// SMART's settings (TOML, over the default; `tune` starts from them); default: ours with the observer fed the measured pressure,
-    /// as the scenarios; the controller's nominal model is the model file's in any case.
+    /// SMART's settings (TOML, over the default: ours with the observer fed the measured pressure, as the scenarios;
+    /// `tune` starts from them); the controller's nominal model is the model file's in any case.
     #[arg(long)]
     settings: Option<PathBuf>,
     /// The robot's model file (`identify`'s): the controller's nominal model and the plants' robot, their k, d, α
@@ -72,7 +72,7 @@ pub struct MergeArgs {
 
 /// Writes `files` (name, text), the ROC plot (`Study::roc`: p90 latency against false detections per hour, log x)
 /// and the histograms, all or nothing; prints `summary`.
-fn write(out: &Path, files: &[(&str, String)], roc: Option<Roc>, hist: &[Histogram], summary: String) -> Result<()> {
+fn write(out: &Path, files: &[(String, String)], roc: Option<Roc>, hist: &[Histogram], summary: String) -> Result<()> {
     let mut o = Staged::new(out)?;
     files.iter().try_for_each(|(f, text)| std::fs::write(o.path(f), text))?;
     if let Some(roc) = roc {
@@ -98,7 +98,7 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
                 let spec = softsmart_study::segment::segment_spec_of(a.trials, a.seed, a.files.files())?;
                 let study = softsmart_study::segment::run_segment_study(&spec, shard, &|| bar.inc(1))?;
                 bar.finish_and_clear();
-                let json = [("study.json", serde_json::to_string_pretty(&study)?)];
+                let json = [("study.json".into(), serde_json::to_string_pretty(&study)?)];
                 return write(&a.out, &json, None, &study.histograms(), study.summary_line());
             }
             let spec = StudySpec::from_files(a.trials, a.seed, a.files.files())?;
@@ -106,20 +106,21 @@ pub fn run_cmd(cmd: StudyCommand) -> Result<()> {
             bar.finish_and_clear();
             let study = aggregate(&spec, &format!("{}/{}", shard.index, shard.count), &records);
             let hist = histograms(&study, &records);
-            let mut files = study.files(&spec)?;
-            files.push(("trials.json", serde_json::to_string(&ShardFile::new(spec, shard, records))?));
+            let mut files = study.files(&spec, &records)?;
+            files.push(("trials.json".into(), serde_json::to_string(&ShardFile::new(spec, shard, records))?));
             write(&a.out, &files, Some(study.roc()), &hist, study.report())
         }
         StudyCommand::Merge(a) if softsmart_study::segment::is_segment_study(&a.dirs[0]) => {
             let study = softsmart_study::segment::merge_segment(&a.dirs)?;
-            let json = [("study.json", serde_json::to_string_pretty(&study)?)];
+            let json = [("study.json".into(), serde_json::to_string_pretty(&study)?)];
             write(&a.out, &json, None, &study.histograms(), study.summary_line())
         }
         StudyCommand::Merge(a) => {
             let shards = a.dirs.iter().map(|d| softsmart_study::read_shard(d)).collect::<Result<Vec<_>, _>>()?;
             let (spec, records) = merge(&shards)?;
             let study = aggregate(&spec, "1/1", &records);
-            write(&a.out, &study.files(&spec)?, Some(study.roc()), &histograms(&study, &records), study.report())
+            let files = study.files(&spec, &records)?;
+            write(&a.out, &files, Some(study.roc()), &histograms(&study, &records), study.report())
         }
     }
 }
