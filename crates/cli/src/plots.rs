@@ -46,7 +46,7 @@ pub struct Figure<'a> {
     pub theta_a: bool,
     /// Shade the first run's modes.
     pub shade_modes: bool,
-    /// Thresholds to draw on the τ̂ panel (Δ_th1, Δ_th2), N·m.
+    /// Thresholds to draw on the τ̂ panel (Δ_th1, Δ_th2), N·m, when the detector compares τ̂ itself with them.
     pub thresholds: Option<(f64, f64)>,
 }
 
@@ -175,7 +175,7 @@ pub fn run_figures(out: &mut Staged, trace: &Trace, sw: &SwitchSettings, title: 
         runs: vec![Run { label: String::new(), trace }],
         theta_a: true,
         shade_modes: true,
-        thresholds: Some((sw.tracking_to_compliance_tau, sw.compliance_to_recovery_tau)),
+        thresholds: sw.tau_levels(),
     };
     draw(&out.path("figure.png"), &fig)
 }

@@ -270,6 +270,14 @@ impl Default for SwitchSettings {
 }
 
 impl SwitchSettings {
+    /// The levels of |τ̂| itself that the switch compares τ̂ with, (Δ_th1, Δ_th2) in N·m: the paper's rule's. None for
+    /// the other detectors: they read a statistic of τ̂ (`cusum`'s sum, `change`'s departure from its baseline, each
+    /// released on its own level) or the arm's motion (`stall`), so a figure of τ̂ has no level of theirs to draw.
+    pub fn tau_levels(&self) -> Option<(f64, f64)> {
+        matches!(self.detector, crate::detector::Detector::Threshold)
+            .then_some((self.tracking_to_compliance_tau, self.compliance_to_recovery_tau))
+    }
+
     /// The paper's thresholds (section 3.3): Δ_th1 = 0.5 N·m; Δ_th2 and e_th are not given, so the
     /// `0531` values are used (0.3 N·m, 1°), with the paper's latch and ramp.
     pub fn paper() -> Self {
@@ -536,6 +544,16 @@ mod tests {
         assert_eq!(back, s);
         // An empty file is our defaults.
         assert_eq!(toml::from_str::<Settings>("").unwrap(), s);
+    }
+
+    /// Only the paper's rule compares |τ̂| itself with Δ_th1 and Δ_th2, so only it has levels to draw on τ̂.
+    #[test]
+    fn only_the_papers_rule_has_levels_of_tau_hat() {
+        let paper = SwitchSettings::paper();
+        assert_eq!(paper.tau_levels(), Some((paper.tracking_to_compliance_tau, paper.compliance_to_recovery_tau)));
+        assert_eq!(SwitchSettings::default().tau_levels(), None, "the default `change`");
+        let cusum = crate::detector::Detector::Cusum { drift: 0.05, threshold: 0.1 };
+        assert_eq!(SwitchSettings { detector: cusum, ..paper }.tau_levels(), None);
     }
 
     #[test]
