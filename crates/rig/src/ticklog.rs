@@ -89,8 +89,9 @@ impl LogRecord for SegmentTickRecord {
 }
 
 /// The first write the tick log's writer could not make: the log holds every tick before `tick`, perhaps part of
-/// `tick`'s line, and nothing after it, in the file that failed (a full disk, a removed drive). The writer stops writing that file at its first
-/// error, so the log never has a hole in it, and the control loop goes on: the run reports it at its end.
+/// `tick`'s line, and nothing after it, in the file that failed (a full disk, a removed drive). The writer stops
+/// writing that file at its first error (an MCAP file gets no summary after it either), so the log never has a hole
+/// in it, and the control loop goes on: the run reports it at its end.
 #[derive(Debug)]
 pub struct WriteFailure {
     /// The file that could not be written.
@@ -156,8 +157,8 @@ fn write_ticks<R: LogRecord, W: Write, M: Write + std::io::Seek>(
 ) -> Option<WriteFailure> {
     let (mut line, mut ticks, mut last) = (String::with_capacity(256), 0, f64::NAN);
     for (seq, rec) in rx.into_iter().enumerate() {
-        (ticks, last) = (seq as u64 + 1, rec.time());
         let (tick, t) = (seq as u64, rec.time());
+        (ticks, last) = (tick + 1, t);
         line.clear();
         rec.csv_line(&mut line);
         csv.write(tick, t, |f| f.write_all(line.as_bytes()));
@@ -171,14 +172,23 @@ fn write_ticks<R: LogRecord, W: Write, M: Write + std::io::Seek>(
             });
         }
     }
-    if let Some((m, _)) = mcap.as_mut()
-        && m.failure.is_none()
-        && let Err(e) = m.out.finish()
-    {
+    let mcap = match mcap {
+        None => None,
+        // No summary after a failed write (the writer's drop would append one): the file ends where it failed.
+        Some((m, _)) if m.failure.is_some() => {
+            drop(m.out.into_inner());
+            m.failure
+        }
         // The summary and footer: every message is in the file, which readers take without them.
-        m.failure = Some(WriteFailure { file: m.path.clone(), tick: ticks, t: last, lost: 0, error: mcap_error(e) });
-    }
-    csv.failure.or(mcap.and_then(|(m, _)| m.failure))
+        Some((mut m, _)) => m.out.finish().err().map(|e| WriteFailure {
+            file: m.path.clone(),
+            tick: ticks,
+            t: last,
+            lost: 0,
+            error: mcap_error(e),
+        }),
+    };
+    csv.failure.or(mcap)
 }
 
 fn mcap_error(e: mcap::McapError) -> std::io::Error {
@@ -532,7 +542,8 @@ mod tests {
         let path = std::path::Path::new("/mnt/usb/run.csv");
         let mpath = std::path::Path::new("/mnt/usb/run.mcap");
         let run = |room: u64| {
-            let (csv, mcap) = (FillingDisk::new(1 << 20, 0), FillingDisk::new(room, 0));
+            // Space comes back after the failure: nothing more is written, no summary either.
+            let (csv, mcap) = (FillingDisk::new(1 << 20, 0), FillingDisk::new(room, 1 << 20));
             let mut log = TickLog::<SegmentTickRecord>::from_writers(csv.clone(), path, Some((mcap.clone(), mpath)))
                 .unwrap()
                 .waiting();
@@ -541,7 +552,8 @@ mod tests {
         };
         let (whole, _, size) = run(1 << 20);
         assert!(whole.is_ok());
-        let (closed, lines, _) = run(size as u64 / 2);
+        let (closed, lines, written) = run(size as u64 / 2);
+        assert_eq!(written, size / 2, "the MCAP file ends where the disk filled");
         let f = closed.unwrap_err();
         assert_eq!(f.file.as_path(), mpath, "{f}");
         assert!(f.tick > 0 && f.tick < 100 && f.lost == 100 - f.tick, "{f}");
