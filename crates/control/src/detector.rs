@@ -28,10 +28,10 @@
 //!   behind its target, and b follows τ̃ instead while the arm is ahead of it by more than the play, while
 //!   chamber 1 is at p_min (nothing for compliance to lower), for 3/k_w after a transient faster than
 //!   [`CHANGE_TRANSIENT_RATE`] relative to the target, and for 3/k_w after each step back of an arm still carried
-//!   on the way it went before θ_d turned (until it first moves θ_d's new way). In compliance (the arm held at the pose of detection)
-//!   SMART releases when (τ̂ − b) against the motion falls below half the threshold ([`release_level`]) or to
-//!   half its largest value there, or when the arm moves ahead of the pose it was held at by more than twice the
-//!   play ([`DetectorState::released`]). In recovery the detector restarts and
+//!   on the way it went before θ_d turned (until it first moves θ_d's new way). In compliance (the arm held at the
+//!   pose of detection) SMART releases when (τ̂ − b) against the motion falls below half the threshold
+//!   ([`release_level`]) or to half its largest value there, or when the arm moves ahead of the pose it was held at
+//!   by more than twice the play ([`DetectorState::released`]). In recovery the detector restarts and
 //!   decides recovery → compliance itself ([`rearms_in_recovery`]). With `knee_ratio` it also detects the input's
 //!   knee along the path ([`crate::knee`]: the input growing faster with the path than the plant's own spring had
 //!   it grow), at `knee_ratio` times the threshold; a contact the knee detects is read against τ̃ from before the
@@ -265,6 +265,11 @@ pub struct DetectorInput {
 }
 
 impl DetectorInput {
+    /// The observer's settling time, 3/k_w (s): what τ̂ takes to follow a step of the torque it estimates to 5 %.
+    fn settling_time(&self) -> f64 {
+        3.0 / self.observer_gain.max(1e-9)
+    }
+
     /// This input with the terms that come from the controller's settings filled in: the damping the law
     /// leaves to the observer at this θ̇ ([`uncompensated_damping`]), k_w, and the discounts α_m and |Δd|.
     pub fn with_settings(self, s: &crate::Settings, discounts: Discounts) -> Self {
@@ -394,7 +399,7 @@ impl DetectorState {
         // Kinematic: once settled, the arm moving ahead of where it was held, in θ_d's direction, by more than
         // twice the play: nothing resists it there any more (an obstacle pushes a held arm back, not forward).
         let mut ahead = false;
-        if self.held_time >= 3.0 / i.observer_gain.max(1e-9) {
+        if self.held_time >= i.settling_time() {
             self.peak_contact = self.peak_contact.max(c);
             let y = *self.held_at.get_or_insert(i.theta);
             ahead = (i.theta - y) * self.direction > 2.0 * CHANGE_PLAY
@@ -455,7 +460,7 @@ impl DetectorState {
                 // the observer's settling after it (3/k_w) are no contact: b follows τ̃ there, so the model
                 // error's damping share (Δd·θ̇, large at such speeds) does not show as a change.
                 if (i.theta_dot - i.theta_d_dot).abs() > CHANGE_TRANSIENT_RATE {
-                    self.settling = 3.0 / i.observer_gain.max(1e-9);
+                    self.settling = i.settling_time();
                 }
                 // The arm's path step: the motion of a play operator on θ of half-width [`CHANGE_PLAY`], so
                 // capture noise and a stalled arm do not move b (|θ̇|·dt would, at the noise's rate) while a
@@ -470,7 +475,7 @@ impl DetectorState {
                 if step > 0.0 {
                     self.carried = false;
                 } else if step < 0.0 && self.carried {
-                    self.settling = 3.0 / i.observer_gain.max(1e-9);
+                    self.settling = i.settling_time();
                 }
                 // So is an arm clearly ahead of its target (by more than the play): nothing resists it there,
                 // and the change it will show as its target catches up is the transient's, not a contact's.

@@ -72,6 +72,15 @@ pub fn setting_line(text: &str, prefix: &str, e: &ControlError) -> Option<usize>
     line_of(text, &format!("{prefix}{field}")).or_else(|| line_of(text, &format!("{prefix}model.{field}")))
 }
 
+/// `message` (about the setting `e` names) with the line at which `text` writes that setting before it
+/// ([`setting_line`]), if it does.
+pub fn at_setting_line(text: &str, prefix: &str, e: &ControlError, message: impl std::fmt::Display) -> String {
+    match setting_line(text, prefix, e) {
+        Some(n) => format!("line {n}: {message}"),
+        None => message.to_string(),
+    }
+}
+
 /// `message` with the line of `field` in `text` before it, if the text writes it ([`line_of`]).
 pub fn at_line(text: &str, field: &str, message: impl std::fmt::Display) -> String {
     match line_of(text, field) {
@@ -149,6 +158,9 @@ mod tests {
         }
         assert_eq!(at_line(text, "settings.law.k_sf", "bad"), "line 4: bad");
         assert_eq!(at_line(text, "settings.law.lambda", "bad"), "bad");
+        let e = |field| ControlError::InvalidSetting { field, value: -1.0, expected: "more" };
+        assert_eq!(at_setting_line(text, "settings.", &e("law.k_sf"), "bad"), "line 4: bad");
+        assert_eq!(at_setting_line(text, "settings.", &e("law.lambda"), "bad"), "bad");
     }
 
     /// The file's own errors name its line: an unknown field, a wrong type, a detector without its `kind`.

@@ -384,10 +384,9 @@ impl ControlSpec {
         let bad = |message: String| RigError::Config { file: file.clone(), message };
         spec.settings =
             softsmart_control::settings_file::layered(&spec.settings, &text).map_err(|e| bad(e.to_string()))?;
-        spec.settings.validate().map_err(|e| match softsmart_control::settings_file::setting_line(&text, "", &e) {
-            Some(n) => bad(format!("line {n}: {e}")),
-            None => bad(e.to_string()),
-        })?;
+        spec.settings
+            .validate()
+            .map_err(|e| bad(softsmart_control::settings_file::at_setting_line(&text, "", &e, &e)))?;
         match spec.segment {
             Some(_) => spec.segment_task().map(drop),
             None => spec.task().map(drop),

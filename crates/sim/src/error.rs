@@ -16,6 +16,9 @@ pub enum SimError {
         /// What a valid value looks like, with its unit.
         expected: &'static str,
     },
+    /// A scenario's `[settings]` are invalid.
+    #[error("settings: {0}")]
+    Settings(ControlError),
     /// The plant's model is invalid.
     #[error("plant.model: {0}")]
     PlantModel(softsmart_model::ModelError),

@@ -167,9 +167,7 @@ impl Scenario {
                 expected: "1 to 100 trials",
             });
         }
-        self.settings
-            .validate()
-            .map_err(|e| SimError::Scenario { file: String::new(), message: format!("settings: {e}") })?;
+        self.settings.validate().map_err(SimError::Settings)?;
         check_duration(self.duration, self.settings.period)?;
         self.plant.validate()?;
         self.capture.validate()?;
@@ -268,10 +266,7 @@ fn settings_file(
 /// "invalid settings: …" of `e`, with the line at which `text` writes its field (under `prefix`: `settings.` in a
 /// scenario), if it does.
 pub(crate) fn invalid_setting(text: &str, prefix: &str, e: &softsmart_control::ControlError) -> String {
-    match softsmart_control::settings_file::setting_line(text, prefix, e) {
-        Some(n) => format!("line {n}: invalid settings: {e}"),
-        None => format!("invalid settings: {e}"),
-    }
+    softsmart_control::settings_file::at_setting_line(text, prefix, e, format!("invalid settings: {e}"))
 }
 
 /// `e`'s message, with the line at which `text` writes its field if it is a parameter out of its range.
@@ -364,9 +359,9 @@ impl LoadedScenario {
         let text = String::from_utf8(bytes).map_err(|_| err("not UTF-8 text: expected a TOML scenario".into()))?;
         let scenario = Scenario::from_toml(&file, &text)?;
         // A value out of its range is named with its line, as the parser names a field it cannot read.
-        scenario.settings.validate().map_err(|e| err(invalid_setting(&text, "settings.", &e)))?;
         scenario.validate().map_err(|e| match e {
             SimError::Scenario { message, .. } => err(message),
+            SimError::Settings(e) => err(invalid_setting(&text, "settings.", &e)),
             other => err(with_line(&text, &other)),
         })?;
         let command_points = match &scenario.pressure_command {

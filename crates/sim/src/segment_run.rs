@@ -93,11 +93,13 @@ fn scenario_error(file: &str, message: String) -> SimError {
 }
 
 impl SegmentScenario {
-    /// Checks every field; `file` labels the errors.
-    pub fn validate(&self, file: &str) -> Result<(), SimError> {
+    /// Checks every field; `file` labels the errors, and a value out of its range is named with the line at which
+    /// `text` (the file's, or "" for none) writes it, as the parser names a field it cannot read.
+    pub fn validate(&self, file: &str, text: &str) -> Result<(), SimError> {
         if self.dof != 2 {
             return Err(scenario_error(file, format!("dof = {}: expected 2 (a planar scenario has no dof)", self.dof)));
         }
+        let lined = |e: SimError| scenario_error(file, crate::scenario::with_line(text, &e));
         let open_loop = self.controller.controller().is_none();
         softsmart_control::excitation::check_drive_tables(
             open_loop,
@@ -110,25 +112,20 @@ impl SegmentScenario {
         }
         if let Some(q) = self.initial {
             for (i, v) in q.iter().enumerate() {
-                crate::error::check(
-                    &format!("initial[{i}]"),
-                    *v,
-                    v.abs() < 1.5,
-                    "a bend component within (-1.5, 1.5) rad",
-                )
-                .map_err(|e| scenario_error(file, e.to_string()))?;
+                let bound = "a bend component within (-1.5, 1.5) rad";
+                crate::error::check(&format!("initial[{i}]"), *v, v.abs() < 1.5, bound).map_err(lined)?;
             }
         }
-        self.settings.validate().map_err(|e| scenario_error(file, format!("settings: {e}")))?;
-        crate::scenario::check_duration(self.duration, self.settings.period)
-            .map_err(|e| scenario_error(file, e.to_string()))?;
+        let settings = self.settings.validate();
+        settings.map_err(|e| scenario_error(file, crate::scenario::invalid_setting(text, "settings.", &e)))?;
+        crate::scenario::check_duration(self.duration, self.settings.period).map_err(lined)?;
         self.task().map_err(|e| scenario_error(file, e.to_string()))?;
-        self.plant.validate().map_err(|e| scenario_error(file, e.to_string()))?;
-        self.capture.validate().map_err(|e| scenario_error(file, e.to_string()))?;
+        self.plant.validate().map_err(lined)?;
+        self.capture.validate().map_err(lined)?;
         for (i, o) in self.obstacles.iter().enumerate() {
-            o.validate(i).map_err(|e| scenario_error(file, e.to_string()))?;
+            o.validate(i).map_err(lined)?;
         }
-        self.initial_state().map_err(|e| scenario_error(file, e.to_string()))?;
+        self.initial_state().map_err(lined)?;
         Ok(())
     }
 
@@ -207,15 +204,7 @@ pub fn load_if_segment(path: &Path) -> Result<Option<LoadedSegmentScenario>, Sim
         return Ok(None);
     }
     let scenario: SegmentScenario = toml::from_str(&text).map_err(|e| scenario_error(&file, e.to_string()))?;
-    // Values out of their range that the file writes are named with their line, as the parser names a field.
-    let lined = |e: SimError| scenario_error(&file, crate::scenario::with_line(&text, &e));
-    let settings = scenario.settings.validate();
-    settings.map_err(|e| scenario_error(&file, crate::scenario::invalid_setting(&text, "settings.", &e)))?;
-    crate::scenario::check_duration(scenario.duration, scenario.settings.period).map_err(lined)?;
-    scenario.plant.validate().map_err(lined)?;
-    scenario.capture.validate().map_err(lined)?;
-    scenario.obstacles.iter().enumerate().try_for_each(|(i, o)| o.validate(i)).map_err(lined)?;
-    scenario.validate(&file)?;
+    scenario.validate(&file, &text)?;
     Ok(Some(LoadedSegmentScenario { scenario, file }))
 }
 

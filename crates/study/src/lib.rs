@@ -1116,8 +1116,8 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
     let smart = {
         let c: Vec<&&TrialRecord> = recs.iter().filter(|r| !r.free).collect();
         let free = recs.iter().filter(|r| r.free).count() as u32;
-        let early = c.iter().filter(|r| r.smart.fired.is_some_and(|t| t < 0.0)).count() as u32;
-        let false_free = recs.iter().filter(|r| r.free && r.smart.fired.is_some()).count() as u32;
+        // What SMART missed is counted as `missed` names the trials it writes.
+        let falses = recs.iter().filter(|r| missed::Missed::FalseDetection.of(r)).count() as u32;
         let latencies: Vec<f64> = c.iter().filter_map(|r| r.smart.latency()).collect();
         let detected = latencies.len() as u32;
         let (latency_s, latency_intervals) = spread_and_intervals(latencies);
@@ -1127,15 +1127,15 @@ pub fn aggregate(spec: &StudySpec, shard: &str, records: &[TrialRecord]) -> Stud
             detected,
             detected_lower95: Some(bounds::proportion_lower(detected, c.len() as u32, bounds::CONFIDENCE)),
             false_detection_share_upper95: Some(bounds::proportion_upper(
-                early + false_free,
+                falses,
                 recs.len() as u32,
                 bounds::CONFIDENCE,
             )),
             latency_interval95_s: Some(latency_intervals),
             latency_s,
             free_trials: free,
-            false_detections: early + false_free,
-            back_in_tracking: c.iter().filter(|r| r.smart.back_in_tracking).count() as u32,
+            false_detections: falses,
+            back_in_tracking: c.iter().filter(|r| !missed::Missed::NotBackInTracking.of(r)).count() as u32,
             peak_force_n: spread(c.iter().map(|r| r.smart.peak_force_n).collect()),
         }
     };

@@ -35,7 +35,7 @@ impl Missed {
         }
     }
 
-    /// Whether trial `r` missed it, as the study's SMART summary counts it (`SmartSummary`).
+    /// Whether trial `r` missed it: what the study's SMART summary counts (`SmartSummary`) and the files name.
     pub fn of(self, r: &TrialRecord) -> bool {
         match self {
             Missed::FalseDetection => r.smart.fired.is_some_and(|t| r.free || t < 0.0),
